@@ -1,0 +1,62 @@
+"""Mass properties of the rig's bodies, shared by the MultibodyPlant and the
+plain inverse dynamics so both use the same numbers."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+
+from .parameters import Rig
+
+__all__ = ["BodyMass", "platform_mass", "cylinder_mass", "piston_mass", "solid_cylinder_inertia"]
+
+
+@dc.dataclass
+class BodyMass:
+    """Mass [kg], centre of mass in the body frame [m], inertia about it [kg m^2]."""
+
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+
+    def scaled(self, factor: float) -> "BodyMass":
+        return BodyMass(self.mass * factor, self.com.copy(), self.inertia * factor)
+
+
+def solid_cylinder_inertia(mass: float, radius: float, length: float) -> np.ndarray:
+    """Uniform solid cylinder about its centre, axis along z."""
+    transverse = mass * (3.0 * radius**2 + length**2) / 12.0
+    return np.diag([transverse, transverse, 0.5 * mass * radius**2])
+
+
+def platform_mass(rig: Rig) -> BodyMass:
+    """Platform (Table 1, about its centre) plus payload block, in the platform frame."""
+    plat, pay = rig.platform, rig.payload
+    m_p, m_l = plat.mass_kg, pay.mass_kg
+    com_l = np.array([0.0, 0.0, pay.com_height_m])
+    sx, sy, sz = pay.size_m
+    box = m_l / 12.0 * np.diag([sy**2 + sz**2, sx**2 + sz**2, sx**2 + sy**2])
+    mass = m_p + m_l
+    com = com_l * m_l / mass
+    inertia_origin = (np.diag([plat.ixx_kg_m2, plat.iyy_kg_m2, plat.izz_kg_m2]) + box
+                      + m_l * (com_l @ com_l * np.eye(3) - np.outer(com_l, com_l)))
+    # Shift from the platform centre to the composite centre of mass.
+    inertia = inertia_origin - mass * (com @ com * np.eye(3) - np.outer(com, com))
+    return BodyMass(mass, com, inertia)
+
+
+def cylinder_mass(rig: Rig) -> BodyMass:
+    """Barrel in its frame: origin at the base joint, z along the leg."""
+    leg = rig.leg
+    return BodyMass(leg.cylinder_mass_kg, np.array([0.0, 0.0, leg.cylinder_com_m]),
+                    solid_cylinder_inertia(leg.cylinder_mass_kg, leg.cylinder_radius_m,
+                                           leg.cylinder_length_m))
+
+
+def piston_mass(rig: Rig) -> BodyMass:
+    """Piston and rod in their frame: origin at the rod tip (ball joint), z along the leg."""
+    leg = rig.leg
+    return BodyMass(leg.piston_mass_kg, np.array([0.0, 0.0, -leg.piston_com_from_tip_m]),
+                    solid_cylinder_inertia(leg.piston_mass_kg, leg.piston_radius_m,
+                                           leg.piston_length_m))

@@ -1,0 +1,192 @@
+"""Scenario files: YAML loaded into :class:`plant.parameters.Scenario` and checked.
+
+A scenario is checked before anything is built from it; each problem raises
+:class:`ScenarioError` naming the file, the field, the value given and what is
+allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+from pathlib import Path
+
+from pydrake.common.yaml import yaml_load_typed
+
+from .parameters import Scenario
+
+__all__ = [
+    "ScenarioError",
+    "SCENARIO_DIR",
+    "DEFAULT_SCENARIO",
+    "load_scenario",
+    "resolve_scenario_path",
+    "validate_scenario",
+    "ACTUATOR_MODELS",
+]
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+DEFAULT_SCENARIO = SCENARIO_DIR / "paper.yaml"
+ACTUATOR_MODELS = ("steady", "compressible")
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be used: names the source, field, value and allowed range."""
+
+    def __init__(self, source: str, field: str, value, allowed: str):
+        self.source = source
+        self.field = field
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{source}: field '{field}' = {value!r}: {allowed}")
+
+
+def resolve_scenario_path(name_or_path: str | Path | None) -> Path:
+    """A path as given, or a bare name looked up in ``scenarios/`` (``paper``)."""
+    if name_or_path is None:
+        return DEFAULT_SCENARIO
+    path = Path(name_or_path)
+    if path.exists():
+        return path
+    candidate = SCENARIO_DIR / f"{name_or_path}.yaml"
+    if candidate.exists():
+        return candidate
+    raise ScenarioError(str(name_or_path), "scenario", str(name_or_path),
+                        f"no such file; give a path or one of "
+                        f"{sorted(p.stem for p in SCENARIO_DIR.glob('*.yaml'))}")
+
+
+def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
+    """Load and check a scenario file (default ``scenarios/paper.yaml``)."""
+    path = resolve_scenario_path(name_or_path)
+    source = str(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ScenarioError(source, "scenario", source, f"cannot be read ({err.strerror})") from None
+    try:
+        scenario = yaml_load_typed(schema=Scenario, data=text)
+    except Exception as err:  # Drake's loader raises RuntimeError/ValueError/TypeError
+        raise _translate_yaml_error(source, err) from None
+    if not scenario.name:
+        scenario = dc.replace(scenario, name=path.stem)
+    validate_scenario(scenario, source)
+    return scenario
+
+
+def _translate_yaml_error(source: str, err: Exception) -> ScenarioError:
+    message = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    field = "document"
+    if "were unknown to the schema" in message:
+        # "The fields ['rr'] were unknown to the schema"
+        start, end = message.find("["), message.find("]")
+        field = message[start + 1:end].strip("'\" ") if start >= 0 else field
+        return ScenarioError(source, field, "(present)", "unknown key; check the spelling "
+                             "against plant/parameters.py")
+    return ScenarioError(source, field, message, "the document must match the Scenario "
+                         "schema in plant/parameters.py (types and nesting)")
+
+
+def _checks(s: Scenario):
+    """(field, value, ok, allowed) for every constraint a usable scenario meets."""
+    g, rig, c = s.rig.geometry, s.rig, s.controller
+    positive = "must be a finite number > 0"
+    nonneg = "must be a finite number >= 0"
+
+    def fin(x):
+        return isinstance(x, (int, float)) and math.isfinite(x)
+
+    def pos(x):
+        return fin(x) and x > 0
+
+    def non(x):
+        return fin(x) and x >= 0
+
+    yield "rig.geometry.radius_m", g.radius_m, pos(g.radius_m), positive
+    yield ("rig.geometry.joint_angles_rad", g.joint_angles_rad,
+           len(g.joint_angles_rad) == 3 and all(fin(a) for a in g.joint_angles_rad),
+           "must be 3 finite angles [rad]")
+    yield "rig.geometry.min_length_m", g.min_length_m, pos(g.min_length_m), positive
+    yield ("rig.geometry.max_length_m", g.max_length_m,
+           fin(g.max_length_m) and fin(g.min_length_m) and g.max_length_m > g.min_length_m,
+           f"must be > rig.geometry.min_length_m = {g.min_length_m}")
+    yield ("rig.geometry.min_abs_det_jacobian", g.min_abs_det_jacobian,
+           non(g.min_abs_det_jacobian), nonneg)
+    for name in ("mass_kg", "ixx_kg_m2", "iyy_kg_m2", "izz_kg_m2", "thickness_m"):
+        value = getattr(rig.platform, name)
+        yield f"rig.platform.{name}", value, pos(value), positive
+    p = rig.platform
+    if pos(p.ixx_kg_m2) and pos(p.iyy_kg_m2) and pos(p.izz_kg_m2):
+        tri = (p.ixx_kg_m2 + p.iyy_kg_m2 >= p.izz_kg_m2 and p.iyy_kg_m2 + p.izz_kg_m2 >= p.ixx_kg_m2
+               and p.izz_kg_m2 + p.ixx_kg_m2 >= p.iyy_kg_m2)
+        yield ("rig.platform.izz_kg_m2", p.izz_kg_m2, tri,
+               "principal moments must satisfy the triangle inequality")
+    yield "rig.payload.mass_kg", rig.payload.mass_kg, non(rig.payload.mass_kg), nonneg
+    yield "rig.payload.com_height_m", rig.payload.com_height_m, fin(rig.payload.com_height_m), \
+        "must be a finite number [m]"
+    yield ("rig.payload.size_m", rig.payload.size_m,
+           len(rig.payload.size_m) == 3 and all(pos(x) for x in rig.payload.size_m),
+           "must be 3 numbers > 0 [m]")
+    for f in dc.fields(rig.leg):
+        value = getattr(rig.leg, f.name)
+        yield f"rig.leg.{f.name}", value, pos(value), positive
+    yield ("rig.support.counterbalance_force_N", rig.support.counterbalance_force_N,
+           fin(rig.support.counterbalance_force_N), "must be a finite number [N]")
+    v = rig.valve
+    for name, values in (("rig.valve.k1_V_per_mm_s", v.k1_V_per_mm_s),
+                         ("rig.valve.k2_V_per_N", v.k2_V_per_N),
+                         ("controller.k1_V_per_mm_s", c.k1_V_per_mm_s),
+                         ("controller.k2_V_per_N", c.k2_V_per_N)):
+        yield name, values, len(values) == 3 and all(pos(x) for x in values), \
+            "must be 3 numbers > 0, one per cylinder"
+    yield "rig.valve.command_limit_V", v.command_limit_V, pos(v.command_limit_V), positive
+    yield "rig.valve.bandwidth_hz", v.bandwidth_hz, pos(v.bandwidth_hz), positive
+    yield ("rig.valve.dead_zone_V", v.dead_zone_V,
+           non(v.dead_zone_V) and v.dead_zone_V < v.command_limit_V,
+           f"must be >= 0 and < rig.valve.command_limit_V = {v.command_limit_V}")
+    cyl = rig.cylinder
+    for name in ("bore_m", "bulk_modulus_Pa", "hose_volume_m3", "supply_pressure_Pa"):
+        value = getattr(cyl, name)
+        yield f"rig.cylinder.{name}", value, pos(value), positive
+    yield ("rig.cylinder.leakage_share", cyl.leakage_share,
+           fin(cyl.leakage_share) and 0 <= cyl.leakage_share < 1, "must be in [0, 1)")
+    yield ("rig.cylinder.model", cyl.model, cyl.model in ACTUATOR_MODELS,
+           f"must be one of {list(ACTUATOR_MODELS)}")
+    fr = rig.friction
+    yield "rig.friction.coulomb_N", fr.coulomb_N, non(fr.coulomb_N), nonneg
+    yield "rig.friction.viscous_N_s_per_m", fr.viscous_N_s_per_m, non(fr.viscous_N_s_per_m), nonneg
+    yield ("rig.friction.stiction_speed_m_per_s", fr.stiction_speed_m_per_s,
+           pos(fr.stiction_speed_m_per_s), positive)
+    se = rig.sensors
+    yield "rig.sensors.sample_period_s", se.sample_period_s, pos(se.sample_period_s), positive
+    yield "rig.sensors.quantization_m", se.quantization_m, non(se.quantization_m), nonneg
+    yield "rig.sensors.noise_std_m", se.noise_std_m, non(se.noise_std_m), nonneg
+    yield "rig.sensors.seed", se.seed, isinstance(se.seed, int) and se.seed >= 0, \
+        "must be an integer >= 0"
+    yield "controller.sample_period_s", c.sample_period_s, pos(c.sample_period_s), positive
+    yield "controller.kp_per_s", c.kp_per_s, pos(c.kp_per_s), positive
+    yield ("controller.mass_estimate_factor", c.mass_estimate_factor,
+           pos(c.mass_estimate_factor), positive)
+    yield "controller.ccpm.kv_per_s", c.ccpm.kv_per_s, non(c.ccpm.kv_per_s), nonneg
+    yield "controller.ccpm.kiv_per_s2", c.ccpm.kiv_per_s2, non(c.ccpm.kiv_per_s2), nonneg
+    yield ("controller.ccpm.integral_limit_m_s", c.ccpm.integral_limit_m_s,
+           pos(c.ccpm.integral_limit_m_s), positive)
+    sim = s.simulation
+    yield "simulation.time_step_s", sim.time_step_s, \
+        pos(sim.time_step_s) and sim.time_step_s <= 0.01, "must be > 0 and <= 0.01 s"
+    yield "simulation.duration_s", sim.duration_s, pos(sim.duration_s), positive
+    if pos(sim.time_step_s):
+        for name, period in (("controller.sample_period_s", c.sample_period_s),
+                             ("rig.sensors.sample_period_s", se.sample_period_s)):
+            if pos(period):
+                ratio = period / sim.time_step_s
+                yield (name, period, abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1,
+                       f"must be a whole multiple of simulation.time_step_s = {sim.time_step_s}")
+
+
+def validate_scenario(scenario: Scenario, source: str = "<scenario>") -> Scenario:
+    """Raise :class:`ScenarioError` on the first field that is not usable."""
+    for field, value, ok, allowed in _checks(scenario):
+        if not ok:
+            raise ScenarioError(source, field, value, allowed)
+    return scenario

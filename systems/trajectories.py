@@ -1,0 +1,164 @@
+"""Desired platform paths ``q(t) = (z, alpha, beta)`` with exact derivatives.
+
+All trajectories evaluate vectorised: ``evaluate(t)`` takes a scalar or an
+array of times and returns ``(q, q_dot, q_ddot)``, each ``(..., 3)``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+__all__ = [
+    "Trajectory",
+    "PaperTrajectory",
+    "CallableTrajectory",
+    "WaypointTrajectory",
+    "paper_trajectory",
+    "load_waypoints",
+    "TrajectoryError",
+]
+
+
+class TrajectoryError(ValueError):
+    """A trajectory that cannot be built or followed."""
+
+
+class Trajectory:
+    """Base class: subclasses implement :meth:`evaluate`."""
+
+    name = "trajectory"
+
+    def evaluate(self, t):
+        raise NotImplementedError
+
+    def __call__(self, t):
+        return self.evaluate(t)
+
+
+class PaperTrajectory(Trajectory):
+    """Section 5.3 (lengths in mm, angles in rad, t in s in the paper):
+
+    1. ``z = 600 + 10 t``, ``alpha = 0``, ``beta = (pi/18) sin(0.4 pi t)`` (slow)
+    2. ``z = 650 + 5 t``, ``alpha = (pi/16) cos(1.2 pi t)``,
+       ``beta = (pi/16) sin(1.2 pi t)`` (fast)
+    """
+
+    _TABLE = {
+        # z0 [m], z rate [m/s], alpha (amp, omega, phase), beta (amp, omega, phase)
+        1: (0.600, 0.010, (0.0, 0.4 * math.pi, 0.0), (math.pi / 18, 0.4 * math.pi, 0.0)),
+        2: (0.650, 0.005, (math.pi / 16, 1.2 * math.pi, math.pi / 2),
+            (math.pi / 16, 1.2 * math.pi, 0.0)),
+    }
+
+    def __init__(self, number: int):
+        if number not in self._TABLE:
+            raise TrajectoryError(f"trajectory = {number!r}: the paper has trajectories 1 and 2")
+        self.number = number
+        self.name = f"paper_{number}"
+
+    def evaluate(self, t):
+        t = np.asarray(t, dtype=float)
+        z0, rate, a, b = self._TABLE[self.number]
+        q = [z0 + rate * t]
+        qd = [np.full_like(t, rate)]
+        qdd = [np.zeros_like(t)]
+        for amp, w, phase in (a, b):
+            # amp sin(w t + phase): phase pi/2 gives the paper's cosine.
+            s, c = np.sin(w * t + phase), np.cos(w * t + phase)
+            q.append(amp * s)
+            qd.append(amp * w * c)
+            qdd.append(-amp * w * w * s)
+        return tuple(np.stack(x, axis=-1) for x in (q, qd, qdd))
+
+
+def paper_trajectory(number: int) -> PaperTrajectory:
+    return PaperTrajectory(int(number))
+
+
+class CallableTrajectory(Trajectory):
+    """A user's ``f(t) -> q (3,)``; derivatives by central differences.
+
+    ``f`` may also return ``(q, q_dot, q_ddot)`` to give exact derivatives.
+    """
+
+    def __init__(self, function: Callable, *, name: str = "callable", step: float = 1e-4):
+        self.function = function
+        self.name = name
+        self.step = step
+
+    def evaluate(self, t):
+        t = np.asarray(t, dtype=float)
+        flat = np.atleast_1d(t).ravel()
+        values = [self.function(float(ti)) for ti in flat]
+        if isinstance(values[0], tuple):
+            q, qd, qdd = (np.array([v[k] for v in values], float) for k in range(3))
+        else:
+            h = self.step
+            q = np.array(values, float)
+            q_plus = np.array([self.function(float(ti) + h) for ti in flat], float)
+            q_minus = np.array([self.function(float(ti) - h) for ti in flat], float)
+            qd = (q_plus - q_minus) / (2 * h)
+            qdd = (q_plus - 2 * q + q_minus) / (h * h)
+        shape = t.shape + (3,)
+        return q.reshape(shape), qd.reshape(shape), qdd.reshape(shape)
+
+
+class WaypointTrajectory(Trajectory):
+    """A smooth path through waypoints: a cubic spline with zero end velocities
+    (C2 inside), held at the last waypoint after its time."""
+
+    def __init__(self, times, poses, *, name: str = "waypoints"):
+        from scipy.interpolate import CubicSpline
+
+        times = np.asarray(times, float)
+        poses = np.asarray(poses, float)
+        if times.ndim != 1 or len(times) < 2:
+            raise TrajectoryError(f"waypoints: need at least 2 times, got {times.tolist()}")
+        if poses.shape != (len(times), 3):
+            raise TrajectoryError(f"waypoints: poses must be {len(times)} rows of "
+                                  f"(z_m, alpha_rad, beta_rad), got shape {poses.shape}")
+        if not np.all(np.isfinite(times)) or not np.all(np.isfinite(poses)):
+            raise TrajectoryError("waypoints: times and poses must be finite")
+        if np.any(np.diff(times) <= 0):
+            raise TrajectoryError(f"waypoints: times must increase strictly, got {times.tolist()}")
+        self.name = name
+        self.t_start, self.t_end = times[0], times[-1]
+        self._spline = CubicSpline(times, poses, axis=0, bc_type="clamped")
+
+    def evaluate(self, t):
+        t = np.clip(np.asarray(t, dtype=float), self.t_start, self.t_end)
+        return self._spline(t), self._spline(t, 1), self._spline(t, 2)
+
+
+def load_waypoints(path: str | Path) -> WaypointTrajectory:
+    """YAML: ``waypoints: [{t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}, ...]``."""
+    import yaml
+
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as err:
+        raise TrajectoryError(f"{path}: cannot be read ({err.strerror})") from None
+    except yaml.YAMLError as err:
+        raise TrajectoryError(f"{path}: not valid YAML ({err})") from None
+    rows = doc.get("waypoints") if isinstance(doc, dict) else None
+    if not isinstance(rows, list) or not rows:
+        raise TrajectoryError(f"{path}: field 'waypoints' must be a list of "
+                              "{t_s, z_m, alpha_rad, beta_rad} entries")
+    keys = ("t_s", "z_m", "alpha_rad", "beta_rad")
+    table = []
+    for k, row in enumerate(rows):
+        if not isinstance(row, dict) or set(row) != set(keys):
+            raise TrajectoryError(f"{path}: field 'waypoints[{k}]' = {row!r}: must have "
+                                  f"exactly the keys {list(keys)}")
+        try:
+            table.append([float(row[key]) for key in keys])
+        except (TypeError, ValueError):
+            raise TrajectoryError(f"{path}: field 'waypoints[{k}]' = {row!r}: values must be "
+                                  "numbers") from None
+    table = np.array(table)
+    return WaypointTrajectory(table[:, 0], table[:, 1:], name=path.stem)
