@@ -204,6 +204,10 @@ class CCPMGains:
     kiv_per_s2: float = 40.0
     # Anti-windup clamp on each component of the integral of E_r [m s].
     integral_limit_m_s: float = 0.005
+    # Nearest-point search window around the current time [s]: well inside
+    # trajectory 2's 1.67 s period, so the search stays on the current turn
+    # of its helical link-space path.
+    contour_window_s: float = 0.5
 
 
 @dc.dataclass

@@ -171,6 +171,8 @@ def _checks(s: Scenario):
     yield "controller.ccpm.kiv_per_s2", c.ccpm.kiv_per_s2, non(c.ccpm.kiv_per_s2), nonneg
     yield ("controller.ccpm.integral_limit_m_s", c.ccpm.integral_limit_m_s,
            pos(c.ccpm.integral_limit_m_s), positive)
+    yield ("controller.ccpm.contour_window_s", c.ccpm.contour_window_s,
+           pos(c.ccpm.contour_window_s), positive)
     sim = s.simulation
     yield "simulation.time_step_s", sim.time_step_s, \
         pos(sim.time_step_s) and sim.time_step_s <= 0.01, "must be > 0 and <= 0.01 s"

@@ -63,6 +63,7 @@ controller:
     kv_per_s: 20.0
     kiv_per_s2: 40.0
     integral_limit_m_s: 0.005
+    contour_window_s: 0.5
 simulation:
   time_step_s: 0.001
   duration_s: 10.0

@@ -1,0 +1,146 @@
+"""Closed-loop simulation of one controller on one trajectory: returns logs."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from diagrams.variants import build_controller, controller_name
+from plant.kinematics import forward_kinematics, inverse_kinematics, workspace_margins
+from plant.multibody import set_platform_state
+from plant.parameters import Scenario
+from systems.contour import contour_errors
+from systems.trajectories import PaperTrajectory, Trajectory, TrajectoryError
+
+__all__ = ["LOG_COLUMNS", "RunLog", "simulate", "resolve_trajectory", "check_trajectory"]
+
+LOG_COLUMNS = (
+    "t_s", "z_ref_m", "alpha_ref_rad", "beta_ref_rad", "z_m", "alpha_rad", "beta_rad",
+    "l1_ref_m", "l2_ref_m", "l3_ref_m", "l1_m", "l2_m", "l3_m",
+    "l1_meas_m", "l2_meas_m", "l3_meas_m", "u1_V", "u2_V", "u3_V",
+    "f1_ref_N", "f2_ref_N", "f3_ref_N", "f1_N", "f2_N", "f3_N", "er1_m", "er2_m", "er3_m",
+)
+
+
+@dc.dataclass
+class RunLog:
+    """One run: a table with :data:`LOG_COLUMNS`, one row every controller sample."""
+
+    controller: str
+    trajectory: str
+    scenario: str
+    duration_s: float
+    data: np.ndarray
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[:, LOG_COLUMNS.index(name)]
+
+    def columns(self, *names: str) -> np.ndarray:
+        return self.data[:, [LOG_COLUMNS.index(n) for n in names]]
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.column("t_s")
+
+
+def resolve_trajectory(trajectory) -> Trajectory:
+    """A :class:`Trajectory`, or the paper's number ``1``/``2``."""
+    if isinstance(trajectory, Trajectory):
+        return trajectory
+    if str(trajectory) in ("1", "2"):
+        return PaperTrajectory(int(trajectory))
+    raise TrajectoryError(f"trajectory = {trajectory!r}: must be 1, 2 or a Trajectory")
+
+
+def check_trajectory(trajectory: Trajectory, scenario: Scenario, duration: float,
+                     samples_per_second: int = 200) -> None:
+    """Sample the whole desired path against the stroke limits, forward
+    kinematics and the distance from singularity; raise naming the first
+    violation (cylinder, time, length or margin)."""
+    geometry = scenario.rig.geometry
+    t = np.linspace(0.0, duration, int(duration * samples_per_second) + 1)
+    q, _, _ = trajectory.evaluate(t)
+    if not np.all(np.isfinite(q)):
+        k = int(np.argmax(~np.all(np.isfinite(q), axis=-1)))
+        raise TrajectoryError(f"trajectory '{trajectory.name}': non-finite pose at t = {t[k]:.3f} s")
+    m = workspace_margins(q, geometry)
+    for key, bound in (("stroke_low", geometry.min_length_m), ("stroke_high", geometry.max_length_m)):
+        bad = m[key] < 0.0
+        if np.any(bad):
+            k, i = np.argwhere(bad)[0]
+            raise TrajectoryError(
+                f"trajectory '{trajectory.name}': cylinder {i + 1} length {m['lengths'][k, i]:.4f} m "
+                f"at t = {t[k]:.3f} s is outside the stroke [{geometry.min_length_m}, "
+                f"{geometry.max_length_m}] m (limit {bound} m)")
+    det = np.abs(m["det_jacobian"])
+    if np.any(det < geometry.min_abs_det_jacobian):
+        k = int(np.argmax(det < geometry.min_abs_det_jacobian))
+        raise TrajectoryError(
+            f"trajectory '{trajectory.name}': |det J| = {det[k]:.4f} at t = {t[k]:.3f} s is below "
+            f"the singularity margin rig.geometry.min_abs_det_jacobian = "
+            f"{geometry.min_abs_det_jacobian}")
+    # Forward kinematics must follow the path continuously (checked coarsely).
+    q_prev = q[0]
+    for k in range(0, len(t), max(1, samples_per_second // 20)):
+        q_fk = forward_kinematics(m["lengths"][k], geometry, q_guess=q_prev)
+        if np.max(np.abs(q_fk - q[k])) > 1e-6:
+            raise TrajectoryError(f"trajectory '{trajectory.name}': forward kinematics at "
+                                  f"t = {t[k]:.3f} s jumps to another assembly mode")
+        q_prev = q_fk
+
+
+def simulate(controller: str, trajectory, scenario: Scenario, duration: float | None = None, *,
+             time_step: float | None = None) -> RunLog:
+    """Run ``controller`` (``velocity``, ``velocity_force``, ``ccpm``,
+    ``ccpm_force`` or ``a``-``d``) on ``trajectory`` (1, 2 or a
+    :class:`Trajectory`) for ``duration`` [s] (default the scenario's). The
+    platform starts at rest at the trajectory's first pose; the actuators
+    start balanced for the first command."""
+    name = controller_name(controller)
+    traj = resolve_trajectory(trajectory)
+    duration = scenario.simulation.duration_s if duration is None else float(duration)
+    if not (np.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration = {duration!r}: must be a finite number of seconds > 0")
+    check_trajectory(traj, scenario, duration)
+    loop = build_controller(name, traj, scenario, time_step=time_step)
+    diagram = loop.diagram
+    context = diagram.CreateDefaultContext()
+    model = loop.rig.model
+    plant_context = model.plant.GetMyContextFromRoot(context)
+    q0 = traj.evaluate(0.0)[0]
+    set_platform_state(model, plant_context, q0)
+    lengths0 = inverse_kinematics(q0, scenario.rig.geometry)
+    loop.rig.sensors.set_initial_reading(loop.rig.sensors.GetMyMutableContextFromRoot(context),
+                                         lengths0)
+    command = loop.valve_law.set_initial_command(loop.valve_law.GetMyMutableContextFromRoot(context))
+    loop.rig.actuator.set_steady_state(loop.rig.actuator.GetMyMutableContextFromRoot(context),
+                                       command, np.concatenate([lengths0, np.zeros(3)]))
+    simulator = Simulator(diagram, context)
+    simulator.Initialize()
+    simulator.AdvanceTo(duration)
+
+    period = scenario.controller.sample_period_s
+    n_rows = int(round(duration / period)) + 1
+    blocks = []
+    for signal in ("desired_motion", "platform_state", "desired_lengths", "piston_state",
+                   "measured_lengths", "valve_command", "computed_force", "actuator_force"):
+        log = loop.logs[signal].FindLog(context)
+        times, values = log.sample_times(), log.data().T
+        blocks.append((times, values))
+    times = blocks[0][0]
+    # Keep one row per sample time (a sink may record t = 0 twice).
+    _, keep = np.unique(np.round(times / period).astype(int), return_index=True)
+    rows = []
+    for t_k, values in blocks:
+        _, idx = np.unique(np.round(t_k / period).astype(int), return_index=True)
+        rows.append(values[idx][:n_rows])
+    t = times[keep][:n_rows]
+    motion, platform, l_ref, piston, l_meas, u, f_ref, f = rows
+    lengths = piston[:, :3]
+    er = contour_errors(traj, scenario.rig.geometry, t, lengths,
+                        scenario.controller.ccpm.contour_window_s)
+    data = np.column_stack([t, motion[:, :3], platform[:, :3], l_ref, lengths, l_meas, u,
+                            f_ref, f, er])
+    return RunLog(name, traj.name, scenario.name, duration, data)

@@ -1,0 +1,164 @@
+"""One builder per control system of the paper's Fig. 9.
+
+(a) ``velocity``: velocity control (eqs. 25, 27 with ``u_1 = 0``);
+(b) ``velocity_force``: with computed force (eq. 24);
+(c) ``ccpm``: with cross-coupled pre-compensation (eq. 29);
+(d) ``ccpm_force``: CCPM and computed force.
+
+Each block is added by name so the drawn diagram reads like the figure.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
+
+from plant.dynamics import RigDynamicsModel
+from plant.parameters import Scenario
+from systems.ccpm import CCPM
+from systems.contour import ContourError
+from systems.inverse_dynamics import InverseDynamics
+from systems.inverse_kinematics import InverseKinematics
+from systems.trajectories import Trajectory
+from systems.trajectory_source import TrajectorySource
+from systems.valve_law import ValveLaw
+
+from .rig import RigBlocks, add_rig
+
+__all__ = [
+    "CONTROLLERS",
+    "ALIASES",
+    "controller_name",
+    "ClosedLoop",
+    "build_velocity",
+    "build_velocity_force",
+    "build_ccpm",
+    "build_ccpm_force",
+    "build_controller",
+]
+
+CONTROLLERS = ("velocity", "velocity_force", "ccpm", "ccpm_force")
+ALIASES = {"a": "velocity", "b": "velocity_force", "c": "ccpm", "d": "ccpm_force"}
+LOG_SIGNALS = ("desired_motion", "platform_state", "desired_lengths", "piston_state",
+               "measured_lengths", "valve_command", "computed_force", "actuator_force")
+
+
+def controller_name(name: str) -> str:
+    """Canonical controller name from a name or an alias ``a``-``d``."""
+    key = ALIASES.get(str(name).lower(), str(name).lower())
+    if key not in CONTROLLERS:
+        raise ValueError(f"controller = {name!r}: must be one of {list(CONTROLLERS)} "
+                         f"or an alias {sorted(ALIASES)}")
+    return key
+
+
+@dc.dataclass
+class ClosedLoop:
+    """A built closed loop and handles to its blocks and logs."""
+
+    name: str
+    diagram: Diagram
+    rig: RigBlocks
+    source: TrajectorySource
+    valve_law: ValveLaw
+    logs: dict
+    inverse_dynamics: InverseDynamics | None = None
+    contour_error: ContourError | None = None
+    ccpm: CCPM | None = None
+
+
+def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,
+           with_ccpm: bool, time_step: float | None = None) -> ClosedLoop:
+    c = scenario.controller
+    period = c.sample_period_s
+    builder = DiagramBuilder()
+    rig = add_rig(builder, scenario, time_step=time_step)
+    source = builder.AddNamedSystem("trajectory_source", TrajectorySource(trajectory))
+    ik = builder.AddNamedSystem("inverse_kinematics", InverseKinematics(scenario.rig.geometry))
+    builder.Connect(source.get_output_port_desired_motion(), ik.get_input_port_desired_motion())
+    k1 = np.asarray(c.k1_V_per_mm_s) * 1e3  # V/(mm/s) -> V/(m/s)
+    law = builder.AddNamedSystem("valve_law", ValveLaw(k1, c.k2_V_per_N, c.kp_per_s, period,
+                                                      with_force=with_force))
+    builder.Connect(ik.get_output_port_desired_lengths(), law.get_input_port_desired_lengths())
+    builder.Connect(rig.sensors.get_output_port_measured_lengths(),
+                    law.get_input_port_measured_lengths())
+    builder.Connect(law.get_output_port_valve_command(),
+                    rig.actuator.get_input_port_valve_command())
+    outputs = {"desired_motion": source.get_output_port_desired_motion(),
+               "platform_state": rig.platform_state.get_output_port(),
+               "desired_lengths": ik.get_output_port_desired_lengths(),
+               "piston_state": rig.piston_state.get_output_port(),
+               "measured_lengths": rig.sensors.get_output_port_measured_lengths(),
+               "valve_command": law.get_output_port_valve_command(),
+               "actuator_force": rig.actuator.get_output_port_actuator_force()}
+
+    inverse_dynamics = None
+    if with_force:
+        model = RigDynamicsModel.from_rig(scenario.rig, c.mass_estimate_factor)
+        inverse_dynamics = builder.AddNamedSystem("inverse_dynamics", InverseDynamics(model))
+        builder.Connect(source.get_output_port_desired_motion(),
+                        inverse_dynamics.get_input_port_desired_motion())
+        builder.Connect(inverse_dynamics.get_output_port_computed_force(),
+                        law.get_input_port_computed_force())
+        outputs["computed_force"] = inverse_dynamics.get_output_port_computed_force()
+    else:
+        zero = builder.AddNamedSystem("no_computed_force", ConstantVectorSource(np.zeros(3)))
+        outputs["computed_force"] = zero.get_output_port()
+
+    contour = ccpm = None
+    if with_ccpm:
+        contour = builder.AddNamedSystem("contour_error", ContourError(
+            trajectory, scenario.rig.geometry, window=c.ccpm.contour_window_s, period=period))
+        builder.Connect(rig.sensors.get_output_port_measured_lengths(),
+                        contour.get_input_port_measured_lengths())
+        ccpm = builder.AddNamedSystem("ccpm", CCPM(c.ccpm.kv_per_s, c.ccpm.kiv_per_s2,
+                                                   c.ccpm.integral_limit_m_s, period))
+        builder.Connect(ik.get_output_port_desired_length_rates(),
+                        ccpm.get_input_port_desired_length_rates())
+        builder.Connect(contour.get_output_port_contour_error(), ccpm.get_input_port_contour_error())
+        builder.Connect(ccpm.get_output_port_velocity_command(),
+                        law.get_input_port_velocity_command())
+    else:
+        builder.Connect(ik.get_output_port_desired_length_rates(),
+                        law.get_input_port_velocity_command())
+
+    logs = {}
+    for signal in LOG_SIGNALS:
+        port = outputs[signal]
+        sink = builder.AddNamedSystem(f"log_{signal}", VectorLogSink(port.size(), period))
+        builder.Connect(port, sink.get_input_port())
+        logs[signal] = sink
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return ClosedLoop(name, diagram, rig, source, law, logs, inverse_dynamics, contour, ccpm)
+
+
+def build_velocity(trajectory: Trajectory, scenario: Scenario, **kw) -> ClosedLoop:
+    """(a) velocity control."""
+    return _build("velocity", trajectory, scenario, with_force=False, with_ccpm=False, **kw)
+
+
+def build_velocity_force(trajectory: Trajectory, scenario: Scenario, **kw) -> ClosedLoop:
+    """(b) velocity control with computed force."""
+    return _build("velocity_force", trajectory, scenario, with_force=True, with_ccpm=False, **kw)
+
+
+def build_ccpm(trajectory: Trajectory, scenario: Scenario, **kw) -> ClosedLoop:
+    """(c) velocity control with cross-coupled pre-compensation."""
+    return _build("ccpm", trajectory, scenario, with_force=False, with_ccpm=True, **kw)
+
+
+def build_ccpm_force(trajectory: Trajectory, scenario: Scenario, **kw) -> ClosedLoop:
+    """(d) velocity control with CCPM and computed force."""
+    return _build("ccpm_force", trajectory, scenario, with_force=True, with_ccpm=True, **kw)
+
+
+_BUILDERS = {"velocity": build_velocity, "velocity_force": build_velocity_force,
+             "ccpm": build_ccpm, "ccpm_force": build_ccpm_force}
+
+
+def build_controller(name: str, trajectory: Trajectory, scenario: Scenario, **kw) -> ClosedLoop:
+    return _BUILDERS[controller_name(name)](trajectory, scenario, **kw)

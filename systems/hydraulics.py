@@ -1,0 +1,228 @@
+"""The valve-controlled cylinders as a plant (NOTES section 4).
+
+Plain functions hold each equation; :class:`HydraulicActuator` wraps them.
+
+Command path (both fidelities): valve command ``u`` [V] -> saturation at
+``+-command_limit_V`` -> spool, first order with the valve bandwidth
+(``tau = 1 / (2 pi f_b)``), exact discretisation -> dead zone (spool overlap:
+no flow for ``|x_v| < dead_zone_V``, continuous beyond) -> flow.
+
+- ``steady`` (eqs. 20-23 read as a plant): ``F = (x_v - k1 x_p_dot) / k2``.
+- ``compressible`` (Merritt, Hydraulic Control Systems, 1967, ch. 5): load
+  flow ``Q_L = K_x x_v - K_p P_L`` (eq. 20 with ``K_x = k_iv K_v``),
+  ``(V_e / beta_e) dP_L/dt = Q_L - A_p x_p_dot - C_l P_L`` with the effective
+  volume ``V_e = V_1 V_2 / (V_1 + V_2)`` of the two chambers (``V_t / 4`` at
+  mid-stroke), each chamber its stroke-dependent volume plus hose, and
+  ``|P_L| <= P_s``. ``K_x, K_p + C_l`` follow from ``k1, k2`` (eq. 23), so
+  the steady limit of this model is exactly the ``steady`` law. With
+  ``x_v``, ``x_p_dot`` and ``V_e`` held over a plant step the pressure ODE is
+  linear and is advanced exactly, stable at any step.
+
+Both add seal friction ``-(F_c tanh(v / v_s) + b v)``. The end stops at the
+stroke limits are the prismatic joint limits of the plant (SAP constraints).
+
+.. pydrake_system::
+
+    name: HydraulicActuator
+    input_ports:
+    - valve_command
+    - piston_state
+    output_ports:
+    - actuator_force
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from plant.parameters import Cylinder, Friction, Geometry, Valve
+
+__all__ = [
+    "ActuatorConstants",
+    "actuator_constants",
+    "saturate",
+    "dead_zone",
+    "spool_step",
+    "steady_force",
+    "pressure_step",
+    "steady_pressure",
+    "friction_force",
+    "HydraulicActuator",
+]
+
+MM = 1e-3
+
+
+@dc.dataclass
+class ActuatorConstants:
+    """Per-cylinder constants in SI, derived once from the parameters."""
+
+    k1: np.ndarray            # [V s/m]   eq. 23
+    k2: np.ndarray            # [V/N]     eq. 23
+    command_limit: float      # [V]
+    dead_zone: float          # [V]
+    spool_tau: float          # [s]
+    area: float               # [m^2]
+    flow_gain: np.ndarray     # K_x = k_iv K_v [m^3/(s V)]
+    pressure_coeff: np.ndarray  # K_p [m^3/(s Pa)]
+    leakage: np.ndarray       # C_l [m^3/(s Pa)]
+    bulk_modulus: float       # [Pa]
+    hose_volume: float        # [m^3]
+    supply_pressure: float    # [Pa]
+    stroke: float             # [m]
+    min_length: float         # [m]
+    coulomb: float            # [N]
+    viscous: float            # [N s/m]
+    stiction_speed: float     # [m/s]
+    model: str
+
+
+def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
+                       geometry: Geometry) -> ActuatorConstants:
+    k1 = np.asarray(valve.k1_V_per_mm_s, float) / MM
+    k2 = np.asarray(valve.k2_V_per_N, float)
+    area = math.pi * cylinder.bore_m**2 / 4.0
+    flow_gain = area / k1                    # k1 = A_p / (k_iv K_v)
+    total = k2 * area * flow_gain            # k2 = (C_l + K_p) / (k_iv K_v A_p)
+    return ActuatorConstants(
+        k1=k1, k2=k2, command_limit=valve.command_limit_V, dead_zone=valve.dead_zone_V,
+        spool_tau=1.0 / (2.0 * math.pi * valve.bandwidth_hz), area=area, flow_gain=flow_gain,
+        pressure_coeff=(1.0 - cylinder.leakage_share) * total,
+        leakage=cylinder.leakage_share * total, bulk_modulus=cylinder.bulk_modulus_Pa,
+        hose_volume=cylinder.hose_volume_m3, supply_pressure=cylinder.supply_pressure_Pa,
+        stroke=geometry.max_length_m - geometry.min_length_m, min_length=geometry.min_length_m,
+        coulomb=friction.coulomb_N, viscous=friction.viscous_N_s_per_m,
+        stiction_speed=friction.stiction_speed_m_per_s, model=cylinder.model)
+
+
+def saturate(command, limit: float):
+    """Valve command range ``[-limit, limit]`` [V]."""
+    return np.clip(command, -limit, limit)
+
+
+def dead_zone(spool, width: float):
+    """Overlapped spool: ``sign(x) max(|x| - width, 0)``."""
+    if width <= 0.0:
+        return spool
+    return np.sign(spool) * np.maximum(np.abs(spool) - width, 0.0)
+
+
+def spool_step(spool, command, tau: float, dt: float):
+    """Exact step of ``tau x_dot = u - x`` with ``u`` held over ``dt``."""
+    decay = math.exp(-dt / tau)
+    return command + (spool - command) * decay
+
+
+def steady_force(spool, velocity, k1, k2):
+    """eq. 23 inverted: ``F_L = (u_v - k1 x_p_dot) / k2`` [N]."""
+    return (spool - k1 * velocity) / k2
+
+
+def effective_volume(lengths, c: ActuatorConstants):
+    """``V_1 V_2 / (V_1 + V_2)`` [m^3] of an equal-area cylinder at ``lengths``."""
+    x = np.clip(np.asarray(lengths) - c.min_length, 0.0, c.stroke)
+    v1 = c.hose_volume + c.area * x
+    v2 = c.hose_volume + c.area * (c.stroke - x)
+    return v1 * v2 / (v1 + v2)
+
+
+def steady_pressure(spool, velocity, c: ActuatorConstants):
+    """Load pressure [Pa] where flow balances: ``(K_x x_v - A v) / (K_p + C_l)``."""
+    return (c.flow_gain * spool - c.area * velocity) / (c.pressure_coeff + c.leakage)
+
+
+def pressure_step(pressure, spool, velocity, lengths, c: ActuatorConstants, dt: float):
+    """Exact step of the load-pressure ODE with inputs held over ``dt``,
+    then the supply limit ``|P_L| <= P_s``."""
+    rate = c.bulk_modulus * (c.pressure_coeff + c.leakage) / effective_volume(lengths, c)
+    target = steady_pressure(spool, velocity, c)
+    new = target + (pressure - target) * np.exp(-rate * dt)
+    return np.clip(new, -c.supply_pressure, c.supply_pressure)
+
+
+def friction_force(velocity, c: ActuatorConstants):
+    """Seal friction on the piston [N], opposing ``velocity``."""
+    if c.coulomb == 0.0 and c.viscous == 0.0:
+        return np.zeros_like(velocity)
+    return -(c.coulomb * np.tanh(velocity / c.stiction_speed) + c.viscous * velocity)
+
+
+class HydraulicActuator(LeafSystem):
+    """Valve command [V] and piston motion to cylinder force [N] for the plant.
+
+    Input ports: ``valve_command`` (3) [V]; ``piston_state`` (6): cylinder
+    lengths [m] then rates [m/s]. Output: ``actuator_force`` (3) [N], along
+    each leg, extending positive. Discrete state, updated every plant step
+    ``dt``: spool positions (3) [V] and, for ``compressible``, load
+    pressures (3) [Pa].
+    """
+
+    def __init__(self, constants: ActuatorConstants, dt: float):
+        super().__init__()
+        self._c = constants
+        self._dt = dt
+        self._compressible = constants.model == "compressible"
+        self._valve_command = self.DeclareVectorInputPort("valve_command", 3)
+        self._piston_state = self.DeclareVectorInputPort("piston_state", 6)
+        size = 6 if self._compressible else 3
+        self._state = self.DeclareDiscreteState(size)
+        self.DeclarePeriodicDiscreteUpdateEvent(dt, 0.0, self._update)
+        self._force = self.DeclareVectorOutputPort(
+            "actuator_force", BasicVector(3), self._calc_force,
+            prerequisites_of_calc={self.xd_ticket(), self._piston_state.ticket()})
+
+    @property
+    def constants(self) -> ActuatorConstants:
+        return self._c
+
+    def get_input_port_valve_command(self):
+        return self._valve_command
+
+    def get_input_port_piston_state(self):
+        return self._piston_state
+
+    def get_output_port_actuator_force(self):
+        return self._force
+
+    def spool_and_pressure(self, context):
+        x = context.get_discrete_state(self._state).get_value()
+        return x[:3], (x[3:] if self._compressible else None)
+
+    def _update(self, context, discrete_state):
+        c = self._c
+        x = context.get_discrete_state(self._state).get_value()
+        command = saturate(self._valve_command.Eval(context), c.command_limit)
+        new = np.empty_like(x)
+        new[:3] = spool_step(x[:3], command, c.spool_tau, self._dt)
+        if self._compressible:
+            piston = self._piston_state.Eval(context)
+            new[3:] = pressure_step(x[3:], dead_zone(x[:3], c.dead_zone), piston[3:], piston[:3],
+                                    c, self._dt)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(new)
+
+    def _calc_force(self, context, output):
+        c = self._c
+        x = context.get_discrete_state(self._state).get_value()
+        velocity = self._piston_state.Eval(context)[3:]
+        if self._compressible:
+            force = c.area * x[3:]
+        else:
+            force = steady_force(dead_zone(x[:3], c.dead_zone), velocity, c.k1, c.k2)
+        output.SetFromVector(force + friction_force(velocity, c))
+
+    def set_steady_state(self, context, command, piston_state) -> None:
+        """Spool at the saturated ``command`` and pressures balanced for the
+        piston motion: no start-up transient."""
+        c = self._c
+        spool = saturate(np.asarray(command, float), c.command_limit)
+        x = spool
+        if self._compressible:
+            pressure = np.clip(steady_pressure(dead_zone(spool, c.dead_zone),
+                                               np.asarray(piston_state)[3:], c),
+                               -c.supply_pressure, c.supply_pressure)
+            x = np.concatenate([spool, pressure])
+        context.SetDiscreteState(self._state, x)

@@ -1,0 +1,72 @@
+"""Stroke potentiometers: sampled with a zero-order hold, optional A/D
+quantisation and seeded noise.
+
+.. pydrake_system::
+
+    name: StrokeSensors
+    input_ports:
+    - piston_state
+    output_ports:
+    - measured_lengths
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from plant.parameters import Sensors
+
+__all__ = ["measure", "StrokeSensors"]
+
+
+def measure(lengths, sample_index: int, sensors: Sensors) -> np.ndarray:
+    """One reading [m]: noise drawn from ``(seed, sample_index)`` so a run is
+    reproducible and no random state hides in the system, then quantised."""
+    reading = np.array(lengths, dtype=float)
+    if sensors.noise_std_m > 0.0:
+        rng = np.random.default_rng([sensors.seed, sample_index])
+        reading = reading + rng.normal(0.0, sensors.noise_std_m, 3)
+    if sensors.quantization_m > 0.0:
+        reading = np.round(reading / sensors.quantization_m) * sensors.quantization_m
+    return reading
+
+
+class StrokeSensors(LeafSystem):
+    """Cylinder lengths as the rig computer reads them.
+
+    Input ``piston_state`` (6): lengths [m] then rates [m/s]. Output
+    ``measured_lengths`` (3) [m], held between samples. The sample is taken
+    ``lead`` seconds before each multiple of the period (the A/D conversion
+    finishing one plant step ahead of the controller's tick), so a controller
+    updating on the period reads a fresh sample, not the previous one.
+    """
+
+    def __init__(self, sensors: Sensors, *, lead: float = 0.0):
+        super().__init__()
+        self._sensors = sensors
+        self._period = sensors.sample_period_s
+        self._lead = lead
+        self._piston_state = self.DeclareVectorInputPort("piston_state", 6)
+        self._reading = self.DeclareDiscreteState(3)
+        self._count = self.DeclareDiscreteState(1)
+        offset = (self._period - lead) % self._period
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, offset, self._sample)
+        self._measured = self.DeclareStateOutputPort("measured_lengths", self._reading)
+
+    def get_input_port_piston_state(self):
+        return self._piston_state
+
+    def get_output_port_measured_lengths(self):
+        return self._measured
+
+    def _sample(self, context, discrete_state):
+        index = int(context.get_discrete_state(self._count).GetAtIndex(0)) + 1
+        reading = measure(self._piston_state.Eval(context)[:3], index, self._sensors)
+        discrete_state.get_mutable_vector(self._reading).SetFromVector(reading)
+        discrete_state.get_mutable_vector(self._count).SetAtIndex(0, index)
+
+    def set_initial_reading(self, context, lengths) -> None:
+        """The reading held before the first sample (sample index 0)."""
+        context.SetDiscreteState(self._reading, measure(lengths, 0, self._sensors))
+        context.SetDiscreteState(self._count, [0.0])
