@@ -1,28 +1,93 @@
-"""The ``hpm`` command line: a thin layer over :mod:`analysis`."""
+"""The ``hpm`` command line: a thin layer over :mod:`analysis`.
+
+Every input is checked before any simulation starts; a bad one ends the
+command with exit status 2 and one line naming the field, the value and what
+is allowed.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
+from pathlib import Path
 
-from plant.scenario import ScenarioError
 from plant.kinematics import KinematicsError
+from plant.scenario import ScenarioError, load_scenario
 from systems.trajectories import TrajectoryError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "UsageError"]
 
 
 class UsageError(ValueError):
     """A command-line argument that cannot be used."""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hpm", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
 
-    p = sub.add_parser("workspace", help="desired strokes, margins and holding forces of the "
-                                          "paper's trajectories")
-    p.add_argument("--scenario", default=None, help="scenario YAML (default scenarios/paper.yaml)")
+
+def _duration(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--duration = {text!r}: must be a number of seconds")
+    if not (math.isfinite(value) and 0 < value <= 3600):
+        raise argparse.ArgumentTypeError(f"--duration = {text!r}: must be in (0, 3600] s")
+    return value
+
+
+def _controller(text: str) -> str:
+    from diagrams.variants import controller_name
+
+    try:
+        return controller_name(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err))
+
+
+def _trajectory(text: str) -> str:
+    if text in ("1", "2"):
+        return text
+    if text.endswith((".yaml", ".yml")):
+        return text
+    raise argparse.ArgumentTypeError(
+        f"--trajectory = {text!r}: must be 1, 2 or a waypoint file *.yaml")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="hpm", description="Hydraulic parallel manipulator on Drake.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def scenario_arg(p):
+        p.add_argument("--scenario", default=None,
+                       help="scenario YAML or a name in scenarios/ (default: paper)")
+
+    p = sub.add_parser("simulate", help="one closed-loop run: log.csv, metrics.json, tracking.png")
+    p.add_argument("--controller", required=True, type=_controller,
+                   help="velocity, velocity_force, ccpm, ccpm_force (or a-d)")
+    p.add_argument("--trajectory", required=True, type=_trajectory,
+                   help="1, 2, or a waypoint YAML file")
+    scenario_arg(p)
+    p.add_argument("--duration", type=_duration, default=None, help="seconds (default: scenario's)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(run=_cmd_simulate)
+
+    p = sub.add_parser("diagram", help="render a controller variant's Diagram")
+    p.add_argument("--controller", required=True, type=_controller)
+    scenario_arg(p)
+    p.add_argument("--out", required=True, help="FILE.svg, FILE.png or FILE.pdf")
+    p.set_defaults(run=_cmd_diagram)
+
+    p = sub.add_parser("calibrate", help="the paper's valve calibration on the simulated rig")
+    scenario_arg(p)
+    p.add_argument("--out", default=None, help="optional JSON file for the fitted constants")
+    p.set_defaults(run=_cmd_calibrate)
+
+    p = sub.add_parser("workspace", help="desired strokes, margins and holding forces")
+    scenario_arg(p)
     p.add_argument("--out", default="results", help="output folder")
     p.set_defaults(run=_cmd_workspace)
 
@@ -34,11 +99,67 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _load_trajectory(text: str):
+    from systems.trajectories import PaperTrajectory, load_waypoints
+
+    if text in ("1", "2"):
+        return PaperTrajectory(int(text))
+    if not Path(text).exists():
+        raise TrajectoryError(f"--trajectory = {text!r}: no such file")
+    return load_waypoints(text)
+
+
+def _cmd_simulate(args) -> int:
+    from analysis.outputs import write_run
+    from analysis.simulate import check_trajectory, simulate
+
+    scenario = load_scenario(args.scenario)
+    trajectory = _load_trajectory(args.trajectory)
+    duration = args.duration or scenario.simulation.duration_s
+    check_trajectory(trajectory, scenario, duration)
+    log = simulate(args.controller, trajectory, scenario, duration)
+    metrics = write_run(log, args.out)
+    iae = ", ".join(f"{v:.2f}" for v in metrics["iae_mm_s"])
+    print(f"{args.controller} on trajectory {trajectory.name} ({scenario.name}, {duration:g} s): "
+          f"IAE [{iae}] mm s, contour IAE {metrics['contour_iae_mm_s']:.2f} mm s -> {args.out}")
+    return 0
+
+
+def _cmd_diagram(args) -> int:
+    from analysis.render import FORMATS, render_diagram
+
+    if Path(args.out).suffix.lstrip(".").lower() not in FORMATS:
+        raise UsageError(f"--out = {args.out!r}: must end in .svg, .png or .pdf")
+    scenario = load_scenario(args.scenario)
+    print(f"wrote {render_diagram(args.controller, scenario, args.out)}")
+    return 0
+
+
+def _cmd_calibrate(args) -> int:
+    from analysis.calibration import run_calibration
+    from analysis.io import atomic_write_text
+    from plant.parameters import Valve
+
+    scenario = load_scenario(args.scenario)
+    result = run_calibration(scenario)
+    paper = Valve()
+    print(f"valve calibration on '{scenario.name}' ({len(result.commands_V)} constant-command runs)")
+    print(result.table(paper.k1_V_per_mm_s, paper.k2_V_per_N))
+    if args.out:
+        atomic_write_text(args.out, json.dumps({
+            "scenario": scenario.name,
+            "k1_V_per_mm_s": result.k1_V_per_mm_s.tolist(),
+            "k2_V_per_N": result.k2_V_per_N.tolist(),
+            "rig_k1_V_per_mm_s": result.true_k1_V_per_mm_s.tolist(),
+            "rig_k2_V_per_N": result.true_k2_V_per_N.tolist(),
+        }, indent=2))
+    return 0
+
+
 def _cmd_workspace(args) -> int:
     from analysis.workspace import write_workspace_report
 
-    path = write_workspace_report(args.scenario, args.out)
-    print(f"wrote {path}")
+    print(f"wrote {write_workspace_report(args.scenario, args.out)}")
     return 0
 
 
@@ -52,11 +173,13 @@ def _cmd_reproduce(args) -> int:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    command = "hpm"
     try:
+        args = parser.parse_args(argv)
+        command = f"hpm {args.command}"
         return args.run(args)
     except (ScenarioError, KinematicsError, TrajectoryError, UsageError) as err:
-        print(f"hpm {args.command}: error: {err}", file=sys.stderr)
+        print(f"{command}: error: {err}", file=sys.stderr)
         return 2
 
 

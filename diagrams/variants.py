@@ -71,7 +71,7 @@ class ClosedLoop:
 
 
 def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,
-           with_ccpm: bool, time_step: float | None = None) -> ClosedLoop:
+           with_ccpm: bool, time_step: float | None = None, with_logs: bool = True) -> ClosedLoop:
     c = scenario.controller
     period = c.sample_period_s
     builder = DiagramBuilder()
@@ -104,7 +104,7 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
         builder.Connect(inverse_dynamics.get_output_port_computed_force(),
                         law.get_input_port_computed_force())
         outputs["computed_force"] = inverse_dynamics.get_output_port_computed_force()
-    else:
+    elif with_logs:
         zero = builder.AddNamedSystem("no_computed_force", ConstantVectorSource(np.zeros(3)))
         outputs["computed_force"] = zero.get_output_port()
 
@@ -126,7 +126,7 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
                         law.get_input_port_velocity_command())
 
     logs = {}
-    for signal in LOG_SIGNALS:
+    for signal in LOG_SIGNALS if with_logs else ():
         port = outputs[signal]
         sink = builder.AddNamedSystem(f"log_{signal}", VectorLogSink(port.size(), period))
         builder.Connect(port, sink.get_input_port())

@@ -142,10 +142,11 @@ class Valve:
 class Cylinder:
     """Hydraulic side of each cylinder (for the ``compressible`` actuator)."""
 
-    # ASSUMPTION: 40 mm bore, equal-area (double-rod) piston, as eqs. 21-22
-    # use a single area A_p. With 10 bar supply it stalls at 1257 N, above
-    # the 213-318 N that +-10 V gives through the steady law.
-    bore_m: float = 0.040
+    # ASSUMPTION: 25 mm bore, equal-area (double-rod) piston, as eqs. 21-22
+    # use a single area A_p. With 10 bar supply it stalls at 491 N, above
+    # the 213-318 N that +-10 V gives at rest through the steady law, so the
+    # supply limit binds only when the load drives the piston against the valve.
+    bore_m: float = 0.025
     # ASSUMPTION: oil with some entrained air and hose compliance [Pa].
     bulk_modulus_Pa: float = 7.0e8
     # ASSUMPTION: 2 m of 8 mm hose plus valve ports per chamber [m^3].

@@ -38,7 +38,7 @@ rig:
     bandwidth_hz: 100.0
     dead_zone_V: 0.0
   cylinder:
-    bore_m: 0.04
+    bore_m: 0.025
     bulk_modulus_Pa: 700000000.0
     hose_volume_m3: 0.00012
     supply_pressure_Pa: 1000000.0

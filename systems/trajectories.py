@@ -58,7 +58,7 @@ class PaperTrajectory(Trajectory):
         if number not in self._TABLE:
             raise TrajectoryError(f"trajectory = {number!r}: the paper has trajectories 1 and 2")
         self.number = number
-        self.name = f"paper_{number}"
+        self.name = str(number)
 
     def evaluate(self, t):
         t = np.asarray(t, dtype=float)

@@ -1,0 +1,129 @@
+"""The paper's valve calibration (Section 5.2, eq. 30) on the simulated rig.
+
+Constant-command runs under load: each run holds a constant valve command on
+each cylinder from rest at the home pose; after the start-up transient the
+stroke sensors give the piston velocity (least-squares slope of the readings)
+and the chamber pressures the force (``A_p P_L``, the actuator's force
+output). Runs with and without the 38.5 kg payload and with differential
+commands make velocity and force vary independently. Per cylinder,
+``u = k1 v + k2 F`` (eqs. 23, 30) is fitted by least squares over all runs.
+The commands are chosen from the controller's current constants (the
+experimenter's prior); the fit does not use them.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
+
+from diagrams.rig import add_rig
+from plant.kinematics import inverse_kinematics
+from plant.multibody import set_platform_state, static_equilibrium_forces
+from plant.parameters import Scenario
+
+__all__ = ["CalibrationResult", "calibration_runs", "run_calibration", "fit_constants"]
+
+HOME = np.array([0.6, 0.0, 0.0])
+
+
+@dc.dataclass
+class CalibrationResult:
+    k1_V_per_mm_s: np.ndarray   # fitted, per cylinder
+    k2_V_per_N: np.ndarray
+    true_k1_V_per_mm_s: np.ndarray
+    true_k2_V_per_N: np.ndarray
+    commands_V: np.ndarray      # (runs, 3)
+    velocities_m_s: np.ndarray  # (runs, 3)
+    forces_N: np.ndarray        # (runs, 3)
+
+    def relative_errors(self) -> tuple[np.ndarray, np.ndarray]:
+        return (self.k1_V_per_mm_s / self.true_k1_V_per_mm_s - 1.0,
+                self.k2_V_per_N / self.true_k2_V_per_N - 1.0)
+
+    def table(self, paper_k1, paper_k2) -> str:
+        e1, e2 = self.relative_errors()
+        lines = ["cylinder | k1 fitted [V/(mm/s)] | k1 rig | k1 paper | k2 fitted [V/N] | k2 rig | "
+                 "k2 paper", "---|---|---|---|---|---|---"]
+        for i in range(3):
+            lines.append(
+                f"{i + 1} | {self.k1_V_per_mm_s[i]:.5f} ({e1[i]:+.2%}) | "
+                f"{self.true_k1_V_per_mm_s[i]:.4f} | {paper_k1[i]:.4f} | "
+                f"{self.k2_V_per_N[i]:.5f} ({e2[i]:+.2%}) | {self.true_k2_V_per_N[i]:.4f} | "
+                f"{paper_k2[i]:.4f}")
+        return "\n".join(lines)
+
+
+def calibration_runs(scenario: Scenario):
+    """(payload mass [kg], target speeds [m/s] per cylinder) of each run."""
+    speeds = (-0.04, -0.02, 0.02, 0.04)
+    runs = []
+    for payload in (scenario.rig.payload.mass_kg, 0.0):
+        for v in speeds:
+            runs.append((payload, np.full(3, v)))
+            for i in range(3):
+                pattern = np.full(3, -0.5 * v)
+                pattern[i] = v
+                runs.append((payload, pattern))
+    return runs
+
+
+def _one_run(scenario: Scenario, command, duration: float, window_start: float):
+    builder = DiagramBuilder()
+    rig = add_rig(builder, scenario)
+    source = builder.AddNamedSystem("valve_command", ConstantVectorSource(command))
+    builder.Connect(source.get_output_port(), rig.actuator.get_input_port_valve_command())
+    period = scenario.rig.sensors.sample_period_s
+    meas = builder.AddSystem(VectorLogSink(3, period))
+    force = builder.AddSystem(VectorLogSink(3, period))
+    builder.Connect(rig.sensors.get_output_port_measured_lengths(), meas.get_input_port())
+    builder.Connect(rig.actuator.get_output_port_actuator_force(), force.get_input_port())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    set_platform_state(rig.model, rig.model.plant.GetMyContextFromRoot(context), HOME)
+    lengths = inverse_kinematics(HOME, scenario.rig.geometry)
+    rig.sensors.set_initial_reading(rig.sensors.GetMyMutableContextFromRoot(context), lengths)
+    simulator = Simulator(diagram, context)
+    simulator.AdvanceTo(duration)
+    m_log, f_log = meas.FindLog(context), force.FindLog(context)
+    t, readings = m_log.sample_times(), m_log.data().T
+    window = t >= window_start
+    slope = np.polyfit(t[window], readings[window], 1)[0]
+    tf, forces = f_log.sample_times(), f_log.data().T
+    return slope, forces[tf >= window_start].mean(axis=0)
+
+
+def fit_constants(commands, velocities, forces):
+    """Least squares ``u_i = k1_i v_i + k2_i F_i`` per cylinder; ``k1`` [V s/m], ``k2`` [V/N]."""
+    k1, k2 = np.empty(3), np.empty(3)
+    for i in range(3):
+        a = np.column_stack([velocities[:, i], forces[:, i]])
+        (k1[i], k2[i]), *_ = np.linalg.lstsq(a, commands[:, i], rcond=None)
+    return k1, k2
+
+
+def run_calibration(scenario: Scenario, *, duration: float = 1.0,
+                    window_start: float = 0.3) -> CalibrationResult:
+    rig = scenario.rig
+    nominal_k1 = np.asarray(scenario.controller.k1_V_per_mm_s) * 1e3
+    nominal_k2 = np.asarray(scenario.controller.k2_V_per_N)
+    commands, velocities, forces = [], [], []
+    holding = {}
+    for payload, speeds in calibration_runs(scenario):
+        loaded = dc.replace(scenario, rig=dc.replace(rig, payload=dc.replace(rig.payload,
+                                                                          mass_kg=payload)))
+        if payload not in holding:
+            builder = DiagramBuilder()
+            holding[payload] = static_equilibrium_forces(add_rig(builder, loaded).model, HOME)
+        command = nominal_k1 * speeds + nominal_k2 * holding[payload]
+        v, f = _one_run(loaded, command, duration, window_start)
+        commands.append(command)
+        velocities.append(v)
+        forces.append(f)
+    commands, velocities, forces = map(np.array, (commands, velocities, forces))
+    k1, k2 = fit_constants(commands, velocities, forces)
+    return CalibrationResult(k1 * 1e-3, k2, np.asarray(rig.valve.k1_V_per_mm_s, float),
+                             np.asarray(rig.valve.k2_V_per_N, float), commands, velocities, forces)

@@ -1,0 +1,67 @@
+"""Files of one run: ``log.csv``, ``metrics.json``, ``tracking.png``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .io import atomic_write_text, save_figure
+from .metrics import run_metrics, tracking_errors
+from .simulate import LOG_COLUMNS, RunLog
+
+__all__ = ["write_log_csv", "read_log_csv", "write_run", "plot_tracking"]
+
+
+def write_log_csv(log: RunLog, path) -> Path:
+    lines = [",".join(LOG_COLUMNS)]
+    lines += [",".join(f"{v:.10g}" for v in row) for row in log.data]
+    return atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def read_log_csv(path) -> tuple[list[str], np.ndarray]:
+    path = Path(path)
+    header = path.read_text().splitlines()[0].split(",")
+    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+def plot_tracking(log: RunLog, path, title: str | None = None) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = log.t
+    ref = log.columns("l1_ref_m", "l2_ref_m", "l3_ref_m") * 1e3
+    act = log.columns("l1_m", "l2_m", "l3_m") * 1e3
+    err = tracking_errors(log) * 1e3
+    fig, axes = plt.subplots(3, 2, figsize=(11, 7.5), sharex=True)
+    for i in range(3):
+        ax = axes[i, 0]
+        ax.plot(t, ref[:, i], "k--", lw=1, label="desired")
+        ax.plot(t, act[:, i], lw=1.2, label="actual")
+        ax.set_ylabel(f"cylinder {i + 1} [mm]")
+        axes[i, 1].plot(t, err[:, i], lw=1)
+        axes[i, 1].set_ylabel(f"error {i + 1} [mm]")
+        axes[i, 1].axhline(0, color="0.6", lw=0.5)
+    axes[0, 0].legend(loc="upper left")
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[-1, 1].set_xlabel("t [s]")
+    fig.suptitle(title or f"{log.controller}, trajectory {log.trajectory}, {log.scenario}")
+    fig.tight_layout()
+    out = save_figure(fig, path, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def write_run(log: RunLog, out_dir) -> dict:
+    """Write the run's three files into ``out_dir``; returns the metrics."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = run_metrics(log)
+    write_log_csv(log, out / "log.csv")
+    plot_tracking(log, out / "tracking.png")
+    # metrics.json last: its presence marks the run complete.
+    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2))
+    return metrics

@@ -1,0 +1,85 @@
+import json
+
+import numpy as np
+import pytest
+
+from analysis.cli import main
+from analysis.outputs import read_log_csv
+from analysis.simulate import LOG_COLUMNS
+from diagrams.variants import CONTROLLERS
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """All four variants on both trajectories, 10 s, from the command line."""
+    root = tmp_path_factory.mktemp("runs")
+    out = {}
+    for controller in CONTROLLERS:
+        for trajectory in ("1", "2"):
+            folder = root / f"{controller}_{trajectory}"
+            assert main(["simulate", "--controller", controller, "--trajectory", trajectory,
+                         "--duration", "10", "--out", str(folder)]) == 0
+            out[controller, trajectory] = folder
+    return out
+
+
+def test_outputs_exist_and_log_has_the_columns(runs):
+    for folder in runs.values():
+        header, data = read_log_csv(folder / "log.csv")
+        assert header == list(LOG_COLUMNS)
+        assert data.shape == (1001, len(LOG_COLUMNS))
+        np.testing.assert_allclose(data[:, 0], np.arange(1001) * 0.01, atol=1e-9)
+        assert (folder / "tracking.png").stat().st_size > 10_000
+
+
+def test_metrics_agree_with_log(runs):
+    for (controller, trajectory), folder in runs.items():
+        metrics = json.loads((folder / "metrics.json").read_text())
+        _, data = read_log_csv(folder / "log.csv")
+        col = {name: data[:, i] for i, name in enumerate(LOG_COLUMNS)}
+        err = np.stack([col[f"l{i}_ref_m"] - col[f"l{i}_m"] for i in (1, 2, 3)], axis=-1)
+        iae = np.abs(err[1:]).sum(axis=0) * 0.01 * 1e3
+        assert metrics["controller"] == controller and metrics["trajectory"] == trajectory
+        assert metrics["scenario"] == "paper" and metrics["duration_s"] == 10.0
+        # The CSV holds 10 significant digits.
+        np.testing.assert_allclose(metrics["iae_mm_s"], iae, rtol=1e-6)
+        np.testing.assert_allclose(metrics["max_abs_error_mm"], np.abs(err).max(axis=0) * 1e3, rtol=1e-6)
+        er = np.stack([col[f"er{i}_m"] for i in (1, 2, 3)], axis=-1)
+        np.testing.assert_allclose(metrics["contour_iae_mm_s"],
+                                   np.linalg.norm(er[1:], axis=1).sum() * 0.01 * 1e3, rtol=1e-6)
+        if "force" not in controller:
+            assert np.all(data[:, LOG_COLUMNS.index("f1_ref_N")] == 0.0)
+
+
+@pytest.mark.parametrize("trajectory", ["1", "2"])
+def test_computed_force_lowers_iae(runs, trajectory):
+    def iae(controller):
+        return np.array(json.loads((runs[controller, trajectory] / "metrics.json").read_text())["iae_mm_s"])
+
+    assert np.all(iae("velocity_force") < iae("velocity"))
+    assert iae("velocity_force").sum() < iae("velocity").sum()
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_diagram_names_every_block(tmp_path, controller):
+    out = tmp_path / f"{controller}.svg"
+    assert main(["diagram", "--controller", controller, "--out", str(out)]) == 0
+    svg = out.read_text()
+    blocks = ["trajectory_source", "inverse_kinematics", "valve_law", "hydraulic_actuator",
+              "plant", "stroke_sensors", "counterbalance"]
+    if "force" in controller:
+        blocks.append("inverse_dynamics")
+    if controller.startswith("ccpm"):
+        blocks += ["contour_error", "ccpm"]
+    for name in blocks:
+        assert f"name={name}" in svg, name
+    if "force" not in controller:
+        assert "inverse_dynamics" not in svg
+    if not controller.startswith("ccpm"):
+        assert "contour_error" not in svg
+
+
+def test_aliases_and_png(tmp_path):
+    out = tmp_path / "b.png"
+    assert main(["diagram", "--controller", "b", "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

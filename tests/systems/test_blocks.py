@@ -1,0 +1,132 @@
+"""Each controller block alone against its equation."""
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+
+from plant.kinematics import inverse_kinematics, length_rates
+from plant.parameters import Geometry, Sensors
+from systems.ccpm import CCPM
+from systems.inverse_kinematics import InverseKinematics
+from systems.sensors import StrokeSensors, measure
+from systems.trajectories import CallableTrajectory, PaperTrajectory, WaypointTrajectory
+from systems.trajectory_source import TrajectorySource
+from systems.valve_law import ValveLaw
+
+
+def _advance(system, context, update_count=1):
+    for _ in range(update_count):
+        values = system.EvalUniquePeriodicDiscreteUpdate(context)
+        for i in range(values.num_groups()):
+            context.SetDiscreteState(i, values.get_vector(i).get_value())
+
+
+@pytest.mark.parametrize("number", [1, 2])
+def test_trajectory_source_is_the_paper_formula(number):
+    source = TrajectorySource(PaperTrajectory(number))
+    context = source.CreateDefaultContext()
+    t = 1.37
+    context.SetTime(t)
+    out = source.get_output_port_desired_motion().Eval(context)
+    if number == 1:
+        q = [0.6 + 0.01 * t, 0.0, np.pi / 18 * np.sin(0.4 * np.pi * t)]
+        qd = [0.01, 0.0, np.pi / 18 * 0.4 * np.pi * np.cos(0.4 * np.pi * t)]
+        qdd = [0.0, 0.0, -np.pi / 18 * (0.4 * np.pi) ** 2 * np.sin(0.4 * np.pi * t)]
+    else:
+        w = 1.2 * np.pi
+        q = [0.65 + 0.005 * t, np.pi / 16 * np.cos(w * t), np.pi / 16 * np.sin(w * t)]
+        qd = [0.005, -np.pi / 16 * w * np.sin(w * t), np.pi / 16 * w * np.cos(w * t)]
+        qdd = [0.0, -np.pi / 16 * w * w * np.cos(w * t), -np.pi / 16 * w * w * np.sin(w * t)]
+    np.testing.assert_allclose(out, np.concatenate([q, qd, qdd]), atol=1e-14)
+
+
+def test_waypoint_spline_passes_waypoints_with_exact_derivatives():
+    times = [0.0, 1.0, 2.5, 4.0]
+    poses = [[0.6, 0, 0], [0.65, 0.05, 0.0], [0.7, 0.0, -0.08], [0.62, 0.0, 0.0]]
+    traj = WaypointTrajectory(times, poses)
+    np.testing.assert_allclose(traj.evaluate(np.array(times))[0], poses, atol=1e-14)
+    np.testing.assert_allclose(traj.evaluate(0.0)[1], 0.0, atol=1e-14)  # starts at rest
+    t = np.linspace(0.1, 3.9, 50)
+    h = 1e-6
+    fd = (traj.evaluate(t + h)[0] - traj.evaluate(t - h)[0]) / (2 * h)
+    np.testing.assert_allclose(traj.evaluate(t)[1], fd, atol=1e-7)
+
+
+def test_callable_trajectory_differentiates_numerically():
+    paper = PaperTrajectory(2)
+    traj = CallableTrajectory(lambda t: paper.evaluate(t)[0])
+    t = np.array([0.3, 2.2])
+    for mine, exact in zip(traj.evaluate(t), paper.evaluate(t)):
+        np.testing.assert_allclose(mine, exact, atol=2e-6)
+
+
+def test_inverse_kinematics_block(geometry):
+    block = InverseKinematics(geometry)
+    context = block.CreateDefaultContext()
+    q, qd = np.array([0.66, 0.1, -0.05]), np.array([0.01, 0.3, -0.2])
+    block.get_input_port_desired_motion().FixValue(context, np.r_[q, qd, 0, 0, 0])
+    np.testing.assert_allclose(block.get_output_port_desired_lengths().Eval(context),
+                               inverse_kinematics(q, geometry), rtol=1e-15)
+    np.testing.assert_allclose(block.get_output_port_desired_length_rates().Eval(context),
+                               length_rates(q, qd, geometry), rtol=1e-15)
+
+
+@pytest.mark.parametrize("with_force", [False, True])
+def test_valve_law_is_eq24_25(with_force):
+    k1 = np.array([20.6, 19.1, 20.2])
+    k2 = np.array([0.047, 0.0314, 0.0314])
+    law = ValveLaw(k1, k2, 20.0, 0.01, with_force=with_force)
+    context = law.CreateDefaultContext()
+    l_d, v, l_m, f = [0.61, 0.62, 0.63], [0.01, -0.02, 0.03], [0.60, 0.625, 0.64], [100, 90, 80]
+    law.get_input_port_desired_lengths().FixValue(context, l_d)
+    law.get_input_port_velocity_command().FixValue(context, v)
+    law.get_input_port_measured_lengths().FixValue(context, l_m)
+    if with_force:
+        law.get_input_port_computed_force().FixValue(context, f)
+    np.testing.assert_allclose(law.get_output_port_valve_command().Eval(context), 0.0)  # held
+    _advance(law, context)
+    hand = k1 * (np.array(v) + 20.0 * (np.array(l_d) - np.array(l_m)))
+    if with_force:
+        hand = hand + k2 * np.array(f)
+    np.testing.assert_allclose(law.get_output_port_valve_command().Eval(context), hand, rtol=1e-14)
+
+
+def test_ccpm_is_eq29_with_clamped_integral():
+    ccpm = CCPM(kv=20.0, kiv=40.0, integral_limit=0.001, period=0.01)
+    context = ccpm.CreateDefaultContext()
+    rates, err = np.array([0.1, -0.1, 0.0]), np.array([0.002, -0.001, 0.05])
+    ccpm.get_input_port_desired_length_rates().FixValue(context, rates)
+    ccpm.get_input_port_contour_error().FixValue(context, err)
+    np.testing.assert_allclose(ccpm.get_output_port_velocity_command().Eval(context), rates + 20 * err)
+    _advance(ccpm, context, 3)
+    integral = np.clip(3 * 0.01 * err, -0.001, 0.001)  # third component clamps
+    assert integral[2] == 0.001
+    np.testing.assert_allclose(ccpm.get_output_port_velocity_command().Eval(context),
+                               rates + 20 * err + 40 * integral, rtol=1e-12)
+
+
+def test_sensors_hold_between_samples_and_sample_ahead_of_tick():
+    sensors = StrokeSensors(Sensors(), lead=0.001)
+    context = sensors.CreateDefaultContext()
+    sensors.set_initial_reading(context, [0.6, 0.6, 0.6])
+    sensors.get_input_port_piston_state().FixValue(context, [0.61, 0.62, 0.63, 0, 0, 0])
+    attrs = sensors.GetUniquePeriodicDiscreteUpdateAttribute()
+    assert attrs.period_sec() == pytest.approx(0.01)
+    assert attrs.offset_sec() == pytest.approx(0.009)
+    np.testing.assert_allclose(sensors.get_output_port_measured_lengths().Eval(context), 0.6)
+    _advance(sensors, context)
+    np.testing.assert_allclose(sensors.get_output_port_measured_lengths().Eval(context),
+                               [0.61, 0.62, 0.63])
+
+
+def test_quantisation_and_seeded_noise():
+    quant = Sensors(quantization_m=0.001)
+    np.testing.assert_allclose(measure([0.6004, 0.6006, 0.59949], 3, quant), [0.600, 0.601, 0.599])
+    noisy = Sensors(noise_std_m=1e-4, seed=7)
+    a = np.array([measure([0.6] * 3, k, noisy) for k in range(4000)])
+    b = np.array([measure([0.6] * 3, k, noisy) for k in range(4000)])
+    np.testing.assert_array_equal(a, b)  # deterministic for a seed
+    assert abs(np.std(a - 0.6) - 1e-4) < 5e-6  # 4000 x 3 samples: 2 % of sigma
+    other = np.array([measure([0.6] * 3, k, dc.replace(noisy, seed=8)) for k in range(10)])
+    assert not np.allclose(other, a[:10])

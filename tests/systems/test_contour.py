@@ -1,0 +1,99 @@
+import numpy as np
+import pytest
+
+from plant.kinematics import inverse_kinematics
+from systems.contour import ContourError, link_space_path, nearest_point
+from systems.trajectories import PaperTrajectory
+
+
+def circle(radius):
+    def curve(s):
+        s = np.asarray(s, float)
+        c, sn, z = np.cos(s), np.sin(s), np.zeros_like(s)
+        return (np.stack([radius * c, radius * sn, z], -1), np.stack([-radius * sn, radius * c, z], -1),
+                np.stack([-radius * c, -radius * sn, z], -1))
+    return curve
+
+
+def helix(radius, pitch):
+    def curve(s):
+        s = np.asarray(s, float)
+        c, sn, z = np.cos(s), np.sin(s), np.zeros_like(s)
+        return (np.stack([radius * c, radius * sn, pitch * s], -1),
+                np.stack([-radius * sn, radius * c, pitch + z], -1),
+                np.stack([-radius * c, -radius * sn, z], -1))
+    return curve
+
+
+def line(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+
+    def curve(s):
+        s = np.asarray(s, float)[..., None]
+        return a + s * b, b + 0 * s, 0 * s + 0 * b
+    return curve
+
+
+@pytest.mark.parametrize("phi, rho, h", [(0.3, 0.08, 0.01), (1.2, 0.12, -0.02), (2.0, 0.1, 0.0)])
+def test_circle_distance(phi, rho, h):
+    radius = 0.1
+    point = np.array([rho * np.cos(phi), rho * np.sin(phi), h])
+    s = nearest_point(circle(radius), point, phi + 0.2, phi - 1.0, phi + 1.0)
+    assert s == pytest.approx(phi, abs=1e-10)
+    dist = np.linalg.norm(circle(radius)(s)[0] - point)
+    assert dist == pytest.approx(np.hypot(rho - radius, h), abs=1e-12)
+
+
+@pytest.mark.parametrize("s0, d", [(0.5, 0.004), (3.0, 0.02), (7.0, 0.05)])
+def test_helix_distance_along_principal_normal(s0, d):
+    radius, pitch = 0.1, 0.0023  # turns 14.5 mm apart, like trajectory 2's link path
+    curve = helix(radius, pitch)
+    p = curve(s0)[0]
+    normal = -np.array([np.cos(s0), np.sin(s0), 0.0])
+    point = p + d * normal
+    s = nearest_point(curve, point, s0 - 0.3, s0 - 1.5, s0 + 1.5)
+    assert s == pytest.approx(s0, abs=1e-9)
+    assert np.linalg.norm(curve(s)[0] - point) == pytest.approx(d, abs=1e-12)
+
+
+def test_straight_line_distance():
+    a, b = np.array([0.6, 0.6, 0.6]), np.array([0.01, 0.02, -0.005])
+    point = np.array([0.63, 0.58, 0.61])
+    s = nearest_point(line(a, b), point, 0.0, -10.0, 10.0)
+    foot = a + b * ((point - a) @ b / (b @ b))
+    np.testing.assert_allclose(line(a, b)(s)[0], foot, atol=1e-12)
+
+
+def test_trajectory2_link_path_against_dense_search(geometry):
+    traj = PaperTrajectory(2)
+    curve = link_space_path(traj, geometry)
+    rng = np.random.default_rng(5)
+    window = 0.5
+    worst = 0.0
+    for t in rng.uniform(0.5, 9.5, 15):
+        actual = curve(t)[0] + rng.normal(0, 0.006, 3)  # errors of a few mm
+        s = nearest_point(curve, actual, t, t - window, t + window)
+        grid = np.linspace(t - window, t + window, 100001)
+        brute = np.min(np.linalg.norm(curve(grid)[0] - actual, axis=-1))
+        mine = np.linalg.norm(curve(s)[0] - actual)
+        assert mine <= brute + 1e-12
+        worst = max(worst, brute - mine)
+    assert worst < 1e-9
+
+
+def test_contour_error_block_returns_vector_to_nearest_point(geometry):
+    traj = PaperTrajectory(2)
+    block = ContourError(traj, geometry, window=0.5, period=0.01)
+    context = block.CreateDefaultContext()
+    t = 3.21
+    context.SetTime(t)
+    context.SetDiscreteState(0, [t])
+    actual = inverse_kinematics(traj.evaluate(t + 0.02)[0], geometry) + np.array([0.003, -0.002, 0.001])
+    block.get_input_port_measured_lengths().FixValue(context, actual)
+    err = block.get_output_port_contour_error().Eval(context)
+    curve = link_space_path(traj, geometry)
+    s = nearest_point(curve, actual, t, t - 0.5, t + 0.5)
+    np.testing.assert_allclose(err, curve(s)[0] - actual, atol=1e-12)
+    # Perpendicular to the path at the nearest point, and shorter than the tracking error.
+    assert abs(err @ curve(s)[1]) < 1e-9 * np.linalg.norm(curve(s)[1])
+    assert np.linalg.norm(err) < np.linalg.norm(inverse_kinematics(traj.evaluate(t)[0], geometry) - actual)

@@ -1,0 +1,179 @@
+import dataclasses as dc
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from diagrams.rig import add_rig
+from plant.multibody import set_platform_state, stroke_state
+from plant.parameters import Cylinder, Friction, Geometry, Scenario, Valve
+from systems.hydraulics import (
+    HydraulicActuator,
+    actuator_constants,
+    effective_volume,
+    pressure_step,
+)
+
+DT = 1e-3
+
+
+def _constants(model="steady", **valve):
+    return actuator_constants(dc.replace(Valve(), **valve), dc.replace(Cylinder(), model=model),
+                              Friction(), Geometry())
+
+
+def _evaluate(actuator, command, piston_state, state=None, steps=0):
+    context = actuator.CreateDefaultContext()
+    actuator.get_input_port_valve_command().FixValue(context, command)
+    actuator.get_input_port_piston_state().FixValue(context, piston_state)
+    if state is not None:
+        context.SetDiscreteState(0, state)
+    for _ in range(steps):
+        update = actuator.EvalUniquePeriodicDiscreteUpdate(context)
+        context.SetDiscreteState(0, update.get_vector(0).get_value())
+    return actuator.get_output_port_actuator_force().Eval(context), context
+
+
+def test_constants_reproduce_eq23():
+    c = _constants()
+    # k1 = A_p / (k_iv K_v), k2 = (C_l + K_p) / (k_iv K_v A_p)
+    np.testing.assert_allclose(c.area / c.flow_gain, np.array(Valve().k1_V_per_mm_s) * 1e3, rtol=1e-14)
+    np.testing.assert_allclose((c.leakage + c.pressure_coeff) / (c.flow_gain * c.area),
+                               Valve().k2_V_per_N, rtol=1e-14)
+
+
+def test_steady_force_is_eq23_inverted():
+    c = _constants()
+    actuator = HydraulicActuator(c, DT)
+    spool = np.array([3.0, -2.0, 5.0])
+    velocity = np.array([0.05, -0.1, 0.0])
+    force, _ = _evaluate(actuator, spool, np.r_[0.6, 0.6, 0.6, velocity], state=spool)
+    k1 = np.array([0.0206, 0.0191, 0.0202]) * 1e3
+    k2 = np.array([0.0470, 0.0314, 0.0314])
+    np.testing.assert_allclose(force, (spool - k1 * velocity) / k2, rtol=1e-14)
+
+
+def test_spool_follows_first_order_with_valve_bandwidth():
+    actuator = HydraulicActuator(_constants(), DT)
+    _, context = _evaluate(actuator, [4.0, 4.0, 4.0], np.r_[[0.6] * 3, [0.0] * 3],
+                           state=np.zeros(3), steps=3)
+    tau = 1 / (2 * math.pi * 100.0)
+    np.testing.assert_allclose(actuator.spool_and_pressure(context)[0],
+                               4.0 * (1 - math.exp(-3 * DT / tau)), rtol=1e-12)
+
+
+def test_command_saturates_at_10_volts():
+    actuator = HydraulicActuator(_constants(), DT)
+    _, context = _evaluate(actuator, [15.0, -30.0, 9.0], np.r_[[0.6] * 3, [0.0] * 3],
+                           state=np.zeros(3), steps=200)
+    np.testing.assert_allclose(actuator.spool_and_pressure(context)[0], [10.0, -10.0, 9.0], atol=1e-9)
+
+
+def test_dead_zone_removes_small_spool_openings():
+    actuator = HydraulicActuator(_constants(dead_zone_V=0.5), DT)
+    velocity = np.array([0.01, 0.01, 0.01])
+    spool = np.array([0.3, -0.4, 2.0])
+    force, _ = _evaluate(actuator, spool, np.r_[[0.6] * 3, velocity], state=spool)
+    k1 = np.array([0.0206, 0.0191, 0.0202]) * 1e3
+    k2 = np.array([0.0470, 0.0314, 0.0314])
+    np.testing.assert_allclose(force, (np.array([0.0, 0.0, 1.5]) - k1 * velocity) / k2, rtol=1e-12)
+
+
+def test_friction_adds_coulomb_and_viscous():
+    c = dc.replace(_constants(), coulomb=20.0, viscous=100.0, stiction_speed=0.002)
+    actuator = HydraulicActuator(c, DT)
+    velocity = np.array([0.05, -0.001, 0.0])
+    spool = np.zeros(3)
+    force, _ = _evaluate(actuator, spool, np.r_[[0.6] * 3, velocity], state=spool)
+    expected = -c.k1 * velocity / c.k2 - (20.0 * np.tanh(velocity / 0.002) + 100.0 * velocity)
+    np.testing.assert_allclose(force, expected, rtol=1e-12)
+
+
+def test_pressure_step_matches_ode_integration():
+    c = _constants("compressible")
+    p0 = np.array([1e5, -2e5, 0.0])
+    spool = np.array([2.0, -1.0, 0.5])
+    velocity = np.array([0.02, -0.05, 0.0])
+    lengths = np.array([0.55, 0.7, 0.85])
+    volume = effective_volume(lengths, c)
+
+    def rhs(_, p):  # Merritt: (V_e / beta) dP/dt = K_x x_v - K_p P - A v - C_l P
+        return c.bulk_modulus / volume * (c.flow_gain * spool - c.pressure_coeff * p
+                                          - c.area * velocity - c.leakage * p)
+
+    h = 5e-5  # short enough that the supply clamp does not act
+    ref = solve_ivp(rhs, (0, h), p0, method="Radau", rtol=1e-11, atol=1e-3).y[:, -1]
+    np.testing.assert_allclose(pressure_step(p0, spool, velocity, lengths, c, h), ref, rtol=1e-7)
+
+
+def test_effective_volume_is_quarter_total_at_mid_stroke():
+    c = _constants("compressible")
+    total = 2 * c.hose_volume + c.area * c.stroke
+    np.testing.assert_allclose(effective_volume(np.full(3, 0.7), c), total / 4, rtol=1e-14)
+
+
+def test_supply_pressure_limits_load_pressure():
+    c = _constants("compressible")
+    actuator = HydraulicActuator(c, DT)
+    force, _ = _evaluate(actuator, [10.0, -10.0, 10.0], np.r_[[0.7] * 3, -1.0, 1.0, -1.0],
+                         state=np.r_[[10.0, -10.0, 10.0], [0.0] * 3], steps=50)
+    np.testing.assert_allclose(np.abs(force), c.area * c.supply_pressure, rtol=1e-12)
+
+
+@pytest.mark.parametrize("velocity", [0.0, 0.02, -0.05])
+def test_compressible_settles_to_steady_force(velocity):
+    steady = HydraulicActuator(_constants("steady"), DT)
+    compressible = HydraulicActuator(_constants("compressible"), DT)
+    command = np.array([3.0, -1.0, 2.0])
+    piston = np.r_[[0.62, 0.7, 0.8], [velocity] * 3]
+    f_steady, _ = _evaluate(steady, command, piston, state=command)
+    f_comp, _ = _evaluate(compressible, command, piston, state=np.r_[command, [0.0] * 3], steps=20)
+    np.testing.assert_allclose(f_comp, f_steady, rtol=1e-9, atol=1e-9)
+
+
+def _constant_command_run(scenario, command, duration):
+    builder = DiagramBuilder()
+    rig = add_rig(builder, scenario)
+    source = builder.AddSystem(ConstantVectorSource(command))
+    builder.Connect(source.get_output_port(), rig.actuator.get_input_port_valve_command())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = rig.plant.GetMyContextFromRoot(context)
+    set_platform_state(rig.model, plant_context, [0.6, 0.0, 0.0])
+    rig.actuator.set_steady_state(rig.actuator.GetMyMutableContextFromRoot(context), command,
+                                  np.r_[[0.6] * 3, [0.0] * 3])
+    simulator = Simulator(diagram, context)
+    out = []
+    for t in np.arange(0.01, duration + 1e-9, 0.01):
+        simulator.AdvanceTo(t)
+        out.append(np.concatenate(stroke_state(rig.model, plant_context)))
+    return np.array(out)
+
+
+def test_compressible_matches_steady_in_slow_motion():
+    """Low-frequency limit in closed chain: a slow constant-command rise."""
+    base = Scenario(name="paper")
+    command = np.array([5.5, 3.8, 3.8])  # about 30-35 mm/s up under load
+    runs = {}
+    for model in ("steady", "compressible"):
+        s = dc.replace(base, rig=dc.replace(base.rig, cylinder=dc.replace(base.rig.cylinder,
+                                                                          model=model)))
+        runs[model] = _constant_command_run(s, command, 1.0)
+    # Tolerance: 0.05 mm in lengths, 0.1 mm/s in rates after 1 s.
+    np.testing.assert_allclose(runs["compressible"][:, :3], runs["steady"][:, :3], atol=5e-5)
+    np.testing.assert_allclose(runs["compressible"][-1, 3:], runs["steady"][-1, 3:], atol=1e-4)
+    assert np.all(runs["steady"][-1, 3:] > 0.02)
+
+
+@pytest.mark.parametrize("sign", [1, -1])
+def test_end_stops_hold_the_stroke_limits(sign):
+    # Full command drives every cylinder into its stop.
+    runs = _constant_command_run(Scenario(name="paper"), np.full(3, 10.0 * sign), 1.5)
+    limit = 0.9 if sign > 0 else 0.5
+    final = runs[-1, :3]
+    np.testing.assert_allclose(final, limit, atol=2e-4)
+    assert np.max(np.abs(runs[-1, 3:])) < 1e-3
