@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import dataclasses as dc
+import time
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from diagrams.variants import build_controller, controller_name
+from diagrams.variants import LOG_SIZES, build_controller, controller_name
 from plant.kinematics import forward_kinematics, inverse_kinematics, workspace_margins
 from plant.multibody import set_platform_state
 from plant.parameters import Scenario
@@ -33,6 +34,8 @@ class RunLog:
     scenario: str
     duration_s: float
     data: np.ndarray
+    # Wall time [s] of each phase: build, advance (the simulation), total.
+    timings: dict = dc.field(default_factory=dict)
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, LOG_COLUMNS.index(name)]
@@ -103,8 +106,9 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     duration = scenario.simulation.duration_s if duration is None else float(duration)
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration = {duration!r}: must be a finite number of seconds > 0")
+    start = time.perf_counter()
     check_trajectory(traj, scenario, duration)
-    loop = build_controller(name, traj, scenario, time_step=time_step)
+    loop = build_controller(name, traj, scenario, time_step=time_step, duration=duration)
     diagram = loop.diagram
     context = diagram.CreateDefaultContext()
     model = loop.rig.model
@@ -119,28 +123,25 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
                                        command, np.concatenate([lengths0, np.zeros(3)]))
     simulator = Simulator(diagram, context)
     simulator.Initialize()
+    built = time.perf_counter()
     simulator.AdvanceTo(duration)
+    advanced = time.perf_counter()
 
     period = scenario.controller.sample_period_s
     n_rows = int(round(duration / period)) + 1
-    blocks = []
-    for signal in ("desired_motion", "platform_state", "desired_lengths", "piston_state",
-                   "measured_lengths", "valve_command", "computed_force", "actuator_force"):
-        log = loop.logs[signal].FindLog(context)
-        times, values = log.sample_times(), log.data().T
-        blocks.append((times, values))
-    times = blocks[0][0]
-    # Keep one row per sample time (a sink may record t = 0 twice).
+    sink = loop.log.FindLog(context)
+    times, values = sink.sample_times(), sink.data().T
+    # One row per sample instant (a sink may record t = 0 twice: keep the first).
     _, keep = np.unique(np.round(times / period).astype(int), return_index=True)
-    rows = []
-    for t_k, values in blocks:
-        _, idx = np.unique(np.round(t_k / period).astype(int), return_index=True)
-        rows.append(values[idx][:n_rows])
-    t = times[keep][:n_rows]
-    motion, platform, l_ref, piston, l_meas, u, f_ref, f = rows
+    keep = keep[:n_rows]
+    t, values = times[keep], values[keep]
+    splits = np.cumsum(LOG_SIZES)[:-1]
+    motion, platform, l_ref, piston, l_meas, u, f_ref, f = np.split(values, splits, axis=1)
     lengths = piston[:, :3]
     er = contour_errors(traj, scenario.rig.geometry, t, lengths,
                         scenario.controller.ccpm.contour_window_s)
     data = np.column_stack([t, motion[:, :3], platform[:, :3], l_ref, lengths, l_meas, u,
                             f_ref, f, er])
-    return RunLog(name, traj.name, scenario.name, duration, data)
+    done = time.perf_counter()
+    timings = {"build_s": built - start, "advance_s": advanced - built, "total_s": done - start}
+    return RunLog(name, traj.name, scenario.name, duration, data, timings)

@@ -4,12 +4,19 @@ from __future__ import annotations
 
 import dataclasses as dc
 
+import numpy as np
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import MatrixGain
+from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 
 from plant.multibody import RigModel, add_rig_plant
 from plant.parameters import Scenario
-from systems.hydraulics import HydraulicActuator, actuator_constants
+from systems.hydraulics import (
+    HydraulicActuator,
+    SteadyValveActuator,
+    actuator_constants,
+    sap_pd_damping,
+    supports_sap_pd,
+)
 from systems.sensors import StrokeSensors
 
 __all__ = ["RigBlocks", "add_rig"]
@@ -18,7 +25,7 @@ __all__ = ["RigBlocks", "add_rig"]
 @dc.dataclass
 class RigBlocks:
     model: RigModel
-    actuator: HydraulicActuator
+    actuator: HydraulicActuator | SteadyValveActuator
     sensors: StrokeSensors
     piston_state: MatrixGain
     platform_state: MatrixGain
@@ -27,30 +34,48 @@ class RigBlocks:
     def plant(self):
         return self.model.plant
 
+    def valve_command_input(self):
+        return self.actuator.get_input_port_valve_command()
 
-def add_rig(builder: DiagramBuilder, scenario: Scenario, *, time_step: float | None = None,
-            sensor_lead: float | None = None) -> RigBlocks:
+    def actuator_force_output(self):
+        """Cylinder forces [N] as applied to the plant."""
+        if isinstance(self.actuator, SteadyValveActuator):
+            return self.model.plant.get_net_actuation_output_port()
+        return self.actuator.get_output_port_actuator_force()
+
+
+def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
+            time_step: float | None = None) -> RigBlocks:
     """Add the rig (plant with counterbalance, ``hydraulic_actuator``,
     ``stroke_sensors``) to ``builder``. The actuator's ``valve_command`` input
     is left for the controller.
 
-    ``sensor_lead`` [s]: how long before each controller tick the sensors
-    sample (default one plant step).
+    The steady actuator without Coulomb friction is realised through the
+    plant's PD actuators (:class:`SteadyValveActuator`) unless the scenario
+    asks for the LeafSystem (``simulation.actuator_realisation: leaf``).
     """
     rig = scenario.rig
     dt = scenario.simulation.time_step_s if time_step is None else time_step
-    model = add_rig_plant(builder, rig, dt)
+    constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
+    use_pd = scenario.simulation.actuator_realisation == "sap_pd" and supports_sap_pd(constants)
+    model = add_rig_plant(builder, rig, dt,
+                          actuator_damping=sap_pd_damping(constants) if use_pd else None)
     plant = model.plant
     piston = builder.AddNamedSystem("piston_state", MatrixGain(model.stroke_selector()))
     platform = builder.AddNamedSystem("platform_state", MatrixGain(model.platform_selector()))
     builder.Connect(plant.get_state_output_port(), piston.get_input_port())
     builder.Connect(plant.get_state_output_port(), platform.get_input_port())
-    actuator = builder.AddNamedSystem(
-        "hydraulic_actuator",
-        HydraulicActuator(actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry), dt))
-    builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
-    builder.Connect(actuator.get_output_port_actuator_force(), plant.get_actuation_input_port())
+    if use_pd:
+        actuator = builder.AddSystem(SteadyValveActuator(constants, dt))
+        builder.Connect(actuator.get_output_port_desired_state(),
+                        plant.get_desired_state_input_port(model.platform.model_instance()))
+        feedforward = builder.AddNamedSystem("no_feedforward", ConstantVectorSource(np.zeros(3)))
+        builder.Connect(feedforward.get_output_port(), plant.get_actuation_input_port())
+    else:
+        actuator = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(constants, dt))
+        builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
+        builder.Connect(actuator.get_output_port_actuator_force(), plant.get_actuation_input_port())
     sensors = builder.AddNamedSystem(
-        "stroke_sensors", StrokeSensors(rig.sensors, lead=dt if sensor_lead is None else sensor_lead))
+        "stroke_sensors", StrokeSensors(rig.sensors))
     builder.Connect(piston.get_output_port(), sensors.get_input_port_piston_state())
     return RigBlocks(model, actuator, sensors, piston, platform)

@@ -14,7 +14,7 @@ import dataclasses as dc
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
+from pydrake.systems.primitives import ConstantVectorSource, Multiplexer, VectorLogSink
 
 from plant.dynamics import RigDynamicsModel
 from plant.parameters import Scenario
@@ -22,6 +22,7 @@ from systems.ccpm import CCPM
 from systems.contour import ContourError
 from systems.inverse_dynamics import InverseDynamics
 from systems.inverse_kinematics import InverseKinematics
+from systems.tables import TickTable
 from systems.trajectories import Trajectory
 from systems.trajectory_source import TrajectorySource
 from systems.valve_law import ValveLaw
@@ -30,6 +31,8 @@ from .rig import RigBlocks, add_rig
 
 __all__ = [
     "CONTROLLERS",
+    "LOG_SIGNALS",
+    "LOG_SIZES",
     "ALIASES",
     "controller_name",
     "ClosedLoop",
@@ -42,8 +45,10 @@ __all__ = [
 
 CONTROLLERS = ("velocity", "velocity_force", "ccpm", "ccpm_force")
 ALIASES = {"a": "velocity", "b": "velocity_force", "c": "ccpm", "d": "ccpm_force"}
+# Logged signals in the order of the run log's columns, with their sizes.
 LOG_SIGNALS = ("desired_motion", "platform_state", "desired_lengths", "piston_state",
                "measured_lengths", "valve_command", "computed_force", "actuator_force")
+LOG_SIZES = (9, 6, 3, 6, 3, 3, 3, 3)
 
 
 def controller_name(name: str) -> str:
@@ -64,41 +69,58 @@ class ClosedLoop:
     rig: RigBlocks
     source: TrajectorySource
     valve_law: ValveLaw
-    logs: dict
+    log: VectorLogSink | None
     inverse_dynamics: InverseDynamics | None = None
     contour_error: ContourError | None = None
     ccpm: CCPM | None = None
 
 
 def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,
-           with_ccpm: bool, time_step: float | None = None, with_logs: bool = True) -> ClosedLoop:
+           with_ccpm: bool, time_step: float | None = None, with_logs: bool = True,
+           duration: float | None = None) -> ClosedLoop:
+    """With ``duration`` [s], the blocks that depend only on time tabulate
+    their outputs at the controller's sample times first (same values)."""
     c = scenario.controller
     period = c.sample_period_s
+    geometry = scenario.rig.geometry
+    dt = scenario.simulation.time_step_s if time_step is None else time_step
+    # The computer's work for sample k runs one plant step before its
+    # command is due at t_k + computation delay.
+    offset = c.computation_delay_s - dt
     builder = DiagramBuilder()
-    rig = add_rig(builder, scenario, time_step=time_step)
-    source = builder.AddNamedSystem("trajectory_source", TrajectorySource(trajectory))
-    ik = builder.AddNamedSystem("inverse_kinematics", InverseKinematics(scenario.rig.geometry))
+    rig = add_rig(builder, scenario, time_step=dt)
+    motions = None
+    if duration is not None:
+        times = np.arange(int(round(duration / period)) + 1) * period
+        motions = np.hstack(trajectory.evaluate(times))
+    source = builder.AddNamedSystem("trajectory_source", TrajectorySource(
+        trajectory, sample_period=period,
+        table=None if motions is None else TickTable(period, motions, motions)))
+    ik = builder.AddNamedSystem("inverse_kinematics", InverseKinematics(
+        geometry, table=None if motions is None else InverseKinematics.tabulate(motions, geometry,
+                                                                                period)))
     builder.Connect(source.get_output_port_desired_motion(), ik.get_input_port_desired_motion())
     k1 = np.asarray(c.k1_V_per_mm_s) * 1e3  # V/(mm/s) -> V/(m/s)
     law = builder.AddNamedSystem("valve_law", ValveLaw(k1, c.k2_V_per_N, c.kp_per_s, period,
-                                                      with_force=with_force))
+                                                      with_force=with_force, offset=offset))
     builder.Connect(ik.get_output_port_desired_lengths(), law.get_input_port_desired_lengths())
     builder.Connect(rig.sensors.get_output_port_measured_lengths(),
                     law.get_input_port_measured_lengths())
-    builder.Connect(law.get_output_port_valve_command(),
-                    rig.actuator.get_input_port_valve_command())
+    builder.Connect(law.get_output_port_valve_command(), rig.valve_command_input())
     outputs = {"desired_motion": source.get_output_port_desired_motion(),
                "platform_state": rig.platform_state.get_output_port(),
                "desired_lengths": ik.get_output_port_desired_lengths(),
                "piston_state": rig.piston_state.get_output_port(),
                "measured_lengths": rig.sensors.get_output_port_measured_lengths(),
                "valve_command": law.get_output_port_valve_command(),
-               "actuator_force": rig.actuator.get_output_port_actuator_force()}
+               "actuator_force": rig.actuator_force_output()}
 
     inverse_dynamics = None
     if with_force:
         model = RigDynamicsModel.from_rig(scenario.rig, c.mass_estimate_factor)
-        inverse_dynamics = builder.AddNamedSystem("inverse_dynamics", InverseDynamics(model))
+        table = None if motions is None else InverseDynamics.tabulate(motions, model, period)
+        inverse_dynamics = builder.AddNamedSystem("inverse_dynamics",
+                                                  InverseDynamics(model, table=table))
         builder.Connect(source.get_output_port_desired_motion(),
                         inverse_dynamics.get_input_port_desired_motion())
         builder.Connect(inverse_dynamics.get_output_port_computed_force(),
@@ -111,11 +133,13 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
     contour = ccpm = None
     if with_ccpm:
         contour = builder.AddNamedSystem("contour_error", ContourError(
-            trajectory, scenario.rig.geometry, window=c.ccpm.contour_window_s, period=period))
+            trajectory, geometry, window=c.ccpm.contour_window_s, period=period, horizon=duration,
+            offset=offset, hold=True))
         builder.Connect(rig.sensors.get_output_port_measured_lengths(),
                         contour.get_input_port_measured_lengths())
         ccpm = builder.AddNamedSystem("ccpm", CCPM(c.ccpm.kv_per_s, c.ccpm.kiv_per_s2,
-                                                   c.ccpm.integral_limit_m_s, period))
+                                                   c.ccpm.integral_limit_m_s, period,
+                                                   offset=offset))
         builder.Connect(ik.get_output_port_desired_length_rates(),
                         ccpm.get_input_port_desired_length_rates())
         builder.Connect(contour.get_output_port_contour_error(), ccpm.get_input_port_contour_error())
@@ -125,15 +149,18 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
         builder.Connect(ik.get_output_port_desired_length_rates(),
                         law.get_input_port_velocity_command())
 
-    logs = {}
-    for signal in LOG_SIGNALS if with_logs else ():
-        port = outputs[signal]
-        sink = builder.AddNamedSystem(f"log_{signal}", VectorLogSink(port.size(), period))
-        builder.Connect(port, sink.get_input_port())
-        logs[signal] = sink
+    log = None
+    if with_logs:
+        # One sink behind a multiplexer: one publish per sample, not one per signal.
+        ports = [outputs[signal] for signal in LOG_SIGNALS]
+        mux = builder.AddNamedSystem("log_signals", Multiplexer([p.size() for p in ports]))
+        for i, port in enumerate(ports):
+            builder.Connect(port, mux.get_input_port(i))
+        log = builder.AddNamedSystem("run_log", VectorLogSink(mux.get_output_port().size(), period))
+        builder.Connect(mux.get_output_port(), log.get_input_port())
     diagram = builder.Build()
     diagram.set_name(name)
-    return ClosedLoop(name, diagram, rig, source, law, logs, inverse_dynamics, contour, ccpm)
+    return ClosedLoop(name, diagram, rig, source, law, log, inverse_dynamics, contour, ccpm)
 
 
 def build_velocity(trajectory: Trajectory, scenario: Scenario, **kw) -> ClosedLoop:

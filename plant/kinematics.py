@@ -24,6 +24,7 @@ __all__ = [
     "length_rates",
     "joint_accelerations",
     "length_accelerations",
+    "link_motion",
     "forward_kinematics",
     "workspace_margins",
 ]
@@ -33,11 +34,22 @@ class KinematicsError(RuntimeError):
     """Forward kinematics did not converge, or a pose lies outside the workspace."""
 
 
+_POINTS: dict = {}
+
+
 def platform_points(geometry: Geometry) -> np.ndarray:
     """Joint points on the platform in the platform frame, eq. 5a: ``(3 legs, 3)``."""
-    th = np.asarray(geometry.joint_angles_rad, dtype=float)
-    r = geometry.radius_m
-    return np.stack([r * np.cos(th), r * np.sin(th), np.zeros(3)], axis=-1)
+    key = (geometry.radius_m, *geometry.joint_angles_rad)
+    points = _POINTS.get(key)
+    if points is None:
+        th = np.asarray(geometry.joint_angles_rad, dtype=float)
+        r = geometry.radius_m
+        points = np.stack([r * np.cos(th), r * np.sin(th), np.zeros(3)], axis=-1)
+        points.setflags(write=False)
+        if len(_POINTS) > 64:
+            _POINTS.clear()
+        _POINTS[key] = points
+    return points
 
 
 def base_points(geometry: Geometry) -> np.ndarray:
@@ -152,6 +164,22 @@ def joint_accelerations(q, q_dot, q_ddot, geometry: Geometry):
     a_ddot = (a_centre[..., None, :] + np.cross(omega_dot[..., None, :], p)
               + np.cross(w, np.cross(w, p)))
     return a_dot, a_ddot
+
+
+def link_motion(q, q_dot, q_ddot, geometry: Geometry):
+    """Lengths, rates and accelerations ``(l, l_dot, l_ddot)`` in one pass."""
+    p, legs = leg_vectors(q, geometry)
+    lengths = np.linalg.norm(legs, axis=-1)
+    n = legs / lengths[..., None]
+    a_dot, omega = _joint_velocities(q, q_dot, p)
+    omega_dot = angular_acceleration(q, q_dot, q_ddot)
+    w = omega[..., None, :]
+    a_ddot = np.cross(omega_dot[..., None, :], p) + np.cross(w, np.cross(w, p))
+    a_ddot[..., 2] += np.asarray(q_ddot, float)[..., 0, None]
+    l_dot = np.einsum("...ik,...ik->...i", a_dot, n)
+    l_ddot = (np.einsum("...ik,...ik->...i", a_ddot, n)
+              + (np.einsum("...ik,...ik->...i", a_dot, a_dot) - l_dot**2) / lengths)
+    return lengths, l_dot, l_ddot
 
 
 def length_accelerations(q, q_dot, q_ddot, geometry: Geometry) -> np.ndarray:

@@ -216,6 +216,9 @@ class Controller:
     """The rig computer: what the controller believes and its gains."""
 
     sample_period_s: float = 0.01  # Section 5: 10 ms
+    # ASSUMPTION: A/D conversion, computation and D/A output take 2 ms: a
+    # command computed from the samples at t_k drives the valve from t_k + 2 ms.
+    computation_delay_s: float = 0.002
     kp_per_s: float = 20.0  # eq. 25
     # The controller's calibrated constants; default equal to the rig's.
     k1_V_per_mm_s: list[float] = dc.field(default_factory=lambda: [0.0206, 0.0191, 0.0202])
@@ -232,6 +235,10 @@ class Simulation:
     time_step_s: float = 0.001
     # ASSUMPTION: the paper does not give the trajectories' duration.
     duration_s: float = 10.0
+    # How the steady actuator is realised: "sap_pd" (the plant's implicit PD
+    # actuators, no Python at the plant step; used when the model is steady
+    # without Coulomb friction) or "leaf" (the HydraulicActuator LeafSystem).
+    actuator_realisation: str = "sap_pd"
 
 
 @dc.dataclass

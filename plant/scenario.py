@@ -28,6 +28,7 @@ __all__ = [
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 DEFAULT_SCENARIO = SCENARIO_DIR / "paper.yaml"
 ACTUATOR_MODELS = ("steady", "compressible")
+ACTUATOR_REALISATIONS = ("sap_pd", "leaf")
 
 
 class ScenarioError(ValueError):
@@ -174,9 +175,20 @@ def _checks(s: Scenario):
     yield ("controller.ccpm.contour_window_s", c.ccpm.contour_window_s,
            pos(c.ccpm.contour_window_s), positive)
     sim = s.simulation
+    if pos(sim.time_step_s) and pos(c.sample_period_s):
+        delay = c.computation_delay_s
+        ratio = delay / sim.time_step_s if fin(delay) else -1.0
+        yield ("controller.computation_delay_s", delay,
+               fin(delay) and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 2
+               and delay < c.sample_period_s,
+               f"must be a whole multiple (>= 2) of simulation.time_step_s = {sim.time_step_s} "
+               f"and < controller.sample_period_s = {c.sample_period_s}")
     yield "simulation.time_step_s", sim.time_step_s, \
         pos(sim.time_step_s) and sim.time_step_s <= 0.01, "must be > 0 and <= 0.01 s"
     yield "simulation.duration_s", sim.duration_s, pos(sim.duration_s), positive
+    yield ("simulation.actuator_realisation", sim.actuator_realisation,
+           sim.actuator_realisation in ACTUATOR_REALISATIONS,
+           f"must be one of {list(ACTUATOR_REALISATIONS)}")
     if pos(sim.time_step_s):
         for name, period in (("controller.sample_period_s", c.sample_period_s),
                              ("rig.sensors.sample_period_s", se.sample_period_s)):

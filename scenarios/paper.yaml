@@ -55,6 +55,7 @@ rig:
     seed: 0
 controller:
   sample_period_s: 0.01
+  computation_delay_s: 0.002
   kp_per_s: 20.0
   k1_V_per_mm_s: [0.0206, 0.0191, 0.0202]
   k2_V_per_N: [0.047, 0.0314, 0.0314]
@@ -67,3 +68,4 @@ controller:
 simulation:
   time_step_s: 0.001
   duration_s: 10.0
+  actuator_realisation: sap_pd

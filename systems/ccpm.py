@@ -36,13 +36,14 @@ class CCPM(LeafSystem):
     feedthrough. Discrete state: the clamped integral of ``E_r`` (3) [m s],
     updated every ``period`` [s]."""
 
-    def __init__(self, kv: float, kiv: float, integral_limit: float, period: float):
+    def __init__(self, kv: float, kiv: float, integral_limit: float, period: float, *,
+                 offset: float = 0.0):
         super().__init__()
         self._kv, self._kiv, self._limit, self._period = kv, kiv, integral_limit, period
         self._rates = self.DeclareVectorInputPort("desired_length_rates", 3)
         self._error = self.DeclareVectorInputPort("contour_error", 3)
         self._integral = self.DeclareDiscreteState(3)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
         self._velocity = self.DeclareVectorOutputPort(
             "velocity_command", BasicVector(3), self._calc,
             prerequisites_of_calc={self._rates.ticket(), self._error.ticket(), self.xd_ticket()})

@@ -34,10 +34,12 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from plant.kinematics import inverse_kinematics, length_accelerations, length_rates
+from plant.kinematics import link_motion
 from plant.parameters import Geometry
 
-__all__ = ["link_space_path", "nearest_point", "contour_errors", "ContourError"]
+from .tables import QuinticPath, sample_time
+
+__all__ = ["link_space_path", "nearest_point", "nearest_points", "contour_errors", "ContourError"]
 
 
 def link_space_path(trajectory, geometry: Geometry) -> Callable:
@@ -45,58 +47,90 @@ def link_space_path(trajectory, geometry: Geometry) -> Callable:
 
     def curve(s):
         q, qd, qdd = trajectory.evaluate(s)
-        return (inverse_kinematics(q, geometry), length_rates(q, qd, geometry),
-                length_accelerations(q, qd, qdd, geometry))
+        return link_motion(q, qd, qdd, geometry)
 
     return curve
+
+
+def _newton_one(curve, point, s, s_low, s_high, tol, iterations=30):
+    """:func:`_newton` for one point, in scalars (the per-sample case)."""
+    s = min(max(float(s), s_low), s_high)
+    for _ in range(iterations):
+        p, dp, ddp = curve(s)
+        r = p - point
+        g2 = float(dp @ dp + r @ ddp)
+        if g2 <= 0.0:
+            return s, False
+        s_new = min(max(s - float(r @ dp) / g2, s_low), s_high)
+        if abs(s_new - s) <= tol * max(1.0, abs(s)):
+            return s_new, True
+        s = s_new
+    return s, False
+
+
+def _newton(curve, points, s, s_low, s_high, tol, iterations=30):
+    """Vectorised safeguarded Newton on ``g'(s) = 0``; returns ``(s, converged)``."""
+    if len(s) == 1:
+        s1, ok = _newton_one(curve, points[0], s[0], s_low[0], s_high[0], tol, iterations)
+        return np.array([s1]), np.array([ok])
+    s = np.clip(s, s_low, s_high)
+    converged = np.zeros(len(s), bool)
+    active = np.ones(len(s), bool)
+    for _ in range(iterations):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        p, dp, ddp = curve(s[idx])
+        r = p - points[idx]
+        g1 = np.einsum("ij,ij->i", r, dp)
+        g2 = np.einsum("ij,ij->i", dp, dp) + np.einsum("ij,ij->i", r, ddp)
+        bad = g2 <= 0.0
+        step = np.where(bad, 0.0, g1 / np.where(bad, 1.0, g2))
+        s_new = np.clip(s[idx] - step, s_low[idx], s_high[idx])
+        done = np.abs(s_new - s[idx]) <= tol * np.maximum(1.0, np.abs(s[idx]))
+        s[idx] = s_new
+        converged[idx[done & ~bad]] = True
+        active[idx[done | bad]] = False
+    return s, converged
+
+
+def nearest_points(curve: Callable, points, s_guess, s_low, s_high, *, tol: float = 1e-12,
+                   scan: int = 64) -> np.ndarray:
+    """Path parameters of the points of ``curve`` nearest each of ``points (N, 3)``,
+    each searched on its own ``[s_low, s_high]``."""
+    points = np.atleast_2d(np.asarray(points, float))
+    n = len(points)
+    s_low = np.broadcast_to(np.asarray(s_low, float), (n,)).copy()
+    s_high = np.broadcast_to(np.asarray(s_high, float), (n,)).copy()
+    s, converged = _newton(curve, points, np.broadcast_to(np.asarray(s_guess, float), (n,)).copy(),
+                           s_low, s_high, tol)
+    for k in np.flatnonzero(~(converged & (s > s_low) & (s < s_high))):
+        grid = np.linspace(s_low[k], s_high[k], scan)
+        d = np.sum((curve(grid)[0] - points[k]) ** 2, axis=-1)
+        start = grid[int(np.argmin(d))]
+        polished, _ = _newton(curve, points[k:k + 1], np.array([start]), s_low[k:k + 1],
+                              s_high[k:k + 1], tol)
+        candidates = np.array([polished[0], start, s_low[k], s_high[k]])
+        dist = np.sum((curve(candidates)[0] - points[k]) ** 2, axis=-1)
+        s[k] = candidates[int(np.argmin(dist))]
+    return s
 
 
 def nearest_point(curve: Callable, point, s_guess: float, s_low: float, s_high: float, *,
                   tol: float = 1e-12, scan: int = 64) -> float:
     """Path parameter of the point of ``curve`` nearest ``point`` on ``[s_low, s_high]``."""
-    point = np.asarray(point, float)
-
-    def newton(s):
-        for _ in range(30):
-            p, dp, ddp = curve(s)
-            r = p - point
-            g1 = r @ dp
-            g2 = dp @ dp + r @ ddp
-            if g2 <= 0.0:
-                return None
-            step = g1 / g2
-            s_new = min(max(s - step, s_low), s_high)
-            if abs(s_new - s) <= tol * max(1.0, abs(s)):
-                return s_new
-            s = s_new
-        return None
-
-    def dist2(s):
-        p = curve(s)[0]
-        return float(np.sum((p - point) ** 2))
-
-    s = newton(min(max(s_guess, s_low), s_high))
-    interior = s is not None and s_low < s < s_high
-    if interior:
-        return s
-    grid = np.linspace(s_low, s_high, scan)
-    d = np.sum((curve(grid)[0] - point) ** 2, axis=-1)
-    k = int(np.argmin(d))
-    start = grid[k]
-    s = newton(start)
-    candidates = [c for c in (s, start, s_low, s_high) if c is not None]
-    return min(candidates, key=dist2)
+    return float(nearest_points(curve, point, s_guess, s_low, s_high, tol=tol, scan=scan)[0])
 
 
 def contour_errors(trajectory, geometry: Geometry, times, lengths, window: float) -> np.ndarray:
-    """``E_r`` [m] for actual ``lengths (N, 3)`` at ``times (N,)``, warm-started along the run."""
-    curve = link_space_path(trajectory, geometry)
-    out = np.empty((len(times), 3))
-    s = float(times[0]) if len(times) else 0.0
-    for k, (t, actual) in enumerate(zip(times, lengths)):
-        s = nearest_point(curve, actual, s, max(t - window, 0.0), t + window)
-        out[k] = curve(s)[0] - actual
-    return out
+    """``E_r`` [m] for actual ``lengths (N, 3)`` at ``times (N,)``, all rows at once."""
+    times = np.asarray(times, float)
+    lengths = np.asarray(lengths, float)
+    if len(times) == 0:
+        return np.empty((0, 3))
+    curve = QuinticPath(link_space_path(trajectory, geometry), times[-1] + window, 0.01)
+    s = nearest_points(curve, lengths, times, np.maximum(times - window, 0.0), times + window)
+    return curve(s)[0] - lengths
 
 
 class ContourError(LeafSystem):
@@ -105,20 +139,31 @@ class ContourError(LeafSystem):
     Input ``measured_lengths`` (3) [m]; output ``contour_error`` (3) [m],
     evaluated at the current time over the window ``[t - w, t + w]``
     (``w = window`` [s]). Discrete state: the last path parameter, updated
-    every ``period`` [s] to warm-start the next search.
+    every ``period`` [s] to warm-start the next search. With ``horizon`` [s]
+    the path is tabulated up to it (:class:`systems.tables.QuinticPath`,
+    within 1e-13 m of the exact path) so each search costs a few
+    interpolations. With ``hold`` the window is centred on the latest sample
+    instant, matching a held setpoint.
     """
 
-    def __init__(self, trajectory, geometry: Geometry, *, window: float, period: float):
+    def __init__(self, trajectory, geometry: Geometry, *, window: float, period: float,
+                 horizon: float | None = None, offset: float = 0.0, hold: bool = False):
         super().__init__()
         self._curve = link_space_path(trajectory, geometry)
+        if horizon is not None:
+            self._curve = QuinticPath(self._curve, horizon + window, period)
         self._window = window
+        self._period = period
+        # 1e-10 s on the path parameter is below 1e-10 m on the paper's paths.
+        self._tol = 1e-10
         self._measured = self.DeclareVectorInputPort("measured_lengths", 3)
         self._s = self.DeclareDiscreteState(1)
         self._solution = self.DeclareCacheEntry(
             "nearest_parameter", ValueProducer(lambda: AbstractValue.Make(0.0),
                                                self._calc_parameter),
             prerequisites_of_calc={self.time_ticket(), self._measured.ticket(), self.xd_ticket()})
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self._hold = hold
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
         self._error = self.DeclareVectorOutputPort(
             "contour_error", BasicVector(3), self._calc_error,
             prerequisites_of_calc={self._solution.ticket()})
@@ -131,9 +176,13 @@ class ContourError(LeafSystem):
 
     def _calc_parameter(self, context, value):
         t = context.get_time()
+        if self._hold:
+            t = sample_time(t, self._period)
         guess = context.get_discrete_state(self._s).GetAtIndex(0)
-        s = nearest_point(self._curve, self._measured.Eval(context), max(guess, t - self._window),
-                          max(t - self._window, 0.0), t + self._window)
+        # Warm start: the last solution advanced by one sample.
+        s = nearest_point(self._curve, self._measured.Eval(context),
+                          max(guess + self._period, t - self._window),
+                          max(t - self._window, 0.0), t + self._window, tol=self._tol)
         value.set_value(s)
 
     def _update(self, context, discrete_state):

@@ -37,7 +37,8 @@ import dataclasses as dc
 import math
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Adder, LinearSystem, MatrixGain, Saturation
 
 from plant.parameters import Cylinder, Friction, Geometry, Valve
 
@@ -52,6 +53,9 @@ __all__ = [
     "steady_pressure",
     "friction_force",
     "HydraulicActuator",
+    "SteadyValveActuator",
+    "sap_pd_damping",
+    "supports_sap_pd",
 ]
 
 MM = 1e-3
@@ -226,3 +230,80 @@ class HydraulicActuator(LeafSystem):
                                -c.supply_pressure, c.supply_pressure)
             x = np.concatenate([spool, pressure])
         context.SetDiscreteState(self._state, x)
+
+
+def sap_pd_damping(c: ActuatorConstants) -> np.ndarray:
+    """``kd = k1 / k2 + b`` [N s/m]: the steady law plus viscous friction as a damper."""
+    return c.k1 / c.k2 + c.viscous
+
+
+def supports_sap_pd(c: ActuatorConstants) -> bool:
+    """The steady law without Coulomb friction is linear in the piston speed,
+    so the plant's implicit PD actuators can carry it exactly."""
+    return c.model == "steady" and c.coulomb == 0.0
+
+
+class SteadyValveActuator(Diagram):
+    """The ``steady`` actuator realised without Python at the plant step.
+
+    ``F = (x_v - k1 v) / k2 - b v = kd (v_d - v)`` with ``kd = k1 / k2 + b`` and
+    ``v_d = x_v / (k2 kd)`` is a SAP PD actuator with ``kp = 0`` (the plant's
+    cylinder actuators, see :func:`plant.multibody.add_rig_plant`), so the
+    plant integrates the hydraulic damping implicitly. The valve itself is
+    Drake primitives: ``command_saturation`` (+-limit), ``valve_spool`` (the
+    first-order spool, exact discretisation at the plant step, as
+    :func:`spool_step`), ``spool_overlap`` (the dead zone, ``x - clip(x, +-d)``)
+    and ``desired_velocity`` (the gain to ``[q_d = 0, v_d]`` for the plant's
+    desired-state port). Equal to :class:`HydraulicActuator` in ``steady``
+    mode up to the implicit treatment of the damping.
+
+    Input ``valve_command`` (3) [V]; output ``desired_state`` (6).
+    """
+
+    def __init__(self, constants: ActuatorConstants, dt: float):
+        super().__init__()
+        c = constants
+        if not supports_sap_pd(c):
+            raise ValueError("SteadyValveActuator needs the steady model without Coulomb friction")
+        self._c = c
+        eye = np.eye(3)
+        builder = DiagramBuilder()
+        limit = np.full(3, c.command_limit)
+        saturation = builder.AddNamedSystem("command_saturation", Saturation(-limit, limit))
+        decay = math.exp(-dt / c.spool_tau)
+        self._spool = builder.AddNamedSystem("valve_spool", LinearSystem(
+            decay * eye, (1.0 - decay) * eye, eye, np.zeros((3, 3)), dt))
+        builder.Connect(saturation.get_output_port(), self._spool.get_input_port())
+        flow = self._spool.get_output_port()
+        if c.dead_zone > 0.0:
+            band = np.full(3, c.dead_zone)
+            clip = builder.AddNamedSystem("spool_clip", Saturation(-band, band))
+            overlap = builder.AddNamedSystem("spool_overlap", Adder(2, 3))
+            negate = builder.AddNamedSystem("spool_clip_negated", MatrixGain(-eye))
+            builder.Connect(flow, clip.get_input_port())
+            builder.Connect(clip.get_output_port(), negate.get_input_port())
+            builder.Connect(flow, overlap.get_input_port(0))
+            builder.Connect(negate.get_output_port(), overlap.get_input_port(1))
+            flow = overlap.get_output_port()
+        gain = np.vstack([np.zeros((3, 3)), np.diag(1.0 / (c.k2 * sap_pd_damping(c)))])
+        desired = builder.AddNamedSystem("desired_velocity", MatrixGain(gain))
+        builder.Connect(flow, desired.get_input_port())
+        builder.ExportInput(saturation.get_input_port(), "valve_command")
+        builder.ExportOutput(desired.get_output_port(), "desired_state")
+        builder.BuildInto(self)
+        self.set_name("hydraulic_actuator")
+
+    @property
+    def constants(self) -> ActuatorConstants:
+        return self._c
+
+    def get_input_port_valve_command(self):
+        return self.get_input_port(0)
+
+    def get_output_port_desired_state(self):
+        return self.get_output_port(0)
+
+    def set_steady_state(self, context, command, piston_state=None) -> None:
+        """Spool at the saturated ``command`` (``context`` is this diagram's)."""
+        spool_context = self.GetMutableSubsystemContext(self._spool, context)
+        spool_context.SetDiscreteState(saturate(np.asarray(command, float), self._c.command_limit))

@@ -12,10 +12,13 @@
 
 from __future__ import annotations
 
+import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from plant.kinematics import inverse_kinematics, length_rates
 from plant.parameters import Geometry
+
+from .tables import TickTable
 
 __all__ = ["InverseKinematics"]
 
@@ -27,11 +30,13 @@ class InverseKinematics(LeafSystem):
     ``desired_length_rates`` (3) [m/s], direct feedthrough.
     """
 
-    def __init__(self, geometry: Geometry):
+    def __init__(self, geometry: Geometry, *, table: TickTable | None = None):
         super().__init__()
         self._geometry = geometry
+        # Rows [l_d, l_dot_d] keyed by desired motion at the sample times.
+        self._table = table
         self._desired = self.DeclareVectorInputPort("desired_motion", 9)
-        ticket = {self._desired.ticket()}
+        ticket = {self._desired.ticket(), self.time_ticket()}
         self._lengths = self.DeclareVectorOutputPort(
             "desired_lengths", BasicVector(3), self._calc_lengths, prerequisites_of_calc=ticket)
         self._rates = self.DeclareVectorOutputPort(
@@ -46,9 +51,21 @@ class InverseKinematics(LeafSystem):
     def get_output_port_desired_length_rates(self):
         return self._rates
 
+    def _row(self, context):
+        m = self._desired.Eval(context)
+        row = None if self._table is None else self._table.lookup(context.get_time(), m)
+        return row if row is not None else np.concatenate(
+            [inverse_kinematics(m[:3], self._geometry), length_rates(m[:3], m[3:6], self._geometry)])
+
     def _calc_lengths(self, context, output):
-        output.SetFromVector(inverse_kinematics(self._desired.Eval(context)[:3], self._geometry))
+        output.SetFromVector(self._row(context)[:3])
 
     def _calc_rates(self, context, output):
-        m = self._desired.Eval(context)
-        output.SetFromVector(length_rates(m[:3], m[3:6], self._geometry))
+        output.SetFromVector(self._row(context)[3:])
+
+    @staticmethod
+    def tabulate(motions: np.ndarray, geometry: Geometry, period: float) -> TickTable:
+        """The table for desired ``motions (n, 9)`` at times ``k * period``."""
+        q, qd = motions[:, :3], motions[:, 3:6]
+        return TickTable(period, motions, np.hstack([inverse_kinematics(q, geometry),
+                                                     length_rates(q, qd, geometry)]))

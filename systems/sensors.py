@@ -36,22 +36,18 @@ class StrokeSensors(LeafSystem):
     """Cylinder lengths as the rig computer reads them.
 
     Input ``piston_state`` (6): lengths [m] then rates [m/s]. Output
-    ``measured_lengths`` (3) [m], held between samples. The sample is taken
-    ``lead`` seconds before each multiple of the period (the A/D conversion
-    finishing one plant step ahead of the controller's tick), so a controller
-    updating on the period reads a fresh sample, not the previous one.
+    ``measured_lengths`` (3) [m], sampled at each multiple of the period and
+    held until the next.
     """
 
-    def __init__(self, sensors: Sensors, *, lead: float = 0.0):
+    def __init__(self, sensors: Sensors):
         super().__init__()
         self._sensors = sensors
         self._period = sensors.sample_period_s
-        self._lead = lead
         self._piston_state = self.DeclareVectorInputPort("piston_state", 6)
         self._reading = self.DeclareDiscreteState(3)
         self._count = self.DeclareDiscreteState(1)
-        offset = (self._period - lead) % self._period
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, offset, self._sample)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._sample)
         self._measured = self.DeclareStateOutputPort("measured_lengths", self._reading)
 
     def get_input_port_piston_state(self):

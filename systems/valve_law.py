@@ -38,11 +38,13 @@ class ValveLaw(LeafSystem):
     """Inputs (each 3): ``desired_lengths`` [m], ``velocity_command`` [m/s],
     ``measured_lengths`` [m] and, if ``with_force``, ``computed_force`` [N].
     Output ``valve_command`` (3) [V]: a discrete state computed every
-    ``period`` [s] and held (the D/A converter); the valve saturates it.
+    ``period`` [s] at ``offset`` [s] after each sample instant and held (the
+    D/A converter); the valve saturates it.
     ``k1`` [V s/m] and ``k2`` [V/N] are the controller's calibrated constants.
     """
 
-    def __init__(self, k1, k2, kp: float, period: float, *, with_force: bool):
+    def __init__(self, k1, k2, kp: float, period: float, *, with_force: bool,
+                 offset: float = 0.0):
         super().__init__()
         self._k1, self._k2, self._kp = np.asarray(k1, float), np.asarray(k2, float), kp
         self._desired = self.DeclareVectorInputPort("desired_lengths", 3)
@@ -50,7 +52,7 @@ class ValveLaw(LeafSystem):
         self._measured = self.DeclareVectorInputPort("measured_lengths", 3)
         self._force = (self.DeclareVectorInputPort("computed_force", 3) if with_force else None)
         self._command = self.DeclareDiscreteState(3)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
         self._output = self.DeclareStateOutputPort("valve_command", self._command)
 
     def get_input_port_desired_lengths(self):

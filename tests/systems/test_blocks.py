@@ -106,14 +106,14 @@ def test_ccpm_is_eq29_with_clamped_integral():
                                rates + 20 * err + 40 * integral, rtol=1e-12)
 
 
-def test_sensors_hold_between_samples_and_sample_ahead_of_tick():
-    sensors = StrokeSensors(Sensors(), lead=0.001)
+def test_sensors_sample_on_the_period_and_hold():
+    sensors = StrokeSensors(Sensors())
     context = sensors.CreateDefaultContext()
     sensors.set_initial_reading(context, [0.6, 0.6, 0.6])
     sensors.get_input_port_piston_state().FixValue(context, [0.61, 0.62, 0.63, 0, 0, 0])
     attrs = sensors.GetUniquePeriodicDiscreteUpdateAttribute()
     assert attrs.period_sec() == pytest.approx(0.01)
-    assert attrs.offset_sec() == pytest.approx(0.009)
+    assert attrs.offset_sec() == 0.0
     np.testing.assert_allclose(sensors.get_output_port_measured_lengths().Eval(context), 0.6)
     _advance(sensors, context)
     np.testing.assert_allclose(sensors.get_output_port_measured_lengths().Eval(context),

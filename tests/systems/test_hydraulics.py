@@ -139,7 +139,7 @@ def _constant_command_run(scenario, command, duration):
     builder = DiagramBuilder()
     rig = add_rig(builder, scenario)
     source = builder.AddSystem(ConstantVectorSource(command))
-    builder.Connect(source.get_output_port(), rig.actuator.get_input_port_valve_command())
+    builder.Connect(source.get_output_port(), rig.valve_command_input())
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     plant_context = rig.plant.GetMyContextFromRoot(context)

@@ -1,0 +1,79 @@
+"""The paper's experiments: every controller on both trajectories, in parallel."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+
+from diagrams.variants import CONTROLLERS
+from plant.parameters import Scenario
+
+from .simulate import RunLog, simulate
+
+__all__ = ["TRAJECTORIES", "grid_cases", "run_cases", "run_grid", "default_jobs"]
+
+TRAJECTORIES = ("1", "2")
+
+
+def grid_cases(scenario: Scenario, duration: float | None = None):
+    """(scenario, controller, trajectory, duration) of the eight runs."""
+    return [(scenario, controller, trajectory, duration)
+            for trajectory in TRAJECTORIES for controller in CONTROLLERS]
+
+
+def _run_case(case) -> RunLog:
+    scenario, controller, trajectory, duration = case
+    return simulate(controller, trajectory, scenario, duration)
+
+
+def default_jobs() -> int:
+    return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                      else os.cpu_count() or 1, 8))
+
+
+def run_cases(cases, *, jobs: int | None = None, progress: bool = False, on_result=None):
+    """Run ``cases`` over ``jobs`` processes; ``on_result(case, log)`` as each ends."""
+    jobs = default_jobs() if jobs is None else jobs
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(cases), desc="simulations", unit="run", file=sys.stderr)
+    results = {}
+    try:
+        if jobs <= 1 or len(cases) <= 1:
+            iterator = ((i, _run_case(c)) for i, c in enumerate(cases))
+            for i, log in iterator:
+                results[i] = log
+                if on_result:
+                    on_result(cases[i], log)
+                if bar:
+                    bar.update()
+        else:
+            # fork: the workers inherit the imported Drake, no re-import per run.
+            ctx = multiprocessing.get_context("fork")
+            with ctx.Pool(processes=min(jobs, len(cases))) as pool:
+                for i, log in pool.imap_unordered(_indexed, list(enumerate(cases))):
+                    results[i] = log
+                    if on_result:
+                        on_result(cases[i], log)
+                    if bar:
+                        bar.update()
+    finally:
+        if bar:
+            bar.close()
+    return [results[i] for i in range(len(cases))]
+
+
+def _indexed(item):
+    i, case = item
+    return i, _run_case(case)
+
+
+def run_grid(scenario: Scenario, *, duration: float | None = None, jobs: int | None = None,
+             progress: bool = False) -> dict:
+    """The eight runs of ``scenario``: ``{(controller, trajectory): RunLog}``."""
+    cases = grid_cases(scenario, duration)
+    logs = run_cases(cases, jobs=jobs, progress=progress)
+    return {(case[1], case[2]): log for case, log in zip(cases, logs)}

@@ -1,0 +1,90 @@
+"""Precomputation for blocks whose outputs depend only on time.
+
+The trajectory, its inverse kinematics and its computed force are the same
+for every run of a path, so a block may evaluate them for the whole run at
+once, vectorised, before the simulation starts. A block with a table still
+computes on its own whenever the context time is off the table's grid or its
+input differs from the tabulated one, so a table can change speed, never
+results.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["TickTable", "QuinticPath", "sample_time"]
+
+
+def sample_time(time: float, period: float) -> float:
+    """The latest sample instant ``k * period`` at or before ``time``."""
+    return np.floor(time / period + 1e-9) * period
+
+
+class TickTable:
+    """Rows of outputs at times ``k * period`` for ``k = 0..n-1``, keyed by the input."""
+
+    def __init__(self, period: float, inputs: np.ndarray, outputs: np.ndarray):
+        self.period = float(period)
+        self.inputs = np.ascontiguousarray(inputs, float)
+        self.outputs = np.ascontiguousarray(outputs, float)
+
+    def lookup(self, time: float, value=None):
+        """The row of the latest sample instant at or before ``time``; with
+        ``value``, only if the tabulated input there equals it (a held input
+        read between samples), else only at the instant itself."""
+        k = int(np.floor(time / self.period + 1e-9))
+        if k < 0 or k >= len(self.outputs):
+            return None
+        if value is None:
+            return self.outputs[k] if abs(time - k * self.period) <= 1e-9 * self.period else None
+        return self.outputs[k] if np.array_equal(value, self.inputs[k]) else None
+
+
+class QuinticPath:
+    """A curve ``s -> (P, P', P'')`` replaced on ``[0, horizon]`` by its quintic
+    Hermite interpolant through ``(P, P', P'')`` at nodes ``step`` apart.
+
+    The interpolation error is at most ``max|P^(6)| step^6 / 46080``: below
+    1e-14 m for the paper's paths at a 10 ms step. Outside the horizon the
+    exact curve is used.
+    """
+
+    def __init__(self, curve, horizon: float, step: float):
+        self._curve = curve
+        n = max(1, int(np.ceil(horizon / step)))
+        self.step = float(step)
+        self.horizon = n * self.step
+        nodes = np.arange(n + 1) * self.step
+        p, dp, ddp = curve(nodes)
+        h = self.step
+        p0, p1, d0, d1, a0, a1 = p[:-1], p[1:], dp[:-1] * h, dp[1:] * h, ddp[:-1] * h * h, ddp[1:] * h * h
+        # Coefficients of p(u) = sum c_k u^k on u in [0, 1] matching value,
+        # first and second derivative at both ends.
+        c0, c1, c2 = p0, d0, 0.5 * a0
+        c3 = 10 * (p1 - p0) - 6 * d0 - 4 * d1 - 1.5 * a0 + 0.5 * a1
+        c4 = -15 * (p1 - p0) + 8 * d0 + 7 * d1 + 1.5 * a0 - a1
+        c5 = 6 * (p1 - p0) - 3 * d0 - 3 * d1 - 0.5 * a0 + 0.5 * a1
+        self._coeffs = np.stack([c0, c1, c2, c3, c4, c5], axis=1)  # (n, 6, 3)
+
+    def __call__(self, s):
+        s = np.asarray(s, float)
+        inside = (s >= 0.0) & (s <= self.horizon)
+        if not np.all(inside):
+            if s.ndim == 0:
+                return self._curve(s)
+            out = [np.empty(s.shape + (3,)) for _ in range(3)]
+            for target, exact in zip(out, self._curve(s[~inside])):
+                target[~inside] = exact
+            for target, approx in zip(out, self(s[inside])):
+                target[inside] = approx
+            return tuple(out)
+        x = s / self.step
+        k = np.minimum(x.astype(int), len(self._coeffs) - 1)
+        u = (x - k)[..., None]
+        c = self._coeffs[k]
+        value = c[..., 0, :] + u * (c[..., 1, :] + u * (c[..., 2, :] + u * (
+            c[..., 3, :] + u * (c[..., 4, :] + u * c[..., 5, :]))))
+        d1 = c[..., 1, :] + u * (2 * c[..., 2, :] + u * (3 * c[..., 3, :] + u * (
+            4 * c[..., 4, :] + u * 5 * c[..., 5, :])))
+        d2 = 2 * c[..., 2, :] + u * (6 * c[..., 3, :] + u * (12 * c[..., 4, :] + u * 20 * c[..., 5, :]))
+        return value, d1 / self.step, d2 / self.step**2
