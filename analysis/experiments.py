@@ -41,26 +41,24 @@ def run_cases(cases, *, jobs: int | None = None, progress: bool = False, on_resu
 
         bar = tqdm(total=len(cases), desc="simulations", unit="run", file=sys.stderr)
     results = {}
+    pool = None
     try:
         if jobs <= 1 or len(cases) <= 1:
-            iterator = ((i, _run_case(c)) for i, c in enumerate(cases))
-            for i, log in iterator:
-                results[i] = log
-                if on_result:
-                    on_result(cases[i], log)
-                if bar:
-                    bar.update()
+            finished = map(_indexed, enumerate(cases))
         else:
             # fork: the workers inherit the imported Drake, no re-import per run.
-            ctx = multiprocessing.get_context("fork")
-            with ctx.Pool(processes=min(jobs, len(cases))) as pool:
-                for i, log in pool.imap_unordered(_indexed, list(enumerate(cases))):
-                    results[i] = log
-                    if on_result:
-                        on_result(cases[i], log)
-                    if bar:
-                        bar.update()
+            pool = multiprocessing.get_context("fork").Pool(processes=min(jobs, len(cases)))
+            finished = pool.imap_unordered(_indexed, list(enumerate(cases)))
+        for i, log in finished:
+            results[i] = log
+            if on_result:
+                on_result(cases[i], log)
+            if bar:
+                bar.update()
     finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
         if bar:
             bar.close()
     return [results[i] for i in range(len(cases))]
