@@ -17,6 +17,8 @@ from plant.kinematics import KinematicsError
 from plant.scenario import ScenarioError, load_scenario
 from systems.trajectories import TrajectoryError
 
+from .reproduce import ReproductionError
+
 __all__ = ["main", "build_parser", "UsageError"]
 
 
@@ -46,6 +48,16 @@ def _controller(text: str) -> str:
         return controller_name(text)
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err))
+
+
+def _jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--jobs = {text!r}: must be a whole number")
+    if not 1 <= value <= 64:
+        raise argparse.ArgumentTypeError(f"--jobs = {text!r}: must be in [1, 64]")
+    return value
 
 
 def _trajectory(text: str) -> str:
@@ -91,11 +103,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", help="output folder")
     p.set_defaults(run=_cmd_workspace)
 
-    p = sub.add_parser("reproduce", help="the paper reproduction")
+    p = sub.add_parser("reproduce", help="the paper reproduction: tables, figures, report")
     p.add_argument("--scenario", default=None, action="append",
-                   help="scenario YAML; may be repeated")
-    p.add_argument("--out", default="results", help="output folder")
+                   help="scenario YAML or name; may be repeated (default: paper and realistic)")
+    p.add_argument("--out", default="results", help="output folder (default results/)")
+    p.add_argument("--duration", type=_duration, default=None, help="seconds per run")
+    p.add_argument("--jobs", type=_jobs, default=None, help="parallel processes (default: cores)")
+    p.add_argument("--resume", action="store_true", help="keep runs already finished")
+    p.add_argument("--no-animation", action="store_true", help="skip animation.html")
     p.set_defaults(run=_cmd_reproduce)
+
+    p = sub.add_parser("animate", help="a 3-D animation of one run as self-contained HTML")
+    p.add_argument("--controller", required=True, type=_controller)
+    p.add_argument("--trajectory", required=True, type=_trajectory)
+    scenario_arg(p)
+    p.add_argument("--duration", type=_duration, default=None)
+    p.add_argument("--out", required=True, help="FILE.html")
+    p.set_defaults(run=_cmd_animate)
     return parser
 
 
@@ -164,10 +188,27 @@ def _cmd_workspace(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from analysis.workspace import write_workspace_report
+    from analysis.reproduce import reproduce
 
-    for scenario in args.scenario or [None]:
-        print(f"wrote {write_workspace_report(scenario, args.out)}")
+    scenarios = [load_scenario(s) for s in args.scenario] if args.scenario else None
+    tables = reproduce(scenarios, args.out, duration=args.duration, jobs=args.jobs,
+                       resume=args.resume, animation=not args.no_animation)
+    for name, claims in tables["verdicts"].items():
+        summary = ", ".join(f"({k}) {v['verdict']}" for k, v in claims.items())
+        print(f"{name}: claims {summary}")
+    print(f"wrote {Path(args.out) / 'report.html'} and {Path(args.out) / 'tables.json'}")
+    return 0
+
+
+def _cmd_animate(args) -> int:
+    from analysis.animate import animate
+
+    if not args.out.endswith(".html"):
+        raise UsageError(f"--out = {args.out!r}: must end in .html")
+    scenario = load_scenario(args.scenario)
+    trajectory = _load_trajectory(args.trajectory)
+    path, _ = animate(args.controller, trajectory, scenario, args.out, args.duration)
+    print(f"wrote {path}")
     return 0
 
 
@@ -178,7 +219,7 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
         command = f"hpm {args.command}"
         return args.run(args)
-    except (ScenarioError, KinematicsError, TrajectoryError, UsageError) as err:
+    except (ScenarioError, KinematicsError, TrajectoryError, UsageError, ReproductionError) as err:
         print(f"{command}: error: {err}", file=sys.stderr)
         return 2
 

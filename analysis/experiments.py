@@ -32,8 +32,12 @@ def default_jobs() -> int:
                       else os.cpu_count() or 1, 8))
 
 
-def run_cases(cases, *, jobs: int | None = None, progress: bool = False, on_result=None):
-    """Run ``cases`` over ``jobs`` processes; ``on_result(case, log)`` as each ends."""
+def run_cases(cases, *, jobs: int | None = None, progress: bool = False, on_result=None,
+              worker=None):
+    """Run ``cases`` over ``jobs`` processes with ``worker(case)`` (default:
+    simulate ``(scenario, controller, trajectory, duration)``); ``on_result(case,
+    log)`` as each ends."""
+    worker = _run_case if worker is None else worker
     jobs = default_jobs() if jobs is None else jobs
     bar = None
     if progress:
@@ -44,11 +48,11 @@ def run_cases(cases, *, jobs: int | None = None, progress: bool = False, on_resu
     pool = None
     try:
         if jobs <= 1 or len(cases) <= 1:
-            finished = map(_indexed, enumerate(cases))
+            finished = (_indexed((i, case, worker)) for i, case in enumerate(cases))
         else:
             # fork: the workers inherit the imported Drake, no re-import per run.
             pool = multiprocessing.get_context("fork").Pool(processes=min(jobs, len(cases)))
-            finished = pool.imap_unordered(_indexed, list(enumerate(cases)))
+            finished = pool.imap_unordered(_indexed, [(i, c, worker) for i, c in enumerate(cases)])
         for i, log in finished:
             results[i] = log
             if on_result:
@@ -65,8 +69,8 @@ def run_cases(cases, *, jobs: int | None = None, progress: bool = False, on_resu
 
 
 def _indexed(item):
-    i, case = item
-    return i, _run_case(case)
+    i, case, worker = item
+    return i, worker(case)
 
 
 def run_grid(scenario: Scenario, *, duration: float | None = None, jobs: int | None = None,

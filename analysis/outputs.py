@@ -11,7 +11,7 @@ from .io import atomic_write_text, save_figure
 from .metrics import run_metrics, tracking_errors
 from .simulate import LOG_COLUMNS, RunLog
 
-__all__ = ["write_log_csv", "read_log_csv", "write_run", "plot_tracking"]
+__all__ = ["write_log_csv", "read_log_csv", "write_run", "read_run", "plot_tracking"]
 
 
 def write_log_csv(log: RunLog, path) -> Path:
@@ -55,13 +55,25 @@ def plot_tracking(log: RunLog, path, title: str | None = None) -> Path:
     return out
 
 
-def write_run(log: RunLog, out_dir) -> dict:
-    """Write the run's three files into ``out_dir``; returns the metrics."""
+def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
+    """Write the run's three files into ``out_dir``; returns the metrics
+    (with ``extra`` entries added)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    metrics = run_metrics(log)
+    metrics = {**run_metrics(log), **(extra or {})}
     write_log_csv(log, out / "log.csv")
     plot_tracking(log, out / "tracking.png")
     # metrics.json last: its presence marks the run complete.
     atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2))
     return metrics
+
+
+def read_run(folder) -> RunLog:
+    """A run written by :func:`write_run`, read back."""
+    folder = Path(folder)
+    metrics = json.loads((folder / "metrics.json").read_text())
+    header, data = read_log_csv(folder / "log.csv")
+    if header != list(LOG_COLUMNS):
+        raise ValueError(f"{folder / 'log.csv'}: columns {header} are not {list(LOG_COLUMNS)}")
+    return RunLog(metrics["controller"], metrics["trajectory"], metrics["scenario"],
+                  metrics["duration_s"], data)

@@ -95,7 +95,7 @@ def check_trajectory(trajectory: Trajectory, scenario: Scenario, duration: float
 
 
 def simulate(controller: str, trajectory, scenario: Scenario, duration: float | None = None, *,
-             time_step: float | None = None) -> RunLog:
+             time_step: float | None = None, meshcat=None) -> RunLog:
     """Run ``controller`` (``velocity``, ``velocity_force``, ``ccpm``,
     ``ccpm_force`` or ``a``-``d``) on ``trajectory`` (1, 2 or a
     :class:`Trajectory`) for ``duration`` [s] (default the scenario's). The
@@ -108,7 +108,8 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
         raise ValueError(f"duration = {duration!r}: must be a finite number of seconds > 0")
     start = time.perf_counter()
     check_trajectory(traj, scenario, duration)
-    loop = build_controller(name, traj, scenario, time_step=time_step, duration=duration)
+    loop = build_controller(name, traj, scenario, time_step=time_step, duration=duration,
+                            meshcat=meshcat)
     diagram = loop.diagram
     context = diagram.CreateDefaultContext()
     model = loop.rig.model
@@ -124,8 +125,13 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     simulator = Simulator(diagram, context)
     simulator.Initialize()
     built = time.perf_counter()
+    if loop.visualizer is not None:
+        loop.visualizer.StartRecording()
     simulator.AdvanceTo(duration)
     advanced = time.perf_counter()
+    if loop.visualizer is not None:
+        loop.visualizer.StopRecording()
+        loop.visualizer.PublishRecording()
 
     period = scenario.controller.sample_period_s
     n_rows = int(round(duration / period)) + 1

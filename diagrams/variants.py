@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses as dc
 
 import numpy as np
+from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Multiplexer, VectorLogSink
 
@@ -73,11 +74,12 @@ class ClosedLoop:
     inverse_dynamics: InverseDynamics | None = None
     contour_error: ContourError | None = None
     ccpm: CCPM | None = None
+    visualizer: MeshcatVisualizer | None = None
 
 
 def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,
            with_ccpm: bool, time_step: float | None = None, with_logs: bool = True,
-           duration: float | None = None) -> ClosedLoop:
+           duration: float | None = None, meshcat=None) -> ClosedLoop:
     """With ``duration`` [s], the blocks that depend only on time tabulate
     their outputs at the controller's sample times first (same values)."""
     c = scenario.controller
@@ -158,9 +160,14 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
             builder.Connect(port, mux.get_input_port(i))
         log = builder.AddNamedSystem("run_log", VectorLogSink(mux.get_output_port().size(), period))
         builder.Connect(mux.get_output_port(), log.get_input_port())
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, rig.model.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=period))
     diagram = builder.Build()
     diagram.set_name(name)
-    return ClosedLoop(name, diagram, rig, source, law, log, inverse_dynamics, contour, ccpm)
+    return ClosedLoop(name, diagram, rig, source, law, log, inverse_dynamics, contour, ccpm,
+                      visualizer)
 
 
 def build_velocity(trajectory: Trajectory, scenario: Scenario, **kw) -> ClosedLoop:

@@ -200,10 +200,14 @@ class Rig:
 class CCPMGains:
     """Cross-coupled pre-compensation, eq. 29 (gains not in the paper)."""
 
-    # ASSUMPTION: tuned on the default rig; see README.
-    kv_per_s: float = 20.0
-    kiv_per_s2: float = 40.0
-    # Anti-windup clamp on each component of the integral of E_r [m s].
+    # ASSUMPTION: chosen by a 4 x 4 sweep on the default rig (kv in 5, 10,
+    # 20, 40 1/s; kiv in 0, 20, 50, 100 1/s^2): the lowest contour IAE on both
+    # trajectories (5.3 and 14.4 mm s against 143 and 172 mm s for velocity
+    # control), with the loop gain per sample (K_p + K_v) T = 0.6 well below 2.
+    kv_per_s: float = 40.0
+    kiv_per_s2: float = 100.0
+    # Anti-windup clamp on each component of the integral of E_r [m s]: the
+    # integral can add at most K_iv * 0.005 = 0.5 m/s to the velocity command.
     integral_limit_m_s: float = 0.005
     # Nearest-point search window around the current time [s]: well inside
     # trajectory 2's 1.67 s period, so the search stays on the current turn

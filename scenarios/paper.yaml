@@ -61,8 +61,8 @@ controller:
   k2_V_per_N: [0.047, 0.0314, 0.0314]
   mass_estimate_factor: 1.0
   ccpm:
-    kv_per_s: 20.0
-    kiv_per_s2: 40.0
+    kv_per_s: 40.0
+    kiv_per_s2: 100.0
     integral_limit_m_s: 0.005
     contour_window_s: 0.5
 simulation:

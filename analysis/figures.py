@@ -1,0 +1,85 @@
+"""Figures of the reproduction (like the paper's Figs. 12 and 13), from run logs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .io import save_figure
+from .metrics import tracking_errors
+
+__all__ = ["plot_strokes", "plot_task_space", "plot_contour"]
+
+COLOURS = {"velocity": "tab:blue", "velocity_force": "tab:orange", "ccpm": "tab:green",
+           "ccpm_force": "tab:red"}
+LABELS = {"velocity": "(a) velocity", "velocity_force": "(b) velocity + computed force",
+          "ccpm": "(c) CCPM", "ccpm_force": "(d) CCPM + computed force"}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _finish(plt, fig, axes_with_legend, bottom_axes, title, path) -> Path:
+    axes_with_legend.legend(loc="best", fontsize=8)
+    for ax in bottom_axes:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    out = save_figure(fig, path, dpi=90)
+    plt.close(fig)
+    return out
+
+
+def plot_strokes(logs: dict, path, title: str) -> Path:
+    """Desired and actual strokes and their errors per cylinder, one line per controller."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex=True)
+    first = next(iter(logs.values()))
+    ref = first.columns("l1_ref_m", "l2_ref_m", "l3_ref_m") * 1e3
+    for i in range(3):
+        axes[i, 0].plot(first.t, ref[:, i], "k--", lw=1.2, label="desired")
+        axes[i, 1].axhline(0.0, color="0.6", lw=0.6)
+        for name, log in logs.items():
+            act = log.columns("l1_m", "l2_m", "l3_m")[:, i] * 1e3
+            axes[i, 0].plot(log.t, act, color=COLOURS[name], lw=1.0, label=LABELS[name])
+            axes[i, 1].plot(log.t, tracking_errors(log)[:, i] * 1e3, color=COLOURS[name], lw=1.0)
+        axes[i, 0].set_ylabel(f"cylinder {i + 1} stroke [mm]")
+        axes[i, 1].set_ylabel(f"cylinder {i + 1} error [mm]")
+    return _finish(plt, fig, axes[0, 0], axes[-1], title, path)
+
+
+def plot_task_space(logs: dict, path, title: str) -> Path:
+    """z, alpha, beta: desired and actual for each controller."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
+    first = next(iter(logs.values()))
+    names = (("z_ref_m", "z_m", "z [mm]", 1e3), ("alpha_ref_rad", "alpha_rad", "alpha [deg]",
+                                                    np.degrees(1.0)),
+             ("beta_ref_rad", "beta_rad", "beta [deg]", np.degrees(1.0)))
+    for ax, (ref, act, label, scale) in zip(axes, names):
+        ax.plot(first.t, first.column(ref) * scale, "k--", lw=1.2, label="desired")
+        for name, log in logs.items():
+            ax.plot(log.t, log.column(act) * scale, color=COLOURS[name], lw=1.0, label=LABELS[name])
+        ax.set_ylabel(label)
+    return _finish(plt, fig, axes[0], axes[-1:], title, path)
+
+
+def plot_contour(logs: dict, path, title: str) -> Path:
+    """Length of the contour error and of the tracking error over time."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for name, log in logs.items():
+        er = np.linalg.norm(log.columns("er1_m", "er2_m", "er3_m"), axis=1) * 1e3
+        e = np.linalg.norm(tracking_errors(log), axis=1) * 1e3
+        axes[0].plot(log.t, er, color=COLOURS[name], lw=1.0, label=LABELS[name])
+        axes[1].plot(log.t, e, color=COLOURS[name], lw=1.0)
+    axes[0].set_ylabel("|contour error E_r| [mm]")
+    axes[1].set_ylabel("|tracking error E| [mm]")
+    return _finish(plt, fig, axes[0], axes[-1:], title, path)

@@ -1,0 +1,266 @@
+"""The main job: the paper's experiments on each scenario, its tables and
+claims, figures, diagrams, a report and a 3-D animation.
+
+Layout of the output folder::
+
+    <out>/<scenario>/scenario.yaml           the scenario the runs used
+    <out>/<scenario>/<controller>_<traj>/    log.csv, metrics.json, tracking.png
+    <out>/figures/*.png  <out>/diagrams/*.svg
+    <out>/tables.json  <out>/report.md  <out>/report.html  <out>/animation.html
+
+Each run is written into a hidden ``.partial`` folder and renamed when whole,
+so an interrupted reproduction leaves no run folder that looks complete;
+``resume`` keeps the runs already finished for the same scenario and
+duration. A folder holding another scenario's results is never overwritten.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
+
+from diagrams.variants import CONTROLLERS
+from plant.parameters import Scenario
+from plant.scenario import DEFAULT_SCENARIO, SCENARIO_DIR, ScenarioError, load_scenario
+
+from .claims import PAPER_TABLE3, PAPER_TABLE4_TEXT, verdicts
+from .document import Document
+from .experiments import TRAJECTORIES, run_cases
+from .io import atomic_write_text
+from .outputs import write_run
+from .simulate import RunLog, simulate
+
+__all__ = ["DEFAULT_SCENARIOS", "scenario_digest", "reproduce", "assumptions", "ReproductionError"]
+
+DEFAULT_SCENARIOS = (DEFAULT_SCENARIO, SCENARIO_DIR / "realistic.yaml")
+LABEL = {"velocity": "(a) velocity", "velocity_force": "(b) velocity + force",
+         "ccpm": "(c) CCPM", "ccpm_force": "(d) CCPM + force"}
+
+
+class ReproductionError(RuntimeError):
+    """The output folder cannot take this reproduction."""
+
+
+def scenario_digest(scenario: Scenario) -> str:
+    return hashlib.sha256(yaml_dump_typed(scenario).encode()).hexdigest()[:16]
+
+
+def _run_folder(out: Path, scenario: Scenario, controller: str, trajectory: str) -> Path:
+    return out / scenario.name / f"{controller}_{trajectory}"
+
+
+def _finished(folder: Path, digest: str, duration: float) -> bool:
+    try:
+        metrics = json.loads((folder / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return metrics.get("scenario_digest") == digest and metrics.get("duration_s") == duration
+
+
+def _claim_folder(out: Path, scenario: Scenario, digest: str) -> None:
+    """Mark ``out/<name>`` as this scenario's; refuse one that holds another's."""
+    folder = out / scenario.name
+    stamp = folder / "scenario.yaml"
+    if stamp.exists():
+        text = stamp.read_text()
+        match = re.search(r"^# digest: (\w+)", text, re.M)
+        if match is None or match.group(1) != digest:
+            raise ReproductionError(
+                f"{folder} holds results of another scenario named '{scenario.name}' "
+                f"(digest {match.group(1) if match else 'unknown'}, this one {digest}); "
+                "choose another --out or remove that folder")
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(stamp, f"# digest: {digest}\n" + yaml_dump_typed(scenario))
+
+
+def _run_case_into(case):
+    """Worker: simulate one case and write it whole into its run folder."""
+    scenario, controller, trajectory, duration, folder, digest = case
+    log = simulate(controller, trajectory, scenario, duration)
+    partial = folder.with_name(f".{folder.name}.partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    write_run(log, partial, extra={"scenario_digest": digest})
+    if folder.exists():
+        shutil.rmtree(folder)
+    os.replace(partial, folder)
+    return log
+
+
+def assumptions() -> list[tuple[str, str]]:
+    """(field, reason) for every ``ASSUMPTION`` in plant/parameters.py."""
+    import plant.parameters as parameters
+
+    lines = Path(parameters.__file__).read_text().splitlines()
+    out, comment, cls = [], [], ""
+    for line in lines:
+        stripped = line.strip()
+        if stripped.startswith("class "):
+            cls = stripped.split()[1].split("(")[0].rstrip(":")
+        if stripped.startswith("#"):
+            comment.append(stripped.lstrip("# ").strip())
+            continue
+        field = re.match(r"(\w+): [\w\[\], |.]+ = ", stripped)
+        text = " ".join(comment)
+        if field and "ASSUMPTION" in text:
+            reason = text[text.index("ASSUMPTION"):].removeprefix("ASSUMPTION").lstrip(": ")
+            out.append((f"{cls}.{field.group(1)}", reason))
+        comment = []
+    return out
+
+
+def reproduce(scenarios=None, out="results", *, duration: float | None = None,
+              jobs: int | None = None, resume: bool = False, progress: bool = True,
+              animation: bool = True) -> dict:
+    """Run everything and write the report; returns ``tables``."""
+    out = Path(out)
+    loaded = [s if isinstance(s, Scenario) else load_scenario(s)
+              for s in (scenarios or DEFAULT_SCENARIOS)]
+    names = [s.name for s in loaded]
+    if len(set(names)) != len(names):
+        raise ScenarioError(", ".join(map(str, scenarios)), "name", names,
+                            "each scenario of one reproduction needs its own name")
+    out.mkdir(parents=True, exist_ok=True)
+    cases, done = [], []
+    for scenario in loaded:
+        digest = scenario_digest(scenario)
+        run_duration = scenario.simulation.duration_s if duration is None else float(duration)
+        _claim_folder(out, scenario, digest)
+        for trajectory in TRAJECTORIES:
+            for controller in CONTROLLERS:
+                folder = _run_folder(out, scenario, controller, trajectory)
+                if resume and _finished(folder, digest, run_duration):
+                    done.append(folder)
+                    continue
+                cases.append((scenario, controller, trajectory, run_duration, folder, digest))
+    run_cases(cases, jobs=jobs, progress=progress, worker=_run_case_into)
+
+    tables = {"duration_s": {}, "iae_mm_s": {}, "contour_iae_mm_s": {}}
+    logs = {}
+    from .outputs import read_run
+
+    for scenario in loaded:
+        name = scenario.name
+        tables["iae_mm_s"][name] = {t: {} for t in TRAJECTORIES}
+        tables["contour_iae_mm_s"][name] = {t: {} for t in TRAJECTORIES}
+        for trajectory in TRAJECTORIES:
+            for controller in CONTROLLERS:
+                folder = _run_folder(out, scenario, controller, trajectory)
+                metrics = json.loads((folder / "metrics.json").read_text())
+                tables["iae_mm_s"][name][trajectory][controller] = metrics["iae_mm_s"]
+                tables["contour_iae_mm_s"][name][trajectory][controller] = metrics["contour_iae_mm_s"]
+                tables["duration_s"][name] = metrics["duration_s"]
+                logs[name, trajectory, controller] = read_run(folder)
+    tables["verdicts"] = {name: verdicts(tables["iae_mm_s"][name]) for name in names}
+    _write_report(out, loaded, tables, logs, animation=animation)
+    # tables.json last: the reproduction is complete when it exists.
+    atomic_write_text(out / "tables.json", json.dumps(tables, indent=2))
+    return tables
+
+
+def _fmt(values, digits=2):
+    return [f"{v:.{digits}f}" for v in values]
+
+
+def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> None:
+    from .figures import plot_contour, plot_strokes, plot_task_space
+    from .render import render_diagram
+
+    figures, diagrams = out / "figures", out / "diagrams"
+    figures.mkdir(exist_ok=True)
+    diagrams.mkdir(exist_ok=True)
+    doc = Document("Force computation and continuous path tracking: reproduction", out)
+    durations = ", ".join(f"{n}: {d:g} s" for n, d in tables["duration_s"].items())
+    doc.paragraph("Every number below is computed by this run from its own simulations "
+                  f"(durations {durations}); the paper's are from NOTES section 7. IAE is eq. 31, "
+                  "sum of |l_ref - l| * 10 ms per cylinder, in mm s.")
+    for scenario in scenarios:
+        name = scenario.name
+        iae = tables["iae_mm_s"][name]
+        doc.heading(f"Scenario '{name}'")
+        doc.heading("Table 3: velocity control with and without computed force", 3)
+        rows = []
+        for traj in TRAJECTORIES:
+            for controller in ("velocity", "velocity_force"):
+                ours = iae[traj][controller]
+                paper = PAPER_TABLE3[traj][controller]
+                rows.append([traj, LABEL[controller], *_fmt(ours), *_fmt(paper, 1),
+                             *_fmt(np.divide(ours, paper))])
+        doc.table(["trajectory", "controller", "cyl 1", "cyl 2", "cyl 3", "paper 1", "paper 2",
+                   "paper 3", "ratio 1", "ratio 2", "ratio 3"], rows)
+        doc.heading("Table 4: CCPM with and without computed force", 3)
+        rows = []
+        for traj in TRAJECTORIES:
+            for controller in ("ccpm", "ccpm_force"):
+                rows.append([traj, LABEL[controller], *_fmt(iae[traj][controller]),
+                             f"{tables['contour_iae_mm_s'][name][traj][controller]:.2f}"])
+            ratio = np.divide(iae[traj]["ccpm_force"], iae[traj]["ccpm"])
+            rows.append([traj, "(d) / (c)", *_fmt(ratio), ""])
+        doc.table(["trajectory", "controller", "cyl 1", "cyl 2", "cyl 3", "contour IAE"], rows)
+        doc.paragraph(PAPER_TABLE4_TEXT)
+        doc.heading("Contour error", 3)
+        doc.table(["trajectory"] + [LABEL[c] for c in CONTROLLERS],
+                  [[traj] + _fmt([tables["contour_iae_mm_s"][name][traj][c] for c in CONTROLLERS])
+                   for traj in TRAJECTORIES])
+        doc.heading("The paper's claims, judged on this run", 3)
+        for key, v in tables["verdicts"][name].items():
+            doc.verdict(key, v["claim"], v["verdict"], _claim_detail(key, v))
+        for traj in TRAJECTORIES:
+            runs = {c: logs[name, traj, c] for c in CONTROLLERS}
+            for tag, pair in (("fig12", ("velocity", "velocity_force")),
+                              ("fig13", ("ccpm", "ccpm_force"))):
+                path = plot_strokes({c: runs[c] for c in pair},
+                                    figures / f"{name}_{tag}_trajectory{traj}.png",
+                                    f"{name}, trajectory {traj}: {LABEL[pair[0]]} and {LABEL[pair[1]]}")
+                doc.image(path, f"Strokes and errors, trajectory {traj}, "
+                                f"{LABEL[pair[0]]} and {LABEL[pair[1]]} (like Fig. "
+                                f"{tag[-2:]})")
+            doc.image(plot_task_space(runs, figures / f"{name}_task_trajectory{traj}.png",
+                                      f"{name}, trajectory {traj}: task space"),
+                      f"Task space z, alpha, beta, trajectory {traj}")
+            doc.image(plot_contour(runs, figures / f"{name}_contour_trajectory{traj}.png",
+                                   f"{name}, trajectory {traj}: contour and tracking error"),
+                      f"Contour and tracking error, trajectory {traj}")
+    doc.heading("The four control systems (Fig. 9) as Drake Diagrams")
+    for controller in CONTROLLERS:
+        path = render_diagram(controller, scenarios[0], diagrams / f"{controller}.svg")
+        doc.image(path, f"{LABEL[controller]}: diagram '{controller}'")
+    if animation:
+        from .animate import animate
+
+        scenario = scenarios[0]
+        duration = tables["duration_s"][scenario.name]
+        animate("ccpm_force", "2", scenario, out / "animation.html", duration)
+        doc.heading("Animation")
+        doc.paragraph("animation.html: controller (d) on trajectory 2, scenario "
+                      f"'{scenario.name}', with the desired (black) and actual (orange) paths of "
+                      "the platform joints.")
+    doc.heading("Assumptions the rig rests on")
+    doc.bullets(f"{field}: {reason}" for field, reason in assumptions())
+    for scenario in scenarios[1:]:
+        doc.paragraph(f"Scenario '{scenario.name}' differs from the paper rig as set in "
+                      f"scenarios/{scenario.name}.yaml.")
+    atomic_write_text(out / "report.md", doc.markdown())
+    atomic_write_text(out / "report.html", doc.html())
+
+
+def _claim_detail(key: str, v: dict) -> str:
+    if key == "i":
+        parts = [f"{LABEL[c]}: {e['trajectory_1_mm_s']:.1f} vs {e['trajectory_2_mm_s']:.1f}"
+                 for c, e in v["evidence"].items()]
+        return "Total IAE, trajectory 1 vs 2: " + "; ".join(parts) + "."
+    if key == "ii":
+        e = v["evidence"]
+        return ("Total IAE reduction by computed force: trajectory 1 "
+                f"{e['1']['relative_reduction']:.1%}, trajectory 2 "
+                f"{e['2']['relative_reduction']:.1%}.")
+    ratios = v["evidence"]["ccpm_force_over_ccpm"]
+    return ("IAE ratio (d)/(c) per cylinder: trajectory 1 "
+            + ", ".join(f"{r:.2f}" for r in ratios["1"]) + "; trajectory 2 "
+            + ", ".join(f"{r:.2f}" for r in ratios["2"]) + ".")
