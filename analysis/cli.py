@@ -18,6 +18,7 @@ from plant.scenario import ScenarioError, load_scenario
 from systems.trajectories import TrajectoryError
 
 from .reproduce import ReproductionError
+from .simulate import SimulationError
 
 __all__ = ["main", "build_parser", "UsageError"]
 
@@ -134,14 +135,21 @@ def _load_trajectory(text: str):
 
 
 def _cmd_simulate(args) -> int:
-    from analysis.outputs import write_run
+    from analysis.outputs import write_log_csv, write_run
     from analysis.simulate import check_trajectory, simulate
 
     scenario = load_scenario(args.scenario)
     trajectory = _load_trajectory(args.trajectory)
     duration = args.duration or scenario.simulation.duration_s
     check_trajectory(trajectory, scenario, duration)
-    log = simulate(args.controller, trajectory, scenario, duration)
+    try:
+        log = simulate(args.controller, trajectory, scenario, duration)
+    except SimulationError as err:
+        partial = Path(args.out) / "log.partial.csv"
+        partial.parent.mkdir(parents=True, exist_ok=True)
+        write_log_csv(err.partial_log, partial)
+        raise SimulationError(err.time, f"{err.what} (log up to then in {partial})",
+                              err.partial_log) from None
     metrics = write_run(log, args.out)
     iae = ", ".join(f"{v:.2f}" for v in metrics["iae_mm_s"])
     print(f"{args.controller} on trajectory {trajectory.name} ({scenario.name}, {duration:g} s): "
@@ -222,6 +230,12 @@ def main(argv=None) -> int:
     except (ScenarioError, KinematicsError, TrajectoryError, UsageError, ReproductionError) as err:
         print(f"{command}: error: {err}", file=sys.stderr)
         return 2
+    except SimulationError as err:
+        print(f"{command}: error: {err}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print(f"{command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -9,13 +9,20 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from diagrams.variants import LOG_SIZES, build_controller, controller_name
-from plant.kinematics import forward_kinematics, inverse_kinematics, workspace_margins
-from plant.multibody import set_platform_state
+from plant.kinematics import (
+    KinematicsError,
+    forward_kinematics,
+    inverse_kinematics,
+    workspace_margins,
+)
+from plant.multibody import constraint_gaps, set_platform_state
 from plant.parameters import Scenario
 from systems.contour import contour_errors
+from systems.hydraulics import SteadyValveActuator, saturate
 from systems.trajectories import PaperTrajectory, Trajectory, TrajectoryError
 
-__all__ = ["LOG_COLUMNS", "RunLog", "simulate", "resolve_trajectory", "check_trajectory"]
+__all__ = ["LOG_COLUMNS", "RunLog", "simulate", "resolve_trajectory", "check_trajectory",
+           "SimulationError", "RunGuard"]
 
 LOG_COLUMNS = (
     "t_s", "z_ref_m", "alpha_ref_rad", "beta_ref_rad", "z_m", "alpha_rad", "beta_rad",
@@ -36,6 +43,8 @@ class RunLog:
     data: np.ndarray
     # Wall time [s] of each phase: build, advance (the simulation), total.
     timings: dict = dc.field(default_factory=dict)
+    # True when a runtime guard stopped the run before its duration.
+    partial: bool = False
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, LOG_COLUMNS.index(name)]
@@ -127,14 +136,42 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     built = time.perf_counter()
     if loop.visualizer is not None:
         loop.visualizer.StartRecording()
-    simulator.AdvanceTo(duration)
+    guard = RunGuard(model, scenario)
+    failure = None
+    t_check = 0.0
+    while t_check < duration and failure is None:
+        t_check = min(t_check + guard.interval, duration)
+        try:
+            simulator.AdvanceTo(t_check)
+        except RuntimeError as err:
+            failure = f"the simulator stopped: {str(err).splitlines()[0]}"
+            break
+        failure = guard.check(plant_context, loop.rig.sensors.get_output_port_measured_lengths()
+                              .Eval(loop.rig.sensors.GetMyContextFromRoot(context)))
     advanced = time.perf_counter()
     if loop.visualizer is not None:
         loop.visualizer.StopRecording()
         loop.visualizer.PublishRecording()
+    reached = context.get_time()
+    data = _collect(loop, context, traj, scenario, reached)
+    if isinstance(loop.rig.actuator, SteadyValveActuator):
+        # The plant reports its PD forces after its first step; at t = 0 they
+        # follow from the initial spool (the platform starts at rest).
+        spool = saturate(command, loop.rig.actuator.constants.command_limit)
+        data[0, LOG_COLUMNS.index("f1_N"):LOG_COLUMNS.index("f3_N") + 1] = \
+            loop.rig.actuator.force(spool, np.zeros(3))
+    done = time.perf_counter()
+    timings = {"build_s": built - start, "advance_s": advanced - built, "total_s": done - start}
+    if failure is not None:
+        partial = RunLog(name, traj.name, scenario.name, reached, data, timings, partial=True)
+        raise SimulationError(reached, failure, partial)
+    return RunLog(name, traj.name, scenario.name, duration, data, timings)
 
+
+def _collect(loop, context, traj, scenario, reached: float) -> np.ndarray:
+    """The run log table up to time ``reached``."""
     period = scenario.controller.sample_period_s
-    n_rows = int(round(duration / period)) + 1
+    n_rows = int(np.floor(reached / period + 1e-9)) + 1
     sink = loop.log.FindLog(context)
     times, values = sink.sample_times(), sink.data().T
     # One row per sample instant (a sink may record t = 0 twice: keep the first).
@@ -146,8 +183,43 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     lengths = piston[:, :3]
     er = contour_errors(traj, scenario.rig.geometry, t, lengths,
                         scenario.controller.ccpm.contour_window_s)
-    data = np.column_stack([t, motion[:, :3], platform[:, :3], l_ref, lengths, l_meas, u,
+    return np.column_stack([t, motion[:, :3], platform[:, :3], l_ref, lengths, l_meas, u,
                             f_ref, f, er])
-    done = time.perf_counter()
-    timings = {"build_s": built - start, "advance_s": advanced - built, "total_s": done - start}
-    return RunLog(name, traj.name, scenario.name, duration, data, timings)
+
+
+class SimulationError(RuntimeError):
+    """A run stopped by a runtime guard; ``partial_log`` holds it up to ``time``."""
+
+    def __init__(self, time_s: float, what: str, partial_log: "RunLog"):
+        self.time = time_s
+        self.what = what
+        self.partial_log = partial_log
+        super().__init__(f"run stopped at t = {time_s:.3f} s: {what}")
+
+
+class RunGuard:
+    """Checks made every ``interval`` of simulated time: a finite plant state,
+    ball constraints closed within ``simulation.max_constraint_gap_m``, and
+    forward kinematics of the measured lengths solvable."""
+
+    def __init__(self, model, scenario: Scenario, interval: float = 0.1):
+        self.model = model
+        self.geometry = scenario.rig.geometry
+        self.max_gap = scenario.simulation.max_constraint_gap_m
+        self.interval = interval
+        self.q_prev = None
+
+    def check(self, plant_context, measured_lengths) -> str | None:
+        state = self.model.plant.GetPositionsAndVelocities(plant_context)
+        if not np.all(np.isfinite(state)):
+            return "the plant state is not finite"
+        gaps = constraint_gaps(self.model, plant_context)
+        if np.max(gaps) > self.max_gap:
+            i = int(np.argmax(gaps))
+            return (f"ball constraint of cylinder {i + 1} open by {gaps[i]:.3e} m "
+                    f"(bound simulation.max_constraint_gap_m = {self.max_gap:g} m)")
+        try:
+            self.q_prev = forward_kinematics(measured_lengths, self.geometry, q_guess=self.q_prev)
+        except KinematicsError as err:
+            return f"forward kinematics of the measured lengths failed: {err}"
+        return None

@@ -243,6 +243,9 @@ class Simulation:
     # actuators, no Python at the plant step; used when the model is steady
     # without Coulomb friction) or "leaf" (the HydraulicActuator LeafSystem).
     actuator_realisation: str = "sap_pd"
+    # A run stops when a ball constraint opens wider than this [m]; the paper's
+    # runs keep the chains closed to about 1e-8 m.
+    max_constraint_gap_m: float = 1e-4
 
 
 @dc.dataclass

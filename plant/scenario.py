@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import dataclasses as dc
 import math
+import typing
 from pathlib import Path
+
+import yaml
 
 from pydrake.common.yaml import yaml_load_typed
 
@@ -22,6 +25,7 @@ __all__ = [
     "load_scenario",
     "resolve_scenario_path",
     "validate_scenario",
+    "check_document",
     "ACTUATOR_MODELS",
 ]
 
@@ -66,6 +70,16 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     except OSError as err:
         raise ScenarioError(source, "scenario", source, f"cannot be read ({err.strerror})") from None
     try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "the document"
+        raise ScenarioError(source, "document", where, f"is not valid YAML "
+                            f"({getattr(err, 'problem', err)})") from None
+    if document is None:
+        document = {}
+    check_document(document, Scenario, source)
+    try:
         scenario = yaml_load_typed(schema=Scenario, data=text)
     except Exception as err:  # Drake's loader raises RuntimeError/ValueError/TypeError
         raise _translate_yaml_error(source, err) from None
@@ -86,6 +100,45 @@ def _translate_yaml_error(source: str, err: Exception) -> ScenarioError:
                              "against plant/parameters.py")
     return ScenarioError(source, field, message, "the document must match the Scenario "
                          "schema in plant/parameters.py (types and nesting)")
+
+
+def _type_name(tp) -> str:
+    return {float: "a number", int: "a whole number", str: "a string", bool: "true or false"}.get(
+        tp, getattr(tp, "__name__", str(tp)))
+
+
+def check_document(document, schema, source: str, prefix: str = "") -> None:
+    """Check a parsed YAML document against a dataclass schema: every key
+    known, every value of its field's type (before Drake's loader, whose
+    messages do not name the field)."""
+    where = prefix.rstrip(".") or "document"
+    if not isinstance(document, dict):
+        raise ScenarioError(source, where, document, f"must be a mapping of the fields of "
+                            f"{schema.__name__}")
+    fields = {f.name: f for f in dc.fields(schema)}
+    hints = typing.get_type_hints(schema)
+    for key, value in document.items():
+        path = f"{prefix}{key}"
+        if key not in fields:
+            raise ScenarioError(source, path, value, f"unknown key; {schema.__name__} has "
+                                f"{sorted(fields)}")
+        tp = hints[key]
+        if dc.is_dataclass(tp):
+            check_document(value, tp, source, f"{path}.")
+        elif typing.get_origin(tp) is list:
+            (item,) = typing.get_args(tp)
+            if not isinstance(value, list) or not all(_is(v, item) for v in value):
+                raise ScenarioError(source, path, value, f"must be a list of {_type_name(item)}s")
+        elif not _is(value, tp):
+            raise ScenarioError(source, path, value, f"must be {_type_name(tp)}")
+
+
+def _is(value, tp) -> bool:
+    if tp is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if tp is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, tp)
 
 
 def _checks(s: Scenario):
@@ -175,7 +228,9 @@ def _checks(s: Scenario):
     yield ("controller.ccpm.contour_window_s", c.ccpm.contour_window_s,
            pos(c.ccpm.contour_window_s), positive)
     sim = s.simulation
-    if pos(sim.time_step_s) and pos(c.sample_period_s):
+    yield "simulation.time_step_s", sim.time_step_s, \
+        pos(sim.time_step_s) and sim.time_step_s <= 0.01, "must be > 0 and <= 0.01 s"
+    if pos(sim.time_step_s) and sim.time_step_s <= 0.01 and pos(c.sample_period_s):
         delay = c.computation_delay_s
         ratio = delay / sim.time_step_s if fin(delay) else -1.0
         yield ("controller.computation_delay_s", delay,
@@ -183,9 +238,9 @@ def _checks(s: Scenario):
                and delay < c.sample_period_s,
                f"must be a whole multiple (>= 2) of simulation.time_step_s = {sim.time_step_s} "
                f"and < controller.sample_period_s = {c.sample_period_s}")
-    yield "simulation.time_step_s", sim.time_step_s, \
-        pos(sim.time_step_s) and sim.time_step_s <= 0.01, "must be > 0 and <= 0.01 s"
     yield "simulation.duration_s", sim.duration_s, pos(sim.duration_s), positive
+    yield ("simulation.max_constraint_gap_m", sim.max_constraint_gap_m,
+           pos(sim.max_constraint_gap_m), positive)
     yield ("simulation.actuator_realisation", sim.actuator_realisation,
            sim.actuator_realisation in ACTUATOR_REALISATIONS,
            f"must be one of {list(ACTUATOR_REALISATIONS)}")

@@ -69,3 +69,4 @@ simulation:
   time_step_s: 0.001
   duration_s: 10.0
   actuator_realisation: sap_pd
+  max_constraint_gap_m: 0.0001

@@ -303,6 +303,13 @@ class SteadyValveActuator(Diagram):
     def get_output_port_desired_state(self):
         return self.get_output_port(0)
 
+    def force(self, spool, velocity) -> np.ndarray:
+        """The force the plant's PD actuators apply at ``spool`` [V] and piston
+        ``velocity`` [m/s]: ``kd (v_d - v)``."""
+        c = self._c
+        return sap_pd_damping(c) * (dead_zone(spool, c.dead_zone) / (c.k2 * sap_pd_damping(c))
+                                    - np.asarray(velocity))
+
     def set_steady_state(self, context, command, piston_state=None) -> None:
         """Spool at the saturated ``command`` (``context`` is this diagram's)."""
         spool_context = self.GetMutableSubsystemContext(self._spool, context)
