@@ -16,6 +16,7 @@ duration. A folder holding another scenario's results is never overwritten.
 
 from __future__ import annotations
 
+import dataclasses as dc
 import hashlib
 import json
 import os
@@ -112,6 +113,10 @@ def assumptions() -> list[tuple[str, str]]:
             reason = text[text.index("ASSUMPTION"):].removeprefix("ASSUMPTION").lstrip(": ")
             out.append((f"{cls}.{field.group(1)}", reason))
         comment = []
+    for name, cls in vars(parameters).items():
+        doc = " ".join((getattr(cls, "__doc__", None) or "").split()) if isinstance(cls, type) else ""
+        if dc.is_dataclass(cls) and "ASSUMPTION" in doc:
+            out.append((name, doc[doc.index("ASSUMPTION"):].removeprefix("ASSUMPTION").lstrip(": ")))
     return out
 
 

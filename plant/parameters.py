@@ -92,7 +92,7 @@ class Leg:
     platform by a ball joint at the rod tip.
 
     Masses are Table 1. Centre-of-mass positions and inertias are not in the
-    paper: ASSUMPTION, each part is a uniform solid cylinder of the stated
+    paper. ASSUMPTION: each part is a uniform solid cylinder of the stated
     length and radius, barrel centred half-way up its 500 mm retracted length,
     piston-plus-rod centred half-way down its 500 mm length from the tip.
     """
@@ -235,7 +235,9 @@ class Controller:
 
 @dc.dataclass
 class Simulation:
-    # ASSUMPTION: plant step; halving it changes IAE by well under 1 %.
+    # ASSUMPTION: plant step. Halving it changes no IAE by more than 0.7 mm s:
+    # 0.06 % for velocity control, more in relative terms only where computed
+    # force leaves under 1 mm s of error (benchmarks/bench.py measures it).
     time_step_s: float = 0.001
     # ASSUMPTION: the paper does not give the trajectories' duration.
     duration_s: float = 10.0
