@@ -14,7 +14,7 @@ body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;max-width:12
 padding:0 1em;color:#222;line-height:1.45}
 table{border-collapse:collapse;margin:1em 0;font-size:0.92em}
 th,td{border:1px solid #bbb;padding:4px 8px;text-align:right}
-th{background:#eef2f7}td:first-child,th:first-child{text-align:left}
+th{background:#eef2f7}td:nth-child(-n+2),th:nth-child(-n+2){text-align:left}
 img,svg{max-width:100%;height:auto;border:1px solid #ddd;margin:0.5em 0}
 .holds{color:#0a7d2c;font-weight:bold}.fails{color:#b3261e;font-weight:bold}
 code{background:#f3f3f3;padding:0 3px}

@@ -18,7 +18,6 @@ from plant.kinematics import (
 from plant.multibody import constraint_gaps, set_platform_state
 from plant.parameters import Scenario
 from systems.contour import contour_errors
-from systems.hydraulics import SteadyValveActuator, saturate
 from systems.trajectories import PaperTrajectory, Trajectory, TrajectoryError
 
 __all__ = ["LOG_COLUMNS", "RunLog", "simulate", "resolve_trajectory", "check_trajectory",
@@ -154,12 +153,6 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
         loop.visualizer.PublishRecording()
     reached = context.get_time()
     data = _collect(loop, context, traj, scenario, reached)
-    if isinstance(loop.rig.actuator, SteadyValveActuator):
-        # The plant reports its PD forces after its first step; at t = 0 they
-        # follow from the initial spool (the platform starts at rest).
-        spool = saturate(command, loop.rig.actuator.constants.command_limit)
-        data[0, LOG_COLUMNS.index("f1_N"):LOG_COLUMNS.index("f3_N") + 1] = \
-            loop.rig.actuator.force(spool, np.zeros(3))
     done = time.perf_counter()
     timings = {"build_s": built - start, "advance_s": advanced - built, "total_s": done - start}
     if failure is not None:

@@ -28,31 +28,19 @@ from analysis.simulate import simulate  # noqa: E402
 from diagrams.variants import CONTROLLERS  # noqa: E402
 from plant.multibody import add_rig_plant, set_platform_state, static_equilibrium_forces  # noqa: E402
 from plant.scenario import load_scenario  # noqa: E402
-from systems.hydraulics import actuator_constants, sap_pd_damping  # noqa: E402
 from systems.trajectories import PaperTrajectory  # noqa: E402
 
 
-def bare_plant_seconds(scenario, duration: float, repeats: int = 3, *,
-                       pd_armed: bool = False) -> float:
-    """The same MultibodyPlant, step and duration, driven by constant forces.
-
-    With ``pd_armed`` the cylinder actuators carry the steady actuator's PD
-    damping, held at a constant desired state, as in the closed loops."""
-    constants = actuator_constants(scenario.rig.valve, scenario.rig.cylinder,
-                                   scenario.rig.friction, scenario.rig.geometry)
+def bare_plant_seconds(scenario, duration: float, repeats: int = 3) -> float:
+    """The same MultibodyPlant, step and duration, driven by constant forces."""
     best = np.inf
     for _ in range(repeats):
         builder = DiagramBuilder()
-        model = add_rig_plant(builder, scenario.rig, scenario.simulation.time_step_s,
-                              actuator_damping=sap_pd_damping(constants) if pd_armed else None)
+        model = add_rig_plant(builder, scenario.rig, scenario.simulation.time_step_s)
         q0 = PaperTrajectory(1).evaluate(0.0)[0]
         forces = static_equilibrium_forces(model, q0)
         source = builder.AddSystem(ConstantVectorSource(forces))
         builder.Connect(source.get_output_port(), model.plant.get_actuation_input_port())
-        if pd_armed:
-            desired = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
-            builder.Connect(desired.get_output_port(), model.plant.get_desired_state_input_port(
-                model.platform.model_instance()))
         diagram = builder.Build()
         context = diagram.CreateDefaultContext()
         set_platform_state(model, model.plant.GetMyContextFromRoot(context), q0)
@@ -73,7 +61,6 @@ def main(argv=None) -> int:
     scenario = load_scenario("paper")
     duration = args.duration
     bare = bare_plant_seconds(scenario, duration, args.repeats)
-    bare_pd = bare_plant_seconds(scenario, duration, args.repeats, pd_armed=True)
     variants = {}
     for controller in CONTROLLERS:
         for trajectory in (1, 2):
@@ -107,13 +94,11 @@ def main(argv=None) -> int:
     results = {
         "duration_s": duration, "time_step_s": scenario.simulation.time_step_s,
         "bare_plant_s": bare, "bare_real_time_factor": duration / bare,
-        "bare_plant_pd_armed_s": bare_pd,
         "variants": variants, "step_convergence": convergence,
         "eight_runs_wall_s": grid_seconds, "peak_memory_MiB": peak_mib,
     }
     atomic_write_text(args.out, json.dumps(results, indent=2))
-    print(f"bare plant: {bare:.3f} s for {duration:g} s ({duration / bare:.1f}x real time); "
-          f"with the PD actuators armed: {bare_pd:.3f} s")
+    print(f"bare plant: {bare:.3f} s for {duration:g} s ({duration / bare:.1f}x real time)")
     print("variant/trajectory      advance [s]  RTF   ratio  total [s]  total ratio")
     for key, v in variants.items():
         print(f"{key:22s}  {v['advance_s']:10.3f}  {v['real_time_factor']:4.1f}  {v['ratio_to_bare']:5.2f}"

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import dataclasses as dc
 
-import numpy as np
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
+from pydrake.systems.primitives import MatrixGain
 
 from plant.multibody import RigModel, add_rig_plant
 from plant.parameters import Scenario
@@ -14,8 +13,7 @@ from systems.hydraulics import (
     HydraulicActuator,
     SteadyValveActuator,
     actuator_constants,
-    sap_pd_damping,
-    supports_sap_pd,
+    supports_primitives,
 )
 from systems.sensors import StrokeSensors
 
@@ -39,8 +37,6 @@ class RigBlocks:
 
     def actuator_force_output(self):
         """Cylinder forces [N] as applied to the plant."""
-        if isinstance(self.actuator, SteadyValveActuator):
-            return self.model.plant.get_net_actuation_output_port()
         return self.actuator.get_output_port_actuator_force()
 
 
@@ -50,32 +46,25 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
     ``stroke_sensors``) to ``builder``. The actuator's ``valve_command`` input
     is left for the controller.
 
-    The steady actuator without Coulomb friction is realised through the
-    plant's PD actuators (:class:`SteadyValveActuator`) unless the scenario
-    asks for the LeafSystem (``simulation.actuator_realisation: leaf``).
+    The steady actuator without Coulomb friction is built from Drake's
+    primitive systems (:class:`SteadyValveActuator`) unless the scenario asks
+    for the LeafSystem (``simulation.actuator_realisation: leaf``).
     """
     rig = scenario.rig
     dt = scenario.simulation.time_step_s if time_step is None else time_step
     constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
-    use_pd = scenario.simulation.actuator_realisation == "sap_pd" and supports_sap_pd(constants)
-    model = add_rig_plant(builder, rig, dt,
-                          actuator_damping=sap_pd_damping(constants) if use_pd else None)
+    model = add_rig_plant(builder, rig, dt)
     plant = model.plant
     piston = builder.AddNamedSystem("piston_state", MatrixGain(model.stroke_selector()))
     platform = builder.AddNamedSystem("platform_state", MatrixGain(model.platform_selector()))
     builder.Connect(plant.get_state_output_port(), piston.get_input_port())
     builder.Connect(plant.get_state_output_port(), platform.get_input_port())
-    if use_pd:
+    if scenario.simulation.actuator_realisation == "primitives" and supports_primitives(constants):
         actuator = builder.AddSystem(SteadyValveActuator(constants, dt))
-        builder.Connect(actuator.get_output_port_desired_state(),
-                        plant.get_desired_state_input_port(model.platform.model_instance()))
-        feedforward = builder.AddNamedSystem("no_feedforward", ConstantVectorSource(np.zeros(3)))
-        builder.Connect(feedforward.get_output_port(), plant.get_actuation_input_port())
     else:
         actuator = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(constants, dt))
-        builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
-        builder.Connect(actuator.get_output_port_actuator_force(), plant.get_actuation_input_port())
-    sensors = builder.AddNamedSystem(
-        "stroke_sensors", StrokeSensors(rig.sensors))
+    builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
+    builder.Connect(actuator.get_output_port_actuator_force(), plant.get_actuation_input_port())
+    sensors = builder.AddNamedSystem("stroke_sensors", StrokeSensors(rig.sensors))
     builder.Connect(piston.get_output_port(), sensors.get_input_port_piston_state())
     return RigBlocks(model, actuator, sensors, piston, platform)

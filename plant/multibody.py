@@ -21,7 +21,6 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import (
     FixedOffsetFrame,
-    PdControllerGains,
     PrismaticJoint,
     RevoluteJoint,
     RotationalInertia,
@@ -101,14 +100,11 @@ def _spatial_inertia(body: BodyMass) -> SpatialInertia:
 
 
 def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
-                  counterbalance: bool = True, actuator_damping=None) -> RigModel:
+                  counterbalance: bool = True) -> RigModel:
     """Add the rig's plant and scene graph to ``builder`` and finalize the plant.
 
     With ``counterbalance`` the support's constant upward force
     (``rig.support``) is fed to the plant's applied-generalized-force port.
-    ``actuator_damping`` [N s/m] (3,) makes each cylinder actuator a SAP PD
-    controller with ``kp = 0`` and that ``kd`` (driven through the plant's
-    desired-state input), integrated implicitly by the plant.
     """
     config = MultibodyPlantConfig(time_step=time_step, discrete_contact_approximation="sap")
     plant, scene_graph = AddMultibodyPlant(config, builder)
@@ -144,9 +140,7 @@ def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
             f"stroke_{k}", cylinder.body_frame(), piston.body_frame(), [0.0, 0.0, 1.0],
             geometry.min_length_m, geometry.max_length_m))
         stroke.set_default_translation(home)
-        actuator = plant.AddJointActuator(f"cylinder_force_{k}", stroke)
-        if actuator_damping is not None:
-            actuator.set_controller_gains(PdControllerGains(p=0.0, d=float(actuator_damping[i])))
+        plant.AddJointActuator(f"cylinder_force_{k}", stroke)
         plant.AddBallConstraint(piston, np.zeros(3), platform, p_platform[i])
         universals.append(universal)
         strokes.append(stroke)

@@ -241,10 +241,10 @@ class Simulation:
     time_step_s: float = 0.001
     # ASSUMPTION: the paper does not give the trajectories' duration.
     duration_s: float = 10.0
-    # How the steady actuator is realised: "sap_pd" (the plant's implicit PD
-    # actuators, no Python at the plant step; used when the model is steady
+    # How the steady actuator is realised: "primitives" (Drake's primitive
+    # systems, no Python at the plant step; used when the model is steady
     # without Coulomb friction) or "leaf" (the HydraulicActuator LeafSystem).
-    actuator_realisation: str = "sap_pd"
+    actuator_realisation: str = "primitives"
     # A run stops when a ball constraint opens wider than this [m]; the paper's
     # runs keep the chains closed to about 1e-8 m.
     max_constraint_gap_m: float = 1e-4

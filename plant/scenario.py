@@ -32,7 +32,7 @@ __all__ = [
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 DEFAULT_SCENARIO = SCENARIO_DIR / "paper.yaml"
 ACTUATOR_MODELS = ("steady", "compressible")
-ACTUATOR_REALISATIONS = ("sap_pd", "leaf")
+ACTUATOR_REALISATIONS = ("primitives", "leaf")
 
 
 class ScenarioError(ValueError):

@@ -68,5 +68,5 @@ controller:
 simulation:
   time_step_s: 0.001
   duration_s: 10.0
-  actuator_realisation: sap_pd
+  actuator_realisation: primitives
   max_constraint_gap_m: 0.0001

@@ -54,8 +54,7 @@ __all__ = [
     "friction_force",
     "HydraulicActuator",
     "SteadyValveActuator",
-    "sap_pd_damping",
-    "supports_sap_pd",
+    "supports_primitives",
 ]
 
 MM = 1e-3
@@ -232,38 +231,31 @@ class HydraulicActuator(LeafSystem):
         context.SetDiscreteState(self._state, x)
 
 
-def sap_pd_damping(c: ActuatorConstants) -> np.ndarray:
-    """``kd = k1 / k2 + b`` [N s/m]: the steady law plus viscous friction as a damper."""
-    return c.k1 / c.k2 + c.viscous
-
-
-def supports_sap_pd(c: ActuatorConstants) -> bool:
+def supports_primitives(c: ActuatorConstants) -> bool:
     """The steady law without Coulomb friction is linear in the piston speed,
-    so the plant's implicit PD actuators can carry it exactly."""
+    so Drake's primitive systems carry it exactly."""
     return c.model == "steady" and c.coulomb == 0.0
 
 
 class SteadyValveActuator(Diagram):
-    """The ``steady`` actuator realised without Python at the plant step.
+    """The ``steady`` actuator built from Drake's primitive systems, so that no
+    Python runs at the plant step: the same equations as
+    :class:`HydraulicActuator` in ``steady`` mode without Coulomb friction.
 
-    ``F = (x_v - k1 v) / k2 - b v = kd (v_d - v)`` with ``kd = k1 / k2 + b`` and
-    ``v_d = x_v / (k2 kd)`` is a SAP PD actuator with ``kp = 0`` (the plant's
-    cylinder actuators, see :func:`plant.multibody.add_rig_plant`), so the
-    plant integrates the hydraulic damping implicitly. The valve itself is
-    Drake primitives: ``command_saturation`` (+-limit), ``valve_spool`` (the
-    first-order spool, exact discretisation at the plant step, as
-    :func:`spool_step`), ``spool_overlap`` (the dead zone, ``x - clip(x, +-d)``)
-    and ``desired_velocity`` (the gain to ``[q_d = 0, v_d]`` for the plant's
-    desired-state port). Equal to :class:`HydraulicActuator` in ``steady``
-    mode up to the implicit treatment of the damping.
+    ``command_saturation`` (+-limit) -> ``valve_spool`` (the first-order
+    spool, exact discretisation at the plant step, as :func:`spool_step`) ->
+    ``spool_overlap`` (the dead zone ``x - clip(x, +-d)``, when set) ->
+    ``flow_gain`` (``1 / k2``) plus ``damping`` (``-(k1 / k2 + b)`` on the piston
+    speed) -> ``actuator_force``: ``F = (x_v - k1 v) / k2 - b v``.
 
-    Input ``valve_command`` (3) [V]; output ``desired_state`` (6).
+    Input ports ``valve_command`` (3) [V] and ``piston_state`` (6); output
+    ``actuator_force`` (3) [N].
     """
 
     def __init__(self, constants: ActuatorConstants, dt: float):
         super().__init__()
         c = constants
-        if not supports_sap_pd(c):
+        if not supports_primitives(c):
             raise ValueError("SteadyValveActuator needs the steady model without Coulomb friction")
         self._c = c
         eye = np.eye(3)
@@ -285,11 +277,16 @@ class SteadyValveActuator(Diagram):
             builder.Connect(flow, overlap.get_input_port(0))
             builder.Connect(negate.get_output_port(), overlap.get_input_port(1))
             flow = overlap.get_output_port()
-        gain = np.vstack([np.zeros((3, 3)), np.diag(1.0 / (c.k2 * sap_pd_damping(c)))])
-        desired = builder.AddNamedSystem("desired_velocity", MatrixGain(gain))
-        builder.Connect(flow, desired.get_input_port())
+        gain = builder.AddNamedSystem("flow_gain", MatrixGain(np.diag(1.0 / c.k2)))
+        damping = builder.AddNamedSystem("damping", MatrixGain(
+            np.hstack([np.zeros((3, 3)), -np.diag(c.k1 / c.k2 + c.viscous)])))
+        total = builder.AddNamedSystem("actuator_force", Adder(2, 3))
+        builder.Connect(flow, gain.get_input_port())
+        builder.Connect(gain.get_output_port(), total.get_input_port(0))
+        builder.Connect(damping.get_output_port(), total.get_input_port(1))
         builder.ExportInput(saturation.get_input_port(), "valve_command")
-        builder.ExportOutput(desired.get_output_port(), "desired_state")
+        builder.ExportInput(damping.get_input_port(), "piston_state")
+        builder.ExportOutput(total.get_output_port(), "actuator_force")
         builder.BuildInto(self)
         self.set_name("hydraulic_actuator")
 
@@ -298,17 +295,13 @@ class SteadyValveActuator(Diagram):
         return self._c
 
     def get_input_port_valve_command(self):
-        return self.get_input_port(0)
+        return self.GetInputPort("valve_command")
 
-    def get_output_port_desired_state(self):
-        return self.get_output_port(0)
+    def get_input_port_piston_state(self):
+        return self.GetInputPort("piston_state")
 
-    def force(self, spool, velocity) -> np.ndarray:
-        """The force the plant's PD actuators apply at ``spool`` [V] and piston
-        ``velocity`` [m/s]: ``kd (v_d - v)``."""
-        c = self._c
-        return sap_pd_damping(c) * (dead_zone(spool, c.dead_zone) / (c.k2 * sap_pd_damping(c))
-                                    - np.asarray(velocity))
+    def get_output_port_actuator_force(self):
+        return self.GetOutputPort("actuator_force")
 
     def set_steady_state(self, context, command, piston_state=None) -> None:
         """Spool at the saturated ``command`` (``context`` is this diagram's)."""

@@ -25,7 +25,7 @@ def _values_for(tp):
     if tp is int:
         return st.one_of(st.integers(-3, 3), scalars)
     if tp is str:
-        return st.one_of(st.sampled_from(["steady", "compressible", "sap_pd", "leaf", ""]), scalars)
+        return st.one_of(st.sampled_from(["steady", "compressible", "primitives", "leaf", ""]), scalars)
     return scalars
 
 

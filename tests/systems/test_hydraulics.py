@@ -179,16 +179,16 @@ def test_end_stops_hold_the_stroke_limits(sign):
     assert np.max(np.abs(runs[-1, 3:])) < 1e-3
 
 
-def test_sap_pd_realisation_matches_the_leaf_actuator_in_closed_loop():
+def test_primitive_realisation_matches_the_leaf_actuator_in_closed_loop():
     from analysis.metrics import iae_mm_s
     from analysis.simulate import simulate
 
     base = Scenario(name="paper")
     leaf = dc.replace(base, simulation=dc.replace(base.simulation, actuator_realisation="leaf"))
     a, b = simulate("velocity", 2, base, 3.0), simulate("velocity", 2, leaf, 3.0)
-    np.testing.assert_allclose(iae_mm_s(a), iae_mm_s(b), rtol=0.01)
+    # The same equations and discretisation: equal to rounding.
+    np.testing.assert_allclose(iae_mm_s(a), iae_mm_s(b), rtol=1e-9)
     lengths = ("l1_m", "l2_m", "l3_m")
-    np.testing.assert_allclose(a.columns(*lengths), b.columns(*lengths), atol=3e-4)
+    np.testing.assert_allclose(a.columns(*lengths), b.columns(*lengths), atol=1e-10)
     forces = ("f1_N", "f2_N", "f3_N")
-    # Implicit (plant PD) against explicit (LeafSystem) damping: a few newtons.
-    np.testing.assert_allclose(a.columns(*forces), b.columns(*forces), atol=5.0)
+    np.testing.assert_allclose(a.columns(*forces), b.columns(*forces), atol=1e-6)
