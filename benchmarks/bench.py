@@ -71,8 +71,19 @@ def main(argv=None) -> int:
                 "advance_s": advance, "total_s": total,
                 "real_time_factor": duration / advance,
                 "ratio_to_bare": advance / bare, "total_ratio_to_bare": total / bare}
-    # Step convergence: the plant step halved.
+    # Actuator fidelity: the same closed loop with each actuator model.
     import dataclasses as dc
+
+    fidelity = {}
+    for label, model, realisation in (("steady", "steady", "primitives"),
+                                      ("steady_leaf", "steady", "leaf"),
+                                      ("compressible", "compressible", "leaf")):
+        variant = dc.replace(scenario, rig=dc.replace(scenario.rig, cylinder=dc.replace(
+            scenario.rig.cylinder, model=model)), simulation=dc.replace(
+            scenario.simulation, actuator_realisation=realisation))
+        fidelity[label] = min(simulate("velocity_force", 1, variant, duration).timings["total_s"]
+                              for _ in range(args.repeats))
+    fidelity["compressible_over_steady"] = fidelity["compressible"] / fidelity["steady"]
 
     half = dc.replace(scenario, simulation=dc.replace(
         scenario.simulation, time_step_s=scenario.simulation.time_step_s / 2))
@@ -94,7 +105,7 @@ def main(argv=None) -> int:
     results = {
         "duration_s": duration, "time_step_s": scenario.simulation.time_step_s,
         "bare_plant_s": bare, "bare_real_time_factor": duration / bare,
-        "variants": variants, "step_convergence": convergence,
+        "variants": variants, "actuator_fidelity_s": fidelity, "step_convergence": convergence,
         "eight_runs_wall_s": grid_seconds, "peak_memory_MiB": peak_mib,
     }
     atomic_write_text(args.out, json.dumps(results, indent=2))
@@ -103,6 +114,9 @@ def main(argv=None) -> int:
     for key, v in variants.items():
         print(f"{key:22s}  {v['advance_s']:10.3f}  {v['real_time_factor']:4.1f}  {v['ratio_to_bare']:5.2f}"
               f"  {v['total_s']:9.3f}  {v['total_ratio_to_bare']:5.2f}")
+    print(f"velocity_force/1 with the steady actuator {fidelity['steady']:.3f} s (as a LeafSystem "
+          f"{fidelity['steady_leaf']:.3f} s), compressible {fidelity['compressible']:.3f} s: "
+          f"{fidelity['compressible_over_steady']:.2f}x")
     print("IAE change with the plant step halved (max over cylinders):")
     for key, v in convergence.items():
         print(f"  {key:22s} {v['max_relative_change']:7.3%}  ({v['max_absolute_change_mm_s']:.3f} mm s)")
