@@ -15,7 +15,7 @@ from systems.hydraulics import (
     actuator_constants,
     supports_primitives,
 )
-from systems.sensors import StrokeSensors
+from systems.sensors import IdealStrokeSensors, StrokeSensors, make_stroke_sensors
 
 __all__ = ["RigBlocks", "add_rig"]
 
@@ -24,7 +24,7 @@ __all__ = ["RigBlocks", "add_rig"]
 class RigBlocks:
     model: RigModel
     actuator: HydraulicActuator | SteadyValveActuator
-    sensors: StrokeSensors
+    sensors: StrokeSensors | IdealStrokeSensors
     piston_state: MatrixGain
     platform_state: MatrixGain
 
@@ -65,6 +65,6 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
         actuator = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(constants, dt))
     builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
     builder.Connect(actuator.get_output_port_actuator_force(), plant.get_actuation_input_port())
-    sensors = builder.AddNamedSystem("stroke_sensors", StrokeSensors(rig.sensors))
+    sensors = builder.AddNamedSystem("stroke_sensors", make_stroke_sensors(rig.sensors))
     builder.Connect(piston.get_output_port(), sensors.get_input_port_piston_state())
     return RigBlocks(model, actuator, sensors, piston, platform)

@@ -15,7 +15,7 @@ import dataclasses as dc
 import numpy as np
 from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, Multiplexer, VectorLogSink
+from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from plant.dynamics import RigDynamicsModel
 from plant.parameters import Scenario
@@ -46,10 +46,13 @@ __all__ = [
 
 CONTROLLERS = ("velocity", "velocity_force", "ccpm", "ccpm_force")
 ALIASES = {"a": "velocity", "b": "velocity_force", "c": "ccpm", "d": "ccpm_force"}
-# Logged signals in the order of the run log's columns, with their sizes.
-LOG_SIGNALS = ("desired_motion", "platform_state", "desired_lengths", "piston_state",
-               "measured_lengths", "valve_command", "computed_force", "actuator_force")
-LOG_SIZES = (9, 6, 3, 6, 3, 3, 3, 3)
+# Logged signals, with their sizes. The setpoint side (desired motion and
+# lengths, computed force) depends only on the sample time; the run log takes
+# it from the same functions after the run rather than asking the Python
+# blocks for it again at every sample.
+LOG_SIGNALS = ("platform_state", "piston_state", "measured_lengths", "valve_command",
+               "actuator_force")
+LOG_SIZES = (6, 6, 3, 3, 3)
 
 
 def controller_name(name: str) -> str:
@@ -75,6 +78,8 @@ class ClosedLoop:
     contour_error: ContourError | None = None
     ccpm: CCPM | None = None
     visualizer: MeshcatVisualizer | None = None
+    # Desired motion (n, 9) at the sample times, when tabulated.
+    motions: np.ndarray | None = None
 
 
 def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,
@@ -109,9 +114,7 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
     builder.Connect(rig.sensors.get_output_port_measured_lengths(),
                     law.get_input_port_measured_lengths())
     builder.Connect(law.get_output_port_valve_command(), rig.valve_command_input())
-    outputs = {"desired_motion": source.get_output_port_desired_motion(),
-               "platform_state": rig.platform_state.get_output_port(),
-               "desired_lengths": ik.get_output_port_desired_lengths(),
+    outputs = {"platform_state": rig.platform_state.get_output_port(),
                "piston_state": rig.piston_state.get_output_port(),
                "measured_lengths": rig.sensors.get_output_port_measured_lengths(),
                "valve_command": law.get_output_port_valve_command(),
@@ -127,10 +130,6 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
                         inverse_dynamics.get_input_port_desired_motion())
         builder.Connect(inverse_dynamics.get_output_port_computed_force(),
                         law.get_input_port_computed_force())
-        outputs["computed_force"] = inverse_dynamics.get_output_port_computed_force()
-    elif with_logs:
-        zero = builder.AddNamedSystem("no_computed_force", ConstantVectorSource(np.zeros(3)))
-        outputs["computed_force"] = zero.get_output_port()
 
     contour = ccpm = None
     if with_ccpm:
@@ -167,7 +166,7 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
     diagram = builder.Build()
     diagram.set_name(name)
     return ClosedLoop(name, diagram, rig, source, law, log, inverse_dynamics, contour, ccpm,
-                      visualizer)
+                      visualizer, motions)
 
 
 def build_velocity(trajectory: Trajectory, scenario: Scenario, **kw) -> ClosedLoop:

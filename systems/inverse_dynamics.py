@@ -53,6 +53,10 @@ class InverseDynamics(LeafSystem):
             row = inverse_dynamics(self._model, m[:3], m[3:6], m[6:9])
         output.SetFromVector(row)
 
+    def computed_force(self, motions: np.ndarray) -> np.ndarray:
+        """What the block outputs for desired ``motions (n, 9)``, all at once."""
+        return inverse_dynamics(self._model, motions[:, :3], motions[:, 3:6], motions[:, 6:9])
+
     @staticmethod
     def tabulate(motions: np.ndarray, model: RigDynamicsModel, period: float) -> TickTable:
         """The table for desired ``motions (n, 9)`` at times ``k * period``."""

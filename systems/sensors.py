@@ -13,11 +13,12 @@ quantisation and seeded noise.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain, ZeroOrderHold
 
 from plant.parameters import Sensors
 
-__all__ = ["measure", "StrokeSensors"]
+__all__ = ["measure", "StrokeSensors", "IdealStrokeSensors", "make_stroke_sensors"]
 
 
 def measure(lengths, sample_index: int, sensors: Sensors) -> np.ndarray:
@@ -66,3 +67,42 @@ class StrokeSensors(LeafSystem):
         """The reading held before the first sample (sample index 0)."""
         context.SetDiscreteState(self._reading, measure(lengths, 0, self._sensors))
         context.SetDiscreteState(self._count, [0.0])
+
+
+class IdealStrokeSensors(Diagram):
+    """:class:`StrokeSensors` without quantisation or noise, from Drake's
+    primitive systems (``length_selector``, ``sample_and_hold``), so the
+    sampling costs no Python. Same ports and the same readings."""
+
+    def __init__(self, sensors: Sensors):
+        super().__init__()
+        if sensors.quantization_m > 0.0 or sensors.noise_std_m > 0.0:
+            raise ValueError("IdealStrokeSensors has neither quantisation nor noise")
+        builder = DiagramBuilder()
+        select = builder.AddNamedSystem("length_selector",
+                                        MatrixGain(np.hstack([np.eye(3), np.zeros((3, 3))])))
+        self._hold = builder.AddNamedSystem("sample_and_hold",
+                                            ZeroOrderHold(sensors.sample_period_s, 3))
+        builder.Connect(select.get_output_port(), self._hold.get_input_port())
+        builder.ExportInput(select.get_input_port(), "piston_state")
+        builder.ExportOutput(self._hold.get_output_port(), "measured_lengths")
+        builder.BuildInto(self)
+        self.set_name("stroke_sensors")
+
+    def get_input_port_piston_state(self):
+        return self.GetInputPort("piston_state")
+
+    def get_output_port_measured_lengths(self):
+        return self.GetOutputPort("measured_lengths")
+
+    def set_initial_reading(self, context, lengths) -> None:
+        """The reading held before the first sample."""
+        self.GetMutableSubsystemContext(self._hold, context).SetDiscreteState(
+            np.asarray(lengths, float))
+
+
+def make_stroke_sensors(sensors: Sensors):
+    """The sensors block for ``sensors``: primitives when ideal, else the LeafSystem."""
+    if sensors.quantization_m > 0.0 or sensors.noise_std_m > 0.0:
+        return StrokeSensors(sensors)
+    return IdealStrokeSensors(sensors)

@@ -130,3 +130,58 @@ def test_quantisation_and_seeded_noise():
     assert abs(np.std(a - 0.6) - 1e-4) < 5e-6  # 4000 x 3 samples: 2 % of sigma
     other = np.array([measure([0.6] * 3, k, dc.replace(noisy, seed=8)) for k in range(10)])
     assert not np.allclose(other, a[:10])
+
+
+@pytest.mark.parametrize("controller", ["velocity", "ccpm_force"])
+def test_logged_setpoints_are_what_the_blocks_output(controller):
+    """The run log's reference columns equal the held source, inverse
+    kinematics and inverse dynamics blocks evaluated at the sample times."""
+    from analysis.simulate import simulate
+    from diagrams.variants import build_controller
+    from plant.parameters import Scenario
+
+    scenario = Scenario(name="paper")
+    log = simulate(controller, 2, scenario, 0.3)
+    loop = build_controller(controller, PaperTrajectory(2), scenario, with_logs=False)
+    context = loop.diagram.CreateDefaultContext()
+    for row, t in enumerate(log.t):
+        context.SetTime(t + 0.004)  # between samples: the held setpoint of sample t
+        q_ref = loop.source.get_output_port_desired_motion().Eval(
+            loop.source.GetMyContextFromRoot(context))[:3]
+        np.testing.assert_allclose(log.columns("z_ref_m", "alpha_ref_rad", "beta_ref_rad")[row],
+                                   q_ref, rtol=0, atol=1e-15)
+        ik = loop.diagram.GetSubsystemByName("inverse_kinematics")
+        np.testing.assert_allclose(log.columns("l1_ref_m", "l2_ref_m", "l3_ref_m")[row],
+                                   ik.get_output_port_desired_lengths().Eval(
+                                       ik.GetMyContextFromRoot(context)), atol=1e-15)
+        f_ref = log.columns("f1_ref_N", "f2_ref_N", "f3_ref_N")[row]
+        if loop.inverse_dynamics is None:
+            assert np.all(f_ref == 0.0)
+        else:
+            np.testing.assert_allclose(f_ref, loop.inverse_dynamics.get_output_port_computed_force()
+                                       .Eval(loop.inverse_dynamics.GetMyContextFromRoot(context)),
+                                       rtol=1e-12)
+
+
+def test_ideal_sensors_read_like_the_leaf_system():
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import Sine, VectorLogSink
+
+    from systems.sensors import IdealStrokeSensors
+
+    logs = []
+    for block in (StrokeSensors(Sensors()), IdealStrokeSensors(Sensors())):
+        builder = DiagramBuilder()
+        sensors = builder.AddSystem(block)
+        wave = builder.AddSystem(Sine(np.full(6, 0.1), np.full(6, 7.0), np.arange(6.0), True))
+        builder.Connect(wave.get_output_port(0), sensors.get_input_port_piston_state())
+        sink = builder.AddSystem(VectorLogSink(3, 0.001))
+        builder.Connect(sensors.get_output_port_measured_lengths(), sink.get_input_port())
+        diagram = builder.Build()
+        context = diagram.CreateDefaultContext()
+        sensors.set_initial_reading(sensors.GetMyMutableContextFromRoot(context), [0.6, 0.6, 0.6])
+        Simulator(diagram, context).AdvanceTo(0.1)
+        logs.append(sink.FindLog(context).data())
+    np.testing.assert_array_equal(logs[0], logs[1])
+    assert len(np.unique(logs[0][0])) > 5  # it really sampled a moving input
