@@ -202,7 +202,7 @@ class CCPMGains:
 
     # ASSUMPTION: chosen by a 4 x 4 sweep on the default rig (kv in 5, 10,
     # 20, 40 1/s; kiv in 0, 20, 50, 100 1/s^2): the lowest contour IAE on both
-    # trajectories (5.3 and 14.4 mm s against 143 and 172 mm s for velocity
+    # trajectories (5.3 and 14.2 mm s against 143 and 172 mm s for velocity
     # control), with the loop gain per sample (K_p + K_v) T = 0.6 well below 2.
     kv_per_s: float = 40.0
     kiv_per_s2: float = 100.0
