@@ -83,3 +83,22 @@ def test_aliases_and_png(tmp_path):
     out = tmp_path / "b.png"
     assert main(["diagram", "--controller", "b", "--out", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_waypoint_trajectory_from_the_command_line(tmp_path):
+    path = tmp_path / "lift.yaml"
+    path.write_text("waypoints:\n"
+                    "  - {t_s: 0.0, z_m: 0.60, alpha_rad: 0.0, beta_rad: 0.0}\n"
+                    "  - {t_s: 1.0, z_m: 0.66, alpha_rad: 0.06, beta_rad: -0.04}\n"
+                    "  - {t_s: 2.0, z_m: 0.62, alpha_rad: 0.0, beta_rad: 0.0}\n")
+    out = tmp_path / "run"
+    assert main(["simulate", "--controller", "d", "--trajectory", str(path), "--duration", "2",
+                 "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["trajectory"] == "lift" and metrics["controller"] == "ccpm_force"
+    _, data = read_log_csv(out / "log.csv")
+    z_ref = data[:, LOG_COLUMNS.index("z_ref_m")]
+    # The spline passes its waypoints at their times.
+    np.testing.assert_allclose(z_ref[[0, 100, 200]], [0.60, 0.66, 0.62], atol=1e-12)
+    # Computed force and CCPM on the exact model track it to well under a millimetre.
+    assert max(metrics["max_abs_error_mm"]) < 1.0
