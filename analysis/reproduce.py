@@ -41,6 +41,7 @@ from .simulate import RunLog, simulate
 __all__ = ["DEFAULT_SCENARIOS", "scenario_digest", "reproduce", "assumptions", "ReproductionError"]
 
 DEFAULT_SCENARIOS = (DEFAULT_SCENARIO, SCENARIO_DIR / "realistic.yaml")
+SUMMARY_FILES = ("tables.json", "report.md", "report.html", "animation.html")
 LABEL = {"velocity": "(a) velocity", "velocity_force": "(b) velocity + force",
          "ccpm": "(c) CCPM", "ccpm_force": "(d) CCPM + force"}
 
@@ -132,7 +133,11 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
         raise ScenarioError(", ".join(map(str, scenarios)), "name", names,
                             "each scenario of one reproduction needs its own name")
     out.mkdir(parents=True, exist_ok=True)
-    cases, done = [], []
+    # Summaries of an earlier reproduction would look current while this one
+    # runs: remove them first; they are written again at the end.
+    for name in SUMMARY_FILES:
+        (out / name).unlink(missing_ok=True)
+    cases = []
     for scenario in loaded:
         digest = scenario_digest(scenario)
         run_duration = scenario.simulation.duration_s if duration is None else float(duration)
@@ -141,7 +146,6 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
             for controller in CONTROLLERS:
                 folder = _run_folder(out, scenario, controller, trajectory)
                 if resume and _finished(folder, digest, run_duration):
-                    done.append(folder)
                     continue
                 cases.append((scenario, controller, trajectory, run_duration, folder, digest))
     run_cases(cases, jobs=jobs, progress=progress, worker=_run_case_into)

@@ -31,6 +31,8 @@ def test_interrupted_reproduction_resumes_to_the_same_tables(tmp_path):
     assert main(ARGS + ["--out", str(whole)]) == 0
 
     cut = tmp_path / "cut"
+    cut.mkdir()
+    (cut / "report.html").write_text("<html>an earlier reproduction</html>")
     proc = subprocess.Popen([sys.executable, "-m", "analysis.cli", *ARGS, "--out", str(cut)],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
