@@ -66,8 +66,8 @@ def _finished(folder: Path, digest: str, duration: float) -> bool:
     return metrics.get("scenario_digest") == digest and metrics.get("duration_s") == duration
 
 
-def _claim_folder(out: Path, scenario: Scenario, digest: str) -> None:
-    """Mark ``out/<name>`` as this scenario's; refuse one that holds another's."""
+def _check_folder(out: Path, scenario: Scenario, digest: str) -> None:
+    """Refuse ``out/<name>`` when it holds another scenario's results."""
     folder = out / scenario.name
     stamp = folder / "scenario.yaml"
     if stamp.exists():
@@ -78,8 +78,13 @@ def _claim_folder(out: Path, scenario: Scenario, digest: str) -> None:
                 f"{folder} holds results of another scenario named '{scenario.name}' "
                 f"(digest {match.group(1) if match else 'unknown'}, this one {digest}); "
                 "choose another --out or remove that folder")
+
+
+def _claim_folder(out: Path, scenario: Scenario, digest: str) -> None:
+    """Mark ``out/<name>`` as this scenario's."""
+    folder = out / scenario.name
     folder.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(stamp, f"# digest: {digest}\n" + yaml_dump_typed(scenario))
+    atomic_write_text(folder / "scenario.yaml", f"# digest: {digest}\n" + yaml_dump_typed(scenario))
 
 
 def _run_case_into(case):
@@ -133,13 +138,15 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
         raise ScenarioError(", ".join(map(str, scenarios)), "name", names,
                             "each scenario of one reproduction needs its own name")
     out.mkdir(parents=True, exist_ok=True)
+    digests = [scenario_digest(scenario) for scenario in loaded]
+    for scenario, digest in zip(loaded, digests):
+        _check_folder(out, scenario, digest)
     # Summaries of an earlier reproduction would look current while this one
     # runs: remove them first; they are written again at the end.
     for name in SUMMARY_FILES:
         (out / name).unlink(missing_ok=True)
     cases = []
-    for scenario in loaded:
-        digest = scenario_digest(scenario)
+    for scenario, digest in zip(loaded, digests):
         run_duration = scenario.simulation.duration_s if duration is None else float(duration)
         _claim_folder(out, scenario, digest)
         for trajectory in TRAJECTORIES:
