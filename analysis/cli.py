@@ -136,13 +136,12 @@ def _load_trajectory(text: str):
 
 def _cmd_simulate(args) -> int:
     from analysis.outputs import write_log_csv, write_run
-    from analysis.simulate import check_trajectory, simulate
+    from analysis.simulate import simulate
 
     scenario = load_scenario(args.scenario)
     trajectory = _load_trajectory(args.trajectory)
     duration = args.duration or scenario.simulation.duration_s
-    check_trajectory(trajectory, scenario, duration)
-    try:
+    try:  # simulate() checks the whole path before it builds anything
         log = simulate(args.controller, trajectory, scenario, duration)
     except SimulationError as err:
         partial = Path(args.out) / "log.partial.csv"

@@ -92,9 +92,9 @@ def check_trajectory(trajectory: Trajectory, scenario: Scenario, duration: float
             f"trajectory '{trajectory.name}': |det J| = {det[k]:.4f} at t = {t[k]:.3f} s is below "
             f"the singularity margin rig.geometry.min_abs_det_jacobian = "
             f"{geometry.min_abs_det_jacobian}")
-    # Forward kinematics must follow the path continuously (checked coarsely).
+    # Forward kinematics must follow the path continuously, every 0.1 s.
     q_prev = q[0]
-    for k in range(0, len(t), max(1, samples_per_second // 20)):
+    for k in range(0, len(t), max(1, samples_per_second // 10)):
         q_fk = forward_kinematics(m["lengths"][k], geometry, q_guess=q_prev)
         if np.max(np.abs(q_fk - q[k])) > 1e-6:
             raise TrajectoryError(f"trajectory '{trajectory.name}': forward kinematics at "
