@@ -36,7 +36,7 @@ def _duration(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--duration = {text!r}: must be a number of seconds")
+        raise argparse.ArgumentTypeError(f"--duration = {text!r}: must be a number of seconds") from None
     if not (math.isfinite(value) and 0 < value <= 3600):
         raise argparse.ArgumentTypeError(f"--duration = {text!r}: must be in (0, 3600] s")
     return value
@@ -48,14 +48,14 @@ def _controller(text: str) -> str:
     try:
         return controller_name(text)
     except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err))
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _jobs(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--jobs = {text!r}: must be a whole number")
+        raise argparse.ArgumentTypeError(f"--jobs = {text!r}: must be a whole number") from None
     if not 1 <= value <= 64:
         raise argparse.ArgumentTypeError(f"--jobs = {text!r}: must be in [1, 64]")
     return value

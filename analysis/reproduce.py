@@ -36,7 +36,7 @@ from .document import Document
 from .experiments import TRAJECTORIES, run_cases
 from .io import atomic_write_text
 from .outputs import write_run
-from .simulate import RunLog, simulate
+from .simulate import simulate
 
 __all__ = ["DEFAULT_SCENARIOS", "scenario_digest", "reproduce", "assumptions", "ReproductionError"]
 

@@ -13,7 +13,7 @@ def test_workspace_report(tmp_path):
     hand = ((rig.platform.mass_kg + rig.payload.mass_kg) * GRAVITY / 3
             + rig.leg.piston_mass_kg * GRAVITY - rig.support.counterbalance_force_N / 3)
     np.testing.assert_allclose(summary["home_holding_force_N"], [hand] * 3, rtol=1e-12)
-    for number, data in summary["trajectories"].items():
+    for data in summary["trajectories"].values():
         # Trajectory 1 sweeps beta by 10 deg and z 600-700 mm: legs within the stroke.
         assert 0.5 < min(data["min_length_m"]) and max(data["max_length_m"]) < 0.9
         assert data["min_det_jacobian"] > 0.39

@@ -11,10 +11,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from analysis.cli import main
-from analysis.simulate import RunGuard, SimulationError, simulate
+from analysis.simulate import RunGuard, simulate
 from plant.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from plant.kinematics import inverse_kinematics, length_rates
-from plant.parameters import Geometry, Sensors
+from plant.parameters import Sensors
 from systems.ccpm import CCPM
 from systems.inverse_kinematics import InverseKinematics
 from systems.sensors import StrokeSensors, measure
