@@ -174,16 +174,7 @@ def _collect(loop, context, traj, scenario, reached: float) -> np.ndarray:
     splits = np.cumsum(LOG_SIZES)[:-1]
     platform, piston, l_meas, u, f = np.split(values, splits, axis=1)
     lengths = piston[:, :3]
-    # The setpoint side at the sample times, from the blocks' own tables (or
-    # functions): what the held trajectory source, inverse kinematics and
-    # inverse dynamics output there.
-    k = np.round(t / period).astype(int)
-    motion = loop.motions[k] if loop.motions is not None else np.hstack(traj.evaluate(k * period))
-    l_ref = inverse_kinematics(motion[:, :3], scenario.rig.geometry)
-    if loop.inverse_dynamics is not None:
-        f_ref = loop.inverse_dynamics.computed_force(motion)
-    else:
-        f_ref = np.zeros_like(l_ref)
+    motion, l_ref, f_ref = loop.setpoints_at(np.round(t / period).astype(int))
     er = contour_errors(traj, scenario.rig.geometry, t, lengths,
                         scenario.controller.ccpm.contour_window_s)
     return np.column_stack([t, motion[:, :3], platform[:, :3], l_ref, lengths, l_meas, u,

@@ -74,12 +74,28 @@ class ClosedLoop:
     source: TrajectorySource
     valve_law: ValveLaw
     log: VectorLogSink | None
+    ik: InverseKinematics
     inverse_dynamics: InverseDynamics | None = None
     contour_error: ContourError | None = None
     ccpm: CCPM | None = None
     visualizer: MeshcatVisualizer | None = None
-    # Desired motion (n, 9) at the sample times, when tabulated.
-    motions: np.ndarray | None = None
+    # The time-only blocks' tables at the sample times, when tabulated:
+    # desired motion (n, 9), desired lengths (n, 3), computed force (n, 3).
+    setpoints: dict | None = None
+
+    def setpoints_at(self, sample_index: np.ndarray):
+        """What the held source, inverse kinematics and inverse dynamics output
+        for samples ``k``: ``(motion (n, 9), lengths (n, 3), force (n, 3))``
+        (zero force where the variant has none)."""
+        if self.setpoints is not None:
+            return tuple(self.setpoints[key][sample_index] for key in
+                         ("desired_motion", "desired_lengths", "computed_force"))
+        period = self.valve_law.period
+        motion = np.hstack(self.source.trajectory.evaluate(sample_index * period))
+        lengths = self.ik.tabulate(motion, self.ik.geometry, period).outputs[:, :3]
+        force = (np.zeros_like(lengths) if self.inverse_dynamics is None
+                 else self.inverse_dynamics.computed_force(motion))
+        return motion, lengths, force
 
 
 def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,
@@ -96,16 +112,15 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
     offset = c.computation_delay_s - dt
     builder = DiagramBuilder()
     rig = add_rig(builder, scenario, time_step=dt)
-    motions = None
+    motions = ik_table = None
     if duration is not None:
         times = np.arange(int(round(duration / period)) + 1) * period
         motions = np.hstack(trajectory.evaluate(times))
+        ik_table = InverseKinematics.tabulate(motions, geometry, period)
     source = builder.AddNamedSystem("trajectory_source", TrajectorySource(
         trajectory, sample_period=period,
         table=None if motions is None else TickTable(period, motions, motions)))
-    ik = builder.AddNamedSystem("inverse_kinematics", InverseKinematics(
-        geometry, table=None if motions is None else InverseKinematics.tabulate(motions, geometry,
-                                                                                period)))
+    ik = builder.AddNamedSystem("inverse_kinematics", InverseKinematics(geometry, table=ik_table))
     builder.Connect(source.get_output_port_desired_motion(), ik.get_input_port_desired_motion())
     k1 = np.asarray(c.k1_V_per_mm_s) * 1e3  # V/(mm/s) -> V/(m/s)
     law = builder.AddNamedSystem("valve_law", ValveLaw(k1, c.k2_V_per_N, c.kp_per_s, period,
@@ -120,12 +135,12 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
                "valve_command": law.get_output_port_valve_command(),
                "actuator_force": rig.actuator_force_output()}
 
-    inverse_dynamics = None
+    inverse_dynamics = id_table = None
     if with_force:
         model = RigDynamicsModel.from_rig(scenario.rig, c.mass_estimate_factor)
-        table = None if motions is None else InverseDynamics.tabulate(motions, model, period)
+        id_table = None if motions is None else InverseDynamics.tabulate(motions, model, period)
         inverse_dynamics = builder.AddNamedSystem("inverse_dynamics",
-                                                  InverseDynamics(model, table=table))
+                                                  InverseDynamics(model, table=id_table))
         builder.Connect(source.get_output_port_desired_motion(),
                         inverse_dynamics.get_input_port_desired_motion())
         builder.Connect(inverse_dynamics.get_output_port_computed_force(),
@@ -165,8 +180,13 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
             builder, rig.model.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=period))
     diagram = builder.Build()
     diagram.set_name(name)
-    return ClosedLoop(name, diagram, rig, source, law, log, inverse_dynamics, contour, ccpm,
-                      visualizer, motions)
+    setpoints = None
+    if motions is not None:
+        setpoints = {"desired_motion": motions, "desired_lengths": ik_table.outputs[:, :3],
+                     "computed_force": (np.zeros((len(motions), 3)) if id_table is None
+                                        else id_table.outputs)}
+    return ClosedLoop(name, diagram, rig, source, law, log, ik, inverse_dynamics, contour, ccpm,
+                      visualizer, setpoints)
 
 
 def build_velocity(trajectory: Trajectory, scenario: Scenario, **kw) -> ClosedLoop:

@@ -32,7 +32,7 @@ class InverseKinematics(LeafSystem):
 
     def __init__(self, geometry: Geometry, *, table: TickTable | None = None):
         super().__init__()
-        self._geometry = geometry
+        self.geometry = geometry
         # Rows [l_d, l_dot_d] keyed by desired motion at the sample times.
         self._table = table
         self._desired = self.DeclareVectorInputPort("desired_motion", 9)
@@ -55,7 +55,7 @@ class InverseKinematics(LeafSystem):
         m = self._desired.Eval(context)
         row = None if self._table is None else self._table.lookup(context.get_time(), m)
         return row if row is not None else np.concatenate(
-            [inverse_kinematics(m[:3], self._geometry), length_rates(m[:3], m[3:6], self._geometry)])
+            [inverse_kinematics(m[:3], self.geometry), length_rates(m[:3], m[3:6], self.geometry)])
 
     def _calc_lengths(self, context, output):
         output.SetFromVector(self._row(context)[:3])

@@ -47,6 +47,7 @@ class ValveLaw(LeafSystem):
                  offset: float = 0.0):
         super().__init__()
         self._k1, self._k2, self._kp = np.asarray(k1, float), np.asarray(k2, float), kp
+        self.period = period
         self._desired = self.DeclareVectorInputPort("desired_lengths", 3)
         self._velocity = self.DeclareVectorInputPort("velocity_command", 3)
         self._measured = self.DeclareVectorInputPort("measured_lengths", 3)

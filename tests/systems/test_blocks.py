@@ -143,6 +143,11 @@ def test_logged_setpoints_are_what_the_blocks_output(controller):
     scenario = Scenario(name="paper")
     log = simulate(controller, 2, scenario, 0.3)
     loop = build_controller(controller, PaperTrajectory(2), scenario, with_logs=False)
+    tabulated = build_controller(controller, PaperTrajectory(2), scenario, with_logs=False,
+                                 duration=0.3)
+    k = np.arange(31)
+    for computed, table in zip(loop.setpoints_at(k), tabulated.setpoints_at(k)):
+        np.testing.assert_allclose(computed, table, rtol=1e-14, atol=1e-15)
     context = loop.diagram.CreateDefaultContext()
     for row, t in enumerate(log.t):
         context.SetTime(t + 0.004)  # between samples: the held setpoint of sample t
