@@ -13,6 +13,7 @@ from systems.hydraulics import (
     HydraulicActuator,
     SteadyValveActuator,
     actuator_constants,
+    damping_coefficient,
     supports_primitives,
 )
 from systems.sensors import IdealStrokeSensors, StrokeSensors, make_stroke_sensors
@@ -27,6 +28,8 @@ class RigBlocks:
     sensors: StrokeSensors | IdealStrokeSensors
     piston_state: MatrixGain
     platform_state: MatrixGain
+    # Share of the valve's damping the plant applies implicitly (0: none).
+    implicit_damping_share: float = 0.0
 
     @property
     def plant(self):
@@ -36,7 +39,10 @@ class RigBlocks:
         return self.actuator.get_input_port_valve_command()
 
     def actuator_force_output(self):
-        """Cylinder forces [N] as applied to the plant."""
+        """Cylinder forces [N] as applied to the plant (with the implicit
+        share of the damping, when there is one)."""
+        if self.implicit_damping_share > 0.0:
+            return self.plant.get_net_actuation_output_port()
         return self.actuator.get_output_port_actuator_force()
 
 
@@ -48,23 +54,29 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
 
     The steady actuator without Coulomb friction is built from Drake's
     primitive systems (:class:`SteadyValveActuator`) unless the scenario asks
-    for the LeafSystem (``simulation.actuator_realisation: leaf``).
+    for the LeafSystem (``simulation.actuator_realisation: leaf``); then
+    ``simulation.implicit_damping_share`` of its damping is applied by the
+    plant at the end-of-step speed (the trapezoidal rule at 0.5).
     """
     rig = scenario.rig
     dt = scenario.simulation.time_step_s if time_step is None else time_step
     constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
-    model = add_rig_plant(builder, rig, dt)
+    primitives = (scenario.simulation.actuator_realisation == "primitives"
+                  and supports_primitives(constants))
+    share = scenario.simulation.implicit_damping_share if primitives else 0.0
+    model = add_rig_plant(builder, rig, dt, stroke_damping=(
+        share * damping_coefficient(constants) if share > 0.0 else None))
     plant = model.plant
     piston = builder.AddNamedSystem("piston_state", MatrixGain(model.stroke_selector()))
     platform = builder.AddNamedSystem("platform_state", MatrixGain(model.platform_selector()))
     builder.Connect(plant.get_state_output_port(), piston.get_input_port())
     builder.Connect(plant.get_state_output_port(), platform.get_input_port())
-    if scenario.simulation.actuator_realisation == "primitives" and supports_primitives(constants):
-        actuator = builder.AddSystem(SteadyValveActuator(constants, dt))
+    if primitives:
+        actuator = builder.AddSystem(SteadyValveActuator(constants, dt, explicit_share=1.0 - share))
     else:
         actuator = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(constants, dt))
     builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
     builder.Connect(actuator.get_output_port_actuator_force(), plant.get_actuation_input_port())
     sensors = builder.AddNamedSystem("stroke_sensors", make_stroke_sensors(rig.sensors))
     builder.Connect(piston.get_output_port(), sensors.get_input_port_piston_state())
-    return RigBlocks(model, actuator, sensors, piston, platform)
+    return RigBlocks(model, actuator, sensors, piston, platform, share)

@@ -21,11 +21,13 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import (
     FixedOffsetFrame,
+    PdControllerGains,
     PrismaticJoint,
     RevoluteJoint,
     RotationalInertia,
     SpatialInertia,
     UniversalJoint,
+    default_model_instance,
 )
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
@@ -100,13 +102,21 @@ def _spatial_inertia(body: BodyMass) -> SpatialInertia:
 
 
 def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
-                  counterbalance: bool = True) -> RigModel:
+                  counterbalance: bool = True, stroke_damping=None) -> RigModel:
     """Add the rig's plant and scene graph to ``builder`` and finalize the plant.
 
     With ``counterbalance`` the support's constant upward force
     (``rig.support``) is fed to the plant's applied-generalized-force port.
+    ``stroke_damping`` (3) [N s/m], when given, is a damping force
+    ``-d * l_dot`` on each stroke joint that SAP integrates implicitly (a
+    PD-controlled actuator with ``kp = 0`` and a zero desired state); the
+    plant's net-actuation output then includes it.
     """
-    config = MultibodyPlantConfig(time_step=time_step, discrete_contact_approximation="sap")
+    # Unsampled outputs: the state port shows the state at the current time,
+    # not at the start of the last step, so the sensors, the actuator and the
+    # log see x(t) rather than x(t - h), a lag that changed with the step.
+    config = MultibodyPlantConfig(time_step=time_step, discrete_contact_approximation="sap",
+                                  use_sampled_output_ports=False)
     plant, scene_graph = AddMultibodyPlant(config, builder)
     plant.set_name("plant")
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -GRAVITY])
@@ -140,7 +150,9 @@ def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
             f"stroke_{k}", cylinder.body_frame(), piston.body_frame(), [0.0, 0.0, 1.0],
             geometry.min_length_m, geometry.max_length_m))
         stroke.set_default_translation(home)
-        plant.AddJointActuator(f"cylinder_force_{k}", stroke)
+        actuator = plant.AddJointActuator(f"cylinder_force_{k}", stroke)
+        if stroke_damping is not None and stroke_damping[i] > 0.0:
+            actuator.set_controller_gains(PdControllerGains(p=0.0, d=float(stroke_damping[i])))
         plant.AddBallConstraint(piston, np.zeros(3), platform, p_platform[i])
         universals.append(universal)
         strokes.append(stroke)
@@ -151,6 +163,12 @@ def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
     plant.Finalize()
     model = RigModel(rig, plant, scene_graph, z_joint, beta_joint, alpha_joint, universals,
                      strokes, platform, cylinders, pistons)
+    if any(plant.get_joint_actuator(a).has_controller() for a in plant.GetJointActuatorIndices()):
+        # Desired state zero, gains kp = 0: a pure damper on the stroke speed.
+        reference = builder.AddNamedSystem("stroke_damping_reference", ConstantVectorSource(
+            np.zeros(plant.get_desired_state_input_port(default_model_instance()).size())))
+        builder.Connect(reference.get_output_port(),
+                        plant.get_desired_state_input_port(default_model_instance()))
     if counterbalance:
         source = builder.AddNamedSystem(
             "counterbalance", ConstantVectorSource(model.counterbalance_generalized_force()))

@@ -244,6 +244,9 @@ def _checks(s: Scenario):
     yield ("simulation.actuator_realisation", sim.actuator_realisation,
            sim.actuator_realisation in ACTUATOR_REALISATIONS,
            f"must be one of {list(ACTUATOR_REALISATIONS)}")
+    share = sim.implicit_damping_share
+    yield ("simulation.implicit_damping_share", share, fin(share) and 0.0 <= share <= 1.0,
+           "must be in [0, 1]")
     if pos(sim.time_step_s):
         for name, period in (("controller.sample_period_s", c.sample_period_s),
                              ("rig.sensors.sample_period_s", se.sample_period_s)):

@@ -69,4 +69,5 @@ simulation:
   time_step_s: 0.001
   duration_s: 10.0
   actuator_realisation: primitives
+  implicit_damping_share: 0.5
   max_constraint_gap_m: 0.0001

@@ -44,6 +44,7 @@ from plant.parameters import Cylinder, Friction, Geometry, Valve
 
 __all__ = [
     "ActuatorConstants",
+    "damping_coefficient",
     "actuator_constants",
     "saturate",
     "dead_zone",
@@ -231,6 +232,11 @@ class HydraulicActuator(LeafSystem):
         context.SetDiscreteState(self._state, x)
 
 
+def damping_coefficient(c: ActuatorConstants) -> np.ndarray:
+    """``k1 / k2 + b`` [N s/m]: the steady law's force drop per unit piston speed."""
+    return c.k1 / c.k2 + c.viscous
+
+
 def supports_primitives(c: ActuatorConstants) -> bool:
     """The steady law without Coulomb friction is linear in the piston speed,
     so Drake's primitive systems carry it exactly."""
@@ -250,9 +256,14 @@ class SteadyValveActuator(Diagram):
 
     Input ports ``valve_command`` (3) [V] and ``piston_state`` (6); output
     ``actuator_force`` (3) [N].
+
+    With ``explicit_share`` < 1 only that share of the damping acts here, on
+    the start-of-step speed; the plant applies the rest implicitly
+    (``add_rig_plant(stroke_damping=...)``), and the cylinder force is the
+    plant's net actuation.
     """
 
-    def __init__(self, constants: ActuatorConstants, dt: float):
+    def __init__(self, constants: ActuatorConstants, dt: float, *, explicit_share: float = 1.0):
         super().__init__()
         c = constants
         if not supports_primitives(c):
@@ -279,7 +290,7 @@ class SteadyValveActuator(Diagram):
             flow = overlap.get_output_port()
         gain = builder.AddNamedSystem("flow_gain", MatrixGain(np.diag(1.0 / c.k2)))
         damping = builder.AddNamedSystem("damping", MatrixGain(
-            np.hstack([np.zeros((3, 3)), -np.diag(c.k1 / c.k2 + c.viscous)])))
+            np.hstack([np.zeros((3, 3)), -explicit_share * np.diag(damping_coefficient(c))])))
         total = builder.AddNamedSystem("actuator_force", Adder(2, 3))
         builder.Connect(flow, gain.get_input_port())
         builder.Connect(gain.get_output_port(), total.get_input_port(0))

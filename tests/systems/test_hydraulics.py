@@ -157,6 +157,8 @@ def _constant_command_run(scenario, command, duration):
 def test_compressible_matches_steady_in_slow_motion():
     """Low-frequency limit in closed chain: a slow constant-command rise."""
     base = Scenario(name="paper")
+    # Both as the LeafSystem, so that only the model differs, not the damping's discretisation.
+    base = dc.replace(base, simulation=dc.replace(base.simulation, actuator_realisation="leaf"))
     command = np.array([5.5, 3.8, 3.8])  # about 30-35 mm/s up under load
     runs = {}
     for model in ("steady", "compressible"):
@@ -184,11 +186,20 @@ def test_primitive_realisation_matches_the_leaf_actuator_in_closed_loop():
     from analysis.simulate import simulate
 
     base = Scenario(name="paper")
+    explicit = dc.replace(base, simulation=dc.replace(base.simulation, implicit_damping_share=0.0))
     leaf = dc.replace(base, simulation=dc.replace(base.simulation, actuator_realisation="leaf"))
-    a, b = simulate("velocity", 2, base, 3.0), simulate("velocity", 2, leaf, 3.0)
-    # The same equations and discretisation: equal to rounding.
+    a, b = simulate("velocity", 2, explicit, 3.0), simulate("velocity", 2, leaf, 3.0)
+    # All damping explicit: the same equations and discretisation, equal to rounding.
     np.testing.assert_allclose(iae_mm_s(a), iae_mm_s(b), rtol=1e-9)
     lengths = ("l1_m", "l2_m", "l3_m")
     np.testing.assert_allclose(a.columns(*lengths), b.columns(*lengths), atol=1e-10)
     forces = ("f1_N", "f2_N", "f3_N")
     np.testing.assert_allclose(a.columns(*forces), b.columns(*forces), atol=1e-6)
+    # Half of it implicit (the default): the same law, a different first-order
+    # step error: lengths within 0.2 mm, IAE within 0.5 %, forces within 2 N
+    # (the net actuation carries the implicit half).
+    c = simulate("velocity", 2, base, 3.0)
+    np.testing.assert_allclose(c.columns(*lengths), b.columns(*lengths), atol=2e-4)
+    np.testing.assert_allclose(iae_mm_s(c), iae_mm_s(b), rtol=5e-3)
+    np.testing.assert_allclose(c.columns(*forces)[1:], b.columns(*forces)[1:], atol=2.0)
+    assert np.max(np.abs(c.columns(*lengths) - b.columns(*lengths))) > 1e-8

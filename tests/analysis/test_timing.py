@@ -1,0 +1,43 @@
+"""Sample timing of the closed loop, and convergence in the plant step."""
+
+import dataclasses as dc
+
+import numpy as np
+
+from analysis.metrics import iae_mm_s
+from analysis.simulate import simulate
+from plant.parameters import Scenario
+
+LENGTHS = ("l1_m", "l2_m", "l3_m")
+MEASURED = ("l1_meas_m", "l2_meas_m", "l3_meas_m")
+
+
+def _with_step(scenario, time_step):
+    return dc.replace(scenario, simulation=dc.replace(scenario.simulation, time_step_s=time_step))
+
+
+def _lead_s(log):
+    """Least-squares time by which the true lengths lead the logged readings."""
+    lengths, readings = log.columns(*LENGTHS)[20:], log.columns(*MEASURED)[20:]
+    rates = np.gradient(log.columns(*LENGTHS), log.t, axis=0)[20:]
+    return ((lengths - readings) * rates).sum(axis=0) / (rates ** 2).sum(axis=0)
+
+
+def test_the_sensors_read_the_state_at_the_sample_instant():
+    # Row t_k holds the true lengths at t_k and the reading the controller
+    # holds then, taken at t_(k-1): one sample period apart, at any plant step.
+    # A plant output sampled at the start of the step would make it 10 ms - h.
+    for time_step in (1e-3, 5e-4):
+        log = simulate("velocity", 1, _with_step(Scenario(name="paper"), time_step), 2.0)
+        np.testing.assert_allclose(_lead_s(log), 0.01, atol=5e-5)
+
+
+def test_halving_the_step_barely_changes_the_computed_force_iae():
+    # Computed force leaves well under 1 mm s of error, so this is the most
+    # step-sensitive figure. Explicit damping at start-of-step speeds with
+    # start-of-step outputs changed it by about 30 %; bound 2 %.
+    base = Scenario(name="paper")
+    full = iae_mm_s(simulate("velocity_force", 1, base, 3.0))
+    half = iae_mm_s(simulate("velocity_force", 1, _with_step(base, 5e-4), 3.0))
+    assert np.all(full < 1.0)
+    np.testing.assert_allclose(half, full, rtol=0.02)
