@@ -39,10 +39,10 @@ class RigBlocks:
         return self.actuator.get_input_port_valve_command()
 
     def actuator_force_output(self):
-        """Cylinder forces [N] as applied to the plant (with the implicit
-        share of the damping, when there is one)."""
-        if self.implicit_damping_share > 0.0:
-            return self.plant.get_net_actuation_output_port()
+        """Cylinder forces [N] at the current state, the implicitly applied
+        share of the damping included."""
+        if isinstance(self.actuator, SteadyValveActuator):
+            return self.actuator.get_output_port_cylinder_force()
         return self.actuator.get_output_port_actuator_force()
 
 

@@ -53,15 +53,17 @@ def link_space_path(trajectory, geometry: Geometry) -> Callable:
 
 
 def _newton_one(curve, point, s, s_low, s_high, tol, iterations=30):
-    """:func:`_newton` for one point, in scalars (the per-sample case)."""
+    """:func:`_newton` for one point, in Python floats (the per-sample case)."""
     s = min(max(float(s), s_low), s_high)
+    at = getattr(curve, "at", None) or (lambda x: tuple(tuple(map(float, v)) for v in curve(x)))
+    a0, a1, a2 = (float(x) for x in point)
     for _ in range(iterations):
-        p, dp, ddp = curve(s)
-        r = p - point
-        g2 = float(dp @ dp + r @ ddp)
+        (p0, p1, p2), (d0, d1, d2), (e0, e1, e2) = at(s)
+        r0, r1, r2 = p0 - a0, p1 - a1, p2 - a2
+        g2 = d0 * d0 + d1 * d1 + d2 * d2 + r0 * e0 + r1 * e1 + r2 * e2
         if g2 <= 0.0:
             return s, False
-        s_new = min(max(s - float(r @ dp) / g2, s_low), s_high)
+        s_new = min(max(s - (r0 * d0 + r1 * d1 + r2 * d2) / g2, s_low), s_high)
         if abs(s_new - s) <= tol * max(1.0, abs(s)):
             return s_new, True
         s = s_new
@@ -119,6 +121,9 @@ def nearest_points(curve: Callable, points, s_guess, s_low, s_high, *, tol: floa
 def nearest_point(curve: Callable, point, s_guess: float, s_low: float, s_high: float, *,
                   tol: float = 1e-12, scan: int = 64) -> float:
     """Path parameter of the point of ``curve`` nearest ``point`` on ``[s_low, s_high]``."""
+    s, converged = _newton_one(curve, point, s_guess, s_low, s_high, tol)
+    if converged and s_low < s < s_high:
+        return s
     return float(nearest_points(curve, point, s_guess, s_low, s_high, tol=tol, scan=scan)[0])
 
 
@@ -191,4 +196,5 @@ class ContourError(LeafSystem):
 
     def _calc_error(self, context, output):
         s = self._solution.Eval(context)
-        output.SetFromVector(self._curve(s)[0] - self._measured.Eval(context))
+        point = self._curve.at(s)[0] if hasattr(self._curve, "at") else self._curve(s)[0]
+        output.SetFromVector(np.asarray(point) - self._measured.Eval(context))

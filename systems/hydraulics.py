@@ -259,8 +259,8 @@ class SteadyValveActuator(Diagram):
 
     With ``explicit_share`` < 1 only that share of the damping acts here, on
     the start-of-step speed; the plant applies the rest implicitly
-    (``add_rig_plant(stroke_damping=...)``), and the cylinder force is the
-    plant's net actuation.
+    (``add_rig_plant(stroke_damping=...)``). Output ``cylinder_force`` (3)
+    [N] is the whole law at the current state, whatever the share.
     """
 
     def __init__(self, constants: ActuatorConstants, dt: float, *, explicit_share: float = 1.0):
@@ -289,8 +289,8 @@ class SteadyValveActuator(Diagram):
             builder.Connect(negate.get_output_port(), overlap.get_input_port(1))
             flow = overlap.get_output_port()
         gain = builder.AddNamedSystem("flow_gain", MatrixGain(np.diag(1.0 / c.k2)))
-        damping = builder.AddNamedSystem("damping", MatrixGain(
-            np.hstack([np.zeros((3, 3)), -explicit_share * np.diag(damping_coefficient(c))])))
+        speed = np.hstack([np.zeros((3, 3)), -np.diag(damping_coefficient(c))])
+        damping = builder.AddNamedSystem("damping", MatrixGain(explicit_share * speed))
         total = builder.AddNamedSystem("actuator_force", Adder(2, 3))
         builder.Connect(flow, gain.get_input_port())
         builder.Connect(gain.get_output_port(), total.get_input_port(0))
@@ -298,6 +298,14 @@ class SteadyValveActuator(Diagram):
         builder.ExportInput(saturation.get_input_port(), "valve_command")
         builder.ExportInput(damping.get_input_port(), "piston_state")
         builder.ExportOutput(total.get_output_port(), "actuator_force")
+        # The whole law at the current state, for logs: asking the plant for
+        # its net actuation instead would cost a second SAP solve per query.
+        full_damping = builder.AddNamedSystem("full_damping", MatrixGain(speed))
+        cylinder = builder.AddNamedSystem("cylinder_force", Adder(2, 3))
+        builder.ConnectInput("piston_state", full_damping.get_input_port())
+        builder.Connect(gain.get_output_port(), cylinder.get_input_port(0))
+        builder.Connect(full_damping.get_output_port(), cylinder.get_input_port(1))
+        builder.ExportOutput(cylinder.get_output_port(), "cylinder_force")
         builder.BuildInto(self)
         self.set_name("hydraulic_actuator")
 
@@ -313,6 +321,11 @@ class SteadyValveActuator(Diagram):
 
     def get_output_port_actuator_force(self):
         return self.GetOutputPort("actuator_force")
+
+    def get_output_port_cylinder_force(self):
+        """``(x_v - k1 v) / k2 - b v`` at the current spool and speed, all of
+        the damping included: the cylinder force at this instant."""
+        return self.GetOutputPort("cylinder_force")
 
     def set_steady_state(self, context, command, piston_state=None) -> None:
         """Spool at the saturated ``command`` (``context`` is this diagram's)."""

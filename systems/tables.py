@@ -65,6 +65,24 @@ class QuinticPath:
         c4 = -15 * (p1 - p0) + 8 * d0 + 7 * d1 + 1.5 * a0 - a1
         c5 = 6 * (p1 - p0) - 3 * d0 - 3 * d1 - 0.5 * a0 + 0.5 * a1
         self._coeffs = np.stack([c0, c1, c2, c3, c4, c5], axis=1)  # (n, 6, 3)
+        # The same coefficients as Python floats, per segment and axis, for
+        # one-point queries (numpy's per-call cost dominates at size 3).
+        self._rows = np.swapaxes(self._coeffs, 1, 2).tolist()  # [n][3][6]
+
+    def at(self, s: float):
+        """``(P, P', P'')`` at one parameter ``s``, as three 3-tuples of floats."""
+        if not 0.0 <= s <= self.horizon:
+            return tuple(tuple(float(x) for x in v) for v in self._curve(s))
+        x = s / self.step
+        k = min(int(x), len(self._rows) - 1)
+        u = x - k
+        h1, h2 = 1.0 / self.step, 1.0 / (self.step * self.step)
+        value, d1, d2 = [], [], []
+        for c0, c1, c2, c3, c4, c5 in self._rows[k]:
+            value.append(c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5)))))
+            d1.append((c1 + u * (2 * c2 + u * (3 * c3 + u * (4 * c4 + u * 5 * c5)))) * h1)
+            d2.append((2 * c2 + u * (6 * c3 + u * (12 * c4 + u * 20 * c5))) * h2)
+        return tuple(value), tuple(d1), tuple(d2)
 
     def __call__(self, s):
         s = np.asarray(s, float)

@@ -97,3 +97,15 @@ def test_contour_error_block_returns_vector_to_nearest_point(geometry):
     # Perpendicular to the path at the nearest point, and shorter than the tracking error.
     assert abs(err @ curve(s)[1]) < 1e-9 * np.linalg.norm(curve(s)[1])
     assert np.linalg.norm(err) < np.linalg.norm(inverse_kinematics(traj.evaluate(t)[0], geometry) - actual)
+
+
+def test_quintic_path_point_queries_match_the_vectorised_ones():
+    from systems.tables import QuinticPath
+
+    curve = QuinticPath(lambda s: (np.stack([np.sin(s), np.cos(2 * s), s * s], -1),
+                                   np.stack([np.cos(s), -2 * np.sin(2 * s), 2 * s], -1),
+                                   np.stack([-np.sin(s), -4 * np.cos(2 * s), 2 + 0 * s], -1)),
+                        3.0, 0.01)
+    for s in (0.0, 0.0137, 1.5, 2.9999, 3.0, 3.4):  # the last one past the horizon
+        for fast, slow in zip(curve.at(s), curve(np.float64(s))):
+            np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-13)

@@ -57,6 +57,29 @@ def test_steady_force_is_eq23_inverted():
     np.testing.assert_allclose(force, (spool - k1 * velocity) / k2, rtol=1e-14)
 
 
+@pytest.mark.parametrize("share", [0.0, 0.5, 1.0])
+def test_primitive_actuator_splits_the_damping(share):
+    from systems.hydraulics import SteadyValveActuator
+
+    c = _constants()
+    actuator = SteadyValveActuator(c, DT, explicit_share=1.0 - share)
+    spool = np.array([3.0, -2.0, 5.0])
+    velocity = np.array([0.05, -0.1, 0.02])
+    context = actuator.CreateDefaultContext()
+    actuator.get_input_port_valve_command().FixValue(context, spool)
+    actuator.get_input_port_piston_state().FixValue(context, np.r_[0.6, 0.6, 0.6, velocity])
+    actuator.set_steady_state(context, spool)
+    k1 = np.array([0.0206, 0.0191, 0.0202]) * 1e3
+    k2 = np.array([0.0470, 0.0314, 0.0314])
+    whole = (spool - k1 * velocity) / k2
+    # To the plant: the law less the share the plant applies itself.
+    np.testing.assert_allclose(actuator.get_output_port_actuator_force().Eval(context),
+                               whole + share * (k1 / k2) * velocity, rtol=1e-14)
+    # For logs: the whole law at this state, whatever the share.
+    np.testing.assert_allclose(actuator.get_output_port_cylinder_force().Eval(context), whole,
+                               rtol=1e-14)
+
+
 def test_spool_follows_first_order_with_valve_bandwidth():
     actuator = HydraulicActuator(_constants(), DT)
     _, context = _evaluate(actuator, [4.0, 4.0, 4.0], np.r_[[0.6] * 3, [0.0] * 3],
