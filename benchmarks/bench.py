@@ -19,24 +19,36 @@ sys.path.insert(0, str(ROOT))
 
 from pydrake.systems.analysis import Simulator  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
-from pydrake.systems.primitives import ConstantVectorSource  # noqa: E402
+from pydrake.multibody.tree import default_model_instance  # noqa: E402
+from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
+from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource  # noqa: E402
 
 from analysis.experiments import run_grid  # noqa: E402
 from analysis.io import atomic_write_text  # noqa: E402
 from analysis.metrics import iae_mm_s  # noqa: E402
 from analysis.simulate import simulate  # noqa: E402
 from diagrams.variants import CONTROLLERS  # noqa: E402
-from plant.multibody import add_rig_plant, set_platform_state, static_equilibrium_forces  # noqa: E402
+from plant.dynamics import RigDynamicsModel, inverse_dynamics  # noqa: E402
+from plant.kinematics import inverse_kinematics, length_rates  # noqa: E402
+from plant.multibody import (  # noqa: E402
+    add_rig_plant, set_platform_state, static_equilibrium_forces, stroke_state)
 from plant.scenario import load_scenario  # noqa: E402
+from systems.hydraulics import actuator_constants, damping_coefficient  # noqa: E402
 from systems.trajectories import PaperTrajectory  # noqa: E402
 
 
 def bare_plant_seconds(scenario, duration: float, repeats: int = 3) -> float:
-    """The same MultibodyPlant, step and duration, driven by constant forces."""
+    """The same MultibodyPlant (with the valve damping SAP applies), step and
+    duration, driven by constant forces."""
+    rig = scenario.rig
+    share = scenario.simulation.implicit_damping_share
+    damping = share * damping_coefficient(actuator_constants(rig.valve, rig.cylinder, rig.friction,
+                                                             rig.geometry))
     best = np.inf
     for _ in range(repeats):
         builder = DiagramBuilder()
-        model = add_rig_plant(builder, scenario.rig, scenario.simulation.time_step_s)
+        model = add_rig_plant(builder, rig, scenario.simulation.time_step_s,
+                              stroke_damping=damping if share > 0 else None)
         q0 = PaperTrajectory(1).evaluate(0.0)[0]
         forces = static_equilibrium_forces(model, q0)
         source = builder.AddSystem(ConstantVectorSource(forces))
@@ -52,6 +64,51 @@ def bare_plant_seconds(scenario, duration: float, repeats: int = 3) -> float:
     return best
 
 
+def moving_plant_seconds(scenario, duration: float, repeats: int = 3) -> tuple[float, float]:
+    """The same MultibodyPlant moving along trajectory 1, open loop: the
+    exact computed forces and, for the damping SAP applies, the desired stroke
+    rates, both from Drake's own TrajectorySource (C++, first-order hold at
+    the plant step). No controller or actuator systems. The solve costs more
+    on a moving plant than on a resting one (the constant-force floor):
+    SAP's Newton iterations. Returns (best wall time, worst stroke error [m])."""
+    rig = scenario.rig
+    dt = scenario.simulation.time_step_s
+    share = scenario.simulation.implicit_damping_share
+    damping = share * damping_coefficient(actuator_constants(rig.valve, rig.cylinder, rig.friction,
+                                                             rig.geometry))
+    times = np.arange(int(round(duration / dt)) + 1) * dt
+    q, q_dot, q_ddot = PaperTrajectory(1).evaluate(times)
+    forces = inverse_dynamics(RigDynamicsModel.from_rig(rig), q, q_dot, q_ddot)
+    lengths = inverse_kinematics(q, rig.geometry)
+    rates = length_rates(q, q_dot, rig.geometry)
+    best, error = np.inf, 0.0
+    for _ in range(repeats):
+        builder = DiagramBuilder()
+        model = add_rig_plant(builder, rig, dt, stroke_damping=damping if share > 0 else None)
+        plant = model.plant
+        force = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(times, forces.T)))
+        builder.Connect(force.get_output_port(), plant.get_actuation_input_port())
+        if share > 0:
+            # The damping pulls towards the desired rates: -d (l_dot - l_dot_d).
+            desired = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(
+                times, np.hstack([lengths, rates]).T)))
+            builder.Disconnect(model.damping_reference.get_output_port(),
+                               plant.get_desired_state_input_port(default_model_instance()))
+            builder.Connect(desired.get_output_port(),
+                            plant.get_desired_state_input_port(default_model_instance()))
+        diagram = builder.Build()
+        context = diagram.CreateDefaultContext()
+        plant_context = plant.GetMyContextFromRoot(context)
+        set_platform_state(model, plant_context, q[0], q_dot[0])
+        simulator = Simulator(diagram, context)
+        simulator.Initialize()
+        start = time.perf_counter()
+        simulator.AdvanceTo(duration)
+        best = min(best, time.perf_counter() - start)
+        error = np.max(np.abs(stroke_state(model, plant_context)[0] - lengths[-1]))
+    return best, float(error)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=10.0)
@@ -60,17 +117,28 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     scenario = load_scenario("paper")
     duration = args.duration
-    bare = bare_plant_seconds(scenario, duration, args.repeats)
+    # Floors and closed loops measured in turn, best of each over the repeats,
+    # so that the machine's slow drifts fall on all of them alike.
+    keys = [f"{c}/{t}" for c in CONTROLLERS for t in (1, 2)]
+    walls = {k: [] for k in ["bare", "moving", *keys]}
+    totals = {k: [] for k in keys}
+    for _ in range(args.repeats):
+        walls["bare"].append(bare_plant_seconds(scenario, duration, 1))
+        seconds, moving_error = moving_plant_seconds(scenario, duration, 1)
+        walls["moving"].append(seconds)
+        for key in keys:
+            controller, trajectory = key.split("/")
+            run = simulate(controller, int(trajectory), scenario, duration)
+            walls[key].append(run.timings["advance_s"])
+            totals[key].append(run.timings["total_s"])
+    bare, moving = min(walls["bare"]), min(walls["moving"])
     variants = {}
-    for controller in CONTROLLERS:
-        for trajectory in (1, 2):
-            runs = [simulate(controller, trajectory, scenario, duration) for _ in range(args.repeats)]
-            advance = min(r.timings["advance_s"] for r in runs)
-            total = min(r.timings["total_s"] for r in runs)
-            variants[f"{controller}/{trajectory}"] = {
-                "advance_s": advance, "total_s": total,
-                "real_time_factor": duration / advance,
-                "ratio_to_bare": advance / bare, "total_ratio_to_bare": total / bare}
+    for key in keys:
+        advance, total = min(walls[key]), min(totals[key])
+        variants[key] = {
+            "advance_s": advance, "total_s": total, "real_time_factor": duration / advance,
+            "ratio_to_moving": advance / moving, "total_ratio_to_moving": total / moving,
+            "ratio_to_bare": advance / bare}
     # Actuator fidelity: the same closed loop with each actuator model.
     import dataclasses as dc
 
@@ -105,15 +173,20 @@ def main(argv=None) -> int:
     results = {
         "duration_s": duration, "time_step_s": scenario.simulation.time_step_s,
         "bare_plant_s": bare, "bare_real_time_factor": duration / bare,
+        "moving_plant_s": moving, "moving_plant_final_error_m": moving_error,
         "variants": variants, "actuator_fidelity_s": fidelity, "step_convergence": convergence,
         "eight_runs_wall_s": grid_seconds, "peak_memory_MiB": peak_mib,
     }
     atomic_write_text(args.out, json.dumps(results, indent=2))
-    print(f"bare plant: {bare:.3f} s for {duration:g} s ({duration / bare:.1f}x real time)")
-    print("variant/trajectory      advance [s]  RTF   ratio  total [s]  total ratio")
+    print(f"bare plant at rest (constant forces): {bare:.3f} s for {duration:g} s "
+          f"({duration / bare:.1f}x real time)")
+    print(f"bare plant moving (open-loop computed forces): {moving:.3f} s "
+          f"({duration / moving:.1f}x real time)")
+    print("variant/trajectory      advance [s]  RTF   x moving  x at rest  total [s]  total x moving")
     for key, v in variants.items():
-        print(f"{key:22s}  {v['advance_s']:10.3f}  {v['real_time_factor']:4.1f}  {v['ratio_to_bare']:5.2f}"
-              f"  {v['total_s']:9.3f}  {v['total_ratio_to_bare']:5.2f}")
+        print(f"{key:22s}  {v['advance_s']:10.3f}  {v['real_time_factor']:4.1f}  "
+              f"{v['ratio_to_moving']:8.2f}  {v['ratio_to_bare']:9.2f}  {v['total_s']:9.3f}  "
+              f"{v['total_ratio_to_moving']:14.2f}")
     print(f"velocity_force/1 with the steady actuator {fidelity['steady']:.3f} s (as a LeafSystem "
           f"{fidelity['steady_leaf']:.3f} s), compressible {fidelity['compressible']:.3f} s: "
           f"{fidelity['compressible_over_steady']:.2f}x")

@@ -70,6 +70,8 @@ class RigModel:
     cylinders: list
     pistons: list
     counterbalance: ConstantVectorSource | None = None
+    # The zero desired state behind ``stroke_damping`` (None without it).
+    damping_reference: ConstantVectorSource | None = None
 
     def stroke_selector(self) -> np.ndarray:
         """``(6, nx)`` matrix taking the plant state to ``[l (3), l_dot (3)]``."""
@@ -169,6 +171,7 @@ def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
             np.zeros(plant.get_desired_state_input_port(default_model_instance()).size())))
         builder.Connect(reference.get_output_port(),
                         plant.get_desired_state_input_port(default_model_instance()))
+        model.damping_reference = reference
     if counterbalance:
         source = builder.AddNamedSystem(
             "counterbalance", ConstantVectorSource(model.counterbalance_generalized_force()))
