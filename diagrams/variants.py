@@ -107,9 +107,11 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
     period = c.sample_period_s
     geometry = scenario.rig.geometry
     dt = scenario.simulation.time_step_s if time_step is None else time_step
-    # The computer's work for sample k runs one plant step before its
-    # command is due at t_k + computation delay.
-    offset = c.computation_delay_s - dt
+    # The computer's work for sample k runs half a plant step before its
+    # command is due at t_k + computation delay, so the spool picks it up at
+    # that step. Off the step grid on purpose: an event one rounding error
+    # before a step instead of on it would pick the command up a step early.
+    offset = c.computation_delay_s - 0.5 * dt
     builder = DiagramBuilder()
     rig = add_rig(builder, scenario, time_step=dt)
     motions = ik_table = None

@@ -235,9 +235,8 @@ class Controller:
 
 @dc.dataclass
 class Simulation:
-    # ASSUMPTION: plant step. Halving it changes the IAEs by at most 0.03 %
-    # (velocity control) to 1.5 % (computed force, where under 0.5 mm s of
-    # error is left); benchmarks/bench.py measures it.
+    # ASSUMPTION: plant step. Halving it changes no IAE by more than 0.4 %
+    # (benchmarks/bench.py measures it).
     time_step_s: float = 0.001
     # ASSUMPTION: the paper does not give the trajectories' duration.
     duration_s: float = 10.0
@@ -249,8 +248,7 @@ class Simulation:
     # SAP applies implicitly, at the end-of-step velocity, as a PD-controlled
     # joint actuator with kp = 0; the rest acts at the start-of-step velocity.
     # 0.5 is the trapezoidal rule: the damping's first-order step error
-    # cancels (the IAE's step dependence falls from 31 % to 1.5 %). Only the
-    # "primitives" realisation uses it.
+    # cancels. Only the "primitives" realisation uses it.
     implicit_damping_share: float = 0.5
     # A run stops when a ball constraint opens wider than this [m]; the paper's
     # runs keep the chains closed to about 1e-8 m.

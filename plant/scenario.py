@@ -12,6 +12,7 @@ import math
 import typing
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from pydrake.common.yaml import yaml_load_typed
@@ -252,8 +253,22 @@ def _checks(s: Scenario):
                              ("rig.sensors.sample_period_s", se.sample_period_s)):
             if pos(period):
                 ratio = period / sim.time_step_s
-                yield (name, period, abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1,
+                whole = abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1
+                yield (name, period, whole,
                        f"must be a whole multiple of simulation.time_step_s = {sim.time_step_s}")
+                if whole:
+                    yield (name, period, _on_step_grid(period, sim.time_step_s, round(ratio)),
+                           f"must put every sample instant k * {period} on the plant step grid "
+                           f"(k * {round(ratio)}) * {sim.time_step_s} exactly in floating point, "
+                           f"as 0.01 s does with steps of 2, 1, 0.5 or 0.25 ms")
+
+
+def _on_step_grid(period: float, time_step: float, ratio: int, samples: int = 100_001) -> bool:
+    """Drake times periodic events as ``k * period``: a sample instant one
+    rounding error after the plant step it should share is handled after that
+    step, and reads the state a step late. Checked over 1000 s at 100 Hz."""
+    k = np.arange(samples, dtype=float)
+    return bool(np.all(k * period == (k * ratio) * time_step))
 
 
 def validate_scenario(scenario: Scenario, source: str = "<scenario>") -> Scenario:

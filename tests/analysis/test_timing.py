@@ -34,10 +34,32 @@ def test_the_sensors_read_the_state_at_the_sample_instant():
 
 def test_halving_the_step_barely_changes_the_computed_force_iae():
     # Computed force leaves well under 1 mm s of error, so this is the most
-    # step-sensitive figure. Explicit damping at start-of-step speeds with
-    # start-of-step outputs changed it by about 30 %; bound 2 %.
+    # step-sensitive figure. Start-of-step plant outputs changed it by about
+    # 30 %, explicit damping and command events a rounding error off the step
+    # grid by 1.5 % more; bound 1 %.
     base = Scenario(name="paper")
     full = iae_mm_s(simulate("velocity_force", 1, base, 3.0))
     half = iae_mm_s(simulate("velocity_force", 1, _with_step(base, 5e-4), 3.0))
     assert np.all(full < 1.0)
-    np.testing.assert_allclose(half, full, rtol=0.02)
+    np.testing.assert_allclose(half, full, rtol=0.01)
+
+
+def test_every_event_lands_on_the_plant_step_grid_or_between_steps():
+    # Plant steps plus one mid-step stop per sample for the command: any event
+    # a rounding error off the grid would add a step of its own.
+    from pydrake.systems.analysis import Simulator
+
+    from diagrams.variants import build_controller
+    from plant.multibody import set_platform_state
+    from systems.trajectories import PaperTrajectory
+
+    for time_step in (1e-3, 5e-4):
+        scenario = _with_step(Scenario(name="paper"), time_step)
+        trajectory = PaperTrajectory(2)
+        loop = build_controller("ccpm_force", trajectory, scenario, duration=1.0)
+        context = loop.diagram.CreateDefaultContext()
+        set_platform_state(loop.rig.model, loop.rig.model.plant.GetMyContextFromRoot(context),
+                           trajectory.evaluate(0.0)[0])
+        simulator = Simulator(loop.diagram, context)
+        simulator.AdvanceTo(1.0)
+        assert simulator.get_num_steps_taken() == round(1.0 / time_step) + 100

@@ -53,6 +53,12 @@ SCENARIOS = [
     ("inertia not physical", "rig:\n  platform:\n    izz_kg_m2: 5.0\n", "rig.platform.izz_kg_m2"),
     ("unknown realisation", "simulation:\n  actuator_realisation: gpu\n",
      "simulation.actuator_realisation"),
+    ("damping share above one", "simulation:\n  implicit_damping_share: 1.5\n",
+     "simulation.implicit_damping_share"),
+    # 0.0002 s: 50 steps per sample, but k * 0.01 and (50 k) * 0.0002 round
+    # apart for 18 % of k, so those samples would fall after their step.
+    ("samples off the step grid in floating point",
+     "simulation:\n  time_step_s: 0.0002\n", "controller.sample_period_s"),
     ("sensor period not a step multiple", "rig:\n  sensors:\n    sample_period_s: 0.0105\n",
      "rig.sensors.sample_period_s"),
 ]
