@@ -38,7 +38,7 @@ import math
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Adder, LinearSystem, MatrixGain, Saturation
+from pydrake.systems.primitives import Adder, LinearSystem, MatrixGain, Multiplexer, Saturation
 
 from plant.parameters import Cylinder, Friction, Geometry, Valve
 
@@ -249,10 +249,11 @@ class SteadyValveActuator(Diagram):
     :class:`HydraulicActuator` in ``steady`` mode without Coulomb friction.
 
     ``command_saturation`` (+-limit) -> ``valve_spool`` (the first-order
-    spool, exact discretisation at the plant step, as :func:`spool_step`) ->
-    ``spool_overlap`` (the dead zone ``x - clip(x, +-d)``, when set) ->
-    ``flow_gain`` (``1 / k2``) plus ``damping`` (``-(k1 / k2 + b)`` on the piston
-    speed) -> ``actuator_force``: ``F = (x_v - k1 v) / k2 - b v``.
+    spool, exact discretisation at the plant step, as :func:`spool_step`,
+    its output ``x_v / k2 - (k1 / k2 + b) v`` with the piston speed as a second
+    input) -> ``actuator_force``: ``F = (x_v - k1 v) / k2 - b v``. With a dead
+    zone the spool feeds ``spool_overlap`` (``x - clip(x, +-d)``), then
+    ``flow_gain`` (``1 / k2``) plus ``damping`` (``-(k1 / k2 + b) v``).
 
     Input ports ``valve_command`` (3) [V] and ``piston_state`` (6); output
     ``actuator_force`` (3) [N].
@@ -273,41 +274,60 @@ class SteadyValveActuator(Diagram):
         builder = DiagramBuilder()
         limit = np.full(3, c.command_limit)
         saturation = builder.AddNamedSystem("command_saturation", Saturation(-limit, limit))
-        decay = math.exp(-dt / c.spool_tau)
-        self._spool = builder.AddNamedSystem("valve_spool", LinearSystem(
-            decay * eye, (1.0 - decay) * eye, eye, np.zeros((3, 3)), dt))
-        builder.Connect(saturation.get_output_port(), self._spool.get_input_port())
-        flow = self._spool.get_output_port()
-        if c.dead_zone > 0.0:
-            band = np.full(3, c.dead_zone)
-            clip = builder.AddNamedSystem("spool_clip", Saturation(-band, band))
-            overlap = builder.AddNamedSystem("spool_overlap", Adder(2, 3))
-            negate = builder.AddNamedSystem("spool_clip_negated", MatrixGain(-eye))
-            builder.Connect(flow, clip.get_input_port())
-            builder.Connect(clip.get_output_port(), negate.get_input_port())
-            builder.Connect(flow, overlap.get_input_port(0))
-            builder.Connect(negate.get_output_port(), overlap.get_input_port(1))
-            flow = overlap.get_output_port()
-        gain = builder.AddNamedSystem("flow_gain", MatrixGain(np.diag(1.0 / c.k2)))
-        speed = np.hstack([np.zeros((3, 3)), -np.diag(damping_coefficient(c))])
-        damping = builder.AddNamedSystem("damping", MatrixGain(explicit_share * speed))
-        total = builder.AddNamedSystem("actuator_force", Adder(2, 3))
-        builder.Connect(flow, gain.get_input_port())
-        builder.Connect(gain.get_output_port(), total.get_input_port(0))
-        builder.Connect(damping.get_output_port(), total.get_input_port(1))
         builder.ExportInput(saturation.get_input_port(), "valve_command")
-        builder.ExportInput(damping.get_input_port(), "piston_state")
-        builder.ExportOutput(total.get_output_port(), "actuator_force")
-        # The whole law at the current state, for logs: asking the plant for
-        # its net actuation instead would cost a second SAP solve per query.
-        full_damping = builder.AddNamedSystem("full_damping", MatrixGain(speed))
+        decay = math.exp(-dt / c.spool_tau)
+        speed = np.hstack([np.zeros((3, 3)), -np.diag(damping_coefficient(c))])
+        if c.dead_zone > 0.0:
+            flow = self._spool_with_overlap(builder, saturation, decay, dt)
+            gain = builder.AddNamedSystem("flow_gain", MatrixGain(np.diag(1.0 / c.k2)))
+            damping = builder.AddNamedSystem("damping", MatrixGain(explicit_share * speed))
+            total = builder.AddNamedSystem("actuator_force", Adder(2, 3))
+            builder.Connect(flow, gain.get_input_port())
+            builder.Connect(gain.get_output_port(), total.get_input_port(0))
+            builder.Connect(damping.get_output_port(), total.get_input_port(1))
+            builder.ExportInput(damping.get_input_port(), "piston_state")
+            force = total.get_output_port()
+        else:
+            # Linear throughout: one system, spool state x_v, inputs
+            # [command, piston state], output x_v / k2 - share * (k1/k2 + b) v.
+            # Each block crossed per plant step costs; this is the fewest.
+            inputs = builder.AddNamedSystem("valve_inputs", Multiplexer([3, 6]))
+            self._spool = builder.AddNamedSystem("valve_spool", LinearSystem(
+                decay * eye, np.hstack([(1.0 - decay) * eye, np.zeros((3, 6))]),
+                np.diag(1.0 / c.k2), np.hstack([np.zeros((3, 3)), explicit_share * speed]), dt))
+            builder.Connect(saturation.get_output_port(), inputs.get_input_port(0))
+            builder.Connect(inputs.get_output_port(), self._spool.get_input_port())
+            builder.ExportInput(inputs.get_input_port(1), "piston_state")
+            force = self._spool.get_output_port()
+        builder.ExportOutput(force, "actuator_force")
+        # The whole law at the current state, for logs: the share the plant
+        # applies added back (asking the plant for its net actuation instead
+        # would cost a second SAP solve per query).
+        rest = builder.AddNamedSystem("implicit_damping", MatrixGain((1.0 - explicit_share) * speed))
         cylinder = builder.AddNamedSystem("cylinder_force", Adder(2, 3))
-        builder.ConnectInput("piston_state", full_damping.get_input_port())
-        builder.Connect(gain.get_output_port(), cylinder.get_input_port(0))
-        builder.Connect(full_damping.get_output_port(), cylinder.get_input_port(1))
+        builder.ConnectInput("piston_state", rest.get_input_port())
+        builder.Connect(force, cylinder.get_input_port(0))
+        builder.Connect(rest.get_output_port(), cylinder.get_input_port(1))
         builder.ExportOutput(cylinder.get_output_port(), "cylinder_force")
         builder.BuildInto(self)
         self.set_name("hydraulic_actuator")
+
+    def _spool_with_overlap(self, builder, saturation, decay, dt):
+        """The spool, then the dead zone ``x - clip(x, +-d)``: its output port."""
+        eye = np.eye(3)
+        self._spool = builder.AddNamedSystem("valve_spool", LinearSystem(
+            decay * eye, (1.0 - decay) * eye, eye, np.zeros((3, 3)), dt))
+        builder.Connect(saturation.get_output_port(), self._spool.get_input_port())
+        band = np.full(3, self._c.dead_zone)
+        clip = builder.AddNamedSystem("spool_clip", Saturation(-band, band))
+        overlap = builder.AddNamedSystem("spool_overlap", Adder(2, 3))
+        negate = builder.AddNamedSystem("spool_clip_negated", MatrixGain(-eye))
+        spool = self._spool.get_output_port()
+        builder.Connect(spool, clip.get_input_port())
+        builder.Connect(clip.get_output_port(), negate.get_input_port())
+        builder.Connect(spool, overlap.get_input_port(0))
+        builder.Connect(negate.get_output_port(), overlap.get_input_port(1))
+        return overlap.get_output_port()
 
     @property
     def constants(self) -> ActuatorConstants:

@@ -10,6 +10,8 @@ results.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["TickTable", "QuinticPath", "sample_time"]
@@ -17,7 +19,7 @@ __all__ = ["TickTable", "QuinticPath", "sample_time"]
 
 def sample_time(time: float, period: float) -> float:
     """The latest sample instant ``k * period`` at or before ``time``."""
-    return np.floor(time / period + 1e-9) * period
+    return math.floor(time / period + 1e-9) * period
 
 
 class TickTable:
@@ -32,12 +34,13 @@ class TickTable:
         """The row of the latest sample instant at or before ``time``; with
         ``value``, only if the tabulated input there equals it (a held input
         read between samples), else only at the instant itself."""
-        k = int(np.floor(time / self.period + 1e-9))
+        k = math.floor(time / self.period + 1e-9)
         if k < 0 or k >= len(self.outputs):
             return None
         if value is None:
             return self.outputs[k] if abs(time - k * self.period) <= 1e-9 * self.period else None
-        return self.outputs[k] if np.array_equal(value, self.inputs[k]) else None
+        row = self.inputs[k]
+        return self.outputs[k] if value.shape == row.shape and (value == row).all() else None
 
 
 class QuinticPath:

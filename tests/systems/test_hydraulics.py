@@ -58,12 +58,13 @@ def test_steady_force_is_eq23_inverted():
 
 
 @pytest.mark.parametrize("share", [0.0, 0.5, 1.0])
-def test_primitive_actuator_splits_the_damping(share):
+@pytest.mark.parametrize("dead_zone", [0.0, 0.5])
+def test_primitive_actuator_splits_the_damping(share, dead_zone):
     from systems.hydraulics import SteadyValveActuator
 
-    c = _constants()
+    c = _constants(dead_zone_V=dead_zone)
     actuator = SteadyValveActuator(c, DT, explicit_share=1.0 - share)
-    spool = np.array([3.0, -2.0, 5.0])
+    spool = np.array([3.0, -0.3, 5.0])  # cylinder 2 inside the 0.5 V band when set
     velocity = np.array([0.05, -0.1, 0.02])
     context = actuator.CreateDefaultContext()
     actuator.get_input_port_valve_command().FixValue(context, spool)
@@ -71,13 +72,18 @@ def test_primitive_actuator_splits_the_damping(share):
     actuator.set_steady_state(context, spool)
     k1 = np.array([0.0206, 0.0191, 0.0202]) * 1e3
     k2 = np.array([0.0470, 0.0314, 0.0314])
-    whole = (spool - k1 * velocity) / k2
+    opening = spool - np.clip(spool, -dead_zone, dead_zone)
+    whole = (opening - k1 * velocity) / k2
+    # The same as the LeafSystem at this state.
+    leaf, _ = _evaluate(HydraulicActuator(c, DT), spool, np.r_[0.6, 0.6, 0.6, velocity],
+                        state=spool)
+    np.testing.assert_allclose(leaf, whole, rtol=1e-12, atol=1e-9)
     # To the plant: the law less the share the plant applies itself.
     np.testing.assert_allclose(actuator.get_output_port_actuator_force().Eval(context),
-                               whole + share * (k1 / k2) * velocity, rtol=1e-14)
+                               whole + share * (k1 / k2) * velocity, rtol=1e-12, atol=1e-9)
     # For logs: the whole law at this state, whatever the share.
     np.testing.assert_allclose(actuator.get_output_port_cylinder_force().Eval(context), whole,
-                               rtol=1e-14)
+                               rtol=1e-12, atol=1e-9)
 
 
 def test_spool_follows_first_order_with_valve_bandwidth():
