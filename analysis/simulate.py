@@ -201,7 +201,6 @@ class RunGuard:
         self.geometry = scenario.rig.geometry
         self.max_gap = scenario.simulation.max_constraint_gap_m
         self.interval = interval
-        self.q_prev = None
 
     def check(self, plant_context, measured_lengths) -> str | None:
         state = self.model.plant.GetPositionsAndVelocities(plant_context)
@@ -212,8 +211,11 @@ class RunGuard:
             i = int(np.argmax(gaps))
             return (f"ball constraint of cylinder {i + 1} open by {gaps[i]:.3e} m "
                     f"(bound simulation.max_constraint_gap_m = {self.max_gap:g} m)")
+        # Started from the plant's own pose, Newton needs a step or two; a
+        # nanometre is solvable enough for a guard.
+        guess = (self.model.platform_selector() @ state)[:3]
         try:
-            self.q_prev = forward_kinematics(measured_lengths, self.geometry, q_guess=self.q_prev)
+            forward_kinematics(measured_lengths, self.geometry, q_guess=guess, tol=1e-9)
         except KinematicsError as err:
             return f"forward kinematics of the measured lengths failed: {err}"
         return None
