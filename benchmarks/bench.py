@@ -164,10 +164,14 @@ def main(argv=None) -> int:
                 "iae_mm_s": full.tolist(), "iae_half_step_mm_s": halved.tolist(),
                 "max_relative_change": float(np.max(np.abs(halved - full) / np.abs(full))),
                 "max_absolute_change_mm_s": float(np.max(np.abs(halved - full)))}
-    # The reproduction's eight default runs, in parallel, without reports.
-    start = time.perf_counter()
-    run_grid(scenario, duration=duration)
-    grid_seconds = time.perf_counter() - start
+    # The reproduction's eight default runs, in parallel, without reports;
+    # best of the repeats like every other figure here, all of them kept.
+    grid_walls = []
+    for _ in range(args.repeats):
+        start = time.perf_counter()
+        run_grid(scenario, duration=duration)
+        grid_walls.append(time.perf_counter() - start)
+    grid_seconds = min(grid_walls)
     peak_mib = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                    resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
     results = {
@@ -175,7 +179,8 @@ def main(argv=None) -> int:
         "bare_plant_s": bare, "bare_real_time_factor": duration / bare,
         "moving_plant_s": moving, "moving_plant_final_error_m": moving_error,
         "variants": variants, "actuator_fidelity_s": fidelity, "step_convergence": convergence,
-        "eight_runs_wall_s": grid_seconds, "peak_memory_MiB": peak_mib,
+        "eight_runs_wall_s": grid_seconds, "eight_runs_each_s": grid_walls,
+        "peak_memory_MiB": peak_mib,
     }
     atomic_write_text(args.out, json.dumps(results, indent=2))
     print(f"bare plant at rest (constant forces): {bare:.3f} s for {duration:g} s "
@@ -193,7 +198,8 @@ def main(argv=None) -> int:
     print("IAE change with the plant step halved (max over cylinders):")
     for key, v in convergence.items():
         print(f"  {key:22s} {v['max_relative_change']:7.3%}  ({v['max_absolute_change_mm_s']:.3f} mm s)")
-    print(f"eight default runs: {grid_seconds:.2f} s wall, peak memory {peak_mib:.0f} MiB")
+    print(f"eight default runs: {grid_seconds:.2f} s wall (best of "
+          f"{', '.join(f'{w:.2f}' for w in grid_walls)}), peak memory {peak_mib:.0f} MiB")
     print(f"wrote {args.out}")
     return 0
 
