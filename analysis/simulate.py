@@ -15,7 +15,7 @@ from plant.kinematics import (
     inverse_kinematics,
     workspace_margins,
 )
-from plant.multibody import constraint_gaps, set_platform_state
+from plant.multibody import constraint_gaps, platform_state, set_platform_state
 from plant.parameters import Scenario
 from systems.contour import contour_errors
 from systems.trajectories import PaperTrajectory, Trajectory, TrajectoryError
@@ -213,7 +213,7 @@ class RunGuard:
                     f"(bound simulation.max_constraint_gap_m = {self.max_gap:g} m)")
         # Started from the plant's own pose, Newton needs a step or two; a
         # nanometre is solvable enough for a guard.
-        guess = (self.model.platform_selector() @ state)[:3]
+        guess, _ = platform_state(self.model, plant_context)
         try:
             forward_kinematics(measured_lengths, self.geometry, q_guess=guess, tol=1e-9)
         except KinematicsError as err:

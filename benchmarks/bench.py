@@ -27,28 +27,25 @@ from analysis.experiments import run_grid  # noqa: E402
 from analysis.io import atomic_write_text  # noqa: E402
 from analysis.metrics import iae_mm_s  # noqa: E402
 from analysis.simulate import simulate  # noqa: E402
+from diagrams.rig import implicit_damping  # noqa: E402
 from diagrams.variants import CONTROLLERS  # noqa: E402
 from plant.dynamics import RigDynamicsModel, inverse_dynamics  # noqa: E402
 from plant.kinematics import inverse_kinematics, length_rates  # noqa: E402
 from plant.multibody import (  # noqa: E402
     add_rig_plant, set_platform_state, static_equilibrium_forces, stroke_state)
 from plant.scenario import load_scenario  # noqa: E402
-from systems.hydraulics import actuator_constants, damping_coefficient  # noqa: E402
 from systems.trajectories import PaperTrajectory  # noqa: E402
 
 
 def bare_plant_seconds(scenario, duration: float, repeats: int = 3) -> float:
     """The same MultibodyPlant (with the valve damping SAP applies), step and
     duration, driven by constant forces."""
-    rig = scenario.rig
-    share = scenario.simulation.implicit_damping_share
-    damping = share * damping_coefficient(actuator_constants(rig.valve, rig.cylinder, rig.friction,
-                                                             rig.geometry))
+    _, damping = implicit_damping(scenario)
     best = np.inf
     for _ in range(repeats):
         builder = DiagramBuilder()
-        model = add_rig_plant(builder, rig, scenario.simulation.time_step_s,
-                              stroke_damping=damping if share > 0 else None)
+        model = add_rig_plant(builder, scenario.rig, scenario.simulation.time_step_s,
+                              stroke_damping=damping)
         q0 = PaperTrajectory(1).evaluate(0.0)[0]
         forces = static_equilibrium_forces(model, q0)
         source = builder.AddSystem(ConstantVectorSource(forces))
@@ -73,9 +70,7 @@ def moving_plant_seconds(scenario, duration: float, repeats: int = 3) -> tuple[f
     SAP's Newton iterations. Returns (best wall time, worst stroke error [m])."""
     rig = scenario.rig
     dt = scenario.simulation.time_step_s
-    share = scenario.simulation.implicit_damping_share
-    damping = share * damping_coefficient(actuator_constants(rig.valve, rig.cylinder, rig.friction,
-                                                             rig.geometry))
+    _, damping = implicit_damping(scenario)
     times = np.arange(int(round(duration / dt)) + 1) * dt
     q, q_dot, q_ddot = PaperTrajectory(1).evaluate(times)
     forces = inverse_dynamics(RigDynamicsModel.from_rig(rig), q, q_dot, q_ddot)
@@ -84,11 +79,11 @@ def moving_plant_seconds(scenario, duration: float, repeats: int = 3) -> tuple[f
     best, error = np.inf, 0.0
     for _ in range(repeats):
         builder = DiagramBuilder()
-        model = add_rig_plant(builder, rig, dt, stroke_damping=damping if share > 0 else None)
+        model = add_rig_plant(builder, rig, dt, stroke_damping=damping)
         plant = model.plant
         force = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(times, forces.T)))
         builder.Connect(force.get_output_port(), plant.get_actuation_input_port())
-        if share > 0:
+        if damping is not None:
             # The damping pulls towards the desired rates: -d (l_dot - l_dot_d).
             desired = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(
                 times, np.hstack([lengths, rates]).T)))

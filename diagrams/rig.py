@@ -18,7 +18,7 @@ from systems.hydraulics import (
 )
 from systems.sensors import IdealStrokeSensors, StrokeSensors, make_stroke_sensors
 
-__all__ = ["RigBlocks", "add_rig"]
+__all__ = ["RigBlocks", "add_rig", "implicit_damping"]
 
 
 @dc.dataclass
@@ -28,8 +28,6 @@ class RigBlocks:
     sensors: StrokeSensors | IdealStrokeSensors
     piston_state: MatrixGain
     platform_state: MatrixGain
-    # Share of the valve's damping the plant applies implicitly (0: none).
-    implicit_damping_share: float = 0.0
 
     @property
     def plant(self):
@@ -46,6 +44,19 @@ class RigBlocks:
         return self.actuator.get_output_port_actuator_force()
 
 
+def implicit_damping(scenario: Scenario):
+    """``(share, stroke_damping)``: the share of the steady valve's damping the
+    plant applies implicitly, and that damping [N s/m] per stroke joint for
+    :func:`add_rig_plant` (None when the share is 0). Only the primitive
+    realisation of the steady actuator splits its damping; otherwise (0, None)."""
+    rig = scenario.rig
+    constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
+    primitives = (scenario.simulation.actuator_realisation == "primitives"
+                  and supports_primitives(constants))
+    share = scenario.simulation.implicit_damping_share if primitives else 0.0
+    return share, (share * damping_coefficient(constants) if share > 0.0 else None)
+
+
 def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
             time_step: float | None = None) -> RigBlocks:
     """Add the rig (plant with counterbalance, ``hydraulic_actuator``,
@@ -54,24 +65,22 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
 
     The steady actuator without Coulomb friction is built from Drake's
     primitive systems (:class:`SteadyValveActuator`) unless the scenario asks
-    for the LeafSystem (``simulation.actuator_realisation: leaf``); then
-    ``simulation.implicit_damping_share`` of its damping is applied by the
-    plant at the end-of-step speed (the trapezoidal rule at 0.5).
+    for the LeafSystem (``simulation.actuator_realisation: leaf``). Built from
+    primitives, ``simulation.implicit_damping_share`` of its damping is applied
+    by the plant at the end-of-step speed (the trapezoidal rule at 0.5); see
+    :func:`implicit_damping`.
     """
     rig = scenario.rig
     dt = scenario.simulation.time_step_s if time_step is None else time_step
     constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
-    primitives = (scenario.simulation.actuator_realisation == "primitives"
-                  and supports_primitives(constants))
-    share = scenario.simulation.implicit_damping_share if primitives else 0.0
-    model = add_rig_plant(builder, rig, dt, stroke_damping=(
-        share * damping_coefficient(constants) if share > 0.0 else None))
+    share, stroke_damping = implicit_damping(scenario)
+    model = add_rig_plant(builder, rig, dt, stroke_damping=stroke_damping)
     plant = model.plant
     piston = builder.AddNamedSystem("piston_state", MatrixGain(model.stroke_selector()))
     platform = builder.AddNamedSystem("platform_state", MatrixGain(model.platform_selector()))
     builder.Connect(plant.get_state_output_port(), piston.get_input_port())
     builder.Connect(plant.get_state_output_port(), platform.get_input_port())
-    if primitives:
+    if scenario.simulation.actuator_realisation == "primitives" and supports_primitives(constants):
         actuator = builder.AddSystem(SteadyValveActuator(constants, dt, explicit_share=1.0 - share))
     else:
         actuator = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(constants, dt))
@@ -79,4 +88,4 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
     builder.Connect(actuator.get_output_port_actuator_force(), plant.get_actuation_input_port())
     sensors = builder.AddNamedSystem("stroke_sensors", make_stroke_sensors(rig.sensors))
     builder.Connect(piston.get_output_port(), sensors.get_input_port_piston_state())
-    return RigBlocks(model, actuator, sensors, piston, platform, share)
+    return RigBlocks(model, actuator, sensors, piston, platform)

@@ -52,10 +52,16 @@ def link_space_path(trajectory, geometry: Geometry) -> Callable:
     return curve
 
 
+def _point_query(curve):
+    """``s -> (P, P', P'')`` for one ``s`` in Python floats: the curve's own
+    ``at`` (:class:`QuinticPath`), else its vectorised call converted."""
+    return getattr(curve, "at", None) or (lambda s: tuple(tuple(map(float, v)) for v in curve(s)))
+
+
 def _newton_one(curve, point, s, s_low, s_high, tol, iterations=30):
     """:func:`_newton` for one point, in Python floats (the per-sample case)."""
     s = min(max(float(s), s_low), s_high)
-    at = getattr(curve, "at", None) or (lambda x: tuple(tuple(map(float, v)) for v in curve(x)))
+    at = _point_query(curve)
     a0, a1, a2 = (float(x) for x in point)
     for _ in range(iterations):
         (p0, p1, p2), (d0, d1, d2), (e0, e1, e2) = at(s)
@@ -157,6 +163,7 @@ class ContourError(LeafSystem):
         self._curve = link_space_path(trajectory, geometry)
         if horizon is not None:
             self._curve = QuinticPath(self._curve, horizon + window, period)
+        self._at = _point_query(self._curve)
         self._window = window
         self._period = period
         # 1e-10 s on the path parameter is below 1e-10 m on the paper's paths.
@@ -196,5 +203,4 @@ class ContourError(LeafSystem):
 
     def _calc_error(self, context, output):
         s = self._solution.Eval(context)
-        point = self._curve.at(s)[0] if hasattr(self._curve, "at") else self._curve(s)[0]
-        output.SetFromVector(np.asarray(point) - self._measured.Eval(context))
+        output.SetFromVector(np.asarray(self._at(s)[0]) - self._measured.Eval(context))
