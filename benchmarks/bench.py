@@ -37,6 +37,20 @@ from plant.scenario import load_scenario  # noqa: E402
 from systems.trajectories import PaperTrajectory  # noqa: E402
 
 
+def _advance_seconds(builder, model, duration: float, q0, q_dot0=None):
+    """Build, start the platform at ``(q0, q_dot0)`` and time ``AdvanceTo(duration)``:
+    ``(wall seconds, plant context)``."""
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = model.plant.GetMyContextFromRoot(context)
+    set_platform_state(model, plant_context, q0, q_dot0)
+    simulator = Simulator(diagram, context)
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(duration)
+    return time.perf_counter() - start, plant_context
+
+
 def bare_plant_seconds(scenario, duration: float, repeats: int = 3) -> float:
     """The same MultibodyPlant (with the valve damping SAP applies), step and
     duration, driven by constant forces."""
@@ -50,14 +64,7 @@ def bare_plant_seconds(scenario, duration: float, repeats: int = 3) -> float:
         forces = static_equilibrium_forces(model, q0)
         source = builder.AddSystem(ConstantVectorSource(forces))
         builder.Connect(source.get_output_port(), model.plant.get_actuation_input_port())
-        diagram = builder.Build()
-        context = diagram.CreateDefaultContext()
-        set_platform_state(model, model.plant.GetMyContextFromRoot(context), q0)
-        simulator = Simulator(diagram, context)
-        simulator.Initialize()
-        start = time.perf_counter()
-        simulator.AdvanceTo(duration)
-        best = min(best, time.perf_counter() - start)
+        best = min(best, _advance_seconds(builder, model, duration, q0)[0])
     return best
 
 
@@ -91,15 +98,8 @@ def moving_plant_seconds(scenario, duration: float, repeats: int = 3) -> tuple[f
                                plant.get_desired_state_input_port(default_model_instance()))
             builder.Connect(desired.get_output_port(),
                             plant.get_desired_state_input_port(default_model_instance()))
-        diagram = builder.Build()
-        context = diagram.CreateDefaultContext()
-        plant_context = plant.GetMyContextFromRoot(context)
-        set_platform_state(model, plant_context, q[0], q_dot[0])
-        simulator = Simulator(diagram, context)
-        simulator.Initialize()
-        start = time.perf_counter()
-        simulator.AdvanceTo(duration)
-        best = min(best, time.perf_counter() - start)
+        seconds, plant_context = _advance_seconds(builder, model, duration, q[0], q_dot[0])
+        best = min(best, seconds)
         error = np.max(np.abs(stroke_state(model, plant_context)[0] - lengths[-1]))
     return best, float(error)
 
