@@ -68,8 +68,9 @@ def bare_plant_seconds(scenario, duration: float, repeats: int = 3) -> float:
     return best
 
 
-def moving_plant_seconds(scenario, duration: float, repeats: int = 3) -> tuple[float, float]:
-    """The same MultibodyPlant moving along trajectory 1, open loop: the
+def moving_plant_seconds(scenario, duration: float, repeats: int = 3,
+                         trajectory: int = 1) -> tuple[float, float]:
+    """The same MultibodyPlant moving along ``trajectory``, open loop: the
     exact computed forces and, for the damping SAP applies, the desired stroke
     rates, both from Drake's own TrajectorySource (C++, first-order hold at
     the plant step). No controller or actuator systems. The solve costs more
@@ -79,7 +80,7 @@ def moving_plant_seconds(scenario, duration: float, repeats: int = 3) -> tuple[f
     dt = scenario.simulation.time_step_s
     _, damping = implicit_damping(scenario)
     times = np.arange(int(round(duration / dt)) + 1) * dt
-    q, q_dot, q_ddot = PaperTrajectory(1).evaluate(times)
+    q, q_dot, q_ddot = PaperTrajectory(trajectory).evaluate(times)
     forces = inverse_dynamics(RigDynamicsModel.from_rig(rig), q, q_dot, q_ddot)
     lengths = inverse_kinematics(q, rig.geometry)
     rates = length_rates(q, q_dot, rig.geometry)
@@ -107,33 +108,51 @@ def moving_plant_seconds(scenario, duration: float, repeats: int = 3) -> tuple[f
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=10.0)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"))
     args = parser.parse_args(argv)
     scenario = load_scenario("paper")
     duration = args.duration
-    # Floors and closed loops measured in turn, best of each over the repeats,
-    # so that the machine's slow drifts fall on all of them alike.
+    # This VM's speed drifts by tens of percent over seconds to minutes, so
+    # each closed loop is timed right after its floor (the plant moving open
+    # loop along the same trajectory) and the ratio is taken per pair; the
+    # median over the repeats is reported with the best of each.
     keys = [f"{c}/{t}" for c in CONTROLLERS for t in (1, 2)]
-    walls = {k: [] for k in ["bare", "moving", *keys]}
+    walls = {k: [] for k in keys}
     totals = {k: [] for k in keys}
+    pair_floors = {k: [] for k in keys}
+    pair_ratios = {k: [] for k in keys}
+    rest_ratios = {k: [] for k in keys}
+    floors = {t: [] for t in (1, 2)}
+    errors = {}
+    bare_walls = []
     for _ in range(args.repeats):
-        walls["bare"].append(bare_plant_seconds(scenario, duration, 1))
-        seconds, moving_error = moving_plant_seconds(scenario, duration, 1)
-        walls["moving"].append(seconds)
+        bare_walls.append(bare_plant_seconds(scenario, duration, 1))
         for key in keys:
             controller, trajectory = key.split("/")
+            floor, errors[int(trajectory)] = moving_plant_seconds(scenario, duration, 1,
+                                                                  int(trajectory))
+            floors[int(trajectory)].append(floor)
+            pair_floors[key].append(floor)
             run = simulate(controller, int(trajectory), scenario, duration)
             walls[key].append(run.timings["advance_s"])
             totals[key].append(run.timings["total_s"])
-    bare, moving = min(walls["bare"]), min(walls["moving"])
+            pair_ratios[key].append(run.timings["advance_s"] / floor)
+            rest_ratios[key].append(run.timings["advance_s"] / bare_walls[-1])
+    bare = min(bare_walls)
+    moving = {t: min(v) for t, v in floors.items()}
     variants = {}
     for key in keys:
         advance, total = min(walls[key]), min(totals[key])
+        floor = moving[int(key.split("/")[1])]
         variants[key] = {
             "advance_s": advance, "total_s": total, "real_time_factor": duration / advance,
-            "ratio_to_moving": advance / moving, "total_ratio_to_moving": total / moving,
-            "ratio_to_bare": advance / bare}
+            "ratio_to_moving": float(np.median(pair_ratios[key])),
+            "advance_each_s": walls[key], "floor_each_s": pair_floors[key],
+            "ratio_to_moving_each": pair_ratios[key],
+            "ratio_of_best_to_moving": advance / floor,
+            "total_ratio_to_moving": total / floor,
+            "ratio_to_bare": float(np.median(rest_ratios[key]))}
     # Actuator fidelity: the same closed loop with each actuator model.
     import dataclasses as dc
 
@@ -171,8 +190,9 @@ def main(argv=None) -> int:
                    resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
     results = {
         "duration_s": duration, "time_step_s": scenario.simulation.time_step_s,
-        "bare_plant_s": bare, "bare_real_time_factor": duration / bare,
-        "moving_plant_s": moving, "moving_plant_final_error_m": moving_error,
+        "repeats": args.repeats, "bare_plant_s": bare, "bare_real_time_factor": duration / bare,
+        "moving_plant_s": {str(t): v for t, v in moving.items()},
+        "moving_plant_final_error_m": {str(t): v for t, v in errors.items()},
         "variants": variants, "actuator_fidelity_s": fidelity, "step_convergence": convergence,
         "eight_runs_wall_s": grid_seconds, "eight_runs_each_s": grid_walls,
         "peak_memory_MiB": peak_mib,
@@ -180,13 +200,18 @@ def main(argv=None) -> int:
     atomic_write_text(args.out, json.dumps(results, indent=2))
     print(f"bare plant at rest (constant forces): {bare:.3f} s for {duration:g} s "
           f"({duration / bare:.1f}x real time)")
-    print(f"bare plant moving (open-loop computed forces): {moving:.3f} s "
-          f"({duration / moving:.1f}x real time)")
-    print("variant/trajectory      advance [s]  RTF   x moving  x at rest  total [s]  total x moving")
+    for t, floor in moving.items():
+        print(f"bare plant moving along trajectory {t} (open-loop computed forces): {floor:.3f} s "
+              f"({duration / floor:.1f}x real time, {errors[t] * 1e3:.2f} mm off at the end)")
+    print(f"closed loops, best of {args.repeats}; x moving is the median over the repeats of "
+          "each run over the floor timed just before it")
+    print("variant/trajectory      advance [s]  RTF   x moving (each)               x at rest  "
+          "total [s]")
     for key, v in variants.items():
+        each = " ".join(f"{r:.2f}" for r in v["ratio_to_moving_each"])
         print(f"{key:22s}  {v['advance_s']:10.3f}  {v['real_time_factor']:4.1f}  "
-              f"{v['ratio_to_moving']:8.2f}  {v['ratio_to_bare']:9.2f}  {v['total_s']:9.3f}  "
-              f"{v['total_ratio_to_moving']:14.2f}")
+              f"{v['ratio_to_moving']:8.2f} ({each:18s})  {v['ratio_to_bare']:9.2f}  "
+              f"{v['total_s']:9.3f}")
     print(f"velocity_force/1 with the steady actuator {fidelity['steady']:.3f} s (as a LeafSystem "
           f"{fidelity['steady_leaf']:.3f} s), compressible {fidelity['compressible']:.3f} s: "
           f"{fidelity['compressible_over_steady']:.2f}x")

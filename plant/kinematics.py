@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .parameters import Geometry
@@ -197,6 +199,52 @@ def length_accelerations(q, q_dot, q_ddot, geometry: Geometry) -> np.ndarray:
             + (np.einsum("...ik,...ik->...i", a_dot, a_dot) - l_dot**2) / lengths)
 
 
+def _lengths_and_jacobian(q, geometry: Geometry):
+    """:func:`inverse_kinematics` and :func:`jacobian` at one pose, in Python
+    floats: ``(lengths [3], J [3][3])``. Newton's per-iteration cost on a
+    3-vector is numpy's call overhead, so forward kinematics uses this."""
+    z, alpha, beta = (float(x) for x in q)
+    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+    lengths, jac = [], []
+    for px, py, _ in _platform_rows(geometry):
+        # p = R P with P_z = 0; the base point equals P (same radius, eq. 5b).
+        p0, p1, p2 = cb * px + sb * sa * py, ca * py, -sb * px + cb * sa * py
+        l0, l1, l2 = p0 - px, p1 - py, p2 + z
+        length = math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+        n0, n1, n2 = l0 / length, l1 / length, l2 / length
+        # n . (e_alpha x p) with e_alpha = (cb, 0, -sb); n . (e_y x p).
+        col_a = n0 * (sb * p1) + n1 * (-sb * p0 - cb * p2) + n2 * (cb * p1)
+        col_b = n0 * p2 - n2 * p0
+        lengths.append(length)
+        jac.append((n2, col_a, col_b))
+    return lengths, jac
+
+
+def _platform_rows(geometry: Geometry):
+    key = (geometry.radius_m, *geometry.joint_angles_rad)
+    rows = _ROWS.get(key)
+    if rows is None:
+        rows = _ROWS[key] = tuple(tuple(float(x) for x in r) for r in platform_points(geometry))
+    return rows
+
+
+_ROWS: dict = {}
+
+
+def _solve3(a, b):
+    """``a x = b`` for 3x3 ``a`` by Cramer's rule; None when singular."""
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
+    c0, c1, c2 = a11 * a22 - a12 * a21, a12 * a20 - a10 * a22, a10 * a21 - a11 * a20
+    det = a00 * c0 + a01 * c1 + a02 * c2
+    if det == 0.0 or not math.isfinite(det):
+        return None
+    b0, b1, b2 = b
+    x0 = (b0 * c0 + a01 * (b2 * a12 - b1 * a22) + a02 * (b1 * a21 - b2 * a11)) / det
+    x1 = (a00 * (b1 * a22 - b2 * a12) + b0 * c1 + a02 * (b2 * a10 - b1 * a20)) / det
+    x2 = (a00 * (b2 * a11 - b1 * a21) + a01 * (b1 * a20 - b2 * a10) + b0 * c2) / det
+    return x0, x1, x2
+
+
 def forward_kinematics(lengths, geometry: Geometry, q_guess=None, *, tol: float = 1e-12,
                        max_iterations: int = 50) -> np.ndarray:
     """Pose from three cylinder lengths by Newton-Raphson (eqs. 17-18).
@@ -206,34 +254,44 @@ def forward_kinematics(lengths, geometry: Geometry, q_guess=None, *, tol: float 
     ``max |l(q) - lengths| <= tol`` [m], else raises :class:`KinematicsError`
     naming the lengths and the residual.
     """
-    target = np.asarray(lengths, dtype=float).reshape(3)
-    q = (np.array([target.mean(), 0.0, 0.0]) if q_guess is None
-         else np.array(q_guess, dtype=float).reshape(3))
-    residual = inverse_kinematics(q, geometry) - target
+    target = [float(x) for x in np.asarray(lengths, dtype=float).reshape(3)]
+    q = ([sum(target) / 3.0, 0.0, 0.0] if q_guess is None
+         else [float(x) for x in np.asarray(q_guess, dtype=float).reshape(3)])
+
+    def residual_at(pose):
+        lengths_at, jac = _lengths_and_jacobian(pose, geometry)
+        return [a - b for a, b in zip(lengths_at, target)], jac
+
+    def norm(r):
+        return math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+
+    def worst(r):
+        # nan compares false, so max() alone could pass it as converged.
+        return max(abs(x) for x in r) if all(math.isfinite(x) for x in r) else math.inf
+
+    residual, jac = residual_at(q)
     for _ in range(max_iterations):
-        if np.max(np.abs(residual)) <= tol:
-            return q
-        jac = jacobian(q, geometry)
-        try:
-            step = np.linalg.solve(jac, residual)
-        except np.linalg.LinAlgError:
+        if worst(residual) <= tol:
+            return np.array(q)
+        step = _solve3(jac, residual)
+        if step is None:
             break
         # Backtrack so a far guess cannot jump to another assembly mode.
         scale = 1.0
         while scale > 1e-3:
-            trial = q - scale * step
-            trial_residual = inverse_kinematics(trial, geometry) - target
-            if np.linalg.norm(trial_residual) < np.linalg.norm(residual) or scale <= 2e-3:
+            trial = [a - scale * b for a, b in zip(q, step)]
+            trial_residual, trial_jac = residual_at(trial)
+            if norm(trial_residual) < norm(residual) or scale <= 2e-3:
                 break
             scale *= 0.5
-        q, residual = trial, trial_residual
-        if not np.all(np.isfinite(q)):
+        q, residual, jac = trial, trial_residual, trial_jac
+        if not all(math.isfinite(x) for x in q):
             break
-    if np.all(np.isfinite(residual)) and np.max(np.abs(residual)) <= tol:
-        return q
+    if worst(residual) <= tol:
+        return np.array(q)
     raise KinematicsError(
         f"forward kinematics did not converge for lengths {np.round(target, 6).tolist()} m: "
-        f"residual max |l(q) - l| = {np.max(np.abs(residual)):.3e} m after {max_iterations} "
+        f"residual max |l(q) - l| = {max(abs(x) for x in residual):.3e} m after {max_iterations} "
         f"iterations (tolerance {tol:.1e} m); the lengths may be unreachable")
 
 

@@ -4,6 +4,8 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
@@ -17,10 +19,16 @@ def test_benchmark_writes_its_figures(tmp_path):
     assert set(results["variants"]) == {f"{c}/{t}" for c in
                                         ("velocity", "velocity_force", "ccpm", "ccpm_force")
                                         for t in (1, 2)}
-    for v in results["variants"].values():
-        assert v["ratio_to_moving"] == v["advance_s"] / results["moving_plant_s"]
-    # Open loop on the exact computed forces the moving floor stays on its path.
-    assert results["moving_plant_final_error_m"] < 1e-4
+    for key, v in results["variants"].items():
+        # Each ratio is the run over the floor timed just before it, on its trajectory.
+        np.testing.assert_allclose(v["ratio_to_moving_each"],
+                                   np.divide(v["advance_each_s"], v["floor_each_s"]), rtol=1e-12)
+        assert v["ratio_to_moving"] == np.median(v["ratio_to_moving_each"])
+        assert v["advance_s"] == min(v["advance_each_s"])
+        assert min(v["floor_each_s"]) >= results["moving_plant_s"][key.split("/")[1]]
+    # Open loop on the exact computed forces the moving floors stay on their paths.
+    # (0.3 s: trajectory 1 within 0.01 mm, trajectory 2 within 0.2 mm.)
+    assert max(results["moving_plant_final_error_m"].values()) < 1e-3
     assert results["eight_runs_wall_s"] > 0 and results["peak_memory_MiB"] > 0
     for v in results["step_convergence"].values():
         assert len(v["iae_mm_s"]) == 3 and v["max_relative_change"] >= 0

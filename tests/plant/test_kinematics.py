@@ -107,3 +107,17 @@ def test_workspace_margins(geometry):
     hand = np.linalg.det(np.stack([np.ones(3), r * np.sin(th), -r * np.cos(th)], axis=-1))
     np.testing.assert_allclose(m["det_jacobian"], [hand, hand], rtol=1e-12)
     assert abs(hand) > geometry.min_abs_det_jacobian
+
+
+def test_one_pose_kernel_matches_the_vectorised_kinematics(geometry, workspace_poses):
+    # Forward kinematics runs on a float kernel; it must be the same IK and
+    # Jacobian as the broadcasting functions, to rounding.
+    from plant.kinematics import _lengths_and_jacobian, _solve3
+
+    for q in workspace_poses:
+        lengths, jac = _lengths_and_jacobian(q, geometry)
+        np.testing.assert_allclose(lengths, inverse_kinematics(q, geometry), rtol=1e-14, atol=0)
+        np.testing.assert_allclose(jac, jacobian(q, geometry), rtol=0, atol=1e-14)
+        b = np.array([0.3, -1.2, 0.7])
+        np.testing.assert_allclose(_solve3(jac, b), np.linalg.solve(jac, b), rtol=1e-12)
+    assert _solve3([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]], [1.0, 2.0, 3.0]) is None
