@@ -103,12 +103,14 @@ def check_trajectory(trajectory: Trajectory, scenario: Scenario, duration: float
 
 
 def simulate(controller: str, trajectory, scenario: Scenario, duration: float | None = None, *,
-             time_step: float | None = None, meshcat=None) -> RunLog:
+             time_step: float | None = None, meshcat=None, leaf_blocks: bool = False) -> RunLog:
     """Run ``controller`` (``velocity``, ``velocity_force``, ``ccpm``,
     ``ccpm_force`` or ``a``-``d``) on ``trajectory`` (1, 2 or a
     :class:`Trajectory`) for ``duration`` [s] (default the scenario's). The
     platform starts at rest at the trajectory's first pose; the actuators
-    start balanced for the first command."""
+    start balanced for the first command. ``leaf_blocks`` runs the
+    controller's LeafSystems at every sample instead of the tabulated and
+    primitive realisations (same log, slower; see :mod:`diagrams.variants`)."""
     name = controller_name(controller)
     traj = resolve_trajectory(trajectory)
     duration = scenario.simulation.duration_s if duration is None else float(duration)
@@ -116,8 +118,8 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
         raise ValueError(f"duration = {duration!r}: must be a finite number of seconds > 0")
     start = time.perf_counter()
     check_trajectory(traj, scenario, duration)
-    loop = build_controller(name, traj, scenario, time_step=time_step, duration=duration,
-                            meshcat=meshcat)
+    loop = build_controller(name, traj, scenario, time_step=time_step,
+                            duration=None if leaf_blocks else duration, meshcat=meshcat)
     diagram = loop.diagram
     context = diagram.CreateDefaultContext()
     model = loop.rig.model

@@ -19,14 +19,14 @@ from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from plant.dynamics import RigDynamicsModel
 from plant.parameters import Scenario
-from systems.ccpm import CCPM
+from systems.ccpm import CCPM, PrimitiveCCPM
 from systems.contour import ContourError
 from systems.inverse_dynamics import InverseDynamics
 from systems.inverse_kinematics import InverseKinematics
-from systems.tables import TickTable
+from systems.tables import HeldSamples
 from systems.trajectories import Trajectory
 from systems.trajectory_source import TrajectorySource
-from systems.valve_law import ValveLaw
+from systems.valve_law import PrimitiveValveLaw, ValveLaw
 
 from .rig import RigBlocks, add_rig
 
@@ -71,11 +71,13 @@ class ClosedLoop:
     name: str
     diagram: Diagram
     rig: RigBlocks
-    source: TrajectorySource
+    # The time-only blocks: LeafSystems evaluated at every sample, or their
+    # outputs tabulated before the run and held by Drake's C++ TrajectorySource.
+    source: TrajectorySource | HeldSamples
     valve_law: ValveLaw
     log: VectorLogSink | None
-    ik: InverseKinematics
-    inverse_dynamics: InverseDynamics | None = None
+    ik: InverseKinematics | HeldSamples
+    inverse_dynamics: InverseDynamics | HeldSamples | None = None
     contour_error: ContourError | None = None
     ccpm: CCPM | None = None
     visualizer: MeshcatVisualizer | None = None
@@ -92,7 +94,7 @@ class ClosedLoop:
                          ("desired_motion", "desired_lengths", "computed_force"))
         period = self.valve_law.period
         motion = np.hstack(self.source.trajectory.evaluate(sample_index * period))
-        lengths = self.ik.tabulate(motion, self.ik.geometry, period).outputs[:, :3]
+        lengths = self.ik.outputs(motion, self.ik.geometry)["desired_lengths"]
         force = (np.zeros_like(lengths) if self.inverse_dynamics is None
                  else self.inverse_dynamics.computed_force(motion))
         return motion, lengths, force
@@ -101,8 +103,11 @@ class ClosedLoop:
 def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,
            with_ccpm: bool, time_step: float | None = None, with_logs: bool = True,
            duration: float | None = None, meshcat=None) -> ClosedLoop:
-    """With ``duration`` [s], the blocks that depend only on time tabulate
-    their outputs at the controller's sample times first (same values)."""
+    """With ``duration`` [s], the blocks that depend only on time (trajectory
+    source, inverse kinematics, inverse dynamics) are tabulated at the
+    controller's sample times by the blocks' own functions and held by
+    :class:`systems.tables.HeldSamples`: the same values, no Python callback
+    per sample. Without, they are the LeafSystems, wired as in Fig. 9."""
     c = scenario.controller
     period = c.sample_period_s
     geometry = scenario.rig.geometry
@@ -114,20 +119,29 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
     offset = c.computation_delay_s - 0.5 * dt
     builder = DiagramBuilder()
     rig = add_rig(builder, scenario, time_step=dt)
-    motions = ik_table = None
+    model = RigDynamicsModel.from_rig(scenario.rig, c.mass_estimate_factor) if with_force else None
+    setpoints = None
     if duration is not None:
         times = np.arange(int(round(duration / period)) + 1) * period
         motions = np.hstack(trajectory.evaluate(times))
-        ik_table = InverseKinematics.tabulate(motions, geometry, period)
-    source = builder.AddNamedSystem("trajectory_source", TrajectorySource(
-        trajectory, sample_period=period,
-        table=None if motions is None else TickTable(period, motions, motions)))
-    ik = builder.AddNamedSystem("inverse_kinematics", InverseKinematics(geometry, table=ik_table))
-    builder.Connect(source.get_output_port_desired_motion(), ik.get_input_port_desired_motion())
+        ik_outputs = InverseKinematics.outputs(motions, geometry)
+        forces = (InverseDynamics.outputs(motions, model)["computed_force"] if with_force
+                  else np.zeros((len(motions), 3)))
+        setpoints = {"desired_motion": motions, "desired_lengths": ik_outputs["desired_lengths"],
+                     "computed_force": forces}
+        source = builder.AddNamedSystem("trajectory_source", HeldSamples(
+            period, {"desired_motion": motions}))
+        ik = builder.AddNamedSystem("inverse_kinematics", HeldSamples(period, ik_outputs))
+    else:
+        source = builder.AddNamedSystem("trajectory_source",
+                                        TrajectorySource(trajectory, sample_period=period))
+        ik = builder.AddNamedSystem("inverse_kinematics", InverseKinematics(geometry))
+        builder.Connect(source.GetOutputPort("desired_motion"), ik.GetInputPort("desired_motion"))
     k1 = np.asarray(c.k1_V_per_mm_s) * 1e3  # V/(mm/s) -> V/(m/s)
-    law = builder.AddNamedSystem("valve_law", ValveLaw(k1, c.k2_V_per_N, c.kp_per_s, period,
-                                                      with_force=with_force, offset=offset))
-    builder.Connect(ik.get_output_port_desired_lengths(), law.get_input_port_desired_lengths())
+    law_block = ValveLaw if setpoints is None else PrimitiveValveLaw
+    law = builder.AddNamedSystem("valve_law", law_block(k1, c.k2_V_per_N, c.kp_per_s, period,
+                                                       with_force=with_force, offset=offset))
+    builder.Connect(ik.GetOutputPort("desired_lengths"), law.get_input_port_desired_lengths())
     builder.Connect(rig.sensors.get_output_port_measured_lengths(),
                     law.get_input_port_measured_lengths())
     builder.Connect(law.get_output_port_valve_command(), rig.valve_command_input())
@@ -137,34 +151,38 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
                "valve_command": law.get_output_port_valve_command(),
                "actuator_force": rig.actuator_force_output()}
 
-    inverse_dynamics = id_table = None
+    inverse_dynamics = None
     if with_force:
-        model = RigDynamicsModel.from_rig(scenario.rig, c.mass_estimate_factor)
-        id_table = None if motions is None else InverseDynamics.tabulate(motions, model, period)
-        inverse_dynamics = builder.AddNamedSystem("inverse_dynamics",
-                                                  InverseDynamics(model, table=id_table))
-        builder.Connect(source.get_output_port_desired_motion(),
-                        inverse_dynamics.get_input_port_desired_motion())
-        builder.Connect(inverse_dynamics.get_output_port_computed_force(),
+        if setpoints is not None:
+            inverse_dynamics = builder.AddNamedSystem("inverse_dynamics", HeldSamples(
+                period, {"computed_force": setpoints["computed_force"]}))
+        else:
+            inverse_dynamics = builder.AddNamedSystem("inverse_dynamics", InverseDynamics(model))
+            builder.Connect(source.GetOutputPort("desired_motion"),
+                            inverse_dynamics.GetInputPort("desired_motion"))
+        builder.Connect(inverse_dynamics.GetOutputPort("computed_force"),
                         law.get_input_port_computed_force())
 
     contour = ccpm = None
     if with_ccpm:
+        # Worked out half a step after each reading (the sensors sample at
+        # t_k), so it is ready when the command is formed at `offset`.
         contour = builder.AddNamedSystem("contour_error", ContourError(
             trajectory, geometry, window=c.ccpm.contour_window_s, period=period, horizon=duration,
-            offset=offset, hold=True))
+            offset=0.5 * dt, hold=True))
         builder.Connect(rig.sensors.get_output_port_measured_lengths(),
                         contour.get_input_port_measured_lengths())
-        ccpm = builder.AddNamedSystem("ccpm", CCPM(c.ccpm.kv_per_s, c.ccpm.kiv_per_s2,
-                                                   c.ccpm.integral_limit_m_s, period,
-                                                   offset=offset))
-        builder.Connect(ik.get_output_port_desired_length_rates(),
+        ccpm_block = CCPM if setpoints is None else PrimitiveCCPM
+        ccpm = builder.AddNamedSystem("ccpm", ccpm_block(c.ccpm.kv_per_s, c.ccpm.kiv_per_s2,
+                                                         c.ccpm.integral_limit_m_s, period,
+                                                         offset=offset))
+        builder.Connect(ik.GetOutputPort("desired_length_rates"),
                         ccpm.get_input_port_desired_length_rates())
         builder.Connect(contour.get_output_port_contour_error(), ccpm.get_input_port_contour_error())
         builder.Connect(ccpm.get_output_port_velocity_command(),
                         law.get_input_port_velocity_command())
     else:
-        builder.Connect(ik.get_output_port_desired_length_rates(),
+        builder.Connect(ik.GetOutputPort("desired_length_rates"),
                         law.get_input_port_velocity_command())
 
     log = None
@@ -182,11 +200,6 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
             builder, rig.model.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=period))
     diagram = builder.Build()
     diagram.set_name(name)
-    setpoints = None
-    if motions is not None:
-        setpoints = {"desired_motion": motions, "desired_lengths": ik_table.outputs[:, :3],
-                     "computed_force": (np.zeros((len(motions), 3)) if id_table is None
-                                        else id_table.outputs)}
     return ClosedLoop(name, diagram, rig, source, law, log, ik, inverse_dynamics, contour, ccpm,
                       visualizer, setpoints)
 

@@ -31,8 +31,7 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem
 
 from plant.kinematics import link_motion
 from plant.parameters import Geometry
@@ -148,13 +147,14 @@ class ContourError(LeafSystem):
     """Contour error of the measured lengths against the desired link path.
 
     Input ``measured_lengths`` (3) [m]; output ``contour_error`` (3) [m],
-    evaluated at the current time over the window ``[t - w, t + w]``
-    (``w = window`` [s]). Discrete state: the last path parameter, updated
-    every ``period`` [s] to warm-start the next search. With ``horizon`` [s]
-    the path is tabulated up to it (:class:`systems.tables.QuinticPath`,
-    within 1e-13 m of the exact path) so each search costs a few
-    interpolations. With ``hold`` the window is centred on the latest sample
-    instant, matching a held setpoint.
+    computed every ``period`` [s] at ``offset`` [s] after each sample instant
+    over the window ``[t - w, t + w]`` (``w = window`` [s]) and held until
+    the next: the rig computer works it out once per reading. Discrete
+    state: the path parameter of the nearest point, which warm-starts the
+    next search, and the error. With ``horizon`` [s] the path is tabulated up
+    to it (:class:`systems.tables.QuinticPath`, within 1e-13 m of the exact
+    path) so each search costs a few interpolations. With ``hold`` the window
+    is centred on the latest sample instant, matching a held setpoint.
     """
 
     def __init__(self, trajectory, geometry: Geometry, *, window: float, period: float,
@@ -168,17 +168,12 @@ class ContourError(LeafSystem):
         self._period = period
         # 1e-10 s on the path parameter is below 1e-10 m on the paper's paths.
         self._tol = 1e-10
+        self._hold = hold
         self._measured = self.DeclareVectorInputPort("measured_lengths", 3)
         self._s = self.DeclareDiscreteState(1)
-        self._solution = self.DeclareCacheEntry(
-            "nearest_parameter", ValueProducer(lambda: AbstractValue.Make(0.0),
-                                               self._calc_parameter),
-            prerequisites_of_calc={self.time_ticket(), self._measured.ticket(), self.xd_ticket()})
-        self._hold = hold
+        self._held = self.DeclareDiscreteState(3)
         self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
-        self._error = self.DeclareVectorOutputPort(
-            "contour_error", BasicVector(3), self._calc_error,
-            prerequisites_of_calc={self._solution.ticket()})
+        self._error = self.DeclareStateOutputPort("contour_error", self._held)
 
     def get_input_port_measured_lengths(self):
         return self._measured
@@ -186,21 +181,19 @@ class ContourError(LeafSystem):
     def get_output_port_contour_error(self):
         return self._error
 
-    def _calc_parameter(self, context, value):
+    def compute(self, context) -> tuple[float, np.ndarray]:
+        """``(s*, E_r)`` for the input and time in ``context``, warm-started
+        from the last solution advanced by one sample."""
         t = context.get_time()
         if self._hold:
             t = sample_time(t, self._period)
         guess = context.get_discrete_state(self._s).GetAtIndex(0)
-        # Warm start: the last solution advanced by one sample.
-        s = nearest_point(self._curve, self._measured.Eval(context),
-                          max(guess + self._period, t - self._window),
+        measured = self._measured.Eval(context)
+        s = nearest_point(self._curve, measured, max(guess + self._period, t - self._window),
                           max(t - self._window, 0.0), t + self._window, tol=self._tol)
-        value.set_value(s)
+        return s, np.asarray(self._at(s)[0]) - measured
 
     def _update(self, context, discrete_state):
-        s = self._solution.Eval(context)
+        s, error = self.compute(context)
         discrete_state.get_mutable_vector(self._s).SetAtIndex(0, s)
-
-    def _calc_error(self, context, output):
-        s = self._solution.Eval(context)
-        output.SetFromVector(np.asarray(self._at(s)[0]) - self._measured.Eval(context))
+        discrete_state.get_mutable_vector(self._held).SetFromVector(error)

@@ -16,7 +16,6 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from plant.dynamics import RigDynamicsModel, inverse_dynamics
 
-from .tables import TickTable
 
 __all__ = ["InverseDynamics", "inverse_dynamics"]
 
@@ -27,14 +26,12 @@ class InverseDynamics(LeafSystem):
     Input ``desired_motion`` (9): ``q`` [m, rad, rad], ``q_dot``, ``q_ddot``.
     Output ``computed_force`` (3) [N], from :func:`plant.dynamics.inverse_dynamics`
     with the controller's model of the rig (``model``), direct feedthrough so
-    it is evaluated when the rig computer samples it; ``table`` holds the
-    same values precomputed along the desired path.
+    it is evaluated when the rig computer samples it.
     """
 
-    def __init__(self, model: RigDynamicsModel, *, table: TickTable | None = None):
+    def __init__(self, model: RigDynamicsModel):
         super().__init__()
         self._model = model
-        self._table = table
         self._desired = self.DeclareVectorInputPort("desired_motion", 9)
         self._force = self.DeclareVectorOutputPort(
             "computed_force", BasicVector(3), self._calc,
@@ -48,17 +45,14 @@ class InverseDynamics(LeafSystem):
 
     def _calc(self, context, output):
         m = self._desired.Eval(context)
-        row = None if self._table is None else self._table.lookup(context.get_time(), m)
-        if row is None:
-            row = inverse_dynamics(self._model, m[:3], m[3:6], m[6:9])
-        output.SetFromVector(row)
+        output.SetFromVector(inverse_dynamics(self._model, m[:3], m[3:6], m[6:9]))
 
     def computed_force(self, motions: np.ndarray) -> np.ndarray:
         """What the block outputs for desired ``motions (n, 9)``, all at once."""
-        return inverse_dynamics(self._model, motions[:, :3], motions[:, 3:6], motions[:, 6:9])
+        return self.outputs(motions, self._model)["computed_force"]
 
     @staticmethod
-    def tabulate(motions: np.ndarray, model: RigDynamicsModel, period: float) -> TickTable:
-        """The table for desired ``motions (n, 9)`` at times ``k * period``."""
-        return TickTable(period, motions, inverse_dynamics(model, motions[:, :3], motions[:, 3:6],
-                                                           motions[:, 6:9]))
+    def outputs(motions: np.ndarray, model: RigDynamicsModel) -> dict:
+        """The block's outputs for desired ``motions (n, 9)`` with ``model``."""
+        return {"computed_force": inverse_dynamics(model, motions[:, :3], motions[:, 3:6],
+                                                   motions[:, 6:9])}

@@ -18,7 +18,6 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from plant.kinematics import inverse_kinematics, length_rates
 from plant.parameters import Geometry
 
-from .tables import TickTable
 
 __all__ = ["InverseKinematics"]
 
@@ -30,11 +29,9 @@ class InverseKinematics(LeafSystem):
     ``desired_length_rates`` (3) [m/s], direct feedthrough.
     """
 
-    def __init__(self, geometry: Geometry, *, table: TickTable | None = None):
+    def __init__(self, geometry: Geometry):
         super().__init__()
         self.geometry = geometry
-        # Rows [l_d, l_dot_d] keyed by desired motion at the sample times.
-        self._table = table
         self._desired = self.DeclareVectorInputPort("desired_motion", 9)
         ticket = {self._desired.ticket(), self.time_ticket()}
         self._lengths = self.DeclareVectorOutputPort(
@@ -51,21 +48,16 @@ class InverseKinematics(LeafSystem):
     def get_output_port_desired_length_rates(self):
         return self._rates
 
-    def _row(self, context):
-        m = self._desired.Eval(context)
-        row = None if self._table is None else self._table.lookup(context.get_time(), m)
-        return row if row is not None else np.concatenate(
-            [inverse_kinematics(m[:3], self.geometry), length_rates(m[:3], m[3:6], self.geometry)])
-
     def _calc_lengths(self, context, output):
-        output.SetFromVector(self._row(context)[:3])
+        output.SetFromVector(inverse_kinematics(self._desired.Eval(context)[:3], self.geometry))
 
     def _calc_rates(self, context, output):
-        output.SetFromVector(self._row(context)[3:])
+        m = self._desired.Eval(context)
+        output.SetFromVector(length_rates(m[:3], m[3:6], self.geometry))
 
     @staticmethod
-    def tabulate(motions: np.ndarray, geometry: Geometry, period: float) -> TickTable:
-        """The table for desired ``motions (n, 9)`` at times ``k * period``."""
+    def outputs(motions: np.ndarray, geometry: Geometry) -> dict:
+        """What the block outputs for desired ``motions (n, 9)``, all at once."""
         q, qd = motions[:, :3], motions[:, 3:6]
-        return TickTable(period, motions, np.hstack([inverse_kinematics(q, geometry),
-                                                     length_rates(q, qd, geometry)]))
+        return {"desired_lengths": inverse_kinematics(q, geometry),
+                "desired_length_rates": length_rates(q, qd, geometry)}

@@ -1,11 +1,10 @@
 """Precomputation for blocks whose outputs depend only on time.
 
 The trajectory, its inverse kinematics and its computed force are the same
-for every run of a path, so a block may evaluate them for the whole run at
-once, vectorised, before the simulation starts. A block with a table still
-computes on its own whenever the context time is off the table's grid or its
-input differs from the tabulated one, so a table can change speed, never
-results.
+for every run of a path, so they can be evaluated for the whole run at once,
+vectorised, before the simulation starts, and served during the run by
+Drake's C++ ``TrajectorySource`` (:class:`HeldSamples`) instead of Python
+callbacks at every sample.
 """
 
 from __future__ import annotations
@@ -13,8 +12,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer
+from pydrake.systems.primitives import TrajectorySource as DrakeTrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
-__all__ = ["TickTable", "QuinticPath", "sample_time"]
+__all__ = ["HeldSamples", "QuinticPath", "sample_time"]
 
 
 def sample_time(time: float, period: float) -> float:
@@ -22,25 +25,34 @@ def sample_time(time: float, period: float) -> float:
     return math.floor(time / period + 1e-9) * period
 
 
-class TickTable:
-    """Rows of outputs at times ``k * period`` for ``k = 0..n-1``, keyed by the input."""
+class HeldSamples(Diagram):
+    """Signals tabulated at the sample instants ``k * period`` (row ``k`` of
+    each array in ``signals``), each held from its instant until the next and
+    after the last: a zero-order-hold ``PiecewisePolynomial`` in Drake's
+    ``TrajectorySource``, so no Python runs during a simulation. One output
+    port per signal, named by its key."""
 
-    def __init__(self, period: float, inputs: np.ndarray, outputs: np.ndarray):
+    def __init__(self, period: float, signals: dict):
+        super().__init__()
+        arrays = [np.atleast_2d(np.asarray(v, float)) for v in signals.values()]
+        values = np.hstack(arrays)
+        if len({len(a) for a in arrays}) != 1 or len(values) < 1:
+            raise ValueError("HeldSamples: every signal needs the same number (>= 1) of rows")
         self.period = float(period)
-        self.inputs = np.ascontiguousarray(inputs, float)
-        self.outputs = np.ascontiguousarray(outputs, float)
-
-    def lookup(self, time: float, value=None):
-        """The row of the latest sample instant at or before ``time``; with
-        ``value``, only if the tabulated input there equals it (a held input
-        read between samples), else only at the instant itself."""
-        k = math.floor(time / self.period + 1e-9)
-        if k < 0 or k >= len(self.outputs):
-            return None
-        if value is None:
-            return self.outputs[k] if abs(time - k * self.period) <= 1e-9 * self.period else None
-        row = self.inputs[k]
-        return self.outputs[k] if value.shape == row.shape and (value == row).all() else None
+        self.values = {name: a for name, a in zip(signals, arrays)}
+        breaks = np.arange(len(values) + 1) * self.period
+        samples = np.vstack([values, values[-1:]]).T
+        builder = DiagramBuilder()
+        source = builder.AddNamedSystem("held_samples", DrakeTrajectorySource(
+            PiecewisePolynomial.ZeroOrderHold(breaks, samples)))
+        if len(arrays) == 1:
+            builder.ExportOutput(source.get_output_port(), next(iter(signals)))
+        else:
+            split = builder.AddNamedSystem("signals", Demultiplexer([a.shape[1] for a in arrays]))
+            builder.Connect(source.get_output_port(), split.get_input_port())
+            for i, name in enumerate(signals):
+                builder.ExportOutput(split.get_output_port(i), name)
+        builder.BuildInto(self)
 
 
 class QuinticPath:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from .tables import TickTable, sample_time
+from .tables import sample_time
 from .trajectories import Trajectory
 
 __all__ = ["TrajectorySource"]
@@ -20,18 +20,15 @@ __all__ = ["TrajectorySource"]
 
 class TrajectorySource(LeafSystem):
     """Output ``desired_motion`` (9): ``q_d`` [m, rad, rad], ``q_dot_d``,
-    ``q_ddot_d``, exact from ``trajectory.evaluate`` (or read from ``table``,
-    the same values precomputed at the sample times). With ``sample_period``
+    ``q_ddot_d``, exact from ``trajectory.evaluate``. With ``sample_period``
     the setpoint is that of the latest sample instant ``k T``, held between
     samples as the rig computer's trajectory generator holds it; without, it
     follows the context time."""
 
-    def __init__(self, trajectory: Trajectory, *, sample_period: float | None = None,
-                 table: TickTable | None = None):
+    def __init__(self, trajectory: Trajectory, *, sample_period: float | None = None):
         super().__init__()
         self._trajectory = trajectory
         self._period = sample_period
-        self._table = table
         self._motion = self.DeclareVectorOutputPort(
             "desired_motion", BasicVector(9), self._calc,
             prerequisites_of_calc={self.time_ticket()})
@@ -47,7 +44,4 @@ class TrajectorySource(LeafSystem):
         t = context.get_time()
         if self._period is not None:
             t = sample_time(t, self._period)
-        row = None if self._table is None else self._table.lookup(t)
-        if row is None:
-            row = np.concatenate(self._trajectory.evaluate(t))
-        output.SetFromVector(row)
+        output.SetFromVector(np.concatenate(self._trajectory.evaluate(t)))

@@ -15,9 +15,10 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain, Multiplexer, ZeroOrderHold
 
-__all__ = ["valve_command", "ValveLaw"]
+__all__ = ["valve_command", "ValveLaw", "PrimitiveValveLaw"]
 
 
 def valve_command(desired_lengths, velocity_command, measured_lengths, k1, k2, kp,
@@ -84,3 +85,55 @@ class ValveLaw(LeafSystem):
         command = self.compute(context)
         context.SetDiscreteState(self._command, command)
         return command
+
+
+class PrimitiveValveLaw(Diagram):
+    """:class:`ValveLaw` from Drake's primitive systems, so no Python runs
+    per sample: ``valve_inputs`` (multiplexer) -> ``valve_gain`` (the linear
+    law eqs. 24-27 as one matrix) -> ``d_a_hold`` (a zero-order hold
+    sampling every ``period`` at ``offset``). Same ports, same commands."""
+
+    def __init__(self, k1, k2, kp: float, period: float, *, with_force: bool,
+                 offset: float = 0.0):
+        super().__init__()
+        k1 = np.broadcast_to(np.asarray(k1, float), (3,))
+        k2 = np.broadcast_to(np.asarray(k2, float), (3,))
+        self.period = period
+        names = ["desired_lengths", "velocity_command", "measured_lengths"]
+        # u = k1 (V + kp (l_d - l_m)) + k2 F, in the multiplexed input order.
+        blocks = [kp * np.diag(k1), np.diag(k1), -kp * np.diag(k1)]
+        if with_force:
+            names.append("computed_force")
+            blocks.append(np.diag(k2))
+        builder = DiagramBuilder()
+        inputs = builder.AddNamedSystem("valve_inputs", Multiplexer([3] * len(names)))
+        self._gain = builder.AddNamedSystem("valve_gain", MatrixGain(np.hstack(blocks)))
+        self._hold = builder.AddNamedSystem("d_a_hold", ZeroOrderHold(period, 3, offset))
+        for i, name in enumerate(names):
+            builder.ExportInput(inputs.get_input_port(i), name)
+        builder.Connect(inputs.get_output_port(), self._gain.get_input_port())
+        builder.Connect(self._gain.get_output_port(), self._hold.get_input_port())
+        builder.ExportOutput(self._hold.get_output_port(), "valve_command")
+        builder.BuildInto(self)
+        self._with_force = with_force
+
+    def get_input_port_desired_lengths(self):
+        return self.GetInputPort("desired_lengths")
+
+    def get_input_port_velocity_command(self):
+        return self.GetInputPort("velocity_command")
+
+    def get_input_port_measured_lengths(self):
+        return self.GetInputPort("measured_lengths")
+
+    def get_input_port_computed_force(self):
+        return self.GetInputPort("computed_force") if self._with_force else None
+
+    def get_output_port_valve_command(self):
+        return self.GetOutputPort("valve_command")
+
+    def set_initial_command(self, context) -> np.ndarray:
+        """Hold the command computed from the current inputs (``context`` is this diagram's)."""
+        command = self._gain.get_output_port().Eval(self.GetSubsystemContext(self._gain, context))
+        self.GetMutableSubsystemContext(self._hold, context).SetDiscreteState(command)
+        return np.array(command)

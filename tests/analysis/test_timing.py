@@ -45,8 +45,9 @@ def test_halving_the_step_barely_changes_the_computed_force_iae():
 
 
 def test_every_event_lands_on_the_plant_step_grid_or_between_steps():
-    # Plant steps plus one mid-step stop per sample for the command: any event
-    # a rounding error off the grid would add a step of its own.
+    # Plant steps plus two mid-step stops per sample, the contour error after
+    # the reading and the command: any event a rounding error off the grid
+    # would add a step of its own.
     from pydrake.systems.analysis import Simulator
 
     from diagrams.variants import build_controller
@@ -62,4 +63,4 @@ def test_every_event_lands_on_the_plant_step_grid_or_between_steps():
                            trajectory.evaluate(0.0)[0])
         simulator = Simulator(loop.diagram, context)
         simulator.AdvanceTo(1.0)
-        assert simulator.get_num_steps_taken() == round(1.0 / time_step) + 100
+        assert simulator.get_num_steps_taken() == round(1.0 / time_step) + 200

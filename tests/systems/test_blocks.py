@@ -190,3 +190,69 @@ def test_ideal_sensors_read_like_the_leaf_system():
         logs.append(sink.FindLog(context).data())
     np.testing.assert_array_equal(logs[0], logs[1])
     assert len(np.unique(logs[0][0])) > 5  # it really sampled a moving input
+
+
+def _held_commands(block, inputs, offset, samples, period):
+    """Drive ``block`` with ``inputs[name](k)`` fixed per sample and return its
+    (only) output just after each event (``offset + k period``)."""
+    from pydrake.systems.analysis import Simulator
+
+    context = block.CreateDefaultContext()
+    simulator = Simulator(block, context)
+    out = []
+    for k in range(samples):
+        for name, values in inputs.items():
+            block.GetInputPort(name).FixValue(context, values(k))
+        simulator.AdvanceTo(offset + k * period + 1e-6)
+        out.append(block.get_output_port(0).Eval(context).copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("with_force", [False, True])
+def test_primitive_valve_law_is_the_leaf_system(with_force):
+    from systems.valve_law import PrimitiveValveLaw
+
+    rng = np.random.default_rng(3)
+    table = {name: rng.normal(size=(6, 3)) for name in
+             ("desired_lengths", "velocity_command", "measured_lengths", "computed_force")}
+    if not with_force:
+        del table["computed_force"]
+    args = (np.array([290.0, 300.0, 310.0]), np.array([0.047, 0.05, 0.045]), 5.0, 0.01)
+    runs = [_held_commands(cls(*args, with_force=with_force, offset=0.004),
+                           {n: (lambda k, n=n: table[n][k]) for n in table}, 0.004, 6, 0.01)
+            for cls in (ValveLaw, PrimitiveValveLaw)]
+    np.testing.assert_allclose(runs[1], runs[0], rtol=1e-14, atol=1e-14)
+    assert len(np.unique(runs[0][:, 0])) == 6  # a new command every sample
+
+
+def test_primitive_ccpm_is_the_leaf_system():
+    from systems.ccpm import PrimitiveCCPM
+
+    rng = np.random.default_rng(5)
+    rates, errors = rng.normal(size=(40, 3)) * 0.1, rng.normal(size=(40, 3)) * 0.004
+    errors[:, 2] = 0.05  # this axis runs into the integral clamp
+    inputs = {"desired_length_rates": lambda k: rates[k], "contour_error": lambda k: errors[k]}
+    runs = [_held_commands(cls(20.0, 40.0, 0.001, 0.01, offset=0.004), inputs, 0.004, 40, 0.01)
+            for cls in (CCPM, PrimitiveCCPM)]
+    np.testing.assert_allclose(runs[1], runs[0], rtol=1e-13, atol=1e-15)
+    # Past the clamp the third axis is V_a + K_v E_r + K_iv * 0.001 exactly.
+    np.testing.assert_allclose(runs[0][-1, 2], rates[-1, 2] + 20 * 0.05 + 40 * 0.001, rtol=1e-14)
+
+
+@pytest.mark.parametrize("controller", ["velocity_force", "ccpm_force"])
+def test_fast_realisation_runs_like_the_leaf_systems(controller):
+    """Tabulated sources and primitive valve law / CCPM give the run the
+    LeafSystems give, sample for sample."""
+    from analysis.simulate import simulate
+    from plant.parameters import Scenario
+
+    scenario = Scenario(name="paper")
+    fast = simulate(controller, 2, scenario, 1.0)
+    leaf = simulate(controller, 2, scenario, 1.0, leaf_blocks=True)
+    assert fast.data.shape == leaf.data.shape
+    # Measured 2e-14 m and 3e-11 V: rounding, and the 1e-13 m tabulated
+    # contour path, through the closed loop.
+    np.testing.assert_allclose(fast.columns("l1_m", "l2_m", "l3_m"),
+                               leaf.columns("l1_m", "l2_m", "l3_m"), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.columns("u1_V", "u2_V", "u3_V"),
+                               leaf.columns("u1_V", "u2_V", "u3_V"), rtol=0, atol=1e-9)

@@ -90,7 +90,12 @@ def test_contour_error_block_returns_vector_to_nearest_point(geometry):
     context.SetDiscreteState(0, [t])
     actual = inverse_kinematics(traj.evaluate(t + 0.02)[0], geometry) + np.array([0.003, -0.002, 0.001])
     block.get_input_port_measured_lengths().FixValue(context, actual)
-    err = block.get_output_port_contour_error().Eval(context)
+    _, err = block.compute(context)
+    # The periodic event stores the same error for the output to hold.
+    values = block.EvalUniquePeriodicDiscreteUpdate(context)
+    for i in range(values.num_groups()):
+        context.SetDiscreteState(i, values.get_vector(i).get_value())
+    np.testing.assert_array_equal(block.get_output_port_contour_error().Eval(context), err)
     curve = link_space_path(traj, geometry)
     s = nearest_point(curve, actual, t, t - 0.5, t + 0.5)
     np.testing.assert_allclose(err, curve(s)[0] - actual, atol=1e-12)
