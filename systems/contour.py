@@ -188,10 +188,12 @@ class ContourError(LeafSystem):
         if self._hold:
             t = sample_time(t, self._period)
         guess = context.get_discrete_state(self._s).GetAtIndex(0)
-        measured = self._measured.Eval(context)
-        s = nearest_point(self._curve, measured, max(guess + self._period, t - self._window),
+        # Floats, not 3-vectors: numpy's per-call cost would dominate.
+        m = self._measured.Eval(context).tolist()
+        s = nearest_point(self._curve, m, max(guess + self._period, t - self._window),
                           max(t - self._window, 0.0), t + self._window, tol=self._tol)
-        return s, np.asarray(self._at(s)[0]) - measured
+        p = self._at(s)[0]
+        return s, np.array([p[0] - m[0], p[1] - m[1], p[2] - m[2]])
 
     def _update(self, context, discrete_state):
         s, error = self.compute(context)
