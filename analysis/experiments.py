@@ -27,6 +27,9 @@ def _run_case(case) -> RunLog:
     return simulate(controller, trajectory, scenario, duration)
 
 
+WORKER_RUNS = 20
+
+
 def default_jobs() -> int:
     return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                       else os.cpu_count() or 1, 8))
@@ -51,7 +54,11 @@ def run_cases(cases, *, jobs: int | None = None, progress: bool = False, on_resu
             finished = (_indexed((i, case, worker)) for i, case in enumerate(cases))
         else:
             # fork: the workers inherit the imported Drake, no re-import per run.
-            pool = multiprocessing.get_context("fork").Pool(processes=min(jobs, len(cases)))
+            # Drake 1.51 never frees a diagram holding Python systems (about
+            # 5 MiB a run, drake#23930), so a worker is replaced after
+            # WORKER_RUNS runs: a sweep's memory stays bounded.
+            pool = multiprocessing.get_context("fork").Pool(processes=min(jobs, len(cases)),
+                                                            maxtasksperchild=WORKER_RUNS)
             finished = pool.imap_unordered(_indexed, [(i, c, worker) for i, c in enumerate(cases)])
         for i, log in finished:
             results[i] = log

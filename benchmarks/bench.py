@@ -113,6 +113,17 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     scenario = load_scenario("paper")
     duration = args.duration
+    # The reproduction's eight default runs, in parallel, without reports;
+    # best of the repeats like every other figure here, all of them kept.
+    # First, while this process is small: its workers are forked from it.
+    grid_walls = []
+    for _ in range(args.repeats):
+        start = time.perf_counter()
+        run_grid(scenario, duration=duration)
+        grid_walls.append(time.perf_counter() - start)
+    grid_seconds = min(grid_walls)
+    peak_mib = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                   resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
     # This VM's speed drifts by tens of percent over seconds to minutes, so
     # each closed loop is timed right after its floor (the plant moving open
     # loop along the same trajectory) and the ratio is taken per pair; the
@@ -178,16 +189,6 @@ def main(argv=None) -> int:
                 "iae_mm_s": full.tolist(), "iae_half_step_mm_s": halved.tolist(),
                 "max_relative_change": float(np.max(np.abs(halved - full) / np.abs(full))),
                 "max_absolute_change_mm_s": float(np.max(np.abs(halved - full)))}
-    # The reproduction's eight default runs, in parallel, without reports;
-    # best of the repeats like every other figure here, all of them kept.
-    grid_walls = []
-    for _ in range(args.repeats):
-        start = time.perf_counter()
-        run_grid(scenario, duration=duration)
-        grid_walls.append(time.perf_counter() - start)
-    grid_seconds = min(grid_walls)
-    peak_mib = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
-                   resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
     results = {
         "duration_s": duration, "time_step_s": scenario.simulation.time_step_s,
         "repeats": args.repeats, "bare_plant_s": bare, "bare_real_time_factor": duration / bare,
