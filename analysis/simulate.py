@@ -129,6 +129,9 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     lengths0 = inverse_kinematics(q0, scenario.rig.geometry)
     loop.rig.sensors.set_initial_reading(loop.rig.sensors.GetMyMutableContextFromRoot(context),
                                          lengths0)
+    if loop.contour_error is not None:
+        loop.contour_error.set_initial_state(
+            loop.contour_error.GetMyMutableContextFromRoot(context))
     command = loop.valve_law.set_initial_command(loop.valve_law.GetMyMutableContextFromRoot(context))
     loop.rig.actuator.set_steady_state(loop.rig.actuator.GetMyMutableContextFromRoot(context),
                                        command, np.concatenate([lengths0, np.zeros(3)]))

@@ -195,6 +195,14 @@ class ContourError(LeafSystem):
         p = self._at(s)[0]
         return s, np.array([p[0] - m[0], p[1] - m[1], p[2] - m[2]])
 
+    def set_initial_state(self, context) -> np.ndarray:
+        """Hold the error of the current input before the first event (the
+        rig computer's first reading); ``context`` is this block's."""
+        s, error = self.compute(context)
+        context.SetDiscreteState(self._s, [s])
+        context.SetDiscreteState(self._held, error)
+        return error
+
     def _update(self, context, discrete_state):
         s, error = self.compute(context)
         discrete_state.get_mutable_vector(self._s).SetAtIndex(0, s)

@@ -114,3 +114,20 @@ def test_quintic_path_point_queries_match_the_vectorised_ones():
     for s in (0.0, 0.0137, 1.5, 2.9999, 3.0, 3.4):  # the last one past the horizon
         for fast, slow in zip(curve.at(s), curve(np.float64(s))):
             np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-13)
+
+
+def test_contour_error_holds_the_first_reading_before_its_first_event(geometry):
+    # With noisy sensors the first reading is off the path; the first command
+    # must see its contour error, not the zero a default state would hold.
+    traj = PaperTrajectory(1)
+    block = ContourError(traj, geometry, window=0.5, period=0.01, hold=True)
+    context = block.CreateDefaultContext()
+    reading = inverse_kinematics(traj.evaluate(0.0)[0], geometry) + np.array([1e-4, -5e-5, 0.0])
+    block.get_input_port_measured_lengths().FixValue(context, reading)
+    assert np.all(block.get_output_port_contour_error().Eval(context) == 0.0)
+    held = block.set_initial_state(context)
+    curve = link_space_path(traj, geometry)
+    s = nearest_point(curve, reading, 0.0, 0.0, 0.5)
+    np.testing.assert_allclose(held, curve(s)[0] - reading, atol=1e-12)
+    np.testing.assert_array_equal(block.get_output_port_contour_error().Eval(context), held)
+    assert np.linalg.norm(held) > 1e-5
