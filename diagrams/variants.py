@@ -6,6 +6,9 @@
 (d) ``ccpm_force``: CCPM and computed force.
 
 Each block is added by name so the drawn diagram reads like the figure.
+With a duration the builders realise the controller for speed (time-only
+blocks tabulated, valve law and CCPM from Drake primitives); without, they
+use the LeafSystems. Both give the same run (tests/systems/test_blocks.py).
 """
 
 from __future__ import annotations
@@ -74,12 +77,12 @@ class ClosedLoop:
     # The time-only blocks: LeafSystems evaluated at every sample, or their
     # outputs tabulated before the run and held by Drake's C++ TrajectorySource.
     source: TrajectorySource | HeldSamples
-    valve_law: ValveLaw
+    valve_law: ValveLaw | PrimitiveValveLaw
     log: VectorLogSink | None
     ik: InverseKinematics | HeldSamples
     inverse_dynamics: InverseDynamics | HeldSamples | None = None
     contour_error: ContourError | None = None
-    ccpm: CCPM | None = None
+    ccpm: CCPM | PrimitiveCCPM | None = None
     visualizer: MeshcatVisualizer | None = None
     # The time-only blocks' tables at the sample times, when tabulated:
     # desired motion (n, 9), desired lengths (n, 3), computed force (n, 3).
