@@ -21,7 +21,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from plant.dynamics import RigDynamicsModel
-from plant.parameters import Scenario
+from plant.parameters import Geometry, Scenario
 from systems.ccpm import CCPM, PrimitiveCCPM
 from systems.contour import ContourError
 from systems.inverse_dynamics import InverseDynamics
@@ -84,8 +84,8 @@ class ClosedLoop:
     contour_error: ContourError | None = None
     ccpm: CCPM | PrimitiveCCPM | None = None
     visualizer: MeshcatVisualizer | None = None
-    # The time-only blocks' tables at the sample times, when tabulated:
-    # desired motion (n, 9), desired lengths (n, 3), computed force (n, 3).
+    # The time-only blocks' tables at the sample times, when tabulated
+    # (:func:`_setpoint_table`).
     setpoints: dict | None = None
 
     def setpoints_at(self, sample_index: np.ndarray):
@@ -93,14 +93,22 @@ class ClosedLoop:
         for samples ``k``: ``(motion (n, 9), lengths (n, 3), force (n, 3))``
         (zero force where the variant has none)."""
         if self.setpoints is not None:
-            return tuple(self.setpoints[key][sample_index] for key in
-                         ("desired_motion", "desired_lengths", "computed_force"))
-        period = self.valve_law.period
-        motion = np.hstack(self.source.trajectory.evaluate(sample_index * period))
-        lengths = self.ik.outputs(motion, self.ik.geometry)["desired_lengths"]
-        force = (np.zeros_like(lengths) if self.inverse_dynamics is None
-                 else self.inverse_dynamics.computed_force(motion))
-        return motion, lengths, force
+            table = {key: values[sample_index] for key, values in self.setpoints.items()}
+        else:
+            motion = np.hstack(self.source.trajectory.evaluate(sample_index * self.valve_law.period))
+            table = _setpoint_table(motion, self.ik.geometry, None if self.inverse_dynamics is None
+                                    else self.inverse_dynamics.model)
+        return tuple(table[key] for key in ("desired_motion", "desired_lengths", "computed_force"))
+
+
+def _setpoint_table(motions: np.ndarray, geometry: Geometry, model: RigDynamicsModel | None) -> dict:
+    """The time-only blocks' outputs for desired ``motions (n, 9)``, by the
+    blocks' own functions: desired motion, lengths and length rates, and the
+    computed force (zero without ``model``)."""
+    table = {"desired_motion": motions, **InverseKinematics.outputs(motions, geometry)}
+    table["computed_force"] = (np.zeros((len(motions), 3)) if model is None
+                               else InverseDynamics.outputs(motions, model)["computed_force"])
+    return table
 
 
 def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,
@@ -127,14 +135,11 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
     if duration is not None:
         times = np.arange(int(round(duration / period)) + 1) * period
         motions = np.hstack(trajectory.evaluate(times))
-        ik_outputs = InverseKinematics.outputs(motions, geometry)
-        forces = (InverseDynamics.outputs(motions, model)["computed_force"] if with_force
-                  else np.zeros((len(motions), 3)))
-        setpoints = {"desired_motion": motions, "desired_lengths": ik_outputs["desired_lengths"],
-                     "computed_force": forces}
+        setpoints = _setpoint_table(motions, geometry, model)
         source = builder.AddNamedSystem("trajectory_source", HeldSamples(
             period, {"desired_motion": motions}))
-        ik = builder.AddNamedSystem("inverse_kinematics", HeldSamples(period, ik_outputs))
+        ik = builder.AddNamedSystem("inverse_kinematics", HeldSamples(period, {
+            key: setpoints[key] for key in ("desired_lengths", "desired_length_rates")}))
     else:
         source = builder.AddNamedSystem("trajectory_source",
                                         TrajectorySource(trajectory, sample_period=period))

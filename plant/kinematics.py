@@ -206,7 +206,7 @@ def _lengths_and_jacobian(q, geometry: Geometry):
     z, alpha, beta = (float(x) for x in q)
     ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
     lengths, jac = [], []
-    for px, py, _ in _platform_rows(geometry):
+    for px, py, _ in platform_points(geometry).tolist():
         # p = R P with P_z = 0; the base point equals P (same radius, eq. 5b).
         p0, p1, p2 = cb * px + sb * sa * py, ca * py, -sb * px + cb * sa * py
         l0, l1, l2 = p0 - px, p1 - py, p2 + z
@@ -218,17 +218,6 @@ def _lengths_and_jacobian(q, geometry: Geometry):
         lengths.append(length)
         jac.append((n2, col_a, col_b))
     return lengths, jac
-
-
-def _platform_rows(geometry: Geometry):
-    key = (geometry.radius_m, *geometry.joint_angles_rad)
-    rows = _ROWS.get(key)
-    if rows is None:
-        rows = _ROWS[key] = tuple(tuple(float(x) for x in r) for r in platform_points(geometry))
-    return rows
-
-
-_ROWS: dict = {}
 
 
 def _solve3(a, b):

@@ -47,12 +47,12 @@ class InverseDynamics(LeafSystem):
         m = self._desired.Eval(context)
         output.SetFromVector(inverse_dynamics(self._model, m[:3], m[3:6], m[6:9]))
 
-    def computed_force(self, motions: np.ndarray) -> np.ndarray:
-        """What the block outputs for desired ``motions (n, 9)``, all at once."""
-        return self.outputs(motions, self._model)["computed_force"]
+    @property
+    def model(self) -> RigDynamicsModel:
+        return self._model
 
     @staticmethod
     def outputs(motions: np.ndarray, model: RigDynamicsModel) -> dict:
-        """The block's outputs for desired ``motions (n, 9)`` with ``model``."""
+        """What the block outputs for desired ``motions (n, 9)`` with ``model``, all at once."""
         return {"computed_force": inverse_dynamics(model, motions[:, :3], motions[:, 3:6],
                                                    motions[:, 6:9])}

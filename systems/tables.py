@@ -39,7 +39,6 @@ class HeldSamples(Diagram):
         if len({len(a) for a in arrays}) != 1 or len(values) < 1:
             raise ValueError("HeldSamples: every signal needs the same number (>= 1) of rows")
         self.period = float(period)
-        self.values = {name: a for name, a in zip(signals, arrays)}
         breaks = np.arange(len(values) + 1) * self.period
         samples = np.vstack([values, values[-1:]]).T
         builder = DiagramBuilder()
