@@ -79,8 +79,10 @@ def _one_run(scenario: Scenario, command, duration: float, window_start: float):
     period = scenario.rig.sensors.sample_period_s
     meas = builder.AddSystem(VectorLogSink(3, period))
     force = builder.AddSystem(VectorLogSink(3, period))
+    piston = builder.AddSystem(VectorLogSink(6, period))
     builder.Connect(rig.sensors.get_output_port_measured_lengths(), meas.get_input_port())
     builder.Connect(rig.actuator_force_output(), force.get_input_port())
+    builder.Connect(rig.piston_state.get_output_port(), piston.get_input_port())
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     set_platform_state(rig.model, rig.model.plant.GetMyContextFromRoot(context), HOME)
@@ -92,7 +94,8 @@ def _one_run(scenario: Scenario, command, duration: float, window_start: float):
     t, readings = m_log.sample_times(), m_log.data().T
     window = t >= window_start
     slope = np.polyfit(t[window], readings[window], 1)[0]
-    tf, forces = f_log.sample_times(), f_log.data().T
+    tf = f_log.sample_times()
+    forces = rig.cylinder_force(f_log.data().T, piston.FindLog(context).data().T[:, 3:])
     return slope, forces[tf >= window_start].mean(axis=0)
 
 

@@ -8,7 +8,7 @@ import time
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from diagrams.variants import LOG_SIZES, build_controller, controller_name
+from diagrams.variants import build_controller, controller_name
 from plant.kinematics import (
     KinematicsError,
     forward_kinematics,
@@ -176,9 +176,11 @@ def _collect(loop, context, traj, scenario, reached: float) -> np.ndarray:
     _, keep = np.unique(np.round(times / period).astype(int), return_index=True)
     keep = keep[:n_rows]
     t, values = times[keep], values[keep]
-    splits = np.cumsum(LOG_SIZES)[:-1]
-    platform, piston, l_meas, u, f = np.split(values, splits, axis=1)
+    state, l_meas, u, f = np.split(values, np.cumsum(loop.log_sizes)[:-1], axis=1)
+    model = loop.rig.model
+    platform, piston = state @ model.platform_selector().T, state @ model.stroke_selector().T
     lengths = piston[:, :3]
+    f = loop.rig.cylinder_force(f, piston[:, 3:])
     motion, l_ref, f_ref = loop.setpoints_at(np.round(t / period).astype(int))
     er = contour_errors(traj, scenario.rig.geometry, t, lengths,
                         scenario.controller.ccpm.contour_window_s)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses as dc
 
+import numpy as np
+
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
@@ -27,7 +29,6 @@ class RigBlocks:
     actuator: HydraulicActuator | SteadyValveActuator
     sensors: StrokeSensors | IdealStrokeSensors
     piston_state: MatrixGain
-    platform_state: MatrixGain
 
     @property
     def plant(self):
@@ -37,11 +38,14 @@ class RigBlocks:
         return self.actuator.get_input_port_valve_command()
 
     def actuator_force_output(self):
-        """Cylinder forces [N] at the current state, the implicitly applied
-        share of the damping included."""
-        if isinstance(self.actuator, SteadyValveActuator):
-            return self.actuator.get_output_port_cylinder_force()
+        """The actuator's force to the plant [N]; :meth:`cylinder_force` makes
+        the cylinder force of it."""
         return self.actuator.get_output_port_actuator_force()
+
+    def cylinder_force(self, actuator_force, velocity) -> np.ndarray:
+        """Cylinder forces [N] from logged ``actuator_force`` and piston
+        ``velocity`` [m/s]: the damping the plant applies itself included."""
+        return self.actuator.cylinder_force(actuator_force, velocity)
 
 
 def implicit_damping(scenario: Scenario):
@@ -66,26 +70,33 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
     The steady actuator without Coulomb friction is built from Drake's
     primitive systems (:class:`SteadyValveActuator`) unless the scenario asks
     for the LeafSystem (``simulation.actuator_realisation: leaf``). Built from
-    primitives, ``simulation.implicit_damping_share`` of its damping is applied
-    by the plant at the end-of-step speed (the trapezoidal rule at 0.5); see
+    primitives, its damping is applied by the plant:
+    ``simulation.implicit_damping_share`` of it at the end-of-step speed, the
+    rest at the start-of-step speed (the trapezoidal rule at 0.5); see
     :func:`implicit_damping`.
     """
     rig = scenario.rig
     dt = scenario.simulation.time_step_s if time_step is None else time_step
     constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
     share, stroke_damping = implicit_damping(scenario)
-    model = add_rig_plant(builder, rig, dt, stroke_damping=stroke_damping)
+    # The plant applies all the damping: `share` of it on the end-of-step
+    # speed, the rest on the start-of-step speed (the trapezoidal rule at
+    # 0.5). Applied there, the actuator needs no speed input.
+    start_of_step = (None if stroke_damping is None
+                     else (1.0 - share) * damping_coefficient(constants))
+    model = add_rig_plant(builder, rig, dt, stroke_damping=stroke_damping,
+                          start_of_step_damping=start_of_step)
     plant = model.plant
     piston = builder.AddNamedSystem("piston_state", MatrixGain(model.stroke_selector()))
-    platform = builder.AddNamedSystem("platform_state", MatrixGain(model.platform_selector()))
     builder.Connect(plant.get_state_output_port(), piston.get_input_port())
-    builder.Connect(plant.get_state_output_port(), platform.get_input_port())
     if scenario.simulation.actuator_realisation == "primitives" and supports_primitives(constants):
-        actuator = builder.AddSystem(SteadyValveActuator(constants, dt, explicit_share=1.0 - share))
+        actuator = builder.AddSystem(SteadyValveActuator(
+            constants, dt, explicit_share=1.0 if stroke_damping is None else 0.0))
     else:
         actuator = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(constants, dt))
-    builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
+    if actuator.get_input_port_piston_state() is not None:
+        builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
     builder.Connect(actuator.get_output_port_actuator_force(), plant.get_actuation_input_port())
     sensors = builder.AddNamedSystem("stroke_sensors", make_stroke_sensors(rig.sensors))
     builder.Connect(piston.get_output_port(), sensors.get_input_port_piston_state())
-    return RigBlocks(model, actuator, sensors, piston, platform)
+    return RigBlocks(model, actuator, sensors, piston)

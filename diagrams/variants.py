@@ -7,8 +7,10 @@
 
 Each block is added by name so the drawn diagram reads like the figure.
 With a duration the builders realise the controller for speed (time-only
-blocks tabulated, valve law and CCPM from Drake primitives); without, they
-use the LeafSystems. Both give the same run (tests/systems/test_blocks.py).
+blocks tabulated into the valve law's feedforward, the valve law and CCPM
+gains one matrix gain, the CCPM's integral held by the contour block);
+without, they use the LeafSystems. Both give the same run
+(tests/systems/test_blocks.py).
 """
 
 from __future__ import annotations
@@ -22,21 +24,19 @@ from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from plant.dynamics import RigDynamicsModel
 from plant.parameters import Geometry, Scenario
-from systems.ccpm import CCPM, PrimitiveCCPM
+from systems.ccpm import CCPM
 from systems.contour import ContourError
 from systems.inverse_dynamics import InverseDynamics
 from systems.inverse_kinematics import InverseKinematics
-from systems.tables import HeldSamples
 from systems.trajectories import Trajectory
 from systems.trajectory_source import TrajectorySource
-from systems.valve_law import PrimitiveValveLaw, ValveLaw
+from systems.valve_law import PrimitiveValveLaw, ValveLaw, feedforward_command
 
 from .rig import RigBlocks, add_rig
 
 __all__ = [
     "CONTROLLERS",
     "LOG_SIGNALS",
-    "LOG_SIZES",
     "ALIASES",
     "controller_name",
     "ClosedLoop",
@@ -49,13 +49,13 @@ __all__ = [
 
 CONTROLLERS = ("velocity", "velocity_force", "ccpm", "ccpm_force")
 ALIASES = {"a": "velocity", "b": "velocity_force", "c": "ccpm", "d": "ccpm_force"}
-# Logged signals, with their sizes. The setpoint side (desired motion and
-# lengths, computed force) depends only on the sample time; the run log takes
-# it from the same functions after the run rather than asking the Python
-# blocks for it again at every sample.
-LOG_SIGNALS = ("platform_state", "piston_state", "measured_lengths", "valve_command",
-               "actuator_force")
-LOG_SIZES = (6, 6, 3, 3, 3)
+# Logged signals. The setpoint side (desired motion and lengths, computed
+# force) depends only on the sample time; the run log takes it from the same
+# functions after the run rather than asking the Python blocks for it again
+# at every sample. The platform and piston states are taken from the plant's
+# state after the run, the cylinder force from the actuator's (see
+# RigBlocks.cylinder_force): fewer blocks stepped with the plant.
+LOG_SIGNALS = ("plant_state", "measured_lengths", "valve_command", "actuator_force")
 
 
 def controller_name(name: str) -> str:
@@ -74,17 +74,18 @@ class ClosedLoop:
     name: str
     diagram: Diagram
     rig: RigBlocks
-    # The time-only blocks: LeafSystems evaluated at every sample, or their
-    # outputs tabulated before the run and held by Drake's C++ TrajectorySource.
-    source: TrajectorySource | HeldSamples
     valve_law: ValveLaw | PrimitiveValveLaw
-    log: VectorLogSink | None
-    ik: InverseKinematics | HeldSamples
-    inverse_dynamics: InverseDynamics | HeldSamples | None = None
+    log: VectorLogSink | None = None
+    # Sizes of the logged signals (LOG_SIGNALS), in the log's columns.
+    log_sizes: tuple = ()
+    # The time-only LeafSystems (None when tabulated: see ``setpoints``).
+    source: TrajectorySource | None = None
+    ik: InverseKinematics | None = None
+    inverse_dynamics: InverseDynamics | None = None
     contour_error: ContourError | None = None
-    ccpm: CCPM | PrimitiveCCPM | None = None
+    ccpm: CCPM | None = None
     visualizer: MeshcatVisualizer | None = None
-    # The time-only blocks' tables at the sample times, when tabulated
+    # The time-only blocks' outputs at the sample times, when tabulated
     # (:func:`_setpoint_table`).
     setpoints: dict | None = None
 
@@ -114,14 +115,10 @@ def _setpoint_table(motions: np.ndarray, geometry: Geometry, model: RigDynamicsM
 def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,
            with_ccpm: bool, time_step: float | None = None, with_logs: bool = True,
            duration: float | None = None, meshcat=None) -> ClosedLoop:
-    """With ``duration`` [s], the blocks that depend only on time (trajectory
-    source, inverse kinematics, inverse dynamics) are tabulated at the
-    controller's sample times by the blocks' own functions and held by
-    :class:`systems.tables.HeldSamples`: the same values, no Python callback
-    per sample. Without, they are the LeafSystems, wired as in Fig. 9."""
+    """Without ``duration`` [s] the controller is the LeafSystems, wired as in
+    Fig. 9; with it, the tabulated realisation (:func:`_add_tabulated_controller`):
+    the same commands, no Python callback per sample but the contour search."""
     c = scenario.controller
-    period = c.sample_period_s
-    geometry = scenario.rig.geometry
     dt = scenario.simulation.time_step_s if time_step is None else time_step
     # The computer's work for sample k runs half a plant step before its
     # command is due at t_k + computation delay, so the spool picks it up at
@@ -131,59 +128,70 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
     builder = DiagramBuilder()
     rig = add_rig(builder, scenario, time_step=dt)
     model = RigDynamicsModel.from_rig(scenario.rig, c.mass_estimate_factor) if with_force else None
-    setpoints = None
-    if duration is not None:
-        times = np.arange(int(round(duration / period)) + 1) * period
-        motions = np.hstack(trajectory.evaluate(times))
-        setpoints = _setpoint_table(motions, geometry, model)
-        source = builder.AddNamedSystem("trajectory_source", HeldSamples(
-            period, {"desired_motion": motions}))
-        ik = builder.AddNamedSystem("inverse_kinematics", HeldSamples(period, {
-            key: setpoints[key] for key in ("desired_lengths", "desired_length_rates")}))
-    else:
-        source = builder.AddNamedSystem("trajectory_source",
-                                        TrajectorySource(trajectory, sample_period=period))
-        ik = builder.AddNamedSystem("inverse_kinematics", InverseKinematics(geometry))
-        builder.Connect(source.GetOutputPort("desired_motion"), ik.GetInputPort("desired_motion"))
     k1 = np.asarray(c.k1_V_per_mm_s) * 1e3  # V/(mm/s) -> V/(m/s)
-    law_block = ValveLaw if setpoints is None else PrimitiveValveLaw
-    law = builder.AddNamedSystem("valve_law", law_block(k1, c.k2_V_per_N, c.kp_per_s, period,
-                                                       with_force=with_force, offset=offset))
-    builder.Connect(ik.GetOutputPort("desired_lengths"), law.get_input_port_desired_lengths())
+    if duration is None:
+        loop = _add_leaf_controller(builder, rig, trajectory, scenario, model, k1, offset, dt,
+                                    with_ccpm=with_ccpm)
+    else:
+        loop = _add_tabulated_controller(builder, rig, trajectory, scenario, model, k1, offset,
+                                         dt, duration, with_ccpm=with_ccpm)
+    law = loop["valve_law"]
     builder.Connect(rig.sensors.get_output_port_measured_lengths(),
                     law.get_input_port_measured_lengths())
     builder.Connect(law.get_output_port_valve_command(), rig.valve_command_input())
-    outputs = {"platform_state": rig.platform_state.get_output_port(),
-               "piston_state": rig.piston_state.get_output_port(),
+    outputs = {"plant_state": rig.plant.get_state_output_port(),
                "measured_lengths": rig.sensors.get_output_port_measured_lengths(),
                "valve_command": law.get_output_port_valve_command(),
                "actuator_force": rig.actuator_force_output()}
 
+    log, sizes = None, ()
+    if with_logs:
+        # One sink behind a multiplexer: one publish per sample, not one per signal.
+        ports = [outputs[signal] for signal in LOG_SIGNALS]
+        sizes = tuple(p.size() for p in ports)
+        mux = builder.AddNamedSystem("log_signals", Multiplexer(list(sizes)))
+        for i, port in enumerate(ports):
+            builder.Connect(port, mux.get_input_port(i))
+        log = builder.AddNamedSystem("run_log", VectorLogSink(mux.get_output_port().size(),
+                                                            c.sample_period_s))
+        builder.Connect(mux.get_output_port(), log.get_input_port())
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, rig.model.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=c.sample_period_s))
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return ClosedLoop(name, diagram, rig, log=log, log_sizes=sizes, visualizer=visualizer, **loop)
+
+
+def _add_leaf_controller(builder, rig, trajectory, scenario, model, k1, offset, dt, *,
+                         with_ccpm: bool) -> dict:
+    """The controller's LeafSystems, wired as in Fig. 9; the valve law's
+    ``measured_lengths`` input and its output are left to the caller."""
+    c = scenario.controller
+    period = c.sample_period_s
+    geometry = scenario.rig.geometry
+    source = builder.AddNamedSystem("trajectory_source",
+                                    TrajectorySource(trajectory, sample_period=period))
+    ik = builder.AddNamedSystem("inverse_kinematics", InverseKinematics(geometry))
+    builder.Connect(source.GetOutputPort("desired_motion"), ik.GetInputPort("desired_motion"))
+    law = builder.AddNamedSystem("valve_law", ValveLaw(k1, c.k2_V_per_N, c.kp_per_s, period,
+                                                       with_force=model is not None,
+                                                       offset=offset))
+    builder.Connect(ik.GetOutputPort("desired_lengths"), law.get_input_port_desired_lengths())
     inverse_dynamics = None
-    if with_force:
-        if setpoints is not None:
-            inverse_dynamics = builder.AddNamedSystem("inverse_dynamics", HeldSamples(
-                period, {"computed_force": setpoints["computed_force"]}))
-        else:
-            inverse_dynamics = builder.AddNamedSystem("inverse_dynamics", InverseDynamics(model))
-            builder.Connect(source.GetOutputPort("desired_motion"),
-                            inverse_dynamics.GetInputPort("desired_motion"))
+    if model is not None:
+        inverse_dynamics = builder.AddNamedSystem("inverse_dynamics", InverseDynamics(model))
+        builder.Connect(source.GetOutputPort("desired_motion"),
+                        inverse_dynamics.GetInputPort("desired_motion"))
         builder.Connect(inverse_dynamics.GetOutputPort("computed_force"),
                         law.get_input_port_computed_force())
-
     contour = ccpm = None
     if with_ccpm:
-        # Worked out half a step after each reading (the sensors sample at
-        # t_k), so it is ready when the command is formed at `offset`.
-        contour = builder.AddNamedSystem("contour_error", ContourError(
-            trajectory, geometry, window=c.ccpm.contour_window_s, period=period, horizon=duration,
-            offset=0.5 * dt, hold=True))
-        builder.Connect(rig.sensors.get_output_port_measured_lengths(),
-                        contour.get_input_port_measured_lengths())
-        ccpm_block = CCPM if setpoints is None else PrimitiveCCPM
-        ccpm = builder.AddNamedSystem("ccpm", ccpm_block(c.ccpm.kv_per_s, c.ccpm.kiv_per_s2,
-                                                         c.ccpm.integral_limit_m_s, period,
-                                                         offset=offset))
+        contour = _add_contour(builder, rig, trajectory, scenario, dt)
+        ccpm = builder.AddNamedSystem("ccpm", CCPM(c.ccpm.kv_per_s, c.ccpm.kiv_per_s2,
+                                                   c.ccpm.integral_limit_m_s, period,
+                                                   offset=offset))
         builder.Connect(ik.GetOutputPort("desired_length_rates"),
                         ccpm.get_input_port_desired_length_rates())
         builder.Connect(contour.get_output_port_contour_error(), ccpm.get_input_port_contour_error())
@@ -192,24 +200,51 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
     else:
         builder.Connect(ik.GetOutputPort("desired_length_rates"),
                         law.get_input_port_velocity_command())
+    return {"valve_law": law, "source": source, "ik": ik, "inverse_dynamics": inverse_dynamics,
+            "contour_error": contour, "ccpm": ccpm}
 
-    log = None
-    if with_logs:
-        # One sink behind a multiplexer: one publish per sample, not one per signal.
-        ports = [outputs[signal] for signal in LOG_SIGNALS]
-        mux = builder.AddNamedSystem("log_signals", Multiplexer([p.size() for p in ports]))
-        for i, port in enumerate(ports):
-            builder.Connect(port, mux.get_input_port(i))
-        log = builder.AddNamedSystem("run_log", VectorLogSink(mux.get_output_port().size(), period))
-        builder.Connect(mux.get_output_port(), log.get_input_port())
-    visualizer = None
-    if meshcat is not None:
-        visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, rig.model.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=period))
-    diagram = builder.Build()
-    diagram.set_name(name)
-    return ClosedLoop(name, diagram, rig, source, law, log, ik, inverse_dynamics, contour, ccpm,
-                      visualizer, setpoints)
+
+def _add_tabulated_controller(builder, rig, trajectory, scenario, model, k1, offset, dt,
+                              duration, *, with_ccpm: bool) -> dict:
+    """The same controller for a run of known ``duration``: the time-only
+    blocks (trajectory source, inverse kinematics, inverse dynamics) are
+    evaluated by their own functions at the sample times and reduced to the
+    one signal of them the valve law uses, its feedforward, held by Drake's
+    C++ TrajectorySource; the valve law (with the CCPM's gains) is a matrix
+    gain behind a hold, and the CCPM's integral rides on the contour block."""
+    c = scenario.controller
+    period = c.sample_period_s
+    times = np.arange(int(round(duration / period)) + 1) * period
+    setpoints = _setpoint_table(np.hstack(trajectory.evaluate(times)), scenario.rig.geometry,
+                                model)
+    feedforward = feedforward_command(setpoints["desired_lengths"],
+                                      setpoints["desired_length_rates"], k1, c.k2_V_per_N,
+                                      c.kp_per_s, setpoints["computed_force"])
+    gains = (c.ccpm.kv_per_s, c.ccpm.kiv_per_s2) if with_ccpm else None
+    law = builder.AddNamedSystem("valve_law", PrimitiveValveLaw(
+        k1, c.kp_per_s, period, feedforward, ccpm=gains, offset=offset))
+    contour = None
+    if with_ccpm:
+        contour = _add_contour(builder, rig, trajectory, scenario, dt, duration=duration,
+                               integral_limit=c.ccpm.integral_limit_m_s)
+        builder.Connect(contour.get_output_port_contour_error(), law.GetInputPort("contour_error"))
+        builder.Connect(contour.GetOutputPort("contour_integral"),
+                        law.GetInputPort("contour_integral"))
+    return {"valve_law": law, "contour_error": contour, "setpoints": setpoints}
+
+
+def _add_contour(builder, rig, trajectory, scenario, dt, *, duration=None, integral_limit=None):
+    """The contour error block, fed by the sensors. Worked out half a plant
+    step after each reading (the sensors sample at t_k), so it is ready when
+    the command is formed."""
+    c = scenario.controller
+    contour = builder.AddNamedSystem("contour_error", ContourError(
+        trajectory, scenario.rig.geometry, window=c.ccpm.contour_window_s,
+        period=c.sample_period_s, horizon=duration, offset=0.5 * dt, hold=True,
+        integral_limit=integral_limit))
+    builder.Connect(rig.sensors.get_output_port_measured_lengths(),
+                    contour.get_input_port_measured_lengths())
+    return contour
 
 
 def build_velocity(trajectory: Trajectory, scenario: Scenario, **kw) -> ClosedLoop:

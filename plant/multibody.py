@@ -30,7 +30,7 @@ from pydrake.multibody.tree import (
     default_model_instance,
 )
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 
 from .inertia import BodyMass, cylinder_mass, piston_mass, platform_mass
 from .kinematics import base_points, jacobian, platform_points
@@ -70,8 +70,8 @@ class RigModel:
     cylinders: list
     pistons: list
     counterbalance: ConstantVectorSource | None = None
-    # The zero desired state behind ``stroke_damping`` (None without it).
-    damping_reference: ConstantVectorSource | None = None
+    # The desired state behind ``stroke_damping`` (None without it).
+    damping_reference: ConstantVectorSource | MatrixGain | None = None
 
     def stroke_selector(self) -> np.ndarray:
         """``(6, nx)`` matrix taking the plant state to ``[l (3), l_dot (3)]``."""
@@ -104,15 +104,20 @@ def _spatial_inertia(body: BodyMass) -> SpatialInertia:
 
 
 def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
-                  counterbalance: bool = True, stroke_damping=None) -> RigModel:
+                  counterbalance: bool = True, stroke_damping=None,
+                  start_of_step_damping=None) -> RigModel:
     """Add the rig's plant and scene graph to ``builder`` and finalize the plant.
 
     With ``counterbalance`` the support's constant upward force
     (``rig.support``) is fed to the plant's applied-generalized-force port.
     ``stroke_damping`` (3) [N s/m], when given, is a damping force
     ``-d * l_dot`` on each stroke joint that SAP integrates implicitly (a
-    PD-controlled actuator with ``kp = 0`` and a zero desired state); the
-    plant's net-actuation output then includes it.
+    PD-controlled actuator with ``kp = 0``), on the end-of-step speed; the
+    plant's net-actuation output then includes it. ``start_of_step_damping``
+    ``e`` (3) [N s/m] adds ``-e * l_dot`` on the start-of-step speed through
+    the same actuator: its desired speed is ``-(e / d) l_dot`` of the state
+    the step starts from (``stroke_damping_reference``, a gain on the
+    plant's own state; without ``e`` the desired state is zero).
     """
     # Unsampled outputs: the state port shows the state at the current time,
     # not at the start of the last step, so the sensors, the actuator and the
@@ -166,11 +171,18 @@ def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
     model = RigModel(rig, plant, scene_graph, z_joint, beta_joint, alpha_joint, universals,
                      strokes, platform, cylinders, pistons)
     if any(plant.get_joint_actuator(a).has_controller() for a in plant.GetJointActuatorIndices()):
-        # Desired state zero, gains kp = 0: a pure damper on the stroke speed.
-        reference = builder.AddNamedSystem("stroke_damping_reference", ConstantVectorSource(
-            np.zeros(plant.get_desired_state_input_port(default_model_instance()).size())))
-        builder.Connect(reference.get_output_port(),
-                        plant.get_desired_state_input_port(default_model_instance()))
+        # Gains kp = 0: a pure damper on the stroke speed, towards the desired
+        # speed (zero, or the share acting on the start-of-step speed).
+        desired = plant.get_desired_state_input_port(default_model_instance())
+        if start_of_step_damping is None:
+            reference = builder.AddNamedSystem("stroke_damping_reference",
+                                               ConstantVectorSource(np.zeros(desired.size())))
+        else:
+            ratio = np.asarray(start_of_step_damping, float) / np.asarray(stroke_damping, float)
+            reference = builder.AddNamedSystem("stroke_damping_reference", MatrixGain(
+                -np.diag(np.r_[np.zeros(3), ratio]) @ model.stroke_selector()))
+            builder.Connect(plant.get_state_output_port(), reference.get_input_port())
+        builder.Connect(reference.get_output_port(), desired)
         model.damping_reference = reference
     if counterbalance:
         source = builder.AddNamedSystem(

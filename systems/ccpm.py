@@ -13,10 +13,9 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import MatrixGain, Multiplexer, Saturation, ZeroOrderHold
+from pydrake.systems.framework import BasicVector, LeafSystem
 
-__all__ = ["ccpm_velocity", "integrate_contour_error", "CCPM", "PrimitiveCCPM"]
+__all__ = ["ccpm_velocity", "integrate_contour_error", "CCPM"]
 
 
 def ccpm_velocity(desired_rates, contour_error, integral, kv: float, kiv: float) -> np.ndarray:
@@ -67,44 +66,3 @@ class CCPM(LeafSystem):
         integral = context.get_discrete_state(self._integral).get_value()
         discrete_state.get_mutable_vector(self._integral).SetFromVector(
             integrate_contour_error(integral, self._error.Eval(context), self._period, self._limit))
-
-
-class PrimitiveCCPM(Diagram):
-    """:class:`CCPM` from Drake's primitive systems, so no Python runs per
-    sample. ``integral`` (a zero-order hold every ``period`` at ``offset``)
-    holds ``clip(I + period E_r, +-limit)``, computed by ``integral_step``
-    and ``integral_clamp``; ``ccpm_gain`` forms ``V_a + K_v E_r + K_iv I``.
-    Same ports, same commands."""
-
-    def __init__(self, kv: float, kiv: float, integral_limit: float, period: float, *,
-                 offset: float = 0.0):
-        super().__init__()
-        eye = np.eye(3)
-        limit = np.full(3, integral_limit)
-        builder = DiagramBuilder()
-        inputs = builder.AddNamedSystem("ccpm_inputs", Multiplexer([3, 3, 3]))
-        gain = builder.AddNamedSystem("ccpm_gain", MatrixGain(np.hstack([eye, kv * eye, kiv * eye])))
-        step_inputs = builder.AddNamedSystem("integral_inputs", Multiplexer([3, 3]))
-        step = builder.AddNamedSystem("integral_step", MatrixGain(np.hstack([eye, period * eye])))
-        clamp = builder.AddNamedSystem("integral_clamp", Saturation(-limit, limit))
-        self._integral = builder.AddNamedSystem("integral", ZeroOrderHold(period, 3, offset))
-        builder.ExportInput(inputs.get_input_port(0), "desired_length_rates")
-        builder.ExportInput(inputs.get_input_port(1), "contour_error")
-        builder.ConnectInput("contour_error", step_inputs.get_input_port(1))
-        builder.Connect(self._integral.get_output_port(), inputs.get_input_port(2))
-        builder.Connect(self._integral.get_output_port(), step_inputs.get_input_port(0))
-        builder.Connect(step_inputs.get_output_port(), step.get_input_port())
-        builder.Connect(step.get_output_port(), clamp.get_input_port())
-        builder.Connect(clamp.get_output_port(), self._integral.get_input_port())
-        builder.Connect(inputs.get_output_port(), gain.get_input_port())
-        builder.ExportOutput(gain.get_output_port(), "velocity_command")
-        builder.BuildInto(self)
-
-    def get_input_port_desired_length_rates(self):
-        return self.GetInputPort("desired_length_rates")
-
-    def get_input_port_contour_error(self):
-        return self.GetInputPort("contour_error")
-
-    def get_output_port_velocity_command(self):
-        return self.GetOutputPort("velocity_command")

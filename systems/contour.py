@@ -24,6 +24,7 @@ is returned.
     - measured_lengths
     output_ports:
     - contour_error
+    - contour_integral (with an integral limit only)
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from pydrake.systems.framework import LeafSystem
 from plant.kinematics import link_motion
 from plant.parameters import Geometry
 
+from .ccpm import integrate_contour_error
 from .tables import QuinticPath, sample_time
 
 __all__ = ["link_space_path", "nearest_point", "nearest_points", "contour_errors", "ContourError"]
@@ -155,10 +157,19 @@ class ContourError(LeafSystem):
     to it (:class:`systems.tables.QuinticPath`, within 1e-13 m of the exact
     path) so each search costs a few interpolations. With ``hold`` the window
     is centred on the latest sample instant, matching a held setpoint.
+
+    With ``integral_limit`` [m s] the block also holds the CCPM's clamped
+    integral of ``E_r`` (:func:`systems.ccpm.integrate_contour_error`), on a
+    second output ``contour_integral`` (3) [m s]: the integral over the
+    samples before this one, as :class:`systems.ccpm.CCPM` holds it when it
+    forms the command. It rides on the same event, so the CCPM's integral
+    costs no block of its own (the tabulated realisation,
+    :class:`systems.valve_law.PrimitiveValveLaw`).
     """
 
     def __init__(self, trajectory, geometry: Geometry, *, window: float, period: float,
-                 horizon: float | None = None, offset: float = 0.0, hold: bool = False):
+                 horizon: float | None = None, offset: float = 0.0, hold: bool = False,
+                 integral_limit: float | None = None):
         super().__init__()
         self._curve = link_space_path(trajectory, geometry)
         if horizon is not None:
@@ -172,6 +183,12 @@ class ContourError(LeafSystem):
         self._measured = self.DeclareVectorInputPort("measured_lengths", 3)
         self._s = self.DeclareDiscreteState(1)
         self._held = self.DeclareDiscreteState(3)
+        self._limit = integral_limit
+        if integral_limit is not None:
+            # The integral the command uses now, and the one it will use next.
+            self._integral = self.DeclareDiscreteState(3)
+            self._next_integral = self.DeclareDiscreteState(3)
+            self.DeclareStateOutputPort("contour_integral", self._integral)
         self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
         self._error = self.DeclareStateOutputPort("contour_error", self._held)
 
@@ -201,9 +218,17 @@ class ContourError(LeafSystem):
         s, error = self.compute(context)
         context.SetDiscreteState(self._s, [s])
         context.SetDiscreteState(self._held, error)
+        if self._limit is not None:
+            context.SetDiscreteState(self._integral, np.zeros(3))
+            context.SetDiscreteState(self._next_integral, np.zeros(3))
         return error
 
     def _update(self, context, discrete_state):
         s, error = self.compute(context)
         discrete_state.get_mutable_vector(self._s).SetAtIndex(0, s)
         discrete_state.get_mutable_vector(self._held).SetFromVector(error)
+        if self._limit is not None:
+            integral = context.get_discrete_state(self._next_integral).get_value()
+            discrete_state.get_mutable_vector(self._integral).SetFromVector(integral)
+            discrete_state.get_mutable_vector(self._next_integral).SetFromVector(
+                integrate_contour_error(integral, error, self._period, self._limit))

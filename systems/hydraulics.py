@@ -192,6 +192,10 @@ class HydraulicActuator(LeafSystem):
     def get_output_port_actuator_force(self):
         return self._force
 
+    def cylinder_force(self, actuator_force, velocity) -> np.ndarray:
+        """The cylinder force [N]: this block's output is all of it."""
+        return np.asarray(actuator_force)
+
     def spool_and_pressure(self, context):
         x = context.get_discrete_state(self._state).get_value()
         return x[:3], (x[3:] if self._compressible else None)
@@ -250,18 +254,18 @@ class SteadyValveActuator(Diagram):
 
     ``command_saturation`` (+-limit) -> ``valve_spool`` (the first-order
     spool, exact discretisation at the plant step, as :func:`spool_step`,
-    its output ``x_v / k2 - (k1 / k2 + b) v`` with the piston speed as a second
-    input) -> ``actuator_force``: ``F = (x_v - k1 v) / k2 - b v``. With a dead
-    zone the spool feeds ``spool_overlap`` (``x - clip(x, +-d)``), then
-    ``flow_gain`` (``1 / k2``) plus ``damping`` (``-(k1 / k2 + b) v``).
+    its output ``x_v / k2``) -> ``actuator_force``. With a dead zone the
+    spool feeds ``spool_overlap`` (``x - clip(x, +-d)``), then ``flow_gain``
+    (``1 / k2``).
 
-    Input ports ``valve_command`` (3) [V] and ``piston_state`` (6); output
-    ``actuator_force`` (3) [N].
+    The law's damping ``-(k1 / k2 + b) v`` (:func:`damping_coefficient`):
+    ``explicit_share`` of it acts here, on the start-of-step speed of the
+    ``piston_state`` input (6), through the spool's feedthrough; the plant
+    applies the rest (``add_rig_plant(stroke_damping=...)``). With
+    ``explicit_share = 0`` the block has no ``piston_state`` input at all.
 
-    With ``explicit_share`` < 1 only that share of the damping acts here, on
-    the start-of-step speed; the plant applies the rest implicitly
-    (``add_rig_plant(stroke_damping=...)``). Output ``cylinder_force`` (3)
-    [N] is the whole law at the current state, whatever the share.
+    Input port ``valve_command`` (3) [V]; output ``actuator_force`` (3) [N]:
+    the law less the damping the plant applies (:meth:`cylinder_force`).
     """
 
     def __init__(self, constants: ActuatorConstants, dt: float, *, explicit_share: float = 1.0):
@@ -270,6 +274,7 @@ class SteadyValveActuator(Diagram):
         if not supports_primitives(c):
             raise ValueError("SteadyValveActuator needs the steady model without Coulomb friction")
         self._c = c
+        self.explicit_share = float(explicit_share)
         eye = np.eye(3)
         builder = DiagramBuilder()
         limit = np.full(3, c.command_limit)
@@ -277,17 +282,20 @@ class SteadyValveActuator(Diagram):
         builder.ExportInput(saturation.get_input_port(), "valve_command")
         decay = math.exp(-dt / c.spool_tau)
         speed = np.hstack([np.zeros((3, 3)), -np.diag(damping_coefficient(c))])
+        explicit = self.explicit_share > 0.0
         if c.dead_zone > 0.0:
             flow = self._spool_with_overlap(builder, saturation, decay, dt)
             gain = builder.AddNamedSystem("flow_gain", MatrixGain(np.diag(1.0 / c.k2)))
-            damping = builder.AddNamedSystem("damping", MatrixGain(explicit_share * speed))
-            total = builder.AddNamedSystem("actuator_force", Adder(2, 3))
             builder.Connect(flow, gain.get_input_port())
-            builder.Connect(gain.get_output_port(), total.get_input_port(0))
-            builder.Connect(damping.get_output_port(), total.get_input_port(1))
-            builder.ExportInput(damping.get_input_port(), "piston_state")
-            force = total.get_output_port()
-        else:
+            force = gain.get_output_port()
+            if explicit:
+                damping = builder.AddNamedSystem("damping", MatrixGain(explicit_share * speed))
+                total = builder.AddNamedSystem("actuator_force", Adder(2, 3))
+                builder.Connect(force, total.get_input_port(0))
+                builder.Connect(damping.get_output_port(), total.get_input_port(1))
+                builder.ExportInput(damping.get_input_port(), "piston_state")
+                force = total.get_output_port()
+        elif explicit:
             # Linear throughout: one system, spool state x_v, inputs
             # [command, piston state], output x_v / k2 - share * (k1/k2 + b) v.
             # Each block crossed per plant step costs; this is the fewest.
@@ -299,18 +307,22 @@ class SteadyValveActuator(Diagram):
             builder.Connect(inputs.get_output_port(), self._spool.get_input_port())
             builder.ExportInput(inputs.get_input_port(1), "piston_state")
             force = self._spool.get_output_port()
+        else:
+            self._spool = builder.AddNamedSystem("valve_spool", LinearSystem(
+                decay * eye, (1.0 - decay) * eye, np.diag(1.0 / c.k2), np.zeros((3, 3)), dt))
+            builder.Connect(saturation.get_output_port(), self._spool.get_input_port())
+            force = self._spool.get_output_port()
         builder.ExportOutput(force, "actuator_force")
-        # The whole law at the current state, for logs: the share the plant
-        # applies added back (asking the plant for its net actuation instead
-        # would cost a second SAP solve per query).
-        rest = builder.AddNamedSystem("implicit_damping", MatrixGain((1.0 - explicit_share) * speed))
-        cylinder = builder.AddNamedSystem("cylinder_force", Adder(2, 3))
-        builder.ConnectInput("piston_state", rest.get_input_port())
-        builder.Connect(force, cylinder.get_input_port(0))
-        builder.Connect(rest.get_output_port(), cylinder.get_input_port(1))
-        builder.ExportOutput(cylinder.get_output_port(), "cylinder_force")
         builder.BuildInto(self)
         self.set_name("hydraulic_actuator")
+
+    def cylinder_force(self, actuator_force, velocity) -> np.ndarray:
+        """The whole law ``(x_v - k1 v) / k2 - b v`` [N] from this block's
+        ``actuator_force`` and the piston speed ``velocity`` at the same
+        instant: the share of the damping the plant applies added back (the
+        plant's own net actuation would cost a second SAP solve per query)."""
+        rest = (1.0 - self.explicit_share) * damping_coefficient(self._c)
+        return np.asarray(actuator_force) - rest * np.asarray(velocity)
 
     def _spool_with_overlap(self, builder, saturation, decay, dt):
         """The spool, then the dead zone ``x - clip(x, +-d)``: its output port."""
@@ -337,15 +349,11 @@ class SteadyValveActuator(Diagram):
         return self.GetInputPort("valve_command")
 
     def get_input_port_piston_state(self):
-        return self.GetInputPort("piston_state")
+        """None when the plant applies all the damping (``explicit_share = 0``)."""
+        return self.GetInputPort("piston_state") if self.HasInputPort("piston_state") else None
 
     def get_output_port_actuator_force(self):
         return self.GetOutputPort("actuator_force")
-
-    def get_output_port_cylinder_force(self):
-        """``(x_v - k1 v) / k2 - b v`` at the current spool and speed, all of
-        the damping included: the cylinder force at this instant."""
-        return self.GetOutputPort("cylinder_force")
 
     def set_steady_state(self, context, command, piston_state=None) -> None:
         """Spool at the saturated ``command`` (``context`` is this diagram's)."""

@@ -2,9 +2,9 @@
 
 The trajectory, its inverse kinematics and its computed force are the same
 for every run of a path, so they can be evaluated for the whole run at once,
-vectorised, before the simulation starts, and served during the run by
-Drake's C++ ``TrajectorySource`` (:class:`HeldSamples`) instead of Python
-callbacks at every sample.
+vectorised, before the simulation starts (the tabulated realisation of
+:mod:`diagrams.variants`); the desired link path is tabulated for the
+contour search (:class:`QuinticPath`).
 """
 
 from __future__ import annotations
@@ -12,46 +12,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer
-from pydrake.systems.primitives import TrajectorySource as DrakeTrajectorySource
-from pydrake.trajectories import PiecewisePolynomial
 
-__all__ = ["HeldSamples", "QuinticPath", "sample_time"]
+__all__ = ["QuinticPath", "sample_time"]
 
 
 def sample_time(time: float, period: float) -> float:
     """The latest sample instant ``k * period`` at or before ``time``."""
     return math.floor(time / period + 1e-9) * period
-
-
-class HeldSamples(Diagram):
-    """Signals tabulated at the sample instants ``k * period`` (row ``k`` of
-    each array in ``signals``), each held from its instant until the next and
-    after the last: a zero-order-hold ``PiecewisePolynomial`` in Drake's
-    ``TrajectorySource``, so no Python runs during a simulation. One output
-    port per signal, named by its key."""
-
-    def __init__(self, period: float, signals: dict):
-        super().__init__()
-        arrays = [np.atleast_2d(np.asarray(v, float)) for v in signals.values()]
-        values = np.hstack(arrays)
-        if len({len(a) for a in arrays}) != 1 or len(values) < 1:
-            raise ValueError("HeldSamples: every signal needs the same number (>= 1) of rows")
-        self.period = float(period)
-        breaks = np.arange(len(values) + 1) * self.period
-        samples = np.vstack([values, values[-1:]]).T
-        builder = DiagramBuilder()
-        source = builder.AddNamedSystem("held_samples", DrakeTrajectorySource(
-            PiecewisePolynomial.ZeroOrderHold(breaks, samples)))
-        if len(arrays) == 1:
-            builder.ExportOutput(source.get_output_port(), next(iter(signals)))
-        else:
-            split = builder.AddNamedSystem("signals", Demultiplexer([a.shape[1] for a in arrays]))
-            builder.Connect(source.get_output_port(), split.get_input_port())
-            for i, name in enumerate(signals):
-                builder.ExportOutput(split.get_output_port(i), name)
-        builder.BuildInto(self)
 
 
 class QuinticPath:

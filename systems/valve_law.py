@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import MatrixGain, Multiplexer, ZeroOrderHold
+from pydrake.systems.primitives import Multiplexer, TrajectoryAffineSystem, ZeroOrderHold
+from pydrake.trajectories import PiecewisePolynomial
 
-__all__ = ["valve_command", "ValveLaw", "PrimitiveValveLaw"]
+__all__ = ["valve_command", "feedforward_command", "ValveLaw", "PrimitiveValveLaw"]
 
 
 def valve_command(desired_lengths, velocity_command, measured_lengths, k1, k2, kp,
@@ -87,47 +88,66 @@ class ValveLaw(LeafSystem):
         return command
 
 
-class PrimitiveValveLaw(Diagram):
-    """:class:`ValveLaw` from Drake's primitive systems, so no Python runs
-    per sample: ``valve_inputs`` (multiplexer) -> ``valve_gain`` (the linear
-    law eqs. 24-27 as one matrix) -> ``d_a_hold`` (a zero-order hold
-    sampling every ``period`` at ``offset``). Same ports, same commands."""
+def feedforward_command(desired_lengths, desired_length_rates, k1, k2, kp,
+                        computed_force=None):
+    """The part of :func:`valve_command` that depends only on time [V]:
+    ``k1 (V_a + K_p x_p,d) + k2 F_L``, the command for zero measured lengths
+    (and, with CCPM, zero contour terms)."""
+    return valve_command(desired_lengths, desired_length_rates, 0.0, k1, k2, kp, computed_force)
 
-    def __init__(self, k1, k2, kp: float, period: float, *, with_force: bool,
-                 offset: float = 0.0):
+
+class PrimitiveValveLaw(Diagram):
+    """:class:`ValveLaw` for tabulated setpoints, from Drake's primitive
+    systems, so no Python runs per sample: ``valve_gain`` (a
+    ``TrajectoryAffineSystem``: the sample's feedforward plus one matrix on
+    the measured inputs) -> ``d_a_hold`` (a zero-order hold sampling every
+    ``period`` at ``offset``).
+
+    ``feedforward`` ``(n, 3)`` [V]: :func:`feedforward_command` at the
+    sample instants ``k * period``, held from each until the next (and after
+    the last). Input ``measured_lengths`` (3) [m] and, with
+    ``ccpm = (K_v, K_iv)``, ``contour_error`` (3) [m] and
+    ``contour_integral`` (3) [m s]: the CCPM's ``V = V_a + K_v E_r + K_iv
+    int E_r`` (eq. 29) enters eq. 25 through the same gain, its ``V_a`` part
+    in the feedforward. Output ``valve_command``: ``feedforward - k1 K_p
+    x_p,a + k1 (K_v E_r + K_iv int E_r)``, the commands :class:`ValveLaw`
+    (and :class:`systems.ccpm.CCPM`) give."""
+
+    def __init__(self, k1, kp: float, period: float, feedforward, *,
+                 ccpm: tuple[float, float] | None = None, offset: float = 0.0):
         super().__init__()
-        k1 = np.broadcast_to(np.asarray(k1, float), (3,))
-        k2 = np.broadcast_to(np.asarray(k2, float), (3,))
+        k1 = np.diag(np.broadcast_to(np.asarray(k1, float), (3,)))
         self.period = period
-        names = ["desired_lengths", "velocity_command", "measured_lengths"]
-        # u = k1 (V + kp (l_d - l_m)) + k2 F, in the multiplexed input order.
-        blocks = [kp * np.diag(k1), np.diag(k1), -kp * np.diag(k1)]
-        if with_force:
-            names.append("computed_force")
-            blocks.append(np.diag(k2))
+        names = ["measured_lengths"]
+        blocks = [-kp * k1]
+        if ccpm is not None:
+            names += ["contour_error", "contour_integral"]
+            blocks += [ccpm[0] * k1, ccpm[1] * k1]
+        gain = np.hstack(blocks)
+        feedforward = np.atleast_2d(np.asarray(feedforward, float))
+        breaks = np.arange(len(feedforward) + 1) * period
+        held = PiecewisePolynomial.ZeroOrderHold(breaks, np.vstack([feedforward,
+                                                                    feedforward[-1:]]).T)
+        m = gain.shape[1]
         builder = DiagramBuilder()
-        inputs = builder.AddNamedSystem("valve_inputs", Multiplexer([3] * len(names)))
-        self._gain = builder.AddNamedSystem("valve_gain", MatrixGain(np.hstack(blocks)))
+        self._gain = builder.AddNamedSystem("valve_gain", TrajectoryAffineSystem(
+            PiecewisePolynomial(np.zeros((0, 0))), PiecewisePolynomial(np.zeros((0, m))),
+            PiecewisePolynomial(np.zeros((0, 1))), PiecewisePolynomial(np.zeros((3, 0))),
+            PiecewisePolynomial(gain), held))
         self._hold = builder.AddNamedSystem("d_a_hold", ZeroOrderHold(period, 3, offset))
-        for i, name in enumerate(names):
-            builder.ExportInput(inputs.get_input_port(i), name)
-        builder.Connect(inputs.get_output_port(), self._gain.get_input_port())
+        if len(names) == 1:
+            builder.ExportInput(self._gain.get_input_port(), names[0])
+        else:
+            inputs = builder.AddNamedSystem("valve_inputs", Multiplexer([3] * len(names)))
+            for i, name in enumerate(names):
+                builder.ExportInput(inputs.get_input_port(i), name)
+            builder.Connect(inputs.get_output_port(), self._gain.get_input_port())
         builder.Connect(self._gain.get_output_port(), self._hold.get_input_port())
         builder.ExportOutput(self._hold.get_output_port(), "valve_command")
         builder.BuildInto(self)
-        self._with_force = with_force
-
-    def get_input_port_desired_lengths(self):
-        return self.GetInputPort("desired_lengths")
-
-    def get_input_port_velocity_command(self):
-        return self.GetInputPort("velocity_command")
 
     def get_input_port_measured_lengths(self):
         return self.GetInputPort("measured_lengths")
-
-    def get_input_port_computed_force(self):
-        return self.GetInputPort("computed_force") if self._with_force else None
 
     def get_output_port_valve_command(self):
         return self.GetOutputPort("valve_command")

@@ -210,33 +210,60 @@ def _held_commands(block, inputs, offset, samples, period):
 
 @pytest.mark.parametrize("with_force", [False, True])
 def test_primitive_valve_law_is_the_leaf_system(with_force):
-    from systems.valve_law import PrimitiveValveLaw
+    from systems.valve_law import PrimitiveValveLaw, feedforward_command
 
     rng = np.random.default_rng(3)
     table = {name: rng.normal(size=(6, 3)) for name in
              ("desired_lengths", "velocity_command", "measured_lengths", "computed_force")}
     if not with_force:
         del table["computed_force"]
-    args = (np.array([290.0, 300.0, 310.0]), np.array([0.047, 0.05, 0.045]), 5.0, 0.01)
-    runs = [_held_commands(cls(*args, with_force=with_force, offset=0.004),
-                           {n: (lambda k, n=n: table[n][k]) for n in table}, 0.004, 6, 0.01)
-            for cls in (ValveLaw, PrimitiveValveLaw)]
-    np.testing.assert_allclose(runs[1], runs[0], rtol=1e-14, atol=1e-14)
-    assert len(np.unique(runs[0][:, 0])) == 6  # a new command every sample
+    k1, k2, kp, period = np.array([290.0, 300.0, 310.0]), np.array([0.047, 0.05, 0.045]), 5.0, 0.01
+    leaf = _held_commands(ValveLaw(k1, k2, kp, period, with_force=with_force, offset=0.004),
+                          {n: (lambda k, n=n: table[n][k]) for n in table}, 0.004, 6, period)
+    feedforward = feedforward_command(table["desired_lengths"], table["velocity_command"], k1, k2,
+                                      kp, table.get("computed_force"))
+    primitive = _held_commands(PrimitiveValveLaw(k1, kp, period, feedforward, offset=0.004),
+                               {"measured_lengths": lambda k: table["measured_lengths"][k]},
+                               0.004, 6, period)
+    np.testing.assert_allclose(primitive, leaf, rtol=1e-14, atol=1e-13)
+    assert len(np.unique(leaf[:, 0])) == 6  # a new command every sample
 
 
-def test_primitive_ccpm_is_the_leaf_system():
-    from systems.ccpm import PrimitiveCCPM
+def test_primitive_valve_law_carries_the_ccpm_gains():
+    """CCPM -> ValveLaw, fed the contour error and rates, commands what the
+    primitive law commands from the same error and the integral CCPM holds."""
+    from pydrake.systems.framework import DiagramBuilder
+    from systems.ccpm import integrate_contour_error
+    from systems.valve_law import PrimitiveValveLaw, feedforward_command
 
-    rng = np.random.default_rng(5)
-    rates, errors = rng.normal(size=(40, 3)) * 0.1, rng.normal(size=(40, 3)) * 0.004
-    errors[:, 2] = 0.05  # this axis runs into the integral clamp
-    inputs = {"desired_length_rates": lambda k: rates[k], "contour_error": lambda k: errors[k]}
-    runs = [_held_commands(cls(20.0, 40.0, 0.001, 0.01, offset=0.004), inputs, 0.004, 40, 0.01)
-            for cls in (CCPM, PrimitiveCCPM)]
-    np.testing.assert_allclose(runs[1], runs[0], rtol=1e-13, atol=1e-15)
-    # Past the clamp the third axis is V_a + K_v E_r + K_iv * 0.001 exactly.
-    np.testing.assert_allclose(runs[0][-1, 2], rates[-1, 2] + 20 * 0.05 + 40 * 0.001, rtol=1e-14)
+    rng = np.random.default_rng(4)
+    n, period, offset = 12, 0.01, 0.004
+    desired, rates, measured = (rng.normal(size=(n, 3)) for _ in range(3))
+    errors = rng.normal(size=(n, 3)) * 0.004
+    errors[:, 1] = 0.03  # this axis runs into the integral clamp
+    k1, kp, kv, kiv, limit = np.array([290.0, 300.0, 310.0]), 5.0, 20.0, 40.0, 0.001
+    builder = DiagramBuilder()
+    ccpm = builder.AddSystem(CCPM(kv, kiv, limit, period, offset=offset))
+    law = builder.AddSystem(ValveLaw(k1, 0.05, kp, period, with_force=False, offset=offset))
+    builder.Connect(ccpm.get_output_port_velocity_command(), law.get_input_port_velocity_command())
+    builder.ExportInput(ccpm.get_input_port_desired_length_rates(), "rates")
+    builder.ExportInput(ccpm.get_input_port_contour_error(), "errors")
+    builder.ExportInput(law.get_input_port_desired_lengths(), "desired")
+    builder.ExportInput(law.get_input_port_measured_lengths(), "measured")
+    builder.ExportOutput(law.get_output_port_valve_command())
+    signals = {"rates": rates, "errors": errors, "desired": desired, "measured": measured}
+    leaf = _held_commands(builder.Build(), {k: (lambda i, v=v: v[i]) for k, v in signals.items()},
+                          offset, n, period)
+    integral = [np.zeros(3)]
+    for e in errors[:-1]:
+        integral.append(integrate_contour_error(integral[-1], e, period, limit))
+    primitive = _held_commands(
+        PrimitiveValveLaw(k1, kp, period, feedforward_command(desired, rates, k1, 0.05, kp),
+                          ccpm=(kv, kiv), offset=offset),
+        {"measured_lengths": lambda i: measured[i], "contour_error": lambda i: errors[i],
+         "contour_integral": lambda i: integral[i]}, offset, n, period)
+    np.testing.assert_allclose(primitive, leaf, rtol=1e-13, atol=1e-12)
+    assert np.max(np.abs(integral[-1][1])) == limit
 
 
 @pytest.mark.parametrize("controller", ["velocity_force", "ccpm_force"])

@@ -131,3 +131,43 @@ def test_contour_error_holds_the_first_reading_before_its_first_event(geometry):
     np.testing.assert_allclose(held, curve(s)[0] - reading, atol=1e-12)
     np.testing.assert_array_equal(block.get_output_port_contour_error().Eval(context), held)
     assert np.linalg.norm(held) > 1e-5
+
+
+def test_contour_block_holds_the_integral_the_ccpm_holds(geometry):
+    """With an integral limit the block's second output is, at every command,
+    the clamped integral CCPM holds at that command, fed the same errors."""
+    from pydrake.systems.analysis import Simulator
+
+    from systems.ccpm import CCPM
+
+    traj, period, limit, n = PaperTrajectory(1), 0.01, 6e-5, 12
+    block = ContourError(traj, geometry, window=0.5, period=period, horizon=1.0,
+                         offset=0.0005, hold=True, integral_limit=limit)
+    ccpm = CCPM(0.0, 1.0, limit, period, offset=0.0015)
+    contexts = block.CreateDefaultContext(), ccpm.CreateDefaultContext()
+    ccpm.get_input_port_desired_length_rates().FixValue(contexts[1], np.zeros(3))
+    ccpm.get_input_port_contour_error().FixValue(contexts[1], np.zeros(3))
+    simulators = [Simulator(system, c) for system, c in zip((block, ccpm), contexts)]
+    offset = np.array([2e-3, -1e-3, 5e-4])
+    block.get_input_port_measured_lengths().FixValue(
+        contexts[0], inverse_kinematics(traj.evaluate(0.0)[0], geometry) + offset)
+    block.set_initial_state(contexts[0])
+    integrals = []
+    for k in range(n):
+        t = k * period
+        block.get_input_port_measured_lengths().FixValue(
+            contexts[0], inverse_kinematics(traj.evaluate(t)[0], geometry) + offset * (1 + k % 3))
+        simulators[0].AdvanceTo(t + 0.001)  # after this sample's contour event
+        error = block.get_output_port_contour_error().Eval(contexts[0])
+        integral = block.GetOutputPort("contour_integral").Eval(contexts[0])
+        # CCPM with K_v = 0, K_iv = 1 outputs the integral it commands with
+        # at t + 0.0015 (its update there takes in this sample's error).
+        simulators[1].AdvanceTo(t + 0.001)
+        np.testing.assert_allclose(integral, ccpm.get_output_port_velocity_command().Eval(
+            contexts[1]), rtol=0, atol=1e-18)
+        ccpm.get_input_port_contour_error().FixValue(contexts[1], error)
+        integrals.append(integral)
+    integrals = np.array(integrals)
+    assert np.all(integrals[0] == 0.0)
+    assert np.any(np.abs(integrals[-1]) == limit)  # the clamp was reached
+    assert np.any((np.abs(integrals[-1]) < limit) & (np.abs(integrals[-1]) > 0))

@@ -9,7 +9,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from diagrams.rig import add_rig
-from plant.multibody import set_platform_state, stroke_state
+from plant.multibody import add_rig_plant, set_platform_state, stroke_state
 from plant.parameters import Cylinder, Friction, Geometry, Scenario, Valve
 from systems.hydraulics import (
     HydraulicActuator,
@@ -57,18 +57,21 @@ def test_steady_force_is_eq23_inverted():
     np.testing.assert_allclose(force, (spool - k1 * velocity) / k2, rtol=1e-14)
 
 
-@pytest.mark.parametrize("share", [0.0, 0.5, 1.0])
+@pytest.mark.parametrize("explicit", [0.0, 0.5, 1.0])
 @pytest.mark.parametrize("dead_zone", [0.0, 0.5])
-def test_primitive_actuator_splits_the_damping(share, dead_zone):
+def test_primitive_actuator_splits_the_damping(explicit, dead_zone):
     from systems.hydraulics import SteadyValveActuator
 
     c = _constants(dead_zone_V=dead_zone)
-    actuator = SteadyValveActuator(c, DT, explicit_share=1.0 - share)
+    actuator = SteadyValveActuator(c, DT, explicit_share=explicit)
     spool = np.array([3.0, -0.3, 5.0])  # cylinder 2 inside the 0.5 V band when set
     velocity = np.array([0.05, -0.1, 0.02])
     context = actuator.CreateDefaultContext()
     actuator.get_input_port_valve_command().FixValue(context, spool)
-    actuator.get_input_port_piston_state().FixValue(context, np.r_[0.6, 0.6, 0.6, velocity])
+    port = actuator.get_input_port_piston_state()
+    assert (port is None) == (explicit == 0.0)  # nothing to read the speed for
+    if port is not None:
+        port.FixValue(context, np.r_[0.6, 0.6, 0.6, velocity])
     actuator.set_steady_state(context, spool)
     k1 = np.array([0.0206, 0.0191, 0.0202]) * 1e3
     k2 = np.array([0.0470, 0.0314, 0.0314])
@@ -79,11 +82,41 @@ def test_primitive_actuator_splits_the_damping(share, dead_zone):
                         state=spool)
     np.testing.assert_allclose(leaf, whole, rtol=1e-12, atol=1e-9)
     # To the plant: the law less the share the plant applies itself.
-    np.testing.assert_allclose(actuator.get_output_port_actuator_force().Eval(context),
-                               whole + share * (k1 / k2) * velocity, rtol=1e-12, atol=1e-9)
-    # For logs: the whole law at this state, whatever the share.
-    np.testing.assert_allclose(actuator.get_output_port_cylinder_force().Eval(context), whole,
+    out = actuator.get_output_port_actuator_force().Eval(context)
+    np.testing.assert_allclose(out, whole + (1.0 - explicit) * (k1 / k2) * velocity,
                                rtol=1e-12, atol=1e-9)
+    # For logs: the whole law at this state, whatever the share.
+    np.testing.assert_allclose(actuator.cylinder_force(out, velocity), whole, rtol=1e-12,
+                               atol=1e-9)
+
+
+def test_plant_applies_the_damping_at_both_ends_of_the_step():
+    """``stroke_damping`` d on the end-of-step speed and ``start_of_step_damping``
+    e through the desired speed give the step that d alone plus an explicit
+    force ``-e v_start`` gives: two formulations of the same law."""
+    rig = Scenario(name="paper").rig
+    d, e = np.array([900.0, 1000.0, 1100.0]), np.array([500.0, 400.0, 300.0])
+    q0, qd0 = np.array([0.62, 0.03, -0.02]), np.array([0.05, -0.2, 0.3])
+    ends = []
+    for split in (True, False):
+        builder = DiagramBuilder()
+        model = add_rig_plant(builder, rig, DT, stroke_damping=d,
+                              start_of_step_damping=e if split else None)
+        context_probe = model.plant.CreateDefaultContext()
+        set_platform_state(model, context_probe, q0, qd0)
+        v_start = stroke_state(model, context_probe)[1]
+        force = np.full(3, 200.0) - (0.0 if split else e * v_start)
+        source = builder.AddSystem(ConstantVectorSource(force))
+        builder.Connect(source.get_output_port(), model.plant.get_actuation_input_port())
+        diagram = builder.Build()
+        context = diagram.CreateDefaultContext()
+        plant_context = model.plant.GetMyContextFromRoot(context)
+        set_platform_state(model, plant_context, q0, qd0)
+        start = model.plant.GetPositionsAndVelocities(plant_context)
+        Simulator(diagram, context).AdvanceTo(DT)  # one plant step
+        ends.append(model.plant.GetPositionsAndVelocities(plant_context))
+    assert np.max(np.abs(ends[0] - start)) > 1e-4
+    np.testing.assert_allclose(ends[0], ends[1], rtol=0, atol=1e-12)
 
 
 def test_spool_follows_first_order_with_valve_bandwidth():
