@@ -227,20 +227,21 @@ def _add_tabulated_controller(builder, rig, trajectory, scenario, model, k1, off
     if with_ccpm:
         contour = _add_contour(builder, rig, trajectory, scenario, dt, duration=duration,
                                integral_limit=c.ccpm.integral_limit_m_s)
-        builder.Connect(contour.get_output_port_contour_error(), law.GetInputPort("contour_error"))
-        builder.Connect(contour.GetOutputPort("contour_integral"),
-                        law.GetInputPort("contour_integral"))
+        builder.Connect(contour.get_output_port_contour_state(), law.GetInputPort("contour_state"))
     return {"valve_law": law, "contour_error": contour, "setpoints": setpoints}
 
 
 def _add_contour(builder, rig, trajectory, scenario, dt, *, duration=None, integral_limit=None):
-    """The contour error block, fed by the sensors. Worked out half a plant
-    step after each reading (the sensors sample at t_k), so it is ready when
-    the command is formed."""
+    """The contour error block, fed by the sensors. Worked out one plant step
+    after each reading (the sensors sample at t_k; the reading is held), so it
+    is ready when the command is formed half a step before it is due. On the
+    step grid the event costs the simulator no stop of its own, and a
+    rounding error in its time cannot matter: what it reads is held."""
     c = scenario.controller
+    offset = dt if 1.5 * dt < c.computation_delay_s else 0.5 * dt
     contour = builder.AddNamedSystem("contour_error", ContourError(
         trajectory, scenario.rig.geometry, window=c.ccpm.contour_window_s,
-        period=c.sample_period_s, horizon=duration, offset=0.5 * dt, hold=True,
+        period=c.sample_period_s, horizon=duration, offset=offset, hold=True,
         integral_limit=integral_limit))
     builder.Connect(rig.sensors.get_output_port_measured_lengths(),
                     contour.get_input_port_measured_lengths())

@@ -37,7 +37,6 @@ from pydrake.systems.framework import LeafSystem
 from plant.kinematics import link_motion
 from plant.parameters import Geometry
 
-from .ccpm import integrate_contour_error
 from .tables import QuinticPath, sample_time
 
 __all__ = ["link_space_path", "nearest_point", "nearest_points", "contour_errors", "ContourError"]
@@ -128,10 +127,22 @@ def nearest_points(curve: Callable, points, s_guess, s_low, s_high, *, tol: floa
 def nearest_point(curve: Callable, point, s_guess: float, s_low: float, s_high: float, *,
                   tol: float = 1e-12, scan: int = 64) -> float:
     """Path parameter of the point of ``curve`` nearest ``point`` on ``[s_low, s_high]``."""
-    s, converged = _newton_one(curve, point, s_guess, s_low, s_high, tol)
-    if converged and s_low < s < s_high:
-        return s
-    return float(nearest_points(curve, point, s_guess, s_low, s_high, tol=tol, scan=scan)[0])
+    return _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan)[0]
+
+
+def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64):
+    """:func:`nearest_point` and the curve's point there, ``(s, P(s))``: one
+    Newton loop on floats for a tabulated path (:meth:`QuinticPath.newton`)."""
+    fast = curve.newton(point, s_guess, s_low, s_high, tol) if hasattr(curve, "newton") else None
+    if fast is not None:
+        s, converged, value = fast
+    else:
+        s, converged = _newton_one(curve, point, s_guess, s_low, s_high, tol)
+        value = None
+    if not (converged and s_low < s < s_high):
+        s, value = float(nearest_points(curve, point, s_guess, s_low, s_high, tol=tol,
+                                        scan=scan)[0]), None
+    return s, (_point_query(curve)(s)[0] if value is None else value)
 
 
 def contour_errors(trajectory, geometry: Geometry, times, lengths, window: float) -> np.ndarray:
@@ -159,11 +170,11 @@ class ContourError(LeafSystem):
     is centred on the latest sample instant, matching a held setpoint.
 
     With ``integral_limit`` [m s] the block also holds the CCPM's clamped
-    integral of ``E_r`` (:func:`systems.ccpm.integrate_contour_error`), on a
-    second output ``contour_integral`` (3) [m s]: the integral over the
-    samples before this one, as :class:`systems.ccpm.CCPM` holds it when it
-    forms the command. It rides on the same event, so the CCPM's integral
-    costs no block of its own (the tabulated realisation,
+    integral of ``E_r`` (:func:`systems.ccpm.integrate_contour_error`): the
+    output is then ``contour_state`` (6), ``[E_r [m], int E_r [m s]]``, the
+    integral over the samples before this one, as :class:`systems.ccpm.CCPM`
+    holds it when it forms the command. It rides on the same event, so the
+    CCPM's integral costs no block of its own (the tabulated realisation,
     :class:`systems.valve_law.PrimitiveValveLaw`).
     """
 
@@ -174,61 +185,73 @@ class ContourError(LeafSystem):
         self._curve = link_space_path(trajectory, geometry)
         if horizon is not None:
             self._curve = QuinticPath(self._curve, horizon + window, period)
-        self._at = _point_query(self._curve)
         self._window = window
         self._period = period
         # 1e-10 s on the path parameter is below 1e-10 m on the paper's paths.
         self._tol = 1e-10
         self._hold = hold
-        self._measured = self.DeclareVectorInputPort("measured_lengths", 3)
-        self._s = self.DeclareDiscreteState(1)
-        self._held = self.DeclareDiscreteState(3)
         self._limit = integral_limit
-        if integral_limit is not None:
-            # The integral the command uses now, and the one it will use next.
-            self._integral = self.DeclareDiscreteState(3)
-            self._next_integral = self.DeclareDiscreteState(3)
-            self.DeclareStateOutputPort("contour_integral", self._integral)
+        extra = 0 if integral_limit is None else 3
+        self._measured = self.DeclareVectorInputPort("measured_lengths", 3)
+        # Two groups, each read or written with one call per event: the
+        # search's own state [s, (next integral)], and what the output holds
+        # [E_r, (integral)]. The integral the command uses now, and the one it
+        # will use at the next sample.
+        self._s = self.DeclareDiscreteState(1 + extra)
+        self._held = self.DeclareDiscreteState(3 + extra)
         self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
-        self._error = self.DeclareStateOutputPort("contour_error", self._held)
+        self._output = self.DeclareStateOutputPort(
+            "contour_error" if integral_limit is None else "contour_state", self._held)
 
     def get_input_port_measured_lengths(self):
         return self._measured
 
     def get_output_port_contour_error(self):
-        return self._error
+        """``E_r`` (3); with an integral limit, :meth:`get_output_port_contour_state`."""
+        return self._output if self._limit is None else None
 
-    def compute(self, context) -> tuple[float, np.ndarray]:
-        """``(s*, E_r)`` for the input and time in ``context``, warm-started
-        from the last solution advanced by one sample."""
-        t = context.get_time()
+    def get_output_port_contour_state(self):
+        """``[E_r, int E_r]`` (6), with an integral limit only."""
+        return self._output if self._limit is not None else None
+
+    def _search(self, t: float, previous: float, m) -> tuple[float, tuple]:
+        """``(s*, P_d(s*))`` for measured lengths ``m`` (3 floats) at time ``t``,
+        warm-started from the previous solution advanced by one sample."""
         if self._hold:
             t = sample_time(t, self._period)
-        guess = context.get_discrete_state(self._s).GetAtIndex(0)
-        # Floats, not 3-vectors: numpy's per-call cost would dominate.
+        return _nearest_point_and_value(self._curve, m, max(previous + self._period,
+                                                            t - self._window),
+                                        max(t - self._window, 0.0), t + self._window, self._tol)
+
+    def compute(self, context) -> tuple[float, np.ndarray]:
+        """``(s*, E_r)`` for the input and time in ``context``."""
         m = self._measured.Eval(context).tolist()
-        s = nearest_point(self._curve, m, max(guess + self._period, t - self._window),
-                          max(t - self._window, 0.0), t + self._window, tol=self._tol)
-        p = self._at(s)[0]
+        s, p = self._search(context.get_time(), context.get_discrete_state(self._s).GetAtIndex(0), m)
         return s, np.array([p[0] - m[0], p[1] - m[1], p[2] - m[2]])
 
     def set_initial_state(self, context) -> np.ndarray:
         """Hold the error of the current input before the first event (the
-        rig computer's first reading); ``context`` is this block's."""
+        rig computer's first reading), the integrals zero; ``context`` is
+        this block's."""
         s, error = self.compute(context)
-        context.SetDiscreteState(self._s, [s])
-        context.SetDiscreteState(self._held, error)
-        if self._limit is not None:
-            context.SetDiscreteState(self._integral, np.zeros(3))
-            context.SetDiscreteState(self._next_integral, np.zeros(3))
+        extra = np.zeros(0 if self._limit is None else 3)
+        context.SetDiscreteState(self._s, np.r_[s, extra])
+        context.SetDiscreteState(self._held, np.r_[error, extra])
         return error
 
     def _update(self, context, discrete_state):
-        s, error = self.compute(context)
-        discrete_state.get_mutable_vector(self._s).SetAtIndex(0, s)
-        discrete_state.get_mutable_vector(self._held).SetFromVector(error)
-        if self._limit is not None:
-            integral = context.get_discrete_state(self._next_integral).get_value()
-            discrete_state.get_mutable_vector(self._integral).SetFromVector(integral)
-            discrete_state.get_mutable_vector(self._next_integral).SetFromVector(
-                integrate_contour_error(integral, error, self._period, self._limit))
+        # Floats and one call per group: after a plant step every call into
+        # Drake and every numpy call costs several microseconds.
+        state = context.get_discrete_state(self._s).get_value().tolist()
+        m = self._measured.Eval(context).tolist()
+        s, p = self._search(context.get_time(), state[0], m)
+        error = [p[0] - m[0], p[1] - m[1], p[2] - m[2]]
+        if self._limit is None:
+            discrete_state.set_value(self._s, [s])
+            discrete_state.set_value(self._held, error)
+            return
+        # clip(I + T E_r, +-limit), as integrate_contour_error, on floats.
+        limit, period, integral = self._limit, self._period, state[1:]
+        following = [min(max(i + period * e, -limit), limit) for i, e in zip(integral, error)]
+        discrete_state.set_value(self._s, [s, *following])
+        discrete_state.set_value(self._held, [*error, *integral])

@@ -49,6 +49,8 @@ class QuinticPath:
         # The same coefficients as Python floats, per segment and axis, for
         # one-point queries (numpy's per-call cost dominates at size 3).
         self._rows = np.swapaxes(self._coeffs, 1, 2).tolist()  # [n][3][6]
+        # Flat per segment, axes in turn, for the Newton loop of `newton`.
+        self._flat = [tuple(c for axis in row for c in axis) for row in self._rows]
 
     def at(self, s: float):
         """``(P, P', P'')`` at one parameter ``s``, as three 3-tuples of floats."""
@@ -64,6 +66,60 @@ class QuinticPath:
             d1.append((c1 + u * (2 * c2 + u * (3 * c3 + u * (4 * c4 + u * 5 * c5)))) * h1)
             d2.append((2 * c2 + u * (6 * c3 + u * (12 * c4 + u * 20 * c5))) * h2)
         return tuple(value), tuple(d1), tuple(d2)
+
+    def newton(self, point, s: float, s_low: float, s_high: float, tol: float,
+               iterations: int = 30):
+        """Safeguarded Newton on ``g'(s) = (P(s) - point) . P'(s) = 0`` within
+        ``[s_low, s_high]``, all on Python floats: ``(s, converged, P(s))``.
+
+        The arithmetic is that of :meth:`at` and :func:`systems.contour._newton_one`,
+        operation for operation (the same result to the bit), written out in
+        one function: this runs once per controller sample, right after a
+        plant step has left the caches cold, where each call and tuple costs."""
+        if s_low < 0.0 or s_high > self.horizon:
+            return None
+        a0, a1, a2 = point
+        step, rows, last = self.step, self._flat, len(self._flat) - 1
+        h1, h2 = 1.0 / step, 1.0 / (step * step)
+        s = min(max(s, s_low), s_high)
+        converged = False
+        for _ in range(iterations):
+            x = s / step
+            k = min(int(x), last)
+            u = x - k
+            (b0, b1, b2, b3, b4, b5, c0, c1, c2, c3, c4, c5,
+             e0, e1, e2, e3, e4, e5) = rows[k]
+            p0 = b0 + u * (b1 + u * (b2 + u * (b3 + u * (b4 + u * b5))))
+            p1 = c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5))))
+            p2 = e0 + u * (e1 + u * (e2 + u * (e3 + u * (e4 + u * e5))))
+            d0 = (b1 + u * (2 * b2 + u * (3 * b3 + u * (4 * b4 + u * 5 * b5)))) * h1
+            d1 = (c1 + u * (2 * c2 + u * (3 * c3 + u * (4 * c4 + u * 5 * c5)))) * h1
+            d2 = (e1 + u * (2 * e2 + u * (3 * e3 + u * (4 * e4 + u * 5 * e5)))) * h1
+            f0 = (2 * b2 + u * (6 * b3 + u * (12 * b4 + u * 20 * b5))) * h2
+            f1 = (2 * c2 + u * (6 * c3 + u * (12 * c4 + u * 20 * c5))) * h2
+            f2 = (2 * e2 + u * (6 * e3 + u * (12 * e4 + u * 20 * e5))) * h2
+            r0, r1, r2 = p0 - a0, p1 - a1, p2 - a2
+            g2 = d0 * d0 + d1 * d1 + d2 * d2 + r0 * f0 + r1 * f1 + r2 * f2
+            if g2 <= 0.0:
+                break
+            s_new = min(max(s - (r0 * d0 + r1 * d1 + r2 * d2) / g2, s_low), s_high)
+            if abs(s_new - s) <= tol * max(1.0, abs(s)):
+                s, converged = s_new, True
+                break
+            s = s_new
+        return s, converged, self.value(s)
+
+    def value(self, s: float):
+        """``P(s)`` alone as a 3-tuple of floats (as :meth:`at`, to the bit)."""
+        if not 0.0 <= s <= self.horizon:
+            return self.at(s)[0]
+        x = s / self.step
+        k = min(int(x), len(self._flat) - 1)
+        u = x - k
+        (b0, b1, b2, b3, b4, b5, c0, c1, c2, c3, c4, c5, e0, e1, e2, e3, e4, e5) = self._flat[k]
+        return (b0 + u * (b1 + u * (b2 + u * (b3 + u * (b4 + u * b5)))),
+                c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5)))),
+                e0 + u * (e1 + u * (e2 + u * (e3 + u * (e4 + u * e5)))))
 
     def __call__(self, s):
         s = np.asarray(s, float)

@@ -106,10 +106,10 @@ class PrimitiveValveLaw(Diagram):
     ``feedforward`` ``(n, 3)`` [V]: :func:`feedforward_command` at the
     sample instants ``k * period``, held from each until the next (and after
     the last). Input ``measured_lengths`` (3) [m] and, with
-    ``ccpm = (K_v, K_iv)``, ``contour_error`` (3) [m] and
-    ``contour_integral`` (3) [m s]: the CCPM's ``V = V_a + K_v E_r + K_iv
-    int E_r`` (eq. 29) enters eq. 25 through the same gain, its ``V_a`` part
-    in the feedforward. Output ``valve_command``: ``feedforward - k1 K_p
+    ``ccpm = (K_v, K_iv)``, ``contour_state`` (6): ``E_r`` [m] and its
+    integral [m s] (:class:`systems.contour.ContourError` with an integral
+    limit). The CCPM's ``V = V_a + K_v E_r + K_iv int E_r`` (eq. 29) enters
+    eq. 25 through the same gain, its ``V_a`` part in the feedforward. Output ``valve_command``: ``feedforward - k1 K_p
     x_p,a + k1 (K_v E_r + K_iv int E_r)``, the commands :class:`ValveLaw`
     (and :class:`systems.ccpm.CCPM`) give."""
 
@@ -118,10 +118,11 @@ class PrimitiveValveLaw(Diagram):
         super().__init__()
         k1 = np.diag(np.broadcast_to(np.asarray(k1, float), (3,)))
         self.period = period
-        names = ["measured_lengths"]
+        names, sizes = ["measured_lengths"], [3]
         blocks = [-kp * k1]
         if ccpm is not None:
-            names += ["contour_error", "contour_integral"]
+            names.append("contour_state")
+            sizes.append(6)
             blocks += [ccpm[0] * k1, ccpm[1] * k1]
         gain = np.hstack(blocks)
         feedforward = np.atleast_2d(np.asarray(feedforward, float))
@@ -138,7 +139,7 @@ class PrimitiveValveLaw(Diagram):
         if len(names) == 1:
             builder.ExportInput(self._gain.get_input_port(), names[0])
         else:
-            inputs = builder.AddNamedSystem("valve_inputs", Multiplexer([3] * len(names)))
+            inputs = builder.AddNamedSystem("valve_inputs", Multiplexer(sizes))
             for i, name in enumerate(names):
                 builder.ExportInput(inputs.get_input_port(i), name)
             builder.Connect(inputs.get_output_port(), self._gain.get_input_port())

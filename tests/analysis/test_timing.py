@@ -45,10 +45,13 @@ def test_halving_the_step_barely_changes_the_computed_force_iae():
 
 
 def test_every_event_lands_on_the_plant_step_grid_or_between_steps():
-    # Plant steps plus two mid-step stops per sample, the contour error after
-    # the reading and the command: any event a rounding error off the grid
-    # would add a step of its own.
+    # Plant steps plus one mid-step stop per sample, the command; the
+    # readings and the contour error after them are on the grid. An event
+    # meant for a step but a rounding error before it would take the
+    # spool's input a step early: every stop must be on the grid or at a
+    # command instant, half a step off it.
     from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import EventStatus
 
     from diagrams.variants import build_controller
     from plant.multibody import set_platform_state
@@ -62,5 +65,16 @@ def test_every_event_lands_on_the_plant_step_grid_or_between_steps():
         set_platform_state(loop.rig.model, loop.rig.model.plant.GetMyContextFromRoot(context),
                            trajectory.evaluate(0.0)[0])
         simulator = Simulator(loop.diagram, context)
+        stops = []
+        simulator.set_monitor(lambda c: stops.append(c.get_time()) or EventStatus.Succeeded())
         simulator.AdvanceTo(1.0)
-        assert simulator.get_num_steps_taken() == round(1.0 / time_step) + 200
+        steps = np.array(stops[1:]) / time_step
+        command = (steps - 0.5) % round(scenario.controller.sample_period_s / time_step)
+        on_grid = np.abs(steps - np.round(steps)) < 1e-6
+        at_command = np.abs(command - round(scenario.controller.computation_delay_s / time_step)
+                            + 1.0) < 1e-6
+        assert np.all(on_grid | at_command)
+        assert np.sum(at_command) == 100
+        # Each plant step once; a contour event an ulp off its step only
+        # splits that stop in two, harmlessly: what it reads is held.
+        assert len(np.unique(np.round(steps[on_grid]))) == round(1.0 / time_step)

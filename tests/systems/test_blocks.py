@@ -260,8 +260,8 @@ def test_primitive_valve_law_carries_the_ccpm_gains():
     primitive = _held_commands(
         PrimitiveValveLaw(k1, kp, period, feedforward_command(desired, rates, k1, 0.05, kp),
                           ccpm=(kv, kiv), offset=offset),
-        {"measured_lengths": lambda i: measured[i], "contour_error": lambda i: errors[i],
-         "contour_integral": lambda i: integral[i]}, offset, n, period)
+        {"measured_lengths": lambda i: measured[i],
+         "contour_state": lambda i: np.r_[errors[i], integral[i]]}, offset, n, period)
     np.testing.assert_allclose(primitive, leaf, rtol=1e-13, atol=1e-12)
     assert np.max(np.abs(integral[-1][1])) == limit
 

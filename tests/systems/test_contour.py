@@ -158,8 +158,7 @@ def test_contour_block_holds_the_integral_the_ccpm_holds(geometry):
         block.get_input_port_measured_lengths().FixValue(
             contexts[0], inverse_kinematics(traj.evaluate(t)[0], geometry) + offset * (1 + k % 3))
         simulators[0].AdvanceTo(t + 0.001)  # after this sample's contour event
-        error = block.get_output_port_contour_error().Eval(contexts[0])
-        integral = block.GetOutputPort("contour_integral").Eval(contexts[0])
+        error, integral = np.split(block.get_output_port_contour_state().Eval(contexts[0]), 2)
         # CCPM with K_v = 0, K_iv = 1 outputs the integral it commands with
         # at t + 0.0015 (its update there takes in this sample's error).
         simulators[1].AdvanceTo(t + 0.001)
