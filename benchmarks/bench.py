@@ -206,13 +206,13 @@ def main(argv=None) -> int:
               f"({duration / floor:.1f}x real time, {errors[t] * 1e3:.2f} mm off at the end)")
     print(f"closed loops, best of {args.repeats}; x moving is the median over the repeats of "
           "each run over the floor timed just before it")
-    print("variant/trajectory      advance [s]  RTF   x moving (each)               x at rest  "
-          "total [s]")
+    print("variant/trajectory      advance [s]  RTF   best/best  x moving (each pair)"
+          "            x at rest  total [s]")
     for key, v in variants.items():
         each = " ".join(f"{r:.2f}" for r in v["ratio_to_moving_each"])
         print(f"{key:22s}  {v['advance_s']:10.3f}  {v['real_time_factor']:4.1f}  "
-              f"{v['ratio_to_moving']:8.2f} ({each:18s})  {v['ratio_to_bare']:9.2f}  "
-              f"{v['total_s']:9.3f}")
+              f"{v['ratio_of_best_to_moving']:9.2f}  {v['ratio_to_moving']:5.2f} ({each})  "
+              f"{v['ratio_to_bare']:9.2f}  {v['total_s']:9.3f}")
     print(f"velocity_force/1 with the steady actuator {fidelity['steady']:.3f} s (as a LeafSystem "
           f"{fidelity['steady_leaf']:.3f} s), compressible {fidelity['compressible']:.3f} s: "
           f"{fidelity['compressible_over_steady']:.2f}x")

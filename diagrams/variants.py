@@ -102,14 +102,21 @@ class ClosedLoop:
         return tuple(table[key] for key in ("desired_motion", "desired_lengths", "computed_force"))
 
 
-def _setpoint_table(motions: np.ndarray, geometry: Geometry, model: RigDynamicsModel | None) -> dict:
+def _setpoint_table(motions: np.ndarray, geometry: Geometry, model: RigDynamicsModel | None,
+                    chunk: int = 4096) -> dict:
     """The time-only blocks' outputs for desired ``motions (n, 9)``, by the
     blocks' own functions: desired motion, lengths and length rates, and the
-    computed force (zero without ``model``)."""
-    table = {"desired_motion": motions, **InverseKinematics.outputs(motions, geometry)}
-    table["computed_force"] = (np.zeros((len(motions), 3)) if model is None
-                               else InverseDynamics.outputs(motions, model)["computed_force"])
-    return table
+    computed force (zero without ``model``). Evaluated ``chunk`` rows at a
+    time: the vectorised inverse dynamics holds several (n, 6, 6) arrays,
+    about 870 MiB at once for a 1000 s run."""
+    parts = []
+    for start in range(0, len(motions), chunk):
+        rows = motions[start:start + chunk]
+        part = {"desired_motion": rows, **InverseKinematics.outputs(rows, geometry)}
+        part["computed_force"] = (np.zeros((len(rows), 3)) if model is None
+                                  else InverseDynamics.outputs(rows, model)["computed_force"])
+        parts.append(part)
+    return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
 
 
 def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,

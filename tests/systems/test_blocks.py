@@ -283,3 +283,20 @@ def test_fast_realisation_runs_like_the_leaf_systems(controller):
                                leaf.columns("l1_m", "l2_m", "l3_m"), rtol=0, atol=1e-12)
     np.testing.assert_allclose(fast.columns("u1_V", "u2_V", "u3_V"),
                                leaf.columns("u1_V", "u2_V", "u3_V"), rtol=0, atol=1e-9)
+
+
+def test_setpoint_table_is_the_same_in_chunks():
+    """Long runs tabulate their setpoints a chunk at a time (bounded memory);
+    row for row the table is the one computed at once."""
+    from diagrams.variants import _setpoint_table
+    from plant.dynamics import RigDynamicsModel
+    from plant.parameters import Scenario
+
+    rig = Scenario(name="paper").rig
+    motions = np.hstack(PaperTrajectory(2).evaluate(np.arange(50) * 0.01))
+    whole = _setpoint_table(motions, rig.geometry, RigDynamicsModel.from_rig(rig), chunk=10**6)
+    chunked = _setpoint_table(motions, rig.geometry, RigDynamicsModel.from_rig(rig), chunk=7)
+    assert set(whole) == set(chunked)
+    for key in whole:
+        np.testing.assert_array_equal(chunked[key], whole[key])
+    assert np.all(np.abs(whole["computed_force"]) > 1.0)
