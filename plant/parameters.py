@@ -246,7 +246,8 @@ class Simulation:
     actuator_realisation: str = "primitives"
     # Share of the steady valve's velocity damping (k1 / k2 + viscous) that
     # SAP applies implicitly, at the end-of-step velocity, as a PD-controlled
-    # joint actuator with kp = 0; the rest acts at the start-of-step velocity.
+    # joint actuator with kp = 0; the rest acts at the start-of-step velocity
+    # (through the same actuator's desired speed).
     # 0.5 is the trapezoidal rule: the damping's first-order step error
     # cancels. Only the "primitives" realisation uses it.
     implicit_damping_share: float = 0.5
