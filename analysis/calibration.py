@@ -79,10 +79,11 @@ def _one_run(scenario: Scenario, command, duration: float, window_start: float):
     period = scenario.rig.sensors.sample_period_s
     meas = builder.AddSystem(VectorLogSink(3, period))
     force = builder.AddSystem(VectorLogSink(3, period))
-    piston = builder.AddSystem(VectorLogSink(6, period))
+    state = rig.plant.get_state_output_port()
+    plant_state = builder.AddSystem(VectorLogSink(state.size(), period))
     builder.Connect(rig.sensors.get_output_port_measured_lengths(), meas.get_input_port())
     builder.Connect(rig.actuator_force_output(), force.get_input_port())
-    builder.Connect(rig.piston_state.get_output_port(), piston.get_input_port())
+    builder.Connect(state, plant_state.get_input_port())
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     set_platform_state(rig.model, rig.model.plant.GetMyContextFromRoot(context), HOME)
@@ -95,7 +96,8 @@ def _one_run(scenario: Scenario, command, duration: float, window_start: float):
     window = t >= window_start
     slope = np.polyfit(t[window], readings[window], 1)[0]
     tf = f_log.sample_times()
-    forces = rig.cylinder_force(f_log.data().T, piston.FindLog(context).data().T[:, 3:])
+    rates = (plant_state.FindLog(context).data().T @ rig.model.stroke_selector().T)[:, 3:]
+    forces = rig.cylinder_force(f_log.data().T, rates)
     return slope, forces[tf >= window_start].mean(axis=0)
 
 

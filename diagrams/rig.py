@@ -28,7 +28,8 @@ class RigBlocks:
     model: RigModel
     actuator: HydraulicActuator | SteadyValveActuator
     sensors: StrokeSensors | IdealStrokeSensors
-    piston_state: MatrixGain
+    # Lengths and rates of the pistons, (6); None when no block needs them.
+    piston_state: MatrixGain | None
 
     @property
     def plant(self):
@@ -87,16 +88,25 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
     model = add_rig_plant(builder, rig, dt, stroke_damping=stroke_damping,
                           start_of_step_damping=start_of_step)
     plant = model.plant
-    piston = builder.AddNamedSystem("piston_state", MatrixGain(model.stroke_selector()))
-    builder.Connect(plant.get_state_output_port(), piston.get_input_port())
     if scenario.simulation.actuator_realisation == "primitives" and supports_primitives(constants):
         actuator = builder.AddSystem(SteadyValveActuator(
             constants, dt, explicit_share=1.0 if stroke_damping is None else 0.0))
     else:
         actuator = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(constants, dt))
-    if actuator.get_input_port_piston_state() is not None:
-        builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
     builder.Connect(actuator.get_output_port_actuator_force(), plant.get_actuation_input_port())
-    sensors = builder.AddNamedSystem("stroke_sensors", make_stroke_sensors(rig.sensors))
-    builder.Connect(piston.get_output_port(), sensors.get_input_port_piston_state())
+    sensors = make_stroke_sensors(rig.sensors)
+    piston = None
+    if actuator.get_input_port_piston_state() is None and isinstance(sensors, IdealStrokeSensors):
+        # Nothing needs the piston speeds: the sensors select the lengths
+        # from the plant's state themselves, one block fewer at every step.
+        sensors = IdealStrokeSensors(rig.sensors, selector=model.stroke_selector()[:3])
+        builder.AddNamedSystem("stroke_sensors", sensors)
+        builder.Connect(plant.get_state_output_port(), sensors.get_input_port())
+    else:
+        piston = builder.AddNamedSystem("piston_state", MatrixGain(model.stroke_selector()))
+        builder.Connect(plant.get_state_output_port(), piston.get_input_port())
+        if actuator.get_input_port_piston_state() is not None:
+            builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
+        builder.AddNamedSystem("stroke_sensors", sensors)
+        builder.Connect(piston.get_output_port(), sensors.get_input_port_piston_state())
     return RigBlocks(model, actuator, sensors, piston)

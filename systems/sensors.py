@@ -72,25 +72,30 @@ class StrokeSensors(LeafSystem):
 class IdealStrokeSensors(Diagram):
     """:class:`StrokeSensors` without quantisation or noise, from Drake's
     primitive systems (``length_selector``, ``sample_and_hold``), so the
-    sampling costs no Python. Same ports and the same readings."""
+    sampling costs no Python. Same ports and the same readings.
 
-    def __init__(self, sensors: Sensors):
+    With ``selector`` (3, n), the matrix taking the input to the three
+    lengths, the input is that n-vector (``state``, e.g. the plant's state)
+    instead of ``piston_state``."""
+
+    def __init__(self, sensors: Sensors, *, selector=None):
         super().__init__()
         if sensors.quantization_m > 0.0 or sensors.noise_std_m > 0.0:
             raise ValueError("IdealStrokeSensors has neither quantisation nor noise")
         builder = DiagramBuilder()
-        select = builder.AddNamedSystem("length_selector",
-                                        MatrixGain(np.hstack([np.eye(3), np.zeros((3, 3))])))
+        matrix = np.hstack([np.eye(3), np.zeros((3, 3))]) if selector is None else selector
+        select = builder.AddNamedSystem("length_selector", MatrixGain(np.asarray(matrix, float)))
         self._hold = builder.AddNamedSystem("sample_and_hold",
                                             ZeroOrderHold(sensors.sample_period_s, 3))
         builder.Connect(select.get_output_port(), self._hold.get_input_port())
-        builder.ExportInput(select.get_input_port(), "piston_state")
+        builder.ExportInput(select.get_input_port(), "piston_state" if selector is None else "state")
         builder.ExportOutput(self._hold.get_output_port(), "measured_lengths")
         builder.BuildInto(self)
         self.set_name("stroke_sensors")
 
     def get_input_port_piston_state(self):
-        return self.GetInputPort("piston_state")
+        """None when built with a ``selector`` (the input is ``state``)."""
+        return self.GetInputPort("piston_state") if self.HasInputPort("piston_state") else None
 
     def get_output_port_measured_lengths(self):
         return self.GetOutputPort("measured_lengths")

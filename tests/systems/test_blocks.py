@@ -175,12 +175,21 @@ def test_ideal_sensors_read_like_the_leaf_system():
 
     from systems.sensors import IdealStrokeSensors
 
+    # The third reads the lengths out of a longer state, in another order.
+    pick = np.zeros((3, 6))
+    pick[[0, 1, 2], [4, 2, 0]] = 1.0
+    order = [4, 2, 0, 1, 3, 5]  # wave[order] puts lengths 0, 1, 2 at rows 0, 1, 2
+
     logs = []
-    for block in (StrokeSensors(Sensors()), IdealStrokeSensors(Sensors())):
+    for block in (StrokeSensors(Sensors()), IdealStrokeSensors(Sensors()),
+                  IdealStrokeSensors(Sensors(), selector=pick)):
         builder = DiagramBuilder()
         sensors = builder.AddSystem(block)
-        wave = builder.AddSystem(Sine(np.full(6, 0.1), np.full(6, 7.0), np.arange(6.0), True))
-        builder.Connect(wave.get_output_port(0), sensors.get_input_port_piston_state())
+        phases = np.arange(6.0)
+        if sensors.get_input_port_piston_state() is None:
+            phases = phases[np.argsort(order)]
+        wave = builder.AddSystem(Sine(np.full(6, 0.1), np.full(6, 7.0), phases, True))
+        builder.Connect(wave.get_output_port(0), sensors.get_input_port(0))
         sink = builder.AddSystem(VectorLogSink(3, 0.001))
         builder.Connect(sensors.get_output_port_measured_lengths(), sink.get_input_port())
         diagram = builder.Build()
@@ -189,6 +198,7 @@ def test_ideal_sensors_read_like_the_leaf_system():
         Simulator(diagram, context).AdvanceTo(0.1)
         logs.append(sink.FindLog(context).data())
     np.testing.assert_array_equal(logs[0], logs[1])
+    np.testing.assert_array_equal(logs[0], logs[2])
     assert len(np.unique(logs[0][0])) > 5  # it really sampled a moving input
 
 
