@@ -94,19 +94,18 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
     else:
         actuator = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(constants, dt))
     builder.Connect(actuator.get_output_port_actuator_force(), plant.get_actuation_input_port())
-    sensors = make_stroke_sensors(rig.sensors)
+    # When the actuator needs no piston speeds, ideal sensors select the
+    # lengths from the plant's state themselves: one block fewer at every step.
+    sensors = builder.AddNamedSystem("stroke_sensors", make_stroke_sensors(
+        rig.sensors, state_selector=(model.stroke_selector()[:3]
+                                     if actuator.get_input_port_piston_state() is None else None)))
     piston = None
-    if actuator.get_input_port_piston_state() is None and isinstance(sensors, IdealStrokeSensors):
-        # Nothing needs the piston speeds: the sensors select the lengths
-        # from the plant's state themselves, one block fewer at every step.
-        sensors = IdealStrokeSensors(rig.sensors, selector=model.stroke_selector()[:3])
-        builder.AddNamedSystem("stroke_sensors", sensors)
+    if sensors.get_input_port_piston_state() is None:
         builder.Connect(plant.get_state_output_port(), sensors.get_input_port())
     else:
         piston = builder.AddNamedSystem("piston_state", MatrixGain(model.stroke_selector()))
         builder.Connect(plant.get_state_output_port(), piston.get_input_port())
+        builder.Connect(piston.get_output_port(), sensors.get_input_port_piston_state())
         if actuator.get_input_port_piston_state() is not None:
             builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
-        builder.AddNamedSystem("stroke_sensors", sensors)
-        builder.Connect(piston.get_output_port(), sensors.get_input_port_piston_state())
     return RigBlocks(model, actuator, sensors, piston)

@@ -7,8 +7,9 @@
 
 Each block is added by name so the drawn diagram reads like the figure.
 With a duration the builders realise the controller for speed (time-only
-blocks tabulated into the valve law's feedforward, the valve law and CCPM
-gains one matrix gain, the CCPM's integral held by the contour block);
+blocks tabulated into the valve law's feedforward, the valve law with the
+CCPM's gains one time-varying affine system, the CCPM's integral held by the
+contour block);
 without, they use the LeafSystems. Both give the same run
 (tests/systems/test_blocks.py).
 """
@@ -216,9 +217,10 @@ def _add_tabulated_controller(builder, rig, trajectory, scenario, model, k1, off
     """The same controller for a run of known ``duration``: the time-only
     blocks (trajectory source, inverse kinematics, inverse dynamics) are
     evaluated by their own functions at the sample times and reduced to the
-    one signal of them the valve law uses, its feedforward, held by Drake's
-    C++ TrajectorySource; the valve law (with the CCPM's gains) is a matrix
-    gain behind a hold, and the CCPM's integral rides on the contour block."""
+    one signal of them the valve law uses, its feedforward; the valve law
+    (:class:`PrimitiveValveLaw`: that feedforward plus one gain on the
+    measured signals, the CCPM's included, behind a hold) runs in Drake's
+    C++, and the CCPM's integral rides on the contour block."""
     c = scenario.controller
     period = c.sample_period_s
     times = np.arange(int(round(duration / period)) + 1) * period

@@ -23,8 +23,7 @@ is returned.
     input_ports:
     - measured_lengths
     output_ports:
-    - contour_error
-    - contour_integral (with an integral limit only)
+    - contour_error (contour_state, with the integral, given an integral limit)
 """
 
 from __future__ import annotations

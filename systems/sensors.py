@@ -106,8 +106,11 @@ class IdealStrokeSensors(Diagram):
             np.asarray(lengths, float))
 
 
-def make_stroke_sensors(sensors: Sensors):
-    """The sensors block for ``sensors``: primitives when ideal, else the LeafSystem."""
+def make_stroke_sensors(sensors: Sensors, *, state_selector=None):
+    """The sensors block for ``sensors``: primitives when ideal, else the
+    LeafSystem. Ideal ones given ``state_selector`` (3, n) read the lengths
+    from that longer state (see :class:`IdealStrokeSensors`); the LeafSystem
+    always reads the piston state."""
     if sensors.quantization_m > 0.0 or sensors.noise_std_m > 0.0:
         return StrokeSensors(sensors)
-    return IdealStrokeSensors(sensors)
+    return IdealStrokeSensors(sensors, selector=state_selector)
