@@ -9,8 +9,7 @@ Each block is added by name so the drawn diagram reads like the figure.
 With a duration the builders realise the controller for speed (time-only
 blocks tabulated into the valve law's feedforward, the valve law with the
 CCPM's gains one time-varying affine system, the CCPM's integral held by the
-contour block);
-without, they use the LeafSystems. Both give the same run
+contour block); without, they use the LeafSystems. Both give the same run
 (tests/systems/test_blocks.py).
 """
 
@@ -166,7 +165,8 @@ def _build(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force:
     visualizer = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, rig.model.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=c.sample_period_s))
+            builder, rig.model.scene_graph, meshcat,
+            MeshcatVisualizerParams(publish_period=c.sample_period_s))
     diagram = builder.Build()
     diagram.set_name(name)
     return ClosedLoop(name, diagram, rig, log=log, log_sizes=sizes, visualizer=visualizer, **loop)

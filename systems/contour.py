@@ -213,20 +213,22 @@ class ContourError(LeafSystem):
         """``[E_r, int E_r]`` (6), with an integral limit only."""
         return self._output if self._limit is not None else None
 
-    def _search(self, t: float, previous: float, m) -> tuple[float, tuple]:
-        """``(s*, P_d(s*))`` for measured lengths ``m`` (3 floats) at time ``t``,
-        warm-started from the previous solution advanced by one sample."""
+    def _solve(self, context, previous: float) -> tuple[float, list]:
+        """``(s*, E_r)`` for the input and time in ``context``, as floats,
+        warm-started from the ``previous`` solution advanced by one sample."""
+        m = self._measured.Eval(context).tolist()
+        t = context.get_time()
         if self._hold:
             t = sample_time(t, self._period)
-        return _nearest_point_and_value(self._curve, m, max(previous + self._period,
+        s, p = _nearest_point_and_value(self._curve, m, max(previous + self._period,
                                                             t - self._window),
                                         max(t - self._window, 0.0), t + self._window, self._tol)
+        return s, [p[0] - m[0], p[1] - m[1], p[2] - m[2]]
 
     def compute(self, context) -> tuple[float, np.ndarray]:
         """``(s*, E_r)`` for the input and time in ``context``."""
-        m = self._measured.Eval(context).tolist()
-        s, p = self._search(context.get_time(), context.get_discrete_state(self._s).GetAtIndex(0), m)
-        return s, np.array([p[0] - m[0], p[1] - m[1], p[2] - m[2]])
+        s, error = self._solve(context, context.get_discrete_state(self._s).GetAtIndex(0))
+        return s, np.array(error)
 
     def set_initial_state(self, context) -> np.ndarray:
         """Hold the error of the current input before the first event (the
@@ -242,9 +244,7 @@ class ContourError(LeafSystem):
         # Floats and one call per group: after a plant step every call into
         # Drake and every numpy call costs several microseconds.
         state = context.get_discrete_state(self._s).get_value().tolist()
-        m = self._measured.Eval(context).tolist()
-        s, p = self._search(context.get_time(), state[0], m)
-        error = [p[0] - m[0], p[1] - m[1], p[2] - m[2]]
+        s, error = self._solve(context, state[0])
         if self._limit is None:
             discrete_state.set_value(self._s, [s])
             discrete_state.set_value(self._held, error)
