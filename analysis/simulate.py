@@ -142,9 +142,11 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
         loop.visualizer.StartRecording()
     guard = RunGuard(model, scenario)
     failure = None
-    t_check = 0.0
-    while t_check < duration and failure is None:
-        t_check = min(t_check + guard.interval, duration)
+    # Check times k * interval, not a running sum: a sum of 0.1 s steps
+    # falls short of 10 s and adds a check.
+    n_checks = max(1, int(np.ceil(duration / guard.interval - 1e-9)))
+    for k in range(1, n_checks + 1):
+        t_check = duration if k == n_checks else k * guard.interval
         try:
             simulator.AdvanceTo(t_check)
         except RuntimeError as err:
@@ -152,6 +154,8 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
             break
         failure = guard.check(plant_context, loop.rig.sensors.get_output_port_measured_lengths()
                               .Eval(loop.rig.sensors.GetMyContextFromRoot(context)))
+        if failure is not None:
+            break
     advanced = time.perf_counter()
     if loop.visualizer is not None:
         loop.visualizer.StopRecording()
@@ -199,15 +203,16 @@ class SimulationError(RuntimeError):
 
 
 class RunGuard:
-    """Checks made every ``interval`` of simulated time: a finite plant state,
-    ball constraints closed within ``simulation.max_constraint_gap_m``, and
-    forward kinematics of the measured lengths solvable."""
+    """Checks made every ``simulation.guard_interval_s`` of simulated time:
+    a finite plant state, ball constraints closed within
+    ``simulation.max_constraint_gap_m``, and forward kinematics of the
+    measured lengths solvable."""
 
-    def __init__(self, model, scenario: Scenario, interval: float = 0.1):
+    def __init__(self, model, scenario: Scenario):
         self.model = model
         self.geometry = scenario.rig.geometry
         self.max_gap = scenario.simulation.max_constraint_gap_m
-        self.interval = interval
+        self.interval = scenario.simulation.guard_interval_s
 
     def check(self, plant_context, measured_lengths) -> str | None:
         state = self.model.plant.GetPositionsAndVelocities(plant_context)

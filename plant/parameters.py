@@ -254,6 +254,11 @@ class Simulation:
     # A run stops when a ball constraint opens wider than this [m]; the paper's
     # runs keep the chains closed to about 1e-8 m.
     max_constraint_gap_m: float = 1e-4
+    # Simulated time between the run guard's checks (finite state, closed
+    # chains, solvable forward kinematics) [s]. Each check is Python work
+    # after a stretch of Drake's C++, about 0.4 ms cold: at 0.1 s that was
+    # 4 % of a 10 s run, at 0.5 s it is under 1 %.
+    guard_interval_s: float = 0.5
 
 
 @dc.dataclass

@@ -242,6 +242,8 @@ def _checks(s: Scenario):
     yield "simulation.duration_s", sim.duration_s, pos(sim.duration_s), positive
     yield ("simulation.max_constraint_gap_m", sim.max_constraint_gap_m,
            pos(sim.max_constraint_gap_m), positive)
+    yield ("simulation.guard_interval_s", sim.guard_interval_s, pos(sim.guard_interval_s),
+           positive)
     yield ("simulation.actuator_realisation", sim.actuator_realisation,
            sim.actuator_realisation in ACTUATOR_REALISATIONS,
            f"must be one of {list(ACTUATOR_REALISATIONS)}")

@@ -71,3 +71,4 @@ simulation:
   actuator_realisation: primitives
   implicit_damping_share: 0.5
   max_constraint_gap_m: 0.0001
+  guard_interval_s: 0.5

@@ -43,6 +43,7 @@ SCENARIOS = [
     ("YAML syntax", "rig: [1\n", "document"),
     ("document is a list", "- 1\n- 2\n", "document"),
     ("negative duration", "simulation:\n  duration_s: -10\n", "simulation.duration_s"),
+    ("zero guard interval", "simulation:\n  guard_interval_s: 0\n", "simulation.guard_interval_s"),
     ("zero mass estimate", "controller:\n  mass_estimate_factor: 0\n", "controller.mass_estimate_factor"),
     ("section not a mapping", "rig: 5\n", "rig"),
     ("delay below two steps", "controller:\n  computation_delay_s: 0.0005\n",

@@ -83,15 +83,26 @@ def test_same_scenario_and_seed_give_identical_logs():
 
 def test_guard_stops_run_and_keeps_partial_log(tmp_path, capsys):
     path = tmp_path / "tight.yaml"
-    path.write_text("simulation:\n  max_constraint_gap_m: 1.0e-14\n")
+    path.write_text("simulation:\n  max_constraint_gap_m: 1.0e-14\n  guard_interval_s: 0.2\n")
     out = tmp_path / "run"
     assert main(["simulate", "--controller", "a", "--trajectory", "1", "--scenario", str(path),
                  "--out", str(out)]) == 3
     err = capsys.readouterr().err
-    assert "run stopped at t = 0.100 s: ball constraint of cylinder" in err
+    assert "run stopped at t = 0.200 s: ball constraint of cylinder" in err
     assert sorted(p.name for p in out.iterdir()) == ["log.partial.csv"]
     rows = (out / "log.partial.csv").read_text().splitlines()
-    assert len(rows) == 1 + 11  # header, t = 0.00 .. 0.10 s
+    assert len(rows) == 1 + 21  # header, t = 0.00 .. 0.20 s: the first check
+
+
+def test_guard_checks_every_interval_and_at_the_end(monkeypatch):
+    times = []
+    monkeypatch.setattr(RunGuard, "check",
+                        lambda self, plant_context, lengths: times.append(plant_context.get_time()))
+    scenario = load_scenario("paper")
+    assert scenario.simulation.guard_interval_s == 0.5
+    run = simulate("velocity", 1, scenario, 1.25)
+    assert times == [0.5, 1.0, 1.25]  # exactly: k * interval, then the duration
+    assert run.t[-1] == 1.25 and len(run.t) == 126
 
 
 def test_guard_checks_state_constraints_and_kinematics():
