@@ -163,7 +163,8 @@ def main(argv=None) -> int:
             "ratio_to_moving_each": pair_ratios[key],
             "ratio_of_best_to_moving": advance / floor,
             "total_ratio_to_moving": total / floor,
-            "ratio_to_bare": float(np.median(rest_ratios[key]))}
+            "ratio_to_bare": float(np.median(rest_ratios[key])),
+            "ratio_of_best_to_bare": advance / bare}
     # Actuator fidelity: the same closed loop with each actuator model.
     import dataclasses as dc
 
@@ -189,6 +190,7 @@ def main(argv=None) -> int:
                 "iae_mm_s": full.tolist(), "iae_half_step_mm_s": halved.tolist(),
                 "max_relative_change": float(np.max(np.abs(halved - full) / np.abs(full))),
                 "max_absolute_change_mm_s": float(np.max(np.abs(halved - full)))}
+    targets = _targets(variants, convergence, grid_seconds, peak_mib)
     results = {
         "duration_s": duration, "time_step_s": scenario.simulation.time_step_s,
         "repeats": args.repeats, "bare_plant_s": bare, "bare_real_time_factor": duration / bare,
@@ -196,7 +198,7 @@ def main(argv=None) -> int:
         "moving_plant_final_error_m": {str(t): v for t, v in errors.items()},
         "variants": variants, "actuator_fidelity_s": fidelity, "step_convergence": convergence,
         "eight_runs_wall_s": grid_seconds, "eight_runs_each_s": grid_walls,
-        "peak_memory_MiB": peak_mib,
+        "peak_memory_MiB": peak_mib, "targets": targets,
     }
     atomic_write_text(args.out, json.dumps(results, indent=2))
     print(f"bare plant at rest (constant forces): {bare:.3f} s for {duration:g} s "
@@ -221,8 +223,48 @@ def main(argv=None) -> int:
         print(f"  {key:22s} {v['max_relative_change']:7.3%}  ({v['max_absolute_change_mm_s']:.3f} mm s)")
     print(f"eight default runs: {grid_seconds:.2f} s wall (best of "
           f"{', '.join(f'{w:.2f}' for w in grid_walls)}), peak memory {peak_mib:.0f} MiB")
+    print("targets:")
+    for name, target in targets.items():
+        print(f"  {name:34s} {'met' if target['met'] else 'NOT met':7s}  {target['measured']}")
     print(f"wrote {args.out}")
     return 0
+
+
+def _worst(variants: dict, field: str) -> dict:
+    key = max(variants, key=lambda k: variants[k][field])
+    return {"value": variants[key][field], "variant": key}
+
+
+# The targets: every variant within 1.3x the bare plant, the eight
+# default runs in 8 s and 2 GiB, no IAE changed by more than 1 % by halving
+# the step. A ratio target is met when the worst variant's median over the
+# paired repeats is within it; the worst best-over-best is reported beside it.
+RATIO_LIMIT, EIGHT_RUNS_S, PEAK_MIB, STEP_CHANGE = 1.3, 8.0, 2048.0, 0.01
+
+
+def _targets(variants: dict, convergence: dict, grid_seconds: float, peak_mib: float) -> dict:
+    targets = {}
+    for name, median, best in (("within 1.3x the plant at rest", "ratio_to_bare",
+                                "ratio_of_best_to_bare"),
+                               ("within 1.3x the plant moving", "ratio_to_moving",
+                                "ratio_of_best_to_moving")):
+        worst, worst_best = _worst(variants, median), _worst(variants, best)
+        targets[name] = {
+            "limit": RATIO_LIMIT, "worst_median_of_pairs": worst, "worst_best_over_best": worst_best,
+            "met": worst["value"] <= RATIO_LIMIT,
+            "measured": (f"worst {worst['value']:.2f}x ({worst['variant']}) as the median of "
+                         f"pairs, {worst_best['value']:.2f}x ({worst_best['variant']}) best over "
+                         "best")}
+    step = max(convergence, key=lambda k: convergence[k]["max_relative_change"])
+    change = convergence[step]["max_relative_change"]
+    targets["step halved changes IAE <= 1 %"] = {
+        "limit": STEP_CHANGE, "worst": {"value": change, "variant": step},
+        "met": change <= STEP_CHANGE, "measured": f"worst {change:.3%} ({step})"}
+    targets["eight runs <= 8 s, < 2 GiB"] = {
+        "limit_s": EIGHT_RUNS_S, "limit_MiB": PEAK_MIB, "wall_s": grid_seconds,
+        "peak_MiB": peak_mib, "met": grid_seconds <= EIGHT_RUNS_S and peak_mib < PEAK_MIB,
+        "measured": f"{grid_seconds:.2f} s, {peak_mib:.0f} MiB"}
+    return targets
 
 
 if __name__ == "__main__":

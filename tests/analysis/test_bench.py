@@ -32,3 +32,20 @@ def test_benchmark_writes_its_figures(tmp_path):
     assert results["eight_runs_wall_s"] > 0 and results["peak_memory_MiB"] > 0
     for v in results["step_convergence"].values():
         assert len(v["iae_mm_s"]) == 3 and v["max_relative_change"] >= 0
+    # The target verdicts follow from the figures beside them.
+    targets = results["targets"]
+    for name, median, best in (("within 1.3x the plant at rest", "ratio_to_bare",
+                                "ratio_of_best_to_bare"),
+                               ("within 1.3x the plant moving", "ratio_to_moving",
+                                "ratio_of_best_to_moving")):
+        worst = max(v[median] for v in results["variants"].values())
+        assert targets[name]["worst_median_of_pairs"]["value"] == worst
+        assert targets[name]["worst_best_over_best"]["value"] == max(
+            v[best] for v in results["variants"].values())
+        assert targets[name]["met"] == (worst <= 1.3)
+    for v in results["variants"].values():
+        assert v["ratio_of_best_to_bare"] == v["advance_s"] / results["bare_plant_s"]
+    worst_step = max(v["max_relative_change"] for v in results["step_convergence"].values())
+    assert targets["step halved changes IAE <= 1 %"]["met"] == (worst_step <= 0.01)
+    assert targets["eight runs <= 8 s, < 2 GiB"]["met"] == (
+        results["eight_runs_wall_s"] <= 8.0 and results["peak_memory_MiB"] < 2048)
