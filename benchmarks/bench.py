@@ -125,9 +125,10 @@ def main(argv=None) -> int:
     peak_mib = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                    resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
     # This VM's speed drifts by tens of percent over seconds to minutes, so
-    # each closed loop is timed right after its floor (the plant moving open
-    # loop along the same trajectory) and the ratio is taken per pair; the
-    # median over the repeats is reported with the best of each.
+    # each closed loop is timed right after its two floors (the plant at
+    # rest, then moving open loop along the same trajectory) and the ratios
+    # are taken within each triple; the median over the repeats is reported
+    # with the best of each.
     keys = [f"{c}/{t}" for c in CONTROLLERS for t in (1, 2)]
     walls = {k: [] for k in keys}
     totals = {k: [] for k in keys}
@@ -135,15 +136,17 @@ def main(argv=None) -> int:
     pair_ratios = {k: [] for k in keys}
     rest_ratios = {k: [] for k in keys}
     floors = {t: [] for t in (1, 2)}
+    moving_over_rest = {t: [] for t in (1, 2)}
     errors = {}
     bare_walls = []
     for _ in range(args.repeats):
-        bare_walls.append(bare_plant_seconds(scenario, duration, 1))
         for key in keys:
             controller, trajectory = key.split("/")
+            bare_walls.append(bare_plant_seconds(scenario, duration, 1))
             floor, errors[int(trajectory)] = moving_plant_seconds(scenario, duration, 1,
                                                                   int(trajectory))
             floors[int(trajectory)].append(floor)
+            moving_over_rest[int(trajectory)].append(floor / bare_walls[-1])
             pair_floors[key].append(floor)
             run = simulate(controller, int(trajectory), scenario, duration)
             walls[key].append(run.timings["advance_s"])
@@ -195,6 +198,8 @@ def main(argv=None) -> int:
         "duration_s": duration, "time_step_s": scenario.simulation.time_step_s,
         "repeats": args.repeats, "bare_plant_s": bare, "bare_real_time_factor": duration / bare,
         "moving_plant_s": {str(t): v for t, v in moving.items()},
+        "moving_over_rest": {str(t): float(np.median(v)) for t, v in moving_over_rest.items()},
+        "moving_over_rest_each": {str(t): v for t, v in moving_over_rest.items()},
         "moving_plant_final_error_m": {str(t): v for t, v in errors.items()},
         "variants": variants, "actuator_fidelity_s": fidelity, "step_convergence": convergence,
         "eight_runs_wall_s": grid_seconds, "eight_runs_each_s": grid_walls,
@@ -205,7 +210,8 @@ def main(argv=None) -> int:
           f"({duration / bare:.1f}x real time)")
     for t, floor in moving.items():
         print(f"bare plant moving along trajectory {t} (open-loop computed forces): {floor:.3f} s "
-              f"({duration / floor:.1f}x real time, {errors[t] * 1e3:.2f} mm off at the end)")
+              f"({duration / floor:.1f}x real time, {errors[t] * 1e3:.2f} mm off at the end; "
+              f"{results['moving_over_rest'][str(t)]:.2f}x the plant at rest, median of pairs)")
     print(f"closed loops, best of {args.repeats}; x moving is the median over the repeats of "
           "each run over the floor timed just before it")
     print("variant/trajectory      advance [s]  RTF   best/best  x moving (each pair)"

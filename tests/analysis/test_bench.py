@@ -26,6 +26,8 @@ def test_benchmark_writes_its_figures(tmp_path):
         assert v["ratio_to_moving"] == np.median(v["ratio_to_moving_each"])
         assert v["advance_s"] == min(v["advance_each_s"])
         assert min(v["floor_each_s"]) >= results["moving_plant_s"][key.split("/")[1]]
+    for t, each in results["moving_over_rest_each"].items():
+        assert results["moving_over_rest"][t] == np.median(each) and len(each) == 4
     # Open loop on the exact computed forces the moving floors stay on their paths.
     # (0.3 s: trajectory 1 within 0.01 mm, trajectory 2 within 0.2 mm.)
     assert max(results["moving_plant_final_error_m"].values()) < 1e-3
