@@ -51,21 +51,39 @@ def _advance_seconds(builder, model, duration: float, q0, q_dot0=None):
     return time.perf_counter() - start, plant_context
 
 
-def bare_plant_seconds(scenario, duration: float, repeats: int = 3) -> float:
+# The drifting floor rises through this share of the stroke left above its
+# start over the run: it moves for the whole run and stays off the end stops.
+DRIFT_SHARE = 0.3
+
+
+def bare_plant_seconds(scenario, duration: float, repeats: int = 3, *,
+                       drift: bool = False) -> tuple[float, np.ndarray]:
     """The same MultibodyPlant (with the valve damping SAP applies), step and
-    duration, driven by constant forces."""
+    duration, driven by constant forces: those that hold it at rest at
+    trajectory 1's start, or with ``drift`` those plus the damping force of
+    a steady rise (``DRIFT_SHARE`` of the stroke above the start over the
+    run), so it moves at a nearly steady speed under constant forces.
+    Returns (best wall time, stroke lengths at the end [m])."""
     _, damping = implicit_damping(scenario)
+    geometry = scenario.rig.geometry
+    q0 = PaperTrajectory(1).evaluate(0.0)[0]
+    rate = 0.0
+    if drift:
+        rate = DRIFT_SHARE * (geometry.max_length_m
+                              - np.max(inverse_kinematics(q0, geometry))) / duration
     best = np.inf
     for _ in range(repeats):
         builder = DiagramBuilder()
         model = add_rig_plant(builder, scenario.rig, scenario.simulation.time_step_s,
                               stroke_damping=damping)
-        q0 = PaperTrajectory(1).evaluate(0.0)[0]
         forces = static_equilibrium_forces(model, q0)
+        if damping is not None:
+            forces = forces + damping * rate
         source = builder.AddSystem(ConstantVectorSource(forces))
         builder.Connect(source.get_output_port(), model.plant.get_actuation_input_port())
-        best = min(best, _advance_seconds(builder, model, duration, q0)[0])
-    return best
+        seconds, plant_context = _advance_seconds(builder, model, duration, q0)
+        best = min(best, seconds)
+    return best, stroke_state(model, plant_context)[0]
 
 
 def moving_plant_seconds(scenario, duration: float, repeats: int = 3,
@@ -125,49 +143,54 @@ def main(argv=None) -> int:
     peak_mib = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                    resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
     # This VM's speed drifts by tens of percent over seconds to minutes, so
-    # each closed loop is timed right after its two floors (the plant at
-    # rest, then moving open loop along the same trajectory) and the ratios
-    # are taken within each triple; the median over the repeats is reported
-    # with the best of each.
+    # each closed loop is timed right after its three floors (the plant at
+    # rest, drifting under constant forces, and moving open loop along the
+    # same trajectory) and the ratios are taken within each set; the median
+    # over the repeats is reported with the best of each.
     keys = [f"{c}/{t}" for c in CONTROLLERS for t in (1, 2)]
+    floor_names = ("rest", "drifting", "moving")
     walls = {k: [] for k in keys}
     totals = {k: [] for k in keys}
-    pair_floors = {k: [] for k in keys}
-    pair_ratios = {k: [] for k in keys}
-    rest_ratios = {k: [] for k in keys}
-    floors = {t: [] for t in (1, 2)}
-    moving_over_rest = {t: [] for t in (1, 2)}
+    floor_walls = {k: {f: [] for f in floor_names} for k in keys}
     errors = {}
-    bare_walls = []
     for _ in range(args.repeats):
         for key in keys:
             controller, trajectory = key.split("/")
-            bare_walls.append(bare_plant_seconds(scenario, duration, 1))
+            timed = floor_walls[key]
+            timed["rest"].append(bare_plant_seconds(scenario, duration, 1)[0])
+            seconds, drift_lengths = bare_plant_seconds(scenario, duration, 1, drift=True)
+            timed["drifting"].append(seconds)
             floor, errors[int(trajectory)] = moving_plant_seconds(scenario, duration, 1,
                                                                   int(trajectory))
-            floors[int(trajectory)].append(floor)
-            moving_over_rest[int(trajectory)].append(floor / bare_walls[-1])
-            pair_floors[key].append(floor)
+            timed["moving"].append(floor)
             run = simulate(controller, int(trajectory), scenario, duration)
             walls[key].append(run.timings["advance_s"])
             totals[key].append(run.timings["total_s"])
-            pair_ratios[key].append(run.timings["advance_s"] / floor)
-            rest_ratios[key].append(run.timings["advance_s"] / bare_walls[-1])
-    bare = min(bare_walls)
-    moving = {t: min(v) for t, v in floors.items()}
+    best_floor = {f: min(w for k in keys for w in floor_walls[k][f]) for f in ("rest", "drifting")}
+    moving = {t: min(w for k in keys if k.endswith(f"/{t}") for w in floor_walls[k]["moving"])
+              for t in (1, 2)}
     variants = {}
     for key in keys:
         advance, total = min(walls[key]), min(totals[key])
-        floor = moving[int(key.split("/")[1])]
-        variants[key] = {
-            "advance_s": advance, "total_s": total, "real_time_factor": duration / advance,
-            "ratio_to_moving": float(np.median(pair_ratios[key])),
-            "advance_each_s": walls[key], "floor_each_s": pair_floors[key],
-            "ratio_to_moving_each": pair_ratios[key],
-            "ratio_of_best_to_moving": advance / floor,
-            "total_ratio_to_moving": total / floor,
-            "ratio_to_bare": float(np.median(rest_ratios[key])),
-            "ratio_of_best_to_bare": advance / bare}
+        best = {**best_floor, "moving": moving[int(key.split("/")[1])]}
+        v = {"advance_s": advance, "total_s": total, "real_time_factor": duration / advance,
+             "advance_each_s": walls[key], "floor_each_s": floor_walls[key]}
+        for name in floor_names:
+            each = list(np.divide(walls[key], floor_walls[key][name]))
+            v[f"ratio_to_{name}_each"] = each
+            v[f"ratio_to_{name}"] = float(np.median(each))
+            v[f"ratio_of_best_to_{name}"] = advance / best[name]
+        v["total_ratio_to_moving"] = total / best["moving"]
+        variants[key] = v
+    # The floors against each other, within each set.
+    def floor_ratio(above, below, trajectories=(1, 2)):
+        return float(np.median([a / b for k in keys if int(k.split("/")[1]) in trajectories
+                                for a, b in zip(floor_walls[k][above], floor_walls[k][below])]))
+
+    floor_ratios = {"drifting/rest": floor_ratio("drifting", "rest")}
+    for t in (1, 2):
+        floor_ratios[f"moving {t}/rest"] = floor_ratio("moving", "rest", (t,))
+        floor_ratios[f"moving {t}/drifting"] = floor_ratio("moving", "drifting", (t,))
     # Actuator fidelity: the same closed loop with each actuator model.
     import dataclasses as dc
 
@@ -196,31 +219,41 @@ def main(argv=None) -> int:
     targets = _targets(variants, convergence, grid_seconds, peak_mib)
     results = {
         "duration_s": duration, "time_step_s": scenario.simulation.time_step_s,
-        "repeats": args.repeats, "bare_plant_s": bare, "bare_real_time_factor": duration / bare,
+        "repeats": args.repeats, "bare_plant_s": best_floor["rest"],
+        "bare_real_time_factor": duration / best_floor["rest"],
+        "drifting_plant_s": best_floor["drifting"], "drift_share_of_stroke": DRIFT_SHARE,
+        "drifting_start_lengths_m": inverse_kinematics(
+            PaperTrajectory(1).evaluate(0.0)[0], scenario.rig.geometry).tolist(),
+        "drifting_end_lengths_m": drift_lengths.tolist(),
         "moving_plant_s": {str(t): v for t, v in moving.items()},
-        "moving_over_rest": {str(t): float(np.median(v)) for t, v in moving_over_rest.items()},
-        "moving_over_rest_each": {str(t): v for t, v in moving_over_rest.items()},
+        "floor_ratios_median": floor_ratios,
         "moving_plant_final_error_m": {str(t): v for t, v in errors.items()},
         "variants": variants, "actuator_fidelity_s": fidelity, "step_convergence": convergence,
         "eight_runs_wall_s": grid_seconds, "eight_runs_each_s": grid_walls,
         "peak_memory_MiB": peak_mib, "targets": targets,
     }
     atomic_write_text(args.out, json.dumps(results, indent=2))
-    print(f"bare plant at rest (constant forces): {bare:.3f} s for {duration:g} s "
-          f"({duration / bare:.1f}x real time)")
+    rest, drifting = best_floor["rest"], best_floor["drifting"]
+    print(f"bare plant at rest (constant forces): {rest:.3f} s for {duration:g} s "
+          f"({duration / rest:.1f}x real time)")
+    rise = 1e3 * (np.array(results["drifting_end_lengths_m"])
+                  - results["drifting_start_lengths_m"])
+    print(f"bare plant drifting under constant forces (cylinders {', '.join(f'{r:+.0f}' for r in rise)}"
+          f" mm over the run): {drifting:.3f} s ({duration / drifting:.1f}x real time)")
     for t, floor in moving.items():
         print(f"bare plant moving along trajectory {t} (open-loop computed forces): {floor:.3f} s "
-              f"({duration / floor:.1f}x real time, {errors[t] * 1e3:.2f} mm off at the end; "
-              f"{results['moving_over_rest'][str(t)]:.2f}x the plant at rest, median of pairs)")
-    print(f"closed loops, best of {args.repeats}; x moving is the median over the repeats of "
+              f"({duration / floor:.1f}x real time, {errors[t] * 1e3:.2f} mm off at the end)")
+    print("floors against each other, median over the sets: " + ", ".join(
+        f"{name} {ratio:.2f}x" for name, ratio in floor_ratios.items()))
+    print(f"closed loops, best of {args.repeats}; x floor is the median over the repeats of "
           "each run over the floor timed just before it")
-    print("variant/trajectory      advance [s]  RTF   best/best  x moving (each pair)"
-          "            x at rest  total [s]")
+    print("variant/trajectory      advance [s]  RTF   best/best  x moving (each)"
+          "                 x drifting  x at rest  total [s]")
     for key, v in variants.items():
         each = " ".join(f"{r:.2f}" for r in v["ratio_to_moving_each"])
         print(f"{key:22s}  {v['advance_s']:10.3f}  {v['real_time_factor']:4.1f}  "
               f"{v['ratio_of_best_to_moving']:9.2f}  {v['ratio_to_moving']:5.2f} ({each})  "
-              f"{v['ratio_to_bare']:9.2f}  {v['total_s']:9.3f}")
+              f"{v['ratio_to_drifting']:10.2f}  {v['ratio_to_rest']:9.2f}  {v['total_s']:9.3f}")
     print(f"velocity_force/1 with the steady actuator {fidelity['steady']:.3f} s (as a LeafSystem "
           f"{fidelity['steady_leaf']:.3f} s), compressible {fidelity['compressible']:.3f} s: "
           f"{fidelity['compressible_over_steady']:.2f}x")
@@ -241,7 +274,7 @@ def _worst(variants: dict, field: str) -> dict:
     return {"value": variants[key][field], "variant": key}
 
 
-# The issue's targets: every variant within 1.3x the bare plant, the eight
+# The speed targets: every variant within 1.3x the bare plant, the eight
 # default runs in 8 s and 2 GiB, no IAE changed by more than 1 % by halving
 # the step. A ratio target is met when the worst variant's median over the
 # paired repeats is within it; the worst best-over-best is reported beside it.
@@ -250,11 +283,11 @@ RATIO_LIMIT, EIGHT_RUNS_S, PEAK_MIB, STEP_CHANGE = 1.3, 8.0, 2048.0, 0.01
 
 def _targets(variants: dict, convergence: dict, grid_seconds: float, peak_mib: float) -> dict:
     targets = {}
-    for name, median, best in (("within 1.3x the plant at rest", "ratio_to_bare",
-                                "ratio_of_best_to_bare"),
-                               ("within 1.3x the plant moving", "ratio_to_moving",
-                                "ratio_of_best_to_moving")):
-        worst, worst_best = _worst(variants, median), _worst(variants, best)
+    for name, floor in (("within 1.3x the plant at rest", "rest"),
+                        ("within 1.3x the plant drifting", "drifting"),
+                        ("within 1.3x the plant moving", "moving")):
+        worst = _worst(variants, f"ratio_to_{floor}")
+        worst_best = _worst(variants, f"ratio_of_best_to_{floor}")
         targets[name] = {
             "limit": RATIO_LIMIT, "worst_median_of_pairs": worst, "worst_best_over_best": worst_best,
             "met": worst["value"] <= RATIO_LIMIT,

@@ -38,6 +38,8 @@ scenario = load_scenario("paper")
 what, duration = {what!r}, {duration!r}
 if what == "rest":
     import bench; bench.bare_plant_seconds(scenario, duration, 1)
+elif what == "drifting":
+    import bench; bench.bare_plant_seconds(scenario, duration, 1, drift=True)
 elif what == "moving":
     import bench; bench.moving_plant_seconds(scenario, duration, 1, 1)
 else:
@@ -69,18 +71,20 @@ def main(argv=None) -> int:
     if shutil.which("valgrind") is None:
         print("valgrind is not installed (apt-get install valgrind)", file=sys.stderr)
         return 2
-    names = ["rest", "moving", *CONTROLLERS]
+    names = ["rest", "drifting", "moving", *CONTROLLERS]
     with ThreadPoolExecutor(max_workers=2) as pool:
         counts = dict(zip(names, pool.map(lambda w: count(w, args.duration), names)))
     moving = counts["moving"]
     results = {"duration_s": args.duration, "trajectory": 1, "instructions": counts,
                "ratio_to_moving": {c: counts[c] / moving for c in CONTROLLERS},
-               "ratio_to_rest": {c: counts[c] / counts["rest"] for c in CONTROLLERS}}
+               "ratio_to_rest": {c: counts[c] / counts["rest"] for c in CONTROLLERS},
+               "ratio_to_drifting": {c: counts[c] / counts["drifting"] for c in CONTROLLERS}}
     atomic_write_text(args.out, json.dumps(results, indent=2))
     print(f"instructions inside AdvanceTo, {args.duration:g} s simulated, trajectory 1:")
     for name in names:
-        extra = (f"  {counts[name] / moving:.3f}x moving, {counts[name] / counts['rest']:.3f}x rest"
-                 if name in CONTROLLERS else "")
+        extra = (f"  {counts[name] / moving:.3f}x moving, "
+                 f"{counts[name] / counts['drifting']:.3f}x drifting, "
+                 f"{counts[name] / counts['rest']:.3f}x rest" if name in CONTROLLERS else "")
         print(f"  {name:16s} {counts[name] / 1e9:7.3f} G{extra}")
     print(f"wrote {args.out}")
     return 0

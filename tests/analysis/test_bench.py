@@ -21,13 +21,21 @@ def test_benchmark_writes_its_figures(tmp_path):
                                         for t in (1, 2)}
     for key, v in results["variants"].items():
         # Each ratio is the run over the floor timed just before it, on its trajectory.
-        np.testing.assert_allclose(v["ratio_to_moving_each"],
-                                   np.divide(v["advance_each_s"], v["floor_each_s"]), rtol=1e-12)
-        assert v["ratio_to_moving"] == np.median(v["ratio_to_moving_each"])
+        for floor in ("rest", "drifting", "moving"):
+            np.testing.assert_allclose(v[f"ratio_to_{floor}_each"],
+                                       np.divide(v["advance_each_s"], v["floor_each_s"][floor]),
+                                       rtol=1e-12)
+            assert v[f"ratio_to_{floor}"] == np.median(v[f"ratio_to_{floor}_each"])
         assert v["advance_s"] == min(v["advance_each_s"])
-        assert min(v["floor_each_s"]) >= results["moving_plant_s"][key.split("/")[1]]
-    for t, each in results["moving_over_rest_each"].items():
-        assert results["moving_over_rest"][t] == np.median(each) and len(each) == 4
+        assert min(v["floor_each_s"]["moving"]) >= results["moving_plant_s"][key.split("/")[1]]
+        assert min(v["floor_each_s"]["rest"]) >= results["bare_plant_s"]
+        assert v["ratio_of_best_to_rest"] == v["advance_s"] / results["bare_plant_s"]
+    # Under the same constant forces plus the damping force of a steady rise
+    # the drifting floor rises by about its share of the stroke above the start
+    # (0.3 s: the speed is reached within a few tenths of a second).
+    start, end = np.array(results["drifting_start_lengths_m"]), np.array(
+        results["drifting_end_lengths_m"])
+    assert np.all(end > start + 0.5 * 0.3 * (0.9 - start.max())) and np.all(end < 0.9)
     # Open loop on the exact computed forces the moving floors stay on their paths.
     # (0.3 s: trajectory 1 within 0.01 mm, trajectory 2 within 0.2 mm.)
     assert max(results["moving_plant_final_error_m"].values()) < 1e-3
@@ -36,17 +44,14 @@ def test_benchmark_writes_its_figures(tmp_path):
         assert len(v["iae_mm_s"]) == 3 and v["max_relative_change"] >= 0
     # The target verdicts follow from the figures beside them.
     targets = results["targets"]
-    for name, median, best in (("within 1.3x the plant at rest", "ratio_to_bare",
-                                "ratio_of_best_to_bare"),
-                               ("within 1.3x the plant moving", "ratio_to_moving",
-                                "ratio_of_best_to_moving")):
-        worst = max(v[median] for v in results["variants"].values())
+    for name, floor in (("within 1.3x the plant at rest", "rest"),
+                        ("within 1.3x the plant drifting", "drifting"),
+                        ("within 1.3x the plant moving", "moving")):
+        worst = max(v[f"ratio_to_{floor}"] for v in results["variants"].values())
         assert targets[name]["worst_median_of_pairs"]["value"] == worst
         assert targets[name]["worst_best_over_best"]["value"] == max(
-            v[best] for v in results["variants"].values())
+            v[f"ratio_of_best_to_{floor}"] for v in results["variants"].values())
         assert targets[name]["met"] == (worst <= 1.3)
-    for v in results["variants"].values():
-        assert v["ratio_of_best_to_bare"] == v["advance_s"] / results["bare_plant_s"]
     worst_step = max(v["max_relative_change"] for v in results["step_convergence"].values())
     assert targets["step halved changes IAE <= 1 %"]["met"] == (worst_step <= 0.01)
     assert targets["eight runs <= 8 s, < 2 GiB"]["met"] == (
