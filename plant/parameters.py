@@ -211,7 +211,12 @@ class CCPMGains:
     integral_limit_m_s: float = 0.005
     # Nearest-point search window around the current time [s]: well inside
     # trajectory 2's 1.67 s period, so the search stays on the current turn
-    # of its helical link-space path.
+    # of its helical link-space path. Centred on the time, it also ties E_r
+    # to the current setpoint: where the platform lags by more (CCPM without
+    # computed force on trajectory 1, 0.64 s at 1.5-1.7 s) the nearest point
+    # is the window's edge. Centred on the last nearest point instead, the
+    # search follows the lag and that run falls behind (IAE 268/354/353
+    # against 13.0/4.5/4.5 mm s).
     contour_window_s: float = 0.5
 
 
