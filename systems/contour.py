@@ -242,8 +242,9 @@ class ContourError(LeafSystem):
 
     def _update(self, context, discrete_state):
         # Floats and one call per group: after a plant step every call into
-        # Drake and every numpy call costs several microseconds.
-        state = context.get_discrete_state(self._s).get_value().tolist()
+        # Drake and every numpy call costs several microseconds. Drake hands
+        # the update the current state in ``discrete_state``: read it there.
+        state = discrete_state.get_value(self._s).tolist()
         s, error = self._solve(context, state[0])
         if self._limit is None:
             discrete_state.set_value(self._s, [s])
