@@ -51,6 +51,8 @@ def _advance_seconds(builder, model, duration: float, q0, q_dot0=None):
     return time.perf_counter() - start, plant_context
 
 
+# The floors under constant forces start at rest at trajectory 1's first pose.
+FLOOR_POSE = PaperTrajectory(1).evaluate(0.0)[0]
 # The drifting floor rises through this share of the stroke left above its
 # start over the run: it moves for the whole run and stays off the end stops.
 DRIFT_SHARE = 0.3
@@ -66,9 +68,12 @@ def bare_plant_seconds(scenario, duration: float, repeats: int = 3, *,
     Returns (best wall time, stroke lengths at the end [m])."""
     _, damping = implicit_damping(scenario)
     geometry = scenario.rig.geometry
-    q0 = PaperTrajectory(1).evaluate(0.0)[0]
-    rate = 0.0
+    q0 = FLOOR_POSE
     if drift:
+        if damping is None:
+            raise ValueError("the drifting floor needs the damping the plant applies "
+                             "(simulation.actuator_realisation: primitives, "
+                             "implicit_damping_share > 0)")
         rate = DRIFT_SHARE * (geometry.max_length_m
                               - np.max(inverse_kinematics(q0, geometry))) / duration
     best = np.inf
@@ -77,7 +82,7 @@ def bare_plant_seconds(scenario, duration: float, repeats: int = 3, *,
         model = add_rig_plant(builder, scenario.rig, scenario.simulation.time_step_s,
                               stroke_damping=damping)
         forces = static_equilibrium_forces(model, q0)
-        if damping is not None:
+        if drift:
             forces = forces + damping * rate
         source = builder.AddSystem(ConstantVectorSource(forces))
         builder.Connect(source.get_output_port(), model.plant.get_actuation_input_port())
@@ -222,8 +227,7 @@ def main(argv=None) -> int:
         "repeats": args.repeats, "bare_plant_s": best_floor["rest"],
         "bare_real_time_factor": duration / best_floor["rest"],
         "drifting_plant_s": best_floor["drifting"], "drift_share_of_stroke": DRIFT_SHARE,
-        "drifting_start_lengths_m": inverse_kinematics(
-            PaperTrajectory(1).evaluate(0.0)[0], scenario.rig.geometry).tolist(),
+        "drifting_start_lengths_m": inverse_kinematics(FLOOR_POSE, scenario.rig.geometry).tolist(),
         "drifting_end_lengths_m": drift_lengths.tolist(),
         "moving_plant_s": {str(t): v for t, v in moving.items()},
         "floor_ratios_median": floor_ratios,
