@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from plant.kinematics import leg_vectors
-from plant.parameters import Scenario
+from hpm.plant.kinematics import leg_vectors
+from hpm.plant.parameters import Scenario
 
 from .io import atomic_write_text
 from .simulate import RunLog, simulate

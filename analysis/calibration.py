@@ -20,10 +20,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
-from diagrams.rig import add_rig
-from plant.kinematics import inverse_kinematics
-from plant.multibody import set_platform_state, static_equilibrium_forces
-from plant.parameters import Scenario
+from hpm.diagrams.rig import add_rig
+from hpm.plant.kinematics import inverse_kinematics
+from hpm.plant.multibody import set_platform_state, static_equilibrium_forces
+from hpm.plant.parameters import Scenario
 
 __all__ = ["CalibrationResult", "calibration_runs", "run_calibration", "fit_constants"]
 

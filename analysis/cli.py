@@ -13,9 +13,9 @@ import math
 import sys
 from pathlib import Path
 
-from plant.kinematics import KinematicsError
-from plant.scenario import ScenarioError, load_scenario
-from systems.trajectories import TrajectoryError
+from hpm.plant.kinematics import KinematicsError
+from hpm.plant.scenario import ScenarioError, load_scenario
+from hpm.systems.trajectories import TrajectoryError
 
 from .reproduce import ReproductionError
 from .simulate import SimulationError
@@ -43,7 +43,7 @@ def _duration(text: str) -> float:
 
 
 def _controller(text: str) -> str:
-    from diagrams.variants import controller_name
+    from hpm.diagrams.variants import controller_name
 
     try:
         return controller_name(text)
@@ -125,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _load_trajectory(text: str):
-    from systems.trajectories import PaperTrajectory, load_waypoints
+    from hpm.systems.trajectories import PaperTrajectory, load_waypoints
 
     if text in ("1", "2"):
         return PaperTrajectory(int(text))
@@ -135,8 +135,8 @@ def _load_trajectory(text: str):
 
 
 def _cmd_simulate(args) -> int:
-    from analysis.outputs import write_log_csv, write_run
-    from analysis.simulate import simulate
+    from hpm.analysis.outputs import write_log_csv, write_run
+    from hpm.analysis.simulate import simulate
 
     scenario = load_scenario(args.scenario)
     trajectory = _load_trajectory(args.trajectory)
@@ -157,7 +157,7 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_diagram(args) -> int:
-    from analysis.render import FORMATS, render_diagram
+    from hpm.analysis.render import FORMATS, render_diagram
 
     if Path(args.out).suffix.lstrip(".").lower() not in FORMATS:
         raise UsageError(f"--out = {args.out!r}: must end in .svg, .png or .pdf")
@@ -167,9 +167,9 @@ def _cmd_diagram(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
-    from analysis.calibration import run_calibration
-    from analysis.io import atomic_write_text
-    from plant.parameters import Valve
+    from hpm.analysis.calibration import run_calibration
+    from hpm.analysis.io import atomic_write_text
+    from hpm.plant.parameters import Valve
 
     scenario = load_scenario(args.scenario)
     result = run_calibration(scenario)
@@ -188,14 +188,14 @@ def _cmd_calibrate(args) -> int:
 
 
 def _cmd_workspace(args) -> int:
-    from analysis.workspace import write_workspace_report
+    from hpm.analysis.workspace import write_workspace_report
 
     print(f"wrote {write_workspace_report(args.scenario, args.out)}")
     return 0
 
 
 def _cmd_reproduce(args) -> int:
-    from analysis.reproduce import reproduce
+    from hpm.analysis.reproduce import reproduce
 
     scenarios = [load_scenario(s) for s in args.scenario] if args.scenario else None
     tables = reproduce(scenarios, args.out, duration=args.duration, jobs=args.jobs,
@@ -208,7 +208,7 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_animate(args) -> int:
-    from analysis.animate import animate
+    from hpm.analysis.animate import animate
 
     if not args.out.endswith(".html"):
         raise UsageError(f"--out = {args.out!r}: must end in .html")

@@ -6,8 +6,8 @@ import multiprocessing
 import os
 import sys
 
-from diagrams.variants import CONTROLLERS
-from plant.parameters import Scenario
+from hpm.diagrams.variants import CONTROLLERS
+from hpm.plant.parameters import Scenario
 
 from .simulate import RunLog, simulate
 

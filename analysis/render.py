@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from diagrams.variants import build_controller
-from plant.parameters import Scenario
-from systems.trajectories import PaperTrajectory
+from hpm.diagrams.variants import build_controller
+from hpm.plant.parameters import Scenario
+from hpm.systems.trajectories import PaperTrajectory
 
 from .io import atomic_path
 

@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
-from diagrams.variants import CONTROLLERS
-from plant.parameters import Scenario
-from plant.scenario import DEFAULT_SCENARIO, SCENARIO_DIR, ScenarioError, load_scenario
+from hpm.diagrams.variants import CONTROLLERS
+from hpm.plant.parameters import Scenario
+from hpm.plant.scenario import DEFAULT_SCENARIO, SCENARIO_DIR, ScenarioError, load_scenario
 
 from .claims import PAPER_TABLE3, PAPER_TABLE4_TEXT, verdicts
 from .document import Document
@@ -102,7 +102,7 @@ def _run_case_into(case):
 
 def assumptions() -> list[tuple[str, str]]:
     """(field, reason) for every ``ASSUMPTION`` in plant/parameters.py."""
-    import plant.parameters as parameters
+    import hpm.plant.parameters as parameters
 
     lines = Path(parameters.__file__).read_text().splitlines()
     out, comment, cls = [], [], ""

@@ -8,17 +8,17 @@ import time
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from diagrams.variants import build_controller, controller_name
-from plant.kinematics import (
+from hpm.diagrams.variants import build_controller, controller_name
+from hpm.plant.kinematics import (
     KinematicsError,
     forward_kinematics,
     inverse_kinematics,
     workspace_margins,
 )
-from plant.multibody import constraint_gaps, platform_state, set_platform_state
-from plant.parameters import Scenario
-from systems.contour import contour_errors
-from systems.trajectories import PaperTrajectory, Trajectory, TrajectoryError
+from hpm.plant.multibody import constraint_gaps, platform_state, set_platform_state
+from hpm.plant.parameters import Scenario
+from hpm.systems.contour import contour_errors
+from hpm.systems.trajectories import PaperTrajectory, Trajectory, TrajectoryError
 
 __all__ = ["LOG_COLUMNS", "RunLog", "simulate", "resolve_trajectory", "check_trajectory",
            "SimulationError", "RunGuard"]
@@ -110,7 +110,7 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     platform starts at rest at the trajectory's first pose; the actuators
     start balanced for the first command. ``leaf_blocks`` runs the
     controller's LeafSystems at every sample instead of the tabulated and
-    primitive realisations (same log, slower; see :mod:`diagrams.variants`)."""
+    primitive realisations (same log, slower; see :mod:`hpm.diagrams.variants`)."""
     name = controller_name(controller)
     traj = resolve_trajectory(trajectory)
     duration = scenario.simulation.duration_s if duration is None else float(duration)

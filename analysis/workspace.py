@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.io import atomic_write_text, save_figure
-from plant.kinematics import workspace_margins
-from plant.scenario import load_scenario
-from systems.trajectories import PaperTrajectory
+from hpm.analysis.io import atomic_write_text, save_figure
+from hpm.plant.kinematics import workspace_margins
+from hpm.plant.scenario import load_scenario
+from hpm.systems.trajectories import PaperTrajectory
 
 __all__ = ["workspace_summary", "write_workspace_report"]
 
@@ -19,7 +19,7 @@ __all__ = ["workspace_summary", "write_workspace_report"]
 def workspace_summary(scenario, duration: float | None = None, samples: int = 1001) -> dict:
     from pydrake.systems.framework import DiagramBuilder
 
-    from plant.multibody import add_rig_plant, static_equilibrium_forces
+    from hpm.plant.multibody import add_rig_plant, static_equilibrium_forces
 
     geometry = scenario.rig.geometry
     duration = scenario.simulation.duration_s if duration is None else duration

@@ -23,18 +23,18 @@ from pydrake.multibody.tree import default_model_instance  # noqa: E402
 from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource  # noqa: E402
 
-from analysis.experiments import run_grid  # noqa: E402
-from analysis.io import atomic_write_text  # noqa: E402
-from analysis.metrics import iae_mm_s  # noqa: E402
-from analysis.simulate import simulate  # noqa: E402
-from diagrams.rig import implicit_damping  # noqa: E402
-from diagrams.variants import CONTROLLERS  # noqa: E402
-from plant.dynamics import RigDynamicsModel, inverse_dynamics  # noqa: E402
-from plant.kinematics import inverse_kinematics, length_rates  # noqa: E402
-from plant.multibody import (  # noqa: E402
+from hpm.analysis.experiments import run_grid  # noqa: E402
+from hpm.analysis.io import atomic_write_text  # noqa: E402
+from hpm.analysis.metrics import iae_mm_s  # noqa: E402
+from hpm.analysis.simulate import simulate  # noqa: E402
+from hpm.diagrams.rig import implicit_damping  # noqa: E402
+from hpm.diagrams.variants import CONTROLLERS  # noqa: E402
+from hpm.plant.dynamics import RigDynamicsModel, inverse_dynamics  # noqa: E402
+from hpm.plant.kinematics import inverse_kinematics, length_rates  # noqa: E402
+from hpm.plant.multibody import (  # noqa: E402
     add_rig_plant, set_platform_state, static_equilibrium_forces, stroke_state)
-from plant.scenario import load_scenario  # noqa: E402
-from systems.trajectories import PaperTrajectory  # noqa: E402
+from hpm.plant.scenario import load_scenario  # noqa: E402
+from hpm.systems.trajectories import PaperTrajectory  # noqa: E402
 
 
 def _advance_seconds(builder, model, duration: float, q0, q_dot0=None):

@@ -23,8 +23,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from analysis.io import atomic_write_text  # noqa: E402
-from diagrams.variants import CONTROLLERS  # noqa: E402
+from hpm.analysis.io import atomic_write_text  # noqa: E402
+from hpm.diagrams.variants import CONTROLLERS  # noqa: E402
 
 # Counts only inside AdvanceTo: building, the guard's checks between
 # chunks and the log's post-processing are left out.
@@ -33,7 +33,7 @@ TOGGLE = "--toggle-collect=drake::systems::Simulator<double>::AdvanceTo(double c
 RUN = """
 import sys
 sys.path.insert(0, {root!r}); sys.path.insert(0, {bench!r})
-from plant.scenario import load_scenario
+from hpm.plant.scenario import load_scenario
 scenario = load_scenario("paper")
 what, duration = {what!r}, {duration!r}
 if what == "rest":
@@ -43,7 +43,7 @@ elif what == "drifting":
 elif what == "moving":
     import bench; bench.moving_plant_seconds(scenario, duration, 1, 1)
 else:
-    from analysis.simulate import simulate; simulate(what, 1, scenario, duration)
+    from hpm.analysis.simulate import simulate; simulate(what, 1, scenario, duration)
 """
 
 

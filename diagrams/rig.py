@@ -9,16 +9,16 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
-from plant.multibody import RigModel, add_rig_plant
-from plant.parameters import Scenario
-from systems.hydraulics import (
+from hpm.plant.multibody import RigModel, add_rig_plant
+from hpm.plant.parameters import Scenario
+from hpm.systems.hydraulics import (
     HydraulicActuator,
     SteadyValveActuator,
     actuator_constants,
     damping_coefficient,
     supports_primitives,
 )
-from systems.sensors import IdealStrokeSensors, StrokeSensors, make_stroke_sensors
+from hpm.systems.sensors import IdealStrokeSensors, StrokeSensors, make_stroke_sensors
 
 __all__ = ["RigBlocks", "add_rig", "implicit_damping"]
 

@@ -22,15 +22,15 @@ from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
-from plant.dynamics import RigDynamicsModel
-from plant.parameters import Geometry, Scenario
-from systems.ccpm import CCPM
-from systems.contour import ContourError
-from systems.inverse_dynamics import InverseDynamics
-from systems.inverse_kinematics import InverseKinematics
-from systems.trajectories import Trajectory
-from systems.trajectory_source import TrajectorySource
-from systems.valve_law import PrimitiveValveLaw, ValveLaw, feedforward_command
+from hpm.plant.dynamics import RigDynamicsModel
+from hpm.plant.parameters import Geometry, Scenario
+from hpm.systems.ccpm import CCPM
+from hpm.systems.contour import ContourError
+from hpm.systems.inverse_dynamics import InverseDynamics
+from hpm.systems.inverse_kinematics import InverseKinematics
+from hpm.systems.trajectories import Trajectory
+from hpm.systems.trajectory_source import TrajectorySource
+from hpm.systems.valve_law import PrimitiveValveLaw, ValveLaw, feedforward_command
 
 from .rig import RigBlocks, add_rig
 

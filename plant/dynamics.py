@@ -9,7 +9,7 @@ power: the cylinder forces ``F`` satisfy
 over the platform (with payload), each barrel and each piston, where
 ``Jv_b = d v_b / d q_dot`` and ``Jw_b = d w_b / d q_dot`` are exact (every
 velocity is linear in ``q_dot``) and ``Q_cb = [F_cb, 0, 0]`` is the
-counterbalance on the support. Legs follow from :mod:`plant.legs`, which keeps
+counterbalance on the support. Legs follow from :mod:`hpm.plant.legs`, which keeps
 the universal joints' spin, so the result matches the MultibodyPlant.
 """
 

@@ -1,4 +1,4 @@
-"""Scenario files: YAML loaded into :class:`plant.parameters.Scenario` and checked.
+"""Scenario files: YAML loaded into :class:`hpm.plant.parameters.Scenario` and checked.
 
 A scenario is checked before anything is built from it; each problem raises
 :class:`ScenarioError` naming the file, the field, the value given and what is
@@ -17,6 +17,8 @@ import yaml
 
 from pydrake.common.yaml import yaml_load_typed
 
+from hpm import data_path
+
 from .parameters import Scenario
 
 __all__ = [
@@ -30,7 +32,7 @@ __all__ = [
     "ACTUATOR_MODELS",
 ]
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIO_DIR = data_path("scenarios")
 DEFAULT_SCENARIO = SCENARIO_DIR / "paper.yaml"
 ACTUATOR_MODELS = ("steady", "compressible")
 ACTUATOR_REALISATIONS = ("primitives", "leaf")

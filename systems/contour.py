@@ -33,8 +33,8 @@ from typing import Callable
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from plant.kinematics import link_motion
-from plant.parameters import Geometry
+from hpm.plant.kinematics import link_motion
+from hpm.plant.parameters import Geometry
 
 from .tables import QuinticPath, sample_time
 
@@ -164,17 +164,17 @@ class ContourError(LeafSystem):
     the next: the rig computer works it out once per reading. Discrete
     state: the path parameter of the nearest point, which warm-starts the
     next search, and the error. With ``horizon`` [s] the path is tabulated up
-    to it (:class:`systems.tables.QuinticPath`, within 1e-13 m of the exact
+    to it (:class:`hpm.systems.tables.QuinticPath`, within 1e-13 m of the exact
     path) so each search costs a few interpolations. With ``hold`` the window
     is centred on the latest sample instant, matching a held setpoint.
 
     With ``integral_limit`` [m s] the block also holds the CCPM's clamped
-    integral of ``E_r`` (:func:`systems.ccpm.integrate_contour_error`): the
+    integral of ``E_r`` (:func:`hpm.systems.ccpm.integrate_contour_error`): the
     output is then ``contour_state`` (6), ``[E_r [m], int E_r [m s]]``, the
-    integral over the samples before this one, as :class:`systems.ccpm.CCPM`
+    integral over the samples before this one, as :class:`hpm.systems.ccpm.CCPM`
     holds it when it forms the command. It rides on the same event, so the
     CCPM's integral costs no block of its own (the tabulated realisation,
-    :class:`systems.valve_law.PrimitiveValveLaw`).
+    :class:`hpm.systems.valve_law.PrimitiveValveLaw`).
     """
 
     def __init__(self, trajectory, geometry: Geometry, *, window: float, period: float,

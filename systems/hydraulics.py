@@ -40,7 +40,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, LinearSystem, MatrixGain, Multiplexer, Saturation
 
-from plant.parameters import Cylinder, Friction, Geometry, Valve
+from hpm.plant.parameters import Cylinder, Friction, Geometry, Valve
 
 __all__ = [
     "ActuatorConstants",

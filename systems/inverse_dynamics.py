@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from plant.dynamics import RigDynamicsModel, inverse_dynamics
+from hpm.plant.dynamics import RigDynamicsModel, inverse_dynamics
 
 
 __all__ = ["InverseDynamics", "inverse_dynamics"]
@@ -24,7 +24,7 @@ class InverseDynamics(LeafSystem):
     """Cylinder forces along the desired path (eqs. 13-16).
 
     Input ``desired_motion`` (9): ``q`` [m, rad, rad], ``q_dot``, ``q_ddot``.
-    Output ``computed_force`` (3) [N], from :func:`plant.dynamics.inverse_dynamics`
+    Output ``computed_force`` (3) [N], from :func:`hpm.plant.dynamics.inverse_dynamics`
     with the controller's model of the rig (``model``), direct feedthrough so
     it is evaluated when the rig computer samples it.
     """

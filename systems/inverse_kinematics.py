@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from plant.kinematics import inverse_kinematics, length_rates
-from plant.parameters import Geometry
+from hpm.plant.kinematics import inverse_kinematics, length_rates
+from hpm.plant.parameters import Geometry
 
 
 __all__ = ["InverseKinematics"]

@@ -16,7 +16,7 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain, ZeroOrderHold
 
-from plant.parameters import Sensors
+from hpm.plant.parameters import Sensors
 
 __all__ = ["measure", "StrokeSensors", "IdealStrokeSensors", "make_stroke_sensors"]
 

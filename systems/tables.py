@@ -3,7 +3,7 @@
 The trajectory, its inverse kinematics and its computed force are the same
 for every run of a path, so they can be evaluated for the whole run at once,
 vectorised, before the simulation starts (the tabulated realisation of
-:mod:`diagrams.variants`); the desired link path is tabulated for the
+:mod:`hpm.diagrams.variants`); the desired link path is tabulated for the
 contour search (:class:`QuinticPath`).
 """
 
@@ -72,7 +72,7 @@ class QuinticPath:
         """Safeguarded Newton on ``g'(s) = (P(s) - point) . P'(s) = 0`` within
         ``[s_low, s_high]``, all on Python floats: ``(s, converged, P(s))``.
 
-        The arithmetic is that of :meth:`at` and :func:`systems.contour._newton_one`,
+        The arithmetic is that of :meth:`at` and :func:`hpm.systems.contour._newton_one`,
         operation for operation (the same result to the bit), written out in
         one function: this runs once per controller sample, right after a
         plant step has left the caches cold, where each call and tuple costs."""

@@ -107,12 +107,12 @@ class PrimitiveValveLaw(Diagram):
     sample instants ``k * period``, held from each until the next (and after
     the last). Input ``measured_lengths`` (3) [m] and, with
     ``ccpm = (K_v, K_iv)``, ``contour_state`` (6): ``E_r`` [m] and its
-    integral [m s] (:class:`systems.contour.ContourError` with an integral
+    integral [m s] (:class:`hpm.systems.contour.ContourError` with an integral
     limit). The CCPM's ``V = V_a + K_v E_r + K_iv int E_r`` (eq. 29) enters
     eq. 25 through the same gain, its ``V_a`` part in the feedforward.
     Output ``valve_command``: ``feedforward - k1 K_p x_p,a + k1 (K_v E_r +
     K_iv int E_r)``, the commands :class:`ValveLaw` (and
-    :class:`systems.ccpm.CCPM`) give."""
+    :class:`hpm.systems.ccpm.CCPM`) give."""
 
     def __init__(self, k1, kp: float, period: float, feedforward, *,
                  ccpm: tuple[float, float] | None = None, offset: float = 0.0):

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from plant.parameters import Geometry, Rig, Scenario
-from systems.trajectories import PaperTrajectory
+from hpm.plant.parameters import Geometry, Rig, Scenario
+from hpm.systems.trajectories import PaperTrajectory
 
 
 @pytest.fixture(scope="session")

@@ -2,8 +2,8 @@ import dataclasses as dc
 
 import numpy as np
 
-from analysis.calibration import fit_constants, run_calibration
-from plant.parameters import Scenario
+from hpm.analysis.calibration import fit_constants, run_calibration
+from hpm.plant.parameters import Scenario
 
 
 def test_fit_recovers_exact_linear_law():

@@ -3,10 +3,10 @@ import json
 import numpy as np
 import pytest
 
-from analysis.cli import main
-from analysis.outputs import read_log_csv
-from analysis.simulate import LOG_COLUMNS
-from diagrams.variants import CONTROLLERS
+from hpm.analysis.cli import main
+from hpm.analysis.outputs import read_log_csv
+from hpm.analysis.simulate import LOG_COLUMNS
+from hpm.diagrams.variants import CONTROLLERS
 
 
 @pytest.fixture(scope="module")

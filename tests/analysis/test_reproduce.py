@@ -9,8 +9,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from analysis.cli import main
-from diagrams.variants import CONTROLLERS
+from hpm.analysis.cli import main
+from hpm.diagrams.variants import CONTROLLERS
 
 DURATION = "1.5"
 

@@ -4,9 +4,9 @@ import dataclasses as dc
 
 import numpy as np
 
-from analysis.metrics import iae_mm_s
-from analysis.simulate import simulate
-from plant.parameters import Scenario
+from hpm.analysis.metrics import iae_mm_s
+from hpm.analysis.simulate import simulate
+from hpm.plant.parameters import Scenario
 
 LENGTHS = ("l1_m", "l2_m", "l3_m")
 MEASURED = ("l1_meas_m", "l2_meas_m", "l3_meas_m")
@@ -53,9 +53,9 @@ def test_every_event_lands_on_the_plant_step_grid_or_between_steps():
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import EventStatus
 
-    from diagrams.variants import build_controller
-    from plant.multibody import set_platform_state
-    from systems.trajectories import PaperTrajectory
+    from hpm.diagrams.variants import build_controller
+    from hpm.plant.multibody import set_platform_state
+    from hpm.systems.trajectories import PaperTrajectory
 
     for time_step in (1e-3, 5e-4):
         scenario = _with_step(Scenario(name="paper"), time_step)

@@ -2,8 +2,8 @@ import json
 
 import numpy as np
 
-from analysis.cli import main
-from plant.parameters import GRAVITY, Rig
+from hpm.analysis.cli import main
+from hpm.plant.parameters import GRAVITY, Rig
 
 
 def test_workspace_report(tmp_path):

@@ -6,18 +6,18 @@ from pydrake.multibody.tree import MultibodyForces
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from plant.dynamics import RigDynamicsModel, inverse_dynamics, kinetic_energy, potential_energy
-from plant.kinematics import jacobian, length_rates
-from plant.multibody import (
+from hpm.plant.dynamics import RigDynamicsModel, inverse_dynamics, kinetic_energy, potential_energy
+from hpm.plant.kinematics import jacobian, length_rates
+from hpm.plant.multibody import (
     add_rig_plant,
     platform_state,
     set_platform_state,
     static_equilibrium_forces,
     velocity_map,
 )
-from systems.inverse_dynamics import InverseDynamics
-from systems.trajectories import PaperTrajectory
-from systems.trajectory_source import TrajectorySource
+from hpm.systems.inverse_dynamics import InverseDynamics
+from hpm.systems.trajectories import PaperTrajectory
+from hpm.systems.trajectory_source import TrajectorySource
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from plant.kinematics import (
+from hpm.plant.kinematics import (
     KinematicsError,
     angular_velocity,
     forward_kinematics,
@@ -12,7 +12,7 @@ from plant.kinematics import (
     rotation,
     workspace_margins,
 )
-from systems.trajectories import PaperTrajectory
+from hpm.systems.trajectories import PaperTrajectory
 
 
 def test_level_platform_lengths_equal_height(geometry):
@@ -112,7 +112,7 @@ def test_workspace_margins(geometry):
 def test_one_pose_kernel_matches_the_vectorised_kinematics(geometry, workspace_poses):
     # Forward kinematics runs on a float kernel; it must be the same IK and
     # Jacobian as the broadcasting functions, to rounding.
-    from plant.kinematics import _lengths_and_jacobian, _solve3
+    from hpm.plant.kinematics import _lengths_and_jacobian, _solve3
 
     for q in workspace_poses:
         lengths, jac = _lengths_and_jacobian(q, geometry)

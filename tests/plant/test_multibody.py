@@ -4,9 +4,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Sine
 
-from plant.kinematics import inverse_kinematics
-from plant.legs import leg_motion, universal_rotation
-from plant.multibody import (
+from hpm.plant.kinematics import inverse_kinematics
+from hpm.plant.legs import leg_motion, universal_rotation
+from hpm.plant.multibody import (
     add_rig_plant,
     constraint_gaps,
     platform_state,
@@ -14,7 +14,7 @@ from plant.multibody import (
     static_equilibrium_forces,
     stroke_state,
 )
-from plant.parameters import GRAVITY
+from hpm.plant.parameters import GRAVITY
 
 
 def _open_loop(rig, forces, *, wobble=None, time_step=1e-3):

@@ -2,8 +2,8 @@ import dataclasses as dc
 
 import pytest
 
-from plant.parameters import Scenario
-from plant.scenario import ScenarioError, load_scenario, validate_scenario
+from hpm.plant.parameters import Scenario
+from hpm.plant.scenario import ScenarioError, load_scenario, validate_scenario
 
 
 def test_paper_yaml_is_the_defaults():

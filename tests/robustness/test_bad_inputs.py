@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from analysis.cli import main
+from hpm.analysis.cli import main
 
 # (case, scenario document or None, extra arguments, text the message must name)
 SCENARIOS = [
@@ -135,7 +135,7 @@ def test_bad_waypoints(tmp_path, capsys, case, document, needle):
 def test_real_exit_status_and_no_traceback(tmp_path):
     path = tmp_path / "rig.yaml"
     path.write_text("rig:\n  cylinder:\n    bore_m: -0.02\n")
-    done = subprocess.run([sys.executable, "-m", "analysis.cli", "simulate", "--controller", "a",
+    done = subprocess.run([sys.executable, "-m", "hpm.analysis.cli", "simulate", "--controller", "a",
                            "--trajectory", "1", "--scenario", str(path), "--out",
                            str(tmp_path / "out")], capture_output=True, text=True)
     assert done.returncode == 2

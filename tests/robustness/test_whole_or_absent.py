@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.cli import main
-from analysis.simulate import RunGuard, simulate
-from plant.scenario import load_scenario
+from hpm.analysis.cli import main
+from hpm.analysis.simulate import RunGuard, simulate
+from hpm.plant.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 ARGS = ["reproduce", "--scenario", "paper", "--duration", "1", "--jobs", "1", "--no-animation"]
@@ -32,7 +32,7 @@ def test_interrupted_reproduction_resumes_to_the_same_tables(tmp_path):
     cut = tmp_path / "cut"
     cut.mkdir()
     (cut / "report.html").write_text("<html>an earlier reproduction</html>")
-    proc = subprocess.Popen([sys.executable, "-m", "analysis.cli", *ARGS, "--out", str(cut)],
+    proc = subprocess.Popen([sys.executable, "-m", "hpm.analysis.cli", *ARGS, "--out", str(cut)],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     deadline = time.time() + 120
@@ -126,6 +126,6 @@ def test_guard_checks_state_constraints_and_kinematics():
 def _plant_model(scenario):
     from pydrake.systems.framework import DiagramBuilder
 
-    from plant.multibody import add_rig_plant
+    from hpm.plant.multibody import add_rig_plant
 
     return add_rig_plant(DiagramBuilder(), scenario.rig, scenario.simulation.time_step_s)

@@ -5,14 +5,14 @@ import dataclasses as dc
 import numpy as np
 import pytest
 
-from plant.kinematics import inverse_kinematics, length_rates
-from plant.parameters import Sensors
-from systems.ccpm import CCPM
-from systems.inverse_kinematics import InverseKinematics
-from systems.sensors import StrokeSensors, measure
-from systems.trajectories import CallableTrajectory, PaperTrajectory, WaypointTrajectory
-from systems.trajectory_source import TrajectorySource
-from systems.valve_law import ValveLaw
+from hpm.plant.kinematics import inverse_kinematics, length_rates
+from hpm.plant.parameters import Sensors
+from hpm.systems.ccpm import CCPM
+from hpm.systems.inverse_kinematics import InverseKinematics
+from hpm.systems.sensors import StrokeSensors, measure
+from hpm.systems.trajectories import CallableTrajectory, PaperTrajectory, WaypointTrajectory
+from hpm.systems.trajectory_source import TrajectorySource
+from hpm.systems.valve_law import ValveLaw
 
 
 def _advance(system, context, update_count=1):
@@ -136,9 +136,9 @@ def test_quantisation_and_seeded_noise():
 def test_logged_setpoints_are_what_the_blocks_output(controller):
     """The run log's reference columns equal the held source, inverse
     kinematics and inverse dynamics blocks evaluated at the sample times."""
-    from analysis.simulate import simulate
-    from diagrams.variants import build_controller
-    from plant.parameters import Scenario
+    from hpm.analysis.simulate import simulate
+    from hpm.diagrams.variants import build_controller
+    from hpm.plant.parameters import Scenario
 
     scenario = Scenario(name="paper")
     log = simulate(controller, 2, scenario, 0.3)
@@ -173,7 +173,7 @@ def test_ideal_sensors_read_like_the_leaf_system():
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Sine, VectorLogSink
 
-    from systems.sensors import IdealStrokeSensors
+    from hpm.systems.sensors import IdealStrokeSensors
 
     # The third reads the lengths out of a longer state, in another order.
     pick = np.zeros((3, 6))
@@ -220,7 +220,7 @@ def _held_commands(block, inputs, offset, samples, period):
 
 @pytest.mark.parametrize("with_force", [False, True])
 def test_primitive_valve_law_is_the_leaf_system(with_force):
-    from systems.valve_law import PrimitiveValveLaw, feedforward_command
+    from hpm.systems.valve_law import PrimitiveValveLaw, feedforward_command
 
     rng = np.random.default_rng(3)
     table = {name: rng.normal(size=(6, 3)) for name in
@@ -243,8 +243,8 @@ def test_primitive_valve_law_carries_the_ccpm_gains():
     """CCPM -> ValveLaw, fed the contour error and rates, commands what the
     primitive law commands from the same error and the integral CCPM holds."""
     from pydrake.systems.framework import DiagramBuilder
-    from systems.ccpm import integrate_contour_error
-    from systems.valve_law import PrimitiveValveLaw, feedforward_command
+    from hpm.systems.ccpm import integrate_contour_error
+    from hpm.systems.valve_law import PrimitiveValveLaw, feedforward_command
 
     rng = np.random.default_rng(4)
     n, period, offset = 12, 0.01, 0.004
@@ -280,8 +280,8 @@ def test_primitive_valve_law_carries_the_ccpm_gains():
 def test_fast_realisation_runs_like_the_leaf_systems(controller):
     """Tabulated sources and primitive valve law / CCPM give the run the
     LeafSystems give, sample for sample."""
-    from analysis.simulate import simulate
-    from plant.parameters import Scenario
+    from hpm.analysis.simulate import simulate
+    from hpm.plant.parameters import Scenario
 
     scenario = Scenario(name="paper")
     fast = simulate(controller, 2, scenario, 1.0)
@@ -298,9 +298,9 @@ def test_fast_realisation_runs_like_the_leaf_systems(controller):
 def test_setpoint_table_is_the_same_in_chunks():
     """Long runs tabulate their setpoints a chunk at a time (bounded memory);
     row for row the table is the one computed at once."""
-    from diagrams.variants import _setpoint_table
-    from plant.dynamics import RigDynamicsModel
-    from plant.parameters import Scenario
+    from hpm.diagrams.variants import _setpoint_table
+    from hpm.plant.dynamics import RigDynamicsModel
+    from hpm.plant.parameters import Scenario
 
     rig = Scenario(name="paper").rig
     motions = np.hstack(PaperTrajectory(2).evaluate(np.arange(50) * 0.01))

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from plant.kinematics import inverse_kinematics
-from systems.contour import ContourError, link_space_path, nearest_point
-from systems.trajectories import PaperTrajectory
+from hpm.plant.kinematics import inverse_kinematics
+from hpm.systems.contour import ContourError, link_space_path, nearest_point
+from hpm.systems.trajectories import PaperTrajectory
 
 
 def circle(radius):
@@ -105,7 +105,7 @@ def test_contour_error_block_returns_vector_to_nearest_point(geometry):
 
 
 def test_quintic_path_point_queries_match_the_vectorised_ones():
-    from systems.tables import QuinticPath
+    from hpm.systems.tables import QuinticPath
 
     curve = QuinticPath(lambda s: (np.stack([np.sin(s), np.cos(2 * s), s * s], -1),
                                    np.stack([np.cos(s), -2 * np.sin(2 * s), 2 * s], -1),
@@ -138,7 +138,7 @@ def test_contour_block_holds_the_integral_the_ccpm_holds(geometry):
     the clamped integral CCPM holds at that command, fed the same errors."""
     from pydrake.systems.analysis import Simulator
 
-    from systems.ccpm import CCPM
+    from hpm.systems.ccpm import CCPM
 
     traj, period, limit, n = PaperTrajectory(1), 0.01, 6e-5, 12
     block = ContourError(traj, geometry, window=0.5, period=period, horizon=1.0,

@@ -8,10 +8,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from diagrams.rig import add_rig
-from plant.multibody import add_rig_plant, set_platform_state, stroke_state
-from plant.parameters import Cylinder, Friction, Geometry, Scenario, Valve
-from systems.hydraulics import (
+from hpm.diagrams.rig import add_rig
+from hpm.plant.multibody import add_rig_plant, set_platform_state, stroke_state
+from hpm.plant.parameters import Cylinder, Friction, Geometry, Scenario, Valve
+from hpm.systems.hydraulics import (
     HydraulicActuator,
     actuator_constants,
     effective_volume,
@@ -60,7 +60,7 @@ def test_steady_force_is_eq23_inverted():
 @pytest.mark.parametrize("explicit", [0.0, 0.5, 1.0])
 @pytest.mark.parametrize("dead_zone", [0.0, 0.5])
 def test_primitive_actuator_splits_the_damping(explicit, dead_zone):
-    from systems.hydraulics import SteadyValveActuator
+    from hpm.systems.hydraulics import SteadyValveActuator
 
     c = _constants(dead_zone_V=dead_zone)
     actuator = SteadyValveActuator(c, DT, explicit_share=explicit)
@@ -244,8 +244,8 @@ def test_end_stops_hold_the_stroke_limits(sign):
 
 
 def test_primitive_realisation_matches_the_leaf_actuator_in_closed_loop():
-    from analysis.metrics import iae_mm_s
-    from analysis.simulate import simulate
+    from hpm.analysis.metrics import iae_mm_s
+    from hpm.analysis.simulate import simulate
 
     base = Scenario(name="paper")
     explicit = dc.replace(base, simulation=dc.replace(base.simulation, implicit_damping_share=0.0))
