@@ -6,7 +6,7 @@ import multiprocessing
 import os
 import sys
 
-from hpm.diagrams.variants import CONTROLLERS
+from hpm.diagrams.registry import controllers
 from hpm.plant.parameters import Scenario
 
 from .simulate import RunLog, simulate
@@ -17,9 +17,10 @@ TRAJECTORIES = ("1", "2")
 
 
 def grid_cases(scenario: Scenario, duration: float | None = None):
-    """(scenario, controller, trajectory, duration) of the eight runs."""
+    """(scenario, controller, trajectory, duration) of every registered
+    controller on both trajectories (the paper's eight runs and any more)."""
     return [(scenario, controller, trajectory, duration)
-            for trajectory in TRAJECTORIES for controller in CONTROLLERS]
+            for trajectory in TRAJECTORIES for controller in controllers()]
 
 
 def _run_case(case) -> RunLog:

@@ -6,15 +6,19 @@ from pathlib import Path
 
 import numpy as np
 
+from hpm.diagrams.registry import controller_entry
+
 from .io import save_figure
 from .metrics import tracking_errors
 
 __all__ = ["plot_strokes", "plot_task_space", "plot_contour"]
 
-COLOURS = {"velocity": "tab:blue", "velocity_force": "tab:orange", "ccpm": "tab:green",
-           "ccpm_force": "tab:red"}
-LABELS = {"velocity": "(a) velocity", "velocity_force": "(b) velocity + computed force",
-          "ccpm": "(c) CCPM", "ccpm_force": "(d) CCPM + computed force"}
+
+
+def _style(name: str) -> dict:
+    """Colour and legend label of controller ``name``, from the registry."""
+    entry = controller_entry(name)
+    return {"color": entry.colour, "label": entry.label}
 
 
 def _plt():
@@ -48,8 +52,9 @@ def plot_strokes(logs: dict, path, title: str) -> Path:
         axes[i, 1].axhline(0.0, color="0.6", lw=0.6)
         for name, log in logs.items():
             act = log.columns("l1_m", "l2_m", "l3_m")[:, i] * 1e3
-            axes[i, 0].plot(log.t, act, color=COLOURS[name], lw=1.0, label=LABELS[name])
-            axes[i, 1].plot(log.t, tracking_errors(log)[:, i] * 1e3, color=COLOURS[name], lw=1.0)
+            axes[i, 0].plot(log.t, act, lw=1.0, **_style(name))
+            axes[i, 1].plot(log.t, tracking_errors(log)[:, i] * 1e3, lw=1.0,
+                            color=_style(name)["color"])
         axes[i, 0].set_ylabel(f"cylinder {i + 1} stroke [mm]")
         axes[i, 1].set_ylabel(f"cylinder {i + 1} error [mm]")
     return _finish(plt, fig, axes[0, 0], axes[-1], title, path)
@@ -66,7 +71,7 @@ def plot_task_space(logs: dict, path, title: str) -> Path:
     for ax, (ref, act, label, scale) in zip(axes, names):
         ax.plot(first.t, first.column(ref) * scale, "k--", lw=1.2, label="desired")
         for name, log in logs.items():
-            ax.plot(log.t, log.column(act) * scale, color=COLOURS[name], lw=1.0, label=LABELS[name])
+            ax.plot(log.t, log.column(act) * scale, lw=1.0, **_style(name))
         ax.set_ylabel(label)
     return _finish(plt, fig, axes[0], axes[-1:], title, path)
 
@@ -78,8 +83,8 @@ def plot_contour(logs: dict, path, title: str) -> Path:
     for name, log in logs.items():
         er = np.linalg.norm(log.columns("er1_m", "er2_m", "er3_m"), axis=1) * 1e3
         e = np.linalg.norm(tracking_errors(log), axis=1) * 1e3
-        axes[0].plot(log.t, er, color=COLOURS[name], lw=1.0, label=LABELS[name])
-        axes[1].plot(log.t, e, color=COLOURS[name], lw=1.0)
+        axes[0].plot(log.t, er, lw=1.0, **_style(name))
+        axes[1].plot(log.t, e, lw=1.0, color=_style(name)["color"])
     axes[0].set_ylabel("|contour error E_r| [mm]")
     axes[1].set_ylabel("|tracking error E| [mm]")
     return _finish(plt, fig, axes[0], axes[-1:], title, path)

@@ -7,7 +7,12 @@ import numpy as np
 from .simulate import RunLog
 
 __all__ = ["tracking_errors", "iae_mm_s", "max_abs_error_mm", "contour_iae_mm_s",
-           "max_contour_error_mm", "run_metrics"]
+           "max_contour_error_mm", "saturated_share", "end_stop_contact", "run_metrics"]
+
+# A length within this of a stroke limit [m] counts as touching the end stop:
+# SAP's limit constraint is stiff but compliant, a contact settles within
+# micrometres of the limit, and no tracked path comes this close.
+END_STOP_TOLERANCE_M = 1e-4
 
 REF = ("l1_ref_m", "l2_ref_m", "l3_ref_m")
 ACT = ("l1_m", "l2_m", "l3_m")
@@ -41,6 +46,22 @@ def max_contour_error_mm(log: RunLog) -> float:
     return float(np.linalg.norm(log.columns(*CONTOUR), axis=1).max() * 1e3)
 
 
+def saturated_share(log: RunLog) -> np.ndarray:
+    """Per cylinder, the share of logged samples whose controller command
+    lay beyond the valve's range, so the valve got the clipped one."""
+    command = log.columns("u1_cmd_V", "u2_cmd_V", "u3_cmd_V")
+    return np.mean(np.abs(command) > log.command_limit_V, axis=0)
+
+
+def end_stop_contact(log: RunLog) -> np.ndarray:
+    """Per cylinder, whether its length reached an end stop (within
+    ``END_STOP_TOLERANCE_M``) at any logged sample."""
+    lengths = log.columns(*ACT)
+    low, high = log.stroke_limits_m
+    return np.any((lengths <= low + END_STOP_TOLERANCE_M)
+                  | (lengths >= high - END_STOP_TOLERANCE_M), axis=0)
+
+
 def run_metrics(log: RunLog) -> dict:
     u = log.columns("u1_V", "u2_V", "u3_V")
     return {
@@ -53,4 +74,6 @@ def run_metrics(log: RunLog) -> dict:
         "contour_iae_mm_s": contour_iae_mm_s(log),
         "max_contour_error_mm": max_contour_error_mm(log),
         "max_abs_command_V": np.abs(u).max(axis=0).tolist(),
+        "saturated_share": saturated_share(log).tolist(),
+        "end_stop_contact": end_stop_contact(log).tolist(),
     }

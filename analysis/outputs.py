@@ -1,4 +1,5 @@
-"""Files of one run: ``log.csv``, ``metrics.json``, ``tracking.png``."""
+"""Files of one run: ``log.csv``, ``metrics.json``, ``tracking.png`` and
+``diagram.svg``, the drawing of the Diagram that ran."""
 
 from __future__ import annotations
 
@@ -56,13 +57,17 @@ def plot_tracking(log: RunLog, path, title: str | None = None) -> Path:
 
 
 def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
-    """Write the run's three files into ``out_dir``; returns the metrics
-    (with ``extra`` entries added)."""
+    """Write the run's files into ``out_dir``; returns the metrics (with
+    ``extra`` entries added)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     metrics = {**run_metrics(log), **(extra or {})}
     write_log_csv(log, out / "log.csv")
     plot_tracking(log, out / "tracking.png")
+    if log.diagram_dot:
+        from .render import render_graphviz
+
+        render_graphviz(log.diagram_dot, out / "diagram.svg")
     # metrics.json last: its presence marks the run complete.
     atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2))
     return metrics

@@ -10,7 +10,7 @@ from hpm.systems.trajectories import PaperTrajectory
 
 from .io import atomic_path
 
-__all__ = ["diagram_graphviz", "render_diagram", "FORMATS"]
+__all__ = ["diagram_graphviz", "render_diagram", "render_graphviz", "FORMATS"]
 
 FORMATS = ("svg", "png", "pdf")
 
@@ -22,6 +22,13 @@ def diagram_graphviz(controller: str, scenario: Scenario) -> str:
 
 
 def render_diagram(controller: str, scenario: Scenario, path) -> Path:
+    """Draw the diagram the builder of ``controller`` makes, to ``path``."""
+    return render_graphviz(diagram_graphviz(controller, scenario), path)
+
+
+def render_graphviz(source: str, path) -> Path:
+    """Draw Graphviz ``source`` (a Diagram's ``GetGraphvizString``) to ``path``
+    (.svg, .png or .pdf), left to right."""
     import pygraphviz
 
     path = Path(path)
@@ -29,7 +36,7 @@ def render_diagram(controller: str, scenario: Scenario, path) -> Path:
     if fmt not in FORMATS:
         raise ValueError(f"--out = {str(path)!r}: the file must end in one of "
                          f"{['.' + f for f in FORMATS]}")
-    graph = pygraphviz.AGraph(string=diagram_graphviz(controller, scenario))
+    graph = pygraphviz.AGraph(string=source)
     graph.graph_attr.update(rankdir="LR", dpi="110")
     with atomic_path(path) as tmp:
         graph.draw(str(tmp), format=fmt, prog="dot")

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
-from hpm.diagrams.variants import CONTROLLERS
+from hpm.diagrams.registry import controller_entry, controllers
 from hpm.plant.parameters import Scenario
 from hpm.plant.scenario import DEFAULT_SCENARIO, SCENARIO_DIR, ScenarioError, load_scenario
 
@@ -42,8 +42,10 @@ __all__ = ["DEFAULT_SCENARIOS", "scenario_digest", "reproduce", "assumptions", "
 
 DEFAULT_SCENARIOS = (DEFAULT_SCENARIO, SCENARIO_DIR / "realistic.yaml")
 SUMMARY_FILES = ("tables.json", "report.md", "report.html", "animation.html")
-LABEL = {"velocity": "(a) velocity", "velocity_force": "(b) velocity + force",
-         "ccpm": "(c) CCPM", "ccpm_force": "(d) CCPM + force"}
+
+
+def _label(controller: str) -> str:
+    return controller_entry(controller).label
 
 
 class ReproductionError(RuntimeError):
@@ -150,7 +152,7 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
         run_duration = scenario.simulation.duration_s if duration is None else float(duration)
         _claim_folder(out, scenario, digest)
         for trajectory in TRAJECTORIES:
-            for controller in CONTROLLERS:
+            for controller in controllers():
                 folder = _run_folder(out, scenario, controller, trajectory)
                 if resume and _finished(folder, digest, run_duration):
                     continue
@@ -166,7 +168,7 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
         tables["iae_mm_s"][name] = {t: {} for t in TRAJECTORIES}
         tables["contour_iae_mm_s"][name] = {t: {} for t in TRAJECTORIES}
         for trajectory in TRAJECTORIES:
-            for controller in CONTROLLERS:
+            for controller in controllers():
                 folder = _run_folder(out, scenario, controller, trajectory)
                 metrics = json.loads((folder / "metrics.json").read_text())
                 tables["iae_mm_s"][name][trajectory][controller] = metrics["iae_mm_s"]
@@ -186,7 +188,6 @@ def _fmt(values, digits=2):
 
 def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> None:
     from .figures import plot_contour, plot_strokes, plot_task_space
-    from .render import render_diagram
 
     figures, diagrams = out / "figures", out / "diagrams"
     figures.mkdir(exist_ok=True)
@@ -206,7 +207,7 @@ def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> Non
             for controller in ("velocity", "velocity_force"):
                 ours = iae[traj][controller]
                 paper = PAPER_TABLE3[traj][controller]
-                rows.append([traj, LABEL[controller], *_fmt(ours), *_fmt(paper, 1),
+                rows.append([traj, _label(controller), *_fmt(ours), *_fmt(paper, 1),
                              *_fmt(np.divide(ours, paper))])
         doc.table(["trajectory", "controller", "cyl 1", "cyl 2", "cyl 3", "paper 1", "paper 2",
                    "paper 3", "ratio 1", "ratio 2", "ratio 3"], rows)
@@ -214,28 +215,28 @@ def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> Non
         rows = []
         for traj in TRAJECTORIES:
             for controller in ("ccpm", "ccpm_force"):
-                rows.append([traj, LABEL[controller], *_fmt(iae[traj][controller]),
+                rows.append([traj, _label(controller), *_fmt(iae[traj][controller]),
                              f"{tables['contour_iae_mm_s'][name][traj][controller]:.2f}"])
             ratio = np.divide(iae[traj]["ccpm_force"], iae[traj]["ccpm"])
             rows.append([traj, "(d) / (c)", *_fmt(ratio), ""])
         doc.table(["trajectory", "controller", "cyl 1", "cyl 2", "cyl 3", "contour IAE"], rows)
         doc.paragraph(PAPER_TABLE4_TEXT)
         doc.heading("Contour error", 3)
-        doc.table(["trajectory"] + [LABEL[c] for c in CONTROLLERS],
-                  [[traj] + _fmt([tables["contour_iae_mm_s"][name][traj][c] for c in CONTROLLERS])
+        doc.table(["trajectory"] + [_label(c) for c in controllers()],
+                  [[traj] + _fmt([tables["contour_iae_mm_s"][name][traj][c] for c in controllers()])
                    for traj in TRAJECTORIES])
         doc.heading("The paper's claims, judged on this run", 3)
         for key, v in tables["verdicts"][name].items():
             doc.verdict(key, v["claim"], v["verdict"], _claim_detail(key, v))
         for traj in TRAJECTORIES:
-            runs = {c: logs[name, traj, c] for c in CONTROLLERS}
+            runs = {c: logs[name, traj, c] for c in controllers()}
             for tag, pair in (("fig12", ("velocity", "velocity_force")),
                               ("fig13", ("ccpm", "ccpm_force"))):
                 path = plot_strokes({c: runs[c] for c in pair},
                                     figures / f"{name}_{tag}_trajectory{traj}.png",
-                                    f"{name}, trajectory {traj}: {LABEL[pair[0]]} and {LABEL[pair[1]]}")
+                                    f"{name}, trajectory {traj}: {_label(pair[0])} and {_label(pair[1])}")
                 doc.image(path, f"Strokes and errors, trajectory {traj}, "
-                                f"{LABEL[pair[0]]} and {LABEL[pair[1]]} (like Fig. "
+                                f"{_label(pair[0])} and {_label(pair[1])} (like Fig. "
                                 f"{tag[-2:]})")
             doc.image(plot_task_space(runs, figures / f"{name}_task_trajectory{traj}.png",
                                       f"{name}, trajectory {traj}: task space"),
@@ -243,10 +244,13 @@ def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> Non
             doc.image(plot_contour(runs, figures / f"{name}_contour_trajectory{traj}.png",
                                    f"{name}, trajectory {traj}: contour and tracking error"),
                       f"Contour and tracking error, trajectory {traj}")
-    doc.heading("The four control systems (Fig. 9) as Drake Diagrams")
-    for controller in CONTROLLERS:
-        path = render_diagram(controller, scenarios[0], diagrams / f"{controller}.svg")
-        doc.image(path, f"{LABEL[controller]}: diagram '{controller}'")
+    doc.heading("The control systems (Fig. 9) as the Drake Diagrams that ran")
+    for controller in controllers():
+        # The drawing kept by the run itself, not a diagram built again.
+        path = diagrams / f"{controller}.svg"
+        shutil.copyfile(_run_folder(out, scenarios[0], controller, TRAJECTORIES[0])
+                        / "diagram.svg", path)
+        doc.image(path, f"{_label(controller)}: diagram '{controller}'")
     if animation:
         from .animate import animate
 
@@ -268,7 +272,7 @@ def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> Non
 
 def _claim_detail(key: str, v: dict) -> str:
     if key == "i":
-        parts = [f"{LABEL[c]}: {e['trajectory_1_mm_s']:.1f} vs {e['trajectory_2_mm_s']:.1f}"
+        parts = [f"{_label(c)}: {e['trajectory_1_mm_s']:.1f} vs {e['trajectory_2_mm_s']:.1f}"
                  for c, e in v["evidence"].items()]
         return "Total IAE, trajectory 1 vs 2: " + "; ".join(parts) + "."
     if key == "ii":

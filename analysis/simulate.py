@@ -18,6 +18,7 @@ from hpm.plant.kinematics import (
 from hpm.plant.multibody import constraint_gaps, platform_state, set_platform_state
 from hpm.plant.parameters import Scenario
 from hpm.systems.contour import contour_errors
+from hpm.systems.hydraulics import saturate
 from hpm.systems.trajectories import PaperTrajectory, Trajectory, TrajectoryError
 
 __all__ = ["LOG_COLUMNS", "RunLog", "simulate", "resolve_trajectory", "check_trajectory",
@@ -27,6 +28,7 @@ LOG_COLUMNS = (
     "t_s", "z_ref_m", "alpha_ref_rad", "beta_ref_rad", "z_m", "alpha_rad", "beta_rad",
     "l1_ref_m", "l2_ref_m", "l3_ref_m", "l1_m", "l2_m", "l3_m",
     "l1_meas_m", "l2_meas_m", "l3_meas_m", "u1_V", "u2_V", "u3_V",
+    "u1_cmd_V", "u2_cmd_V", "u3_cmd_V",
     "f1_ref_N", "f2_ref_N", "f3_ref_N", "f1_N", "f2_N", "f3_N", "er1_m", "er2_m", "er3_m",
 )
 
@@ -44,6 +46,11 @@ class RunLog:
     timings: dict = dc.field(default_factory=dict)
     # True when a runtime guard stopped the run before its duration.
     partial: bool = False
+    # The valve's command range [V] and the end stops [m], for the metrics.
+    command_limit_V: float = 10.0
+    stroke_limits_m: tuple = (0.5, 0.9)
+    # Graphviz source of the Diagram that ran (empty for a log read back).
+    diagram_dot: str = ""
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, LOG_COLUMNS.index(name)]
@@ -77,17 +84,20 @@ def check_trajectory(trajectory: Trajectory, scenario: Scenario, duration: float
         k = int(np.argmax(~np.all(np.isfinite(q), axis=-1)))
         raise TrajectoryError(f"trajectory '{trajectory.name}': non-finite pose at t = {t[k]:.3f} s")
     m = workspace_margins(q, geometry)
-    for key, bound in (("stroke_low", geometry.min_length_m), ("stroke_high", geometry.max_length_m)):
-        bad = m[key] < 0.0
-        if np.any(bad):
-            k, i = np.argwhere(bad)[0]
+    # The first violation in time, whichever limit it is.
+    outside = (m["stroke_low"] < 0.0) | (m["stroke_high"] < 0.0)
+    det = np.abs(m["det_jacobian"])
+    singular = det < geometry.min_abs_det_jacobian
+    bad_time = np.any(outside, axis=-1) | singular
+    if np.any(bad_time):
+        k = int(np.argmax(bad_time))
+        if np.any(outside[k]):
+            i = int(np.argmax(outside[k]))
+            bound = geometry.min_length_m if m["stroke_low"][k, i] < 0.0 else geometry.max_length_m
             raise TrajectoryError(
                 f"trajectory '{trajectory.name}': cylinder {i + 1} length {m['lengths'][k, i]:.4f} m "
                 f"at t = {t[k]:.3f} s is outside the stroke [{geometry.min_length_m}, "
                 f"{geometry.max_length_m}] m (limit {bound} m)")
-    det = np.abs(m["det_jacobian"])
-    if np.any(det < geometry.min_abs_det_jacobian):
-        k = int(np.argmax(det < geometry.min_abs_det_jacobian))
         raise TrajectoryError(
             f"trajectory '{trajectory.name}': |det J| = {det[k]:.4f} at t = {t[k]:.3f} s is below "
             f"the singularity margin rig.geometry.min_abs_det_jacobian = "
@@ -103,14 +113,14 @@ def check_trajectory(trajectory: Trajectory, scenario: Scenario, duration: float
 
 
 def simulate(controller: str, trajectory, scenario: Scenario, duration: float | None = None, *,
-             time_step: float | None = None, meshcat=None, leaf_blocks: bool = False) -> RunLog:
-    """Run ``controller`` (``velocity``, ``velocity_force``, ``ccpm``,
-    ``ccpm_force`` or ``a``-``d``) on ``trajectory`` (1, 2 or a
-    :class:`Trajectory`) for ``duration`` [s] (default the scenario's). The
-    platform starts at rest at the trajectory's first pose; the actuators
-    start balanced for the first command. ``leaf_blocks`` runs the
-    controller's LeafSystems at every sample instead of the tabulated and
-    primitive realisations (same log, slower; see :mod:`hpm.diagrams.variants`)."""
+             time_step: float | None = None, meshcat=None) -> RunLog:
+    """Run ``controller`` (a registered name or alias: ``velocity``,
+    ``velocity_force``, ``ccpm``, ``ccpm_force`` or ``a``-``d``) on
+    ``trajectory`` (1, 2 or a :class:`Trajectory`) for ``duration`` [s]
+    (default the scenario's). The platform starts at rest at the
+    trajectory's first pose; the actuators start balanced for the first
+    command. The log keeps the Graphviz source of the diagram that ran
+    (``RunLog.diagram_dot``)."""
     name = controller_name(controller)
     traj = resolve_trajectory(trajectory)
     duration = scenario.simulation.duration_s if duration is None else float(duration)
@@ -118,9 +128,10 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
         raise ValueError(f"duration = {duration!r}: must be a finite number of seconds > 0")
     start = time.perf_counter()
     check_trajectory(traj, scenario, duration)
-    loop = build_controller(name, traj, scenario, time_step=time_step,
-                            duration=None if leaf_blocks else duration, meshcat=meshcat)
+    loop = build_controller(name, traj, scenario, time_step=time_step, duration=duration,
+                            meshcat=meshcat)
     diagram = loop.diagram
+    dot = diagram.GetGraphvizString(max_depth=1)
     context = diagram.CreateDefaultContext()
     model = loop.rig.model
     plant_context = model.plant.GetMyContextFromRoot(context)
@@ -129,9 +140,9 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     lengths0 = inverse_kinematics(q0, scenario.rig.geometry)
     loop.rig.sensors.set_initial_reading(loop.rig.sensors.GetMyMutableContextFromRoot(context),
                                          lengths0)
-    if loop.contour_error is not None:
-        loop.contour_error.set_initial_state(
-            loop.contour_error.GetMyMutableContextFromRoot(context))
+    if "contour_error" in loop.blocks:
+        contour = loop.blocks["contour_error"]
+        contour.set_initial_state(contour.GetMyMutableContextFromRoot(context))
     command = loop.valve_law.set_initial_command(loop.valve_law.GetMyMutableContextFromRoot(context))
     loop.rig.actuator.set_steady_state(loop.rig.actuator.GetMyMutableContextFromRoot(context),
                                        command, np.concatenate([lengths0, np.zeros(3)]))
@@ -164,10 +175,15 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     data = _collect(loop, context, traj, scenario, reached)
     done = time.perf_counter()
     timings = {"build_s": built - start, "advance_s": advanced - built, "total_s": done - start}
+    geometry = scenario.rig.geometry
+    limits = {"command_limit_V": scenario.rig.valve.command_limit_V,
+              "stroke_limits_m": (geometry.min_length_m, geometry.max_length_m),
+              "diagram_dot": dot}
     if failure is not None:
-        partial = RunLog(name, traj.name, scenario.name, reached, data, timings, partial=True)
+        partial = RunLog(name, traj.name, scenario.name, reached, data, timings, partial=True,
+                         **limits)
         raise SimulationError(reached, failure, partial)
-    return RunLog(name, traj.name, scenario.name, duration, data, timings)
+    return RunLog(name, traj.name, scenario.name, duration, data, timings, **limits)
 
 
 def _collect(loop, context, traj, scenario, reached: float) -> np.ndarray:
@@ -180,7 +196,8 @@ def _collect(loop, context, traj, scenario, reached: float) -> np.ndarray:
     _, keep = np.unique(np.round(times / period).astype(int), return_index=True)
     keep = keep[:n_rows]
     t, values = times[keep], values[keep]
-    state, l_meas, u, f = np.split(values, np.cumsum(loop.log_sizes)[:-1], axis=1)
+    state, l_meas, u_cmd, f = np.split(values, np.cumsum(loop.log_sizes)[:-1], axis=1)
+    u = saturate(u_cmd, scenario.rig.valve.command_limit_V)
     model = loop.rig.model
     platform, piston = state @ model.platform_selector().T, state @ model.stroke_selector().T
     lengths = piston[:, :3]
@@ -188,7 +205,7 @@ def _collect(loop, context, traj, scenario, reached: float) -> np.ndarray:
     motion, l_ref, f_ref = loop.setpoints_at(np.round(t / period).astype(int))
     er = contour_errors(traj, scenario.rig.geometry, t, lengths,
                         scenario.controller.ccpm.contour_window_s)
-    return np.column_stack([t, motion[:, :3], platform[:, :3], l_ref, lengths, l_meas, u,
+    return np.column_stack([t, motion[:, :3], platform[:, :3], l_ref, lengths, l_meas, u, u_cmd,
                             f_ref, f, er])
 
 

@@ -72,8 +72,8 @@ def bare_plant_seconds(scenario, duration: float, repeats: int = 3, *,
     if drift:
         if damping is None:
             raise ValueError("the drifting floor needs the damping the plant applies "
-                             "(simulation.actuator_realisation: primitives, "
-                             "implicit_damping_share > 0)")
+                             "(the steady actuator without Coulomb friction, "
+                             "simulation.implicit_damping_share > 0)")
         rate = DRIFT_SHARE * (geometry.max_length_m
                               - np.max(inverse_kinematics(q0, geometry))) / duration
     best = np.inf
@@ -200,12 +200,9 @@ def main(argv=None) -> int:
     import dataclasses as dc
 
     fidelity = {}
-    for label, model, realisation in (("steady", "steady", "primitives"),
-                                      ("steady_leaf", "steady", "leaf"),
-                                      ("compressible", "compressible", "leaf")):
+    for label, model in (("steady", "steady"), ("compressible", "compressible")):
         variant = dc.replace(scenario, rig=dc.replace(scenario.rig, cylinder=dc.replace(
-            scenario.rig.cylinder, model=model)), simulation=dc.replace(
-            scenario.simulation, actuator_realisation=realisation))
+            scenario.rig.cylinder, model=model)))
         fidelity[label] = min(simulate("velocity_force", 1, variant, duration).timings["total_s"]
                               for _ in range(args.repeats))
     fidelity["compressible_over_steady"] = fidelity["compressible"] / fidelity["steady"]
@@ -259,7 +256,6 @@ def main(argv=None) -> int:
               f"{v['ratio_of_best_to_moving']:9.2f}  {v['ratio_to_moving']:5.2f} ({each})  "
               f"{v['ratio_to_drifting']:10.2f}  {v['ratio_to_rest']:9.2f}  {v['total_s']:9.3f}")
     print(f"velocity_force/1 with the steady actuator {fidelity['steady']:.3f} s (as a LeafSystem "
-          f"{fidelity['steady_leaf']:.3f} s), compressible {fidelity['compressible']:.3f} s: "
           f"{fidelity['compressible_over_steady']:.2f}x")
     print("IAE change with the plant step halved (max over cylinders):")
     for key, v in convergence.items():

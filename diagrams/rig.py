@@ -52,13 +52,13 @@ class RigBlocks:
 def implicit_damping(scenario: Scenario):
     """``(share, stroke_damping)``: the share of the steady valve's damping the
     plant applies implicitly, and that damping [N s/m] per stroke joint for
-    :func:`add_rig_plant` (None when the share is 0). Only the primitive
-    realisation of the steady actuator splits its damping; otherwise (0, None)."""
+    :func:`add_rig_plant` (None when the share is 0). Only the steady law
+    without Coulomb friction, which is linear in the piston speed, leaves its
+    damping to the plant; otherwise (0, None)."""
     rig = scenario.rig
     constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
-    primitives = (scenario.simulation.actuator_realisation == "primitives"
-                  and supports_primitives(constants))
-    share = scenario.simulation.implicit_damping_share if primitives else 0.0
+    share = (scenario.simulation.implicit_damping_share if supports_primitives(constants)
+             else 0.0)
     return share, (share * damping_coefficient(constants) if share > 0.0 else None)
 
 
@@ -68,10 +68,11 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
     ``stroke_sensors``) to ``builder``. The actuator's ``valve_command`` input
     is left for the controller.
 
-    The steady actuator without Coulomb friction is built from Drake's
-    primitive systems (:class:`SteadyValveActuator`) unless the scenario asks
-    for the LeafSystem (``simulation.actuator_realisation: leaf``). Built from
-    primitives, its damping is applied by the plant:
+    The steady actuator without Coulomb friction is linear in the piston
+    speed and is built from Drake's primitive systems
+    (:class:`SteadyValveActuator`); the other models are the
+    :class:`HydraulicActuator` LeafSystem. Built from primitives, its damping
+    is applied by the plant:
     ``simulation.implicit_damping_share`` of it at the end-of-step speed, the
     rest at the start-of-step speed (the trapezoidal rule at 0.5); see
     :func:`implicit_damping`.
@@ -88,7 +89,7 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
     model = add_rig_plant(builder, rig, dt, stroke_damping=stroke_damping,
                           start_of_step_damping=start_of_step)
     plant = model.plant
-    if scenario.simulation.actuator_realisation == "primitives" and supports_primitives(constants):
+    if supports_primitives(constants):
         actuator = builder.AddSystem(SteadyValveActuator(
             constants, dt, explicit_share=1.0 if stroke_damping is None else 0.0))
     else:

@@ -245,16 +245,12 @@ class Simulation:
     time_step_s: float = 0.001
     # ASSUMPTION: the paper does not give the trajectories' duration.
     duration_s: float = 10.0
-    # How the steady actuator is realised: "primitives" (Drake's primitive
-    # systems, no Python at the plant step; used when the model is steady
-    # without Coulomb friction) or "leaf" (the HydraulicActuator LeafSystem).
-    actuator_realisation: str = "primitives"
     # Share of the steady valve's velocity damping (k1 / k2 + viscous) that
     # SAP applies implicitly, at the end-of-step velocity, as a PD-controlled
     # joint actuator with kp = 0; the rest acts at the start-of-step velocity
     # (through the same actuator's desired speed).
     # 0.5 is the trapezoidal rule: the damping's first-order step error
-    # cancels. Only the "primitives" realisation uses it.
+    # cancels. Only the steady law without Coulomb friction uses it.
     implicit_damping_share: float = 0.5
     # A run stops when a ball constraint opens wider than this [m]; the paper's
     # runs keep the chains closed to about 1e-8 m.

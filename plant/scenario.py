@@ -35,7 +35,6 @@ __all__ = [
 SCENARIO_DIR = data_path("scenarios")
 DEFAULT_SCENARIO = SCENARIO_DIR / "paper.yaml"
 ACTUATOR_MODELS = ("steady", "compressible")
-ACTUATOR_REALISATIONS = ("primitives", "leaf")
 
 
 class ScenarioError(ValueError):
@@ -246,9 +245,6 @@ def _checks(s: Scenario):
            pos(sim.max_constraint_gap_m), positive)
     yield ("simulation.guard_interval_s", sim.guard_interval_s, pos(sim.guard_interval_s),
            positive)
-    yield ("simulation.actuator_realisation", sim.actuator_realisation,
-           sim.actuator_realisation in ACTUATOR_REALISATIONS,
-           f"must be one of {list(ACTUATOR_REALISATIONS)}")
     share = sim.implicit_damping_share
     yield ("simulation.implicit_damping_share", share, fin(share) and 0.0 <= share <= 1.0,
            "must be in [0, 1]")

@@ -68,7 +68,6 @@ controller:
 simulation:
   time_step_s: 0.001
   duration_s: 10.0
-  actuator_realisation: primitives
   implicit_damping_share: 0.5
   max_constraint_gap_m: 0.0001
   guard_interval_s: 0.5

@@ -13,7 +13,8 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import MatrixGain, Multiplexer, Saturation, ZeroOrderHold
 
 __all__ = ["ccpm_velocity", "integrate_contour_error", "CCPM"]
 
@@ -30,39 +31,58 @@ def integrate_contour_error(integral, contour_error, dt: float, limit: float) ->
     return np.clip(np.asarray(integral) + dt * np.asarray(contour_error), -limit, limit)
 
 
-class CCPM(LeafSystem):
+class CCPM(Diagram):
     """Inputs ``desired_length_rates`` (3) [m/s] (``V_a``) and ``contour_error``
-    (3) [m] (``E_r``); output ``velocity_command`` (3) [m/s], direct
-    feedthrough. Discrete state: the clamped integral of ``E_r`` (3) [m s],
-    updated every ``period`` [s]."""
+    (3) [m] (``E_r``); output ``velocity_command`` (3) [m/s] (eq. 29), direct
+    feedthrough. The clamped integral of ``E_r`` (3) [m s] is held between
+    samples and stepped every ``period`` [s] at ``offset`` (with the valve
+    law, which reads the integral over the samples before this one).
+
+    Built from Drake's primitives so no Python runs per sample:
+    ``ccpm_inputs`` ``[V_a, E_r, I]`` -> ``ccpm_gain`` (eq. 29) and
+    -> ``integral_step`` (``I + T E_r``) -> ``integral_clamp``
+    (:func:`integrate_contour_error`) -> ``integral`` (a zero-order hold)
+    -> back to ``ccpm_inputs``.
+    """
 
     def __init__(self, kv: float, kiv: float, integral_limit: float, period: float, *,
                  offset: float = 0.0):
         super().__init__()
-        self._kv, self._kiv, self._limit, self._period = kv, kiv, integral_limit, period
-        self._rates = self.DeclareVectorInputPort("desired_length_rates", 3)
-        self._error = self.DeclareVectorInputPort("contour_error", 3)
-        self._integral = self.DeclareDiscreteState(3)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
-        self._velocity = self.DeclareVectorOutputPort(
-            "velocity_command", BasicVector(3), self._calc,
-            prerequisites_of_calc={self._rates.ticket(), self._error.ticket(), self.xd_ticket()})
+        eye, zero = np.eye(3), np.zeros((3, 3))
+        builder = DiagramBuilder()
+        inputs = builder.AddNamedSystem("ccpm_inputs", Multiplexer([3, 3, 3]))
+        gain = builder.AddNamedSystem("ccpm_gain", MatrixGain(np.hstack([eye, kv * eye,
+                                                                         kiv * eye])))
+        step = builder.AddNamedSystem("integral_step", MatrixGain(np.hstack([zero, period * eye,
+                                                                             eye])))
+        limit = np.full(3, float(integral_limit))
+        clamp = builder.AddNamedSystem("integral_clamp", Saturation(-limit, limit))
+        self._integral = builder.AddNamedSystem("integral", ZeroOrderHold(period, 3, offset))
+        builder.ExportInput(inputs.get_input_port(0), "desired_length_rates")
+        builder.ExportInput(inputs.get_input_port(1), "contour_error")
+        builder.Connect(self._integral.get_output_port(), inputs.get_input_port(2))
+        builder.Connect(inputs.get_output_port(), gain.get_input_port())
+        builder.Connect(inputs.get_output_port(), step.get_input_port())
+        builder.Connect(step.get_output_port(), clamp.get_input_port())
+        builder.Connect(clamp.get_output_port(), self._integral.get_input_port())
+        builder.ExportOutput(gain.get_output_port(), "velocity_command")
+        builder.BuildInto(self)
 
     def get_input_port_desired_length_rates(self):
-        return self._rates
+        return self.GetInputPort("desired_length_rates")
 
     def get_input_port_contour_error(self):
-        return self._error
+        return self.GetInputPort("contour_error")
 
     def get_output_port_velocity_command(self):
-        return self._velocity
+        return self.GetOutputPort("velocity_command")
 
-    def _calc(self, context, output):
-        integral = context.get_discrete_state(self._integral).get_value()
-        output.SetFromVector(ccpm_velocity(self._rates.Eval(context), self._error.Eval(context),
-                                           integral, self._kv, self._kiv))
+    def integral(self, context) -> np.ndarray:
+        """The held integral [m s] (``context`` is this diagram's)."""
+        return np.array(self.GetSubsystemContext(self._integral, context)
+                        .get_discrete_state_vector().CopyToVector())
 
-    def _update(self, context, discrete_state):
-        integral = context.get_discrete_state(self._integral).get_value()
-        discrete_state.get_mutable_vector(self._integral).SetFromVector(
-            integrate_contour_error(integral, self._error.Eval(context), self._period, self._limit))
+    def set_integral(self, context, integral) -> None:
+        """Set the held integral [m s] (``context`` is this diagram's)."""
+        self.GetMutableSubsystemContext(self._integral, context).SetDiscreteState(
+            np.asarray(integral, float))

@@ -23,11 +23,12 @@ is returned.
     input_ports:
     - measured_lengths
     output_ports:
-    - contour_error (contour_state, with the integral, given an integral limit)
+    - contour_error
 """
 
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -101,25 +102,69 @@ def _newton(curve, points, s, s_low, s_high, tol, iterations=30):
     return s, converged
 
 
+def _window_grid(curve, s_low: float, s_high: float, scan: int):
+    """A grid over ``[s_low, s_high]``, its ends included, fine enough to
+    separate the distance's local minima, and the curve's points there: a
+    tabulated path's own nodes between the ends, else ``scan`` points."""
+    nodes = getattr(curve, "nodes", None)
+    if nodes is not None and 0.0 <= s_low and s_high <= curve.horizon:
+        first = math.floor(s_low / curve.step) + 1
+        last = math.ceil(s_high / curve.step) - 1
+        at = _point_query(curve)
+        grid = np.concatenate([[s_low], np.arange(first, last + 1) * curve.step, [s_high]])
+        values = np.vstack([at(s_low)[0], nodes[first:last + 1], at(s_high)[0]])
+        return grid, values
+    grid = np.linspace(s_low, s_high, scan)
+    return grid, curve(grid)[0]
+
+
+def _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan):
+    """``(s, |P(s) - point|^2)`` of the nearest point within the window: the
+    Newton solution ``s`` compared with the minimum of every basin a grid of
+    the window shows (each polished by Newton within its neighbouring grid
+    cells, the window's ends included). A converged Newton solution is only
+    a local minimum; on a path that curves back, or when the point lags far
+    behind, a nearer one can lie elsewhere in the window."""
+    a = np.asarray(point, float)
+    at = _point_query(curve)
+
+    def distance(x):
+        p = np.asarray(at(x)[0])
+        return float((p - a) @ (p - a))
+
+    grid, values = _window_grid(curve, s_low, s_high, scan)
+    d = np.einsum("ij,ij->i", values - a, values - a)
+    candidates = []
+    if converged and s_low < s < s_high:
+        candidates.append((distance(s), s))
+    padded = np.concatenate([[np.inf], d, [np.inf]])
+    minima = np.flatnonzero((d <= padded[:-2]) & (d <= padded[2:]))
+    last = len(grid) - 1
+    for k in minima:
+        low, high = grid[max(k - 1, 0)], grid[min(k + 1, last)]
+        if converged and low < s < high:
+            continue  # Newton's own basin
+        polished, _ = _newton_one(curve, a, grid[k], low, high, tol)
+        candidates += [(distance(polished), polished), (float(d[k]), float(grid[k]))]
+    best = min(candidates)
+    return best[1], best[0]
+
+
 def nearest_points(curve: Callable, points, s_guess, s_low, s_high, *, tol: float = 1e-12,
                    scan: int = 64) -> np.ndarray:
     """Path parameters of the points of ``curve`` nearest each of ``points (N, 3)``,
-    each searched on its own ``[s_low, s_high]``."""
+    each searched on its own ``[s_low, s_high]``: Newton for all at once,
+    then each checked against the other basins of its window
+    (:func:`_nearest_in_window`)."""
     points = np.atleast_2d(np.asarray(points, float))
     n = len(points)
     s_low = np.broadcast_to(np.asarray(s_low, float), (n,)).copy()
     s_high = np.broadcast_to(np.asarray(s_high, float), (n,)).copy()
     s, converged = _newton(curve, points, np.broadcast_to(np.asarray(s_guess, float), (n,)).copy(),
                            s_low, s_high, tol)
-    for k in np.flatnonzero(~(converged & (s > s_low) & (s < s_high))):
-        grid = np.linspace(s_low[k], s_high[k], scan)
-        d = np.sum((curve(grid)[0] - points[k]) ** 2, axis=-1)
-        start = grid[int(np.argmin(d))]
-        polished, _ = _newton(curve, points[k:k + 1], np.array([start]), s_low[k:k + 1],
-                              s_high[k:k + 1], tol)
-        candidates = np.array([polished[0], start, s_low[k], s_high[k]])
-        dist = np.sum((curve(candidates)[0] - points[k]) ** 2, axis=-1)
-        s[k] = candidates[int(np.argmin(dist))]
+    for k in range(n):
+        s[k] = _nearest_in_window(curve, points[k], float(s[k]), bool(converged[k]),
+                                  float(s_low[k]), float(s_high[k]), tol, scan)[0]
     return s
 
 
@@ -131,17 +176,18 @@ def nearest_point(curve: Callable, point, s_guess: float, s_low: float, s_high: 
 
 def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64):
     """:func:`nearest_point` and the curve's point there, ``(s, P(s))``: one
-    Newton loop on floats for a tabulated path (:meth:`QuinticPath.newton`)."""
+    Newton loop on floats for a tabulated path (:meth:`QuinticPath.newton`),
+    then the window's other basins and ends (:func:`_nearest_in_window`)."""
     fast = curve.newton(point, s_guess, s_low, s_high, tol) if hasattr(curve, "newton") else None
     if fast is not None:
         s, converged, value = fast
     else:
         s, converged = _newton_one(curve, point, s_guess, s_low, s_high, tol)
         value = None
-    if not (converged and s_low < s < s_high):
-        s, value = float(nearest_points(curve, point, s_guess, s_low, s_high, tol=tol,
-                                        scan=scan)[0]), None
-    return s, (_point_query(curve)(s)[0] if value is None else value)
+    best, _ = _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan)
+    if best != s or value is None:
+        s, value = best, _point_query(curve)(best)[0]
+    return s, value
 
 
 def contour_errors(trajectory, geometry: Geometry, times, lengths, window: float) -> np.ndarray:
@@ -150,7 +196,7 @@ def contour_errors(trajectory, geometry: Geometry, times, lengths, window: float
     lengths = np.asarray(lengths, float)
     if len(times) == 0:
         return np.empty((0, 3))
-    curve = QuinticPath(link_space_path(trajectory, geometry), times[-1] + window, 0.01)
+    curve = QuinticPath(link_space_path(trajectory, geometry), times.max() + window, 0.01)
     s = nearest_points(curve, lengths, times, np.maximum(times - window, 0.0), times + window)
     return curve(s)[0] - lengths
 
@@ -163,55 +209,35 @@ class ContourError(LeafSystem):
     over the window ``[t - w, t + w]`` (``w = window`` [s]) and held until
     the next: the rig computer works it out once per reading. Discrete
     state: the path parameter of the nearest point, which warm-starts the
-    next search, and the error. With ``horizon`` [s] the path is tabulated up
-    to it (:class:`hpm.systems.tables.QuinticPath`, within 1e-13 m of the exact
-    path) so each search costs a few interpolations. With ``hold`` the window
-    is centred on the latest sample instant, matching a held setpoint.
-
-    With ``integral_limit`` [m s] the block also holds the CCPM's clamped
-    integral of ``E_r`` (:func:`hpm.systems.ccpm.integrate_contour_error`): the
-    output is then ``contour_state`` (6), ``[E_r [m], int E_r [m s]]``, the
-    integral over the samples before this one, as :class:`hpm.systems.ccpm.CCPM`
-    holds it when it forms the command. It rides on the same event, so the
-    CCPM's integral costs no block of its own (the tabulated realisation,
-    :class:`hpm.systems.valve_law.PrimitiveValveLaw`).
+    next search, and the error. The path is tabulated up to ``horizon`` [s]
+    (:class:`hpm.systems.tables.QuinticPath`, within 1e-13 m of the exact
+    path; the exact path beyond) so each search costs a few interpolations.
+    With ``hold`` the window is centred on the latest sample instant,
+    matching a held setpoint.
     """
 
     def __init__(self, trajectory, geometry: Geometry, *, window: float, period: float,
-                 horizon: float | None = None, offset: float = 0.0, hold: bool = False,
-                 integral_limit: float | None = None):
+                 horizon: float, offset: float = 0.0, hold: bool = False):
         super().__init__()
-        self._curve = link_space_path(trajectory, geometry)
-        if horizon is not None:
-            self._curve = QuinticPath(self._curve, horizon + window, period)
+        self._curve = QuinticPath(link_space_path(trajectory, geometry), horizon + window, period)
         self._window = window
         self._period = period
         # 1e-10 s on the path parameter is below 1e-10 m on the paper's paths.
         self._tol = 1e-10
         self._hold = hold
-        self._limit = integral_limit
-        extra = 0 if integral_limit is None else 3
         self._measured = self.DeclareVectorInputPort("measured_lengths", 3)
         # Two groups, each read or written with one call per event: the
-        # search's own state [s, (next integral)], and what the output holds
-        # [E_r, (integral)]. The integral the command uses now, and the one it
-        # will use at the next sample.
-        self._s = self.DeclareDiscreteState(1 + extra)
-        self._held = self.DeclareDiscreteState(3 + extra)
+        # search's own state (s), and what the output holds (E_r).
+        self._s = self.DeclareDiscreteState(1)
+        self._held = self.DeclareDiscreteState(3)
         self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
-        self._output = self.DeclareStateOutputPort(
-            "contour_error" if integral_limit is None else "contour_state", self._held)
+        self._output = self.DeclareStateOutputPort("contour_error", self._held)
 
     def get_input_port_measured_lengths(self):
         return self._measured
 
     def get_output_port_contour_error(self):
-        """``E_r`` (3); with an integral limit, :meth:`get_output_port_contour_state`."""
-        return self._output if self._limit is None else None
-
-    def get_output_port_contour_state(self):
-        """``[E_r, int E_r]`` (6), with an integral limit only."""
-        return self._output if self._limit is not None else None
+        return self._output
 
     def _solve(self, context, previous: float) -> tuple[float, list]:
         """``(s*, E_r)`` for the input and time in ``context``, as floats,
@@ -232,26 +258,16 @@ class ContourError(LeafSystem):
 
     def set_initial_state(self, context) -> np.ndarray:
         """Hold the error of the current input before the first event (the
-        rig computer's first reading), the integrals zero; ``context`` is
-        this block's."""
+        rig computer's first reading); ``context`` is this block's."""
         s, error = self.compute(context)
-        extra = np.zeros(0 if self._limit is None else 3)
-        context.SetDiscreteState(self._s, np.r_[s, extra])
-        context.SetDiscreteState(self._held, np.r_[error, extra])
+        context.SetDiscreteState(self._s, [s])
+        context.SetDiscreteState(self._held, error)
         return error
 
     def _update(self, context, discrete_state):
         # Floats and one call per group: after a plant step every call into
         # Drake and every numpy call costs several microseconds. Drake hands
         # the update the current state in ``discrete_state``: read it there.
-        state = discrete_state.get_value(self._s).tolist()
-        s, error = self._solve(context, state[0])
-        if self._limit is None:
-            discrete_state.set_value(self._s, [s])
-            discrete_state.set_value(self._held, error)
-            return
-        # clip(I + T E_r, +-limit), as integrate_contour_error, on floats.
-        limit, period, integral = self._limit, self._period, state[1:]
-        following = [min(max(i + period * e, -limit), limit) for i, e in zip(integral, error)]
-        discrete_state.set_value(self._s, [s, *following])
-        discrete_state.set_value(self._held, [*error, *integral])
+        s, error = self._solve(context, float(discrete_state.get_value(self._s)[0]))
+        discrete_state.set_value(self._s, [s])
+        discrete_state.set_value(self._held, error)

@@ -12,52 +12,35 @@
 
 from __future__ import annotations
 
-import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
-
 from hpm.plant.kinematics import inverse_kinematics, length_rates
 from hpm.plant.parameters import Geometry
 
+from .precomputed import PrecomputedMotionBlock
+from .tables import SampledMotion
 
 __all__ = ["InverseKinematics"]
 
 
-class InverseKinematics(LeafSystem):
+class InverseKinematics(PrecomputedMotionBlock):
     """``l_d = |W_a - W_b|`` (eq. 7) and ``l_dot_d = J q_dot_d`` (eqs. 8-9).
 
     Input ``desired_motion`` (9); outputs ``desired_lengths`` (3) [m] and
-    ``desired_length_rates`` (3) [m/s], direct feedthrough.
+    ``desired_length_rates`` (3) [m/s], direct feedthrough, precomputed for
+    the samples of ``motion`` (:mod:`hpm.systems.precomputed`).
     """
 
-    def __init__(self, geometry: Geometry):
-        super().__init__()
+    def __init__(self, geometry: Geometry, motion: SampledMotion):
         self.geometry = geometry
-        self._desired = self.DeclareVectorInputPort("desired_motion", 9)
-        ticket = {self._desired.ticket(), self.time_ticket()}
-        self._lengths = self.DeclareVectorOutputPort(
-            "desired_lengths", BasicVector(3), self._calc_lengths, prerequisites_of_calc=ticket)
-        self._rates = self.DeclareVectorOutputPort(
-            "desired_length_rates", BasicVector(3), self._calc_rates, prerequisites_of_calc=ticket)
+        super().__init__(motion, {
+            "desired_lengths": (3, lambda m: inverse_kinematics(m[:, :3], geometry)),
+            "desired_length_rates": (3, lambda m: length_rates(m[:, :3], m[:, 3:6], geometry)),
+        })
 
     def get_input_port_desired_motion(self):
-        return self._desired
+        return self.GetInputPort("desired_motion")
 
     def get_output_port_desired_lengths(self):
-        return self._lengths
+        return self.GetOutputPort("desired_lengths")
 
     def get_output_port_desired_length_rates(self):
-        return self._rates
-
-    def _calc_lengths(self, context, output):
-        output.SetFromVector(inverse_kinematics(self._desired.Eval(context)[:3], self.geometry))
-
-    def _calc_rates(self, context, output):
-        m = self._desired.Eval(context)
-        output.SetFromVector(length_rates(m[:3], m[3:6], self.geometry))
-
-    @staticmethod
-    def outputs(motions: np.ndarray, geometry: Geometry) -> dict:
-        """What the block outputs for desired ``motions (n, 9)``, all at once."""
-        q, qd = motions[:, :3], motions[:, 3:6]
-        return {"desired_lengths": inverse_kinematics(q, geometry),
-                "desired_length_rates": length_rates(q, qd, geometry)}
+        return self.GetOutputPort("desired_length_rates")

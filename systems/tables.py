@@ -1,10 +1,10 @@
 """Precomputation for blocks whose outputs depend only on time.
 
-The trajectory, its inverse kinematics and its computed force are the same
-for every run of a path, so they can be evaluated for the whole run at once,
-vectorised, before the simulation starts (the tabulated realisation of
-:mod:`hpm.diagrams.variants`); the desired link path is tabulated for the
-contour search (:class:`QuinticPath`).
+The desired motion at the rig computer's sample instants is the same for
+every run of a path, so the trajectory source, the inverse kinematics and the
+inverse dynamics can evaluate it, vectorised, for a run's horizon before the
+simulation starts (:class:`SampledMotion`); the desired link path is
+tabulated for the contour search (:class:`QuinticPath`).
 """
 
 from __future__ import annotations
@@ -13,12 +13,53 @@ import math
 
 import numpy as np
 
-__all__ = ["QuinticPath", "sample_time"]
+__all__ = ["QuinticPath", "SampledMotion", "sample_index", "sample_time", "chunked"]
+
+
+def sample_index(time: float, period: float) -> int:
+    """The index ``k`` of the latest sample instant ``k * period`` at or before ``time``."""
+    return math.floor(time / period + 1e-9)
 
 
 def sample_time(time: float, period: float) -> float:
     """The latest sample instant ``k * period`` at or before ``time``."""
-    return math.floor(time / period + 1e-9) * period
+    return sample_index(time, period) * period
+
+
+def chunked(function, rows: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """``function(rows)`` evaluated ``chunk`` rows at a time: a vectorised
+    inverse dynamics holds several (n, 6, 6) arrays, about 870 MiB at once
+    for a 1000 s run."""
+    parts = [function(rows[start:start + chunk]) for start in range(0, len(rows), chunk)]
+    return np.concatenate(parts) if parts else np.empty((0,) + np.shape(function(rows[:1]))[1:])
+
+
+class SampledMotion:
+    """The desired motion ``(q, q_dot, q_ddot)`` (9 columns) of ``trajectory``
+    at the sample instants ``k * period``, ``k = 0 .. n``, covering
+    ``horizon`` [s]. One object is shared by the blocks that precompute from
+    it, so they see the same floats as the source outputs."""
+
+    def __init__(self, trajectory, period: float, horizon: float):
+        if not (horizon > 0.0 and math.isfinite(horizon)):
+            raise ValueError(f"horizon = {horizon!r}: must be a finite time > 0 [s]")
+        self.trajectory = trajectory
+        self.period = float(period)
+        n = int(math.ceil(horizon / period - 1e-9))
+        self.times = np.arange(n + 1) * self.period
+        self.motions = np.ascontiguousarray(np.hstack(trajectory.evaluate(self.times)))
+        # Per-row Python lists: a block compares its input to the row it
+        # expects with one list comparison, no numpy call per sample.
+        self.rows = self.motions.tolist()
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    def row_at(self, time: float) -> int | None:
+        """The row of the latest sample instant at or before ``time``, or
+        None past the horizon."""
+        k = sample_index(time, self.period)
+        return k if 0 <= k < len(self.rows) else None
 
 
 class QuinticPath:
@@ -37,6 +78,8 @@ class QuinticPath:
         self.horizon = n * self.step
         nodes = np.arange(n + 1) * self.step
         p, dp, ddp = curve(nodes)
+        # The path at the nodes ``k * step``, exact: a grid for the contour search.
+        self.nodes = np.ascontiguousarray(p)
         h = self.step
         p0, p1, d0, d1, a0, a1 = p[:-1], p[1:], dp[:-1] * h, dp[1:] * h, ddp[:-1] * h * h, ddp[1:] * h * h
         # Coefficients of p(u) = sum c_k u^k on u in [0, 1] matching value,

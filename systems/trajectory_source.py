@@ -10,38 +10,44 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import TrajectorySource as DrakeTrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
-from .tables import sample_time
-from .trajectories import Trajectory
+from .tables import SampledMotion
 
 __all__ = ["TrajectorySource"]
 
 
-class TrajectorySource(LeafSystem):
+class TrajectorySource(Diagram):
     """Output ``desired_motion`` (9): ``q_d`` [m, rad, rad], ``q_dot_d``,
-    ``q_ddot_d``, exact from ``trajectory.evaluate``. With ``sample_period``
-    the setpoint is that of the latest sample instant ``k T``, held between
-    samples as the rig computer's trajectory generator holds it; without, it
-    follows the context time."""
+    ``q_ddot_d`` of the latest sample instant ``k T``, held between samples as
+    the rig computer's trajectory generator holds it, and held at the last
+    sample after the horizon.
 
-    def __init__(self, trajectory: Trajectory, *, sample_period: float | None = None):
+    The samples are those of ``motion`` (:class:`SampledMotion`, exact from
+    ``trajectory.evaluate``); Drake's own ``TrajectorySource`` on their
+    zero-order hold outputs them, so no Python runs per sample.
+    """
+
+    def __init__(self, motion: SampledMotion):
         super().__init__()
-        self._trajectory = trajectory
-        self._period = sample_period
-        self._motion = self.DeclareVectorOutputPort(
-            "desired_motion", BasicVector(9), self._calc,
-            prerequisites_of_calc={self.time_ticket()})
+        self._motion = motion
+        times = np.append(motion.times, motion.times[-1] + motion.period)
+        values = np.vstack([motion.motions, motion.motions[-1:]]).T
+        builder = DiagramBuilder()
+        held = builder.AddNamedSystem("held_samples", DrakeTrajectorySource(
+            PiecewisePolynomial.ZeroOrderHold(times, values)))
+        builder.ExportOutput(held.get_output_port(), "desired_motion")
+        builder.BuildInto(self)
 
     @property
-    def trajectory(self) -> Trajectory:
-        return self._trajectory
+    def trajectory(self):
+        return self._motion.trajectory
 
-    def get_output_port_desired_motion(self):
+    @property
+    def motion(self) -> SampledMotion:
         return self._motion
 
-    def _calc(self, context, output):
-        t = context.get_time()
-        if self._period is not None:
-            t = sample_time(t, self._period)
-        output.SetFromVector(np.concatenate(self._trajectory.evaluate(t)))
+    def get_output_port_desired_motion(self):
+        return self.GetOutputPort("desired_motion")

@@ -17,6 +17,7 @@ from hpm.plant.multibody import (
 )
 from hpm.systems.inverse_dynamics import InverseDynamics
 from hpm.systems.trajectories import PaperTrajectory
+from hpm.systems.tables import SampledMotion
 from hpm.systems.trajectory_source import TrajectorySource
 
 
@@ -96,8 +97,11 @@ def _open_loop_deviation(rig, number, time_step, duration=0.5):
     builder = DiagramBuilder()
     model = add_rig_plant(builder, rig, time_step)
     traj = PaperTrajectory(number)
-    source = builder.AddSystem(TrajectorySource(traj))
-    block = builder.AddSystem(InverseDynamics(RigDynamicsModel.from_rig(rig)))
+    # Sampled at the plant step: the discrete plant reads its input at each
+    # step's start, so this is the continuous path as the plant sees it.
+    motion = SampledMotion(traj, time_step, duration)
+    source = builder.AddSystem(TrajectorySource(motion))
+    block = builder.AddSystem(InverseDynamics(RigDynamicsModel.from_rig(rig), motion))
     builder.Connect(source.get_output_port_desired_motion(), block.get_input_port_desired_motion())
     builder.Connect(block.get_output_port_computed_force(), model.plant.get_actuation_input_port())
     diagram = builder.Build()

@@ -52,8 +52,6 @@ SCENARIOS = [
     ("zero integral clamp", "controller:\n  ccpm:\n    integral_limit_m_s: 0\n",
      "controller.ccpm.integral_limit_m_s"),
     ("inertia not physical", "rig:\n  platform:\n    izz_kg_m2: 5.0\n", "rig.platform.izz_kg_m2"),
-    ("unknown realisation", "simulation:\n  actuator_realisation: gpu\n",
-     "simulation.actuator_realisation"),
     ("damping share above one", "simulation:\n  implicit_damping_share: 1.5\n",
      "simulation.implicit_damping_share"),
     # 0.0002 s: 50 steps per sample, but k * 0.01 and (50 k) * 0.0002 round

@@ -11,6 +11,7 @@ from hpm.systems.ccpm import CCPM
 from hpm.systems.inverse_kinematics import InverseKinematics
 from hpm.systems.sensors import StrokeSensors, measure
 from hpm.systems.trajectories import CallableTrajectory, PaperTrajectory, WaypointTrajectory
+from hpm.systems.tables import SampledMotion
 from hpm.systems.trajectory_source import TrajectorySource
 from hpm.systems.valve_law import ValveLaw
 
@@ -23,11 +24,12 @@ def _advance(system, context, update_count=1):
 
 
 @pytest.mark.parametrize("number", [1, 2])
-def test_trajectory_source_is_the_paper_formula(number):
-    source = TrajectorySource(PaperTrajectory(number))
+def test_trajectory_source_is_the_paper_formula_held_per_sample(number):
+    motion = SampledMotion(PaperTrajectory(number), 0.01, 2.0)
+    source = TrajectorySource(motion)
     context = source.CreateDefaultContext()
-    t = 1.37
-    context.SetTime(t)
+    t = motion.times[137]  # 1.37 s; asked between samples, the setpoint held since then
+    context.SetTime(t + 0.004)
     out = source.get_output_port_desired_motion().Eval(context)
     if number == 1:
         q = [0.6 + 0.01 * t, 0.0, np.pi / 18 * np.sin(0.4 * np.pi * t)]
@@ -39,6 +41,10 @@ def test_trajectory_source_is_the_paper_formula(number):
         qd = [0.005, -np.pi / 16 * w * np.sin(w * t), np.pi / 16 * w * np.cos(w * t)]
         qdd = [0.0, -np.pi / 16 * w * w * np.cos(w * t), -np.pi / 16 * w * w * np.sin(w * t)]
     np.testing.assert_allclose(out, np.concatenate([q, qd, qdd]), atol=1e-14)
+    # Past the horizon the last sample is held.
+    context.SetTime(2.5)
+    np.testing.assert_array_equal(source.get_output_port_desired_motion().Eval(context),
+                                  motion.motions[-1])
 
 
 def test_waypoint_spline_passes_waypoints_with_exact_derivatives():
@@ -61,15 +67,39 @@ def test_callable_trajectory_differentiates_numerically():
         np.testing.assert_allclose(mine, exact, atol=2e-6)
 
 
-def test_inverse_kinematics_block(geometry):
-    block = InverseKinematics(geometry)
+@pytest.mark.parametrize("from_the_samples", [True, False])
+def test_inverse_kinematics_block(geometry, from_the_samples):
+    """Its output is eqs. 7-9 of its input, whether the input is the sample
+    it precomputed (looked up) or another (evaluated)."""
+    motion = SampledMotion(PaperTrajectory(2), 0.01, 1.0)
+    block = InverseKinematics(geometry, motion)
     context = block.CreateDefaultContext()
-    q, qd = np.array([0.66, 0.1, -0.05]), np.array([0.01, 0.3, -0.2])
-    block.get_input_port_desired_motion().FixValue(context, np.r_[q, qd, 0, 0, 0])
+    context.SetTime(motion.times[42] + 0.0015)
+    m = motion.motions[42] if from_the_samples else np.r_[0.66, 0.1, -0.05, 0.01, 0.3, -0.2,
+                                                          0, 0, 0]
+    block.get_input_port_desired_motion().FixValue(context, m)
+    q, qd = m[:3], m[3:6]
     np.testing.assert_allclose(block.get_output_port_desired_lengths().Eval(context),
                                inverse_kinematics(q, geometry), rtol=1e-15)
     np.testing.assert_allclose(block.get_output_port_desired_length_rates().Eval(context),
                                length_rates(q, qd, geometry), rtol=1e-15)
+
+
+@pytest.mark.parametrize("from_the_samples", [True, False])
+def test_inverse_dynamics_block(from_the_samples):
+    from hpm.plant.dynamics import RigDynamicsModel, inverse_dynamics
+    from hpm.plant.parameters import Scenario
+    from hpm.systems.inverse_dynamics import InverseDynamics
+
+    model = RigDynamicsModel.from_rig(Scenario().rig)
+    motion = SampledMotion(PaperTrajectory(2), 0.01, 1.0)
+    block = InverseDynamics(model, motion)
+    context = block.CreateDefaultContext()
+    context.SetTime(motion.times[17] + 0.0015)
+    m = motion.motions[17] if from_the_samples else motion.motions[17] + 1e-3
+    block.get_input_port_desired_motion().FixValue(context, m)
+    np.testing.assert_allclose(block.get_output_port_computed_force().Eval(context),
+                               inverse_dynamics(model, m[:3], m[3:6], m[6:9]), rtol=1e-13)
 
 
 @pytest.mark.parametrize("with_force", [False, True])
@@ -134,38 +164,34 @@ def test_quantisation_and_seeded_noise():
 
 @pytest.mark.parametrize("controller", ["velocity", "ccpm_force"])
 def test_logged_setpoints_are_what_the_blocks_output(controller):
-    """The run log's reference columns equal the held source, inverse
-    kinematics and inverse dynamics blocks evaluated at the sample times."""
+    """The run log's reference columns equal the source, inverse kinematics
+    and inverse dynamics blocks of the diagram, evaluated between samples."""
     from hpm.analysis.simulate import simulate
     from hpm.diagrams.variants import build_controller
     from hpm.plant.parameters import Scenario
 
     scenario = Scenario(name="paper")
     log = simulate(controller, 2, scenario, 0.3)
-    loop = build_controller(controller, PaperTrajectory(2), scenario, with_logs=False)
-    tabulated = build_controller(controller, PaperTrajectory(2), scenario, with_logs=False,
-                                 duration=0.3)
-    k = np.arange(31)
-    for computed, table in zip(loop.setpoints_at(k), tabulated.setpoints_at(k)):
-        np.testing.assert_allclose(computed, table, rtol=1e-14, atol=1e-15)
+    loop = build_controller(controller, PaperTrajectory(2), scenario, with_logs=False,
+                            duration=0.3)
     context = loop.diagram.CreateDefaultContext()
+    source, ik = loop.block("trajectory_source"), loop.block("inverse_kinematics")
     for row, t in enumerate(log.t):
         context.SetTime(t + 0.004)  # between samples: the held setpoint of sample t
-        q_ref = loop.source.get_output_port_desired_motion().Eval(
-            loop.source.GetMyContextFromRoot(context))[:3]
+        q_ref = source.get_output_port_desired_motion().Eval(
+            source.GetMyContextFromRoot(context))[:3]
         np.testing.assert_allclose(log.columns("z_ref_m", "alpha_ref_rad", "beta_ref_rad")[row],
                                    q_ref, rtol=0, atol=1e-15)
-        ik = loop.diagram.GetSubsystemByName("inverse_kinematics")
         np.testing.assert_allclose(log.columns("l1_ref_m", "l2_ref_m", "l3_ref_m")[row],
                                    ik.get_output_port_desired_lengths().Eval(
                                        ik.GetMyContextFromRoot(context)), atol=1e-15)
         f_ref = log.columns("f1_ref_N", "f2_ref_N", "f3_ref_N")[row]
-        if loop.inverse_dynamics is None:
+        if "inverse_dynamics" not in loop.blocks:
             assert np.all(f_ref == 0.0)
         else:
-            np.testing.assert_allclose(f_ref, loop.inverse_dynamics.get_output_port_computed_force()
-                                       .Eval(loop.inverse_dynamics.GetMyContextFromRoot(context)),
-                                       rtol=1e-12)
+            force = loop.block("inverse_dynamics")
+            np.testing.assert_allclose(f_ref, force.get_output_port_computed_force()
+                                       .Eval(force.GetMyContextFromRoot(context)), rtol=1e-12)
 
 
 def test_ideal_sensors_read_like_the_leaf_system():
@@ -218,43 +244,23 @@ def _held_commands(block, inputs, offset, samples, period):
     return np.array(out)
 
 
-@pytest.mark.parametrize("with_force", [False, True])
-def test_primitive_valve_law_is_the_leaf_system(with_force):
-    from hpm.systems.valve_law import PrimitiveValveLaw, feedforward_command
-
-    rng = np.random.default_rng(3)
-    table = {name: rng.normal(size=(6, 3)) for name in
-             ("desired_lengths", "velocity_command", "measured_lengths", "computed_force")}
-    if not with_force:
-        del table["computed_force"]
-    k1, k2, kp, period = np.array([290.0, 300.0, 310.0]), np.array([0.047, 0.05, 0.045]), 5.0, 0.01
-    leaf = _held_commands(ValveLaw(k1, k2, kp, period, with_force=with_force, offset=0.004),
-                          {n: (lambda k, n=n: table[n][k]) for n in table}, 0.004, 6, period)
-    feedforward = feedforward_command(table["desired_lengths"], table["velocity_command"], k1, k2,
-                                      kp, table.get("computed_force"))
-    primitive = _held_commands(PrimitiveValveLaw(k1, kp, period, feedforward, offset=0.004),
-                               {"measured_lengths": lambda k: table["measured_lengths"][k]},
-                               0.004, 6, period)
-    np.testing.assert_allclose(primitive, leaf, rtol=1e-14, atol=1e-13)
-    assert len(np.unique(leaf[:, 0])) == 6  # a new command every sample
-
-
-def test_primitive_valve_law_carries_the_ccpm_gains():
-    """CCPM -> ValveLaw, fed the contour error and rates, commands what the
-    primitive law commands from the same error and the integral CCPM holds."""
+def test_ccpm_into_the_valve_law_is_eqs_25_29_sample_by_sample():
+    """CCPM -> ValveLaw over a dozen samples, fed contour errors and rates,
+    commands what eqs. 25 and 29 give with the clamped integral of the
+    samples before each (:func:`integrate_contour_error`)."""
     from pydrake.systems.framework import DiagramBuilder
-    from hpm.systems.ccpm import integrate_contour_error
-    from hpm.systems.valve_law import PrimitiveValveLaw, feedforward_command
+    from hpm.systems.ccpm import ccpm_velocity, integrate_contour_error
+    from hpm.systems.valve_law import valve_command
 
     rng = np.random.default_rng(4)
     n, period, offset = 12, 0.01, 0.004
     desired, rates, measured = (rng.normal(size=(n, 3)) for _ in range(3))
     errors = rng.normal(size=(n, 3)) * 0.004
     errors[:, 1] = 0.03  # this axis runs into the integral clamp
-    k1, kp, kv, kiv, limit = np.array([290.0, 300.0, 310.0]), 5.0, 20.0, 40.0, 0.001
+    k1, k2, kp, kv, kiv, limit = np.array([290.0, 300.0, 310.0]), 0.05, 5.0, 20.0, 40.0, 0.001
     builder = DiagramBuilder()
     ccpm = builder.AddSystem(CCPM(kv, kiv, limit, period, offset=offset))
-    law = builder.AddSystem(ValveLaw(k1, 0.05, kp, period, with_force=False, offset=offset))
+    law = builder.AddSystem(ValveLaw(k1, k2, kp, period, with_force=False, offset=offset))
     builder.Connect(ccpm.get_output_port_velocity_command(), law.get_input_port_velocity_command())
     builder.ExportInput(ccpm.get_input_port_desired_length_rates(), "rates")
     builder.ExportInput(ccpm.get_input_port_contour_error(), "errors")
@@ -262,51 +268,32 @@ def test_primitive_valve_law_carries_the_ccpm_gains():
     builder.ExportInput(law.get_input_port_measured_lengths(), "measured")
     builder.ExportOutput(law.get_output_port_valve_command())
     signals = {"rates": rates, "errors": errors, "desired": desired, "measured": measured}
-    leaf = _held_commands(builder.Build(), {k: (lambda i, v=v: v[i]) for k, v in signals.items()},
+    held = _held_commands(builder.Build(), {k: (lambda i, v=v: v[i]) for k, v in signals.items()},
                           offset, n, period)
     integral = [np.zeros(3)]
     for e in errors[:-1]:
         integral.append(integrate_contour_error(integral[-1], e, period, limit))
-    primitive = _held_commands(
-        PrimitiveValveLaw(k1, kp, period, feedforward_command(desired, rates, k1, 0.05, kp),
-                          ccpm=(kv, kiv), offset=offset),
-        {"measured_lengths": lambda i: measured[i],
-         "contour_state": lambda i: np.r_[errors[i], integral[i]]}, offset, n, period)
-    np.testing.assert_allclose(primitive, leaf, rtol=1e-13, atol=1e-12)
+    hand = np.array([valve_command(desired[i], ccpm_velocity(rates[i], errors[i], integral[i],
+                                                             kv, kiv), measured[i], k1, k2, kp)
+                     for i in range(n)])
+    np.testing.assert_allclose(held, hand, rtol=1e-13, atol=1e-12)
     assert np.max(np.abs(integral[-1][1])) == limit
+    assert len(np.unique(held[:, 0])) == n  # a new command every sample
 
 
-@pytest.mark.parametrize("controller", ["velocity_force", "ccpm_force"])
-def test_fast_realisation_runs_like_the_leaf_systems(controller):
-    """Tabulated sources and primitive valve law / CCPM give the run the
-    LeafSystems give, sample for sample."""
-    from hpm.analysis.simulate import simulate
+def test_motion_table_is_the_same_in_chunks():
+    """Long runs precompute the computed force a chunk at a time (bounded
+    memory); row for row the table is the one computed at once."""
+    from hpm.plant.dynamics import RigDynamicsModel, inverse_dynamics
     from hpm.plant.parameters import Scenario
+    from hpm.systems.tables import chunked
 
-    scenario = Scenario(name="paper")
-    fast = simulate(controller, 2, scenario, 1.0)
-    leaf = simulate(controller, 2, scenario, 1.0, leaf_blocks=True)
-    assert fast.data.shape == leaf.data.shape
-    # Measured 2e-14 m and 3e-11 V: rounding, and the 1e-13 m tabulated
-    # contour path, through the closed loop.
-    np.testing.assert_allclose(fast.columns("l1_m", "l2_m", "l3_m"),
-                               leaf.columns("l1_m", "l2_m", "l3_m"), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(fast.columns("u1_V", "u2_V", "u3_V"),
-                               leaf.columns("u1_V", "u2_V", "u3_V"), rtol=0, atol=1e-9)
-
-
-def test_setpoint_table_is_the_same_in_chunks():
-    """Long runs tabulate their setpoints a chunk at a time (bounded memory);
-    row for row the table is the one computed at once."""
-    from hpm.diagrams.variants import _setpoint_table
-    from hpm.plant.dynamics import RigDynamicsModel
-    from hpm.plant.parameters import Scenario
-
-    rig = Scenario(name="paper").rig
+    model = RigDynamicsModel.from_rig(Scenario(name="paper").rig)
     motions = np.hstack(PaperTrajectory(2).evaluate(np.arange(50) * 0.01))
-    whole = _setpoint_table(motions, rig.geometry, RigDynamicsModel.from_rig(rig), chunk=10**6)
-    chunked = _setpoint_table(motions, rig.geometry, RigDynamicsModel.from_rig(rig), chunk=7)
-    assert set(whole) == set(chunked)
-    for key in whole:
-        np.testing.assert_array_equal(chunked[key], whole[key])
-    assert np.all(np.abs(whole["computed_force"]) > 1.0)
+
+    def force(m):
+        return inverse_dynamics(model, m[:, :3], m[:, 3:6], m[:, 6:9])
+
+    whole = chunked(force, motions, chunk=10**6)
+    np.testing.assert_array_equal(chunked(force, motions, chunk=7), whole)
+    assert np.all(np.abs(whole) > 1.0)

@@ -83,7 +83,7 @@ def test_trajectory2_link_path_against_dense_search(geometry):
 
 def test_contour_error_block_returns_vector_to_nearest_point(geometry):
     traj = PaperTrajectory(2)
-    block = ContourError(traj, geometry, window=0.5, period=0.01)
+    block = ContourError(traj, geometry, window=0.5, period=0.01, horizon=4.0)
     context = block.CreateDefaultContext()
     t = 3.21
     context.SetTime(t)
@@ -120,7 +120,7 @@ def test_contour_error_holds_the_first_reading_before_its_first_event(geometry):
     # With noisy sensors the first reading is off the path; the first command
     # must see its contour error, not the zero a default state would hold.
     traj = PaperTrajectory(1)
-    block = ContourError(traj, geometry, window=0.5, period=0.01, hold=True)
+    block = ContourError(traj, geometry, window=0.5, period=0.01, horizon=1.0, hold=True)
     context = block.CreateDefaultContext()
     reading = inverse_kinematics(traj.evaluate(0.0)[0], geometry) + np.array([1e-4, -5e-5, 0.0])
     block.get_input_port_measured_lengths().FixValue(context, reading)
@@ -133,40 +133,69 @@ def test_contour_error_holds_the_first_reading_before_its_first_event(geometry):
     assert np.linalg.norm(held) > 1e-5
 
 
-def test_contour_block_holds_the_integral_the_ccpm_holds(geometry):
-    """With an integral limit the block's second output is, at every command,
-    the clamped integral CCPM holds at that command, fed the same errors."""
-    from pydrake.systems.analysis import Simulator
+def _dense_nearest(curve, points, lows, highs, step=2e-3):
+    """Independent reference, all points at once: the exact path scanned every
+    ``step`` over each window, the best cell refined by golden-section
+    minimisation of the distance (to 1e-13 s)."""
+    n = int(np.ceil(np.max(highs - lows) / step)) + 1
+    grid = lows[:, None] + (highs - lows)[:, None] * np.linspace(0.0, 1.0, n)[None, :]
+    d = np.linalg.norm(curve(grid)[0] - points[:, None, :], axis=-1)
+    k = np.argmin(d, axis=1)
+    rows = np.arange(len(points))
+    a, b = grid[rows, np.maximum(k - 1, 0)], grid[rows, np.minimum(k + 1, n - 1)]
 
-    from hpm.systems.ccpm import CCPM
+    def dist(s):
+        return np.linalg.norm(curve(s)[0] - points, axis=-1)
 
-    traj, period, limit, n = PaperTrajectory(1), 0.01, 6e-5, 12
-    block = ContourError(traj, geometry, window=0.5, period=period, horizon=1.0,
-                         offset=0.0005, hold=True, integral_limit=limit)
-    ccpm = CCPM(0.0, 1.0, limit, period, offset=0.0015)
-    contexts = block.CreateDefaultContext(), ccpm.CreateDefaultContext()
-    ccpm.get_input_port_desired_length_rates().FixValue(contexts[1], np.zeros(3))
-    ccpm.get_input_port_contour_error().FixValue(contexts[1], np.zeros(3))
-    simulators = [Simulator(system, c) for system, c in zip((block, ccpm), contexts)]
-    offset = np.array([2e-3, -1e-3, 5e-4])
-    block.get_input_port_measured_lengths().FixValue(
-        contexts[0], inverse_kinematics(traj.evaluate(0.0)[0], geometry) + offset)
-    block.set_initial_state(contexts[0])
-    integrals = []
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    c, e = b - ratio * (b - a), a + ratio * (b - a)
+    fc, fe = dist(c), dist(e)
+    for _ in range(80):
+        left = fc < fe
+        b, a = np.where(left, e, b), np.where(left, a, c)
+        c, e = np.where(left, b - ratio * (b - a), e), np.where(left, c, a + ratio * (b - a))
+        fc, fe = np.where(left, dist(c), fe), np.where(left, fc, dist(e))
+    return np.minimum(np.minimum(fc, fe), d[rows, k])
+
+
+def _waypoint_path():
+    from hpm.systems.trajectories import WaypointTrajectory
+
+    return WaypointTrajectory([0.0, 1.5, 3.0, 4.5, 6.0],
+                              [[0.60, 0.0, 0.0], [0.68, 0.08, -0.05], [0.62, -0.06, 0.07],
+                               [0.70, 0.05, 0.05], [0.64, 0.0, 0.0]])
+
+
+@pytest.mark.parametrize("which", ["1", "2", "waypoints"])
+def test_contour_search_finds_the_nearest_point_in_its_window(geometry, which):
+    """3000 points up to 20 mm off the path and lagging or leading it by up to
+    0.6 s: the block and contour_errors give the in-window distance of a
+    dense scan refined by local minimisation, to 1e-9 m."""
+    from hpm.systems.contour import contour_errors
+
+    traj = _waypoint_path() if which == "waypoints" else PaperTrajectory(int(which))
+    duration, window, period = (6.0 if which == "waypoints" else 10.0), 0.5, 0.01
+    curve = link_space_path(traj, geometry)
+    rng = np.random.default_rng(11)
+    n = 3000
+    times = np.round(rng.uniform(0.0, duration, n) / period) * period
+    lag = rng.uniform(-0.6, 0.6, n)
+    offsets = rng.normal(size=(n, 3))
+    offsets *= (rng.uniform(0.0, 0.02, n) / np.linalg.norm(offsets, axis=1))[:, None]
+    points = curve(np.clip(times + lag, 0.0, duration))[0] + offsets
+    errors = contour_errors(traj, geometry, times, points, window)
+    block = ContourError(traj, geometry, window=window, period=period, horizon=duration, hold=True)
+    context = block.CreateDefaultContext()
+    reference = np.concatenate([
+        _dense_nearest(curve, points[i:i + 500], np.maximum(times[i:i + 500] - window, 0.0),
+                       times[i:i + 500] + window) for i in range(0, n, 500)])
+    worst_vectorised = np.max(np.linalg.norm(errors, axis=1) - reference)
+    worst_block = 0.0
     for k in range(n):
-        t = k * period
-        block.get_input_port_measured_lengths().FixValue(
-            contexts[0], inverse_kinematics(traj.evaluate(t)[0], geometry) + offset * (1 + k % 3))
-        simulators[0].AdvanceTo(t + 0.001)  # after this sample's contour event
-        error, integral = np.split(block.get_output_port_contour_state().Eval(contexts[0]), 2)
-        # CCPM with K_v = 0, K_iv = 1 outputs the integral it commands with
-        # at t + 0.0015 (its update there takes in this sample's error).
-        simulators[1].AdvanceTo(t + 0.001)
-        np.testing.assert_allclose(integral, ccpm.get_output_port_velocity_command().Eval(
-            contexts[1]), rtol=0, atol=1e-18)
-        ccpm.get_input_port_contour_error().FixValue(contexts[1], error)
-        integrals.append(integral)
-    integrals = np.array(integrals)
-    assert np.all(integrals[0] == 0.0)
-    assert np.any(np.abs(integrals[-1]) == limit)  # the clamp was reached
-    assert np.any((np.abs(integrals[-1]) < limit) & (np.abs(integrals[-1]) > 0))
+        t = times[k]
+        context.SetTime(t)
+        context.SetDiscreteState(0, [t - period])  # warm start: the current time
+        block.get_input_port_measured_lengths().FixValue(context, points[k])
+        worst_block = max(worst_block, np.linalg.norm(block.compute(context)[1]) - reference[k])
+    assert worst_vectorised < 1e-9
+    assert worst_block < 1e-9

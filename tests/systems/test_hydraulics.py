@@ -216,11 +216,19 @@ def _constant_command_run(scenario, command, duration):
     return np.array(out)
 
 
-def test_compressible_matches_steady_in_slow_motion():
+def _leaf_actuator(monkeypatch):
+    """Build the steady law as the HydraulicActuator LeafSystem too, as for
+    the models that are not linear in the piston speed."""
+    import hpm.diagrams.rig as rig
+
+    monkeypatch.setattr(rig, "supports_primitives", lambda constants: False)
+
+
+def test_compressible_matches_steady_in_slow_motion(monkeypatch):
     """Low-frequency limit in closed chain: a slow constant-command rise."""
     base = Scenario(name="paper")
     # Both as the LeafSystem, so that only the model differs, not the damping's discretisation.
-    base = dc.replace(base, simulation=dc.replace(base.simulation, actuator_realisation="leaf"))
+    _leaf_actuator(monkeypatch)
     command = np.array([5.5, 3.8, 3.8])  # about 30-35 mm/s up under load
     runs = {}
     for model in ("steady", "compressible"):
@@ -243,14 +251,17 @@ def test_end_stops_hold_the_stroke_limits(sign):
     assert np.max(np.abs(runs[-1, 3:])) < 1e-3
 
 
-def test_primitive_realisation_matches_the_leaf_actuator_in_closed_loop():
+def test_primitive_actuator_matches_the_leaf_actuator_in_closed_loop(monkeypatch):
     from hpm.analysis.metrics import iae_mm_s
     from hpm.analysis.simulate import simulate
 
     base = Scenario(name="paper")
     explicit = dc.replace(base, simulation=dc.replace(base.simulation, implicit_damping_share=0.0))
-    leaf = dc.replace(base, simulation=dc.replace(base.simulation, actuator_realisation="leaf"))
-    a, b = simulate("velocity", 2, explicit, 3.0), simulate("velocity", 2, leaf, 3.0)
+    a = simulate("velocity", 2, explicit, 3.0)
+    c = simulate("velocity", 2, base, 3.0)
+    with monkeypatch.context() as patch:
+        _leaf_actuator(patch)
+        b = simulate("velocity", 2, base, 3.0)
     # All damping explicit: the same equations and discretisation, equal to rounding.
     np.testing.assert_allclose(iae_mm_s(a), iae_mm_s(b), rtol=1e-9)
     lengths = ("l1_m", "l2_m", "l3_m")
@@ -260,7 +271,6 @@ def test_primitive_realisation_matches_the_leaf_actuator_in_closed_loop():
     # Half of it implicit (the default): the same law, a different first-order
     # step error: lengths within 0.2 mm, IAE within 0.5 %, forces within 2 N
     # (the net actuation carries the implicit half).
-    c = simulate("velocity", 2, base, 3.0)
     np.testing.assert_allclose(c.columns(*lengths), b.columns(*lengths), atol=2e-4)
     np.testing.assert_allclose(iae_mm_s(c), iae_mm_s(b), rtol=5e-3)
     np.testing.assert_allclose(c.columns(*forces)[1:], b.columns(*forces)[1:], atol=2.0)

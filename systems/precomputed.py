@@ -1,0 +1,60 @@
+"""Blocks whose input is known before the run: outputs precomputed per sample.
+
+A block downstream of the trajectory source sees, at sample ``k``, the source's
+row ``k`` of a :class:`~hpm.systems.tables.SampledMotion`. Such a block
+evaluates its function for all rows before the run; at each sample it checks
+that its input is that row, to the bit, and returns the precomputed output,
+or evaluates the function on the input when it is not (another source wired
+in, or a time past the horizon). Its output is always its function of its
+input; the precomputation only moves the work out of the loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from .tables import SampledMotion, chunked
+
+__all__ = ["PrecomputedMotionBlock"]
+
+
+class PrecomputedMotionBlock(LeafSystem):
+    """Input ``desired_motion`` (9); one output per entry of ``outputs``:
+    ``name -> (size, function)``, ``function(motions (n, 9)) -> (n, size)``
+    vectorised. Direct feedthrough: evaluated when the rig computer samples it."""
+
+    def __init__(self, motion: SampledMotion, outputs: dict):
+        super().__init__()
+        self._motion = motion
+        self._functions = {name: function for name, (_, function) in outputs.items()}
+        self._tables = {name: chunked(function, motion.motions)
+                        for name, (_, function) in outputs.items()}
+        self._input = self.DeclareVectorInputPort("desired_motion", 9)
+        self._ports = {}
+        for name, (size, _) in outputs.items():
+            rows = self._tables[name].tolist()
+            self._ports[name] = self.DeclareVectorOutputPort(
+                name, BasicVector(size), self._make_calc(name, rows),
+                prerequisites_of_calc={self._input.ticket()})
+
+    def _make_calc(self, name, rows):
+        function, expected, motion = self._functions[name], self._motion.rows, self._motion
+
+        def calc(context, output):
+            m = self._input.Eval(context)
+            k = motion.row_at(context.get_time())
+            if k is not None and m.tolist() == expected[k]:
+                output.SetFromVector(rows[k])
+            else:
+                output.SetFromVector(function(m[None, :])[0])
+
+        return calc
+
+    @property
+    def motion(self) -> SampledMotion:
+        return self._motion
+
+    def table(self, name: str) -> np.ndarray:
+        """The output ``name`` at every sample row (n, size)."""
+        return self._tables[name]
