@@ -94,9 +94,9 @@ def bare_plant_seconds(scenario, duration: float, repeats: int = 3, *,
 def moving_plant_seconds(scenario, duration: float, repeats: int = 3,
                          trajectory: int = 1) -> tuple[float, float]:
     """The same MultibodyPlant moving along ``trajectory``, open loop: the
-    exact computed forces and, for the damping SAP applies, the desired stroke
-    rates, both from Drake's own TrajectorySource (C++, first-order hold at
-    the plant step). No controller or actuator systems. The solve costs more
+    exact computed forces plus, against the damping the plant applies, that
+    damping at the desired stroke rates, from Drake's own TrajectorySource
+    (C++, first-order hold at the plant step). No controller or actuator systems. The solve costs more
     on a moving plant than on a resting one (the constant-force floor):
     SAP's Newton iterations. Returns (best wall time, worst stroke error [m])."""
     rig = scenario.rig
@@ -106,7 +106,8 @@ def moving_plant_seconds(scenario, duration: float, repeats: int = 3,
     q, q_dot, q_ddot = PaperTrajectory(trajectory).evaluate(times)
     forces = inverse_dynamics(RigDynamicsModel.from_rig(rig), q, q_dot, q_ddot)
     lengths = inverse_kinematics(q, rig.geometry)
-    rates = length_rates(q, q_dot, rig.geometry)
+    if damping is not None:
+        forces = forces + damping * length_rates(q, q_dot, rig.geometry)
     best, error = np.inf, 0.0
     for _ in range(repeats):
         builder = DiagramBuilder()
@@ -114,14 +115,6 @@ def moving_plant_seconds(scenario, duration: float, repeats: int = 3,
         plant = model.plant
         force = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(times, forces.T)))
         builder.Connect(force.get_output_port(), plant.get_actuation_input_port())
-        if damping is not None:
-            # The damping pulls towards the desired rates: -d (l_dot - l_dot_d).
-            desired = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(
-                times, np.hstack([lengths, rates]).T)))
-            builder.Disconnect(model.damping_reference.get_output_port(),
-                               plant.get_desired_state_input_port(default_model_instance()))
-            builder.Connect(desired.get_output_port(),
-                            plant.get_desired_state_input_port(default_model_instance()))
         seconds, plant_context = _advance_seconds(builder, model, duration, q[0], q_dot[0])
         best = min(best, seconds)
         error = np.max(np.abs(stroke_state(model, plant_context)[0] - lengths[-1]))

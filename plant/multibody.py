@@ -21,16 +21,14 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import (
     FixedOffsetFrame,
-    PdControllerGains,
     PrismaticJoint,
     RevoluteJoint,
     RotationalInertia,
     SpatialInertia,
     UniversalJoint,
-    default_model_instance,
 )
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
+from pydrake.systems.primitives import AffineSystem
 
 from .inertia import BodyMass, cylinder_mass, piston_mass, platform_mass
 from .kinematics import base_points, jacobian, platform_points
@@ -69,9 +67,9 @@ class RigModel:
     platform: object
     cylinders: list
     pistons: list
-    counterbalance: ConstantVectorSource | None = None
-    # The desired state behind ``stroke_damping`` (None without it).
-    damping_reference: ConstantVectorSource | MatrixGain | None = None
+    # The one system feeding the applied-generalized-force input: the
+    # counterbalance and the start-of-step damping (None with neither).
+    applied_force: AffineSystem | None = None
 
     def stroke_selector(self) -> np.ndarray:
         """``(6, nx)`` matrix taking the plant state to ``[l (3), l_dot (3)]``."""
@@ -108,16 +106,13 @@ def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
                   start_of_step_damping=None) -> RigModel:
     """Add the rig's plant and scene graph to ``builder`` and finalize the plant.
 
-    With ``counterbalance`` the support's constant upward force
-    (``rig.support``) is fed to the plant's applied-generalized-force port.
-    ``stroke_damping`` (3) [N s/m], when given, is a damping force
-    ``-d * l_dot`` on each stroke joint that SAP integrates implicitly (a
-    PD-controlled actuator with ``kp = 0``), on the end-of-step speed; the
-    plant's net-actuation output then includes it. ``start_of_step_damping``
-    ``e`` (3) [N s/m] adds ``-e * l_dot`` on the start-of-step speed through
-    the same actuator: its desired speed is ``-(e / d) l_dot`` of the state
-    the step starts from (``stroke_damping_reference``, a gain on the
-    plant's own state; without ``e`` the desired state is zero).
+    ``stroke_damping`` (3) [N s/m], when given, is each stroke joint's own
+    damping ``-d * l_dot``, which SAP integrates implicitly, on the
+    end-of-step speed. One system, ``applied_forces``, feeds the plant's
+    applied-generalized-force input with the support's constant upward force
+    (with ``counterbalance``, ``rig.support``) and ``-e * l_dot`` of the state
+    the step starts from, ``e = start_of_step_damping`` (3) [N s/m]: an
+    affine function of the plant's own state.
     """
     # Unsampled outputs: the state port shows the state at the current time,
     # not at the start of the last step, so the sensors, the actuator and the
@@ -153,13 +148,12 @@ def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
         base_frame = plant.AddFrame(_fixed_frame(f"base_joint_{k}", world, base))
         universal = plant.AddJoint(UniversalJoint(f"universal_{k}", base_frame,
                                                   cylinder.body_frame()))
+        damping = 0.0 if stroke_damping is None else float(stroke_damping[i])
         stroke = plant.AddJoint(PrismaticJoint(
             f"stroke_{k}", cylinder.body_frame(), piston.body_frame(), [0.0, 0.0, 1.0],
-            geometry.min_length_m, geometry.max_length_m))
+            geometry.min_length_m, geometry.max_length_m, damping))
         stroke.set_default_translation(home)
-        actuator = plant.AddJointActuator(f"cylinder_force_{k}", stroke)
-        if stroke_damping is not None and stroke_damping[i] > 0.0:
-            actuator.set_controller_gains(PdControllerGains(p=0.0, d=float(stroke_damping[i])))
+        plant.AddJointActuator(f"cylinder_force_{k}", stroke)
         plant.AddBallConstraint(piston, np.zeros(3), platform, p_platform[i])
         universals.append(universal)
         strokes.append(stroke)
@@ -170,25 +164,19 @@ def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
     plant.Finalize()
     model = RigModel(rig, plant, scene_graph, z_joint, beta_joint, alpha_joint, universals,
                      strokes, platform, cylinders, pistons)
-    if any(plant.get_joint_actuator(a).has_controller() for a in plant.GetJointActuatorIndices()):
-        # Gains kp = 0: a pure damper on the stroke speed, towards the desired
-        # speed (zero, or the share acting on the start-of-step speed).
-        desired = plant.get_desired_state_input_port(default_model_instance())
-        if start_of_step_damping is None:
-            reference = builder.AddNamedSystem("stroke_damping_reference",
-                                               ConstantVectorSource(np.zeros(desired.size())))
-        else:
-            ratio = np.asarray(start_of_step_damping, float) / np.asarray(stroke_damping, float)
-            reference = builder.AddNamedSystem("stroke_damping_reference", MatrixGain(
-                -np.diag(np.r_[np.zeros(3), ratio]) @ model.stroke_selector()))
-            builder.Connect(plant.get_state_output_port(), reference.get_input_port())
-        builder.Connect(reference.get_output_port(), desired)
-        model.damping_reference = reference
-    if counterbalance:
-        source = builder.AddNamedSystem(
-            "counterbalance", ConstantVectorSource(model.counterbalance_generalized_force()))
-        builder.Connect(source.get_output_port(), plant.get_applied_generalized_force_input_port())
-        model.counterbalance = source
+    if counterbalance or start_of_step_damping is not None:
+        nx, nv = plant.num_multibody_states(), plant.num_velocities()
+        tau = model.counterbalance_generalized_force() if counterbalance else np.zeros(nv)
+        gain = np.zeros((nv, nx))
+        if start_of_step_damping is not None:
+            selector = model.stroke_selector()
+            for i, joint in enumerate(strokes):
+                gain[joint.velocity_start()] = -start_of_step_damping[i] * selector[3 + i]
+        forces = builder.AddNamedSystem("applied_forces", AffineSystem(
+            np.zeros((0, 0)), np.zeros((0, nx)), np.zeros(0), np.zeros((nv, 0)), gain, tau))
+        builder.Connect(plant.get_state_output_port(), forces.get_input_port())
+        builder.Connect(forces.get_output_port(), plant.get_applied_generalized_force_input_port())
+        model.applied_force = forces
     return model
 
 

@@ -246,9 +246,9 @@ class Simulation:
     # ASSUMPTION: the paper does not give the trajectories' duration.
     duration_s: float = 10.0
     # Share of the steady valve's velocity damping (k1 / k2 + viscous) that
-    # SAP applies implicitly, at the end-of-step velocity, as a PD-controlled
-    # joint actuator with kp = 0; the rest acts at the start-of-step velocity
-    # (through the same actuator's desired speed).
+    # SAP applies implicitly, at the end-of-step velocity, as the stroke
+    # joints' own damping; the rest acts at the start-of-step velocity (a
+    # force on the plant's state).
     # 0.5 is the trapezoidal rule: the damping's first-order step error
     # cancels. Only the steady law without Coulomb friction uses it.
     implicit_damping_share: float = 0.5
