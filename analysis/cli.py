@@ -92,6 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", required=True, type=_controller)
     scenario_arg(p)
     p.add_argument("--out", required=True, help="FILE.svg, FILE.png or FILE.pdf")
+    p.add_argument("--style", choices=("figure", "drake"), default="figure",
+                   help="figure: the Fig. 9 blocks and their signals (default); "
+                        "drake: Drake's own graph of every system and port")
     p.set_defaults(run=_cmd_diagram)
 
     p = sub.add_parser("calibrate", help="the paper's valve calibration on the simulated rig")
@@ -162,7 +165,7 @@ def _cmd_diagram(args) -> int:
     if Path(args.out).suffix.lstrip(".").lower() not in FORMATS:
         raise UsageError(f"--out = {args.out!r}: must end in .svg, .png or .pdf")
     scenario = load_scenario(args.scenario)
-    print(f"wrote {render_diagram(args.controller, scenario, args.out)}")
+    print(f"wrote {render_diagram(args.controller, scenario, args.out, args.style)}")
     return 0
 
 

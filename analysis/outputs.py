@@ -1,5 +1,6 @@
-"""Files of one run: ``log.csv``, ``metrics.json``, ``tracking.png`` and
-``diagram.svg``, the drawing of the Diagram that ran."""
+"""Files of one run: ``log.csv``, ``metrics.json``, ``tracking.png`` and the
+drawings of the Diagram that ran, ``diagram.svg`` (the Fig. 9 blocks) and
+``diagram_drake.svg`` (Drake's own graph)."""
 
 from __future__ import annotations
 
@@ -64,10 +65,11 @@ def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
     metrics = {**run_metrics(log), **(extra or {})}
     write_log_csv(log, out / "log.csv")
     plot_tracking(log, out / "tracking.png")
-    if log.diagram_dot:
-        from .render import render_graphviz
+    from .render import render_graphviz
 
-        render_graphviz(log.diagram_dot, out / "diagram.svg")
+    for source, name in ((log.figure_dot, "diagram.svg"), (log.diagram_dot, "diagram_drake.svg")):
+        if source:
+            render_graphviz(source, out / name)
     # metrics.json last: its presence marks the run complete.
     atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2))
     return metrics

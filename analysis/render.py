@@ -10,20 +10,31 @@ from hpm.systems.trajectories import PaperTrajectory
 
 from .io import atomic_path
 
-__all__ = ["diagram_graphviz", "render_diagram", "render_graphviz", "FORMATS"]
+__all__ = ["diagram_graphviz", "render_diagram", "render_graphviz", "FORMATS", "STYLES"]
 
 FORMATS = ("svg", "png", "pdf")
 
 
-def diagram_graphviz(controller: str, scenario: Scenario) -> str:
-    """The variant's Graphviz source, without the data loggers."""
-    loop = build_controller(controller, PaperTrajectory(1), scenario, with_logs=False)
+STYLES = ("figure", "drake")
+
+
+def diagram_graphviz(controller: str, scenario: Scenario, style: str = "figure") -> str:
+    """The Graphviz source of the variant's Diagram: ``figure``, the Fig. 9
+    blocks and their signals (:mod:`hpm.analysis.figure_diagram`), or
+    ``drake``, Drake's own graph without the data loggers."""
+    if style not in STYLES:
+        raise ValueError(f"style = {style!r}: must be one of {list(STYLES)}")
+    loop = build_controller(controller, PaperTrajectory(1), scenario, with_logs=style == "figure")
+    if style == "figure":
+        from .figure_diagram import figure_dot
+
+        return figure_dot(loop.diagram)
     return loop.diagram.GetGraphvizString(max_depth=1)
 
 
-def render_diagram(controller: str, scenario: Scenario, path) -> Path:
+def render_diagram(controller: str, scenario: Scenario, path, style: str = "figure") -> Path:
     """Draw the diagram the builder of ``controller`` makes, to ``path``."""
-    return render_graphviz(diagram_graphviz(controller, scenario), path)
+    return render_graphviz(diagram_graphviz(controller, scenario, style), path)
 
 
 def render_graphviz(source: str, path) -> Path:

@@ -21,6 +21,8 @@ from hpm.systems.contour import contour_errors
 from hpm.systems.hydraulics import saturate
 from hpm.systems.trajectories import PaperTrajectory, Trajectory, TrajectoryError
 
+from .figure_diagram import figure_dot
+
 __all__ = ["LOG_COLUMNS", "RunLog", "simulate", "resolve_trajectory", "check_trajectory",
            "SimulationError", "RunGuard"]
 
@@ -49,8 +51,10 @@ class RunLog:
     # The valve's command range [V] and the end stops [m], for the metrics.
     command_limit_V: float = 10.0
     stroke_limits_m: tuple = (0.5, 0.9)
-    # Graphviz source of the Diagram that ran (empty for a log read back).
+    # Graphviz sources of the Diagram that ran, Drake's own graph and the
+    # Fig. 9 drawing (empty for a log read back).
     diagram_dot: str = ""
+    figure_dot: str = ""
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, LOG_COLUMNS.index(name)]
@@ -119,8 +123,8 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     ``trajectory`` (1, 2 or a :class:`Trajectory`) for ``duration`` [s]
     (default the scenario's). The platform starts at rest at the
     trajectory's first pose; the actuators start balanced for the first
-    command. The log keeps the Graphviz source of the diagram that ran
-    (``RunLog.diagram_dot``)."""
+    command. The log keeps the drawings of the diagram that ran
+    (``RunLog.figure_dot``, ``RunLog.diagram_dot``)."""
     name = controller_name(controller)
     traj = resolve_trajectory(trajectory)
     duration = scenario.simulation.duration_s if duration is None else float(duration)
@@ -131,7 +135,8 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     loop = build_controller(name, traj, scenario, time_step=time_step, duration=duration,
                             meshcat=meshcat)
     diagram = loop.diagram
-    dot = diagram.GetGraphvizString(max_depth=1)
+    drawings = {"diagram_dot": diagram.GetGraphvizString(max_depth=1),
+                "figure_dot": figure_dot(diagram)}
     context = diagram.CreateDefaultContext()
     model = loop.rig.model
     plant_context = model.plant.GetMyContextFromRoot(context)
@@ -177,8 +182,7 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     timings = {"build_s": built - start, "advance_s": advanced - built, "total_s": done - start}
     geometry = scenario.rig.geometry
     limits = {"command_limit_V": scenario.rig.valve.command_limit_V,
-              "stroke_limits_m": (geometry.min_length_m, geometry.max_length_m),
-              "diagram_dot": dot}
+              "stroke_limits_m": (geometry.min_length_m, geometry.max_length_m), **drawings}
     if failure is not None:
         partial = RunLog(name, traj.name, scenario.name, reached, data, timings, partial=True,
                          **limits)

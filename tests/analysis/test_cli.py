@@ -62,17 +62,23 @@ def test_computed_force_lowers_iae(runs, trajectory):
 
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_diagram_names_every_block(tmp_path, controller):
-    out = tmp_path / f"{controller}.svg"
-    assert main(["diagram", "--controller", controller, "--out", str(out)]) == 0
-    svg = out.read_text()
     blocks = ["trajectory_source", "inverse_kinematics", "valve_law", "hydraulic_actuator",
-              "plant", "stroke_sensors", "counterbalance"]
+              "plant", "stroke_sensors"]
     if "force" in controller:
         blocks.append("inverse_dynamics")
     if controller.startswith("ccpm"):
         blocks += ["contour_error", "ccpm"]
+    figure, drake = tmp_path / f"{controller}.svg", tmp_path / f"{controller}_drake.svg"
+    assert main(["diagram", "--controller", controller, "--out", str(figure)]) == 0
+    assert main(["diagram", "--controller", controller, "--style", "drake",
+                 "--out", str(drake)]) == 0
     for name in blocks:
+        assert f">{name}</text>" in figure.read_text(), name
+    # Drake's own graph also shows the rig's plumbing, which the figure folds away.
+    svg = drake.read_text()
+    for name in blocks + ["applied_forces", "scene_graph"]:
         assert f"name={name}" in svg, name
+    assert "applied_forces" not in figure.read_text()
     if "force" not in controller:
         assert "inverse_dynamics" not in svg
     if not controller.startswith("ccpm"):

@@ -1,14 +1,11 @@
 """The reproduction on a short duration: tables, verdicts, report, animation."""
 
 import json
-import os
-import shutil
-import signal
-import subprocess
 
 import numpy as np
 import pytest
 
+from browser import browser
 from hpm.analysis.cli import main
 from hpm.diagrams.variants import CONTROLLERS
 
@@ -68,68 +65,27 @@ def test_every_verdict_follows_from_the_numbers(results):
             assert f"**({key}) {claim['claim']}** — **{claim['verdict']}**" in report
 
 
-def _chromium():
-    path = shutil.which("chromium") or shutil.which("chromium-browser")
-    if path is None:
-        if os.environ.get("CI"):
-            pytest.fail("chromium is not installed (make test installs it with apt-get)")
-        pytest.skip("chromium not installed; `make test` installs it as root")
-    return path
-
-
-# No --virtual-time-budget: with Meshcat's render loop running, the budget
-# expiring mid-load sometimes left headless Chromium hung for good.
-_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-          "--enable-unsafe-swiftshader", "--disable-dev-shm-usage", "--disable-quic",
-          "--disable-background-networking", "--disable-component-update", "--disable-sync",
-          "--no-first-run")
-
-
-def _browser(url_path, tmp_path, *, screenshot=None, dump_dom=False, size="1200,900",
-             timeout_s=60, attempts=2):
-    for attempt in range(attempts):
-        args = [_chromium(), *_FLAGS, f"--user-data-dir={tmp_path / f'profile{attempt}'}",
-                f"--window-size={size}"]
-        if screenshot:
-            args.append(f"--screenshot={screenshot}")
-        if dump_dom:
-            args.append("--dump-dom")
-        args.append(url_path.as_uri())
-        # Own process group: /usr/bin/chromium is a shell wrapper, and a timeout
-        # must take down the browser it started, not only the wrapper.
-        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, start_new_session=True)
-        try:
-            stdout, _ = proc.communicate(timeout=timeout_s)
-            return stdout
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            _, stderr = proc.communicate()
-    pytest.fail(f"chromium did not finish {url_path.name} in {timeout_s} s, {attempts} tries; "
-                f"stderr ends: {stderr[-600:]}")
-
-
 def _pixels(path):
     from PIL import Image
 
     return np.asarray(Image.open(path).convert("RGB"), dtype=float)
 
 
-def test_report_renders_in_a_browser(results, tmp_path):
-    dom = _browser(results / "report.html", tmp_path, dump_dom=True)
+def test_report_renders_in_abrowser(results, tmp_path):
+    dom = browser(results / "report.html", tmp_path, dump_dom=True)
     assert dom.count("<table") == 6  # Tables 3, 4 and contour IAE per scenario
     assert "41.1" in dom and "162.9" in dom  # the paper's Table 3 beside ours
     assert dom.count('src="data:image/png;base64,') == 16
     assert dom.count("<svg") >= 4
     shot = tmp_path / "report.png"
-    _browser(results / "report.html", tmp_path, screenshot=shot, size="1200,2400")
+    browser(results / "report.html", tmp_path, screenshot=shot, size="1200,2400")
     image = _pixels(shot)
     assert image.shape[0] == 2400 and image.std() > 10  # text, tables and plots drawn
 
 
 def test_animation_canvas_is_not_blank(results, tmp_path):
     shot = tmp_path / "animation.png"
-    _browser(results / "animation.html", tmp_path, screenshot=shot, size="1000,700")
+    browser(results / "animation.html", tmp_path, screenshot=shot, size="1000,700")
     image = _pixels(shot)
     centre = image[250:550, 300:700]
     # The rig drawn in the middle of the WebGL canvas: many distinct colours there.
