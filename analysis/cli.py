@@ -107,6 +107,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", help="output folder")
     p.set_defaults(run=_cmd_workspace)
 
+    p = sub.add_parser("compare", help="overlay several runs and tabulate their metrics")
+    p.add_argument("runs", nargs="+", help="run folders (from hpm simulate or hpm reproduce)")
+    p.add_argument("--out", required=True, help="output folder: compare.png, metrics.csv, "
+                                                "compare.md")
+    p.set_defaults(run=_cmd_compare)
+
     p = sub.add_parser("reproduce", help="the paper reproduction: tables, figures, report")
     p.add_argument("--scenario", default=None, action="append",
                    help="scenario YAML or name; may be repeated (default: paper and realistic)")
@@ -166,6 +172,20 @@ def _cmd_diagram(args) -> int:
         raise UsageError(f"--out = {args.out!r}: must end in .svg, .png or .pdf")
     scenario = load_scenario(args.scenario)
     print(f"wrote {render_diagram(args.controller, scenario, args.out, args.style)}")
+    return 0
+
+
+def _cmd_compare(args) -> int:
+    from hpm.analysis.compare import compare_runs
+    from hpm.analysis.outputs import RunFormatError
+
+    if len(args.runs) < 2:
+        raise UsageError(f"runs: {len(args.runs)} given; compare needs at least 2 run folders")
+    try:
+        written = compare_runs(args.runs, args.out)
+    except RunFormatError as err:
+        raise UsageError(str(err)) from None
+    print(f"wrote {written['figure']}, {written['table']}, {written['report']}")
     return 0
 
 

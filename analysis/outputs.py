@@ -13,7 +13,17 @@ from .io import atomic_write_text, save_figure
 from .metrics import run_metrics, tracking_errors
 from .simulate import LOG_COLUMNS, RunLog
 
-__all__ = ["write_log_csv", "read_log_csv", "write_run", "read_run", "plot_tracking"]
+__all__ = ["FORMAT_VERSION", "RunFormatError", "write_log_csv", "read_log_csv", "write_run",
+           "read_run", "plot_tracking"]
+
+# Version of a run folder's layout, in its metrics.json. 1: before the log
+# had u{i}_cmd_V (no version field); 2: with them.
+FORMAT_VERSION = 2
+_CMD = ("u1_cmd_V", "u2_cmd_V", "u3_cmd_V")
+
+
+class RunFormatError(ValueError):
+    """A run folder that cannot be read: names the folder and what is wrong."""
 
 
 def write_log_csv(log: RunLog, path) -> Path:
@@ -62,7 +72,7 @@ def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
     ``extra`` entries added)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    metrics = {**run_metrics(log), **(extra or {})}
+    metrics = {"format_version": FORMAT_VERSION, **run_metrics(log), **(extra or {})}
     write_log_csv(log, out / "log.csv")
     plot_tracking(log, out / "tracking.png")
     from .render import render_graphviz
@@ -76,11 +86,30 @@ def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
 
 
 def read_run(folder) -> RunLog:
-    """A run written by :func:`write_run`, read back."""
+    """A run written by :func:`write_run`, read back. Folders of format 1
+    (no ``u_cmd`` columns) are read with those columns NaN; a folder of a
+    newer format, or incomplete, raises :class:`RunFormatError`."""
     folder = Path(folder)
-    metrics = json.loads((folder / "metrics.json").read_text())
-    header, data = read_log_csv(folder / "log.csv")
+    try:
+        metrics = json.loads((folder / "metrics.json").read_text())
+        header, data = read_log_csv(folder / "log.csv")
+    except (OSError, ValueError) as err:
+        raise RunFormatError(f"{folder}: not a complete run folder (metrics.json and log.csv "
+                             f"readable): {err}") from None
+    version = metrics.get("format_version", 1)
+    if not isinstance(version, int) or not 1 <= version <= FORMAT_VERSION:
+        raise RunFormatError(f"{folder}: run format {version!r} is not one this hpm reads "
+                             f"(1 to {FORMAT_VERSION}); read it with the hpm that wrote it")
+    if version == 1:
+        old = [c for c in LOG_COLUMNS if c not in _CMD]
+        if header != old:
+            raise RunFormatError(f"{folder / 'log.csv'}: columns {header} are not those of "
+                                 f"run format 1")
+        full = np.full((len(data), len(LOG_COLUMNS)), np.nan)
+        full[:, [LOG_COLUMNS.index(c) for c in old]] = data
+        header, data = list(LOG_COLUMNS), full
     if header != list(LOG_COLUMNS):
-        raise ValueError(f"{folder / 'log.csv'}: columns {header} are not {list(LOG_COLUMNS)}")
+        raise RunFormatError(f"{folder / 'log.csv'}: columns {header} are not "
+                             f"{list(LOG_COLUMNS)}")
     return RunLog(metrics["controller"], metrics["trajectory"], metrics["scenario"],
                   metrics["duration_s"], data)

@@ -12,6 +12,7 @@ processes included, import it before the first look-up.
 from __future__ import annotations
 
 import dataclasses as dc
+import difflib
 import importlib
 import os
 from typing import Callable
@@ -94,8 +95,10 @@ def controller_entry(name: str) -> ControllerEntry:
         if key in (entry.name, entry.alias):
             return entry
     aliases = sorted(e.alias for e in _REGISTRY.values() if e.alias)
+    close = difflib.get_close_matches(key, list(_REGISTRY), n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
     raise ValueError(f"controller = {name!r}: must be one of {list(_REGISTRY)} "
-                     f"or an alias {aliases}")
+                     f"or an alias {aliases}{hint}")
 
 
 def controller_name(name: str) -> str:

@@ -144,3 +144,10 @@ def test_the_path_check_reports_the_first_violation_in_time():
     with pytest.raises(TrajectoryError, match=r"length 0\.9\d+ m at t = [01]\.\d+ s .*"
                                               r"limit 0\.9 m"):
         check_trajectory(path, Scenario(name="paper"), 4.8)
+
+
+def test_a_misspelt_controller_is_refused_with_a_suggestion():
+    from hpm.diagrams.registry import controller_name
+
+    with pytest.raises(ValueError, match=r"controller = 'ccmp_force'.*did you mean 'ccpm_force'"):
+        controller_name("ccmp_force")

@@ -1,0 +1,61 @@
+"""hpm compare: runs overlaid and their metrics tabulated, older run folders read."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from hpm.analysis.cli import main
+from hpm.analysis.outputs import FORMAT_VERSION, read_run
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    for controller in ("a", "b"):
+        assert main(["simulate", "--controller", controller, "--trajectory", "2",
+                     "--duration", "0.5", "--out", str(root / controller)]) == 0
+    return root
+
+
+def test_compare_two_runs_writes_a_figure_and_their_metrics(runs, tmp_path):
+    assert main(["compare", str(runs / "a"), str(runs / "b"), "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
+    assert [r["controller"] for r in rows] == ["velocity", "velocity_force"]
+    for row, name in zip(rows, ("a", "b")):
+        stored = json.loads((runs / name / "metrics.json").read_text())
+        assert stored["format_version"] == FORMAT_VERSION
+        # Recomputed from log.csv (10 significant digits) against the run's own metrics.
+        np.testing.assert_allclose([float(row[f"iae_{i}_mm_s"]) for i in (1, 2, 3)],
+                                   stored["iae_mm_s"], rtol=1e-6)
+    assert float(rows[1]["iae_1_mm_s"]) < float(rows[0]["iae_1_mm_s"])  # computed force helps
+    assert "| run |" in (tmp_path / "compare.md").read_text()
+
+
+def test_an_older_run_folder_is_read_and_a_newer_one_refused(runs, tmp_path, capsys):
+    # Format 1: no format_version, no u_cmd columns.
+    old = tmp_path / "old"
+    old.mkdir()
+    metrics = json.loads((runs / "a" / "metrics.json").read_text())
+    del metrics["format_version"]
+    (old / "metrics.json").write_text(json.dumps(metrics))
+    lines = (runs / "a" / "log.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    keep = [i for i, name in enumerate(header) if "_cmd_" not in name]
+    (old / "log.csv").write_text("\n".join(",".join(line.split(",")[i] for i in keep)
+                                           for line in lines) + "\n")
+    log = read_run(old)
+    assert np.all(np.isnan(log.column("u1_cmd_V")))
+    np.testing.assert_array_equal(log.column("l1_m"), read_run(runs / "a").column("l1_m"))
+    assert main(["compare", str(old), str(runs / "b"), "--out", str(tmp_path / "c")]) == 0
+
+    newer = tmp_path / "newer"
+    newer.mkdir()
+    (newer / "metrics.json").write_text(json.dumps({**metrics, "format_version": 99}))
+    (newer / "log.csv").write_text((runs / "a" / "log.csv").read_text())
+    assert main(["compare", str(newer), str(runs / "b"), "--out", str(tmp_path / "d")]) == 2
+    message = capsys.readouterr().err.strip().splitlines()
+    assert len(message) == 1 and "run format 99" in message[0] and str(newer) in message[0]
+    assert main(["compare", str(runs / "a"), "--out", str(tmp_path / "e")]) == 2
