@@ -118,6 +118,39 @@ def _window_grid(curve, s_low: float, s_high: float, scan: int):
     return grid, curve(grid)[0]
 
 
+# Half-widths [s] of the parameter interval around Newton's solution on which
+# the certificate shows the distance convex (beyond it, chords bound it):
+# short for fast paths, longer for slow ones, whose chords grow slowly.
+BASINS_S = (0.05, 0.2)
+
+
+def _is_nearest_by_certificate(curve, s: float, d_s: float, window: float) -> bool:
+    """Whether Newton's minimum ``s`` (squared distance ``d_s``) is the
+    nearest point of a tabulated path within ``window`` [s] either side,
+    shown from bounds precomputed along the path
+    (:meth:`~hpm.systems.tables.QuinticPath.nearest_certificate`), in a few
+    float operations:
+
+    - within a basin (``BASINS_S``) of ``s`` the squared distance is convex,
+      ``g'' = |P'|^2 + (P - a) . P'' >= speed^2 - (d + v basin) curvature > 0``,
+      so ``s`` is its only minimum there;
+    - beyond it every point of the path is at least ``chord`` from ``P(s)``,
+      so at least ``chord - d >= d`` from the point when ``chord >= 2 d``.
+
+    False means: search the window (:func:`_nearest_in_window`)."""
+    certificate = getattr(curve, "nearest_certificate", None)
+    if certificate is None or not 0.0 <= s <= curve.horizon:
+        return False
+    d = math.sqrt(d_s)
+    for basin in BASINS_S:
+        chord, speed, curvature, local_speed = certificate(2.0 * window, basin)
+        k = min(int(s / curve.step + 0.5), len(chord) - 1)
+        reach = d + local_speed[k] * basin
+        if chord[k] >= 2.0 * d and speed[k] > 0.0 and speed[k] ** 2 > reach * curvature[k]:
+            return True
+    return False
+
+
 def _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan):
     """``(s, |P(s) - point|^2)`` of the nearest point within the window: the
     Newton solution ``s`` compared with the minimum of every basin a grid of
@@ -132,17 +165,17 @@ def _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan):
         p = np.asarray(at(x)[0])
         return float((p - a) @ (p - a))
 
+    inside = converged and s_low < s < s_high
+    d_s = distance(s) if inside else np.inf
     grid, values = _window_grid(curve, s_low, s_high, scan)
     d = np.einsum("ij,ij->i", values - a, values - a)
-    candidates = []
-    if converged and s_low < s < s_high:
-        candidates.append((distance(s), s))
+    candidates = [(d_s, s)] if inside else []
     padded = np.concatenate([[np.inf], d, [np.inf]])
     minima = np.flatnonzero((d <= padded[:-2]) & (d <= padded[2:]))
     last = len(grid) - 1
     for k in minima:
         low, high = grid[max(k - 1, 0)], grid[min(k + 1, last)]
-        if converged and low < s < high:
+        if inside and low < s < high:
             continue  # Newton's own basin
         polished, _ = _newton_one(curve, a, grid[k], low, high, tol)
         candidates += [(distance(polished), polished), (float(d[k]), float(grid[k]))]
@@ -184,6 +217,11 @@ def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64)
     else:
         s, converged = _newton_one(curve, point, s_guess, s_low, s_high, tol)
         value = None
+    if converged and s_low < s < s_high and value is not None:
+        # The common case, a tabulated path and no other basin near: floats only.
+        d_s = sum((v - x) ** 2 for v, x in zip(value, point))
+        if _is_nearest_by_certificate(curve, s, d_s, 0.5 * (s_high - s_low)):
+            return s, value
     best, _ = _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan)
     if best != s or value is None:
         s, value = best, _point_query(curve)(best)[0]

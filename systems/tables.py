@@ -78,8 +78,14 @@ class QuinticPath:
         self.horizon = n * self.step
         nodes = np.arange(n + 1) * self.step
         p, dp, ddp = curve(nodes)
-        # The path at the nodes ``k * step``, exact: a grid for the contour search.
+        # The path at the nodes ``k * step``, exact: a grid for the contour
+        # search, with bounds on its speed and acceleration there.
         self.nodes = np.ascontiguousarray(p)
+        self._speeds = np.linalg.norm(dp, axis=-1)
+        self._accelerations = np.linalg.norm(ddp, axis=-1)
+        self.max_speed = float(np.max(self._speeds))
+        self.max_acceleration = float(np.max(self._accelerations))
+        self._certificates = {}
         h = self.step
         p0, p1, d0, d1, a0, a1 = p[:-1], p[1:], dp[:-1] * h, dp[1:] * h, ddp[:-1] * h * h, ddp[1:] * h * h
         # Coefficients of p(u) = sum c_k u^k on u in [0, 1] matching value,
@@ -94,6 +100,38 @@ class QuinticPath:
         self._rows = np.swapaxes(self._coeffs, 1, 2).tolist()  # [n][3][6]
         # Flat per segment, axes in turn, for the Newton loop of `newton`.
         self._flat = [tuple(c for axis in row for c in axis) for row in self._rows]
+
+    def nearest_certificate(self, reach: float, basin: float):
+        """Per node ``k``, as lists: ``chord[k]``, a lower bound on
+        ``|P(s') - P(s)|`` for ``s`` within half a step of node ``k`` and
+        ``basin < |s' - s| <= reach``; ``speed[k]`` and ``curvature[k]``,
+        bounds on ``|P'|`` from below and ``|P''|`` from above within
+        ``basin`` of it; ``reach_speed[k]``, the largest ``|P'|`` within
+        ``reach``. Cached per ``(reach, basin)``; see
+        :func:`hpm.systems.contour._is_nearest_by_certificate`."""
+        key = (float(reach), float(basin))
+        if key not in self._certificates:
+            from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+            h, nodes = self.step, self.nodes
+            n = len(nodes)
+            near, far = int(np.ceil(basin / h)) - 1, int(np.ceil(reach / h)) + 1
+            chord = np.full(n, np.inf)
+            for offset in range(max(near, 1), min(far, n - 1) + 1):
+                d = np.linalg.norm(nodes[offset:] - nodes[:-offset], axis=1)
+                chord[:-offset] = np.minimum(chord[:-offset], d)
+                chord[offset:] = np.minimum(chord[offset:], d)
+            # Between nodes: P moves at most max_speed * h; P' and P'' change
+            # by at most max_acceleration * h and (bounded by) 2 max P'' / h * h.
+            size = 2 * (int(np.ceil(basin / h)) + 1) + 1
+            local_speed = maximum_filter1d(self._speeds, 2 * far + 1)
+            chord = chord - 2.0 * local_speed * h
+            speed = (minimum_filter1d(self._speeds, size)
+                     - maximum_filter1d(self._accelerations, size) * h)
+            curvature = maximum_filter1d(self._accelerations, size) * 1.5
+            self._certificates[key] = (chord.tolist(), speed.tolist(), curvature.tolist(),
+                                       local_speed.tolist())
+        return self._certificates[key]
 
     def at(self, s: float):
         """``(P, P', P'')`` at one parameter ``s``, as three 3-tuples of floats."""
