@@ -1,0 +1,110 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # A tour of hpm
+#
+# The hydraulic parallel manipulator of *Force computation and continuous path tracking for
+# hydraulic parallel manipulators* (Control Engineering Practice, 2008) on Drake: build a
+# controller variant, draw it, simulate it, plot it, compare two controllers, watch it move
+# and run a small sweep. Every number below is computed here.
+
+# %%
+import dataclasses as dc
+
+import matplotlib.pyplot as plt
+import numpy as np
+from IPython.display import HTML, SVG, display
+
+from hpm.analysis.metrics import contour_iae_mm_s, iae_mm_s, run_metrics
+from hpm.analysis.simulate import simulate
+from hpm.diagrams.registry import controller_entry, controllers
+from hpm.diagrams.variants import build_controller
+from hpm.plant.scenario import load_scenario
+from hpm.systems.trajectories import PaperTrajectory
+
+scenario = load_scenario("paper")
+print("controllers:", controllers())
+
+# %% [markdown]
+# ## Build a variant and draw it
+# `build_controller` adds the paper's Fig. 9 blocks by name; the drawing is made from that
+# `Diagram`'s own connections.
+
+# %%
+from hpm.analysis.figure_diagram import figure_dot
+from hpm.analysis.render import render_graphviz
+
+loop = build_controller("ccpm_force", PaperTrajectory(2), scenario, duration=4.0)
+print(sorted(loop.blocks))
+svg = render_graphviz(figure_dot(loop.diagram), "tour_ccpm_force.svg")
+display(SVG(filename=str(svg)))
+
+# %% [markdown]
+# ## Simulate and plot
+# Trajectory 2 (the fast one) for 4 s, velocity control with computed force (b).
+
+# %%
+log = simulate("velocity_force", 2, scenario, 4.0)
+print("IAE per cylinder [mm s]:", np.round(iae_mm_s(log), 2))
+fig, ax = plt.subplots(figsize=(8, 3))
+for i in range(3):
+    ax.plot(log.t, (log.column(f"l{i + 1}_ref_m") - log.column(f"l{i + 1}_m")) * 1e3,
+            label=f"cylinder {i + 1}")
+ax.set_xlabel("t [s]")
+ax.set_ylabel("l_ref - l [mm]")
+ax.legend(loc="upper right")
+plt.show()
+
+# %% [markdown]
+# ## Compare two controllers
+# Velocity control (a) against velocity control with computed force (b), same path.
+
+# %%
+runs = {name: simulate(name, 2, scenario, 4.0) for name in ("velocity", "velocity_force")}
+fig, ax = plt.subplots(figsize=(8, 3))
+for name, run in runs.items():
+    entry = controller_entry(name)
+    ax.plot(run.t, (run.column("l1_ref_m") - run.column("l1_m")) * 1e3, color=entry.colour,
+            label=f"{entry.label}: IAE {iae_mm_s(run)[0]:.1f} mm s")
+ax.set_xlabel("t [s]")
+ax.set_ylabel("cylinder 1 error [mm]")
+ax.legend(loc="upper right")
+plt.show()
+for name, run in runs.items():
+    m = run_metrics(run)
+    print(f"{name:15s} IAE {np.round(m['iae_mm_s'], 2)}  contour IAE "
+          f"{contour_iae_mm_s(run):.2f} mm s  saturated {np.round(m['saturated_share'], 3)}")
+
+# %% [markdown]
+# ## Watch it move
+# A Meshcat recording of the run, replayed inline (drag to rotate).
+
+# %%
+from hpm.analysis.animate import animate
+
+path, _ = animate("ccpm_force", "2", scenario, "tour_animation.html", 2.0)
+page = path.read_text()
+display(HTML(f'<iframe srcdoc="{page.replace(chr(34), "&quot;")}" width="100%" '
+             'height="420" style="border:0"></iframe>'))
+
+# %% [markdown]
+# ## Your own rig
+# Scenarios are dataclasses: vary one with `dataclasses.replace`. Here the payload is 20 %
+# heavier than the controller's model assumes.
+
+# %%
+heavier = dc.replace(scenario, rig=dc.replace(scenario.rig, payload=dc.replace(
+    scenario.rig.payload, mass_kg=1.2 * scenario.rig.payload.mass_kg)))
+for rig, name in ((scenario, "paper"), (heavier, "payload +20 %")):
+    print(f"{name:14s} IAE (b) {np.round(iae_mm_s(simulate('b', 2, rig, 4.0)), 2)}")
