@@ -15,6 +15,8 @@ with ``dataclasses.replace``.
 import dataclasses as dc
 import math
 
+from .ranges import param
+
 __all__ = [
     "Geometry",
     "Platform",
@@ -46,43 +48,57 @@ class Geometry:
     """Joint layout and stroke of the three legs."""
 
     # Table 1: platform and base diameters are both 800 mm.
-    radius_m: float = 0.400
+    radius_m: float = param(0.400, unit="m", low=0.01, high=10.0,
+                            doc="radius of the joint circles on platform and base (Table 1)")
     # eq. 5a/5b: angular positions of the joints, same on platform and base [rad].
-    joint_angles_rad: list[float] = dc.field(default_factory=_paper_joint_angles)
+    joint_angles_rad: list[float] = param(factory=_paper_joint_angles, unit="rad", length=3,
+                                          low=-4 * math.pi, high=4 * math.pi,
+                                          doc="angular positions of the joints, eqs. 5a/5b")
     # Section 5: cylinder 500 mm retracted, stroke 400 mm.
-    min_length_m: float = 0.500
-    max_length_m: float = 0.900
+    min_length_m: float = param(0.500, unit="m", low=0.01, high=10.0,
+                                doc="joint-to-joint length of a retracted cylinder (Section 5)")
+    max_length_m: float = param(0.900, unit="m", low="rig.geometry.min_length_m", high=10.0,
+                                low_open=True,
+                                doc="joint-to-joint length of an extended cylinder (Section 5)")
     # ASSUMPTION: |det J| below this is treated as too close to a singularity.
     # det J = 0.416 at the home pose; both paper trajectories stay above 0.399.
-    min_abs_det_jacobian: float = 0.1
+    min_abs_det_jacobian: float = param(0.1, unit="1", low=0.0, high=100.0,
+                                        doc="smallest |det J| a desired path may reach (assumed)")
 
 
 @dc.dataclass
 class Platform:
     """The moving platform alone (Table 1, estimated by CAD)."""
 
-    mass_kg: float = 8.5
+    mass_kg: float = param(8.5, unit="kg", doc="platform mass (Table 1)", low=0.01, high=1.0e4)
     # Table 1 inertia about the platform centre [kg m^2]. ASSUMPTION: the
     # centre of mass is at the platform centre, where the support's revolute
     # axes cross (the paper gives no offset).
-    ixx_kg_m2: float = 0.4538
-    iyy_kg_m2: float = 0.7938
-    izz_kg_m2: float = 1.2467
+    ixx_kg_m2: float = param(0.4538, unit="kg m^2", low=1.0e-6, high=1.0e4,
+                             doc="platform inertia about x through its centre (Table 1)")
+    iyy_kg_m2: float = param(0.7938, unit="kg m^2", low=1.0e-6, high=1.0e4,
+                             doc="platform inertia about y through its centre (Table 1)")
+    izz_kg_m2: float = param(1.2467, unit="kg m^2", low=1.0e-6, high=1.0e4,
+                             doc="platform inertia about z through its centre (Table 1)")
     # ASSUMPTION: visual only.
-    thickness_m: float = 0.02
+    thickness_m: float = param(0.02, unit="m", low=1.0e-4, high=1.0,
+                               doc="platform thickness, for drawing only (assumed)")
 
 
 @dc.dataclass
 class Payload:
     """Static payload fixed to the platform (Section 5: 38.5 kg)."""
 
-    mass_kg: float = 38.5
+    mass_kg: float = param(38.5, unit="kg", low=0.0, high=1.0e4,
+                           doc="static payload on the platform (Section 5)")
     # ASSUMPTION: a uniform block centred on the platform axis, its centre of
     # mass this far above the platform centre (a 0.1 m thick block resting on
     # the platform top). The paper says only that the payload is static.
-    com_height_m: float = 0.06
+    com_height_m: float = param(0.06, unit="m", low=-10.0, high=10.0,
+                                doc="payload centre of mass above the platform centre (assumed)")
     # ASSUMPTION: block size [m] (x, y, z), for its inertia about its centre.
-    size_m: list[float] = dc.field(default_factory=lambda: [0.30, 0.30, 0.10])
+    size_m: list[float] = param([0.30, 0.30, 0.10], unit="m", length=3, low=1.0e-4, high=10.0,
+                                doc="payload block size x, y, z (assumed)")
 
 
 @dc.dataclass
@@ -97,16 +113,24 @@ class Leg:
     piston-plus-rod centred half-way down its 500 mm length from the tip.
     """
 
-    cylinder_mass_kg: float = 7.3
-    piston_mass_kg: float = 6.5
+    cylinder_mass_kg: float = param(7.3, unit="kg", low=1.0e-3, high=1.0e3,
+                                    doc="cylinder barrel mass (Table 1)")
+    piston_mass_kg: float = param(6.5, unit="kg", low=1.0e-3, high=1.0e3,
+                                  doc="piston and rod mass (Table 1)")
     # ASSUMPTION: barrel COM distance from the base joint along the leg [m].
-    cylinder_com_m: float = 0.25
-    cylinder_length_m: float = 0.50
-    cylinder_radius_m: float = 0.035
+    cylinder_com_m: float = param(0.25, unit="m", low=1.0e-3, high=10.0,
+                                  doc="barrel centre of mass from the base joint (assumed)")
+    cylinder_length_m: float = param(0.50, unit="m", low=1.0e-3, high=10.0,
+                                     doc="barrel length, for its inertia (assumed)")
+    cylinder_radius_m: float = param(0.035, unit="m", low=1.0e-4, high=1.0,
+                                     doc="barrel radius, for its inertia (assumed)")
     # ASSUMPTION: piston-and-rod COM distance from the rod tip along the leg [m].
-    piston_com_from_tip_m: float = 0.25
-    piston_length_m: float = 0.50
-    piston_radius_m: float = 0.015
+    piston_com_from_tip_m: float = param(0.25, unit="m", low=1.0e-3, high=10.0,
+                                         doc="piston-and-rod COM from the rod tip (assumed)")
+    piston_length_m: float = param(0.50, unit="m", low=1.0e-3, high=10.0,
+                                   doc="piston-and-rod length, for its inertia (assumed)")
+    piston_radius_m: float = param(0.015, unit="m", low=1.0e-4, high=1.0,
+                                   doc="piston-and-rod radius, for its inertia (assumed)")
 
 
 @dc.dataclass
@@ -120,7 +144,8 @@ class Support:
     # platform plus payload and its own piston, (8.5 + 38.5) g / 3 + 6.5 g =
     # 217.5 N at the home pose; 3 * (217.5 N - 100 N) = 352.5 N leaves about
     # 100 N each. 0 gives the literal rig (scenarios/paper_literal.yaml).
-    counterbalance_force_N: float = 352.5
+    counterbalance_force_N: float = param(352.5, unit="N", low=-1.0e6, high=1.0e6,
+                                          doc="upward force on the support (assumed, NOTES 8)")
 
 
 @dc.dataclass
@@ -128,14 +153,22 @@ class Valve:
     """Proportional valve with its true calibration constants (eq. 23)."""
 
     # Section 5.2 calibration, cylinders 1/2/3.
-    k1_V_per_mm_s: list[float] = dc.field(default_factory=lambda: [0.0206, 0.0191, 0.0202])
-    k2_V_per_N: list[float] = dc.field(default_factory=lambda: [0.0470, 0.0314, 0.0314])
+    k1_V_per_mm_s: list[float] = param([0.0206, 0.0191, 0.0202], unit="V/(mm/s)", length=3,
+                                       low=1.0e-6, high=10.0,
+                                       doc="valve velocity constants, eq. 23 (Section 5.2)")
+    k2_V_per_N: list[float] = param([0.0470, 0.0314, 0.0314], unit="V/N", length=3, low=1.0e-6,
+                                    high=10.0,
+                                    doc="valve force constant per cylinder, eq. 23 (Section 5.2)")
     # Section 5: +-10 V command, 100 Hz bandwidth.
-    command_limit_V: float = 10.0
-    bandwidth_hz: float = 100.0
+    command_limit_V: float = param(10.0, unit="V", low=0.1, high=1000.0,
+                                   doc="valve command range +- this (Section 5)")
+    bandwidth_hz: float = param(100.0, unit="Hz", low=1.0e-3, high=1.0e5,
+                                doc="valve spool bandwidth, first order (Section 5)")
     # Section 5 mentions a small dead zone around zero spool without a value;
     # the paper's model has none, so the default is 0.
-    dead_zone_V: float = 0.0
+    dead_zone_V: float = param(0.0, unit="V", low=0.0, high="rig.valve.command_limit_V",
+                               high_open=True,
+                               doc="dead zone around zero spool (Section 5 gives no value)")
 
 
 @dc.dataclass
@@ -146,39 +179,51 @@ class Cylinder:
     # use a single area A_p. With 10 bar supply it stalls at 491 N, above
     # the 213-318 N that +-10 V gives at rest through the steady law, so the
     # supply limit binds only when the load drives the piston against the valve.
-    bore_m: float = 0.025
+    bore_m: float = param(0.025, unit="m", low=1.0e-3, high=1.0,
+                          doc="piston bore, equal-area piston (assumed)")
     # ASSUMPTION: oil with some entrained air and hose compliance [Pa].
-    bulk_modulus_Pa: float = 7.0e8
+    bulk_modulus_Pa: float = param(7.0e8, unit="Pa", low=1.0e6, high=1.0e10,
+                                   doc="effective bulk modulus of oil, air and hoses (assumed)")
     # ASSUMPTION: 2 m of 8 mm hose plus valve ports per chamber [m^3].
-    hose_volume_m3: float = 1.2e-4
+    hose_volume_m3: float = param(1.2e-4, unit="m^3", low=1.0e-8, high=1.0,
+                                  doc="oil volume between valve and piston per chamber (assumed)")
     # Section 5: supply pressure 10 bar.
-    supply_pressure_Pa: float = 1.0e6
+    supply_pressure_Pa: float = param(1.0e6, unit="Pa", low=1.0e4, high=1.0e8,
+                                      doc="supply pressure (Section 5: 10 bar)")
     # ASSUMPTION: share of (C_l + K_p) that is internal leakage C_l; the
     # steady law fixes only the sum (eq. 23).
-    leakage_share: float = 0.05
+    leakage_share: float = param(0.05, unit="1", low=0.0, high=1.0, high_open=True,
+                                 doc="share of (C_l + K_p) that is internal leakage (assumed)")
     # "steady": eqs. 20-23 as a plant; "compressible": Merritt with pressure states.
-    model: str = "steady"
+    model: str = param("steady", unit="", choices=("steady", "compressible"),
+                       doc="actuator model: steady law (eqs. 20-23) or compressible oil")
 
 
 @dc.dataclass
 class Friction:
     """Seal friction per cylinder; the paper's model has none."""
 
-    coulomb_N: float = 0.0
-    viscous_N_s_per_m: float = 0.0
+    coulomb_N: float = param(0.0, unit="N", low=0.0, high=1.0e5,
+                             doc="Coulomb seal friction per cylinder (the paper has none)")
+    viscous_N_s_per_m: float = param(0.0, unit="N s/m", low=0.0, high=1.0e6,
+                                     doc="viscous seal friction per cylinder (the paper has none)")
     # ASSUMPTION: speed over which Coulomb friction is smoothed (tanh) [m/s].
-    stiction_speed_m_per_s: float = 0.002
+    stiction_speed_m_per_s: float = param(0.002, unit="m/s", low=1.0e-6, high=1.0,
+                                          doc="smoothing speed of Coulomb friction (assumed)")
 
 
 @dc.dataclass
 class Sensors:
     """Stroke potentiometers (Section 5: sampled every 10 ms)."""
 
-    sample_period_s: float = 0.01
+    sample_period_s: float = param(0.01, unit="s", low="simulation.time_step_s", high=1.0,
+                                   doc="stroke sensor sampling period (Section 5)")
     # 0 disables: resolution of the A/D step [m], noise standard deviation [m].
-    quantization_m: float = 0.0
-    noise_std_m: float = 0.0
-    seed: int = 0
+    quantization_m: float = param(0.0, unit="m", low=0.0, high=0.1,
+                                  doc="stroke sensor resolution; 0 disables")
+    noise_std_m: float = param(0.0, unit="m", low=0.0, high=0.1,
+                               doc="stroke sensor noise standard deviation; 0 disables")
+    seed: int = param(0, unit="1", doc="seed of the sensor noise", low=0, high=2**32 - 1)
 
 
 @dc.dataclass
@@ -204,11 +249,14 @@ class CCPMGains:
     # 20, 40 1/s; kiv in 0, 20, 50, 100 1/s^2): the lowest contour IAE on both
     # trajectories (5.3 and 14.2 mm s against 143 and 172 mm s for velocity
     # control), with the loop gain per sample (K_p + K_v) T = 0.6 well below 2.
-    kv_per_s: float = 40.0
-    kiv_per_s2: float = 100.0
+    kv_per_s: float = param(40.0, unit="1/s", low=0.0, high=1.0e4,
+                            doc="CCPM proportional gain on the contour error, eq. 29 (assumed)")
+    kiv_per_s2: float = param(100.0, unit="1/s^2", low=0.0, high=1.0e6,
+                              doc="CCPM integral gain, eq. 29 (assumed)")
     # Anti-windup clamp on each component of the integral of E_r [m s]: the
     # integral can add at most K_iv * 0.005 = 0.5 m/s to the velocity command.
-    integral_limit_m_s: float = 0.005
+    integral_limit_m_s: float = param(0.005, unit="m s", low=1.0e-9, high=10.0,
+                                      doc="clamp on the contour error integral (assumed)")
     # Nearest-point search window around the current time [s]: well inside
     # trajectory 2's 1.67 s period, so the search stays on the current turn
     # of its helical link-space path. Centred on the time, it also ties E_r
@@ -217,24 +265,36 @@ class CCPMGains:
     # is the window's edge. Centred on the last nearest point instead, the
     # search follows the lag and that run falls behind (IAE 268/354/353
     # against 13.0/4.5/4.5 mm s).
-    contour_window_s: float = 0.5
+    contour_window_s: float = param(0.5, unit="s", low="controller.sample_period_s", high=100.0,
+                                    doc="nearest-point search window (assumed)")
 
 
 @dc.dataclass
 class Controller:
     """The rig computer: what the controller believes and its gains."""
 
-    sample_period_s: float = 0.01  # Section 5: 10 ms
+    # Section 5: 10 ms
+    sample_period_s: float = param(0.01, unit="s", low="simulation.time_step_s", high=1.0,
+                                   doc="controller sampling period (Section 5)")
     # ASSUMPTION: A/D conversion, computation and D/A output take 2 ms: a
     # command computed from the samples at t_k drives the valve from t_k + 2 ms.
-    computation_delay_s: float = 0.002
-    kp_per_s: float = 20.0  # eq. 25
+    computation_delay_s: float = param(0.002, unit="s", low="simulation.time_step_s",
+                                       high="controller.sample_period_s", high_open=True,
+                                       doc="sample-to-command delay of the rig computer (assumed)")
+    # eq. 25
+    kp_per_s: float = param(20.0, unit="1/s", low=0.0, high=1.0e4, low_open=True,
+                            doc="proportional gain of the velocity controller, eq. 25")
     # The controller's calibrated constants; default equal to the rig's.
-    k1_V_per_mm_s: list[float] = dc.field(default_factory=lambda: [0.0206, 0.0191, 0.0202])
-    k2_V_per_N: list[float] = dc.field(default_factory=lambda: [0.0470, 0.0314, 0.0314])
+    k1_V_per_mm_s: list[float] = param([0.0206, 0.0191, 0.0202], unit="V/(mm/s)", length=3,
+                                       low=1.0e-6, high=10.0,
+                                       doc="the controller's valve velocity constants, eq. 25")
+    k2_V_per_N: list[float] = param([0.0470, 0.0314, 0.0314], unit="V/N", length=3, low=1.0e-6,
+                                    high=10.0,
+                                    doc="the controller's valve force constants, eq. 25")
     # Scale of the controller's mass and inertia estimates against the rig's
     # (1 = exact model).
-    mass_estimate_factor: float = 1.0
+    mass_estimate_factor: float = param(1.0, unit="1", low=1.0e-3, high=100.0,
+                                        doc="controller mass and inertia estimates over the rig's")
     ccpm: CCPMGains = dc.field(default_factory=CCPMGains)
 
 
@@ -242,30 +302,38 @@ class Controller:
 class Simulation:
     # ASSUMPTION: plant step. Halving it changes no IAE by more than 0.4 %
     # (benchmarks/bench.py measures it).
-    time_step_s: float = 0.001
+    time_step_s: float = param(0.001, unit="s", low=1.0e-6, high=0.01,
+                               doc="plant time step (assumed; benchmarks/bench.py)")
     # ASSUMPTION: the paper does not give the trajectories' duration.
-    duration_s: float = 10.0
+    duration_s: float = param(10.0, unit="s", low="controller.sample_period_s", high=3600.0,
+                              doc="simulated time of a run (the paper gives none)")
     # Share of the steady valve's velocity damping (k1 / k2 + viscous) that
     # SAP applies implicitly, at the end-of-step velocity, as the stroke
     # joints' own damping; the rest acts at the start-of-step velocity (a
     # force on the plant's state).
     # 0.5 is the trapezoidal rule: the damping's first-order step error
     # cancels. Only the steady law without Coulomb friction uses it.
-    implicit_damping_share: float = 0.5
+    implicit_damping_share: float = param(0.5, unit="1", low=0.0, high=1.0,
+                                          doc="share of the valve damping SAP applies implicitly")
     # A run stops when a ball constraint opens wider than this [m]; the paper's
     # runs keep the chains closed to about 1e-8 m.
-    max_constraint_gap_m: float = 1e-4
+    max_constraint_gap_m: float = param(1e-4, unit="m", low=0.0, high=1.0, low_open=True,
+                                        doc="widest ball-constraint gap before a run is stopped")
     # Simulated time between the run guard's checks (finite state, closed
     # chains, solvable forward kinematics) [s]. Each check is Python work
     # after a stretch of Drake's C++, about 0.4 ms cold: at 0.1 s that was
     # 4 % of a 10 s run, at 0.5 s it is under 1 %.
-    guard_interval_s: float = 0.5
+    guard_interval_s: float = param(0.5, unit="s", low="simulation.time_step_s", high=3600.0,
+                                    doc="simulated time between the run guard's checks")
 
 
 @dc.dataclass
 class Scenario:
     # Empty: the file's stem ("paper" for scenarios/paper.yaml).
-    name: str = ""
+    name: str = param("", unit="", pattern=r"([A-Za-z0-9_][A-Za-z0-9_.-]{0,63})?",
+                      pattern_text="up to 64 letters, digits, '_', '.' or '-', not starting "
+                                   "with '.' or '-' (no path)",
+                      doc="the scenario's name, used as a folder name; empty: the file's stem")
     rig: Rig = dc.field(default_factory=Rig)
     controller: Controller = dc.field(default_factory=Controller)
     simulation: Simulation = dc.field(default_factory=Simulation)

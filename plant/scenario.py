@@ -2,39 +2,77 @@
 
 A scenario is checked before anything is built from it; each problem raises
 :class:`ScenarioError` naming the file, the field, the value given and what is
-allowed.
+allowed. Files are read as a careful user would expect and a careless or
+hostile one cannot abuse: regular files of at most :data:`MAX_FILE_BYTES`,
+UTF-8, YAML 1.2 scalars (``7e8`` is a number, ``1:30`` a string), no
+duplicate keys, bounded nesting and alias expansion. Each field's allowed
+range is declared beside it in :mod:`hpm.plant.parameters`.
 """
 
 from __future__ import annotations
 
 import dataclasses as dc
 import math
+import os
+import re
+import stat
 import typing
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from pydrake.common.yaml import yaml_load_typed
-
 from hpm import data_path
 
 from .parameters import Scenario
+from .ranges import field_range, field_unit
 
 __all__ = [
     "ScenarioError",
     "SCENARIO_DIR",
     "DEFAULT_SCENARIO",
+    "MAX_FILE_BYTES",
     "load_scenario",
     "resolve_scenario_path",
+    "read_text_file",
+    "load_yaml_text",
+    "scenario_from_document",
     "validate_scenario",
+    "validate_duration",
     "check_document",
+    "excerpt",
     "ACTUATOR_MODELS",
 ]
 
 SCENARIO_DIR = data_path("scenarios")
 DEFAULT_SCENARIO = SCENARIO_DIR / "paper.yaml"
 ACTUATOR_MODELS = ("steady", "compressible")
+# A full scenario is about 2 KiB; 256 KiB parses in well under a second.
+MAX_FILE_BYTES = 256 * 1024
+MAX_DEPTH = 32  # nesting of collections, aliases expanded
+MAX_NODES = 20_000  # nodes of a document, aliases expanded
+EXCERPT_CHARS = 60
+
+
+def excerpt(value, limit: int = EXCERPT_CHARS) -> str:
+    """``repr(value)`` cut to ``limit`` characters; large or deep values are
+    summarised without being printed whole."""
+    if isinstance(value, (dict, list)) and len(value) > limit:
+        return f"<{type(value).__name__} of {len(value)} items>"
+    try:
+        text = _short_repr(value)
+    except RecursionError:
+        return f"<deeply nested {type(value).__name__}>"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _short_repr(value) -> str:
+    import reprlib
+
+    short = reprlib.Repr()
+    short.maxlevel, short.maxdict, short.maxlist, short.maxstring = 3, 6, 6, EXCERPT_CHARS
+    short.maxother = EXCERPT_CHARS
+    return short.repr(value)
 
 
 class ScenarioError(ValueError):
@@ -45,7 +83,7 @@ class ScenarioError(ValueError):
         self.field = field
         self.value = value
         self.allowed = allowed
-        super().__init__(f"{source}: field '{field}' = {value!r}: {allowed}")
+        super().__init__(f"{source}: field '{field}' = {excerpt(value)}: {allowed}")
 
 
 def resolve_scenario_path(name_or_path: str | Path | None) -> Path:
@@ -53,55 +91,275 @@ def resolve_scenario_path(name_or_path: str | Path | None) -> Path:
     if name_or_path is None:
         return DEFAULT_SCENARIO
     path = Path(name_or_path)
-    if path.exists():
+    if path.exists() or path.is_symlink():
         return path
-    candidate = SCENARIO_DIR / f"{name_or_path}.yaml"
-    if candidate.exists():
-        return candidate
+    if re.fullmatch(r"[A-Za-z0-9_.-]+", str(name_or_path)):
+        candidate = SCENARIO_DIR / f"{name_or_path}.yaml"
+        if candidate.exists():
+            return candidate
     raise ScenarioError(str(name_or_path), "scenario", str(name_or_path),
                         f"no such file; give a path or one of "
                         f"{sorted(p.stem for p in SCENARIO_DIR.glob('*.yaml'))}")
 
 
-def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
-    """Load and check a scenario file (default ``scenarios/paper.yaml``)."""
-    path = resolve_scenario_path(name_or_path)
+def read_text_file(path: str | Path, field: str = "file",
+                   max_bytes: int = MAX_FILE_BYTES) -> str:
+    """The UTF-8 text of a regular file of at most ``max_bytes``.
+
+    Raises :class:`ScenarioError` (naming ``field``) for anything else: a
+    folder, a device, a FIFO (opened without blocking), a larger file, bytes
+    that are not UTF-8 (UTF-16 included). A UTF-8 byte-order mark is dropped.
+    """
     source = str(path)
     try:
-        text = path.read_text()
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except OSError as err:
-        raise ScenarioError(source, "scenario", source, f"cannot be read ({err.strerror})") from None
+        raise ScenarioError(source, field, source, f"cannot be read ({err.strerror})") from None
     try:
-        document = yaml.safe_load(text)
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError(source, field, source, "is not a regular file")
+        if info.st_size > max_bytes:
+            raise ScenarioError(source, field, f"{info.st_size} bytes",
+                                f"is larger than the {max_bytes} bytes a scenario may have")
+        chunks, size = [], 0
+        while size <= max_bytes:
+            chunk = os.read(fd, max_bytes + 1 - size)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as err:
+        raise ScenarioError(source, field, source, f"cannot be read ({err.strerror})") from None
+    finally:
+        os.close(fd)
+    data = b"".join(chunks)
+    if len(data) > max_bytes:
+        raise ScenarioError(source, field, f"more than {max_bytes} bytes",
+                            f"is larger than the {max_bytes} bytes a scenario may have")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(source, field, f"byte 0x{data[err.start]:02x} at offset {err.start}",
+                            "is not UTF-8 text; save the file as UTF-8") from None
+    return text.removeprefix("\ufeff")
+
+
+class _Refused(Exception):
+    """A document the loader will not expand: ``field`` and what is wrong."""
+
+    def __init__(self, field: str, value, allowed: str):
+        super().__init__(allowed)
+        self.field, self.value, self.allowed = field, value, allowed
+
+
+def _mark(node_or_mark) -> str:
+    mark = getattr(node_or_mark, "start_mark", node_or_mark)
+    return f"line {mark.line + 1}, column {mark.column + 1}" if mark else "the document"
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with the YAML 1.2 core schema's scalars (``7e8``
+    and ``1.0e10`` are numbers; no sexagesimal ``1:30``, no ``yes``/``on``
+    booleans, no octal ``010``, no timestamps, no merge keys) and bounded
+    nesting and size."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+        self._nodes = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        self._nodes += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise _Refused("document", _mark(self.peek_event()),
+                               f"nests deeper than {MAX_DEPTH} levels")
+            if self._nodes > MAX_NODES:
+                raise _Refused("document", _mark(self.peek_event()),
+                               f"has more than {MAX_NODES} values")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_yaml_int(self, node):
+        text = self.construct_scalar(node)
+        try:
+            if re.fullmatch(r"0o[0-7]+", text):
+                return int(text[2:], 8)
+            if re.fullmatch(r"0x[0-9a-fA-F]+", text):
+                return int(text[2:], 16)
+            return int(text, 10)
+        except ValueError:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"{excerpt(text)} is not an integer", node.start_mark) from None
+
+    def construct_yaml_float(self, node):
+        text = self.construct_scalar(node)
+        special = {".inf": math.inf, "+.inf": math.inf, "-.inf": -math.inf, ".nan": math.nan}
+        if text.lower() in special:
+            return special[text.lower()]
+        try:
+            return float(text)
+        except ValueError:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"{excerpt(text)} is not a number", node.start_mark) from None
+
+    def construct_yaml_bool(self, node):
+        return self.construct_scalar(node).lower() == "true"
+
+
+_Loader.yaml_implicit_resolvers = {}
+for _tag, _pattern, _first in (
+        ("bool", r"true|True|TRUE|false|False|FALSE", "tTfF"),
+        ("int", r"[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+", "-+0123456789"),
+        ("float", r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?"
+                  r"|[-+]?\.(inf|Inf|INF)|\.(nan|NaN|NAN)", "-+.0123456789"),
+        ("null", r"~|null|Null|NULL|", ["~", "n", "N", ""])):
+    _Loader.add_implicit_resolver(f"tag:yaml.org,2002:{_tag}", re.compile(rf"^(?:{_pattern})$"),
+                                  list(_first))
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+_Loader.add_constructor("tag:yaml.org,2002:float", _Loader.construct_yaml_float)
+_Loader.add_constructor("tag:yaml.org,2002:bool", _Loader.construct_yaml_bool)
+
+
+def _inspect(root) -> None:
+    """Refuse duplicate keys, self-reference and aliases that expand past
+    :data:`MAX_DEPTH` or :data:`MAX_NODES` (a few hundred bytes of nested
+    aliases can stand for gigabytes)."""
+    memo, active = {}, set()
+
+    def walk(node, depth, path):
+        if depth > MAX_DEPTH:
+            raise _Refused(path or "document", _mark(node),
+                           f"nests deeper than {MAX_DEPTH} levels (aliases expanded)")
+        key = id(node)
+        if key in active:
+            raise _Refused(path or "document", _mark(node), "an alias refers to its own node")
+        if key in memo:
+            size, height = memo[key]
+            if depth + height > MAX_DEPTH:
+                raise _Refused(path or "document", _mark(node),
+                               f"nests deeper than {MAX_DEPTH} levels (aliases expanded)")
+            return size, height
+        active.add(key)
+        size, height = 1, 0
+        if isinstance(node, yaml.MappingNode):
+            seen = set()
+            for key_node, value_node in node.value:
+                name = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
+                child = f"{path}.{name}" if path and name is not None else (name or path)
+                if name is not None:
+                    if name in seen:
+                        raise _Refused(child, _mark(key_node), "duplicate key; give each key once")
+                    seen.add(name)
+                for part in (key_node, value_node):
+                    s, h = walk(part, depth + 1, child)
+                    size, height = size + s, max(height, h + 1)
+                    if size > MAX_NODES:
+                        raise _Refused(path or "document", _mark(node),
+                                       f"expands to more than {MAX_NODES} values (aliases)")
+        elif isinstance(node, yaml.SequenceNode):
+            for k, item in enumerate(node.value):
+                s, h = walk(item, depth + 1, f"{path}[{k}]")
+                size, height = size + s, max(height, h + 1)
+                if size > MAX_NODES:
+                    raise _Refused(path or "document", _mark(node),
+                                   f"expands to more than {MAX_NODES} values (aliases)")
+        active.discard(key)
+        memo[key] = (size, height)
+        return size, height
+
+    walk(root, 0, "")
+
+
+def load_yaml_text(text: str, source: str = "<text>"):
+    """Plain Python data (dicts, lists, numbers, strings) from YAML ``text``.
+
+    YAML 1.2 core scalars, one document, no duplicate keys, bounded nesting
+    and alias expansion; raises :class:`ScenarioError` naming ``source``
+    otherwise. An empty document (or only comments) gives ``None``.
+    """
+    try:
+        loader = _Loader(text)
+    except yaml.YAMLError as err:  # a character YAML does not allow
+        raise ScenarioError(source, "document", _mark(getattr(err, "problem_mark", None)),
+                            f"is not valid YAML ({excerpt(str(err), 120)})") from None
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _inspect(node)
+        return loader.construct_document(node)
+    except _Refused as err:
+        raise ScenarioError(source, err.field, err.value, err.allowed) from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "the document"
-        raise ScenarioError(source, "document", where, f"is not valid YAML "
-                            f"({getattr(err, 'problem', err)})") from None
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ScenarioError(source, "document", _mark(mark) if mark else "the document",
+                            f"is not valid YAML ({excerpt(problem, 120)})") from None
+    except (ValueError, TypeError, OverflowError) as err:  # an explicit tag's value
+        raise ScenarioError(source, "document", "a tagged value",
+                            f"cannot be read ({excerpt(str(err), 120)})") from None
+    finally:
+        loader.dispose()
+
+
+def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
+    """Load and check a scenario file (default ``scenarios/paper.yaml``).
+
+    Parameters
+    ----------
+    name_or_path
+        A path, or the stem of a file in ``scenarios/`` (``"realistic"``).
+
+    Returns
+    -------
+    Scenario
+        Checked; its ``name`` is the file's stem when the file gives none.
+    """
+    path = resolve_scenario_path(name_or_path)
+    source = str(path)
+    document = load_yaml_text(read_text_file(path), source)
+    return scenario_from_document(document, source, default_name=path.stem)
+
+
+def scenario_from_document(document, source: str, default_name: str = "") -> Scenario:
+    """A checked :class:`Scenario` from plain data (``None`` or a mapping
+    of the fields to change from the defaults)."""
     if document is None:
         document = {}
     check_document(document, Scenario, source)
-    try:
-        scenario = yaml_load_typed(schema=Scenario, data=text)
-    except Exception as err:  # Drake's loader raises RuntimeError/ValueError/TypeError
-        raise _translate_yaml_error(source, err) from None
+    scenario = _build(Scenario, document)
     if not scenario.name:
-        scenario = dc.replace(scenario, name=path.stem)
-    validate_scenario(scenario, source)
-    return scenario
+        if not (default_name and re.fullmatch(field_range(_field(Scenario, "name")).pattern,
+                                              default_name)):
+            raise ScenarioError(source, "name", default_name,
+                                "the file's stem is not a usable name; set 'name' to one of "
+                                "letters, digits, '_', '.', '-'")
+        scenario = dc.replace(scenario, name=default_name)
+    return validate_scenario(scenario, source)
 
 
-def _translate_yaml_error(source: str, err: Exception) -> ScenarioError:
-    message = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-    field = "document"
-    if "were unknown to the schema" in message:
-        # "The fields ['rr'] were unknown to the schema"
-        start, end = message.find("["), message.find("]")
-        field = message[start + 1:end].strip("'\" ") if start >= 0 else field
-        return ScenarioError(source, field, "(present)", "unknown key; check the spelling "
-                             "against plant/parameters.py")
-    return ScenarioError(source, field, message, "the document must match the Scenario "
-                         "schema in plant/parameters.py (types and nesting)")
+def _field(schema, name: str) -> dc.Field:
+    return next(f for f in dc.fields(schema) if f.name == name)
+
+
+def _build(schema, document: dict):
+    """``schema`` with the defaults replaced by the (checked) document's values."""
+    hints = typing.get_type_hints(schema)
+    values = {}
+    for key, value in document.items():
+        tp = hints[key]
+        if dc.is_dataclass(tp):
+            values[key] = _build(tp, value)
+        elif typing.get_origin(tp) is list:
+            (item,) = typing.get_args(tp)
+            values[key] = [item(v) for v in value]
+        else:
+            values[key] = tp(value)
+    return schema(**values)
 
 
 def _type_name(tp) -> str:
@@ -111,8 +369,7 @@ def _type_name(tp) -> str:
 
 def check_document(document, schema, source: str, prefix: str = "") -> None:
     """Check a parsed YAML document against a dataclass schema: every key
-    known, every value of its field's type (before Drake's loader, whose
-    messages do not name the field)."""
+    known, every value of its field's type."""
     where = prefix.rstrip(".") or "document"
     if not isinstance(document, dict):
         raise ScenarioError(source, where, document, f"must be a mapping of the fields of "
@@ -122,8 +379,8 @@ def check_document(document, schema, source: str, prefix: str = "") -> None:
     for key, value in document.items():
         path = f"{prefix}{key}"
         if key not in fields:
-            raise ScenarioError(source, path, value, f"unknown key; {schema.__name__} has "
-                                f"{sorted(fields)}")
+            raise ScenarioError(source, excerpt(path, 80), value,
+                                f"unknown key; {schema.__name__} has {sorted(fields)}")
         tp = hints[key]
         if dc.is_dataclass(tp):
             check_document(value, tp, source, f"{path}.")
@@ -137,130 +394,84 @@ def check_document(document, schema, source: str, prefix: str = "") -> None:
 
 def _is(value, tp) -> bool:
     if tp is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return False
+        try:
+            float(value)
+        except OverflowError:  # an integer beyond any float
+            return False
+        return True
     if tp is int:
         return isinstance(value, int) and not isinstance(value, bool)
     return isinstance(value, tp)
 
 
+def _ranged_fields(obj, prefix: str = ""):
+    """(path, value, field) of every field with a declared range."""
+    for f in dc.fields(obj):
+        value = getattr(obj, f.name)
+        if dc.is_dataclass(value):
+            yield from _ranged_fields(value, f"{prefix}{f.name}.")
+        elif field_range(f) is not None:
+            yield f"{prefix}{f.name}", value, f
+
+
+def _resolver(scenario: Scenario):
+    def resolve(path: str) -> float:
+        value = scenario
+        for part in path.split("."):
+            value = getattr(value, part)
+        return value
+
+    return resolve
+
+
+def _range_checks(scenario: Scenario):
+    """Each field against its declared range: fields bounded by numbers
+    first, then those bounded by other fields (which are valid by then)."""
+    resolve = _resolver(scenario)
+    ranged = list(_ranged_fields(scenario))
+    relative = [item for item in ranged
+                if isinstance(field_range(item[2]).low, str)
+                or isinstance(field_range(item[2]).high, str)]
+    for path, value, f in [i for i in ranged if i not in relative] + relative:
+        rng = field_range(f)
+        if rng.length is not None:
+            ok = (isinstance(value, (list, tuple)) and len(value) == rng.length
+                  and all(rng.admits(v, resolve) for v in value))
+        else:
+            ok = rng.admits(value, resolve)
+        if f.type in ("int", int) and ok:
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        yield path, value, ok, rng.describe(field_unit(f), resolve)
+
+
 def _checks(s: Scenario):
-    """(field, value, ok, allowed) for every constraint a usable scenario meets."""
-    g, rig, c = s.rig.geometry, s.rig, s.controller
-    positive = "must be a finite number > 0"
-    nonneg = "must be a finite number >= 0"
-
-    def fin(x):
-        return isinstance(x, (int, float)) and math.isfinite(x)
-
-    def pos(x):
-        return fin(x) and x > 0
-
-    def non(x):
-        return fin(x) and x >= 0
-
-    yield "rig.geometry.radius_m", g.radius_m, pos(g.radius_m), positive
-    yield ("rig.geometry.joint_angles_rad", g.joint_angles_rad,
-           len(g.joint_angles_rad) == 3 and all(fin(a) for a in g.joint_angles_rad),
-           "must be 3 finite angles [rad]")
-    yield "rig.geometry.min_length_m", g.min_length_m, pos(g.min_length_m), positive
-    yield ("rig.geometry.max_length_m", g.max_length_m,
-           fin(g.max_length_m) and fin(g.min_length_m) and g.max_length_m > g.min_length_m,
-           f"must be > rig.geometry.min_length_m = {g.min_length_m}")
-    yield ("rig.geometry.min_abs_det_jacobian", g.min_abs_det_jacobian,
-           non(g.min_abs_det_jacobian), nonneg)
-    for name in ("mass_kg", "ixx_kg_m2", "iyy_kg_m2", "izz_kg_m2", "thickness_m"):
-        value = getattr(rig.platform, name)
-        yield f"rig.platform.{name}", value, pos(value), positive
-    p = rig.platform
-    if pos(p.ixx_kg_m2) and pos(p.iyy_kg_m2) and pos(p.izz_kg_m2):
-        tri = (p.ixx_kg_m2 + p.iyy_kg_m2 >= p.izz_kg_m2 and p.iyy_kg_m2 + p.izz_kg_m2 >= p.ixx_kg_m2
-               and p.izz_kg_m2 + p.ixx_kg_m2 >= p.iyy_kg_m2)
-        yield ("rig.platform.izz_kg_m2", p.izz_kg_m2, tri,
-               "principal moments must satisfy the triangle inequality")
-    yield "rig.payload.mass_kg", rig.payload.mass_kg, non(rig.payload.mass_kg), nonneg
-    yield "rig.payload.com_height_m", rig.payload.com_height_m, fin(rig.payload.com_height_m), \
-        "must be a finite number [m]"
-    yield ("rig.payload.size_m", rig.payload.size_m,
-           len(rig.payload.size_m) == 3 and all(pos(x) for x in rig.payload.size_m),
-           "must be 3 numbers > 0 [m]")
-    for f in dc.fields(rig.leg):
-        value = getattr(rig.leg, f.name)
-        yield f"rig.leg.{f.name}", value, pos(value), positive
-    yield ("rig.support.counterbalance_force_N", rig.support.counterbalance_force_N,
-           fin(rig.support.counterbalance_force_N), "must be a finite number [N]")
-    v = rig.valve
-    for name, values in (("rig.valve.k1_V_per_mm_s", v.k1_V_per_mm_s),
-                         ("rig.valve.k2_V_per_N", v.k2_V_per_N),
-                         ("controller.k1_V_per_mm_s", c.k1_V_per_mm_s),
-                         ("controller.k2_V_per_N", c.k2_V_per_N)):
-        yield name, values, len(values) == 3 and all(pos(x) for x in values), \
-            "must be 3 numbers > 0, one per cylinder"
-    yield "rig.valve.command_limit_V", v.command_limit_V, pos(v.command_limit_V), positive
-    yield "rig.valve.bandwidth_hz", v.bandwidth_hz, pos(v.bandwidth_hz), positive
-    yield ("rig.valve.dead_zone_V", v.dead_zone_V,
-           non(v.dead_zone_V) and v.dead_zone_V < v.command_limit_V,
-           f"must be >= 0 and < rig.valve.command_limit_V = {v.command_limit_V}")
-    cyl = rig.cylinder
-    for name in ("bore_m", "bulk_modulus_Pa", "hose_volume_m3", "supply_pressure_Pa"):
-        value = getattr(cyl, name)
-        yield f"rig.cylinder.{name}", value, pos(value), positive
-    yield ("rig.cylinder.leakage_share", cyl.leakage_share,
-           fin(cyl.leakage_share) and 0 <= cyl.leakage_share < 1, "must be in [0, 1)")
-    yield ("rig.cylinder.model", cyl.model, cyl.model in ACTUATOR_MODELS,
-           f"must be one of {list(ACTUATOR_MODELS)}")
-    fr = rig.friction
-    yield "rig.friction.coulomb_N", fr.coulomb_N, non(fr.coulomb_N), nonneg
-    yield "rig.friction.viscous_N_s_per_m", fr.viscous_N_s_per_m, non(fr.viscous_N_s_per_m), nonneg
-    yield ("rig.friction.stiction_speed_m_per_s", fr.stiction_speed_m_per_s,
-           pos(fr.stiction_speed_m_per_s), positive)
-    se = rig.sensors
-    yield "rig.sensors.sample_period_s", se.sample_period_s, pos(se.sample_period_s), positive
-    yield "rig.sensors.quantization_m", se.quantization_m, non(se.quantization_m), nonneg
-    yield "rig.sensors.noise_std_m", se.noise_std_m, non(se.noise_std_m), nonneg
-    yield "rig.sensors.seed", se.seed, isinstance(se.seed, int) and se.seed >= 0, \
-        "must be an integer >= 0"
-    yield "controller.sample_period_s", c.sample_period_s, pos(c.sample_period_s), positive
-    yield "controller.kp_per_s", c.kp_per_s, pos(c.kp_per_s), positive
-    yield ("controller.mass_estimate_factor", c.mass_estimate_factor,
-           pos(c.mass_estimate_factor), positive)
-    yield "controller.ccpm.kv_per_s", c.ccpm.kv_per_s, non(c.ccpm.kv_per_s), nonneg
-    yield "controller.ccpm.kiv_per_s2", c.ccpm.kiv_per_s2, non(c.ccpm.kiv_per_s2), nonneg
-    yield ("controller.ccpm.integral_limit_m_s", c.ccpm.integral_limit_m_s,
-           pos(c.ccpm.integral_limit_m_s), positive)
-    yield ("controller.ccpm.contour_window_s", c.ccpm.contour_window_s,
-           pos(c.ccpm.contour_window_s), positive)
-    sim = s.simulation
-    yield "simulation.time_step_s", sim.time_step_s, \
-        pos(sim.time_step_s) and sim.time_step_s <= 0.01, "must be > 0 and <= 0.01 s"
-    if pos(sim.time_step_s) and sim.time_step_s <= 0.01 and pos(c.sample_period_s):
-        delay = c.computation_delay_s
-        ratio = delay / sim.time_step_s if fin(delay) else -1.0
-        yield ("controller.computation_delay_s", delay,
-               fin(delay) and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 2
-               and delay < c.sample_period_s,
-               f"must be a whole multiple (>= 2) of simulation.time_step_s = {sim.time_step_s} "
-               f"and < controller.sample_period_s = {c.sample_period_s}")
-    yield "simulation.duration_s", sim.duration_s, pos(sim.duration_s), positive
-    yield ("simulation.max_constraint_gap_m", sim.max_constraint_gap_m,
-           pos(sim.max_constraint_gap_m), positive)
-    yield ("simulation.guard_interval_s", sim.guard_interval_s, pos(sim.guard_interval_s),
-           positive)
-    share = sim.implicit_damping_share
-    yield ("simulation.implicit_damping_share", share, fin(share) and 0.0 <= share <= 1.0,
-           "must be in [0, 1]")
-    if pos(sim.time_step_s):
-        for name, period in (("controller.sample_period_s", c.sample_period_s),
-                             ("rig.sensors.sample_period_s", se.sample_period_s)):
-            if pos(period):
-                ratio = period / sim.time_step_s
-                whole = abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1
-                yield (name, period, whole,
-                       f"must be a whole multiple of simulation.time_step_s = {sim.time_step_s}")
-                if whole:
-                    yield (name, period, _on_step_grid(period, sim.time_step_s, round(ratio)),
-                           f"must put every sample instant k * {period} on the plant step grid "
-                           f"(k * {round(ratio)}) * {sim.time_step_s} exactly in floating point, "
-                           f"as 0.01 s does with steps of 2, 1, 0.5 or 0.25 ms")
+    """(field, value, ok, allowed) for every constraint a usable scenario
+    meets: the declared ranges, then the relations between fields."""
+    yield from _range_checks(s)
+    p, c, sim = s.rig.platform, s.controller, s.simulation
+    tri = (p.ixx_kg_m2 + p.iyy_kg_m2 >= p.izz_kg_m2 and p.iyy_kg_m2 + p.izz_kg_m2 >= p.ixx_kg_m2
+           and p.izz_kg_m2 + p.ixx_kg_m2 >= p.iyy_kg_m2)
+    yield ("rig.platform.izz_kg_m2", p.izz_kg_m2, tri,
+           "principal moments must satisfy the triangle inequality")
+    delay = c.computation_delay_s
+    ratio = delay / sim.time_step_s
+    yield ("controller.computation_delay_s", delay,
+           abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 2,
+           f"must be a whole multiple (>= 2) of simulation.time_step_s = {sim.time_step_s} "
+           f"and < controller.sample_period_s = {c.sample_period_s}")
+    for name, period in (("controller.sample_period_s", c.sample_period_s),
+                         ("rig.sensors.sample_period_s", s.rig.sensors.sample_period_s)):
+        ratio = period / sim.time_step_s
+        whole = abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1
+        yield (name, period, whole,
+               f"must be a whole multiple of simulation.time_step_s = {sim.time_step_s}")
+        if whole:
+            yield (name, period, _on_step_grid(period, sim.time_step_s, round(ratio)),
+                   f"must put every sample instant k * {period} on the plant step grid "
+                   f"(k * {round(ratio)}) * {sim.time_step_s} exactly in floating point, "
+                   f"as 0.01 s does with steps of 2, 1, 0.5 or 0.25 ms")
 
 
 def _on_step_grid(period: float, time_step: float, ratio: int, samples: int = 100_001) -> bool:
@@ -277,3 +488,16 @@ def validate_scenario(scenario: Scenario, source: str = "<scenario>") -> Scenari
         if not ok:
             raise ScenarioError(source, field, value, allowed)
     return scenario
+
+
+def validate_duration(duration: float, scenario: Scenario, source: str = "--duration") -> float:
+    """A run's duration [s]: at least one controller sample, at most the
+    bound of ``simulation.duration_s``; raises :class:`ScenarioError`."""
+    f = _field(type(scenario.simulation), "duration_s")
+    rng = field_range(f)
+    resolve = _resolver(scenario)
+    if not rng.admits(duration, resolve):
+        raise ScenarioError(source, "duration", duration,
+                            rng.describe(field_unit(f), resolve)
+                            + f" (scenario '{scenario.name}')")
+    return float(duration)

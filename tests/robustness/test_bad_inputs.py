@@ -138,5 +138,5 @@ def test_real_exit_status_and_no_traceback(tmp_path):
                            str(tmp_path / "out")], capture_output=True, text=True)
     assert done.returncode == 2
     assert "Traceback" not in done.stderr
-    assert f"{path}: field 'rig.cylinder.bore_m' = -0.02: must be a finite number > 0" in done.stderr
+    assert f"{path}: field 'rig.cylinder.bore_m' = -0.02: must be a finite number in [0.001, 1] m" in done.stderr
     assert not (tmp_path / "out").exists()

@@ -1,0 +1,119 @@
+"""Allowed ranges of scenario fields, declared beside each field.
+
+A field of a parameter dataclass is declared with :func:`param`, which keeps
+its unit, a one-line description and its :class:`Range` in the field's
+metadata; the scenario checks and the scenario reference both read them from
+there.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+import re
+
+__all__ = ["Range", "param", "field_range", "field_unit", "field_doc"]
+
+
+@dc.dataclass(frozen=True)
+class Range:
+    """What a field may hold.
+
+    ``low`` and ``high`` are numbers or the dotted path of another field of
+    the scenario (``"simulation.time_step_s"``), each bound closed unless
+    ``low_open``/``high_open``. ``choices`` lists the allowed strings,
+    ``pattern`` is a regular expression a string must match in full, and
+    ``length`` is the number of items of a list field (each item then meets
+    the bounds); ``pattern_text`` says in words what ``pattern`` allows.
+    """
+
+    low: float | str | None = None
+    high: float | str | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple = ()
+    pattern: str | None = None
+    length: int | None = None
+    # What ``pattern`` means, in words, for messages.
+    pattern_text: str = ""
+
+    def bounds(self, resolve) -> tuple[float, float]:
+        """The numeric bounds, ``resolve(path)`` giving other fields' values."""
+        low = -math.inf if self.low is None else self.low
+        high = math.inf if self.high is None else self.high
+        return (resolve(low) if isinstance(low, str) else low,
+                resolve(high) if isinstance(high, str) else high)
+
+    def admits(self, value, resolve=None) -> bool:
+        """True when one scalar ``value`` is allowed."""
+        if self.choices:
+            return value in self.choices
+        if self.pattern is not None:
+            return isinstance(value, str) and re.fullmatch(self.pattern, value) is not None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return False
+        if not math.isfinite(value):
+            return False
+        low, high = self.bounds(resolve)
+        above = value > low if self.low_open else value >= low
+        below = value < high if self.high_open else value <= high
+        return above and below
+
+    def describe(self, unit: str = "", resolve=None) -> str:
+        """``must be in (0, 10] m``; other fields' bounds with their value when
+        ``resolve`` is given."""
+        if self.choices:
+            return f"must be one of {list(self.choices)}"
+        if self.pattern is not None:
+            return f"must be {self.pattern_text}" if self.pattern_text else \
+                f"must match {self.pattern}"
+
+        def bound(b, default):
+            if b is None:
+                return default
+            if isinstance(b, str):
+                return f"{b} = {resolve(b):g}" if resolve else b
+            return f"{b:g}"
+
+        text = (f"{'(' if self.low_open or self.low is None else '['}"
+                f"{bound(self.low, '-inf')}, {bound(self.high, 'inf')}"
+                f"{')' if self.high_open or self.high is None else ']'}")
+        each = f"{self.length} finite numbers, each in " if self.length else "a finite number in "
+        return f"must be {each}{text}" + (f" {unit}" if unit and unit != "1" else "")
+
+
+def param(default=None, *, unit: str, doc: str, factory=None, **range_args):
+    """A dataclass field with its unit, description and :class:`Range`.
+
+    Parameters
+    ----------
+    default
+        The default value; a list is copied for each instance.
+    unit
+        The unit as written in the field name's suffix ("m", "V/(mm/s)"; "1"
+        for a pure number).
+    doc
+        One line: what the field is and where its default comes from.
+    factory
+        Makes the default instead of ``default``.
+    **range_args
+        The fields of :class:`Range`.
+    """
+    metadata = {"unit": unit, "doc": doc, "range": Range(**range_args)}
+    if factory is None and isinstance(default, list):
+        factory = default.copy
+    if factory is not None:
+        return dc.field(default_factory=factory, metadata=metadata)
+    return dc.field(default=default, metadata=metadata)
+
+
+def field_range(f: dc.Field) -> Range | None:
+    return f.metadata.get("range")
+
+
+def field_unit(f: dc.Field) -> str:
+    return f.metadata.get("unit", "")
+
+
+def field_doc(f: dc.Field) -> str:
+    return f.metadata.get("doc", "")
