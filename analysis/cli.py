@@ -1,22 +1,32 @@
 """The ``hpm`` command line: a thin layer over :mod:`analysis`.
 
-Every input is checked before any simulation starts; a bad one ends the
-command with exit status 2 and one line naming the field, the value and what
-is allowed.
+Every input is checked, and every output shown to be creatable, before any
+simulation starts; a bad one ends the command with exit status 2 and one line
+naming the field or path, the value and what is allowed. A run stopped by a
+guard exits 3, a file that cannot be written 1, SIGINT 130 and SIGTERM 143,
+each with one line on stderr. Warnings (a path the valves cannot follow, a
+run spent saturated or on an end stop) go to stderr and keep exit status 0.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
 
 from hpm.plant.kinematics import KinematicsError
-from hpm.plant.scenario import ScenarioError, load_scenario
+from hpm.plant.scenario import (
+    ScenarioError,
+    load_scenario,
+    load_yaml_text,
+    read_text_file,
+    validate_duration,
+)
 from hpm.systems.trajectories import TrajectoryError
 
+from .experiments import Terminated, stop_on_signals
+from .io import OutputError, check_output_dir, check_output_file, strict_json
 from .reproduce import ReproductionError
 from .simulate import SimulationError
 
@@ -138,30 +148,40 @@ def _load_trajectory(text: str):
 
     if text in ("1", "2"):
         return PaperTrajectory(int(text))
-    if not Path(text).exists():
+    if not (Path(text).exists() or Path(text).is_symlink()):
         raise TrajectoryError(f"--trajectory = {text!r}: no such file")
+    # The scenario loader's checks first: a regular, small UTF-8 file of
+    # plain YAML without duplicate keys.
+    load_yaml_text(read_text_file(text, field="--trajectory"), text)
     return load_waypoints(text)
 
 
+def _warn(command: str, lines) -> None:
+    for line in lines:
+        print(f"{command}: warning: {line}", file=sys.stderr)
+
+
 def _cmd_simulate(args) -> int:
-    from hpm.analysis.outputs import write_log_csv, write_run
+    from hpm.analysis.feasibility import run_warnings, trajectory_warnings
+    from hpm.analysis.outputs import PARTIAL_LOG, RUN_FILES, write_partial_run, write_run
     from hpm.analysis.simulate import simulate
 
     scenario = load_scenario(args.scenario)
     trajectory = _load_trajectory(args.trajectory)
-    duration = args.duration or scenario.simulation.duration_s
+    duration = validate_duration(args.duration or scenario.simulation.duration_s, scenario)
+    check_output_dir(args.out, replaceable=RUN_FILES + (PARTIAL_LOG,))
+    _warn(args.prog, trajectory_warnings(trajectory, scenario, duration))
     try:  # simulate() checks the whole path before it builds anything
         log = simulate(args.controller, trajectory, scenario, duration)
     except SimulationError as err:
-        partial = Path(args.out) / "log.partial.csv"
-        partial.parent.mkdir(parents=True, exist_ok=True)
-        write_log_csv(err.partial_log, partial)
+        partial = write_partial_run(err.partial_log, args.out)
         raise SimulationError(err.time, f"{err.what} (log up to then in {partial})",
                               err.partial_log) from None
     metrics = write_run(log, args.out)
     iae = ", ".join(f"{v:.2f}" for v in metrics["iae_mm_s"])
     print(f"{args.controller} on trajectory {trajectory.name} ({scenario.name}, {duration:g} s): "
           f"IAE [{iae}] mm s, contour IAE {metrics['contour_iae_mm_s']:.2f} mm s -> {args.out}")
+    _warn(args.prog, run_warnings(metrics, log))
     return 0
 
 
@@ -171,6 +191,7 @@ def _cmd_diagram(args) -> int:
     if Path(args.out).suffix.lstrip(".").lower() not in FORMATS:
         raise UsageError(f"--out = {args.out!r}: must end in .svg, .png or .pdf")
     scenario = load_scenario(args.scenario)
+    check_output_file(args.out)
     print(f"wrote {render_diagram(args.controller, scenario, args.out, args.style)}")
     return 0
 
@@ -195,24 +216,28 @@ def _cmd_calibrate(args) -> int:
     from hpm.plant.parameters import Valve
 
     scenario = load_scenario(args.scenario)
+    if args.out:
+        check_output_file(args.out)
     result = run_calibration(scenario)
     paper = Valve()
     print(f"valve calibration on '{scenario.name}' ({len(result.commands_V)} constant-command runs)")
     print(result.table(paper.k1_V_per_mm_s, paper.k2_V_per_N))
     if args.out:
-        atomic_write_text(args.out, json.dumps({
+        atomic_write_text(args.out, strict_json({
             "scenario": scenario.name,
             "k1_V_per_mm_s": result.k1_V_per_mm_s.tolist(),
             "k2_V_per_N": result.k2_V_per_N.tolist(),
             "rig_k1_V_per_mm_s": result.true_k1_V_per_mm_s.tolist(),
             "rig_k2_V_per_N": result.true_k2_V_per_N.tolist(),
-        }, indent=2))
+        }))
     return 0
 
 
 def _cmd_workspace(args) -> int:
     from hpm.analysis.workspace import write_workspace_report
 
+    load_scenario(args.scenario)
+    check_output_dir(args.out)
     print(f"wrote {write_workspace_report(args.scenario, args.out)}")
     return 0
 
@@ -223,6 +248,7 @@ def _cmd_reproduce(args) -> int:
     scenarios = [load_scenario(s) for s in args.scenario] if args.scenario else None
     tables = reproduce(scenarios, args.out, duration=args.duration, jobs=args.jobs,
                        resume=args.resume, animation=not args.no_animation)
+    _warn(args.prog, tables["warnings"])
     for name, claims in tables["verdicts"].items():
         summary = ", ".join(f"({k}) {v['verdict']}" for k, v in claims.items())
         print(f"{name}: claims {summary}")
@@ -237,7 +263,9 @@ def _cmd_animate(args) -> int:
         raise UsageError(f"--out = {args.out!r}: must end in .html")
     scenario = load_scenario(args.scenario)
     trajectory = _load_trajectory(args.trajectory)
-    path, _ = animate(args.controller, trajectory, scenario, args.out, args.duration)
+    duration = validate_duration(args.duration or scenario.simulation.duration_s, scenario)
+    check_output_file(args.out)
+    path, _ = animate(args.controller, trajectory, scenario, args.out, duration)
     print(f"wrote {path}")
     return 0
 
@@ -246,18 +274,33 @@ def main(argv=None) -> int:
     parser = build_parser()
     command = "hpm"
     try:
-        args = parser.parse_args(argv)
-        command = f"hpm {args.command}"
-        return args.run(args)
-    except (ScenarioError, KinematicsError, TrajectoryError, UsageError, ReproductionError) as err:
-        print(f"{command}: error: {err}", file=sys.stderr)
+        with stop_on_signals():
+            args = parser.parse_args(argv)
+            command = args.prog = f"hpm {args.command}"
+            return args.run(args)
+    except (ScenarioError, KinematicsError, TrajectoryError, UsageError, ReproductionError,
+            OutputError) as err:
+        print(f"{command}: error: {_one_line(err)}", file=sys.stderr)
         return 2
     except SimulationError as err:
-        print(f"{command}: error: {err}", file=sys.stderr)
+        print(f"{command}: error: {_one_line(err)}", file=sys.stderr)
         return 3
+    except OSError as err:  # a full disk, a folder made read-only meanwhile
+        where = f" {err.filename}" if err.filename else ""
+        print(f"{command}: error: cannot write{where}: {err.strerror or err}; nothing of this "
+              "run was kept", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
-        print(f"{command}: interrupted", file=sys.stderr)
+        print(f"{command}: interrupted; no partial result was kept", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"{command}: terminated; no partial result was kept", file=sys.stderr)
+        return 143
+
+
+def _one_line(err: Exception) -> str:
+    text = " ".join(str(err).split())
+    return text if len(text) <= 270 else text[:267] + "..."
 
 
 if __name__ == "__main__":

@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 
 from hpm.diagrams.registry import controllers
 from hpm.plant.parameters import Scenario
 
 from .simulate import RunLog, simulate
 
-__all__ = ["TRAJECTORIES", "grid_cases", "run_cases", "run_grid", "default_jobs"]
+__all__ = ["TRAJECTORIES", "grid_cases", "run_cases", "run_grid", "default_jobs", "Terminated",
+           "stop_on_signals"]
 
 TRAJECTORIES = ("1", "2")
 
@@ -29,6 +34,64 @@ def _run_case(case) -> RunLog:
 
 
 WORKER_RUNS = 20
+_PR_SET_PDEATHSIG = 1
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived; like KeyboardInterrupt, it is no ``Exception``, so
+    nothing on the way up swallows it."""
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """While the block runs, SIGTERM raises :class:`Terminated` (SIGINT
+    raises KeyboardInterrupt as always), so ``finally`` blocks stop workers
+    and remove partial files. Only the main thread can install handlers."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _worker_init():
+    """In each pool worker: the parent handles Ctrl-C (the terminal sends it
+    to the whole group) and stops the workers with SIGTERM, which ends them
+    at once and quietly; on Linux a worker also ends when its parent dies,
+    even by SIGKILL."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() == 1:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+@contextlib.contextmanager
+def _signals_ignored():
+    """Hold SIGINT and SIGTERM off while the pool is being stopped, so a
+    second Ctrl-C cannot leave workers behind."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
 
 
 def default_jobs() -> int:
@@ -59,7 +122,8 @@ def run_cases(cases, *, jobs: int | None = None, progress: bool = False, on_resu
             # 5 MiB a run, drake#23930), so a worker is replaced after
             # WORKER_RUNS runs: a sweep's memory stays bounded.
             pool = multiprocessing.get_context("fork").Pool(processes=min(jobs, len(cases)),
-                                                            maxtasksperchild=WORKER_RUNS)
+                                                            maxtasksperchild=WORKER_RUNS,
+                                                            initializer=_worker_init)
             finished = pool.imap_unordered(_indexed, [(i, c, worker) for i, c in enumerate(cases)])
         for i, log in finished:
             results[i] = log
@@ -69,8 +133,9 @@ def run_cases(cases, *, jobs: int | None = None, progress: bool = False, on_resu
                 bar.update()
     finally:
         if pool is not None:
-            pool.terminate()
-            pool.join()
+            with _signals_ignored():
+                pool.terminate()
+                pool.join()
         if bar:
             bar.close()
     return [results[i] for i in range(len(cases))]

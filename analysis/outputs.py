@@ -1,6 +1,11 @@
 """Files of one run: ``log.csv``, ``metrics.json``, ``tracking.png`` and the
 drawings of the Diagram that ran, ``diagram.svg`` (the Fig. 9 blocks) and
-``diagram_drake.svg`` (Drake's own graph)."""
+``diagram_drake.svg`` (Drake's own graph).
+
+A run's folder is written whole into a temporary folder and renamed into
+place (:func:`hpm.analysis.io.atomic_folder`): it holds all its files or is
+absent.
+"""
 
 from __future__ import annotations
 
@@ -9,17 +14,21 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import atomic_write_text, save_figure
+from .io import atomic_folder, atomic_write_text, save_figure, strict_json
 from .metrics import run_metrics, tracking_errors
 from .simulate import LOG_COLUMNS, RunLog
 
-__all__ = ["FORMAT_VERSION", "RunFormatError", "write_log_csv", "read_log_csv", "write_run",
-           "read_run", "plot_tracking"]
+__all__ = ["FORMAT_VERSION", "RunFormatError", "RUN_FILES", "PARTIAL_LOG", "write_log_csv",
+           "read_log_csv", "write_run", "write_partial_run", "run_is_whole", "read_run",
+           "plot_tracking"]
 
 # Version of a run folder's layout, in its metrics.json. 1: before the log
 # had u{i}_cmd_V (no version field); 2: with them.
 FORMAT_VERSION = 2
 _CMD = ("u1_cmd_V", "u2_cmd_V", "u3_cmd_V")
+RUN_FILES = ("log.csv", "metrics.json", "tracking.png", "diagram.svg", "diagram_drake.svg")
+# What a run stopped by a guard leaves instead.
+PARTIAL_LOG = "log.partial.csv"
 
 
 class RunFormatError(ValueError):
@@ -68,21 +77,39 @@ def plot_tracking(log: RunLog, path, title: str | None = None) -> Path:
 
 
 def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
-    """Write the run's files into ``out_dir``; returns the metrics (with
-    ``extra`` entries added)."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    """Write the run's files as folder ``out_dir``, replacing an earlier one
+    whole; returns the metrics (with ``extra`` entries added)."""
     metrics = {"format_version": FORMAT_VERSION, **run_metrics(log), **(extra or {})}
-    write_log_csv(log, out / "log.csv")
-    plot_tracking(log, out / "tracking.png")
-    from .render import render_graphviz
+    with atomic_folder(out_dir) as tmp:
+        write_log_csv(log, tmp / "log.csv")
+        plot_tracking(log, tmp / "tracking.png")
+        from .render import render_graphviz
 
-    for source, name in ((log.figure_dot, "diagram.svg"), (log.diagram_dot, "diagram_drake.svg")):
-        if source:
-            render_graphviz(source, out / name)
-    # metrics.json last: its presence marks the run complete.
-    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2))
+        for source, name in ((log.figure_dot, "diagram.svg"),
+                             (log.diagram_dot, "diagram_drake.svg")):
+            if source:
+                render_graphviz(source, tmp / name)
+        atomic_write_text(tmp / "metrics.json", strict_json(metrics))
     return metrics
+
+
+def write_partial_run(log: RunLog, out_dir) -> Path:
+    """A stopped run: folder ``out_dir`` with only ``log.partial.csv``."""
+    with atomic_folder(out_dir) as tmp:
+        write_log_csv(log, tmp / PARTIAL_LOG)
+    return Path(out_dir) / PARTIAL_LOG
+
+
+def run_is_whole(folder) -> bool:
+    """True when ``folder`` holds every file of a run, each non-empty, and
+    its metrics.json reads."""
+    folder = Path(folder)
+    try:
+        if not all((folder / name).stat().st_size > 0 for name in RUN_FILES):
+            return False
+        return isinstance(json.loads((folder / "metrics.json").read_text()), dict)
+    except (OSError, ValueError):
+        return False
 
 
 def read_run(folder) -> RunLog:

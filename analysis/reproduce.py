@@ -10,8 +10,10 @@ Layout of the output folder::
 
 Each run is written into a hidden ``.partial`` folder and renamed when whole,
 so an interrupted reproduction leaves no run folder that looks complete;
-``resume`` keeps the runs already finished for the same scenario and
-duration. A folder holding another scenario's results is never overwritten.
+``resume`` keeps the runs already finished, with all their files, for the
+same scenario and duration. A folder holding another scenario's results is
+never overwritten, and one reproduction at a time writes to an output folder
+(a second is refused at once).
 """
 
 from __future__ import annotations
@@ -19,7 +21,6 @@ from __future__ import annotations
 import dataclasses as dc
 import hashlib
 import json
-import os
 import re
 import shutil
 from pathlib import Path
@@ -29,13 +30,20 @@ from pydrake.common.yaml import yaml_dump_typed
 
 from hpm.diagrams.registry import controller_entry, controllers
 from hpm.plant.parameters import Scenario
-from hpm.plant.scenario import DEFAULT_SCENARIO, SCENARIO_DIR, ScenarioError, load_scenario
+from hpm.plant.scenario import (
+    DEFAULT_SCENARIO,
+    SCENARIO_DIR,
+    ScenarioError,
+    load_scenario,
+    validate_duration,
+)
 
 from .claims import PAPER_TABLE3, PAPER_TABLE4_TEXT, verdicts
 from .document import Document
 from .experiments import TRAJECTORIES, run_cases
-from .io import atomic_write_text
-from .outputs import write_run
+from .feasibility import run_warnings, trajectory_warnings
+from .io import atomic_write_text, check_output_dir, locked_folder, remove_partials, strict_json
+from .outputs import run_is_whole, write_run
 from .simulate import simulate
 
 __all__ = ["DEFAULT_SCENARIOS", "scenario_digest", "reproduce", "assumptions", "ReproductionError"]
@@ -61,10 +69,9 @@ def _run_folder(out: Path, scenario: Scenario, controller: str, trajectory: str)
 
 
 def _finished(folder: Path, digest: str, duration: float) -> bool:
-    try:
-        metrics = json.loads((folder / "metrics.json").read_text())
-    except (OSError, ValueError):
+    if not run_is_whole(folder):
         return False
+    metrics = json.loads((folder / "metrics.json").read_text())
     return metrics.get("scenario_digest") == digest and metrics.get("duration_s") == duration
 
 
@@ -93,12 +100,7 @@ def _run_case_into(case):
     """Worker: simulate one case and write it whole into its run folder."""
     scenario, controller, trajectory, duration, folder, digest = case
     log = simulate(controller, trajectory, scenario, duration)
-    partial = folder.with_name(f".{folder.name}.partial")
-    shutil.rmtree(partial, ignore_errors=True)
-    write_run(log, partial, extra={"scenario_digest": digest})
-    if folder.exists():
-        shutil.rmtree(folder)
-    os.replace(partial, folder)
+    write_run(log, folder, extra={"scenario_digest": digest})
     return log
 
 
@@ -131,7 +133,21 @@ def assumptions() -> list[tuple[str, str]]:
 def reproduce(scenarios=None, out="results", *, duration: float | None = None,
               jobs: int | None = None, resume: bool = False, progress: bool = True,
               animation: bool = True) -> dict:
-    """Run everything and write the report; returns ``tables``."""
+    """Run everything and write the report; returns ``tables``.
+
+    Parameters
+    ----------
+    scenarios
+        Scenarios or their files (default: paper and realistic).
+    out
+        The output folder; locked against a second writer while this runs.
+    duration
+        Simulated time per run [s] (default: each scenario's).
+    jobs
+        Parallel processes (default: the cores, at most 8).
+    resume
+        Keep the runs already finished whole for the same scenario and duration.
+    """
     out = Path(out)
     loaded = [s if isinstance(s, Scenario) else load_scenario(s)
               for s in (scenarios or DEFAULT_SCENARIOS)]
@@ -139,7 +155,18 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
     if len(set(names)) != len(names):
         raise ScenarioError(", ".join(map(str, scenarios)), "name", names,
                             "each scenario of one reproduction needs its own name")
-    out.mkdir(parents=True, exist_ok=True)
+    if "" in names:
+        raise ScenarioError("<scenario>", "name", "", "a reproduction's scenarios need names")
+    durations = [validate_duration(s.simulation.duration_s if duration is None else duration, s)
+                 for s in loaded]
+    check_output_dir(out)
+    with locked_folder(out):
+        return _reproduce_locked(loaded, durations, out, jobs=jobs, resume=resume,
+                                 progress=progress, animation=animation)
+
+
+def _reproduce_locked(loaded, durations, out: Path, *, jobs, resume, progress, animation):
+    names = [s.name for s in loaded]
     digests = [scenario_digest(scenario) for scenario in loaded]
     for scenario, digest in zip(loaded, digests):
         _check_folder(out, scenario, digest)
@@ -148,26 +175,34 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
     for name in SUMMARY_FILES:
         (out / name).unlink(missing_ok=True)
     cases = []
-    for scenario, digest in zip(loaded, digests):
-        run_duration = scenario.simulation.duration_s if duration is None else float(duration)
+    for scenario, digest, run_duration in zip(loaded, digests, durations):
         _claim_folder(out, scenario, digest)
+        remove_partials(out / scenario.name)  # left by a killed reproduction
         for trajectory in TRAJECTORIES:
             for controller in controllers():
                 folder = _run_folder(out, scenario, controller, trajectory)
                 if resume and _finished(folder, digest, run_duration):
                     continue
                 cases.append((scenario, controller, trajectory, run_duration, folder, digest))
-    run_cases(cases, jobs=jobs, progress=progress, worker=_run_case_into)
+    try:
+        run_cases(cases, jobs=jobs, progress=progress, worker=_run_case_into)
+    finally:  # workers stopped mid-write leave their temporary folders
+        for scenario in loaded:
+            remove_partials(out / scenario.name)
 
-    tables = {"duration_s": {}, "iae_mm_s": {}, "contour_iae_mm_s": {}}
+    tables = {"duration_s": {}, "iae_mm_s": {}, "contour_iae_mm_s": {}, "warnings": []}
     logs = {}
+    from hpm.systems.trajectories import PaperTrajectory
+
     from .outputs import read_run
 
-    for scenario in loaded:
+    for scenario, run_duration in zip(loaded, durations):
         name = scenario.name
         tables["iae_mm_s"][name] = {t: {} for t in TRAJECTORIES}
         tables["contour_iae_mm_s"][name] = {t: {} for t in TRAJECTORIES}
         for trajectory in TRAJECTORIES:
+            tables["warnings"] += trajectory_warnings(PaperTrajectory(int(trajectory)), scenario,
+                                                      run_duration)
             for controller in controllers():
                 folder = _run_folder(out, scenario, controller, trajectory)
                 metrics = json.loads((folder / "metrics.json").read_text())
@@ -175,10 +210,11 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
                 tables["contour_iae_mm_s"][name][trajectory][controller] = metrics["contour_iae_mm_s"]
                 tables["duration_s"][name] = metrics["duration_s"]
                 logs[name, trajectory, controller] = read_run(folder)
+                tables["warnings"] += run_warnings(metrics, logs[name, trajectory, controller])
     tables["verdicts"] = {name: verdicts(tables["iae_mm_s"][name]) for name in names}
     _write_report(out, loaded, tables, logs, animation=animation)
     # tables.json last: the reproduction is complete when it exists.
-    atomic_write_text(out / "tables.json", json.dumps(tables, indent=2))
+    atomic_write_text(out / "tables.json", strict_json(tables))
     return tables
 
 
