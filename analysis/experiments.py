@@ -110,7 +110,8 @@ def run_cases(cases, *, jobs: int | None = None, progress: bool = False, on_resu
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(cases), desc="simulations", unit="run", file=sys.stderr)
+        bar = tqdm(total=len(cases), desc="simulations", unit="run", file=sys.stderr,
+                   disable=None)  # None: no bar unless stderr is a terminal
     results = {}
     pool = None
     try:

@@ -142,9 +142,11 @@ def strict_json(data) -> str:
     return json.dumps(_finite(data), indent=2, allow_nan=False)
 
 
-def _writable_ancestor(path: Path, flag: str, wanted: str) -> None:
-    """The nearest existing folder at or above ``path`` must take a new file."""
+def _writable_ancestor(path: Path, flag: str, wanted: str, shown: Path | None = None) -> None:
+    """The nearest existing folder at or above ``path`` must take a new file
+    (messages name ``shown``, default ``path``)."""
     ancestor = path
+    path = path if shown is None else shown
     while not ancestor.exists() and ancestor != ancestor.parent:
         if ancestor.is_symlink():  # a dangling link
             raise OutputError(f"{flag} = {str(path)!r}: {ancestor} is a broken link")
@@ -194,7 +196,7 @@ def check_output_dir(path, flag: str = "--out", *, replaceable: tuple[str, ...] 
                               "choose a new or empty folder")
     _writable_ancestor(path, flag, "give a folder")
     if path.is_dir() and replaceable is not None:
-        _writable_ancestor(path.parent, flag, "give a folder")
+        _writable_ancestor(path.parent, flag, "give a folder", shown=path)
     return path
 
 
@@ -203,7 +205,7 @@ def check_output_file(path, flag: str = "--out") -> Path:
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{flag} = {str(path)!r}: is a folder; give a file name")
-    _writable_ancestor(path.parent, flag, "give a file in a folder")
+    _writable_ancestor(path.parent, flag, "give a file in a folder", shown=path)
     return path
 
 

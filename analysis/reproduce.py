@@ -153,7 +153,7 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
               for s in (scenarios or DEFAULT_SCENARIOS)]
     names = [s.name for s in loaded]
     if len(set(names)) != len(names):
-        raise ScenarioError(", ".join(map(str, scenarios)), "name", names,
+        raise ScenarioError("--scenario", "name", names,
                             "each scenario of one reproduction needs its own name")
     if "" in names:
         raise ScenarioError("<scenario>", "name", "", "a reproduction's scenarios need names")
