@@ -4,7 +4,6 @@ writer. Each case exits with its status and one line of at most 300
 characters naming the field or path, prints no traceback, and leaves nothing
 behind: the test's folder is the same before and after."""
 
-import dataclasses as dc
 import os
 import signal
 import subprocess
@@ -19,6 +18,8 @@ from hpm.analysis.io import locked_folder
 from hpm.plant.parameters import Scenario
 from hpm.plant.ranges import field_range
 from hpm.plant.scenario import _ranged_fields, _resolver
+
+from cli_processes import group_alive, start_cli, stop_group, wait_for
 
 # (case, scenario document or None, extra arguments, text the message must name)
 SCENARIOS = [
@@ -461,29 +462,6 @@ def test_real_exit_status_and_no_traceback(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def _wait_for(predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return False
-
-
-def _group_alive(pgid: int) -> list[int]:
-    """Processes of process group ``pgid`` that have not exited."""
-    alive = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[2]) == pgid and fields[0] != "Z":
-                alive.append(int(entry.name))
-    return alive
-
-
 # (case, command, signal, exit status, message)
 SIGNALS = [
     ("SIGTERM to a simulation", ["simulate", "--controller", "d", "--trajectory", "1",
@@ -499,25 +477,6 @@ SIGNALS = [
      signal.SIGTERM, 143, "terminated"),
 ]
 
-# main() once imported: a signal during Python's own start-up is not the CLI's.
-LAUNCH = ("import sys; from hpm.analysis.cli import main; print('ready', flush=True); "
-          "sys.exit(main(sys.argv[1:]))")
-
-
-def start_cli(argv, **kw) -> subprocess.Popen:
-    """The CLI in its own process group, returned once ``main`` is running."""
-    proc = subprocess.Popen([sys.executable, "-c", LAUNCH, *argv], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True, **kw)
-    assert proc.stdout.readline().strip() == "ready"
-    return proc
-
-
-def stop_group(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
-
-
 @pytest.mark.parametrize("case, argv, signum, code, message", SIGNALS,
                          ids=[c[0] for c in SIGNALS])
 def test_signal(tmp_path, case, argv, signum, code, message):
@@ -525,7 +484,7 @@ def test_signal(tmp_path, case, argv, signum, code, message):
     proc = start_cli([*argv, "--out", str(out)])
     try:
         workers = 2 if "--jobs" in argv else 0
-        assert _wait_for(lambda: len(_group_alive(proc.pid)) > workers, 60)
+        assert wait_for(lambda: len(group_alive(proc.pid)) > workers, 60)
         time.sleep(1.0)  # into the simulation
         os.killpg(proc.pid, signum)  # as a terminal's Ctrl-C or a supervisor's stop
         _, err = proc.communicate(timeout=30)
@@ -534,7 +493,7 @@ def test_signal(tmp_path, case, argv, signum, code, message):
     assert proc.returncode == code, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and message in lines[0] and len(lines[0]) <= 300, err
-    assert _wait_for(lambda: not _group_alive(proc.pid), 5), "workers left behind"
+    assert wait_for(lambda: not group_alive(proc.pid), 5), "workers left behind"
     assert not out.exists() or not (out / "tables.json").exists()
     assert not out.exists() or not list(out.rglob(".*.partial"))
     if workers == 0:
