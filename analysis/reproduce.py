@@ -280,6 +280,12 @@ def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> Non
             doc.image(plot_contour(runs, figures / f"{name}_contour_trajectory{traj}.png",
                                    f"{name}, trajectory {traj}: contour and tracking error"),
                       f"Contour and tracking error, trajectory {traj}")
+    if tables["warnings"]:
+        doc.heading("Warnings")
+        doc.paragraph("Runs that finished but could not do all that was asked: more than 5 % "
+                      "of their samples with the valve command at its limit, or a cylinder on "
+                      "an end stop.")
+        doc.bullets(tables["warnings"])
     doc.heading("The control systems (Fig. 9) as the Drake Diagrams that ran")
     for controller in controllers():
         # The drawing kept by the run itself, not a diagram built again.
