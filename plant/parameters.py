@@ -55,7 +55,8 @@ class Geometry:
                                           low=-4 * math.pi, high=4 * math.pi,
                                           doc="angular positions of the joints, eqs. 5a/5b")
     # Section 5: cylinder 500 mm retracted, stroke 400 mm.
-    min_length_m: float = param(0.500, unit="m", low=0.01, high=10.0,
+    # At least 0.2 m: the support column drawn from the base is 0.1 m shorter.
+    min_length_m: float = param(0.500, unit="m", low=0.2, high=10.0,
                                 doc="joint-to-joint length of a retracted cylinder (Section 5)")
     max_length_m: float = param(0.900, unit="m", low="rig.geometry.min_length_m", high=10.0,
                                 low_open=True,
