@@ -106,9 +106,25 @@ def read_text_file(path: str | Path, field: str = "file",
                    max_bytes: int = MAX_FILE_BYTES) -> str:
     """The UTF-8 text of a regular file of at most ``max_bytes``.
 
-    Raises :class:`ScenarioError` (naming ``field``) for anything else: a
-    folder, a device, a FIFO (opened without blocking), a larger file, bytes
-    that are not UTF-8 (UTF-16 included). A UTF-8 byte-order mark is dropped.
+    Parameters
+    ----------
+    path
+        The file.
+    field
+        What messages call it (``file``, ``--trajectory``).
+    max_bytes
+        The largest size accepted [bytes].
+
+    Returns
+    -------
+    str
+        The text, without a UTF-8 byte-order mark.
+
+    Raises
+    ------
+    ScenarioError
+        For anything else: a folder, a device, a FIFO (opened without
+        blocking), a larger file, bytes that are not UTF-8 (UTF-16 included).
     """
     source = str(path)
     try:
@@ -277,9 +293,23 @@ def _inspect(root) -> None:
 def load_yaml_text(text: str, source: str = "<text>"):
     """Plain Python data (dicts, lists, numbers, strings) from YAML ``text``.
 
-    YAML 1.2 core scalars, one document, no duplicate keys, bounded nesting
-    and alias expansion; raises :class:`ScenarioError` naming ``source``
-    otherwise. An empty document (or only comments) gives ``None``.
+    Parameters
+    ----------
+    text
+        One YAML document: YAML 1.2 core scalars, no duplicate keys, nesting
+        and alias expansion within :data:`MAX_DEPTH` and :data:`MAX_NODES`.
+    source
+        What messages call the text (a file name, ``--set``).
+
+    Returns
+    -------
+    object
+        The data; ``None`` for an empty document (or only comments).
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``source``, the field or position, and what is wrong.
     """
     try:
         loader = _Loader(text)
