@@ -41,12 +41,10 @@ __all__ = [
     "validate_duration",
     "check_document",
     "excerpt",
-    "ACTUATOR_MODELS",
 ]
 
 SCENARIO_DIR = data_path("scenarios")
 DEFAULT_SCENARIO = SCENARIO_DIR / "paper.yaml"
-ACTUATOR_MODELS = ("steady", "compressible")
 # A full scenario is about 2 KiB; 256 KiB parses in well under a second.
 MAX_FILE_BYTES = 256 * 1024
 MAX_DEPTH = 32  # nesting of collections, aliases expanded
