@@ -212,9 +212,14 @@ def _reproduce_locked(loaded, durations, out: Path, *, jobs, resume, progress, a
                 logs[name, trajectory, controller] = read_run(folder)
                 tables["warnings"] += run_warnings(metrics, logs[name, trajectory, controller])
     tables["verdicts"] = {name: verdicts(tables["iae_mm_s"][name]) for name in names}
-    _write_report(out, loaded, tables, logs, animation=animation)
-    # tables.json last: the reproduction is complete when it exists.
-    atomic_write_text(out / "tables.json", strict_json(tables))
+    try:
+        _write_report(out, loaded, tables, logs, animation=animation)
+        # tables.json last: the reproduction is complete when it exists.
+        atomic_write_text(out / "tables.json", strict_json(tables))
+    except BaseException:  # a signal or a full disk: no report of a half-written set
+        for name in SUMMARY_FILES:
+            (out / name).unlink(missing_ok=True)
+        raise
     return tables
 
 
