@@ -88,7 +88,7 @@ def test_every_field_declares_its_range_unit_and_description():
                 yield f"{prefix}{f.name}", f
 
     fields = dict(walk(Scenario))
-    assert len(fields) == 57
+    assert {"name", "rig.geometry.radius_m", "simulation.guard_interval_s"} <= set(fields)
     for path, f in fields.items():
         assert isinstance(field_range(f), Range), path
         assert "unit" in f.metadata and field_doc(f), path

@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 
 from hpm.analysis.cli import main
-from hpm.analysis.feasibility import desired_command_share, trajectory_warnings
+from hpm.analysis.feasibility import desired_command_share, run_warnings, trajectory_warnings
 from hpm.analysis.io import strict_json
-from hpm.analysis.metrics import saturation_and_end_stops
 from hpm.analysis.simulate import LOG_COLUMNS, RunLog
 from hpm.plant.kinematics import inverse_kinematics
 from hpm.plant.parameters import Scenario
@@ -21,17 +20,25 @@ def _refuse(constant):
     raise AssertionError(f"{constant} is not JSON")
 
 
-def test_saturation_and_end_stops_by_hand():
+def test_run_warnings_by_hand():
     data = np.zeros((10, len(LOG_COLUMNS)))
     for i in range(3):
         data[:, LOG_COLUMNS.index(f"l{i + 1}_m")] = 0.7
-    data[[1, 4, 7], LOG_COLUMNS.index("u1_V")] = [10.0, -10.0, 12.0]
-    data[5, LOG_COLUMNS.index("u2_V")] = -10.5
-    data[:, LOG_COLUMNS.index("u3_V")] = 9.99  # close, never at the limit
+    data[[1, 4, 7], LOG_COLUMNS.index("u1_cmd_V")] = [10.5, -10.5, 12.0]
+    data[5, LOG_COLUMNS.index("u2_cmd_V")] = -10.5
+    data[:, LOG_COLUMNS.index("u3_cmd_V")] = 9.99  # close, never beyond the limit
     data[8, LOG_COLUMNS.index("l3_m")] = 0.89995  # within 0.1 mm of the 0.9 m stop
     data[2, LOG_COLUMNS.index("l2_m")] = 0.5002  # 0.2 mm off the 0.5 m stop: no contact
-    found = saturation_and_end_stops(RunLog("velocity", "1", "x", 0.09, data), 10.0, 0.5, 0.9)
-    assert found == {"saturated_share": [0.3, 0.1, 0.0], "end_stop_contact": [False, False, True]}
+    log = RunLog("velocity", "1", "x", 0.09, data, command_limit_V=10.0,
+                 stroke_limits_m=(0.5, 0.9))
+    name = "velocity on trajectory 1 (x)"
+    assert run_warnings({}, log) == [  # from the log: 3 and 1 samples in 10
+        f"{name}: the valve command of cylinders 1, 2 was saturated in 30%, 10% of samples",
+        f"{name}: cylinder 3 reached an end stop"]
+    # metrics.json's figures when it has them; 5 % exactly is not above the threshold.
+    assert run_warnings({"saturated_share": [0.0, 0.05, 0.06],
+                         "end_stop_contact": [False, False, False]}, log) == [
+        f"{name}: the valve command of cylinder 3 was saturated in 6% of samples"]
 
 
 def test_desired_command_share_against_finite_differences():
