@@ -164,12 +164,13 @@ def _warn(command: str, lines) -> None:
 def _cmd_simulate(args) -> int:
     from hpm.analysis.feasibility import run_warnings, trajectory_warnings
     from hpm.analysis.outputs import PARTIAL_LOG, RUN_FILES, write_partial_run, write_run
-    from hpm.analysis.simulate import simulate
+    from hpm.analysis.simulate import check_trajectory, simulate
 
     scenario = load_scenario(args.scenario)
     trajectory = _load_trajectory(args.trajectory)
     duration = validate_duration(args.duration or scenario.simulation.duration_s, scenario)
     check_output_dir(args.out, replaceable=RUN_FILES + (PARTIAL_LOG,))
+    check_trajectory(trajectory, scenario, duration)  # a refusal before any warning
     _warn(args.prog, trajectory_warnings(trajectory, scenario, duration))
     try:  # simulate() checks the whole path before it builds anything
         log = simulate(args.controller, trajectory, scenario, duration)

@@ -22,12 +22,17 @@ WARN_SHARE = 0.05
 
 
 def desired_command_share(trajectory, scenario: Scenario, duration: float,
-                          chunk: int = 4096) -> np.ndarray:
+                          chunk: int = 4096, max_samples: int = 20_001) -> np.ndarray:
     """Per cylinder, the share of controller samples at which following the
     desired path exactly needs a valve command beyond its limit: eq. 23's
-    ``|k1 l_dot + k2 F|`` with the exact inverse-dynamics force ``F``."""
+    ``|k1 l_dot + k2 F|`` with the exact inverse-dynamics force ``F``.
+
+    Runs longer than ``max_samples`` samples are judged on that many evenly
+    spaced instants (an estimate within about 1 % of the share)."""
     c, valve = scenario.controller, scenario.rig.valve
-    t = np.arange(int(np.floor(duration / c.sample_period_s + 1e-9)) + 1) * c.sample_period_s
+    samples = int(np.floor(duration / c.sample_period_s + 1e-9)) + 1
+    t = (np.arange(samples) * c.sample_period_s if samples <= max_samples
+         else np.linspace(0.0, duration, max_samples))
     model = RigDynamicsModel.from_rig(scenario.rig)
     k1 = np.asarray(valve.k1_V_per_mm_s) * 1e3  # V per m/s
     k2 = np.asarray(valve.k2_V_per_N)
