@@ -35,6 +35,7 @@ from hpm.plant.scenario import (
     SCENARIO_DIR,
     ScenarioError,
     load_scenario,
+    read_text_file,
     validate_duration,
 )
 
@@ -42,7 +43,14 @@ from .claims import PAPER_TABLE3, PAPER_TABLE4_TEXT, verdicts
 from .document import Document
 from .experiments import TRAJECTORIES, run_cases
 from .feasibility import run_warnings, trajectory_warnings
-from .io import atomic_write_text, check_output_dir, locked_folder, remove_partials, strict_json
+from .io import (
+    OutputError,
+    atomic_write_text,
+    check_output_dir,
+    locked_folder,
+    remove_partials,
+    strict_json,
+)
 from .outputs import run_is_whole, write_run
 from .simulate import simulate
 
@@ -79,8 +87,8 @@ def _check_folder(out: Path, scenario: Scenario, digest: str) -> None:
     """Refuse ``out/<name>`` when it holds another scenario's results."""
     folder = out / scenario.name
     stamp = folder / "scenario.yaml"
-    if stamp.exists():
-        text = stamp.read_text()
+    if stamp.exists() or stamp.is_symlink():
+        text = read_text_file(stamp, field="scenario.yaml")
         match = re.search(r"^# digest: (\w+)", text, re.M)
         if match is None or match.group(1) != digest:
             raise ReproductionError(
@@ -160,6 +168,13 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
     durations = [validate_duration(s.simulation.duration_s if duration is None else duration, s)
                  for s in loaded]
     check_output_dir(out)
+    # What the reproduction will write must not already be something else.
+    for name in [*names, "figures", "diagrams"]:
+        if (out / name).exists() and not (out / name).is_dir():
+            raise OutputError(f"--out = {str(out)!r}: {out / name} exists and is not a folder")
+    for name in SUMMARY_FILES:
+        if (out / name).is_dir():
+            raise OutputError(f"--out = {str(out)!r}: {out / name} is a folder")
     with locked_folder(out):
         return _reproduce_locked(loaded, durations, out, jobs=jobs, resume=resume,
                                  progress=progress, animation=animation)
