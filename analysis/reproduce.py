@@ -34,9 +34,11 @@ from hpm.plant.scenario import (
     DEFAULT_SCENARIO,
     SCENARIO_DIR,
     ScenarioError,
+    excerpt,
     load_scenario,
     read_text_file,
     validate_duration,
+    validate_scenario,
 )
 
 from .claims import PAPER_TABLE3, PAPER_TABLE4_TEXT, verdicts
@@ -157,8 +159,9 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
         Keep the runs already finished whole for the same scenario and duration.
     """
     out = Path(out)
-    loaded = [s if isinstance(s, Scenario) else load_scenario(s)
-              for s in (scenarios or DEFAULT_SCENARIOS)]
+    # A Scenario made in code is checked too: its name becomes a folder.
+    loaded = [validate_scenario(s, f"scenario '{excerpt(s.name)}'") if isinstance(s, Scenario)
+              else load_scenario(s) for s in (scenarios or DEFAULT_SCENARIOS)]
     names = [s.name for s in loaded]
     if len(set(names)) != len(names):
         raise ScenarioError("--scenario", "name", names,

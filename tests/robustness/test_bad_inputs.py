@@ -509,3 +509,12 @@ def test_signal(tmp_path, case, argv, signum, code, message):
     assert not out.exists() or not list(out.rglob(".*.partial"))
     if workers == 0:
         assert not out.exists()
+
+
+def test_a_scenario_made_in_code_cannot_name_a_path(tmp_path):
+    from hpm.analysis.reproduce import reproduce
+    from hpm.plant.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError, match="field 'name' = '../escaped_dir'"):
+        reproduce([Scenario(name="../escaped_dir")], tmp_path / "out", duration=0.5)
+    assert list(tmp_path.iterdir()) == []
