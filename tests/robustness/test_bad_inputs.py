@@ -359,12 +359,12 @@ def _scenario_failure(tmp_path, capsys, text, needle, code=2):
     return err, path
 
 
-ALL_CASES = (SCENARIOS + ARGUMENTS + WAYPOINTS + FILES + NUMBERS + NAMES + RANGES + OUTPUTS
-             + WAYPOINT_FILES)
+
 
 
 def test_at_least_120_distinct_cases():
-    cases = [c[0] for c in ALL_CASES]
+    cases = [c[0] for c in (SCENARIOS + ARGUMENTS + WAYPOINTS + FILES + NUMBERS + NAMES + RANGES
+                            + OUTPUTS + WAYPOINT_FILES + SIGNALS)]
     assert len(cases) >= 120 and len(set(cases)) == len(cases)
 
 
