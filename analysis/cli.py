@@ -203,6 +203,7 @@ def _cmd_compare(args) -> int:
 
     if len(args.runs) < 2:
         raise UsageError(f"runs: {len(args.runs)} given; compare needs at least 2 run folders")
+    check_output_dir(args.out)
     try:
         written = compare_runs(args.runs, args.out)
     except RunFormatError as err:

@@ -295,6 +295,8 @@ OUTPUTS = [
      ["results/paper/scenario.yaml|"], "not a regular file"),
     ("reproduce one scenario twice", ["reproduce", "--scenario", "paper", "--scenario", "paper",
                                       "--duration", "0.5", "--out", "{d}/results"], [], "'name'"),
+    ("compare into a file", ["compare", "{d}/a", "{d}/b", "--out", "{d}/file"], ["file"],
+     "exists and is not a folder"),
     ("workspace into a file", ["workspace", "--out", "{d}/file"], ["file"],
      "exists and is not a folder"),
     ("diagram onto a folder", ["diagram", "--controller", "a", "--out", "{d}/d.svg"], ["d.svg/"],

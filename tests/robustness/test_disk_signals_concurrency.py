@@ -16,6 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hpm.analysis.cli import main
+from hpm.analysis.outputs import RUN_FILES
 from hpm.plant.parameters import Scenario
 from hpm.plant.scenario import ScenarioError, load_scenario
 
@@ -45,7 +46,7 @@ def test_full_disk_keeps_the_earlier_result_whole(small_disk, capsys):
     out = small_disk / "run"
     assert main(SIM + ["--out", str(out)]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    assert sorted(before) == ["diagram.svg", "log.csv", "metrics.json", "tracking.png"]
+    assert sorted(before) == sorted(RUN_FILES)
     filler = small_disk / "filler"
     free = shutil.disk_usage(small_disk).free
     filler.write_bytes(b"\0" * max(0, free - 40_000))  # room for part of a log, no more
@@ -82,8 +83,7 @@ def test_two_reproductions_into_one_folder(tmp_path):
     assert len(tables["iae_mm_s"]["paper"]["1"]) == 4
     for run in (out / "paper").iterdir():
         if run.is_dir():
-            assert sorted(p.name for p in run.iterdir()) == ["diagram.svg", "log.csv",
-                                                             "metrics.json", "tracking.png"]
+            assert sorted(p.name for p in run.iterdir()) == sorted(RUN_FILES)
 
 
 def test_resume_trusts_only_a_run_with_all_its_files(tmp_path):
@@ -98,7 +98,7 @@ def test_resume_trusts_only_a_run_with_all_its_files(tmp_path):
     assert _finished(run, digest, 0.5)
     assert not _finished(run, digest, 1.0)  # another duration
     assert not _finished(run, "0" * 16, 0.5)  # another scenario
-    for name in ("log.csv", "tracking.png", "diagram.svg", "metrics.json"):
+    for name in RUN_FILES:
         kept = (run / name).read_bytes()
         (run / name).write_bytes(b"")
         assert not _finished(run, digest, 0.5), name
@@ -134,7 +134,7 @@ def test_result_files_follow_the_umask(tmp_path):
     finally:
         os.umask(old)
     assert (tmp_path / "run").stat().st_mode & 0o777 == 0o750
-    for name in ("diagram.svg", "log.csv", "metrics.json", "tracking.png"):
+    for name in RUN_FILES:
         assert (tmp_path / "run" / name).stat().st_mode & 0o777 == 0o640
 
 
