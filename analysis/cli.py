@@ -276,10 +276,18 @@ def main(argv=None) -> int:
     parser = build_parser()
     command = "hpm"
     try:
-        with stop_on_signals():
-            args = parser.parse_args(argv)
-            command = args.prog = f"hpm {args.command}"
-            return args.run(args)
+        with stop_on_signals() as caught:
+            try:
+                args = parser.parse_args(argv)
+                command = args.prog = f"hpm {args.command}"
+                code = args.run(args)
+            except Exception:
+                if caught.signum is None:
+                    raise
+                raise caught.exception() from None  # reported by a binding as another error
+            if caught.signum is not None:  # swallowed by a binding
+                raise caught.exception()
+            return code
     except (ScenarioError, KinematicsError, TrajectoryError, UsageError, ReproductionError,
             OutputError) as err:
         print(f"{command}: error: {_one_line(err)}", file=sys.stderr)
@@ -293,10 +301,10 @@ def main(argv=None) -> int:
               "run was kept", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"{command}: interrupted; no partial result was kept", file=sys.stderr)
+        print(f"{command}: interrupted by SIGINT; no partial result is left", file=sys.stderr)
         return 130
     except Terminated:
-        print(f"{command}: terminated; no partial result was kept", file=sys.stderr)
+        print(f"{command}: terminated by SIGTERM; no partial result is left", file=sys.stderr)
         return 143
 
 

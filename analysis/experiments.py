@@ -16,7 +16,7 @@ from hpm.plant.parameters import Scenario
 from .simulate import RunLog, simulate
 
 __all__ = ["TRAJECTORIES", "grid_cases", "run_cases", "run_grid", "default_jobs", "Terminated",
-           "stop_on_signals"]
+           "SignalRecord", "stop_on_signals"]
 
 TRAJECTORIES = ("1", "2")
 
@@ -46,23 +46,42 @@ class Terminated(BaseException):
         self.signum = signum
 
 
-def _raise_terminated(signum, frame):
-    raise Terminated(signum)
+class SignalRecord:
+    """The first stopping signal that arrived (``signum``, or None)."""
+
+    signum: int | None = None
+
+    def exception(self) -> BaseException:
+        return KeyboardInterrupt() if self.signum == signal.SIGINT else Terminated(self.signum)
 
 
 @contextlib.contextmanager
 def stop_on_signals():
-    """While the block runs, SIGTERM raises :class:`Terminated` (SIGINT
-    raises KeyboardInterrupt as always), so ``finally`` blocks stop workers
-    and remove partial files. Only the main thread can install handlers."""
+    """While the block runs, SIGTERM raises :class:`Terminated` and SIGINT
+    KeyboardInterrupt, so ``finally`` blocks stop workers and remove partial
+    files; the :class:`SignalRecord` it yields keeps the signal, because a
+    C++ binding that is converting arguments when the exception is raised
+    reports a TypeError instead. A signal ignored before (``nohup``) stays
+    ignored. Only the main thread can install handlers."""
+    record = SignalRecord()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield record
         return
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+
+    def handler(signum, frame):
+        if record.signum is None:
+            record.signum = signum
+        raise record.exception()
+
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(signum) is not signal.SIG_IGN:
+            previous[signum] = signal.signal(signum, handler)
     try:
-        yield
+        yield record
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, old in previous.items():
+            signal.signal(signum, old)
 
 
 def _worker_init():

@@ -122,9 +122,35 @@ def test_sigterm_to_a_two_worker_reproduction_leaves_no_process(tmp_path):
     finally:
         stop_group(proc)
     assert proc.returncode == 143, err
-    assert err.strip().splitlines() == ["hpm reproduce: terminated; no partial result was kept"]
+    assert err.strip().splitlines() == [
+        "hpm reproduce: terminated by SIGTERM; no partial result is left"]
     assert gone, f"left behind: {group_alive(proc.pid)}"
     assert not (out / "tables.json").exists() and not list(out.rglob(".*.partial"))
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize("binding", ["reports another error", "swallows it"])
+def test_a_signal_a_binding_mangles_still_stops_the_command(monkeypatch, capsys, signum, code,
+                                                             binding):
+    """A C++ binding converting its arguments when the signal's exception is
+    raised turns it into a TypeError (pybind11), or loses it."""
+    import hpm.analysis.cli as cli
+
+    def run(args):
+        try:
+            os.kill(os.getpid(), signum)
+            time.sleep(5)
+        except BaseException:
+            if binding == "reports another error":
+                raise TypeError("set_value(): incompatible function arguments") from None
+        return 0
+
+    monkeypatch.setattr(cli, "_cmd_diagram", run)
+    assert main(["diagram", "--controller", "a", "--out", "d.svg"]) == code
+    err = capsys.readouterr().err.strip().splitlines()
+    stopped = "interrupted by SIGINT" if code == 130 else "terminated by SIGTERM"
+    assert err == [f"hpm diagram: {stopped}; no partial result is left"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
 
 
 def test_result_files_follow_the_umask(tmp_path):
@@ -147,8 +173,8 @@ PIECES = st.sampled_from([
 ])
 
 
-@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                   HealthCheck.function_scoped_fixture])
+@settings(max_examples=250, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(pieces=st.lists(PIECES, max_size=80), repeat=st.integers(1, 4))
 def test_random_yaml_text_never_a_traceback_nor_a_gibibyte(tmp_path, pieces, repeat):
     path = tmp_path / "random.yaml"
