@@ -3,6 +3,9 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# The suite and the benchmarks run on the heap allocator the hpm command
+# starts on (hpm.analysis.launch; HPM_ALLOCATOR=system opts out).
+LAUNCH := $(BIN)/python -m hpm.analysis.launch
 
 .PHONY: install reproduce test bench bench-instructions clean browser
 
@@ -24,10 +27,10 @@ browser:
 	  || echo "chromium not installed: the browser test will be skipped"; }
 
 test: $(STAMP) browser
-	$(BIN)/python -m pytest -q
+	$(LAUNCH) -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench.py
+	$(LAUNCH) benchmarks/bench.py
 
 # Instruction counts (valgrind, a Debian package; installed here when root).
 bench-instructions: $(STAMP)

@@ -17,6 +17,7 @@ from hpm.plant.kinematics import KinematicsError
 from hpm.plant.scenario import ScenarioError, load_scenario
 from hpm.systems.trajectories import TrajectoryError
 
+from .launch import VersionAction
 from .reproduce import ReproductionError
 from .simulate import SimulationError
 
@@ -72,6 +73,7 @@ def _trajectory(text: str) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hpm", description="Hydraulic parallel manipulator on Drake.")
+    parser.add_argument("--version", action=VersionAction)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def scenario_arg(p):

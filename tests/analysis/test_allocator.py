@@ -1,0 +1,164 @@
+"""The allocator the ``hpm`` command starts on: the choice, its fallbacks, what
+``--version`` reports, and results bit-identical on either allocator."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+
+import pytest
+
+from hpm import __version__
+from hpm.analysis.launch import (CHOICE_VARIABLE, MARKER_VARIABLE, TCACHE_TUNABLE,
+                                 AllocatorError, mimalloc_library, plan)
+
+LINUX = sys.platform.startswith("linux")
+HPM = Path(sys.executable).parent / "hpm"
+LIBRARY = Path("/site-packages/cmeel.prefix/lib/libmimalloc.so.3")
+
+
+def _found():
+    return LIBRARY
+
+
+def _missing():
+    return None
+
+
+@pytest.mark.parametrize("environ, expected", [
+    ({}, ("mimalloc", {"LD_PRELOAD": str(LIBRARY)})),
+    ({CHOICE_VARIABLE: "auto", "LD_PRELOAD": "/x/libother.so"},
+     ("mimalloc", {"LD_PRELOAD": f"{LIBRARY}:/x/libother.so"})),
+    ({CHOICE_VARIABLE: " MiMalloc "}, ("mimalloc", {"LD_PRELOAD": str(LIBRARY)})),
+    ({CHOICE_VARIABLE: "tcache"}, ("tcache", {"GLIBC_TUNABLES": TCACHE_TUNABLE})),
+    ({CHOICE_VARIABLE: "tcache", "GLIBC_TUNABLES": "glibc.malloc.mxfast=0"},
+     ("tcache", {"GLIBC_TUNABLES": f"glibc.malloc.mxfast=0:{TCACHE_TUNABLE}"})),
+    ({CHOICE_VARIABLE: "tcache", "GLIBC_TUNABLES": "glibc.malloc.tcache_count=7"}, ("tcache", {})),
+    ({CHOICE_VARIABLE: "system"}, ("system", {})),
+])
+def test_plan_on_linux_with_the_wheel(environ, expected):
+    chosen = plan(environ, system="linux", library=_found)
+    assert (chosen.allocator, chosen.variables) == expected
+
+
+def test_plan_falls_back_to_glibc_with_tcache_without_the_wheel():
+    chosen = plan({}, system="linux", library=_missing)
+    assert (chosen.allocator, chosen.variables) == ("tcache", {"GLIBC_TUNABLES": TCACHE_TUNABLE})
+    assert chosen.marker() == "tcache: cmeel-mimalloc not installed"
+
+
+def test_plan_leaves_other_platforms_alone():
+    chosen = plan({}, system="darwin", library=_found)
+    assert (chosen.allocator, chosen.variables, chosen.reason) == ("system", {}, "not Linux (darwin)")
+
+
+@pytest.mark.parametrize("environ, system, library, message", [
+    ({CHOICE_VARIABLE: "jemalloc"}, "linux", _found,
+     "HPM_ALLOCATOR = 'jemalloc': must be one of auto, mimalloc, tcache, system"),
+    ({CHOICE_VARIABLE: "mimalloc"}, "linux", _missing,
+     "HPM_ALLOCATOR = 'mimalloc': cmeel-mimalloc not installed (pip install cmeel-mimalloc)"),
+    ({CHOICE_VARIABLE: "tcache"}, "darwin", _found,
+     "HPM_ALLOCATOR = 'tcache': needs Linux, this is darwin"),
+])
+def test_plan_refuses_a_choice_it_cannot_honour(environ, system, library, message):
+    with pytest.raises(AllocatorError) as err:
+        plan(environ, system=system, library=library)
+    assert str(err.value) == message
+
+
+def _clean_env(**variables) -> dict:
+    """This environment without any allocator set up by whatever started the tests."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("LD_PRELOAD", "GLIBC_TUNABLES", CHOICE_VARIABLE, MARKER_VARIABLE)}
+    env.update(variables)
+    return env
+
+
+def _run(args, cwd=None, **variables) -> subprocess.CompletedProcess:
+    return subprocess.run(args, cwd=cwd, env=_clean_env(**variables), capture_output=True,
+                          text=True, timeout=120)
+
+
+needs_linux = pytest.mark.skipif(not LINUX, reason="the allocator is swapped on Linux only")
+
+
+@needs_linux
+def test_the_wheel_library_is_installed_where_the_launcher_looks():
+    path = mimalloc_library()
+    assert path is not None, "cmeel-mimalloc is a dependency on Linux"
+    assert path.parent.parent.name == "cmeel.prefix" and path.name.startswith("libmimalloc.so.")
+
+
+@needs_linux
+@pytest.mark.parametrize("choice, allocator", [
+    ("auto", f"mimalloc {metadata.version('cmeel-mimalloc')} from cmeel-mimalloc"),
+    ("mimalloc", f"mimalloc {metadata.version('cmeel-mimalloc')} from cmeel-mimalloc"),
+    ("tcache", "malloc with tcache_count=65535"),
+    ("system", "malloc; HPM_ALLOCATOR=system"),
+])
+def test_version_names_the_allocator_loaded(choice, allocator):
+    done = _run([str(HPM), "--version"], HPM_ALLOCATOR=choice)
+    assert done.returncode == 0, done.stderr
+    line = done.stdout.strip()
+    assert line.startswith(f"hpm {__version__} (allocator: ") and line.endswith(f"{allocator})"), line
+    if choice in ("tcache", "system"):
+        assert line.startswith(f"hpm {__version__} (allocator: glibc "), line
+
+
+@needs_linux
+def test_version_tells_a_preload_that_did_not_take():
+    # The marker says mimalloc was chosen, but nothing was preloaded.
+    done = _run([str(HPM), "--version"], HPM_ALLOCATOR_LAUNCHED="mimalloc")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().endswith("malloc; mimalloc did not preload)"), done.stdout
+
+
+def test_a_bad_choice_stops_before_anything_runs(tmp_path):
+    done = _run([str(HPM), "simulate", "--controller", "a", "--trajectory", "1",
+                 "--duration", "0.5", "--out", "run"], cwd=tmp_path, HPM_ALLOCATOR="fast")
+    assert done.returncode == 2
+    assert done.stderr.strip() == ("hpm: error: HPM_ALLOCATOR = 'fast': must be one of auto, "
+                                   "mimalloc, tcache, system")
+    assert not (tmp_path / "run").exists()
+
+
+# One closed loop, its log's raw bytes hashed, in the launched process and in a
+# worker the process pool forks from it.
+RUN = """
+import hashlib
+from hpm.analysis.experiments import run_cases
+from hpm.analysis.launch import describe, malloc_library
+from hpm.plant.scenario import load_scenario
+
+def worker(case):
+    return describe()
+
+scenario = load_scenario("paper")
+(log,) = run_cases([(scenario, "ccpm_force", "2", 1.0)], jobs=1)
+print(hashlib.sha256(log.data.tobytes()).hexdigest(), log.data.shape)
+print(describe())
+print(run_cases([None, None], jobs=2, worker=worker)[0])
+"""
+
+
+@needs_linux
+def test_runs_are_bit_identical_on_mimalloc_and_glibc(tmp_path):
+    runs = {}
+    for choice in ("mimalloc", "system"):
+        out = tmp_path / choice
+        done = _run([str(HPM), "simulate", "--controller", "d", "--trajectory", "2",
+                     "--duration", "1", "--out", str(out)], HPM_ALLOCATOR=choice)
+        assert done.returncode == 0, done.stderr
+        raw = _run([sys.executable, "-m", "hpm.analysis.launch", "-c", RUN], HPM_ALLOCATOR=choice)
+        assert raw.returncode == 0, raw.stderr
+        digest, here, worker = raw.stdout.strip().splitlines()
+        runs[choice] = ((out / "log.csv").read_bytes(), (out / "metrics.json").read_bytes(), digest)
+        assert here == worker  # the forked worker runs on its parent's allocator
+        assert here.startswith("mimalloc " if choice == "mimalloc" else "glibc "), here
+    assert "(101, " in runs["system"][2]  # 1 s at the 10 ms log interval, from t = 0
+    assert runs["mimalloc"][0] == runs["system"][0]
+    assert runs["mimalloc"][1] == runs["system"][1]
+    assert runs["mimalloc"][2] == runs["system"][2]
