@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # starts on (hpm.analysis.launch; HPM_ALLOCATOR=system opts out).
 LAUNCH := $(BIN)/python -m hpm.analysis.launch
 
-.PHONY: install reproduce test bench bench-instructions clean browser
+.PHONY: install reproduce test bench bench-allocator bench-instructions clean browser
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=/path/to/python3.11"; exit 1; }
@@ -31,6 +31,10 @@ test: $(STAMP) browser
 
 bench: $(STAMP)
 	$(LAUNCH) benchmarks/bench.py
+
+# mimalloc against glibc malloc; starts each process on its allocator itself.
+bench-allocator: $(STAMP)
+	$(BIN)/python benchmarks/allocator.py
 
 # Instruction counts (valgrind, a Debian package; installed here when root).
 bench-instructions: $(STAMP)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["CHOICE_VARIABLE", "CHOICES", "AllocatorError", "Plan", "plan", "mimalloc_library",
+__all__ = ["CHOICE_VARIABLE", "CHOICES", "AllocatorError", "Plan", "plan", "environment", "mimalloc_library",
            "malloc_library", "describe", "version_text", "VersionAction", "main"]
 
 CHOICE_VARIABLE = "HPM_ALLOCATOR"
@@ -131,10 +131,16 @@ def plan(environ=None, *, system: str | None = None, library=mimalloc_library) -
                            else TCACHE_TUNABLE}, reason)
 
 
-def _environment() -> tuple[dict, bool]:
-    """This process's environment for the command to run in, and whether the
-    interpreter must be started anew for it."""
-    env = dict(os.environ)
+def environment(environ=None) -> tuple[dict, bool]:
+    """The environment to run a command in on the allocator ``environ`` (default:
+    this process's) chooses, and whether the interpreter must start anew for it.
+
+    Raises
+    ------
+    AllocatorError
+        As :func:`plan`.
+    """
+    env = dict(os.environ if environ is None else environ)
     if MARKER_VARIABLE in env:
         return env, False
     chosen = plan(env)
@@ -212,7 +218,7 @@ def main() -> int:
     """The ``hpm`` command: re-execute once on the chosen allocator, then run
     :func:`hpm.analysis.cli.main`."""
     try:
-        env, restart = _environment()
+        env, restart = environment()
     except AllocatorError as err:
         print(f"hpm: error: {err}", file=sys.stderr)
         return 2
@@ -235,7 +241,7 @@ def _run(args: list[str]) -> int:
               f"allocator {CHOICE_VARIABLE} chooses)", file=sys.stderr)
         return 2
     try:
-        env, _ = _environment()
+        env, _ = environment()
     except AllocatorError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -47,8 +47,9 @@ else:
 """
 
 
-def count(what: str, duration: float) -> int:
-    """Instructions callgrind counts inside AdvanceTo for one run of ``what``."""
+def count(what: str, duration: float, env: dict | None = None) -> int:
+    """Instructions callgrind counts inside AdvanceTo for one run of ``what``,
+    in ``env`` (default: this environment)."""
     with tempfile.TemporaryDirectory() as tmp:
         script = Path(tmp) / "run.py"
         script.write_text(RUN.format(root=str(ROOT), bench=str(ROOT / "benchmarks"), what=what,
@@ -56,7 +57,7 @@ def count(what: str, duration: float) -> int:
         done = subprocess.run(
             ["valgrind", "--tool=callgrind", "--collect-atstart=no", TOGGLE,
              f"--callgrind-out-file={tmp}/out", sys.executable, str(script)],
-            capture_output=True, text=True, check=False)
+            capture_output=True, text=True, check=False, env=env)
         found = re.search(r"Collected\s*:\s*(\d+)", done.stderr)
         if done.returncode != 0 or found is None:
             raise RuntimeError(f"callgrind run of {what!r} failed:\n{done.stderr[-2000:]}")
