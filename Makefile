@@ -40,7 +40,7 @@ bench-allocator: $(STAMP)
 bench-instructions: $(STAMP)
 	@command -v valgrind >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && \
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq valgrind >/dev/null); }
-	$(LAUNCH) benchmarks/instructions.py
+	$(BIN)/python benchmarks/instructions.py
 
 clean:
 	rm -rf $(VENV) results build *.egg-info

@@ -3,11 +3,14 @@
 Drake's discrete plant rebuilds its solver model and contexts at every step,
 so a run spends a large share of its time in ``malloc``/``free``; mimalloc
 (the ``cmeel-mimalloc`` wheel) runs the same plant bit-identically in about
-0.6x the time (benchmarks/README.md). An allocator is only swapped before the
-process starts, so the ``hpm`` command re-executes its interpreter once with
-``LD_PRELOAD`` set and a marker variable that stops a second re-execution;
-``python -m hpm.analysis.launch ARGS...`` runs ``python ARGS...`` the same way
-(the Makefile's test and bench targets). Forked workers inherit the allocator.
+0.65x the time (benchmarks/README.md). An allocator can only be swapped before
+the process starts, so the ``hpm`` command re-executes its interpreter once
+with ``LD_PRELOAD`` set and a marker variable that stops a second
+re-execution; ``python -m hpm.analysis.launch ARGS...`` runs ``python
+ARGS...`` the same way (the Makefile's test and bench targets). The launched
+process then puts its environment back as it was: forked workers keep the
+allocator, programs it starts (a browser, valgrind, another ``hpm``) choose
+their own.
 
 ``HPM_ALLOCATOR`` chooses:
 
@@ -22,10 +25,13 @@ process starts, so the ``hpm`` command re-executes its interpreter once with
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import re
+import runpy
 import sys
+import types
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -35,8 +41,8 @@ __all__ = ["CHOICE_VARIABLE", "CHOICES", "AllocatorError", "Plan", "plan", "envi
 
 CHOICE_VARIABLE = "HPM_ALLOCATOR"
 CHOICES = ("auto", "mimalloc", "tcache", "system")
-# Set in the environment of the re-executed process: "<allocator>" or
-# "<allocator>: <why not the first choice>".
+# Set for the re-executed process, which takes it out again: JSON with the
+# allocator, why it is not mimalloc, and the variables to restore.
 MARKER_VARIABLE = "HPM_ALLOCATOR_LAUNCHED"
 TCACHE_TUNABLE = "glibc.malloc.tcache_count=65535"
 MIMALLOC_DISTRIBUTION = "cmeel-mimalloc"
@@ -64,9 +70,6 @@ class Plan:
     allocator: str
     variables: dict
     reason: str = ""
-
-    def marker(self) -> str:
-        return f"{self.allocator}: {self.reason}" if self.reason else self.allocator
 
 
 def mimalloc_library() -> Path | None:
@@ -144,9 +147,38 @@ def environment(environ=None) -> tuple[dict, bool]:
     if MARKER_VARIABLE in env:
         return env, False
     chosen = plan(env)
+    record = {"allocator": chosen.allocator, "reason": chosen.reason,
+              "restore": {name: env.get(name) for name in chosen.variables}}
     env.update(chosen.variables)
-    env[MARKER_VARIABLE] = chosen.marker()
+    env[MARKER_VARIABLE] = json.dumps(record)
     return env, bool(chosen.variables)
+
+
+# This process's launch: {"allocator", "reason", "tunables"}, or None when it
+# was not launched.
+_launched: dict | None = None
+
+
+def _settle(env: dict) -> None:
+    """Note this process's launch and give its environment back as it was
+    before: programs it starts (a browser, valgrind, another ``hpm``) choose
+    for themselves, while forked workers keep the allocator they inherit."""
+    global _launched
+    try:
+        record = json.loads(env.get(MARKER_VARIABLE, ""))
+        record = {"allocator": str(record["allocator"]), "reason": str(record.get("reason", "")),
+                  "restore": dict(record.get("restore", {}))}
+    except (ValueError, TypeError, KeyError, AttributeError):
+        record = {"allocator": "unknown", "reason": "", "restore": {}}
+    # GLIBC_TUNABLES as the process started: glibc read it then.
+    _launched = {"allocator": record["allocator"], "reason": record["reason"],
+                 "tunables": env.get("GLIBC_TUNABLES", "")}
+    os.environ.pop(MARKER_VARIABLE, None)
+    for name, value in record["restore"].items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = str(value)
 
 
 def malloc_library() -> Path | None:
@@ -172,7 +204,7 @@ def describe() -> str:
     e.g. ``mimalloc 3.4.3 from cmeel-mimalloc`` or ``glibc 2.36 malloc with
     tcache_count=65535; HPM_ALLOCATOR=tcache``."""
     path = malloc_library()
-    intended, _, reason = os.environ.get(MARKER_VARIABLE, "").partition(": ")
+    intended, reason = (_launched["allocator"], _launched["reason"]) if _launched else ("", "")
     if path is None:
         text = "the system's malloc"
     elif path.name.startswith("libmimalloc"):
@@ -185,7 +217,8 @@ def describe() -> str:
         text = f"mimalloc {number // 10000}.{number // 100 % 100}.{number % 100} {where}"
     elif path.name.startswith("libc.so"):
         text = f"glibc {platform.libc_ver()[1]} malloc".replace("  ", " ")
-        found = re.search(r"glibc\.malloc\.tcache_count=(\d+)", os.environ.get("GLIBC_TUNABLES", ""))
+        tunables = _launched["tunables"] if _launched else os.environ.get("GLIBC_TUNABLES", "")
+        found = re.search(r"glibc\.malloc\.tcache_count=(\d+)", tunables)
         if found:
             text += f" with tcache_count={found.group(1)}"
         if intended == "mimalloc":
@@ -215,7 +248,7 @@ class VersionAction(argparse.Action):
 
 
 def main() -> int:
-    """The ``hpm`` command: re-execute once on the chosen allocator, then run
+    """The ``hpm`` command: start anew once on the chosen allocator, then run
     :func:`hpm.analysis.cli.main`."""
     try:
         env, restart = environment()
@@ -227,26 +260,50 @@ def main() -> int:
             os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], env)
         except OSError:  # carry on as started
             pass
-    os.environ[MARKER_VARIABLE] = env[MARKER_VARIABLE]
+    _settle(env)
     from .cli import main as cli_main
 
     return cli_main()
 
 
 def _run(args: list[str]) -> int:
-    """``python -m hpm.analysis.launch ARGS...``: ``python ARGS...`` on the
-    chosen allocator."""
-    if not args:
-        print("usage: python -m hpm.analysis.launch ARGS...  (runs python ARGS... on the "
-              f"allocator {CHOICE_VARIABLE} chooses)", file=sys.stderr)
+    """``python -m hpm.analysis.launch ARGS...``: ``python ARGS...`` (``-m
+    MODULE ...``, ``-c CODE ...`` or ``SCRIPT ...``) on the chosen allocator.
+    The interpreter starts anew once, through this module again, and runs ARGS
+    in-process once settled."""
+    if not args or (args[0].startswith("-") and args[0] not in ("-m", "-c")) or (
+            args[0] in ("-m", "-c") and len(args) < 2):
+        print("usage: python -m hpm.analysis.launch (-m MODULE | -c CODE | SCRIPT) [ARGS...]",
+              file=sys.stderr)
         return 2
     try:
-        env, _ = environment()
+        env, restart = environment()
     except AllocatorError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    os.execve(sys.executable, [sys.executable, *args], env)
-    return 0  # not reached
+    if restart:
+        try:
+            os.execve(sys.executable, [sys.executable, "-m", "hpm.analysis.launch", *args], env)
+        except OSError:  # carry on as started
+            pass
+    # Settle the importable module: this one runs as __main__, a separate copy.
+    from hpm.analysis import launch
+
+    launch._settle(env)
+    main_module = types.ModuleType("__main__")
+    if args[0] == "-m":
+        sys.argv = [args[1], *args[2:]]
+        runpy.run_module(args[1], run_name="__main__", alter_sys=True)
+    elif args[0] == "-c":
+        # A real __main__ module, so functions defined in CODE pickle by name.
+        sys.argv = ["-c", *args[2:]]
+        sys.modules["__main__"] = main_module
+        exec(compile(args[1], "<string>", "exec"), main_module.__dict__)
+    else:
+        sys.argv = list(args)
+        sys.path[0] = str(Path(args[0]).resolve().parent)
+        runpy.run_path(args[0], run_name="__main__")
+    return 0
 
 
 if __name__ == "__main__":

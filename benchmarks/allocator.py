@@ -114,7 +114,6 @@ def main(argv=None) -> int:
     if args.count_duration > 0 and shutil.which("valgrind"):
         import instructions
 
-        # valgrind follows no exec: its client gets the launched environment directly.
         jobs = [(what, choice) for what in ("moving", CLOSED_LOOP) for choice in ("mimalloc", "system")]
         with ThreadPoolExecutor(max_workers=2) as pool:
             found = pool.map(lambda job: instructions.count(

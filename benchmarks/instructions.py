@@ -4,7 +4,8 @@ Wall time on a shared VM drifts by tens of percent between runs; the count
 of instructions executed inside ``Simulator.AdvanceTo`` does not. This
 script counts them for the two floors of ``bench.py`` and for each closed
 loop on trajectory 1, and writes benchmarks/instructions.json. Needs
-``valgrind`` (Debian package; ``make bench-instructions``). Each count runs
+``valgrind`` (Debian package; ``make bench-instructions``). Counts run on
+the allocator ``hpm`` starts on (``HPM_ALLOCATOR`` chooses). Each count runs
 the simulation about 50 times slower than native, two at a time.
 """
 
@@ -24,6 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from hpm.analysis.io import atomic_write_text  # noqa: E402
+from hpm.analysis.launch import environment  # noqa: E402
 from hpm.diagrams.variants import CONTROLLERS  # noqa: E402
 
 # Counts only inside AdvanceTo: building, the guard's checks between
@@ -49,7 +51,9 @@ else:
 
 def count(what: str, duration: float, env: dict | None = None) -> int:
     """Instructions callgrind counts inside AdvanceTo for one run of ``what``,
-    in ``env`` (default: this environment)."""
+    in ``env`` (default: this one, on the allocator ``hpm`` would start on;
+    valgrind follows no exec, so its client gets that environment directly)."""
+    env = environment()[0] if env is None else env
     with tempfile.TemporaryDirectory() as tmp:
         script = Path(tmp) / "run.py"
         script.write_text(RUN.format(root=str(ROOT), bench=str(ROOT / "benchmarks"), what=what,

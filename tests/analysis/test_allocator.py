@@ -47,7 +47,7 @@ def test_plan_on_linux_with_the_wheel(environ, expected):
 def test_plan_falls_back_to_glibc_with_tcache_without_the_wheel():
     chosen = plan({}, system="linux", library=_missing)
     assert (chosen.allocator, chosen.variables) == ("tcache", {"GLIBC_TUNABLES": TCACHE_TUNABLE})
-    assert chosen.marker() == "tcache: cmeel-mimalloc not installed"
+    assert chosen.reason == "cmeel-mimalloc not installed"
 
 
 def test_plan_leaves_other_platforms_alone():
@@ -111,7 +111,7 @@ def test_version_names_the_allocator_loaded(choice, allocator):
 @needs_linux
 def test_version_tells_a_preload_that_did_not_take():
     # The marker says mimalloc was chosen, but nothing was preloaded.
-    done = _run([str(HPM), "--version"], HPM_ALLOCATOR_LAUNCHED="mimalloc")
+    done = _run([str(HPM), "--version"], HPM_ALLOCATOR_LAUNCHED='{"allocator": "mimalloc"}')
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().endswith("malloc; mimalloc did not preload)"), done.stdout
 
@@ -162,3 +162,41 @@ def test_runs_are_bit_identical_on_mimalloc_and_glibc(tmp_path):
     assert runs["mimalloc"][0] == runs["system"][0]
     assert runs["mimalloc"][1] == runs["system"][1]
     assert runs["mimalloc"][2] == runs["system"][2]
+
+
+# What the launched process sees: its allocator, and its environment as it was
+# before the launch (so a program it starts, such as a browser, gets no preload).
+PROBE = """
+import json, os, sys
+from hpm.analysis.launch import describe
+print(json.dumps({"allocator": describe(), "argv": sys.argv, "name": __name__,
+                  "LD_PRELOAD": os.environ.get("LD_PRELOAD"),
+                  "GLIBC_TUNABLES": os.environ.get("GLIBC_TUNABLES"),
+                  "marker": os.environ.get("HPM_ALLOCATOR_LAUNCHED")}))
+"""
+
+
+@needs_linux
+@pytest.mark.parametrize("choice, variables, allocator", [
+    ("mimalloc", {}, "mimalloc "),
+    ("mimalloc", {"LD_PRELOAD": "libm.so.6"}, "mimalloc "),
+    ("tcache", {"GLIBC_TUNABLES": "glibc.malloc.mxfast=0"}, "glibc "),
+])
+def test_the_launched_process_runs_args_with_its_environment_restored(tmp_path, choice,
+                                                                      variables, allocator):
+    import json
+
+    script = tmp_path / "probe.py"
+    script.write_text(PROBE)
+    for args in (["-c", PROBE, "x", "y"], [str(script), "x", "y"]):
+        done = _run([sys.executable, "-m", "hpm.analysis.launch", *args], HPM_ALLOCATOR=choice,
+                    **variables)
+        assert done.returncode == 0, done.stderr
+        seen = json.loads(done.stdout)
+        assert seen["allocator"].startswith(allocator), seen
+        assert seen["argv"][1:] == ["x", "y"] and seen["name"] == "__main__"
+        assert seen["LD_PRELOAD"] == variables.get("LD_PRELOAD")
+        assert seen["GLIBC_TUNABLES"] == variables.get("GLIBC_TUNABLES")
+        assert seen["marker"] is None
+    if choice == "tcache":
+        assert "tcache_count=65535" in seen["allocator"]
