@@ -247,20 +247,32 @@ class VersionAction(argparse.Action):
         parser.exit()
 
 
-def main() -> int:
-    """The ``hpm`` command: start anew once on the chosen allocator, then run
-    :func:`hpm.analysis.cli.main`."""
+def _launch(argv: list[str], prog: str) -> bool:
+    """Start anew as ``argv`` on the chosen allocator unless this process runs
+    on it already, then settle; False, after one line on stderr, when the
+    choice cannot be honoured."""
     try:
         env, restart = environment()
     except AllocatorError as err:
-        print(f"hpm: error: {err}", file=sys.stderr)
-        return 2
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        return False
     if restart:
         try:
-            os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], env)
+            os.execve(sys.executable, argv, env)
         except OSError:  # carry on as started
             pass
-    _settle(env)
+    # The importable module, also when this one runs as __main__ (a separate copy).
+    from hpm.analysis import launch
+
+    launch._settle(env)
+    return True
+
+
+def main() -> int:
+    """The ``hpm`` command: start anew once on the chosen allocator, then run
+    :func:`hpm.analysis.cli.main`."""
+    if not _launch([sys.executable, *sys.orig_argv[1:]], "hpm"):
+        return 2
     from .cli import main as cli_main
 
     return cli_main()
@@ -276,20 +288,8 @@ def _run(args: list[str]) -> int:
         print("usage: python -m hpm.analysis.launch (-m MODULE | -c CODE | SCRIPT) [ARGS...]",
               file=sys.stderr)
         return 2
-    try:
-        env, restart = environment()
-    except AllocatorError as err:
-        print(f"error: {err}", file=sys.stderr)
+    if not _launch([sys.executable, "-m", "hpm.analysis.launch", *args], "hpm.analysis.launch"):
         return 2
-    if restart:
-        try:
-            os.execve(sys.executable, [sys.executable, "-m", "hpm.analysis.launch", *args], env)
-        except OSError:  # carry on as started
-            pass
-    # Settle the importable module: this one runs as __main__, a separate copy.
-    from hpm.analysis import launch
-
-    launch._settle(env)
     main_module = types.ModuleType("__main__")
     if args[0] == "-m":
         sys.argv = [args[1], *args[2:]]

@@ -125,6 +125,18 @@ def test_a_bad_choice_stops_before_anything_runs(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
+def test_the_runner_refuses_a_bad_choice_and_what_it_cannot_run():
+    launch = [sys.executable, "-m", "hpm.analysis.launch"]
+    done = _run([*launch, "-c", "print(1)"], HPM_ALLOCATOR="fast")
+    assert (done.returncode, done.stdout) == (2, "")
+    assert done.stderr.strip() == ("hpm.analysis.launch: error: HPM_ALLOCATOR = 'fast': must be "
+                                   "one of auto, mimalloc, tcache, system")
+    for args in ([], ["-X", "dev", "-c", "print(1)"], ["-m"]):
+        done = _run([*launch, *args])
+        assert (done.returncode, done.stdout) == (2, ""), args
+        assert done.stderr.startswith("usage: python -m hpm.analysis.launch"), args
+
+
 # One closed loop, its log's raw bytes hashed, in the launched process and in a
 # worker the process pool forks from it.
 RUN = """
