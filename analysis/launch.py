@@ -15,10 +15,10 @@ their own.
 ``HPM_ALLOCATOR`` chooses:
 
 - ``auto`` (default): mimalloc on Linux when cmeel-mimalloc is installed,
-  otherwise glibc malloc with a larger per-thread cache (``tcache``), or the
-  system's allocator off Linux;
+  otherwise the process as started (glibc malloc on Linux);
 - ``mimalloc``: mimalloc, or an error when it cannot be had;
-- ``tcache``: glibc malloc with ``glibc.malloc.tcache_count=65535``;
+- ``tcache``: glibc malloc with ``glibc.malloc.tcache_count=65535`` (fewer
+  instructions, not always less time);
 - ``system``: the process as started, nothing changed.
 """
 
@@ -117,7 +117,6 @@ def plan(environ=None, *, system: str | None = None, library=mimalloc_library) -
         if choice != "auto":
             raise AllocatorError(f"{CHOICE_VARIABLE} = {choice!r}: needs Linux, this is {system}")
         return Plan("system", {}, f"not Linux ({system})")
-    reason = ""
     if choice in ("auto", "mimalloc"):
         path = library()
         if path is not None:
@@ -127,11 +126,14 @@ def plan(environ=None, *, system: str | None = None, library=mimalloc_library) -
         if choice == "mimalloc":
             raise AllocatorError(f"{CHOICE_VARIABLE} = 'mimalloc': {reason} "
                                  f"(pip install {MIMALLOC_DISTRIBUTION})")
+        # Not the larger tcache: fewer instructions, but a closed loop took
+        # longer on it (benchmarks/README.md).
+        return Plan("system", {}, reason)
     tunables = environ.get("GLIBC_TUNABLES", "")
     if "glibc.malloc.tcache_count=" in tunables:
-        return Plan("tcache", {}, reason)
+        return Plan("tcache", {})
     return Plan("tcache", {"GLIBC_TUNABLES": f"{tunables}:{TCACHE_TUNABLE}" if tunables
-                           else TCACHE_TUNABLE}, reason)
+                           else TCACHE_TUNABLE})
 
 
 def environment(environ=None) -> tuple[dict, bool]:

@@ -7,8 +7,8 @@ rounds: every round runs each allocator once, in a rotating order, and the
 ratios are taken within the round; the median over the rounds is reported
 (the VM's speed drifts by tens of percent over minutes). With ``valgrind`` on
 PATH it also counts instructions inside ``AdvanceTo`` with and without
-mimalloc. Every process's results must be bit-identical. Writes
-benchmarks/allocator.json. Run with ``make bench-allocator``.
+mimalloc and with the larger tcache. Every process's results must be
+bit-identical. Writes benchmarks/allocator.json. Run with ``make bench-allocator``.
 """
 
 from __future__ import annotations
@@ -114,14 +114,15 @@ def main(argv=None) -> int:
     if args.count_duration > 0 and shutil.which("valgrind"):
         import instructions
 
-        jobs = [(what, choice) for what in ("moving", CLOSED_LOOP) for choice in ("mimalloc", "system")]
+        jobs = [(what, choice) for what in ("moving", CLOSED_LOOP) for choice in ALLOCATORS]
         with ThreadPoolExecutor(max_workers=2) as pool:
             found = pool.map(lambda job: instructions.count(
                 job[0], args.count_duration, env=environment(child_environment(job[1]))[0]), jobs)
             for (what, choice), n in zip(jobs, found):
                 counts.setdefault(what, {})[choice] = n
         for what in counts:
-            counts[what]["ratio"] = counts[what]["mimalloc"] / counts[what]["system"]
+            counts[what]["ratio_to_system"] = {c: counts[what][c] / counts[what]["system"]
+                                               for c in ALLOCATORS if c != "system"}
     results = {"duration_s": args.duration, "rounds": args.rounds, "inner": args.inner,
                "closed_loop": f"{CLOSED_LOOP}/1", "allocators": described,
                "bit_identical": True, "figures": figures,
@@ -139,8 +140,10 @@ def main(argv=None) -> int:
                      f"({f['best_ratio_to_system'][c]:.3f}x)")
             print(f"    {described[c]:58s} {f['best_s'][c]:7.3f} s{ratio}")
     for what, n in counts.items():
-        print(f"  instructions inside AdvanceTo, {what}, {args.count_duration:g} s: mimalloc "
-              f"{n['mimalloc'] / 1e9:.3f} G, glibc {n['system'] / 1e9:.3f} G ({n['ratio']:.3f}x)")
+        print(f"  instructions inside AdvanceTo, {what}, {args.count_duration:g} s: glibc "
+              f"{n['system'] / 1e9:.3f} G; " + ", ".join(
+                  f"{c} {n[c] / 1e9:.3f} G ({n['ratio_to_system'][c]:.3f}x)"
+                  for c in ALLOCATORS if c != "system"))
     print("results bit-identical on every allocator")
     print(f"wrote {args.out}")
     return 0

@@ -44,9 +44,9 @@ def test_plan_on_linux_with_the_wheel(environ, expected):
     assert (chosen.allocator, chosen.variables) == expected
 
 
-def test_plan_falls_back_to_glibc_with_tcache_without_the_wheel():
+def test_plan_falls_back_to_glibc_as_it_is_without_the_wheel():
     chosen = plan({}, system="linux", library=_missing)
-    assert (chosen.allocator, chosen.variables) == ("tcache", {"GLIBC_TUNABLES": TCACHE_TUNABLE})
+    assert (chosen.allocator, chosen.variables) == ("system", {})
     assert chosen.reason == "cmeel-mimalloc not installed"
 
 
