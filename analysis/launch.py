@@ -36,8 +36,8 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["CHOICE_VARIABLE", "CHOICES", "AllocatorError", "Plan", "plan", "environment", "mimalloc_library",
-           "malloc_library", "describe", "version_text", "VersionAction", "main"]
+__all__ = ["CHOICE_VARIABLE", "CHOICES", "AllocatorError", "Plan", "plan", "environment",
+           "mimalloc_library", "malloc_library", "describe", "version_text", "VersionAction", "main"]
 
 CHOICE_VARIABLE = "HPM_ALLOCATOR"
 CHOICES = ("auto", "mimalloc", "tcache", "system")
