@@ -3,8 +3,11 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# The suite and the benchmarks run on the heap allocator the hpm command
+# starts on (hpm.analysis.launch; HPM_ALLOCATOR=system opts out).
+LAUNCH := $(BIN)/python -m hpm.analysis.launch
 
-.PHONY: install reproduce test bench bench-instructions clean browser
+.PHONY: install reproduce test bench bench-allocator bench-instructions clean browser
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=/path/to/python3.11"; exit 1; }
@@ -24,10 +27,14 @@ browser:
 	  || echo "chromium not installed: the browser test will be skipped"; }
 
 test: $(STAMP) browser
-	$(BIN)/python -m pytest -q
+	$(LAUNCH) -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench.py
+	$(LAUNCH) benchmarks/bench.py
+
+# mimalloc against glibc malloc; starts each process on its allocator itself.
+bench-allocator: $(STAMP)
+	$(BIN)/python benchmarks/allocator.py
 
 # Instruction counts (valgrind, a Debian package; installed here when root).
 bench-instructions: $(STAMP)

@@ -27,6 +27,7 @@ from hpm.systems.trajectories import TrajectoryError
 
 from .experiments import Terminated, stop_on_signals
 from .io import OutputError, check_output_dir, check_output_file, strict_json
+from .launch import VersionAction
 from .reproduce import ReproductionError
 from .simulate import SimulationError
 
@@ -82,6 +83,7 @@ def _trajectory(text: str) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hpm", description="Hydraulic parallel manipulator on Drake.")
+    parser.add_argument("--version", action=VersionAction)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def scenario_arg(p):
