@@ -73,7 +73,7 @@ def bare_plant_seconds(scenario, duration: float, repeats: int = 3, *,
         if damping is None:
             raise ValueError("the drifting floor needs the damping the plant applies "
                              "(the steady actuator without Coulomb friction, "
-                             "simulation.implicit_damping_share > 0)")
+                             "rig.actuator.implicit_damping_share > 0)")
         rate = DRIFT_SHARE * (geometry.max_length_m
                               - np.max(inverse_kinematics(q0, geometry))) / duration
     best = np.inf
@@ -193,9 +193,10 @@ def main(argv=None) -> int:
     import dataclasses as dc
 
     fidelity = {}
-    for label, model in (("steady", "steady"), ("compressible", "compressible")):
-        variant = dc.replace(scenario, rig=dc.replace(scenario.rig, cylinder=dc.replace(
-            scenario.rig.cylinder, model=model)))
+    from hpm.plant.parameters import CompressibleActuator, SteadyActuator
+
+    for label, actuator in (("steady", SteadyActuator()), ("compressible", CompressibleActuator())):
+        variant = dc.replace(scenario, rig=dc.replace(scenario.rig, actuator=actuator))
         fidelity[label] = min(simulate("velocity_force", 1, variant, duration).timings["total_s"]
                               for _ in range(args.repeats))
     fidelity["compressible_over_steady"] = fidelity["compressible"] / fidelity["steady"]

@@ -14,9 +14,10 @@ from hpm.plant.parameters import Scenario
 from hpm.systems.hydraulics import (
     HydraulicActuator,
     SteadyValveActuator,
-    actuator_constants,
+    add_actuator,
     damping_coefficient,
-    supports_primitives,
+    plant_damping,
+    rig_actuator_constants,
 )
 from hpm.systems.sensors import IdealStrokeSensors, StrokeSensors, make_stroke_sensors
 
@@ -50,16 +51,15 @@ class RigBlocks:
 
 
 def implicit_damping(scenario: Scenario):
-    """``(share, stroke_damping)``: the share of the steady valve's damping the
-    plant applies implicitly, and that damping [N s/m] per stroke joint for
-    :func:`add_rig_plant` (None when the share is 0). Only the steady law
-    without Coulomb friction, which is linear in the piston speed, leaves its
-    damping to the plant; otherwise (0, None)."""
+    """``(share, stroke_damping)``: the share of the actuator's damping the
+    plant applies implicitly and that damping [N s/m] per stroke joint
+    (None when none), from :func:`hpm.systems.hydraulics.plant_damping`."""
     rig = scenario.rig
-    constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
-    share = (scenario.simulation.implicit_damping_share if supports_primitives(constants)
-             else 0.0)
-    return share, (share * damping_coefficient(constants) if share > 0.0 else None)
+    constants = rig_actuator_constants(rig)
+    damping = plant_damping(rig.actuator, constants)["stroke_damping"]
+    if damping is None:
+        return 0.0, None
+    return float(np.mean(damping / damping_coefficient(constants))), damping
 
 
 def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
@@ -68,45 +68,33 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
     ``stroke_sensors``) to ``builder``. The actuator's ``valve_command`` input
     is left for the controller.
 
-    The steady actuator without Coulomb friction is linear in the piston
-    speed and is built from Drake's primitive systems
-    (:class:`SteadyValveActuator`); the other models are the
-    :class:`HydraulicActuator` LeafSystem. Built from primitives, its damping
-    is applied by the plant:
-    ``simulation.implicit_damping_share`` of it at the end-of-step speed, the
-    rest at the start-of-step speed (the trapezoidal rule at 0.5); see
-    :func:`implicit_damping`.
+    The actuator model (``rig.actuator``) decides the damping the plant
+    applies and its block (:func:`hpm.systems.hydraulics.plant_damping`,
+    :func:`hpm.systems.hydraulics.add_actuator`).
     """
     rig = scenario.rig
     dt = scenario.simulation.time_step_s if time_step is None else time_step
-    constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
-    share, stroke_damping = implicit_damping(scenario)
-    # The plant applies all the damping: `share` of it on the end-of-step
-    # speed, the rest on the start-of-step speed (the trapezoidal rule at
-    # 0.5). Applied there, the actuator needs no speed input.
-    start_of_step = (None if stroke_damping is None
-                     else (1.0 - share) * damping_coefficient(constants))
-    model = add_rig_plant(builder, rig, dt, stroke_damping=stroke_damping,
-                          start_of_step_damping=start_of_step)
+    constants = rig_actuator_constants(rig)
+    model = add_rig_plant(builder, rig, dt, **plant_damping(rig.actuator, constants))
     plant = model.plant
-    if supports_primitives(constants):
-        actuator = builder.AddSystem(SteadyValveActuator(
-            constants, dt, explicit_share=1.0 if stroke_damping is None else 0.0))
-    else:
-        actuator = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(constants, dt))
-    builder.Connect(actuator.get_output_port_actuator_force(), plant.get_actuation_input_port())
+    pistons = []
+
+    def piston_state():
+        # One block gives the lengths and rates to whichever needs them.
+        if not pistons:
+            pistons.append(builder.AddNamedSystem("piston_state",
+                                                  MatrixGain(model.stroke_selector())))
+            builder.Connect(plant.get_state_output_port(), pistons[0].get_input_port())
+        return pistons[0].get_output_port()
+
+    actuator = add_actuator(builder, rig.actuator, constants, dt, plant, piston_state)
     # When the actuator needs no piston speeds, ideal sensors select the
     # lengths from the plant's state themselves: one block fewer at every step.
     sensors = builder.AddNamedSystem("stroke_sensors", make_stroke_sensors(
         rig.sensors, state_selector=(model.stroke_selector()[:3]
                                      if actuator.get_input_port_piston_state() is None else None)))
-    piston = None
     if sensors.get_input_port_piston_state() is None:
         builder.Connect(plant.get_state_output_port(), sensors.get_input_port())
     else:
-        piston = builder.AddNamedSystem("piston_state", MatrixGain(model.stroke_selector()))
-        builder.Connect(plant.get_state_output_port(), piston.get_input_port())
-        builder.Connect(piston.get_output_port(), sensors.get_input_port_piston_state())
-        if actuator.get_input_port_piston_state() is not None:
-            builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
-    return RigBlocks(model, actuator, sensors, piston)
+        builder.Connect(piston_state(), sensors.get_input_port_piston_state())
+    return RigBlocks(model, actuator, sensors, pistons[0] if pistons else None)

@@ -13,6 +13,7 @@ with ``dataclasses.replace``.
 
 
 import dataclasses as dc
+import typing
 import math
 
 __all__ = [
@@ -140,24 +141,49 @@ class Valve:
 
 @dc.dataclass
 class Cylinder:
-    """Hydraulic side of each cylinder (for the ``compressible`` actuator)."""
+    """The cylinders' hydraulic hardware, whatever actuator model drives them."""
 
     # ASSUMPTION: 25 mm bore, equal-area (double-rod) piston, as eqs. 21-22
     # use a single area A_p. With 10 bar supply it stalls at 491 N, above
     # the 213-318 N that +-10 V gives at rest through the steady law, so the
     # supply limit binds only when the load drives the piston against the valve.
     bore_m: float = 0.025
+    # Section 5: supply pressure 10 bar.
+    supply_pressure_Pa: float = 1.0e6
+
+
+@dc.dataclass
+class SteadyActuator:
+    """The paper's actuator (eqs. 20-23 read as a plant): the cylinder force
+    follows the spool at once, ``F = (x_v - k1 x_p_dot) / k2``."""
+
+    # Share of the law's velocity damping (k1 / k2 + viscous) that the plant
+    # applies implicitly, as the stroke joints' own damping on the end-of-step
+    # velocity; the rest acts on the start-of-step velocity (a force on the
+    # plant's state). 0.5 is the trapezoidal rule: the damping's first-order
+    # step error cancels. Used while the law is linear in the piston speed
+    # (no Coulomb friction); otherwise all of it is explicit.
+    implicit_damping_share: float = 0.5
+
+
+@dc.dataclass
+class CompressibleActuator:
+    """Merritt's actuator (Hydraulic Control Systems, 1967, ch. 5): the load
+    pressure as a state, from the flow balance with the oil's compressibility
+    in both chambers and the hoses; its steady limit is :class:`SteadyActuator`."""
+
     # ASSUMPTION: oil with some entrained air and hose compliance [Pa].
     bulk_modulus_Pa: float = 7.0e8
     # ASSUMPTION: 2 m of 8 mm hose plus valve ports per chamber [m^3].
     hose_volume_m3: float = 1.2e-4
-    # Section 5: supply pressure 10 bar.
-    supply_pressure_Pa: float = 1.0e6
     # ASSUMPTION: share of (C_l + K_p) that is internal leakage C_l; the
     # steady law fixes only the sum (eq. 23).
     leakage_share: float = 0.05
-    # "steady": eqs. 20-23 as a plant; "compressible": Merritt with pressure states.
-    model: str = "steady"
+
+
+# The actuator model: one tag in a scenario file (``actuator: !CompressibleActuator
+# {...}``), each with its own fields (systems/hydraulics.py: ACTUATOR_MODELS).
+ActuatorModel = typing.Union[SteadyActuator, CompressibleActuator]
 
 
 @dc.dataclass
@@ -192,6 +218,7 @@ class Rig:
     support: Support = dc.field(default_factory=Support)
     valve: Valve = dc.field(default_factory=Valve)
     cylinder: Cylinder = dc.field(default_factory=Cylinder)
+    actuator: ActuatorModel = dc.field(default_factory=SteadyActuator)
     friction: Friction = dc.field(default_factory=Friction)
     sensors: Sensors = dc.field(default_factory=Sensors)
 
@@ -245,13 +272,6 @@ class Simulation:
     time_step_s: float = 0.001
     # ASSUMPTION: the paper does not give the trajectories' duration.
     duration_s: float = 10.0
-    # Share of the steady valve's velocity damping (k1 / k2 + viscous) that
-    # SAP applies implicitly, at the end-of-step velocity, as the stroke
-    # joints' own damping; the rest acts at the start-of-step velocity (a
-    # force on the plant's state).
-    # 0.5 is the trapezoidal rule: the damping's first-order step error
-    # cancels. Only the steady law without Coulomb friction uses it.
-    implicit_damping_share: float = 0.5
     # A run stops when a ball constraint opens wider than this [m]; the paper's
     # runs keep the chains closed to about 1e-8 m.
     max_constraint_gap_m: float = 1e-4

@@ -19,7 +19,7 @@ from pydrake.common.yaml import yaml_load_typed
 
 from hpm import data_path
 
-from .parameters import Scenario
+from .parameters import CompressibleActuator, Scenario
 
 __all__ = [
     "ScenarioError",
@@ -29,12 +29,10 @@ __all__ = [
     "resolve_scenario_path",
     "validate_scenario",
     "check_document",
-    "ACTUATOR_MODELS",
 ]
 
 SCENARIO_DIR = data_path("scenarios")
 DEFAULT_SCENARIO = SCENARIO_DIR / "paper.yaml"
-ACTUATOR_MODELS = ("steady", "compressible")
 
 
 class ScenarioError(ValueError):
@@ -72,7 +70,7 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     except OSError as err:
         raise ScenarioError(source, "scenario", source, f"cannot be read ({err.strerror})") from None
     try:
-        document = yaml.safe_load(text)
+        document = yaml.load(text, Loader=_TaggedLoader)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "the document"
@@ -89,6 +87,36 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         scenario = dc.replace(scenario, name=path.stem)
     validate_scenario(scenario, source)
     return scenario
+
+
+class Tagged(dict):
+    """A mapping under a YAML tag (``!CompressibleActuator {...}``): the
+    choice of a typed union field, as Drake's loader reads it."""
+
+    def __init__(self, tag: str, mapping: dict):
+        super().__init__(mapping)
+        self.tag = tag
+
+
+class _TaggedLoader(yaml.SafeLoader):
+    pass
+
+
+_TaggedLoader.add_multi_constructor(
+    "!", lambda loader, suffix, node: Tagged(suffix, loader.construct_mapping(node, deep=True)
+                                             if isinstance(node, yaml.MappingNode) else {}))
+
+
+def _union_choice(tp, value, source: str, path: str):
+    """The dataclass of union ``tp`` that ``value`` (tagged or not) chooses."""
+    options = typing.get_args(tp)
+    if not isinstance(value, Tagged):
+        return options[0]
+    for option in options:
+        if option.__name__ == value.tag:
+            return option
+    raise ScenarioError(source, path, f"!{value.tag}", f"must be tagged one of "
+                        f"{['!' + o.__name__ for o in options]}")
 
 
 def _translate_yaml_error(source: str, err: Exception) -> ScenarioError:
@@ -125,7 +153,10 @@ def check_document(document, schema, source: str, prefix: str = "") -> None:
             raise ScenarioError(source, path, value, f"unknown key; {schema.__name__} has "
                                 f"{sorted(fields)}")
         tp = hints[key]
-        if dc.is_dataclass(tp):
+        if typing.get_origin(tp) is typing.Union and all(map(dc.is_dataclass,
+                                                             typing.get_args(tp))):
+            check_document(value, _union_choice(tp, value, source, path), source, f"{path}.")
+        elif dc.is_dataclass(tp):
             check_document(value, tp, source, f"{path}.")
         elif typing.get_origin(tp) is list:
             (item,) = typing.get_args(tp)
@@ -201,13 +232,20 @@ def _checks(s: Scenario):
            non(v.dead_zone_V) and v.dead_zone_V < v.command_limit_V,
            f"must be >= 0 and < rig.valve.command_limit_V = {v.command_limit_V}")
     cyl = rig.cylinder
-    for name in ("bore_m", "bulk_modulus_Pa", "hose_volume_m3", "supply_pressure_Pa"):
+    for name in ("bore_m", "supply_pressure_Pa"):
         value = getattr(cyl, name)
         yield f"rig.cylinder.{name}", value, pos(value), positive
-    yield ("rig.cylinder.leakage_share", cyl.leakage_share,
-           fin(cyl.leakage_share) and 0 <= cyl.leakage_share < 1, "must be in [0, 1)")
-    yield ("rig.cylinder.model", cyl.model, cyl.model in ACTUATOR_MODELS,
-           f"must be one of {list(ACTUATOR_MODELS)}")
+    act = rig.actuator
+    if isinstance(act, CompressibleActuator):
+        for name in ("bulk_modulus_Pa", "hose_volume_m3"):
+            value = getattr(act, name)
+            yield f"rig.actuator.{name}", value, pos(value), positive
+        yield ("rig.actuator.leakage_share", act.leakage_share,
+               fin(act.leakage_share) and 0 <= act.leakage_share < 1, "must be in [0, 1)")
+    else:
+        share = act.implicit_damping_share
+        yield ("rig.actuator.implicit_damping_share", share,
+               fin(share) and 0.0 <= share <= 1.0, "must be in [0, 1]")
     fr = rig.friction
     yield "rig.friction.coulomb_N", fr.coulomb_N, non(fr.coulomb_N), nonneg
     yield "rig.friction.viscous_N_s_per_m", fr.viscous_N_s_per_m, non(fr.viscous_N_s_per_m), nonneg
@@ -245,9 +283,6 @@ def _checks(s: Scenario):
            pos(sim.max_constraint_gap_m), positive)
     yield ("simulation.guard_interval_s", sim.guard_interval_s, pos(sim.guard_interval_s),
            positive)
-    share = sim.implicit_damping_share
-    yield ("simulation.implicit_damping_share", share, fin(share) and 0.0 <= share <= 1.0,
-           "must be in [0, 1]")
     if pos(sim.time_step_s):
         for name, period in (("controller.sample_period_s", c.sample_period_s),
                              ("rig.sensors.sample_period_s", se.sample_period_s)):

@@ -39,11 +39,9 @@ rig:
     dead_zone_V: 0.0
   cylinder:
     bore_m: 0.025
-    bulk_modulus_Pa: 700000000.0
-    hose_volume_m3: 0.00012
     supply_pressure_Pa: 1000000.0
-    leakage_share: 0.05
-    model: steady
+  actuator: !SteadyActuator
+    implicit_damping_share: 0.5
   friction:
     coulomb_N: 0.0
     viscous_N_s_per_m: 0.0
@@ -68,6 +66,5 @@ controller:
 simulation:
   time_step_s: 0.001
   duration_s: 10.0
-  implicit_damping_share: 0.5
   max_constraint_gap_m: 0.0001
   guard_interval_s: 0.5

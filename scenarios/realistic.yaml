@@ -7,9 +7,8 @@ rig:
     # Section 5.2: "a tiny dead zone is seen around the zero point". 0.15 V of
     # spool overlap is 1.5 % of the command range.
     dead_zone_V: 0.15
-  cylinder:
-    # Chamber compressibility, stroke-dependent volumes, leakage, supply limit.
-    model: compressible
+  # Chamber compressibility, stroke-dependent volumes, leakage, supply limit.
+  actuator: !CompressibleActuator {}
   friction:
     # Seal friction of small industrial cylinders: Coulomb 15 N (5-15 % of the
     # 100-300 N they carry) and a viscous part of 60 N s/m.

@@ -40,7 +40,15 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, LinearSystem, MatrixGain, Multiplexer, Saturation
 
-from hpm.plant.parameters import Cylinder, Friction, Geometry, Valve
+from hpm.plant.parameters import (
+    CompressibleActuator,
+    Cylinder,
+    Friction,
+    Geometry,
+    Rig,
+    SteadyActuator,
+    Valve,
+)
 
 __all__ = [
     "ActuatorConstants",
@@ -56,9 +64,15 @@ __all__ = [
     "HydraulicActuator",
     "SteadyValveActuator",
     "supports_primitives",
+    "ACTUATOR_MODELS",
+    "rig_actuator_constants",
+    "plant_damping",
+    "add_actuator",
 ]
 
 MM = 1e-3
+# The actuator models by their configuration type, and the name each goes by.
+ACTUATOR_MODELS = {SteadyActuator: "steady", CompressibleActuator: "compressible"}
 
 
 @dc.dataclass
@@ -86,7 +100,14 @@ class ActuatorConstants:
 
 
 def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
-                       geometry: Geometry) -> ActuatorConstants:
+                       geometry: Geometry, actuator=None) -> ActuatorConstants:
+    """The constants in SI of ``actuator`` (a :class:`SteadyActuator`, the
+    default, or a :class:`CompressibleActuator`) on this valve and cylinder.
+    The steady model has no pressure state: its compressibility constants
+    are those a :class:`CompressibleActuator` would have by default, unused."""
+    actuator = SteadyActuator() if actuator is None else actuator
+    model = ACTUATOR_MODELS[type(actuator)]
+    hydraulics = actuator if isinstance(actuator, CompressibleActuator) else CompressibleActuator()
     k1 = np.asarray(valve.k1_V_per_mm_s, float) / MM
     k2 = np.asarray(valve.k2_V_per_N, float)
     area = math.pi * cylinder.bore_m**2 / 4.0
@@ -95,12 +116,17 @@ def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
     return ActuatorConstants(
         k1=k1, k2=k2, command_limit=valve.command_limit_V, dead_zone=valve.dead_zone_V,
         spool_tau=1.0 / (2.0 * math.pi * valve.bandwidth_hz), area=area, flow_gain=flow_gain,
-        pressure_coeff=(1.0 - cylinder.leakage_share) * total,
-        leakage=cylinder.leakage_share * total, bulk_modulus=cylinder.bulk_modulus_Pa,
-        hose_volume=cylinder.hose_volume_m3, supply_pressure=cylinder.supply_pressure_Pa,
+        pressure_coeff=(1.0 - hydraulics.leakage_share) * total,
+        leakage=hydraulics.leakage_share * total, bulk_modulus=hydraulics.bulk_modulus_Pa,
+        hose_volume=hydraulics.hose_volume_m3, supply_pressure=cylinder.supply_pressure_Pa,
         stroke=geometry.max_length_m - geometry.min_length_m, min_length=geometry.min_length_m,
         coulomb=friction.coulomb_N, viscous=friction.viscous_N_s_per_m,
-        stiction_speed=friction.stiction_speed_m_per_s, model=cylinder.model)
+        stiction_speed=friction.stiction_speed_m_per_s, model=model)
+
+
+def rig_actuator_constants(rig: Rig) -> ActuatorConstants:
+    """:func:`actuator_constants` of ``rig``'s own valve, cylinder, friction and actuator."""
+    return actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry, rig.actuator)
 
 
 def saturate(command, limit: float):
@@ -359,3 +385,48 @@ class SteadyValveActuator(Diagram):
         """Spool at the saturated ``command`` (``context`` is this diagram's)."""
         spool_context = self.GetMutableSubsystemContext(self._spool, context)
         spool_context.SetDiscreteState(saturate(np.asarray(command, float), self._c.command_limit))
+
+
+def plant_damping(actuator, constants: ActuatorConstants) -> dict:
+    """The damping the plant applies for the actuator ``actuator`` (its
+    configuration) with ``constants``, as keyword arguments of
+    :func:`hpm.plant.multibody.add_rig_plant`: for the steady law without
+    Coulomb friction, ``implicit_damping_share`` of ``k1 / k2 + b`` on the
+    end-of-step speed (``stroke_damping``) and the rest on the start-of-step
+    speed (``start_of_step_damping``); for every other model none, the
+    actuator applying all of its force itself."""
+    if not (isinstance(actuator, SteadyActuator) and supports_primitives(constants)):
+        return {"stroke_damping": None, "start_of_step_damping": None}
+    share = actuator.implicit_damping_share
+    total = damping_coefficient(constants)
+    if share <= 0.0:
+        return {"stroke_damping": None, "start_of_step_damping": None}
+    return {"stroke_damping": share * total, "start_of_step_damping": (1.0 - share) * total}
+
+
+def add_actuator(builder: DiagramBuilder, actuator, constants: ActuatorConstants, dt: float,
+                 plant, piston_state):
+    """Add the ``hydraulic_actuator`` block for ``actuator`` (its
+    configuration) to ``builder`` and connect it to ``plant`` (built with
+    :func:`plant_damping` of the same actuator): its force to the plant's
+    actuation and, where the model needs the piston motion, ``piston_state()``
+    (a callable giving the output port of the lengths and rates) to it.
+
+    The interface of an actuator model: input ``valve_command`` (3) [V],
+    output ``actuator_force`` (3) [N], optional input ``piston_state`` (6),
+    ``cylinder_force(actuator_force, velocity)`` (the whole cylinder force,
+    the plant's share of the damping added back) and ``set_steady_state``.
+    The steady law without Coulomb friction is linear in the piston speed
+    and is built from Drake's primitives (:class:`SteadyValveActuator`),
+    leaving its damping to the plant; the others are the
+    :class:`HydraulicActuator` LeafSystem."""
+    damping = plant_damping(actuator, constants)
+    if isinstance(actuator, SteadyActuator) and supports_primitives(constants):
+        block = builder.AddSystem(SteadyValveActuator(
+            constants, dt, explicit_share=1.0 if damping["stroke_damping"] is None else 0.0))
+    else:
+        block = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(constants, dt))
+    builder.Connect(block.get_output_port_actuator_force(), plant.get_actuation_input_port())
+    if block.get_input_port_piston_state() is not None:
+        builder.Connect(piston_state(), block.get_input_port_piston_state())
+    return block

@@ -10,7 +10,15 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from hpm.diagrams.rig import add_rig
 from hpm.plant.multibody import add_rig_plant, set_platform_state, stroke_state
-from hpm.plant.parameters import Cylinder, Friction, Geometry, Scenario, Valve
+from hpm.plant.parameters import (
+    CompressibleActuator,
+    Cylinder,
+    Friction,
+    Geometry,
+    Scenario,
+    SteadyActuator,
+    Valve,
+)
 from hpm.systems.hydraulics import (
     HydraulicActuator,
     actuator_constants,
@@ -22,8 +30,9 @@ DT = 1e-3
 
 
 def _constants(model="steady", **valve):
-    return actuator_constants(dc.replace(Valve(), **valve), dc.replace(Cylinder(), model=model),
-                              Friction(), Geometry())
+    actuator = CompressibleActuator() if model == "compressible" else SteadyActuator()
+    return actuator_constants(dc.replace(Valve(), **valve), Cylinder(), Friction(), Geometry(),
+                              actuator)
 
 
 def _evaluate(actuator, command, piston_state, state=None, steps=0):
@@ -219,9 +228,9 @@ def _constant_command_run(scenario, command, duration):
 def _leaf_actuator(monkeypatch):
     """Build the steady law as the HydraulicActuator LeafSystem too, as for
     the models that are not linear in the piston speed."""
-    import hpm.diagrams.rig as rig
+    import hpm.systems.hydraulics as hydraulics
 
-    monkeypatch.setattr(rig, "supports_primitives", lambda constants: False)
+    monkeypatch.setattr(hydraulics, "supports_primitives", lambda constants: False)
 
 
 def test_compressible_matches_steady_in_slow_motion(monkeypatch):
@@ -231,9 +240,9 @@ def test_compressible_matches_steady_in_slow_motion(monkeypatch):
     _leaf_actuator(monkeypatch)
     command = np.array([5.5, 3.8, 3.8])  # about 30-35 mm/s up under load
     runs = {}
-    for model in ("steady", "compressible"):
-        s = dc.replace(base, rig=dc.replace(base.rig, cylinder=dc.replace(base.rig.cylinder,
-                                                                          model=model)))
+    for model, actuator in (("steady", SteadyActuator()),
+                            ("compressible", CompressibleActuator())):
+        s = dc.replace(base, rig=dc.replace(base.rig, actuator=actuator))
         runs[model] = _constant_command_run(s, command, 1.0)
     # Tolerance: 0.05 mm in lengths, 0.1 mm/s in rates after 1 s.
     np.testing.assert_allclose(runs["compressible"][:, :3], runs["steady"][:, :3], atol=5e-5)
@@ -256,7 +265,8 @@ def test_primitive_actuator_matches_the_leaf_actuator_in_closed_loop(monkeypatch
     from hpm.analysis.simulate import simulate
 
     base = Scenario(name="paper")
-    explicit = dc.replace(base, simulation=dc.replace(base.simulation, implicit_damping_share=0.0))
+    explicit = dc.replace(base, rig=dc.replace(base.rig, actuator=SteadyActuator(
+        implicit_damping_share=0.0)))
     a = simulate("velocity", 2, explicit, 3.0)
     c = simulate("velocity", 2, base, 3.0)
     with monkeypatch.context() as patch:
