@@ -6,13 +6,16 @@ manipulators*, Control Eng. Practice 2008). Every value the paper does not
 report is marked ``ASSUMPTION`` with its reason. All fields are SI unless the
 name carries another unit (``k1_V_per_mm_s``).
 
-``pydrake.common.yaml.yaml_load_typed`` assigns fields one at a time, so the
-dataclasses are not frozen; treat them as values all the same and vary them
-with ``dataclasses.replace``.
+Scenario files are read by :mod:`hpm.plant.scenario`; Drake's
+``yaml_dump_typed`` writes them back (a union field as a tag,
+``!CompressibleActuator``). The dataclasses are not frozen, as Drake's YAML
+assigns fields one at a time; treat them as values all the same and vary
+them with ``dataclasses.replace``.
 """
 
 
 import dataclasses as dc
+import typing
 import math
 
 from .ranges import param
@@ -174,7 +177,7 @@ class Valve:
 
 @dc.dataclass
 class Cylinder:
-    """Hydraulic side of each cylinder (for the ``compressible`` actuator)."""
+    """The cylinders' hydraulic hardware, whatever actuator model drives them."""
 
     # ASSUMPTION: 25 mm bore, equal-area (double-rod) piston, as eqs. 21-22
     # use a single area A_p. With 10 bar supply it stalls at 491 N, above
@@ -182,22 +185,47 @@ class Cylinder:
     # supply limit binds only when the load drives the piston against the valve.
     bore_m: float = param(0.025, unit="m", low=1.0e-3, high=1.0,
                           doc="piston bore, equal-area piston (assumed)")
+    # Section 5: supply pressure 10 bar.
+    supply_pressure_Pa: float = param(1.0e6, unit="Pa", low=1.0e4, high=1.0e8,
+                                      doc="supply pressure (Section 5: 10 bar)")
+
+
+@dc.dataclass
+class SteadyActuator:
+    """The paper's actuator (eqs. 20-23 read as a plant): the cylinder force
+    follows the spool at once, ``F = (x_v - k1 x_p_dot) / k2``."""
+
+    # Share of the law's velocity damping (k1 / k2 + viscous) that the plant
+    # applies implicitly, as the stroke joints' own damping on the end-of-step
+    # velocity; the rest acts on the start-of-step velocity (a force on the
+    # plant's state). 0.5 is the trapezoidal rule: the damping's first-order
+    # step error cancels. Used while the law is linear in the piston speed
+    # (no Coulomb friction); otherwise all of it is explicit.
+    implicit_damping_share: float = param(0.5, unit="1", low=0.0, high=1.0,
+                                          doc="share of the valve damping SAP applies implicitly")
+
+
+@dc.dataclass
+class CompressibleActuator:
+    """Merritt's actuator (Hydraulic Control Systems, 1967, ch. 5): the load
+    pressure as a state, from the flow balance with the oil's compressibility
+    in both chambers and the hoses; its steady limit is :class:`SteadyActuator`."""
+
     # ASSUMPTION: oil with some entrained air and hose compliance [Pa].
     bulk_modulus_Pa: float = param(7.0e8, unit="Pa", low=1.0e6, high=1.0e10,
                                    doc="effective bulk modulus of oil, air and hoses (assumed)")
     # ASSUMPTION: 2 m of 8 mm hose plus valve ports per chamber [m^3].
     hose_volume_m3: float = param(1.2e-4, unit="m^3", low=1.0e-8, high=1.0,
                                   doc="oil volume between valve and piston per chamber (assumed)")
-    # Section 5: supply pressure 10 bar.
-    supply_pressure_Pa: float = param(1.0e6, unit="Pa", low=1.0e4, high=1.0e8,
-                                      doc="supply pressure (Section 5: 10 bar)")
     # ASSUMPTION: share of (C_l + K_p) that is internal leakage C_l; the
     # steady law fixes only the sum (eq. 23).
     leakage_share: float = param(0.05, unit="1", low=0.0, high=1.0, high_open=True,
                                  doc="share of (C_l + K_p) that is internal leakage (assumed)")
-    # "steady": eqs. 20-23 as a plant; "compressible": Merritt with pressure states.
-    model: str = param("steady", unit="", choices=("steady", "compressible"),
-                       doc="actuator model: steady law (eqs. 20-23) or compressible oil")
+
+
+# The actuator model: one tag in a scenario file (``actuator: !CompressibleActuator
+# {...}``), each with its own fields (systems/hydraulics.py: ACTUATOR_MODELS).
+ActuatorModel = typing.Union[SteadyActuator, CompressibleActuator]
 
 
 @dc.dataclass
@@ -238,6 +266,7 @@ class Rig:
     support: Support = dc.field(default_factory=Support)
     valve: Valve = dc.field(default_factory=Valve)
     cylinder: Cylinder = dc.field(default_factory=Cylinder)
+    actuator: ActuatorModel = dc.field(default_factory=SteadyActuator)
     friction: Friction = dc.field(default_factory=Friction)
     sensors: Sensors = dc.field(default_factory=Sensors)
 
@@ -308,14 +337,6 @@ class Simulation:
     # ASSUMPTION: the paper does not give the trajectories' duration.
     duration_s: float = param(10.0, unit="s", low="controller.sample_period_s", high=3600.0,
                               doc="simulated time of a run (the paper gives none)")
-    # Share of the steady valve's velocity damping (k1 / k2 + viscous) that
-    # SAP applies implicitly, at the end-of-step velocity, as the stroke
-    # joints' own damping; the rest acts at the start-of-step velocity (a
-    # force on the plant's state).
-    # 0.5 is the trapezoidal rule: the damping's first-order step error
-    # cancels. Only the steady law without Coulomb friction uses it.
-    implicit_damping_share: float = param(0.5, unit="1", low=0.0, high=1.0,
-                                          doc="share of the valve damping SAP applies implicitly")
     # A run stops when a ball constraint opens wider than this [m]; the paper's
     # runs keep the chains closed to about 1e-8 m.
     max_constraint_gap_m: float = param(1e-4, unit="m", low=0.0, high=1.0, low_open=True,

@@ -288,6 +288,45 @@ def _inspect(root) -> None:
     walk(root, 0, "")
 
 
+class Tagged(dict):
+    """A mapping under a YAML tag (``!CompressibleActuator {...}``): the
+    choice of a field that is a union of dataclasses, as Drake's YAML reads
+    one (``yaml_dump_typed`` writes it so)."""
+
+    def __init__(self, tag: str, mapping=()):
+        super().__init__(mapping)
+        self.tag = tag
+
+
+def _construct_tagged(loader, suffix, node):
+    if isinstance(node, yaml.MappingNode):
+        return Tagged(suffix, loader.construct_mapping(node, deep=True))
+    if isinstance(node, yaml.ScalarNode) and node.value == "":
+        return Tagged(suffix)
+    raise _Refused("document", _mark(node), f"!{excerpt(suffix, 40)} must tag a mapping")
+
+
+_Loader.add_multi_constructor("!", _construct_tagged)
+
+
+def _union_choice(tp, value, source: str, path: str):
+    """The dataclass of the union ``tp`` that ``value`` chooses: by its tag,
+    or the union's first when untagged."""
+    options = typing.get_args(tp)
+    if not isinstance(value, Tagged):
+        return options[0]
+    for option in options:
+        if option.__name__ == value.tag:
+            return option
+    raise ScenarioError(source, path, f"!{excerpt(value.tag, 40)}", f"must be tagged one of "
+                        f"{['!' + o.__name__ for o in options]}")
+
+
+def _is_dataclass_union(tp) -> bool:
+    return typing.get_origin(tp) is typing.Union and all(map(dc.is_dataclass,
+                                                             typing.get_args(tp)))
+
+
 def load_yaml_text(text: str, source: str = "<text>"):
     """Plain Python data (dicts, lists, numbers, strings) from YAML ``text``.
 
@@ -380,7 +419,9 @@ def _build(schema, document: dict):
     values = {}
     for key, value in document.items():
         tp = hints[key]
-        if dc.is_dataclass(tp):
+        if _is_dataclass_union(tp):
+            values[key] = _build(_union_choice(tp, value, "", key), value)
+        elif dc.is_dataclass(tp):
             values[key] = _build(tp, value)
         elif typing.get_origin(tp) is list:
             (item,) = typing.get_args(tp)
@@ -410,7 +451,9 @@ def check_document(document, schema, source: str, prefix: str = "") -> None:
             raise ScenarioError(source, excerpt(path, 80), value,
                                 f"unknown key; {schema.__name__} has {sorted(fields)}")
         tp = hints[key]
-        if dc.is_dataclass(tp):
+        if _is_dataclass_union(tp):
+            check_document(value, _union_choice(tp, value, source, path), source, f"{path}.")
+        elif dc.is_dataclass(tp):
             check_document(value, tp, source, f"{path}.")
         elif typing.get_origin(tp) is list:
             (item,) = typing.get_args(tp)

@@ -42,11 +42,12 @@ def test_stroke_limits_in_wrong_order_are_named():
 
 def test_numbers_as_people_write_them(tmp_path):
     path = tmp_path / "numbers.yaml"
-    path.write_text("rig:\n  cylinder:\n    bulk_modulus_Pa: 7e8\n    supply_pressure_Pa: 1.0e6\n"
+    path.write_text("rig:\n  actuator: !CompressibleActuator\n    bulk_modulus_Pa: 7e8\n"
+                    "  cylinder:\n    supply_pressure_Pa: 1.0e6\n"
                     "  valve:\n    bandwidth_hz: 1.0E2\nsimulation:\n  duration_s: 2.\n"
                     "  max_constraint_gap_m: 1e-4\n")
     s = load_scenario(path)
-    assert s.rig.cylinder.bulk_modulus_Pa == 7.0e8 and s.rig.cylinder.supply_pressure_Pa == 1.0e6
+    assert s.rig.actuator.bulk_modulus_Pa == 7.0e8 and s.rig.cylinder.supply_pressure_Pa == 1.0e6
     assert s.rig.valve.bandwidth_hz == 100.0 and s.simulation.duration_s == 2.0
     assert s.simulation.max_constraint_gap_m == 1e-4
 
@@ -80,15 +81,23 @@ def test_empty_file_is_the_defaults(tmp_path):
 
 
 def test_every_field_declares_its_range_unit_and_description():
+    import typing
+
     def walk(schema, prefix=""):
+        hints = typing.get_type_hints(schema)
         for f in dc.fields(schema):
-            if dc.is_dataclass(f.type):
-                yield from walk(f.type, f"{prefix}{f.name}.")
+            tp = hints[f.name]
+            if dc.is_dataclass(tp):
+                yield from walk(tp, f"{prefix}{f.name}.")
+            elif typing.get_origin(tp) is typing.Union:  # a tagged choice: each option's fields
+                for option in typing.get_args(tp):
+                    yield from walk(option, f"{prefix}{f.name}.")
             else:
                 yield f"{prefix}{f.name}", f
 
     fields = dict(walk(Scenario))
-    assert {"name", "rig.geometry.radius_m", "simulation.guard_interval_s"} <= set(fields)
+    assert {"name", "rig.geometry.radius_m", "simulation.guard_interval_s",
+            "rig.actuator.bulk_modulus_Pa", "rig.actuator.implicit_damping_share"} <= set(fields)
     for path, f in fields.items():
         assert isinstance(field_range(f), Range), path
         assert "unit" in f.metadata and field_doc(f), path
