@@ -11,6 +11,9 @@ run spent saturated or on an end stop) go to stderr and keep exit status 0.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import logging
 import math
 import sys
 from pathlib import Path
@@ -82,9 +85,25 @@ def _trajectory(text: str) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="hpm", description="Hydraulic parallel manipulator on Drake.")
-    parser.add_argument("--version", action=VersionAction)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    # -q / -v before or after the command: `hpm -q simulate ...`, `hpm simulate -q ...`.
+    common = argparse.ArgumentParser(add_help=False)
+    talk = common.add_mutually_exclusive_group()
+    talk.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                      help="print errors and warnings only: no progress, no summary")
+    talk.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                      help="also print Drake's own messages (Meshcat's address, solver notes)")
+    parser = _Parser(prog="hpm", description="Hydraulic parallel manipulator on Drake.",
+                     parents=[common])
+    parser.add_argument("--version", action=VersionAction,
+                        help="print the version and the memory allocator in use")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
+                                metavar="COMMAND")
+    _add_parser = sub.add_parser
+
+    def add_parser(name, **kw):
+        return _add_parser(name, parents=[common], **kw)
+
+    sub.add_parser = add_parser
 
     def scenario_arg(p):
         p.add_argument("--scenario", default=None,
@@ -101,7 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_cmd_simulate)
 
     p = sub.add_parser("diagram", help="render a controller variant's Diagram")
-    p.add_argument("--controller", required=True, type=_controller)
+    p.add_argument("--controller", required=True, type=_controller,
+                   help="a registered controller or its alias (a-d)")
     scenario_arg(p)
     p.add_argument("--out", required=True, help="FILE.svg, FILE.png or FILE.pdf")
     p.add_argument("--style", choices=("figure", "drake"), default="figure",
@@ -136,10 +156,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_cmd_reproduce)
 
     p = sub.add_parser("animate", help="a 3-D animation of one run as self-contained HTML")
-    p.add_argument("--controller", required=True, type=_controller)
-    p.add_argument("--trajectory", required=True, type=_trajectory)
+    p.add_argument("--controller", required=True, type=_controller,
+                   help="a registered controller or its alias (a-d)")
+    p.add_argument("--trajectory", required=True, type=_trajectory,
+                   help="1, 2, or a waypoint YAML file")
     scenario_arg(p)
-    p.add_argument("--duration", type=_duration, default=None)
+    p.add_argument("--duration", type=_duration, default=None,
+                   help="seconds (default: scenario's)")
     p.add_argument("--out", required=True, help="FILE.html")
     p.set_defaults(run=_cmd_animate)
     return parser
@@ -251,7 +274,8 @@ def _cmd_reproduce(args) -> int:
 
     scenarios = [load_scenario(s) for s in args.scenario] if args.scenario else None
     tables = reproduce(scenarios, args.out, duration=args.duration, jobs=args.jobs,
-                       resume=args.resume, animation=not args.no_animation)
+                       resume=args.resume, animation=not args.no_animation,
+                       progress=not args.quiet)
     _warn(args.prog, tables["warnings"])
     for name, claims in tables["verdicts"].items():
         summary = ", ".join(f"({k}) {v['verdict']}" for k, v in claims.items())
@@ -282,7 +306,14 @@ def main(argv=None) -> int:
             try:
                 args = parser.parse_args(argv)
                 command = args.prog = f"hpm {args.command}"
-                code = args.run(args)
+                args.quiet = getattr(args, "quiet", False)
+                args.verbose = getattr(args, "verbose", False)
+                # Drake's messages (Meshcat's "listening at ...") only when asked for.
+                logging.getLogger("drake").setLevel(logging.INFO if args.verbose
+                                                    else logging.WARNING)
+                with contextlib.redirect_stdout(io.StringIO()) if args.quiet else \
+                        contextlib.nullcontext():
+                    code = args.run(args)
             except Exception:
                 if caught.signum is None:
                     raise

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
 from pathlib import Path
 
 from hpm.diagrams.variants import build_controller
@@ -37,6 +41,27 @@ def render_diagram(controller: str, scenario: Scenario, path, style: str = "figu
     return render_graphviz(diagram_graphviz(controller, scenario, style), path)
 
 
+@contextlib.contextmanager
+def _without_fontconfig_noise():
+    """Graphviz renders in this process, through the system's fontconfig,
+    which warns on the C side about a configuration element newer than the
+    library ("reset-dirs"). Hold the process's stderr while it draws and
+    pass on all but that line."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            held.seek(0)
+            for line in held.read().decode(errors="replace").splitlines():
+                if not line.startswith("Fontconfig warning") and line.strip():
+                    print(line, file=sys.stderr)
+
+
 def render_graphviz(source: str, path) -> Path:
     """Draw Graphviz ``source`` (a Diagram's ``GetGraphvizString``) to ``path``
     (.svg, .png or .pdf), left to right."""
@@ -49,6 +74,6 @@ def render_graphviz(source: str, path) -> Path:
                          f"{['.' + f for f in FORMATS]}")
     graph = pygraphviz.AGraph(string=source)
     graph.graph_attr.update(rankdir="LR", dpi="110")
-    with atomic_path(path) as tmp:
+    with atomic_path(path) as tmp, _without_fontconfig_noise():
         graph.draw(str(tmp), format=fmt, prog="dot")
     return path

@@ -108,3 +108,27 @@ def test_waypoint_trajectory_from_the_command_line(tmp_path):
     np.testing.assert_allclose(z_ref[[0, 100, 200]], [0.60, 0.66, 0.62], atol=1e-12)
     # Computed force and CCPM on the exact model track it to well under a millimetre.
     assert max(metrics["max_abs_error_mm"]) < 1.0
+
+
+def test_quiet_and_verbose(tmp_path, capsys):
+    """-q prints nothing but warnings and errors; Meshcat's address only with -v."""
+    args = ["--controller", "a", "--trajectory", "1", "--duration", "0.2"]
+    assert main(["-q", "simulate", *args, "--out", str(tmp_path / "q")]) == 0
+    assert capsys.readouterr().out == ""
+    assert main(["simulate", "-q", *args, "--out", str(tmp_path / "q2")]) == 0
+    assert capsys.readouterr().out == ""
+    assert main(["simulate", *args, "--out", str(tmp_path / "loud")]) == 0
+    assert "IAE" in capsys.readouterr().out
+    assert (tmp_path / "q" / "metrics.json").exists()
+
+
+def test_every_option_has_help():
+    import argparse
+
+    from hpm.analysis.cli import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, sub in commands.choices.items():
+        for action in sub._actions:
+            assert action.help, f"hpm {name} {action.option_strings or action.dest}"
