@@ -25,7 +25,8 @@ from hpm.plant.kinematics import inverse_kinematics
 from hpm.plant.multibody import set_platform_state, static_equilibrium_forces
 from hpm.plant.parameters import Scenario
 
-__all__ = ["CalibrationResult", "calibration_runs", "run_calibration", "fit_constants"]
+__all__ = ["CalibrationResult", "calibration_runs", "run_calibration", "fit_constants",
+           "deviation_notes"]
 
 HOME = np.array([0.6, 0.0, 0.0])
 
@@ -55,6 +56,39 @@ class CalibrationResult:
                 f"{self.k2_V_per_N[i]:.5f} ({e2[i]:+.2%}) | {self.true_k2_V_per_N[i]:.4f} | "
                 f"{paper_k2[i]:.4f}")
         return "\n".join(lines)
+
+
+# A fitted constant this far from the rig's is worth a word.
+LARGE_DEVIATION = 0.10
+
+
+def deviation_notes(result: CalibrationResult, scenario: Scenario) -> list[str]:
+    """Why a fitted constant lies more than ``LARGE_DEVIATION`` from the rig's
+    own: eq. 30 fits the steady law ``u = k1 v + k2 F``, and what in the rig
+    departs from it ends up in the fitted constants."""
+    e1, e2 = result.relative_errors()
+    worst = max(np.max(np.abs(e1)), np.max(np.abs(e2)))
+    if worst <= LARGE_DEVIATION:
+        return []
+    rig = scenario.rig
+    causes = []
+    if rig.valve.dead_zone_V > 0.0:
+        causes.append(f"a {rig.valve.dead_zone_V:g} V dead zone (no flow below it, so a "
+                      f"given speed takes more volts: k1 reads high)")
+    if rig.friction.coulomb_N > 0.0 or rig.friction.viscous_N_s_per_m > 0.0:
+        causes.append(f"seal friction ({rig.friction.coulomb_N:g} N Coulomb, "
+                      f"{rig.friction.viscous_N_s_per_m:g} N s/m viscous), which the "
+                      f"force sensing counts but the law has no term for")
+    if type(rig.actuator).__name__ != "SteadyActuator":
+        causes.append("the compressible actuator, whose force lags the spool and is "
+                      "bounded by the supply pressure")
+    if rig.sensors.quantization_m > 0.0 or rig.sensors.noise_std_m > 0.0:
+        causes.append("quantised and noisy stroke readings in the velocity fit")
+    if not causes:
+        causes.append("the end stops or saturated commands in some runs")
+    return [f"fitted constants differ from the rig's by up to {worst:.0%}: the rig departs "
+            f"from the steady law eq. 30 fits, through " + "; ".join(causes) + ". The fit "
+            "is then the steady law closest to this rig's runs, not the rig's valve constants."]
 
 
 def calibration_runs(scenario: Scenario):

@@ -1,4 +1,4 @@
-"""The paper's tables and claims (NOTES section 7), and verdicts computed from a run's IAE.
+"""The paper's tables and claims (Section 5, as read back from the published text), and verdicts computed from a run's IAE.
 
 ``tables[scenario][trajectory][controller] = [c1, c2, c3]`` in mm s.
 """
@@ -9,7 +9,7 @@ import numpy as np
 
 __all__ = ["PAPER_TABLE3", "PAPER_TABLE4_TEXT", "CLAIMS", "verdicts", "table_rows"]
 
-# Table 3 (experiment 1), read back from the garbled text (NOTES section 7).
+# Table 3 (experiment 1), read back from the garbled text (Section 5, as read back from the published text).
 PAPER_TABLE3 = {
     "1": {"velocity": [41.0597, 46.7235, 47.2582], "velocity_force": [39.8707, 43.7352, 24.9348]},
     "2": {"velocity": [162.8768, 202.9674, 88.6916], "velocity_force": [97.3378, 176.5577, 83.3361]},

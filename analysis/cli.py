@@ -238,7 +238,7 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
-    from hpm.analysis.calibration import run_calibration
+    from hpm.analysis.calibration import deviation_notes, run_calibration
     from hpm.analysis.io import atomic_write_text
     from hpm.plant.parameters import Valve
 
@@ -249,6 +249,8 @@ def _cmd_calibrate(args) -> int:
     paper = Valve()
     print(f"valve calibration on '{scenario.name}' ({len(result.commands_V)} constant-command runs)")
     print(result.table(paper.k1_V_per_mm_s, paper.k2_V_per_N))
+    for note in deviation_notes(result, scenario):
+        print(f"note: {note}")
     if args.out:
         atomic_write_text(args.out, strict_json({
             "scenario": scenario.name,

@@ -45,6 +45,10 @@ class Document:
     def verdict(self, key: str, claim: str, verdict: str, detail: str):
         self.blocks.append(("verdict", key, claim, verdict, detail))
 
+    def links(self, items):
+        """``(text, path)`` pairs, each path relative to the report's folder."""
+        self.blocks.append(("links", [(text, Path(path).as_posix()) for text, path in items]))
+
     def markdown(self) -> str:
         out = [f"# {self.title}", ""]
         for block in self.blocks:
@@ -67,6 +71,8 @@ class Document:
             elif kind == "verdict":
                 _, key, claim, verdict, detail = block
                 out += [f"- **({key}) {claim}** — **{verdict}**. {detail}", ""]
+            elif kind == "links":
+                out += [f"- [{text}]({path})" for text, path in block[1]] + [""]
         return "\n".join(out)
 
     def html(self) -> str:
@@ -99,5 +105,8 @@ class Document:
                 _, key, claim, verdict, detail = block
                 body.append(f'<p><b>({esc(key)}) {esc(claim)}</b> — <span class="{esc(verdict)}">'
                             f"{esc(verdict)}</span>. {esc(detail)}</p>")
+            elif kind == "links":
+                body.append("<ul>" + "".join(f'<li><a href="{esc(path)}">{esc(text)}</a></li>'
+                                             for text, path in block[1]) + "</ul>")
         return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(self.title)}</title>"
                 f"<style>{_CSS}</style></head><body>{''.join(body)}</body></html>")

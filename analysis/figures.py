@@ -31,11 +31,14 @@ def _plt():
 
 
 def _finish(plt, fig, axes_with_legend, bottom_axes, title, path) -> Path:
-    axes_with_legend.legend(loc="best", fontsize=8)
+    # The legend below the plots, off the data.
+    handles, labels = axes_with_legend.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=8,
+               frameon=False)
     for ax in bottom_axes:
         ax.set_xlabel("t [s]")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     out = save_figure(fig, path, dpi=90)
     plt.close(fig)
     return out

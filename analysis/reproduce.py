@@ -254,8 +254,12 @@ def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> Non
     doc = Document("Force computation and continuous path tracking: reproduction", out)
     durations = ", ".join(f"{n}: {d:g} s" for n, d in tables["duration_s"].items())
     doc.paragraph("Every number below is computed by this run from its own simulations "
-                  f"(durations {durations}); the paper's are from NOTES section 7. IAE is eq. 31, "
-                  "sum of |l_ref - l| * 10 ms per cylinder, in mm s.")
+                  f"(durations {durations}); the paper's are its Table 3 (experiment 1), read "
+                  "back from the published text. IAE is eq. 31, the sum of |e| * 10 ms per "
+                  "cylinder, in mm s, with the tracking error e = l_ref - l: positive when a "
+                  "cylinder is shorter than desired. Contour IAE is the same sum of the length "
+                  "of the contour error, the vector from the measured lengths to the nearest "
+                  "point of the desired link-space path.")
     for scenario in scenarios:
         name = scenario.name
         iae = tables["iae_mm_s"][name]
@@ -270,6 +274,9 @@ def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> Non
                              *_fmt(np.divide(ours, paper))])
         doc.table(["trajectory", "controller", "cyl 1", "cyl 2", "cyl 3", "paper 1", "paper 2",
                    "paper 3", "ratio 1", "ratio 2", "ratio 3"], rows)
+        doc.paragraph("cyl 1-3: this run's IAE per cylinder [mm s]; paper 1-3: the paper's "
+                      "measured IAE; ratio 1-3: this run's over the paper's (1: the paper's "
+                      "error; below 1: the model tracks better than the rig did).")
         doc.heading("Table 4: CCPM with and without computed force", 3)
         rows = []
         for traj in TRAJECTORIES:
@@ -279,7 +286,9 @@ def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> Non
             ratio = np.divide(iae[traj]["ccpm_force"], iae[traj]["ccpm"])
             rows.append([traj, "(d) / (c)", *_fmt(ratio), ""])
         doc.table(["trajectory", "controller", "cyl 1", "cyl 2", "cyl 3", "contour IAE"], rows)
-        doc.paragraph(PAPER_TABLE4_TEXT)
+        doc.paragraph("cyl 1-3: IAE per cylinder, contour IAE [mm s]; (d) / (c): the IAE "
+                      "with computed force over that without, per cylinder (below 1: "
+                      "computed force helped). " + PAPER_TABLE4_TEXT)
         doc.heading("Contour error", 3)
         doc.table(["trajectory"] + [_label(c) for c in controllers()],
                   [[traj] + _fmt([tables["contour_iae_mm_s"][name][traj][c] for c in controllers()])
@@ -323,9 +332,18 @@ def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> Non
         duration = tables["duration_s"][scenario.name]
         animate("ccpm_force", "2", scenario, out / "animation.html", duration)
         doc.heading("Animation")
-        doc.paragraph("animation.html: controller (d) on trajectory 2, scenario "
+        doc.paragraph("Controller (d) on trajectory 2, scenario "
                       f"'{scenario.name}', with the desired (black) and actual (orange) paths of "
-                      "the platform joints.")
+                      "the platform joints (drag to rotate).")
+        doc.links([("animation.html", "animation.html")])
+    doc.heading("Files")
+    doc.paragraph("Each run's folder holds its log (log.csv), metrics (metrics.json), "
+                  "tracking figure and the drawings of the Diagram that ran (diagram.svg, "
+                  "diagram_drake.svg).")
+    doc.links([(f"{s.name}: {_label(c)}, trajectory {t}",
+                _run_folder(Path("."), s, c, t).as_posix() + "/")
+               for s in scenarios for t in TRAJECTORIES for c in controllers()]
+              + [(f"diagram of {_label(c)}", f"diagrams/{c}.svg") for c in controllers()])
     doc.heading("Assumptions the rig rests on")
     doc.bullets(f"{field}: {reason}" for field, reason in assumptions())
     for scenario in scenarios[1:]:

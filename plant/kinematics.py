@@ -1,4 +1,4 @@
-"""Exact kinematics of the 3-DOF platform (NOTES sections 1-2).
+"""Exact kinematics of the 3-DOF platform (the paper's Section 2, eqs. 5-18).
 
 ``q = (z [m], alpha [rad], beta [rad])``, orientation ``R = R_y(beta) R_x(alpha)``
 (eq. 5). Every function broadcasts over leading axes: ``q`` may be ``(3,)`` or
@@ -76,7 +76,7 @@ def _split(q):
 
 
 def angular_velocity(q, q_dot) -> np.ndarray:
-    """Exact world angular velocity of ``R_y(beta) R_x(alpha)`` (NOTES section 2).
+    """Exact world angular velocity of ``R_y(beta) R_x(alpha)``.
 
     ``omega = beta_dot e_y + R_y(beta) alpha_dot e_x
     = [alpha_dot cos(beta), beta_dot, -alpha_dot sin(beta)]``; the paper's

@@ -38,7 +38,7 @@ __all__ = [
     "GRAVITY",
 ]
 
-GRAVITY = 9.81  # [m/s^2]; NOTES section 8 uses 9.81
+GRAVITY = 9.81  # [m/s^2]
 
 
 def _paper_joint_angles() -> list[float]:
@@ -141,7 +141,7 @@ class Leg:
 class Support:
     """The passive triangular support joining the platform centre to the base."""
 
-    # ASSUMPTION (NOTES section 8): with the paper's k2 the static load alone
+    # ASSUMPTION: with the paper's k2 the static load alone
     # would need more than 10 V on cylinder 1, while the paper reports about
     # 100 N per cylinder. A constant upward force on the support (a
     # counterbalance) resolves this. Each cylinder carries a third of
@@ -149,7 +149,7 @@ class Support:
     # 217.5 N at the home pose; 3 * (217.5 N - 100 N) = 352.5 N leaves about
     # 100 N each. 0 gives the literal rig (scenarios/paper_literal.yaml).
     counterbalance_force_N: float = param(352.5, unit="N", low=-1.0e6, high=1.0e6,
-                                          doc="upward force on the support (assumed, NOTES 8)")
+                                          doc="upward force on the support (assumed: the paper's k2 needs it)")
 
 
 @dc.dataclass

@@ -1,4 +1,4 @@
-"""The valve-controlled cylinders as a plant (NOTES section 4).
+"""The valve-controlled cylinders as a plant (the paper's Section 2.3, eqs. 20-23).
 
 Plain functions hold each equation; :class:`HydraulicActuator` wraps them.
 

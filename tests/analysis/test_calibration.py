@@ -29,3 +29,21 @@ def test_calibration_recovers_the_rigs_true_constants():
     assert np.max(np.abs(e1)) < 0.02 and np.max(np.abs(e2)) < 0.02
     # The loads really varied: with and without payload.
     assert np.ptp(result.forces_N[:, 0]) > 50.0
+
+
+def test_a_large_deviation_is_explained_by_what_the_rig_has():
+    """Deviations above 10 % get a note naming the rig's departures from the
+    steady law; an exact rig's fit gets none."""
+    from hpm.analysis.calibration import CalibrationResult, deviation_notes
+
+    base = Scenario(name="paper")
+    k1, k2 = np.array(base.rig.valve.k1_V_per_mm_s), np.array(base.rig.valve.k2_V_per_N)
+    off = CalibrationResult(k1 * [2.7, 1.0, 1.0], k2, k1, k2, *(np.zeros((1, 3)),) * 3)
+    exact = CalibrationResult(k1 * 1.01, k2, k1, k2, *(np.zeros((1, 3)),) * 3)
+    assert deviation_notes(exact, base) == []
+    rough = dc.replace(base, rig=dc.replace(base.rig, valve=dc.replace(base.rig.valve,
+                                                                        dead_zone_V=0.15),
+                                            friction=dc.replace(base.rig.friction,
+                                                                coulomb_N=15.0)))
+    (note,) = deviation_notes(off, rough)
+    assert "170%" in note and "0.15 V dead zone" in note and "15 N Coulomb" in note
