@@ -124,9 +124,9 @@ def _window_grid(curve, s_low: float, s_high: float, scan: int):
 BASINS_S = (0.05, 0.2)
 
 
-def _is_nearest_by_certificate(curve, s: float, d_s: float, window: float) -> bool:
+def _is_nearest_by_certificate(curve, s: float, d_s: float, reach: float) -> bool:
     """Whether Newton's minimum ``s`` (squared distance ``d_s``) is the
-    nearest point of a tabulated path within ``window`` [s] either side,
+    nearest point of a tabulated path within ``reach`` [s] of it,
     shown from bounds precomputed along the path
     (:meth:`~hpm.systems.tables.QuinticPath.nearest_certificate`), in a few
     float operations:
@@ -143,10 +143,10 @@ def _is_nearest_by_certificate(curve, s: float, d_s: float, window: float) -> bo
         return False
     d = math.sqrt(d_s)
     for basin in BASINS_S:
-        chord, speed, curvature, local_speed = certificate(2.0 * window, basin)
+        chord, speed, curvature, local_speed = certificate(reach, basin)
         k = min(int(s / curve.step + 0.5), len(chord) - 1)
-        reach = d + local_speed[k] * basin
-        if chord[k] >= 2.0 * d and speed[k] > 0.0 and speed[k] ** 2 > reach * curvature[k]:
+        spread = d + local_speed[k] * basin
+        if chord[k] >= 2.0 * d and speed[k] > 0.0 and speed[k] ** 2 > spread * curvature[k]:
             return True
     return False
 
@@ -207,10 +207,11 @@ def nearest_point(curve: Callable, point, s_guess: float, s_low: float, s_high: 
     return _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan)[0]
 
 
-def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64):
+def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64, reach=None):
     """:func:`nearest_point` and the curve's point there, ``(s, P(s))``: one
     Newton loop on floats for a tabulated path (:meth:`QuinticPath.newton`),
-    then the window's other basins and ends (:func:`_nearest_in_window`)."""
+    then the window's other basins and ends (:func:`_nearest_in_window`);
+    ``reach`` [s], at least the window's width, keys the certificate's bounds."""
     fast = curve.newton(point, s_guess, s_low, s_high, tol) if hasattr(curve, "newton") else None
     if fast is not None:
         s, converged, value = fast
@@ -220,7 +221,7 @@ def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64)
     if converged and s_low < s < s_high and value is not None:
         # The common case, a tabulated path and no other basin near: floats only.
         d_s = sum((v - x) ** 2 for v, x in zip(value, point))
-        if _is_nearest_by_certificate(curve, s, d_s, 0.5 * (s_high - s_low)):
+        if _is_nearest_by_certificate(curve, s, d_s, s_high - s_low if reach is None else reach):
             return s, value
     best, _ = _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan)
     if best != s or value is None:
@@ -258,6 +259,9 @@ class ContourError(LeafSystem):
                  horizon: float, offset: float = 0.0, hold: bool = False):
         super().__init__()
         self._curve = QuinticPath(link_space_path(trajectory, geometry), horizon + window, period)
+        # The certificate's bounds now, not inside the first step of a run.
+        for basin in BASINS_S:
+            self._curve.nearest_certificate(2.0 * window, basin)
         self._window = window
         self._period = period
         # 1e-10 s on the path parameter is below 1e-10 m on the paper's paths.
@@ -286,7 +290,8 @@ class ContourError(LeafSystem):
             t = sample_time(t, self._period)
         s, p = _nearest_point_and_value(self._curve, m, max(previous + self._period,
                                                             t - self._window),
-                                        max(t - self._window, 0.0), t + self._window, self._tol)
+                                        max(t - self._window, 0.0), t + self._window, self._tol,
+                                        reach=2.0 * self._window)
         return s, [p[0] - m[0], p[1] - m[1], p[2] - m[2]]
 
     def compute(self, context) -> tuple[float, np.ndarray]:

@@ -62,6 +62,14 @@ class SampledMotion:
         return k if 0 <= k < len(self.rows) else None
 
 
+def _sliding(reduce, values: np.ndarray, size: int) -> np.ndarray:
+    """``reduce`` over a window of ``size`` samples centred on each sample,
+    the ends padded with the end values."""
+    half = size // 2
+    padded = np.concatenate([np.full(half, values[0]), values, np.full(half, values[-1])])
+    return reduce(np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1), axis=-1)
+
+
 class QuinticPath:
     """A curve ``s -> (P, P', P'')`` replaced on ``[0, horizon]`` by its quintic
     Hermite interpolant through ``(P, P', P'')`` at nodes ``step`` apart.
@@ -111,8 +119,6 @@ class QuinticPath:
         :func:`hpm.systems.contour._is_nearest_by_certificate`."""
         key = (float(reach), float(basin))
         if key not in self._certificates:
-            from scipy.ndimage import maximum_filter1d, minimum_filter1d
-
             h, nodes = self.step, self.nodes
             n = len(nodes)
             near, far = int(np.ceil(basin / h)) - 1, int(np.ceil(reach / h)) + 1
@@ -124,11 +130,11 @@ class QuinticPath:
             # Between nodes: P moves at most max_speed * h; P' and P'' change
             # by at most max_acceleration * h and (bounded by) 2 max P'' / h * h.
             size = 2 * (int(np.ceil(basin / h)) + 1) + 1
-            local_speed = maximum_filter1d(self._speeds, 2 * far + 1)
+            local_speed = _sliding(np.max, self._speeds, 2 * far + 1)
             chord = chord - 2.0 * local_speed * h
-            speed = (minimum_filter1d(self._speeds, size)
-                     - maximum_filter1d(self._accelerations, size) * h)
-            curvature = maximum_filter1d(self._accelerations, size) * 1.5
+            speed = (_sliding(np.min, self._speeds, size)
+                     - _sliding(np.max, self._accelerations, size) * h)
+            curvature = _sliding(np.max, self._accelerations, size) * 1.5
             self._certificates[key] = (chord.tolist(), speed.tolist(), curvature.tolist(),
                                        local_speed.tolist())
         return self._certificates[key]
