@@ -1,0 +1,724 @@
+"""The control loop linearised at a pose: plant by Drake, the rest in python-control.
+
+Drake linearises the plant's 1 ms step (``Linearize`` on the discrete
+MultibodyPlant with SAP, at the pose, at rest, under its static-equilibrium
+cylinder forces; by central differences of the same step where automatic
+differentiation is refused). The ball constraints' stiff modes (``|z|`` below
+:data:`FAST_MODE_LIMIT`) are split off by a block-diagonal Schur
+decomposition, leaving the rig's three degrees of freedom. python-control
+then assembles the rest of the loop:
+
+- the steady valve law read as a plant, ``F = x_v / k2 - (k1 / k2 + b) v``
+  (eq. 23): the share of its damping the plant applies implicitly is inside
+  the linearised step, the rest is closed here on the start-of-step speed;
+- the spool, ``tau x_v' = u - x_v``, exact at the plant step;
+- the computer's delay and the 10 ms sampling: the command computed from the
+  samples at ``t_k`` reaches the spool at ``t_k + delay`` and is held until
+  the next one (the D/A hold); the sensors read the lengths at ``t_k`` (their
+  sample-and-hold).
+
+The result is the 3 x 3 model from valve command [V] to measured stroke [m]
+at the controller's period, closed per variant with its linear part: the
+valve law's ``k1 K_p`` (eq. 25) and, for the CCPM, ``K_v`` and ``K_iv`` on
+the contour error linearised at a path point, ``E_r = (I - t t^T) e`` with
+``t`` the link-space path's unit tangent (eq. 29). Computed force is a
+feedforward: variants (b) and (d) share the loops of (a) and (c).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import json
+import math
+from pathlib import Path
+
+import control
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    Linearize,
+    MatrixGain,
+    Sine,
+    VectorLogSink,
+)
+
+from hpm.diagrams.variants import CONTROLLERS
+from hpm.plant.kinematics import inverse_kinematics, jacobian
+from hpm.plant.multibody import (
+    RigModel,
+    add_rig_plant,
+    set_platform_state,
+    static_equilibrium_forces,
+)
+from hpm.plant.parameters import Scenario
+from hpm.systems.contour import link_space_path
+from hpm.systems.hydraulics import (
+    SteadyValveActuator,
+    actuator_constants,
+    damping_coefficient,
+    supports_primitives,
+)
+
+__all__ = [
+    "FAST_MODE_LIMIT",
+    "LinearisationError",
+    "PlantLinearisation",
+    "RigLinearModel",
+    "linearize_plant",
+    "valve_to_stroke",
+    "sample_with_delay",
+    "rig_linear_model",
+    "controller_model",
+    "path_tangent",
+    "loop_at_input",
+    "loop_margins",
+    "variant_analysis",
+    "continuous_poles",
+    "linear_analysis",
+    "write_linear",
+    "open_loop_sine_run",
+    "sine_fit",
+]
+
+# Plant modes with |z| below this at the plant step (faster than about
+# 3000 rad/s at 1 ms) are the ball constraints' compliance in SAP: no
+# command reaches them in a way the loop could see.
+FAST_MODE_LIMIT = 0.05
+
+
+class LinearisationError(ValueError):
+    """A scenario or pose the linear analysis cannot use: names the field,
+    the value and what is allowed."""
+
+
+@dc.dataclass
+class PlantLinearisation:
+    """The plant's step linearised at a pose, reduced to its slow modes.
+
+    ``system``: discrete at ``time_step`` [s], input the cylinder forces'
+    deviation [N] (3), outputs the stroke speeds [m/s] (3) then lengths [m]
+    (3). ``equilibrium_force`` [N] holds the pose; ``equilibrium_command``
+    [V] is the valve command that gives it.
+    """
+
+    pose: np.ndarray
+    time_step: float
+    system: control.StateSpace
+    equilibrium_force: np.ndarray
+    equilibrium_command: np.ndarray
+    method: str
+    # |x[n+1] - x[n]| at the equilibrium [state units]: how still it is.
+    equilibrium_residual: float
+    # Eigenvalues of the step split off as constraint modes.
+    fast_eigenvalues: np.ndarray
+    # Share of the valve law's damping inside the step (SAP, implicit).
+    implicit_damping: np.ndarray
+
+
+@dc.dataclass
+class RigLinearModel:
+    """The rig's linear models at one pose.
+
+    ``valve``: valve command [V] -> stroke [m] at the plant step (spool,
+    steady law, plant). ``sampled``: valve command -> measured stroke at the
+    controller's period, with the computation delay and both holds.
+    """
+
+    plant: PlantLinearisation
+    valve: control.StateSpace
+    sampled: control.StateSpace
+    period: float
+    delay: float
+
+
+def _check_supported(scenario: Scenario):
+    rig = scenario.rig
+    if rig.cylinder.model != "steady":
+        raise LinearisationError(
+            f"rig.cylinder.model = {rig.cylinder.model!r}: the linear analysis needs 'steady'")
+    if rig.friction.coulomb_N != 0.0:
+        raise LinearisationError(
+            f"rig.friction.coulomb_N = {rig.friction.coulomb_N!r}: Coulomb friction has no "
+            "slope at rest; the linear analysis needs 0")
+    c = scenario.controller
+    if not math.isclose(rig.sensors.sample_period_s, c.sample_period_s):
+        raise LinearisationError(
+            f"rig.sensors.sample_period_s = {rig.sensors.sample_period_s!r}: the linear loop "
+            f"needs the controller's period {c.sample_period_s}")
+
+
+def _check_pose(pose, scenario: Scenario) -> np.ndarray:
+    geometry = scenario.rig.geometry
+    pose = np.asarray(pose, float).reshape(-1)
+    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        raise LinearisationError(f"pose = {pose.tolist()!r}: must be three finite numbers "
+                                 "z [m], alpha [rad], beta [rad]")
+    lengths = inverse_kinematics(pose, geometry)
+    if np.any(lengths <= geometry.min_length_m) or np.any(lengths >= geometry.max_length_m):
+        raise LinearisationError(
+            f"pose = {pose.tolist()!r}: cylinder lengths {np.round(lengths, 4).tolist()} m must "
+            f"lie inside the stroke ({geometry.min_length_m}, {geometry.max_length_m}) m")
+    det = abs(np.linalg.det(jacobian(pose, geometry)))
+    if det < geometry.min_abs_det_jacobian:
+        raise LinearisationError(
+            f"pose = {pose.tolist()!r}: |det J| = {det:.4f} is below "
+            f"rig.geometry.min_abs_det_jacobian = {geometry.min_abs_det_jacobian}")
+    return pose
+
+
+def _damping_split(scenario: Scenario):
+    """``(implicit, explicit)`` damping [N s/m] per cylinder: the share SAP
+    applies at the end-of-step speed and the share on the start-of-step
+    speed, as the rig's actuator realises it."""
+    rig = scenario.rig
+    constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
+    total = damping_coefficient(constants)
+    primitives = (scenario.simulation.actuator_realisation == "primitives"
+                  and supports_primitives(constants))
+    share = scenario.simulation.implicit_damping_share if primitives else 0.0
+    return share * total, (1.0 - share) * total
+
+
+def _plant_diagram(scenario: Scenario, implicit):
+    builder = DiagramBuilder()
+    model = add_rig_plant(builder, scenario.rig, scenario.simulation.time_step_s,
+                          stroke_damping=implicit if np.any(implicit > 0.0) else None)
+    builder.ExportInput(model.plant.get_actuation_input_port(), "actuator_force")
+    builder.ExportOutput(model.plant.get_state_output_port(), "state")
+    return builder.Build(), model
+
+
+def _finite_difference_step(diagram, context, force, relative: float = 1e-6):
+    """``(A, B)`` of the step ``x[n+1] = f(x[n], F[n])`` by central differences."""
+    x0 = context.get_discrete_state_vector().CopyToVector()
+    port = diagram.get_input_port(0)
+
+    def step(x, f):
+        context.SetDiscreteState(x)
+        port.FixValue(context, f)
+        return diagram.EvalUniquePeriodicDiscreteUpdate(context).get_vector().CopyToVector()
+
+    columns = []
+    for values, base, other in ((x0, x0, force), (force, force, x0)):
+        cols = []
+        for j in range(len(values)):
+            h = relative * max(1.0, abs(base[j]))
+            plus, minus = base.copy(), base.copy()
+            plus[j] += h
+            minus[j] -= h
+            if values is x0:
+                diff = step(plus, force) - step(minus, force)
+            else:
+                diff = step(x0, plus) - step(x0, minus)
+            cols.append(diff / (2.0 * h))
+        columns.append(np.column_stack(cols))
+    step(x0, force)
+    return columns[0], columns[1]
+
+
+def _slow_part(a, b, c, limit: float):
+    """Block-diagonalise ``a`` (real Schur form ordered slow first, then a
+    Sylvester equation) and keep the block whose eigenvalues have
+    ``|z| >= limit``: ``(a_s, b_s, c_s, fast eigenvalues)``."""
+    t, u, n_slow = scipy.linalg.schur(a, output="real", sort=lambda re, im: abs(re + 1j * im) >= limit)
+    a11, a12, a22 = t[:n_slow, :n_slow], t[:n_slow, n_slow:], t[n_slow:, n_slow:]
+    # [I X; 0 I] decouples the blocks: a11 X - X a22 = -a12.
+    x = scipy.linalg.solve_sylvester(a11, -a22, -a12)
+    bt, ct = u.T @ b, c @ u
+    b_slow = bt[:n_slow] - x @ bt[n_slow:]
+    return a11, b_slow, ct[:, :n_slow], np.linalg.eigvals(a22)
+
+
+def linearize_plant(scenario: Scenario, pose, *, method: str = "auto") -> PlantLinearisation:
+    """The plant's step linearised at ``pose`` ``(z [m], alpha [rad], beta [rad])``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The rig; its ``simulation.time_step_s`` [s] is the step.
+    pose : array_like (3,)
+        Platform pose, held at rest by its static-equilibrium forces.
+    method : {"auto", "autodiff", "finite_difference"}
+        ``auto`` uses Drake's ``Linearize`` (automatic differentiation) where
+        it can and central differences of the step otherwise: where the
+        plant applies part of the valve's damping implicitly (Drake's
+        AutoDiffXd step leaves that out) or the step refuses AutoDiffXd.
+
+    Returns
+    -------
+    PlantLinearisation
+        Cylinder force [N] -> stroke speeds [m/s] and lengths [m].
+    """
+    if method not in ("auto", "autodiff", "finite_difference"):
+        raise LinearisationError(
+            f"method = {method!r}: must be 'auto', 'autodiff' or 'finite_difference'")
+    _check_supported(scenario)
+    pose = _check_pose(pose, scenario)
+    rig = scenario.rig
+    implicit, _ = _damping_split(scenario)
+    diagram, model = _plant_diagram(scenario, implicit)
+    context = diagram.CreateDefaultContext()
+    plant_context = model.plant.GetMyMutableContextFromRoot(context)
+    set_platform_state(model, plant_context, pose)
+    force = static_equilibrium_forces(model, pose)
+    constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
+    # The steady law at rest: F = dead_zone(x_v) / k2, the dead zone's slope 1 beyond it.
+    command = constants.k2 * force + np.sign(force) * constants.dead_zone
+    if np.any(np.abs(command) >= constants.command_limit):
+        i = int(np.argmax(np.abs(command)))
+        raise LinearisationError(
+            f"pose = {pose.tolist()!r}: holding it needs {command[i]:.2f} V on cylinder {i + 1}, "
+            f"at or past rig.valve.command_limit_V = {constants.command_limit}; the valve "
+            "saturates there and has no slope")
+    diagram.get_input_port(0).FixValue(context, force)
+    x0 = context.get_discrete_state_vector().CopyToVector()
+    # Drake's AutoDiffXd step of a SAP plant leaves out the implicit damping
+    # of PD-controlled actuators (it returns the undamped plant), so the
+    # step is differenced wherever the plant carries that damping.
+    damped = bool(np.any(implicit > 0.0))
+    if method == "autodiff" and damped:
+        raise LinearisationError(
+            "method = 'autodiff': the plant applies simulation.implicit_damping_share = "
+            f"{scenario.simulation.implicit_damping_share} of the valve's damping, which "
+            "Drake's automatic differentiation of the SAP step leaves out; use "
+            "'finite_difference' or 'auto'")
+    used = "finite_difference" if damped or method == "finite_difference" else "autodiff"
+    if used == "autodiff":
+        try:
+            linear = Linearize(diagram, context, equilibrium_check_tolerance=math.inf)
+            a, b = linear.A(), linear.B()
+        except RuntimeError:
+            if method == "autodiff":
+                raise
+            used = "finite_difference"
+    if used == "finite_difference":
+        a, b = _finite_difference_step(diagram, context, force)
+    residual = float(np.linalg.norm(
+        diagram.EvalUniquePeriodicDiscreteUpdate(context).get_vector().CopyToVector() - x0))
+    selector = model.stroke_selector()
+    c = np.vstack([selector[3:], selector[:3]])
+    a_s, b_s, c_s, fast = _slow_part(a, b, c, FAST_MODE_LIMIT)
+    dt = scenario.simulation.time_step_s
+    names = dict(inputs=[f"F{i}" for i in (1, 2, 3)],
+                 outputs=[f"v{i}" for i in (1, 2, 3)] + [f"l{i}" for i in (1, 2, 3)])
+    system = control.ss(a_s, b_s, c_s, np.zeros((6, 3)), dt, **names)
+    return PlantLinearisation(pose, dt, system, force, command, used, residual, fast, implicit)
+
+
+def valve_to_stroke(scenario: Scenario, plant: PlantLinearisation) -> control.StateSpace:
+    """Valve command [V] -> stroke [m] at the plant step: the spool (exact
+    first order), the steady law's force ``x_v / k2`` and the share of its
+    damping the plant does not apply itself, fed back on the start-of-step
+    speed, then the plant."""
+    rig = scenario.rig
+    c = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
+    dt = plant.time_step
+    decay = math.exp(-dt / c.spool_tau)
+    eye = np.eye(3)
+    spool = control.ss(decay * eye, (1.0 - decay) * eye, np.diag(1.0 / c.k2), 0.0 * eye, dt)
+    _, explicit = _damping_split(scenario)
+    damping = np.hstack([np.diag(explicit), np.zeros((3, 3))])
+    damped = control.feedback(plant.system, damping)
+    valve = control.series(spool, damped)[3:, :]
+    valve.set_inputs([f"u{i}" for i in (1, 2, 3)])
+    valve.set_outputs([f"l{i}" for i in (1, 2, 3)])
+    return valve
+
+
+def _steps(duration: float, dt: float, what: str) -> int:
+    n = duration / dt
+    if abs(n - round(n)) > 1e-6:
+        raise LinearisationError(f"{what} = {duration!r} s: must be a whole number of plant "
+                                 f"steps ({dt} s)")
+    return int(round(n))
+
+
+def sample_with_delay(system: control.StateSpace, period: float,
+                      delay: float) -> control.StateSpace:
+    """``system`` (discrete, strictly proper) seen by a computer sampling its
+    output every ``period`` [s] and holding each command from ``delay`` [s]
+    after its sample until the next command arrives.
+
+    The first ``m`` steps of each period still run on the previous command,
+    ``m`` the first step at or after the command is due (the computer's work
+    lands half a step before it): one state per input holds it.
+    """
+    dt = system.dt
+    n = _steps(period, dt, "controller.sample_period_s")
+    if not 0.0 <= delay < period:
+        raise LinearisationError(
+            f"controller.computation_delay_s = {delay!r}: must be in [0, {period}) s")
+    m = int(math.ceil(delay / dt - 0.5 - 1e-9))
+    a, b, c = system.A, system.B, system.C
+    if np.any(system.D != 0.0):
+        raise LinearisationError("sample_with_delay needs a strictly proper system")
+    powers = [np.eye(a.shape[0])]
+    for _ in range(n):
+        powers.append(a @ powers[-1])
+    # Inputs at steps j = 0..n-1 reach x[n] through a^(n-1-j) b.
+    new = sum((powers[n - 1 - j] @ b for j in range(m, n)), np.zeros_like(b))
+    old = sum((powers[n - 1 - j] @ b for j in range(m)), np.zeros_like(b))
+    nx, nu = a.shape[0], b.shape[1]
+    a_k = np.block([[powers[n], old], [np.zeros((nu, nx)), np.zeros((nu, nu))]])
+    b_k = np.vstack([new, np.eye(nu)])
+    c_k = np.hstack([c, np.zeros((c.shape[0], nu))])
+    return control.ss(a_k, b_k, c_k, np.zeros((c.shape[0], nu)), period,
+                      inputs=system.input_labels, outputs=system.output_labels)
+
+
+def rig_linear_model(scenario: Scenario, pose, *, method: str = "auto") -> RigLinearModel:
+    """:func:`linearize_plant`, :func:`valve_to_stroke` and
+    :func:`sample_with_delay` at the controller's period and delay."""
+    plant = linearize_plant(scenario, pose, method=method)
+    valve = valve_to_stroke(scenario, plant)
+    c = scenario.controller
+    sampled = sample_with_delay(valve, c.sample_period_s, c.computation_delay_s)
+    return RigLinearModel(plant, valve, sampled, c.sample_period_s, c.computation_delay_s)
+
+
+def path_tangent(trajectory, geometry, s: float) -> np.ndarray:
+    """Unit tangent of the link-space path ``P_d(s)`` at path time ``s`` [s]."""
+    _, derivative, _ = link_space_path(trajectory, geometry)(np.array([float(s)]))
+    derivative = np.asarray(derivative, float).reshape(3)
+    norm = np.linalg.norm(derivative)
+    if not norm > 0.0:
+        raise LinearisationError(f"path time = {s!r} s: the path stands still there; "
+                                 "its tangent is undefined")
+    return derivative / norm
+
+
+def controller_model(scenario: Scenario, *, ccpm: bool, tangent=None, kp=None, kv=None,
+                     kiv=None) -> control.StateSpace:
+    """The variant's linear part, tracking error ``e`` [m] -> valve command [V],
+    at the controller's period.
+
+    ``u = k1 (K_p e + K_v E_r + K_iv int E_r)`` (eqs. 25, 29) with
+    ``E_r = N N^T e``, ``N`` an orthonormal basis of the plane normal to the
+    path's unit ``tangent`` (``I - t t^T = N N^T``). The integral runs over
+    the samples before this one (forward Euler, as the contour block holds
+    it) and only in that plane: the component along ``t`` never moves.
+    Gains default to the scenario's: ``kp`` [1/s], ``kv`` [1/s], ``kiv``
+    [1/s^2].
+    """
+    c = scenario.controller
+    period = c.sample_period_s
+    kp = c.kp_per_s if kp is None else kp
+    k1 = np.diag(np.asarray(c.k1_V_per_mm_s, float) * 1e3)
+    names = dict(inputs=[f"e{i}" for i in (1, 2, 3)], outputs=[f"u{i}" for i in (1, 2, 3)])
+    if not ccpm:
+        return control.ss([], [], [], k1 * kp, period, **names)
+    kv = c.ccpm.kv_per_s if kv is None else kv
+    kiv = c.ccpm.kiv_per_s2 if kiv is None else kiv
+    t = np.asarray(tangent, float).reshape(3)
+    t = t / np.linalg.norm(t)
+    normal = scipy.linalg.null_space(t[None, :])
+    return control.ss(np.eye(2), period * normal.T, kiv * k1 @ normal,
+                      k1 @ (kp * np.eye(3) + kv * normal @ normal.T), period, **names)
+
+
+def loop_at_input(loop: control.StateSpace, channel: int) -> control.StateSpace:
+    """The SISO loop seen at input ``channel`` of the MIMO ``loop`` with the
+    other channels closed (negative feedback): break the loop there, inject,
+    and read what comes back."""
+    others = np.eye(loop.ninputs)
+    others[channel, channel] = 0.0
+    closed = control.feedback(loop, others)
+    return closed[channel, channel]
+
+
+def _frequency_response(loop: control.StateSpace, frequencies_hz):
+    z = np.exp(2j * math.pi * np.asarray(frequencies_hz, float) * loop.dt)
+    return np.asarray(loop(z)).reshape(-1)
+
+
+def _crossings(function, grid, values):
+    """Roots of ``function`` (``values`` on ``grid``): every sign change,
+    refined by Brent's method."""
+    roots = []
+    for k in np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0):
+        roots.append(scipy.optimize.brentq(function, grid[k], grid[k + 1], xtol=1e-13,
+                                           rtol=1e-14))
+    return roots
+
+
+def loop_margins(loop: control.StateSpace, *, points: int = 4000) -> dict:
+    """Gain and phase margins of a SISO discrete ``loop`` (negative feedback).
+
+    Phase crossings are the frequencies where ``Im L = 0`` with ``Re L < 0``
+    (the Nyquist frequency, where ``L`` is real, included); gain crossings
+    where ``|L| = 1``; both found on a grid up to the Nyquist frequency and
+    refined by Brent's method on python-control's frequency response.
+    (python-control's ``stability_margins`` reports spurious crossings on
+    these loops: their realisations hold near pole-zero cancellations.)
+
+    Returns ``gain_margin_db``: how far the gain may rise before the loop
+    goes unstable (the nearest phase crossing below 0 dB), ``inf`` if never;
+    ``lower_gain_margin_db`` (negative, or None): how far it may fall, for a
+    loop whose open loop is unstable; ``phase_margin_deg``: the smallest at
+    any gain crossing; and the crossing frequencies [Hz].
+    """
+    nyquist = 0.5 / loop.dt
+    grid = np.unique(np.concatenate([np.logspace(-4, math.log10(nyquist), points),
+                                     np.linspace(nyquist / points, nyquist, points)]))
+    grid = grid[grid < nyquist]
+
+    def response(f):
+        return complex(_frequency_response(loop, [f])[0])
+
+    values = _frequency_response(loop, grid)
+    phase_crossings = [f for f in _crossings(lambda f: response(f).imag, grid, values.imag)
+                       if response(f).real < 0.0]
+    at_nyquist = response(nyquist)
+    if at_nyquist.real < 0.0:
+        phase_crossings.append(nyquist)
+    gains = [(1.0 / abs(response(f)), f) for f in phase_crossings]
+    upper = [g for g in gains if g[0] > 1.0]
+    lower = [g for g in gains if g[0] < 1.0]
+    gain = min(upper) if upper else (math.inf, math.nan)
+    gain_crossings = _crossings(lambda f: abs(response(f)) - 1.0, grid, np.abs(values) - 1.0)
+    phases = [(180.0 + math.degrees(np.angle(response(f))), f) for f in gain_crossings]
+    phases = [((p + 180.0) % 360.0 - 180.0, f) for p, f in phases]
+    phase = min(phases, key=lambda p: abs(p[0])) if phases else (math.inf, math.nan)
+    return {
+        "gain_margin_db": 20.0 * math.log10(gain[0]) if np.isfinite(gain[0]) else math.inf,
+        "phase_crossover_hz": gain[1],
+        "lower_gain_margin_db": 20.0 * math.log10(max(lower)[0]) if lower else None,
+        "phase_margin_deg": float(phase[0]),
+        "gain_crossover_hz": phase[1],
+    }
+
+
+def continuous_poles(poles, period: float) -> np.ndarray:
+    """Discrete poles ``z`` as ``ln(z) / T`` [rad/s] (a pole at the origin,
+    a pure delay, as the smallest positive magnitude's logarithm)."""
+    z = np.asarray(poles, complex)
+    magnitude = np.maximum(np.abs(z), np.finfo(float).tiny)
+    return (np.log(magnitude) + 1j * np.angle(z)) / period
+
+
+def _bandwidth_hz(system: control.StateSpace, *, points: int = 4000) -> float:
+    """Lowest frequency [Hz] where ``|T|`` falls 3 dB below its DC gain (the
+    Nyquist frequency when it never does)."""
+    nyquist = 0.5 / system.dt
+    level = abs(complex(np.asarray(system(1.0)).reshape(-1)[0])) * 10 ** (-3.0 / 20.0)
+    grid = np.logspace(-3, math.log10(nyquist), points)
+    values = np.abs(_frequency_response(system, grid)) - level
+    below = np.flatnonzero(values < 0.0)
+    if not below.size:
+        return nyquist
+    k = below[0]
+    if k == 0:
+        return float(grid[0])
+    return float(scipy.optimize.brentq(
+        lambda f: abs(complex(_frequency_response(system, [f])[0])) - level, grid[k - 1], grid[k],
+        xtol=1e-12))
+
+
+def _pairs(values) -> list:
+    return [[float(v.real), float(v.imag)] for v in sorted(np.asarray(values, complex),
+                                                           key=lambda v: (v.real, v.imag))]
+
+
+def variant_analysis(model: RigLinearModel, controller: control.StateSpace) -> dict:
+    """Loop per cylinder, margins, closed-loop poles and bandwidth for one
+    controller on the sampled rig model."""
+    loop = control.series(model.sampled, controller)  # at the valve command: K G
+    plant_loop = control.series(controller, model.sampled)  # at the stroke: G K
+    closed = control.feedback(plant_loop, np.eye(3))
+    poles = closed.poles()
+    cylinders = []
+    for i in range(3):
+        margins = loop_margins(loop_at_input(loop, i))
+        margins["bandwidth_hz"] = _bandwidth_hz(closed[i, i])
+        cylinders.append(margins)
+    gains = [c["gain_margin_db"] for c in cylinders]
+    phases = [c["phase_margin_deg"] for c in cylinders]
+    return {
+        "closed_loop_poles_rad_s": _pairs(continuous_poles(poles, model.period)),
+        "stable": bool(np.all(np.abs(poles) < 1.0)),
+        "gain_margin_db": gains,
+        "phase_margin_deg": phases,
+        "bandwidth_hz": [c["bandwidth_hz"] for c in cylinders],
+        "joint_gain_margin_db": joint_gain_margin_db(plant_loop),
+        "cylinders": cylinders,
+    }
+
+
+def joint_gain_margin_db(loop: control.StateSpace, *, upper: float = 1e4) -> float:
+    """How far [dB] every channel's gain may rise together before the MIMO
+    ``loop`` (negative unity feedback) goes unstable: bisection on the
+    closed loop's spectral radius."""
+
+    def radius(k):
+        return float(np.max(np.abs(control.feedback(k * loop, np.eye(loop.noutputs)).poles())))
+
+    if radius(1.0) >= 1.0:
+        return -math.inf
+    low, high = 1.0, 2.0
+    while radius(high) < 1.0:
+        low, high = high, 2.0 * high
+        if high > upper:
+            return math.inf
+    for _ in range(60):
+        middle = math.sqrt(low * high)
+        low, high = (middle, high) if radius(middle) < 1.0 else (low, middle)
+    return 20.0 * math.log10(low)
+
+
+def linear_analysis(scenario: Scenario, pose, tangent, *, method: str = "auto") -> dict:
+    """The rig's linear model at ``pose`` and each variant's loop; ``tangent``
+    (3) is the link-space path direction the CCPM's contour error is
+    linearised about. Returns the content of ``linear.json`` plus the models
+    (``"model"``, ``"controllers"``), which :func:`write_linear` drops."""
+    model = rig_linear_model(scenario, pose, method=method)
+    plant = model.plant
+    result = {
+        "scenario": scenario.name,
+        "pose": plant.pose.tolist(),
+        "tangent": np.asarray(tangent, float).tolist(),
+        "linearisation": plant.method,
+        "time_step_s": plant.time_step,
+        "sample_period_s": model.period,
+        "computation_delay_s": model.delay,
+        "equilibrium_force_N": plant.equilibrium_force.tolist(),
+        "equilibrium_command_V": plant.equilibrium_command.tolist(),
+        "equilibrium_residual": plant.equilibrium_residual,
+        "open_loop_poles_rad_s": _pairs(continuous_poles(model.valve.poles(), plant.time_step)),
+        "variants": {},
+    }
+    controllers, analyses = {}, {}
+    for name in CONTROLLERS:
+        ccpm = name.startswith("ccpm")
+        controllers[name] = controller_model(scenario, ccpm=ccpm, tangent=tangent)
+        if ccpm not in analyses:  # computed force is feedforward: same loop
+            analyses[ccpm] = variant_analysis(model, controllers[name])
+        result["variants"][name] = analyses[ccpm]
+    result["model"] = model
+    result["controllers"] = controllers
+    return result
+
+
+def _bode_figure(model: RigLinearModel, controllers: dict, path: Path, *, closed: bool):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    frequencies = np.logspace(-1, math.log10(0.5 / model.period), 400)
+    z = np.exp(2j * math.pi * frequencies * model.period)
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+    for name in ("velocity", "ccpm"):
+        controller = controllers[name]
+        if closed:
+            system = control.feedback(control.series(controller, model.sampled), np.eye(3))
+            responses = [system[i, i](z) for i in range(3)]
+        else:
+            loop = control.series(model.sampled, controller)
+            responses = [loop_at_input(loop, i)(z) for i in range(3)]
+        for i, response in enumerate(responses):
+            response = np.asarray(response).reshape(-1)
+            axes[0, i].semilogx(frequencies, 20 * np.log10(np.abs(response)), label=name)
+            axes[1, i].semilogx(frequencies, np.degrees(np.unwrap(np.angle(response))), label=name)
+    for i in range(3):
+        axes[0, i].set_title(f"cylinder {i + 1}")
+        axes[1, i].set_xlabel("frequency [Hz]")
+        for ax in axes[:, i]:
+            ax.grid(True, which="both", alpha=0.3)
+            ax.axvline(model.plant.time_step and 0.5 / model.period, color="grey", lw=0.5)
+        axes[0, i].axhline(0.0 if not closed else -3.0, color="grey", lw=0.5)
+    axes[0, 0].set_ylabel("gain [dB]")
+    axes[1, 0].set_ylabel("phase [deg]")
+    axes[0, 0].legend()
+    what = "closed loop (stroke setpoint to stroke)" if closed else "loop at the valve command"
+    fig.suptitle(f"{what}, pose {np.round(model.plant.pose, 3).tolist()}; (b), (d) as (a), (c)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_linear(scenario: Scenario, pose, tangent, out) -> dict:
+    """Run :func:`linear_analysis` and write ``out/linear.json``,
+    ``out/bode_loop.png`` and ``out/bode_closed_loop.png``; returns the JSON's content."""
+    from .io import atomic_write_text
+
+    result = linear_analysis(scenario, pose, tangent)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    model, controllers = result.pop("model"), result.pop("controllers")
+    _bode_figure(model, controllers, out / "bode_loop.png", closed=False)
+    _bode_figure(model, controllers, out / "bode_closed_loop.png", closed=True)
+    atomic_write_text(out / "linear.json", json.dumps(result, indent=2, allow_nan=True))
+    return result
+
+
+def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: float,
+                       amplitude_V: float, duration: float):
+    """The nonlinear rig (plant and steady actuator, as the closed loops use
+    them) at ``pose``, driven open loop by its holding command plus a sine of
+    ``amplitude_V`` at ``frequency_hz`` on valve ``cylinder`` (0-2).
+
+    Returns ``(t [s], lengths [m] (n, 3))`` at every plant step.
+    """
+    _check_supported(scenario)
+    pose = _check_pose(pose, scenario)
+    rig = scenario.rig
+    dt = scenario.simulation.time_step_s
+    constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
+    if not (scenario.simulation.actuator_realisation == "primitives"
+            and supports_primitives(constants)):
+        raise LinearisationError("simulation.actuator_realisation = "
+                                 f"{scenario.simulation.actuator_realisation!r}: the open-loop "
+                                 "run uses the primitive steady actuator")
+    implicit, explicit = _damping_split(scenario)
+    builder = DiagramBuilder()
+    split = bool(np.any(implicit > 0.0))
+    model: RigModel = add_rig_plant(builder, rig, dt, stroke_damping=implicit if split else None,
+                                    start_of_step_damping=explicit if split else None)
+    actuator = builder.AddSystem(SteadyValveActuator(constants, dt,
+                                                     explicit_share=0.0 if split else 1.0))
+    builder.Connect(actuator.get_output_port_actuator_force(),
+                    model.plant.get_actuation_input_port())
+    if not split:
+        piston = builder.AddSystem(MatrixGain(model.stroke_selector()))
+        builder.Connect(model.plant.get_state_output_port(), piston.get_input_port())
+        builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
+    force = static_equilibrium_forces(model, pose)
+    hold = builder.AddSystem(ConstantVectorSource(constants.k2 * force))
+    amplitudes = np.zeros(3)
+    amplitudes[cylinder] = amplitude_V
+    sine = builder.AddSystem(Sine(amplitudes, np.full(3, 2.0 * math.pi * frequency_hz),
+                                  np.zeros(3), 3))
+    command = builder.AddSystem(Adder(2, 3))
+    builder.Connect(hold.get_output_port(), command.get_input_port(0))
+    builder.Connect(sine.get_output_port(0), command.get_input_port(1))
+    builder.Connect(command.get_output_port(), actuator.get_input_port_valve_command())
+    log = builder.AddSystem(VectorLogSink(model.plant.num_multibody_states(), dt))
+    builder.Connect(model.plant.get_state_output_port(), log.get_input_port())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    set_platform_state(model, model.plant.GetMyMutableContextFromRoot(context), pose)
+    actuator.set_steady_state(actuator.GetMyMutableContextFromRoot(context), constants.k2 * force)
+    simulator = Simulator(diagram, context)
+    simulator.AdvanceTo(duration)
+    data = log.FindLog(context)
+    lengths = data.data().T @ model.stroke_selector()[:3].T
+    return data.sample_times(), lengths
+
+
+def sine_fit(t, y, frequency_hz: float, start: float, extra_rates=()):
+    """Complex amplitude ``a + j b`` of ``y ~ a sin(w t) + b cos(w t)`` [y units]
+    by least squares over ``t >= start``, beside a constant, a ramp and
+    ``exp(r t)`` for each real rate ``r`` [1/s] in ``extra_rates``."""
+    keep = np.asarray(t) >= start
+    t, y = np.asarray(t)[keep], np.asarray(y)[keep]
+    w = 2.0 * math.pi * frequency_hz
+    columns = [np.sin(w * t), np.cos(w * t), np.ones_like(t), t - t[0]]
+    columns += [np.exp(r * (t - t[0])) for r in extra_rates]
+    coefficients, *_ = np.linalg.lstsq(np.column_stack(columns), y, rcond=None)
+    # sin(wt + phi) = sin wt cos phi + cos wt sin phi: amplitude e^{j phi}.
+    return complex(coefficients[0], coefficients[1])

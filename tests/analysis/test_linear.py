@@ -1,0 +1,218 @@
+"""The linear model against the nonlinear rig, hand equations and simulation."""
+
+import dataclasses as dc
+import math
+
+import control
+import numpy as np
+import pytest
+
+from hpm.analysis import linear
+from hpm.analysis.simulate import simulate
+from hpm.plant.inertia import platform_mass
+from hpm.plant.kinematics import inverse_kinematics, jacobian, leg_vectors, rotation
+from hpm.plant.parameters import GRAVITY, Cylinder, Scenario
+from hpm.plant.scenario import load_scenario
+from hpm.systems.trajectories import CallableTrajectory, PaperTrajectory
+
+POSE = np.array([0.70, 0.05, -0.04])
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_scenario("paper")
+
+
+@pytest.fixture(scope="module")
+def model(paper):
+    return linear.rig_linear_model(paper, POSE)
+
+
+@pytest.mark.parametrize("frequency, duration", [(0.5, 5.0), (2.0, 1.5), (10.0, 0.5)])
+def test_sine_response_matches_the_nonlinear_rig(paper, model, frequency, duration):
+    amplitude = 0.05  # [V] on the ~4 V holding command
+    t, lengths = linear.open_loop_sine_run(paper, POSE, 0, frequency, amplitude, duration)
+    poles = linear.continuous_poles(model.valve.poles(), model.plant.time_step)
+    # The slow drift: the z integrator and the unstable tilt, fitted beside the sine.
+    drift = [p.real for p in poles if abs(p.imag) < 1e-9 and p.real > 1e-3]
+    start = duration - 2.0 / frequency
+    expected = np.asarray(model.valve(np.exp(2j * math.pi * frequency * model.plant.time_step)))
+    for i in range(3):
+        measured = linear.sine_fit(t, lengths[:, i], frequency, start, drift) / amplitude
+        predicted = complex(expected[i, 0])
+        assert abs(measured) == pytest.approx(abs(predicted), rel=0.03), (frequency, i)
+        phase = math.degrees(np.angle(measured / predicted))
+        assert abs(phase) < 5.0, (frequency, i, phase)
+
+
+def _potential(q, rig, force, counterbalance):
+    """Gravity of every body less the work of constant cylinder forces [J]."""
+    p, legs = leg_vectors(q, rig.geometry)
+    lengths = np.linalg.norm(legs, axis=-1)
+    n = legs / lengths[:, None]
+    platform = platform_mass(rig)
+    height = q[0] + (rotation(q[1], q[2]) @ platform.com)[2]
+    energy = platform.mass * GRAVITY * height - counterbalance * q[0]
+    leg = rig.leg
+    for i in range(3):
+        energy += leg.cylinder_mass_kg * GRAVITY * leg.cylinder_com_m * n[i, 2]
+        energy += leg.piston_mass_kg * GRAVITY * (legs[i, 2] - leg.piston_com_from_tip_m * n[i, 2])
+    return energy - force @ lengths
+
+
+def test_open_loop_has_the_unstable_tilt_of_the_hand_model(paper, model):
+    """Quasi-static hand model: the valve law is a damper ``k1 / k2`` on each
+    stroke, gravity over the support's axes a negative spring; the slow poles
+    are ``eig(-D^-1 K)`` with ``D = J^T diag(k1/k2) J``, ``K`` the Hessian
+    of the potential under the holding forces (inertia neglected: ~1 %)."""
+    rig = paper.rig
+    force = model.plant.equilibrium_force
+    h = 1e-4
+    hessian = np.zeros((3, 3))
+    for a in range(3):
+        for b in range(3):
+            da, db = np.eye(3)[a] * h, np.eye(3)[b] * h
+            hessian[a, b] = (_potential(POSE + da + db, rig, force, rig.support.counterbalance_force_N)
+                             - _potential(POSE + da - db, rig, force, rig.support.counterbalance_force_N)
+                             - _potential(POSE - da + db, rig, force, rig.support.counterbalance_force_N)
+                             + _potential(POSE - da - db, rig, force, rig.support.counterbalance_force_N)
+                             ) / (4 * h * h)
+    damping = np.asarray(rig.valve.k1_V_per_mm_s) * 1e3 / np.asarray(rig.valve.k2_V_per_N)
+    j = jacobian(POSE, rig.geometry)
+    hand = np.sort(np.linalg.eigvals(-np.linalg.solve(j.T @ np.diag(damping) @ j, hessian)).real)
+    poles = linear.continuous_poles(model.valve.poles(), model.plant.time_step)
+    unstable = np.sort([p.real for p in poles if p.real > 1e-6])
+    assert len(unstable) == 2 and np.all(hand[1:] > 0.05)
+    np.testing.assert_allclose(unstable, hand[1:], rtol=0.03)
+    # The third is the height: the counterbalanced platform has no stiffness in z.
+    assert abs(hand[0]) < 1e-3 and np.min(np.abs(poles)) < 1e-6
+
+
+def test_every_variant_closes_stable(paper, model):
+    tangent = linear.path_tangent(PaperTrajectory(1), paper.rig.geometry, 1.0)
+    for ccpm in (False, True):
+        result = linear.variant_analysis(model, linear.controller_model(paper, ccpm=ccpm,
+                                                                       tangent=tangent))
+        assert result["stable"]
+        assert max(p[0] for p in result["closed_loop_poles_rad_s"]) < 0.0
+
+
+def test_finite_differences_agree_with_drake_linearize(paper):
+    """Without implicit damping Drake can differentiate the step: both
+    methods give the same plant."""
+    scenario = dc.replace(paper, simulation=dc.replace(paper.simulation,
+                                                       implicit_damping_share=0.0))
+    automatic = linear.linearize_plant(scenario, POSE, method="autodiff")
+    differenced = linear.linearize_plant(scenario, POSE, method="finite_difference")
+    assert automatic.method == "autodiff" and differenced.method == "finite_difference"
+    for frequency in (0.5, 2.0, 10.0):
+        z = np.exp(2j * math.pi * frequency * automatic.time_step)
+        a, b = np.asarray(automatic.system(z)), np.asarray(differenced.system(z))
+        assert np.max(np.abs(a - b)) < 1e-5 * np.max(np.abs(a))
+
+
+def _hand_sampled_cylinder(k1, k2, tau, h, period_steps, delay_steps, samples=40):
+    """Pulse response of one massless cylinder under the steady law, written
+    out step by step: spool ``x += (1 - e^(-h/tau)) (u - x)``, stroke
+    ``l += h (x / k2) / (k1 / k2)``, command held from ``delay_steps`` after
+    its sample; the stroke read every ``period_steps``. Returns the 10 ms
+    transfer function as a python-control ``tf``."""
+    decay = math.exp(-h / tau)
+    x = length = 0.0
+    readings = []
+    for n in range(samples * period_steps):
+        if n % period_steps == 0:
+            readings.append(length)
+        command = 1.0 if delay_steps <= n < period_steps + delay_steps else 0.0
+        length += h * (x / k2) / (k1 / k2)
+        x = decay * x + (1.0 - decay) * command
+    g = np.array(readings)
+    # From sample K on the spool has settled (to rounding): g_k = g_K, an integrator.
+    settled = np.abs(g - g[-1]) <= 1e-15 * abs(g[-1])
+    big_k = int(np.flatnonzero(~settled)[-1]) + 1
+    # G(z) = sum_{k<K} g_k z^-k + g_K z^-K / (1 - z^-1), over z^K (z - 1).
+    numerator = np.polyadd(np.polymul(np.r_[g[:big_k], 0.0], [1.0, -1.0]), [g[big_k], 0.0])
+    denominator = np.polymul(np.r_[1.0, np.zeros(big_k)], [1.0, -1.0])
+    return control.tf(numerator, denominator, h * period_steps)
+
+
+@pytest.mark.parametrize("kp", [20.0, 60.0])
+def test_margins_match_a_hand_assembled_loop(kp):
+    """The module's assembly (spool, steady law, delay, holds) on a massless
+    plant whose own step carries the whole damping, against the same loop
+    written out by hand; margins by python-control's polynomial method."""
+    scenario = Scenario(name="hand")
+    scenario.simulation.implicit_damping_share = 1.0
+    scenario.controller = dc.replace(scenario.controller, kp_per_s=kp)
+    c = scenario.rig.valve
+    k1 = np.asarray(c.k1_V_per_mm_s) * 1e3
+    k2 = np.asarray(c.k2_V_per_N)
+    h = scenario.simulation.time_step_s
+    damping = k1 / k2
+    eye = np.eye(3)
+    plant = control.ss(eye, h * np.diag(1.0 / damping), np.vstack([np.zeros((3, 3)), eye]),
+                       np.vstack([np.diag(1.0 / damping), np.zeros((3, 3))]), h)
+    fake = linear.PlantLinearisation(POSE, h, plant, np.zeros(3), np.zeros(3), "hand", 0.0,
+                                     np.zeros(0), damping)
+    valve = linear.valve_to_stroke(scenario, fake)
+    period, delay = scenario.controller.sample_period_s, scenario.controller.computation_delay_s
+    model = linear.RigLinearModel(fake, valve, linear.sample_with_delay(valve, period, delay),
+                                  period, delay)
+    result = linear.variant_analysis(model, linear.controller_model(scenario, ccpm=False))
+    tau = 1.0 / (2.0 * math.pi * c.bandwidth_hz)
+    for i in range(3):
+        hand = _hand_sampled_cylinder(k1[i], k2[i], tau, h, 10, 2)
+        gm, pm, _, _, _, _ = control.stability_margins(k1[i] * kp * hand, method="poly")
+        assert result["gain_margin_db"][i] == pytest.approx(20 * math.log10(gm), abs=1e-6)
+        assert result["phase_margin_deg"][i] == pytest.approx(pm, abs=1e-6)
+
+
+def _hold_with_a_nudge(pose):
+    """Hold ``pose`` after a smooth 0.1 s nudge of 1 mm and 2 mrad."""
+    nudge = np.array([1e-3, 2e-3, -2e-3])
+
+    def q(t):
+        s = min(max(t / 0.1, 0.0), 1.0)
+        return pose + nudge * (3 * s * s - 2 * s ** 3)
+
+    return CallableTrajectory(q, name="nudge")
+
+
+def _oscillation(log, start, stop):
+    t = log.t
+    error = log.columns("l1_ref_m", "l2_ref_m", "l3_ref_m") - log.columns("l1_m", "l2_m", "l3_m")
+    window = error[(t >= start) & (t < stop)]
+    return float(np.max(np.abs(window - window.mean(axis=0))))
+
+
+def test_kp_past_the_gain_margin_oscillates_and_below_it_settles(paper):
+    """All three loops' K_p scaled together: the joint gain margin."""
+    pose = POSE
+    model = linear.rig_linear_model(paper, pose)
+    result = linear.variant_analysis(model, linear.controller_model(paper, ccpm=False))
+    critical = paper.controller.kp_per_s * 10 ** (result["joint_gain_margin_db"] / 20.0)
+    trajectory = _hold_with_a_nudge(pose)
+    envelopes = {}
+    for factor in (1.15, 0.85):
+        scenario = dc.replace(paper, controller=dc.replace(paper.controller,
+                                                           kp_per_s=factor * critical))
+        log = simulate("velocity", trajectory, scenario, 5.0)
+        envelopes[factor] = (_oscillation(log, 0.5, 1.5), _oscillation(log, 4.0, 5.0))
+    early, late = envelopes[1.15]
+    assert late >= early > 1e-5
+    early, late = envelopes[0.85]
+    assert late < 0.1 * early
+
+
+def test_bad_inputs_are_named(paper):
+    with pytest.raises(linear.LinearisationError, match="pose"):
+        linear.linearize_plant(paper, [0.95, 0.0, 0.0])
+    compressible = dc.replace(paper, rig=dc.replace(paper.rig, cylinder=Cylinder(
+        model="compressible")))
+    with pytest.raises(linear.LinearisationError, match="rig.cylinder.model"):
+        linear.linearize_plant(compressible, POSE)
+    with pytest.raises(linear.LinearisationError, match="command_limit_V"):
+        linear.linearize_plant(load_scenario("paper_literal"), [0.6, 0.0, 0.0])
+    with pytest.raises(linear.LinearisationError, match="autodiff"):
+        linear.linearize_plant(paper, POSE, method="autodiff")
+    assert np.all(inverse_kinematics(POSE, paper.rig.geometry) < 0.9)
