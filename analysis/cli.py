@@ -165,6 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seconds (default: scenario's)")
     p.add_argument("--out", required=True, help="FILE.html")
     p.set_defaults(run=_cmd_animate)
+    _add_control_design(sub, scenario_arg)
     return parser
 
 
@@ -297,6 +298,98 @@ def _cmd_animate(args) -> int:
     check_output_file(args.out)
     path, _ = animate(args.controller, trajectory, scenario, args.out, duration)
     print(f"wrote {path}")
+    return 0
+
+
+def _pose(text: str):
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"--pose = {text!r}: must be z,alpha,beta (m, rad, rad)")
+    return values
+
+
+def _bounded(name: str, kind, low, high):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a number") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be in [{low}, {high}]")
+        return value
+    return parse
+
+
+def _add_control_design(sub, scenario_arg):
+    """``hpm linearize`` and ``hpm tune`` (:mod:`hpm.analysis.linear`, :mod:`hpm.analysis.tune`)."""
+    p = sub.add_parser("linearize", help="linear loop at a pose: poles, Bode, margins per variant")
+    scenario_arg(p)
+    p.add_argument("--pose", required=True, type=_pose, help="z,alpha,beta in m, rad, rad")
+    p.add_argument("--trajectory", default="1", type=_trajectory,
+                   help="path whose link-space tangent the CCPM's contour error is "
+                        "linearised about (default 1)")
+    p.add_argument("--path-time", type=_bounded("--path-time", float, 0.0, 3600.0), default=0.0,
+                   help="where on that path, s (default 0)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(run=_cmd_linearize)
+
+    p = sub.add_parser("tune", help="tune K_p, K_v, K_iv and the integral limit under margins")
+    p.add_argument("--controller", required=True, type=_controller)
+    p.add_argument("--trajectory", required=True, type=_trajectory)
+    scenario_arg(p)
+    p.add_argument("--duration", type=_duration, default=None, help="seconds per run")
+    p.add_argument("--seed", type=_bounded("--seed", int, 0, 2**32 - 1), default=0)
+    p.add_argument("--population", type=_bounded("--population", int, 2, 50), default=5,
+                   help="candidates per tuned gain in each generation (default 5)")
+    p.add_argument("--generations", type=_bounded("--generations", int, 0, 100), default=6)
+    p.add_argument("--max-saturated-share", type=_bounded("--max-saturated-share", float, 0, 1),
+                   default=0.30, help="largest share of clipped valve samples (default 0.30)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(run=_cmd_tune)
+
+
+def _cmd_linearize(args) -> int:
+    from hpm.analysis.linear import LinearisationError, path_tangent, write_linear
+
+    scenario = load_scenario(args.scenario)
+    trajectory = _load_trajectory(args.trajectory)
+    try:
+        tangent = path_tangent(trajectory, scenario.rig.geometry, args.path_time)
+        result = write_linear(scenario, args.pose, tangent, args.out)
+    except LinearisationError as err:
+        raise UsageError(str(err)) from None
+    unstable = [p for p in result["open_loop_poles_rad_s"] if p[0] > 1e-6]
+    print(f"open loop at {args.pose}: {len(unstable)} unstable poles "
+          f"{[round(p[0], 3) for p in unstable]} rad/s")
+    for name, v in result["variants"].items():
+        print(f"{name}: GM {[round(g, 1) for g in v['gain_margin_db']]} dB, PM "
+              f"{[round(p, 1) for p in v['phase_margin_deg']]} deg, bandwidth "
+              f"{[round(b, 2) for b in v['bandwidth_hz']]} Hz, closed loop "
+              f"{'stable' if v['stable'] else 'UNSTABLE'}")
+    print(f"wrote {Path(args.out) / 'linear.json'}")
+    return 0
+
+
+def _cmd_tune(args) -> int:
+    from hpm.analysis.linear import LinearisationError
+    from hpm.analysis.tune import TuneSettings, tune, write_tuning
+
+    scenario = load_scenario(args.scenario)
+    trajectory = _load_trajectory(args.trajectory)
+    settings = TuneSettings(seed=args.seed, population=args.population,
+                            generations=args.generations,
+                            max_saturated_share=args.max_saturated_share)
+    try:
+        result = tune(args.controller, trajectory, scenario, duration=args.duration,
+                      settings=settings)
+    except LinearisationError as err:
+        raise UsageError(str(err)) from None
+    write_tuning(result, args.out)
+    print(f"objective {result.default.objective:.2f} (default) -> {result.best.objective:.2f} "
+          f"(tuned, {len(result.history)} candidates); wrote {Path(args.out) / 'tuned.yaml'}")
     return 0
 
 

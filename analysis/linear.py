@@ -77,7 +77,9 @@ __all__ = [
     "path_tangent",
     "loop_at_input",
     "loop_margins",
+    "loop_summary",
     "variant_analysis",
+    "joint_gain_margin_db",
     "continuous_poles",
     "linear_analysis",
     "write_linear",
@@ -86,9 +88,11 @@ __all__ = [
 ]
 
 # Plant modes with |z| below this at the plant step (faster than about
-# 3000 rad/s at 1 ms) are the ball constraints' compliance in SAP: no
-# command reaches them in a way the loop could see.
-FAST_MODE_LIMIT = 0.05
+# 500 rad/s at 1 ms) are the ball constraints' compliance in SAP (|z| near
+# 2e-4 and 0.5 on the paper's rig): dropping them changes the valve-to-stroke
+# response by under 1e-4 up to 50 Hz. The rig's own modes are far slower
+# (12-60 rad/s); the spool (628 rad/s) is added after the split.
+FAST_MODE_LIMIT = 0.6
 
 
 class LinearisationError(ValueError):
@@ -446,7 +450,7 @@ def _crossings(function, grid, values):
     return roots
 
 
-def loop_margins(loop: control.StateSpace, *, points: int = 4000) -> dict:
+def loop_margins(loop: control.StateSpace, *, points: int = 400) -> dict:
     """Gain and phase margins of a SISO discrete ``loop`` (negative feedback).
 
     Phase crossings are the frequencies where ``Im L = 0`` with ``Re L < 0``
@@ -501,7 +505,7 @@ def continuous_poles(poles, period: float) -> np.ndarray:
     return (np.log(magnitude) + 1j * np.angle(z)) / period
 
 
-def _bandwidth_hz(system: control.StateSpace, *, points: int = 4000) -> float:
+def _bandwidth_hz(system: control.StateSpace, *, points: int = 400) -> float:
     """Lowest frequency [Hz] where ``|T|`` falls 3 dB below its DC gain (the
     Nyquist frequency when it never does)."""
     nyquist = 0.5 / system.dt
@@ -524,28 +528,38 @@ def _pairs(values) -> list:
                                                            key=lambda v: (v.real, v.imag))]
 
 
-def variant_analysis(model: RigLinearModel, controller: control.StateSpace) -> dict:
-    """Loop per cylinder, margins, closed-loop poles and bandwidth for one
-    controller on the sampled rig model."""
+def loop_summary(model: RigLinearModel, controller: control.StateSpace) -> dict:
+    """Margins per cylinder (the loop broken at its valve command, the
+    others closed) and whether the closed loop is stable."""
     loop = control.series(model.sampled, controller)  # at the valve command: K G
-    plant_loop = control.series(controller, model.sampled)  # at the stroke: G K
-    closed = control.feedback(plant_loop, np.eye(3))
+    closed = control.feedback(control.series(controller, model.sampled), np.eye(3))
     poles = closed.poles()
-    cylinders = []
-    for i in range(3):
-        margins = loop_margins(loop_at_input(loop, i))
-        margins["bandwidth_hz"] = _bandwidth_hz(closed[i, i])
-        cylinders.append(margins)
-    gains = [c["gain_margin_db"] for c in cylinders]
-    phases = [c["phase_margin_deg"] for c in cylinders]
+    cylinders = [loop_margins(loop_at_input(loop, i)) for i in range(3)]
+    return {
+        "stable": bool(np.all(np.abs(poles) < 1.0)),
+        "gain_margin_db": [c["gain_margin_db"] for c in cylinders],
+        "phase_margin_deg": [c["phase_margin_deg"] for c in cylinders],
+        "cylinders": cylinders,
+        "closed_loop": closed,
+        "poles": poles,
+    }
+
+
+def variant_analysis(model: RigLinearModel, controller: control.StateSpace) -> dict:
+    """:func:`loop_summary` with the closed loop's poles [rad/s, as
+    ``ln(z) / T``], its bandwidth per cylinder [Hz] and the joint gain
+    margin [dB] (:func:`joint_gain_margin_db`)."""
+    summary = loop_summary(model, controller)
+    closed = summary.pop("closed_loop")
+    poles = summary.pop("poles")
+    bandwidths = [_bandwidth_hz(closed[i, i]) for i in range(3)]
+    for cylinder, bandwidth in zip(summary["cylinders"], bandwidths):
+        cylinder["bandwidth_hz"] = bandwidth
     return {
         "closed_loop_poles_rad_s": _pairs(continuous_poles(poles, model.period)),
-        "stable": bool(np.all(np.abs(poles) < 1.0)),
-        "gain_margin_db": gains,
-        "phase_margin_deg": phases,
-        "bandwidth_hz": [c["bandwidth_hz"] for c in cylinders],
-        "joint_gain_margin_db": joint_gain_margin_db(plant_loop),
-        "cylinders": cylinders,
+        **summary,
+        "bandwidth_hz": bandwidths,
+        "joint_gain_margin_db": joint_gain_margin_db(control.series(controller, model.sampled)),
     }
 
 
@@ -629,7 +643,6 @@ def _bode_figure(model: RigLinearModel, controllers: dict, path: Path, *, closed
         axes[1, i].set_xlabel("frequency [Hz]")
         for ax in axes[:, i]:
             ax.grid(True, which="both", alpha=0.3)
-            ax.axvline(model.plant.time_step and 0.5 / model.period, color="grey", lw=0.5)
         axes[0, i].axhline(0.0 if not closed else -3.0, color="grey", lw=0.5)
     axes[0, 0].set_ylabel("gain [dB]")
     axes[1, 0].set_ylabel("phase [deg]")
