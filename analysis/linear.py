@@ -578,7 +578,7 @@ def joint_gain_margin_db(loop: control.StateSpace, *, upper: float = 1e4) -> flo
         low, high = high, 2.0 * high
         if high > upper:
             return math.inf
-    for _ in range(60):
+    for _ in range(25):  # to a ratio of 2^(2^-25): 2e-8
         middle = math.sqrt(low * high)
         low, high = (middle, high) if radius(middle) < 1.0 else (low, middle)
     return 20.0 * math.log10(low)

@@ -26,7 +26,7 @@ from hpm.plant.parameters import Scenario
 from hpm.systems.trajectories import Trajectory, WaypointTrajectory
 
 from . import linear
-from .metrics import contour_iae_mm_s, iae_mm_s
+from .metrics import contour_iae_mm_s, iae_mm_s, run_metrics
 from .simulate import SimulationError, resolve_trajectory, simulate
 
 __all__ = [
@@ -176,7 +176,11 @@ def _measure(ev: Evaluation, log, scenario: Scenario, settings: TuneSettings) ->
     ev.contour_iae_mm_s = contour_iae_mm_s(log)
     u = log.columns("u1_V", "u2_V", "u3_V")[1:]
     ev.valve_effort_V = float(np.sqrt(np.mean(u ** 2)))
-    ev.saturated_share = float(np.max(saturated_share(log, scenario.rig.valve.command_limit_V)))
+    # run_metrics reports the share itself once it has it.
+    share = run_metrics(log).get("saturated_share")
+    if share is None:
+        share = saturated_share(log, scenario.rig.valve.command_limit_V)
+    ev.saturated_share = float(np.max(share))
     ev.objective = (settings.tracking_weight * ev.tracking_iae_mm_s
                     + settings.contour_weight * ev.contour_iae_mm_s)
 

@@ -1,0 +1,86 @@
+"""Gain tuning: reproducible, its numbers those of plain runs, its bounds kept."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hpm.analysis import tune
+from hpm.analysis.cli import main
+from hpm.analysis.metrics import run_metrics
+from hpm.analysis.simulate import simulate
+from hpm.plant.scenario import load_scenario
+
+SMALL = dict(population=2, generations=1, margin_poses=2, seed=7)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_scenario("paper")
+
+
+@pytest.fixture(scope="module")
+def tuned(paper):
+    return tune.tune("ccpm", 1, paper, duration=1.0, settings=tune.TuneSettings(**SMALL),
+                     held_out=[])
+
+
+def test_tuning_is_reproducible_from_its_seed(paper, tuned):
+    again = tune.tune("ccpm", 1, paper, duration=1.0, settings=tune.TuneSettings(**SMALL),
+                      held_out=[])
+    assert [ev.gains for ev in again.history] == [ev.gains for ev in tuned.history]
+    assert again.best.gains == tuned.best.gains
+    assert [ev.objective for ev in again.history] == [ev.objective for ev in tuned.history]
+
+
+def test_candidates_keep_the_bounds_and_report_plain_runs(paper, tuned):
+    s = tuned.settings
+    assert tuned.default.gains == tune.gains_of(paper, "ccpm") and tuned.default.simulated
+    for ev in tuned.history:
+        screened = (ev.gain_margin_db >= s.min_gain_margin_db
+                    and ev.phase_margin_deg >= s.min_phase_margin_deg and ev.stable)
+        # Only the defaults are run without passing the linear screen.
+        assert ev.simulated == (screened or ev is tuned.default)
+        if ev.feasible:
+            assert screened and ev.saturated_share <= s.max_saturated_share
+    best = tuned.best
+    assert best.feasible and best.objective <= min(ev.objective for ev in tuned.history
+                                                   if ev.feasible)
+    log = simulate("ccpm", 1, tune.with_gains(paper, best.gains), 1.0)
+    metrics = run_metrics(log)
+    expected = np.mean(metrics["iae_mm_s"]) + metrics["contour_iae_mm_s"]
+    assert best.objective == pytest.approx(expected, rel=1e-12)
+
+
+def test_pareto_front_keeps_the_undominated():
+    def ev(t, c, e):
+        return tune.Evaluation({}, 10.0, 50.0, True, True, t, c, e, 0.0, t + c, True)
+
+    points = [ev(1, 5, 1), ev(2, 2, 2), ev(5, 1, 1), ev(3, 3, 3), ev(2, 2, 1.5)]
+    front = tune.pareto_front(points)
+    assert [(p.tracking_iae_mm_s, p.contour_iae_mm_s, p.valve_effort_V) for p in front] == [
+        (1, 5, 1), (5, 1, 1), (2, 2, 1.5)]
+
+
+def test_write_tuning_gives_a_loadable_scenario(paper, tuned, tmp_path):
+    content = tune.write_tuning(tuned, tmp_path)
+    scenario = load_scenario(tmp_path / "tuned.yaml")
+    assert scenario.controller.ccpm.kv_per_s == pytest.approx(tuned.best.gains["kv_per_s"])
+    assert scenario.controller.kp_per_s == pytest.approx(tuned.best.gains["kp_per_s"])
+    assert json.loads((tmp_path / "tuning.json").read_text())["tuned"] == content["tuned"]
+    assert "| default |" in (tmp_path / "report.md").read_text()
+    assert (tmp_path / "pareto.png").stat().st_size > 0
+
+
+def test_cli_linearize_writes_the_analysis(tmp_path, capsys):
+    assert main(["linearize", "--pose", "0.65,0.0,0.05", "--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "linear.json").read_text())
+    assert sum(p[0] > 1e-6 for p in result["open_loop_poles_rad_s"]) == 2
+    for variant in ("velocity", "velocity_force", "ccpm", "ccpm_force"):
+        v = result["variants"][variant]
+        assert v["stable"] and all(p[0] < 0 for p in v["closed_loop_poles_rad_s"])
+        assert len(v["gain_margin_db"]) == len(v["phase_margin_deg"]) == len(v["bandwidth_hz"]) == 3
+        assert all(math.isfinite(g) for g in v["gain_margin_db"])
+    assert main(["linearize", "--pose", "0.65,0.0", "--out", str(tmp_path)]) == 2
+    assert "--pose" in capsys.readouterr().err
