@@ -207,22 +207,20 @@ def _finite_difference_step(diagram, context, force, relative: float = 1e-6):
         port.FixValue(context, f)
         return diagram.EvalUniquePeriodicDiscreteUpdate(context).get_vector().CopyToVector()
 
-    columns = []
-    for values, base, other in ((x0, x0, force), (force, force, x0)):
-        cols = []
-        for j in range(len(values)):
-            h = relative * max(1.0, abs(base[j]))
-            plus, minus = base.copy(), base.copy()
+    def differentiate(f, point):
+        columns = []
+        for j in range(len(point)):
+            h = relative * max(1.0, abs(point[j]))
+            plus, minus = point.copy(), point.copy()
             plus[j] += h
             minus[j] -= h
-            if values is x0:
-                diff = step(plus, force) - step(minus, force)
-            else:
-                diff = step(x0, plus) - step(x0, minus)
-            cols.append(diff / (2.0 * h))
-        columns.append(np.column_stack(cols))
-    step(x0, force)
-    return columns[0], columns[1]
+            columns.append((f(plus) - f(minus)) / (2.0 * h))
+        return np.column_stack(columns)
+
+    a = differentiate(lambda x: step(x, force), x0)
+    b = differentiate(lambda f: step(x0, f), np.asarray(force, float))
+    step(x0, force)  # leave the context as it was
+    return a, b
 
 
 def _slow_part(a, b, c, limit: float):

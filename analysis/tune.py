@@ -344,7 +344,8 @@ def _pareto_figure(result: TuneResult, path: Path):
         fig.colorbar(scatter, ax=ax, label="valve effort, RMS command [V]")
     ax.scatter([p.tracking_iae_mm_s for p in front], [p.contour_iae_mm_s for p in front],
                facecolors="none", edgecolors="k", s=60, label="Pareto front (3 objectives)")
-    for ev, marker, label in ((result.default, "s", "default"), (result.best, "*", "tuned")):
+    default_label = "default" if result.default.feasible else "default (outside the bounds)"
+    for ev, marker, label in ((result.default, "s", default_label), (result.best, "*", "tuned")):
         ax.scatter([ev.tracking_iae_mm_s], [ev.contour_iae_mm_s], marker=marker, s=140,
                    color="tab:red", edgecolors="k", label=label, zorder=3)
     ax.set_xlabel("tracking IAE, mean of cylinders [mm s]")

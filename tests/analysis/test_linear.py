@@ -136,6 +136,8 @@ def _hand_sampled_cylinder(k1, k2, tau, h, period_steps, delay_steps, samples=40
     return control.tf(numerator, denominator, h * period_steps)
 
 
+# python-control evaluates the hand tf at z = 1 too, where its integrator's pole sits.
+@pytest.mark.filterwarnings("ignore:divide by zero", "ignore:invalid value")
 @pytest.mark.parametrize("kp", [20.0, 60.0])
 def test_margins_match_a_hand_assembled_loop(kp):
     """The module's assembly (spool, steady law, delay, holds) on a massless
