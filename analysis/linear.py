@@ -182,9 +182,8 @@ def _damping_split(scenario: Scenario):
     rig = scenario.rig
     constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
     total = damping_coefficient(constants)
-    primitives = (scenario.simulation.actuator_realisation == "primitives"
-                  and supports_primitives(constants))
-    share = scenario.simulation.implicit_damping_share if primitives else 0.0
+    # Only the steady law without Coulomb friction leaves damping to the plant.
+    share = scenario.simulation.implicit_damping_share if supports_primitives(constants) else 0.0
     return share * total, (1.0 - share) * total
 
 
@@ -680,11 +679,6 @@ def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: fl
     rig = scenario.rig
     dt = scenario.simulation.time_step_s
     constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
-    if not (scenario.simulation.actuator_realisation == "primitives"
-            and supports_primitives(constants)):
-        raise LinearisationError("simulation.actuator_realisation = "
-                                 f"{scenario.simulation.actuator_realisation!r}: the open-loop "
-                                 "run uses the primitive steady actuator")
     implicit, explicit = _damping_split(scenario)
     builder = DiagramBuilder()
     split = bool(np.any(implicit > 0.0))

@@ -26,7 +26,7 @@ from hpm.plant.parameters import Scenario
 from hpm.systems.trajectories import Trajectory, WaypointTrajectory
 
 from . import linear
-from .metrics import contour_iae_mm_s, iae_mm_s, run_metrics
+from .metrics import contour_iae_mm_s, iae_mm_s, saturated_share
 from .simulate import SimulationError, resolve_trajectory, simulate
 
 __all__ = [
@@ -37,7 +37,6 @@ __all__ = [
     "held_out_path",
     "with_gains",
     "gains_of",
-    "saturated_share",
     "linear_screen",
     "tune",
     "write_tuning",
@@ -135,12 +134,6 @@ def with_gains(scenario: Scenario, gains: dict) -> Scenario:
         c, kp_per_s=gains.get("kp_per_s", c.kp_per_s), ccpm=ccpm))
 
 
-def saturated_share(log, limit: float) -> np.ndarray:
-    """Per cylinder, the share of samples whose valve command was clipped at ``+-limit`` [V]."""
-    u = log.columns("u1_V", "u2_V", "u3_V")[1:]
-    return np.mean(np.abs(u) > limit, axis=0)
-
-
 class _Screen:
     """The rig linearised at poses along a trajectory, with the path's tangents."""
 
@@ -170,17 +163,13 @@ def linear_screen(scenario: Scenario, controller: str, trajectory, duration: flo
     return screen.margins(scenario, controller_name(controller).startswith("ccpm"))
 
 
-def _measure(ev: Evaluation, log, scenario: Scenario, settings: TuneSettings) -> None:
+def _measure(ev: Evaluation, log, settings: TuneSettings) -> None:
     """Fill ``ev`` from a run's ``log``: IAEs, valve effort, saturation, objective."""
     ev.tracking_iae_mm_s = float(np.mean(iae_mm_s(log)))
     ev.contour_iae_mm_s = contour_iae_mm_s(log)
     u = log.columns("u1_V", "u2_V", "u3_V")[1:]
     ev.valve_effort_V = float(np.sqrt(np.mean(u ** 2)))
-    # run_metrics reports the share itself once it has it.
-    share = run_metrics(log).get("saturated_share")
-    if share is None:
-        share = saturated_share(log, scenario.rig.valve.command_limit_V)
-    ev.saturated_share = float(np.max(share))
+    ev.saturated_share = float(np.max(saturated_share(log)))
     ev.objective = (settings.tracking_weight * ev.tracking_iae_mm_s
                     + settings.contour_weight * ev.contour_iae_mm_s)
 
@@ -219,7 +208,7 @@ class _Objective:
                 ev.failure = err.what
                 violation += 1.0
             else:
-                _measure(ev, log, scenario, s)
+                _measure(ev, log, s)
                 violation += max(0.0, ev.saturated_share - s.max_saturated_share)
                 self.scale = max(self.scale, ev.objective)
         ev.feasible = violation == 0.0
@@ -300,7 +289,7 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
             ev = Evaluation(dict(gains), math.nan, math.nan, True, simulated=True)
             try:
                 log = simulate(name, path, with_gains(scenario, gains), duration)
-                _measure(ev, log, with_gains(scenario, gains), settings)
+                _measure(ev, log, settings)
             except SimulationError as err:
                 ev.failure = err.what
             row[label] = ev
