@@ -42,27 +42,21 @@ from pydrake.systems.primitives import (
     Adder,
     ConstantVectorSource,
     Linearize,
-    MatrixGain,
     Sine,
     VectorLogSink,
 )
 
+from hpm.diagrams.rig import add_rig, implicit_damping
 from hpm.diagrams.variants import CONTROLLERS
 from hpm.plant.kinematics import inverse_kinematics, jacobian
 from hpm.plant.multibody import (
-    RigModel,
     add_rig_plant,
     set_platform_state,
     static_equilibrium_forces,
 )
 from hpm.plant.parameters import Scenario
 from hpm.systems.contour import link_space_path
-from hpm.systems.hydraulics import (
-    SteadyValveActuator,
-    actuator_constants,
-    damping_coefficient,
-    supports_primitives,
-)
+from hpm.systems.hydraulics import actuator_constants, damping_coefficient
 
 __all__ = [
     "FAST_MODE_LIMIT",
@@ -178,12 +172,11 @@ def _check_pose(pose, scenario: Scenario) -> np.ndarray:
 def _damping_split(scenario: Scenario):
     """``(implicit, explicit)`` damping [N s/m] per cylinder: the share SAP
     applies at the end-of-step speed and the share on the start-of-step
-    speed, as the rig's actuator realises it."""
+    speed, as the rig's actuator realises it (:func:`implicit_damping`)."""
     rig = scenario.rig
-    constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
-    total = damping_coefficient(constants)
-    # Only the steady law without Coulomb friction leaves damping to the plant.
-    share = scenario.simulation.implicit_damping_share if supports_primitives(constants) else 0.0
+    total = damping_coefficient(actuator_constants(rig.valve, rig.cylinder, rig.friction,
+                                                   rig.geometry))
+    share, _ = implicit_damping(scenario)
     return share * total, (1.0 - share) * total
 
 
@@ -668,9 +661,10 @@ def write_linear(scenario: Scenario, pose, tangent, out) -> dict:
 
 def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: float,
                        amplitude_V: float, duration: float):
-    """The nonlinear rig (plant and steady actuator, as the closed loops use
-    them) at ``pose``, driven open loop by its holding command plus a sine of
-    ``amplitude_V`` at ``frequency_hz`` on valve ``cylinder`` (0-2).
+    """The nonlinear rig (:func:`hpm.diagrams.rig.add_rig`: plant, actuator,
+    sensors, as the closed loops use them) at ``pose``, driven open loop by
+    its holding command plus a sine of ``amplitude_V`` at ``frequency_hz`` on
+    valve ``cylinder`` (0-2).
 
     Returns ``(t [s], lengths [m] (n, 3))`` at every plant step.
     """
@@ -679,19 +673,9 @@ def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: fl
     rig = scenario.rig
     dt = scenario.simulation.time_step_s
     constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
-    implicit, explicit = _damping_split(scenario)
     builder = DiagramBuilder()
-    split = bool(np.any(implicit > 0.0))
-    model: RigModel = add_rig_plant(builder, rig, dt, stroke_damping=implicit if split else None,
-                                    start_of_step_damping=explicit if split else None)
-    actuator = builder.AddSystem(SteadyValveActuator(constants, dt,
-                                                     explicit_share=0.0 if split else 1.0))
-    builder.Connect(actuator.get_output_port_actuator_force(),
-                    model.plant.get_actuation_input_port())
-    if not split:
-        piston = builder.AddSystem(MatrixGain(model.stroke_selector()))
-        builder.Connect(model.plant.get_state_output_port(), piston.get_input_port())
-        builder.Connect(piston.get_output_port(), actuator.get_input_port_piston_state())
+    blocks = add_rig(builder, scenario)
+    model, actuator = blocks.model, blocks.actuator
     force = static_equilibrium_forces(model, pose)
     hold = builder.AddSystem(ConstantVectorSource(constants.k2 * force))
     amplitudes = np.zeros(3)
@@ -701,13 +685,14 @@ def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: fl
     command = builder.AddSystem(Adder(2, 3))
     builder.Connect(hold.get_output_port(), command.get_input_port(0))
     builder.Connect(sine.get_output_port(0), command.get_input_port(1))
-    builder.Connect(command.get_output_port(), actuator.get_input_port_valve_command())
+    builder.Connect(command.get_output_port(), blocks.valve_command_input())
     log = builder.AddSystem(VectorLogSink(model.plant.num_multibody_states(), dt))
     builder.Connect(model.plant.get_state_output_port(), log.get_input_port())
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     set_platform_state(model, model.plant.GetMyMutableContextFromRoot(context), pose)
-    actuator.set_steady_state(actuator.GetMyMutableContextFromRoot(context), constants.k2 * force)
+    actuator.set_steady_state(actuator.GetMyMutableContextFromRoot(context), constants.k2 * force,
+                              np.concatenate([inverse_kinematics(pose, rig.geometry), np.zeros(3)]))
     simulator = Simulator(diagram, context)
     simulator.AdvanceTo(duration)
     data = log.FindLog(context)
