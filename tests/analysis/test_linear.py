@@ -6,11 +6,13 @@ import math
 import control
 import numpy as np
 import pytest
+from pydrake.systems.primitives import Linearize
 
 from hpm.analysis import linear
 from hpm.analysis.simulate import simulate
 from hpm.plant.inertia import platform_mass
 from hpm.plant.kinematics import inverse_kinematics, jacobian, leg_vectors, rotation
+from hpm.plant.multibody import set_platform_state, static_equilibrium_forces
 from hpm.plant.parameters import GRAVITY, Cylinder, Scenario
 from hpm.plant.scenario import load_scenario
 from hpm.systems.trajectories import CallableTrajectory, PaperTrajectory
@@ -218,3 +220,20 @@ def test_bad_inputs_are_named(paper):
     with pytest.raises(linear.LinearisationError, match="autodiff"):
         linear.linearize_plant(paper, POSE, method="autodiff")
     assert np.all(inverse_kinematics(POSE, paper.rig.geometry) < 0.9)
+
+
+def test_drake_autodiff_leaves_out_the_implicit_damping(paper):
+    """Why ``auto`` differences the step of a damped plant: Drake's
+    ``Linearize`` of the SAP step is the same with and without the
+    PD-controlled actuators' damping. Should this fail, Drake differentiates
+    that damping and ``auto`` could use ``Linearize`` for it."""
+    steps = []
+    for damping in (np.zeros(3), np.full(3, 300.0)):
+        diagram, rig_model = linear._plant_diagram(paper, damping)
+        context = diagram.CreateDefaultContext()
+        set_platform_state(rig_model, rig_model.plant.GetMyMutableContextFromRoot(context), POSE)
+        diagram.get_input_port(0).FixValue(context, static_equilibrium_forces(rig_model, POSE))
+        steps.append(Linearize(diagram, context, equilibrium_check_tolerance=math.inf).A())
+    assert np.array_equal(steps[0], steps[1])
+    damped = linear.linearize_plant(paper, POSE)
+    assert damped.method == "finite_difference"
