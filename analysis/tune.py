@@ -64,7 +64,8 @@ class TuneSettings:
     # The paper's trajectory 2 saturates cylinder 1 in about 28 % of samples
     # with the default gains (its demand exceeds the valve): 30 % lets it through.
     max_saturated_share: float = 0.30
-    # Poses along the trajectory where the margins are checked.
+    # Poses along the trajectory where the margins are checked (the
+    # mid-points of as many equal stretches of the run).
     margin_poses: int = 4
     seed: int = 0
     # Differential evolution: population per gain, generations.
@@ -137,11 +138,14 @@ def with_gains(scenario: Scenario, gains: dict) -> Scenario:
 class _Screen:
     """The rig linearised at poses along a trajectory, with the path's tangents."""
 
-    def __init__(self, scenario: Scenario, trajectory: Trajectory, duration: float, count: int):
-        times = np.linspace(0.0, duration, count)
+    def __init__(self, scenario: Scenario, trajectory: Trajectory, duration: float, count: int,
+                 *, ccpm: bool):
+        # Mid-points of equal stretches: a waypoint path stands still at its ends.
+        times = (np.arange(count) + 0.5) * duration / count
         q = trajectory.evaluate(times)[0]
         self.models = [linear.rig_linear_model(scenario, pose) for pose in q]
-        self.tangents = [linear.path_tangent(trajectory, scenario.rig.geometry, t) for t in times]
+        self.tangents = ([linear.path_tangent(trajectory, scenario.rig.geometry, t) for t in times]
+                         if ccpm else [None] * count)
 
     def margins(self, scenario: Scenario, ccpm: bool):
         """``(min gain margin [dB], min phase margin [deg], all closed loops stable)``."""
@@ -159,8 +163,9 @@ def linear_screen(scenario: Scenario, controller: str, trajectory, duration: flo
                   count: int = 4):
     """Margins of ``controller`` at ``count`` poses along ``trajectory``:
     ``(min gain margin [dB], min phase margin [deg], stable)``."""
-    screen = _Screen(scenario, resolve_trajectory(trajectory), duration, count)
-    return screen.margins(scenario, controller_name(controller).startswith("ccpm"))
+    ccpm = controller_name(controller).startswith("ccpm")
+    screen = _Screen(scenario, resolve_trajectory(trajectory), duration, count, ccpm=ccpm)
+    return screen.margins(scenario, ccpm)
 
 
 def _measure(ev: Evaluation, log, settings: TuneSettings) -> None:
@@ -266,16 +271,17 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
     name = controller_name(controller)
     traj = resolve_trajectory(trajectory)
     duration = scenario.simulation.duration_s if duration is None else float(duration)
-    screen = _Screen(scenario, traj, duration, settings.margin_poses)
+    screen = _Screen(scenario, traj, duration, settings.margin_poses,
+                     ccpm=name.startswith("ccpm"))
     objective = _Objective(name, traj, scenario, duration, settings, screen)
     default = objective.evaluate(gains_of(scenario, name), reference=True)
     bounds = [GAINS[n] for n in objective.names]
     x0 = np.clip([default.gains[n] for n in objective.names], [b[0] for b in bounds],
                  [b[1] for b in bounds])
-    if settings.generations > 0:
-        differential_evolution(objective, bounds, seed=settings.seed,
-                               popsize=settings.population, maxiter=settings.generations,
-                               x0=x0, polish=False, init="sobol", updating="deferred", tol=0.0)
+    # Generation 0 is the initial population alone.
+    differential_evolution(objective, bounds, seed=settings.seed, popsize=settings.population,
+                           maxiter=settings.generations, x0=x0, polish=False, init="sobol",
+                           updating="deferred", tol=0.0)
     feasible = [ev for ev in objective.history if ev.feasible]
     # Without a feasible candidate the defaults stand (the report says so).
     best = min(feasible, key=lambda ev: ev.objective) if feasible else default
