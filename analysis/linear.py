@@ -645,8 +645,9 @@ def _bode_figure(model: RigLinearModel, controllers: dict, path: Path, *, closed
 
 
 def write_linear(scenario: Scenario, pose, tangent, out) -> dict:
-    """Run :func:`linear_analysis` and write ``out/linear.json``,
-    ``out/bode_loop.png`` and ``out/bode_closed_loop.png``; returns the JSON's content."""
+    """Run :func:`linear_analysis` and write ``out/linear.json`` (an
+    infinite margin as null), ``out/bode_loop.png`` and
+    ``out/bode_closed_loop.png``; returns the analysis."""
     from .io import atomic_write_text
 
     result = linear_analysis(scenario, pose, tangent)
@@ -655,8 +656,20 @@ def write_linear(scenario: Scenario, pose, tangent, out) -> dict:
     model, controllers = result.pop("model"), result.pop("controllers")
     _bode_figure(model, controllers, out / "bode_loop.png", closed=False)
     _bode_figure(model, controllers, out / "bode_closed_loop.png", closed=True)
-    atomic_write_text(out / "linear.json", json.dumps(result, indent=2, allow_nan=True))
+    atomic_write_text(out / "linear.json", json.dumps(_finite(result), indent=2, allow_nan=False))
     return result
+
+
+def _finite(value):
+    """``value`` with every non-finite float as None (JSON has no infinity):
+    a margin that is infinite has no crossing to measure it at."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: float,

@@ -404,10 +404,11 @@ def write_tuning(result: TuneResult, out) -> dict:
         "tuned": _evaluation_dict(result.best),
         "pareto_front": [_evaluation_dict(ev) for ev in pareto_front(result.history)],
         "held_out": [{"trajectory": row["trajectory"], "default": _evaluation_dict(row["default"]),
-                      "tuned": _evaluation_dict(row["tuned"]), "change": row["change"]}
+                      "tuned": _evaluation_dict(row["tuned"]),
+                      "change": row["change"] if math.isfinite(row["change"]) else None}
                      for row in result.held_out],
         "candidates": [_evaluation_dict(ev) for ev in result.history],
     }
-    atomic_write_text(out / "tuning.json", json.dumps(content, indent=2))
+    atomic_write_text(out / "tuning.json", json.dumps(content, indent=2, allow_nan=False))
     atomic_write_text(out / "report.md", _report(result))
     return content
