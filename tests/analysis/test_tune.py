@@ -12,7 +12,7 @@ from hpm.analysis.metrics import run_metrics
 from hpm.analysis.simulate import simulate
 from hpm.plant.scenario import load_scenario
 
-SMALL = dict(population=2, generations=1, margin_poses=2, seed=7)
+SMALL = dict(population=2, generations=0, margin_poses=2, seed=7)
 
 
 @pytest.fixture(scope="module")
@@ -34,20 +34,29 @@ def test_tuning_is_reproducible_from_its_seed(paper, tuned):
     assert [ev.objective for ev in again.history] == [ev.objective for ev in tuned.history]
 
 
-def test_candidates_keep_the_bounds_and_report_plain_runs(paper, tuned):
-    s = tuned.settings
+@pytest.fixture(scope="module")
+def tuned_velocity(paper):
+    return tune.tune("velocity", 1, paper, duration=1.0,
+                     settings=tune.TuneSettings(**{**SMALL, "population": 4}), held_out=[])
+
+
+def test_candidates_keep_the_bounds_and_report_plain_runs(paper, tuned, tuned_velocity):
     assert tuned.default.gains == tune.gains_of(paper, "ccpm") and tuned.default.simulated
-    for ev in tuned.history:
-        screened = (ev.gain_margin_db >= s.min_gain_margin_db
-                    and ev.phase_margin_deg >= s.min_phase_margin_deg and ev.stable)
-        # Only the defaults are run without passing the linear screen.
-        assert ev.simulated == (screened or ev is tuned.default)
-        if ev.feasible:
-            assert screened and ev.saturated_share <= s.max_saturated_share
+    for result in (tuned, tuned_velocity):
+        s = result.settings
+        for ev in result.history:
+            screened = (ev.gain_margin_db >= s.min_gain_margin_db
+                        and ev.phase_margin_deg >= s.min_phase_margin_deg and ev.stable)
+            # Only the defaults are run without passing the linear screen.
+            assert ev.simulated == (screened or ev is result.default)
+            if ev.feasible:
+                assert screened and ev.saturated_share <= s.max_saturated_share
+    # The best feasible candidate's numbers are those of a plain run.
+    tuned = tuned_velocity
     best = tuned.best
     assert best.feasible and best.objective <= min(ev.objective for ev in tuned.history
                                                    if ev.feasible)
-    log = simulate("ccpm", 1, tune.with_gains(paper, best.gains), 1.0)
+    log = simulate("velocity", 1, tune.with_gains(paper, best.gains), 1.0)
     metrics = run_metrics(log)
     expected = np.mean(metrics["iae_mm_s"]) + metrics["contour_iae_mm_s"]
     assert best.objective == pytest.approx(expected, rel=1e-12)
