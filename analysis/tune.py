@@ -6,9 +6,9 @@ Each candidate is screened first by the linear analysis
 loop must close stable with a gain margin and a phase margin at least the
 bounds on every cylinder. Only then is it simulated; a run whose valve
 commands saturate in more than the allowed share of samples (any cylinder)
-is infeasible. Candidates are searched by SciPy's differential evolution,
-seeded (so a tuning is reproduced from its seed), with the scenario's own
-gains in the first population.
+is infeasible. Candidates are searched by SciPy's differential evolution
+with the margins as its constraints, seeded (so a tuning is reproduced from
+its seed), with the scenario's own gains in the first population.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import differential_evolution
+from scipy.optimize import NonlinearConstraint, differential_evolution
 
 from hpm.diagrams.variants import controller_name
 from hpm.plant.parameters import Scenario
@@ -31,6 +31,7 @@ from .simulate import SimulationError, resolve_trajectory, simulate
 
 __all__ = [
     "GAINS",
+    "SEARCH",
     "TuneSettings",
     "Evaluation",
     "TuneResult",
@@ -42,14 +43,37 @@ __all__ = [
     "write_tuning",
 ]
 
-# The searched gains and their bounds (units in the names). The loop's
-# margins fall below 6 dB well inside these (the linear analysis).
-GAINS = {
-    "kp_per_s": (2.0, 60.0),
-    "kv_per_s": (0.0, 80.0),
-    "kiv_per_s2": (0.0, 300.0),
-    "integral_limit_m_s": (0.0005, 0.02),
+# The tuned gains (units in the names).
+GAINS = ("kp_per_s", "kv_per_s", "kiv_per_s2", "integral_limit_m_s")
+# The search's coordinates and bounds. The CCPM is searched as a PI loop
+# across the path: its gain there ``g = K_p + K_v`` [1/s], the CCPM's share
+# of it ``r = K_v / g``, its integral zero ``K_iv / g`` as a share ``rho``
+# of ``g / 4`` (``K_iv = rho g^2 / 4``), and the integral limit [m s]. The
+# margins then bound ``g`` for each ``rho`` rather than a thin corner of the
+# gains' box. The loop's margins fall below 6 dB well inside ``g <= 60``.
+SEARCH = {
+    "velocity": {"kp_per_s": (2.0, 60.0)},
+    "ccpm": {"loop_gain_per_s": (2.0, 60.0), "ccpm_share": (0.0, 1.0),
+             "integral_zero_share": (0.0, 1.0), "integral_limit_m_s": (0.0005, 0.02)},
 }
+
+
+def _to_gains(x, ccpm: bool) -> dict:
+    """Search coordinates ``x`` -> gains."""
+    if not ccpm:
+        return {"kp_per_s": float(x[0])}
+    g, r, rho, limit = map(float, x)
+    return {"kp_per_s": (1.0 - r) * g, "kv_per_s": r * g, "kiv_per_s2": rho * g * g / 4.0,
+            "integral_limit_m_s": limit}
+
+
+def _to_search(gains: dict, ccpm: bool) -> list:
+    """Gains -> search coordinates (the inverse of :func:`_to_gains`)."""
+    if not ccpm:
+        return [gains["kp_per_s"]]
+    g = gains["kp_per_s"] + gains["kv_per_s"]
+    return [g, gains["kv_per_s"] / g, 4.0 * gains["kiv_per_s2"] / (g * g),
+            gains["integral_limit_m_s"]]
 
 
 @dc.dataclass
@@ -119,6 +143,10 @@ def _names(controller: str) -> list:
     return list(GAINS) if controller.startswith("ccpm") else ["kp_per_s"]
 
 
+def _search(controller: str) -> dict:
+    return SEARCH["ccpm" if controller.startswith("ccpm") else "velocity"]
+
+
 def gains_of(scenario: Scenario, controller: str) -> dict:
     """The scenario's gains that the tuning varies for ``controller``."""
     c = scenario.controller
@@ -128,7 +156,7 @@ def gains_of(scenario: Scenario, controller: str) -> dict:
 
 
 def with_gains(scenario: Scenario, gains: dict) -> Scenario:
-    """``scenario`` with ``gains`` (names of :data:`GAINS`) in its controller."""
+    """``scenario`` with ``gains`` (names in :data:`GAINS`) in its controller."""
     c = scenario.controller
     ccpm = dc.replace(c.ccpm, **{k: v for k, v in gains.items() if k != "kp_per_s"})
     return dc.replace(scenario, controller=dc.replace(
@@ -190,45 +218,54 @@ class _Objective:
         self.names = _names(controller)
         self.history: list[Evaluation] = []
         self.cache: dict = {}
-        self.penalties: dict = {}
-        self.scale = 1.0
+
+    def screened(self, gains: dict) -> Evaluation:
+        """The candidate's linear screen (cached): margins and stability."""
+        key = tuple(round(gains[n], 12) for n in self.names)
+        if key not in self.cache:
+            scenario = with_gains(self.scenario, gains)
+            gm, pm, stable = self.screen.margins(scenario, self.controller.startswith("ccpm"))
+            ev = Evaluation(dict(gains), gm, pm, stable)
+            s = self.settings
+            ev.feasible = gm >= s.min_gain_margin_db and pm >= s.min_phase_margin_deg and stable
+            self.cache[key] = ev
+            self.history.append(ev)
+        return self.cache[key]
 
     def evaluate(self, gains: dict, *, reference: bool = False) -> Evaluation:
         """Screen and (if it passes, or as the ``reference``) simulate one candidate."""
-        key = tuple(round(gains[n], 12) for n in self.names)
-        if key in self.cache:
-            return self.cache[key]
-        s = self.settings
-        scenario = with_gains(self.scenario, gains)
-        gm, pm, stable = self.screen.margins(scenario, self.controller.startswith("ccpm"))
-        ev = Evaluation(dict(gains), gm, pm, stable)
-        violation = (max(0.0, s.min_gain_margin_db - gm) / s.min_gain_margin_db
-                     + max(0.0, s.min_phase_margin_deg - pm) / s.min_phase_margin_deg
-                     + (0.0 if stable else 1.0))
-        if violation == 0.0 or reference:
-            ev.simulated = True
-            try:
-                log = simulate(self.controller, self.trajectory, scenario, self.duration)
-            except SimulationError as err:
-                ev.failure = err.what
-                violation += 1.0
-            else:
-                _measure(ev, log, s)
-                violation += max(0.0, ev.saturated_share - s.max_saturated_share)
-                self.scale = max(self.scale, ev.objective)
-        ev.feasible = violation == 0.0
-        # Penalties lie above every objective simulated so far, growing with the violation.
-        penalised = ev.objective if ev.feasible else (
-            (10.0 + violation) * self.scale if not np.isfinite(ev.objective)
-            else ev.objective + (1.0 + violation) * self.scale)
-        self.cache[key] = ev
-        self.history.append(ev)
-        self.penalties[id(ev)] = penalised
+        ev = self.screened(gains)
+        if ev.simulated or not (ev.feasible or reference):
+            return ev
+        ev.simulated = True
+        try:
+            log = simulate(self.controller, self.trajectory, with_gains(self.scenario, gains),
+                           self.duration)
+        except SimulationError as err:
+            ev.failure = err.what
+            ev.feasible = False
+            return ev
+        _measure(ev, log, self.settings)
+        ev.feasible &= ev.saturated_share <= self.settings.max_saturated_share
         return ev
 
+    def _gains(self, x) -> dict:
+        return _to_gains(x, self.controller.startswith("ccpm"))
+
+    def margins(self, x) -> np.ndarray:
+        """Differential evolution's constraint: ``[GM dB, PM deg, stable]``."""
+        ev = self.screened(self._gains(x))
+        return np.array([min(ev.gain_margin_db, 1e3), max(min(ev.phase_margin_deg, 1e3), -1e3),
+                         1.0 if ev.stable else 0.0])
+
     def __call__(self, x) -> float:
-        ev = self.evaluate(dict(zip(self.names, map(float, x))))
-        return self.penalties[id(ev)]
+        """The objective, called for candidates that meet the margins; a run
+        that fails or saturates too often ranks above every run that did not."""
+        ev = self.evaluate(self._gains(x))
+        if not ev.simulated or not math.isfinite(ev.objective):
+            return 1e9
+        excess = max(0.0, ev.saturated_share - self.settings.max_saturated_share)
+        return ev.objective + (1e6 * (1.0 + excess) if excess > 0.0 else 0.0)
 
 
 def _check_settings(settings: TuneSettings):
@@ -275,13 +312,18 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
                      ccpm=name.startswith("ccpm"))
     objective = _Objective(name, traj, scenario, duration, settings, screen)
     default = objective.evaluate(gains_of(scenario, name), reference=True)
-    bounds = [GAINS[n] for n in objective.names]
-    x0 = np.clip([default.gains[n] for n in objective.names], [b[0] for b in bounds],
+    bounds = list(_search(name).values())
+    x0 = np.clip(_to_search(default.gains, name.startswith("ccpm")), [b[0] for b in bounds],
                  [b[1] for b in bounds])
-    # Generation 0 is the initial population alone.
-    differential_evolution(objective, bounds, seed=settings.seed, popsize=settings.population,
-                           maxiter=settings.generations, x0=x0, polish=False, init="sobol",
-                           updating="deferred", tol=0.0)
+    # Feasibility rules (Lampinen): a candidate meeting the margins beats one
+    # that does not, two that do not compare by how far they miss. Generation
+    # 0 is the initial population alone.
+    s = settings
+    bound = NonlinearConstraint(objective.margins, [s.min_gain_margin_db,
+                                                    s.min_phase_margin_deg, 0.5], np.inf)
+    differential_evolution(objective, bounds, seed=s.seed, popsize=s.population,
+                           maxiter=s.generations, x0=x0, polish=False, init="sobol",
+                           updating="deferred", tol=0.0, constraints=bound)
     feasible = [ev for ev in objective.history if ev.feasible]
     # Without a feasible candidate the defaults stand (the report says so).
     best = min(feasible, key=lambda ev: ev.objective) if feasible else default
