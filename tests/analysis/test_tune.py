@@ -93,3 +93,13 @@ def test_cli_linearize_writes_the_analysis(tmp_path, capsys):
         assert all(math.isfinite(g) for g in v["gain_margin_db"])
     assert main(["linearize", "--pose", "0.65,0.0", "--out", str(tmp_path)]) == 2
     assert "--pose" in capsys.readouterr().err
+
+
+def test_ccpm_search_coordinates_map_back_to_the_gains(paper):
+    gains = tune.gains_of(paper, "ccpm")
+    x = tune._to_search(gains, True)
+    # K_p + K_v = 60, K_v / g = 2/3, K_iv = rho g^2 / 4 = 100.
+    np.testing.assert_allclose(x[:3], [60.0, 2.0 / 3.0, 100.0 / 900.0], rtol=1e-12)
+    back = tune._to_gains(x, True)
+    assert back.keys() == gains.keys()
+    np.testing.assert_allclose(list(back.values()), list(gains.values()), rtol=1e-12)
