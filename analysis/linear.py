@@ -46,7 +46,7 @@ from pydrake.systems.primitives import (
     VectorLogSink,
 )
 
-from hpm.diagrams.rig import add_rig, implicit_damping
+from hpm.diagrams.rig import add_rig
 from hpm.diagrams.variants import CONTROLLERS
 from hpm.plant.kinematics import inverse_kinematics, jacobian
 from hpm.plant.multibody import (
@@ -56,7 +56,8 @@ from hpm.plant.multibody import (
 )
 from hpm.plant.parameters import Scenario
 from hpm.systems.contour import link_space_path
-from hpm.systems.hydraulics import actuator_constants, damping_coefficient
+from hpm.plant.parameters import SteadyActuator
+from hpm.systems.hydraulics import damping_coefficient, plant_damping, rig_actuator_constants
 
 __all__ = [
     "FAST_MODE_LIMIT",
@@ -136,9 +137,10 @@ class RigLinearModel:
 
 def _check_supported(scenario: Scenario):
     rig = scenario.rig
-    if rig.cylinder.model != "steady":
+    if not isinstance(rig.actuator, SteadyActuator):
         raise LinearisationError(
-            f"rig.cylinder.model = {rig.cylinder.model!r}: the linear analysis needs 'steady'")
+            f"rig.actuator = !{type(rig.actuator).__name__}: the linear analysis needs the "
+            "steady valve law, !SteadyActuator")
     if rig.friction.coulomb_N != 0.0:
         raise LinearisationError(
             f"rig.friction.coulomb_N = {rig.friction.coulomb_N!r}: Coulomb friction has no "
@@ -172,12 +174,12 @@ def _check_pose(pose, scenario: Scenario) -> np.ndarray:
 def _damping_split(scenario: Scenario):
     """``(implicit, explicit)`` damping [N s/m] per cylinder: the share SAP
     applies at the end-of-step speed and the share on the start-of-step
-    speed, as the rig's actuator realises it (:func:`implicit_damping`)."""
-    rig = scenario.rig
-    total = damping_coefficient(actuator_constants(rig.valve, rig.cylinder, rig.friction,
-                                                   rig.geometry))
-    share, _ = implicit_damping(scenario)
-    return share * total, (1.0 - share) * total
+    speed, as the rig's actuator realises it (:func:`plant_damping`)."""
+    constants = rig_actuator_constants(scenario.rig)
+    total = damping_coefficient(constants)
+    implicit = plant_damping(scenario.rig.actuator, constants)["stroke_damping"]
+    implicit = np.zeros(3) if implicit is None else np.asarray(implicit, float)
+    return implicit, total - implicit
 
 
 def _plant_diagram(scenario: Scenario, implicit):
@@ -238,10 +240,9 @@ def linearize_plant(scenario: Scenario, pose, *, method: str = "auto") -> PlantL
     pose : array_like (3,)
         Platform pose, held at rest by its static-equilibrium forces.
     method : {"auto", "autodiff", "finite_difference"}
-        ``auto`` uses Drake's ``Linearize`` (automatic differentiation) where
-        it can and central differences of the step otherwise: where the
-        plant applies part of the valve's damping implicitly (Drake's
-        AutoDiffXd step leaves that out) or the step refuses AutoDiffXd.
+        ``auto`` uses Drake's ``Linearize`` (automatic differentiation) and
+        falls back to central differences of the step where the step
+        refuses AutoDiffXd.
 
     Returns
     -------
@@ -260,7 +261,7 @@ def linearize_plant(scenario: Scenario, pose, *, method: str = "auto") -> PlantL
     plant_context = model.plant.GetMyMutableContextFromRoot(context)
     set_platform_state(model, plant_context, pose)
     force = static_equilibrium_forces(model, pose)
-    constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
+    constants = rig_actuator_constants(rig)
     # The steady law at rest: F = dead_zone(x_v) / k2, the dead zone's slope 1 beyond it.
     command = constants.k2 * force + np.sign(force) * constants.dead_zone
     if np.any(np.abs(command) >= constants.command_limit):
@@ -271,17 +272,7 @@ def linearize_plant(scenario: Scenario, pose, *, method: str = "auto") -> PlantL
             "saturates there and has no slope")
     diagram.get_input_port(0).FixValue(context, force)
     x0 = context.get_discrete_state_vector().CopyToVector()
-    # Drake's AutoDiffXd step of a SAP plant leaves out the implicit damping
-    # of PD-controlled actuators (it returns the undamped plant), so the
-    # step is differenced wherever the plant carries that damping.
-    damped = bool(np.any(implicit > 0.0))
-    if method == "autodiff" and damped:
-        raise LinearisationError(
-            "method = 'autodiff': the plant applies simulation.implicit_damping_share = "
-            f"{scenario.simulation.implicit_damping_share} of the valve's damping, which "
-            "Drake's automatic differentiation of the SAP step leaves out; use "
-            "'finite_difference' or 'auto'")
-    used = "finite_difference" if damped or method == "finite_difference" else "autodiff"
+    used = "autodiff" if method in ("auto", "autodiff") else "finite_difference"
     if used == "autodiff":
         try:
             linear = Linearize(diagram, context, equilibrium_check_tolerance=math.inf)
@@ -310,7 +301,7 @@ def valve_to_stroke(scenario: Scenario, plant: PlantLinearisation) -> control.St
     damping the plant does not apply itself, fed back on the start-of-step
     speed, then the plant."""
     rig = scenario.rig
-    c = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
+    c = rig_actuator_constants(rig)
     dt = plant.time_step
     decay = math.exp(-dt / c.spool_tau)
     eye = np.eye(3)
@@ -685,7 +676,7 @@ def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: fl
     pose = _check_pose(pose, scenario)
     rig = scenario.rig
     dt = scenario.simulation.time_step_s
-    constants = actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry)
+    constants = rig_actuator_constants(rig)
     builder = DiagramBuilder()
     blocks = add_rig(builder, scenario)
     model, actuator = blocks.model, blocks.actuator

@@ -6,14 +6,12 @@ import math
 import control
 import numpy as np
 import pytest
-from pydrake.systems.primitives import Linearize
 
 from hpm.analysis import linear
 from hpm.analysis.simulate import simulate
 from hpm.plant.inertia import platform_mass
 from hpm.plant.kinematics import inverse_kinematics, jacobian, leg_vectors, rotation
-from hpm.plant.multibody import set_platform_state, static_equilibrium_forces
-from hpm.plant.parameters import GRAVITY, Cylinder, Scenario
+from hpm.plant.parameters import GRAVITY, CompressibleActuator, Scenario, SteadyActuator
 from hpm.plant.scenario import load_scenario
 from hpm.systems.trajectories import CallableTrajectory, PaperTrajectory
 
@@ -99,11 +97,12 @@ def test_every_variant_closes_stable(paper, model):
         assert max(p[0] for p in result["closed_loop_poles_rad_s"]) < 0.0
 
 
-def test_finite_differences_agree_with_drake_linearize(paper):
-    """Without implicit damping Drake can differentiate the step: both
-    methods give the same plant."""
-    scenario = dc.replace(paper, simulation=dc.replace(paper.simulation,
-                                                       implicit_damping_share=0.0))
+@pytest.mark.parametrize("share", [0.5, 0.0])
+def test_finite_differences_agree_with_drake_linearize(paper, share):
+    """Drake differentiates the step, the stroke joints' damping included:
+    central differences of the same step give the same plant."""
+    scenario = dc.replace(paper, rig=dc.replace(paper.rig, actuator=SteadyActuator(
+        implicit_damping_share=share)))
     automatic = linear.linearize_plant(scenario, POSE, method="autodiff")
     differenced = linear.linearize_plant(scenario, POSE, method="finite_difference")
     assert automatic.method == "autodiff" and differenced.method == "finite_difference"
@@ -146,7 +145,7 @@ def test_margins_match_a_hand_assembled_loop(kp):
     plant whose own step carries the whole damping, against the same loop
     written out by hand; margins by python-control's polynomial method."""
     scenario = Scenario(name="hand")
-    scenario.simulation.implicit_damping_share = 1.0
+    scenario.rig.actuator = SteadyActuator(implicit_damping_share=1.0)
     scenario.controller = dc.replace(scenario.controller, kp_per_s=kp)
     c = scenario.rig.valve
     k1 = np.asarray(c.k1_V_per_mm_s) * 1e3
@@ -211,29 +210,11 @@ def test_kp_past_the_gain_margin_oscillates_and_below_it_settles(paper):
 def test_bad_inputs_are_named(paper):
     with pytest.raises(linear.LinearisationError, match="pose"):
         linear.linearize_plant(paper, [0.95, 0.0, 0.0])
-    compressible = dc.replace(paper, rig=dc.replace(paper.rig, cylinder=Cylinder(
-        model="compressible")))
-    with pytest.raises(linear.LinearisationError, match="rig.cylinder.model"):
+    compressible = dc.replace(paper, rig=dc.replace(paper.rig, actuator=CompressibleActuator()))
+    with pytest.raises(linear.LinearisationError, match="rig.actuator"):
         linear.linearize_plant(compressible, POSE)
     with pytest.raises(linear.LinearisationError, match="command_limit_V"):
         linear.linearize_plant(load_scenario("paper_literal"), [0.6, 0.0, 0.0])
-    with pytest.raises(linear.LinearisationError, match="autodiff"):
-        linear.linearize_plant(paper, POSE, method="autodiff")
+    with pytest.raises(linear.LinearisationError, match="method"):
+        linear.linearize_plant(paper, POSE, method="symbolic")
     assert np.all(inverse_kinematics(POSE, paper.rig.geometry) < 0.9)
-
-
-def test_drake_autodiff_leaves_out_the_implicit_damping(paper):
-    """Why ``auto`` differences the step of a damped plant: Drake's
-    ``Linearize`` of the SAP step is the same with and without the
-    PD-controlled actuators' damping. Should this fail, Drake differentiates
-    that damping and ``auto`` could use ``Linearize`` for it."""
-    steps = []
-    for damping in (np.zeros(3), np.full(3, 300.0)):
-        diagram, rig_model = linear._plant_diagram(paper, damping)
-        context = diagram.CreateDefaultContext()
-        set_platform_state(rig_model, rig_model.plant.GetMyMutableContextFromRoot(context), POSE)
-        diagram.get_input_port(0).FixValue(context, static_equilibrium_forces(rig_model, POSE))
-        steps.append(Linearize(diagram, context, equilibrium_check_tolerance=math.inf).A())
-    assert np.array_equal(steps[0], steps[1])
-    damped = linear.linearize_plant(paper, POSE)
-    assert damped.method == "finite_difference"
