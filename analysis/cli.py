@@ -337,14 +337,18 @@ def _add_control_design(sub, scenario_arg):
     p.set_defaults(run=_cmd_linearize)
 
     p = sub.add_parser("tune", help="tune K_p, K_v, K_iv and the integral limit under margins")
-    p.add_argument("--controller", required=True, type=_controller)
-    p.add_argument("--trajectory", required=True, type=_trajectory)
+    p.add_argument("--controller", required=True, type=_controller,
+                   help="velocity, velocity_force (K_p only), ccpm, ccpm_force (or a-d)")
+    p.add_argument("--trajectory", required=True, type=_trajectory,
+                   help="the tuning path: 1, 2, or a waypoint YAML file")
     scenario_arg(p)
     p.add_argument("--duration", type=_duration, default=None, help="seconds per run")
-    p.add_argument("--seed", type=_bounded("--seed", int, 0, 2**32 - 1), default=0)
+    p.add_argument("--seed", type=_bounded("--seed", int, 0, 2**32 - 1), default=0,
+                   help="seed of the search; the same seed gives the same tuning (default 0)")
     p.add_argument("--population", type=_bounded("--population", int, 2, 50), default=5,
                    help="candidates per tuned gain in each generation (default 5)")
-    p.add_argument("--generations", type=_bounded("--generations", int, 0, 100), default=6)
+    p.add_argument("--generations", type=_bounded("--generations", int, 0, 100), default=6,
+                   help="generations after the initial population (default 6)")
     p.add_argument("--max-saturated-share", type=_bounded("--max-saturated-share", float, 0, 1),
                    default=0.30, help="largest share of clipped valve samples (default 0.30)")
     p.add_argument("--out", required=True, help="output folder")
