@@ -84,6 +84,27 @@ def _trajectory(text: str) -> str:
         f"--trajectory = {text!r}: must be 1, 2 or a waypoint file *.yaml")
 
 
+def _assignment(text: str):
+    from hpm.plant.overrides import parse_assignment
+
+    try:
+        return parse_assignment(text)
+    except ScenarioError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _count(flag: str, high: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} = {text!r}: must be a whole number") from None
+        if not 1 <= value <= high:
+            raise argparse.ArgumentTypeError(f"{flag} = {text!r}: must be in [1, {high}]")
+        return value
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
     # -q / -v before or after the command: `hpm -q simulate ...`, `hpm simulate -q ...`.
     common = argparse.ArgumentParser(add_help=False)
@@ -105,6 +126,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser = add_parser
 
+    def set_arg(p):
+        p.add_argument("--set", dest="overrides", action="append", type=_assignment, default=[],
+                       metavar="KEY=VALUE", help="override a scenario field, e.g. "
+                       "rig.friction.coulomb_N=15 or controller.k1_V_per_mm_s[0]=0.021; "
+                       "may be repeated")
+
     def scenario_arg(p):
         p.add_argument("--scenario", default=None,
                        help="scenario YAML or a name in scenarios/ (default: paper)")
@@ -117,6 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     scenario_arg(p)
     p.add_argument("--duration", type=_duration, default=None, help="seconds (default: scenario's)")
     p.add_argument("--out", required=True, help="output folder")
+    set_arg(p)
     p.set_defaults(run=_cmd_simulate)
 
     p = sub.add_parser("diagram", help="render a controller variant's Diagram")
@@ -153,7 +181,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=_jobs, default=None, help="parallel processes (default: cores)")
     p.add_argument("--resume", action="store_true", help="keep runs already finished")
     p.add_argument("--no-animation", action="store_true", help="skip animation.html")
+    set_arg(p)
     p.set_defaults(run=_cmd_reproduce)
+
+    p = sub.add_parser("sweep", help="many runs of a sweep file: results.parquet, summary.html")
+    p.add_argument("file", help="sweep YAML or a name in sweeps/ (e.g. monte_carlo)")
+    p.add_argument("--samples", type=_count("--samples", 1_000_000), default=None,
+                   help="samples (default: the file's)")
+    p.add_argument("--duration", type=_duration, default=None, help="seconds per run")
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument("--jobs", type=_jobs, default=None,
+                        help="local worker processes (the default engine; default: cores)")
+    engine.add_argument("--dask-local", type=_count("--dask-local", 64), default=None,
+                        metavar="N", help="a Dask LocalCluster of N worker processes")
+    engine.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="an existing Dask cluster, tcp://HOST:PORT")
+    p.add_argument("--runs-per-task", type=_count("--runs-per-task", 1000), default=None,
+                   metavar="N", help="runs per worker process before it is replaced "
+                   "(default 20)")
+    p.add_argument("--resume", action="store_true", help="keep the runs already in --out")
+    p.add_argument("--out", required=True, help="output folder")
+    set_arg(p)
+    p.set_defaults(run=_cmd_sweep)
 
     p = sub.add_parser("animate", help="a 3-D animation of one run as self-contained HTML")
     p.add_argument("--controller", required=True, type=_controller,
@@ -192,7 +241,7 @@ def _cmd_simulate(args) -> int:
     from hpm.analysis.outputs import PARTIAL_LOG, RUN_FILES, write_partial_run, write_run
     from hpm.analysis.simulate import check_trajectory, simulate
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario, args.overrides)
     trajectory = _load_trajectory(args.trajectory)
     duration = validate_duration(args.duration or scenario.simulation.duration_s, scenario)
     check_output_dir(args.out, replaceable=RUN_FILES + (PARTIAL_LOG,))
@@ -273,9 +322,10 @@ def _cmd_workspace(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from hpm.analysis.reproduce import reproduce
+    from hpm.analysis.reproduce import DEFAULT_SCENARIOS, reproduce
 
-    scenarios = [load_scenario(s) for s in args.scenario] if args.scenario else None
+    scenarios = ([load_scenario(s, args.overrides) for s in args.scenario or DEFAULT_SCENARIOS]
+                 if args.scenario or args.overrides else None)
     tables = reproduce(scenarios, args.out, duration=args.duration, jobs=args.jobs,
                        resume=args.resume, animation=not args.no_animation,
                        progress=not args.quiet)
@@ -284,6 +334,30 @@ def _cmd_reproduce(args) -> int:
         summary = ", ".join(f"({k}) {v['verdict']}" for k, v in claims.items())
         print(f"{name}: claims {summary}")
     print(f"wrote {Path(args.out) / 'report.html'} and {Path(args.out) / 'tables.json'}")
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from hpm.analysis.sweep import ResultsError, sweep
+    from hpm.analysis.sweep_engines import open_executor
+    from hpm.analysis.sweep_spec import load_sweep
+
+    spec = load_sweep(args.file, args.overrides).with_options(samples=args.samples,
+                                                              duration_s=args.duration)
+    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
+        raise UsageError(f"--scheduler = {args.scheduler!r}: must be tcp://HOST:PORT")
+    options = {} if args.runs_per_task is None else {"runs_per_task": args.runs_per_task}
+    try:
+        with open_executor(jobs=args.jobs, dask_local=args.dask_local,
+                           scheduler=args.scheduler, **options) as executor:
+            table = sweep(spec, executor, out=args.out, resume=args.resume,
+                          progress=not args.quiet)
+    except ResultsError as err:
+        raise UsageError(str(err)) from None
+    statuses = table.column("status").to_pylist()
+    failed = len(statuses) - statuses.count("ok")
+    print(f"sweep '{spec.name}': {len(statuses)} runs, {failed} failed -> "
+          f"{Path(args.out) / 'results.parquet'}, {Path(args.out) / 'summary.html'}")
     return 0
 
 

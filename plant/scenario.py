@@ -373,13 +373,16 @@ def load_yaml_text(text: str, source: str = "<text>"):
         loader.dispose()
 
 
-def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
+def load_scenario(name_or_path: str | Path | None = None, overrides=()) -> Scenario:
     """Load and check a scenario file (default ``scenarios/paper.yaml``).
 
     Parameters
     ----------
     name_or_path
         A path, or the stem of a file in ``scenarios/`` (``"realistic"``).
+    overrides
+        ``{"rig.friction.coulomb_N": 15.0}`` or pairs, set in the file's
+        document before it is checked (:mod:`hpm.plant.overrides`).
 
     Returns
     -------
@@ -389,6 +392,10 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     path = resolve_scenario_path(name_or_path)
     source = str(path)
     document = load_yaml_text(read_text_file(path), source)
+    if overrides:
+        from .overrides import apply_overrides
+
+        document = apply_overrides(document, overrides, f"{source} --set")
     return scenario_from_document(document, source, default_name=path.stem)
 
 

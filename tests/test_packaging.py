@@ -31,6 +31,8 @@ def test_wheel_has_one_top_level_name_and_its_data(wheel):
     assert top == {"hpm"}
     for scenario in ("paper", "paper_literal", "realistic"):
         assert f"hpm/scenarios/{scenario}.yaml" in names
+    assert "hpm/scenarios/uncertainty/paper.yaml" in names
+    assert "hpm/sweeps/monte_carlo.yaml" in names
     for package in ("plant", "systems", "diagrams", "analysis"):
         assert f"hpm/{package}/__init__.py" in names
     assert any(name.endswith(".dist-info/licenses/LICENSE") for name in names)
@@ -61,3 +63,9 @@ def test_wheel_runs_outside_the_checkout(wheel, tmp_path):
     assert done.returncode == 0, done.stderr
     metrics = json.loads((work / "run" / "metrics.json").read_text())
     assert len(metrics["iae_mm_s"]) == 3
+    # a shipped sweep by name: one sample of 0.5 s runs, every controller on both paths
+    done = subprocess.run([str(env_dir / "bin" / "hpm"), "sweep", "monte_carlo", "--samples", "1",
+                           "--duration", "0.5", "--jobs", "2", "--out", "mc"],
+                          cwd=work, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert (work / "mc" / "results.parquet").is_file() and (work / "mc" / "summary.html").is_file()

@@ -1,0 +1,147 @@
+"""Sweep throughput and memory: runs of 10 s of the default rig on local
+processes (1 and 2 workers) and on a Dask LocalCluster of 2 workers.
+
+    python benchmarks/sweep.py                 # the full benchmark: 1000 runs
+    python benchmarks/sweep.py --runs 40       # a reduced one, to check the script
+
+The sweep varies the payload and the controller's calibration constants of
+the default rig (``paper``) around their values, so every run differs while
+each has the default rig's structure and cost; every controller runs on both
+trajectories. Targets: ``--runs`` runs with 2 workers in at most 12 minutes;
+2 workers at least 1.8x the throughput of 1; Dask within 10 % of the process
+pool; every worker process under 1 GiB at its peak. Results go to
+``benchmarks/sweep_results.json``; the figures and their history to
+``benchmarks/README.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+HERE = Path(__file__).resolve().parent
+
+SWEEP = {
+    "name": "bench",
+    "scenario": "paper",
+    "parameters": {
+        "rig.payload.mass_kg": {"distribution": "uniform", "low": -0.1, "high": 0.1,
+                                "relative": True},
+        **{f"controller.k{n}_{unit}[{i}]": {"distribution": "normal", "std": 0.03,
+                                             "low": -0.06, "high": 0.06, "relative": True}
+           for n, unit in ((1, "V_per_mm_s"), (2, "V_per_N")) for i in range(3)},
+    },
+    "controllers": ["velocity", "velocity_force", "ccpm", "ccpm_force"],
+    "trajectories": [1, 2],
+    "duration_s": 10.0,
+    "seed": 1,
+}
+
+
+def _spec(runs: int, folder: Path):
+    from hpm.analysis.sweep_spec import load_sweep
+
+    path = folder / "bench.yaml"
+    path.write_text(yaml.safe_dump({**SWEEP, "samples": math.ceil(runs / 8)}))
+    return load_sweep(path)
+
+
+def _children_cpu_s() -> float:
+    """CPU time of every child process ended and waited for so far [s]."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _timed(spec, executor, runs: int, out: Path) -> dict:
+    from hpm.analysis.sweep import sweep
+
+    start = time.perf_counter()
+    table = sweep(spec, executor, out=out, progress=True, summary=False)
+    wall = time.perf_counter() - start
+    rows = table.to_pylist()[:runs]
+    assert len(rows) == runs, (len(rows), runs)
+    failed = sum(r["status"] != "ok" for r in rows)
+    return {
+        "runs": len(rows),
+        "failed": failed,
+        "wall_s": wall,
+        "runs_per_s": len(rows) / wall,
+        "run_wall_median_s": sorted(r["wall_time_s"] for r in rows)[len(rows) // 2],
+        "worker_peak_rss_MiB": max(r["worker_peak_rss_MiB"] for r in rows),
+    }
+
+
+def _dask_worker_rss(client) -> float:
+    import psutil
+
+    return max(client.run(lambda: psutil.Process().memory_info().rss / 2**20).values())
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=1000, help="runs with 2 workers and on Dask")
+    parser.add_argument("--single-runs", type=int, default=None,
+                        help="runs with 1 worker (default: a tenth of --runs, at least 16)")
+    parser.add_argument("--out", default=str(HERE / "sweep_results.json"))
+    args = parser.parse_args(argv)
+    single = args.single_runs or max(16, args.runs // 10)
+    runs = math.ceil(args.runs / 8) * 8
+    single = math.ceil(single / 8) * 8
+
+    from hpm.analysis.sweep_engines import ProcessExecutor, local_cluster
+
+    results = {"machine": {"cores": len(os.sched_getaffinity(0)), "python": platform.python_version(),
+                           "load_average_at_start": os.getloadavg()}}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        spec = _spec(runs, tmp)
+        spec_single = spec.with_options(samples=single // 8)
+        # CPU per run (all processes, start-up included) is what a loaded
+        # machine changes least: wall times on a shared one are not figures.
+        cpu = _children_cpu_s()
+        with ProcessExecutor(1) as executor:
+            results["processes_1"] = _timed(spec_single, executor, single, tmp / "p1")
+        now = _children_cpu_s()
+        results["processes_1"]["cpu_s_per_run"], cpu = (now - cpu) / single, now
+        with ProcessExecutor(2) as executor:
+            results["processes_2"] = _timed(spec, executor, runs, tmp / "p2")
+        now = _children_cpu_s()
+        results["processes_2"]["cpu_s_per_run"], cpu = (now - cpu) / runs, now
+        with local_cluster(2) as executor:
+            results["dask_2"] = _timed(spec, executor, runs, tmp / "dask")
+            results["dask_2"]["dask_worker_rss_MiB"] = _dask_worker_rss(executor.client)
+        results["dask_2"]["cpu_s_per_run"] = (_children_cpu_s() - cpu) / runs
+    p1, p2, dk = results["processes_1"], results["processes_2"], results["dask_2"]
+    minutes_per_1000 = p2["wall_s"] / p2["runs"] * 1000 / 60
+    results["load_average_at_end"] = os.getloadavg()
+    results["targets"] = {
+        "minutes_for_1000_runs_2_workers": minutes_per_1000,
+        "within_12_minutes": minutes_per_1000 <= 12.0,
+        "speedup_2_over_1": p2["runs_per_s"] / p1["runs_per_s"],
+        "speedup_at_least_1.8": p2["runs_per_s"] / p1["runs_per_s"] >= 1.8,
+        "dask_over_processes": dk["runs_per_s"] / p2["runs_per_s"],
+        "dask_within_10_percent": dk["runs_per_s"] >= 0.9 * p2["runs_per_s"],
+        "dask_cpu_per_run_over_processes": dk["cpu_s_per_run"] / p2["cpu_s_per_run"],
+        "peak_worker_MiB": max(p1["worker_peak_rss_MiB"], p2["worker_peak_rss_MiB"],
+                               dk["worker_peak_rss_MiB"], dk["dask_worker_rss_MiB"]),
+        "workers_under_1_GiB": max(p1["worker_peak_rss_MiB"], p2["worker_peak_rss_MiB"],
+                                   dk["worker_peak_rss_MiB"], dk["dask_worker_rss_MiB"]) < 1024,
+    }
+    Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
+    json.dump(results, sys.stdout, indent=2)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,180 @@
+"""Sweeps: the same rows on every engine, failures as rows, resume after a kill."""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hpm.analysis.metrics import run_metrics
+from hpm.analysis.simulate import simulate
+from hpm.analysis.sweep import PARTIAL, RESULTS, read_results, results_equal, sweep
+from hpm.analysis.sweep_engines import DaskExecutor, ProcessExecutor
+from hpm.analysis.sweep_spec import load_sweep
+from hpm.plant.scenario import load_scenario
+
+SWEEP = """\
+name: eight
+scenario: paper
+parameters:
+  rig.friction.coulomb_N: {distribution: uniform, low: 0.0, high: 20.0}
+  controller.k1_V_per_mm_s[0]: {distribution: normal, std: 0.03, low: -0.06, high: 0.06,
+                                relative: true}
+  rig.payload.mass_kg: {distribution: choice, values: [34.0, 38.5, 43.0]}
+controllers: [velocity, ccpm]
+trajectories: [1]
+duration_s: 1.0
+samples: 4
+seed: 11
+"""
+
+
+@pytest.fixture(scope="module")
+def sweep_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("sweep") / "eight.yaml"
+    path.write_text(SWEEP)
+    return path
+
+
+@pytest.fixture(scope="module")
+def reference(sweep_file, tmp_path_factory):
+    """The sweep on one local worker process, uninterrupted."""
+    out = tmp_path_factory.mktemp("jobs1")
+    with ProcessExecutor(1) as executor:
+        sweep(load_sweep(sweep_file), executor, out=out, timeout_s=120, summary=False)
+    return read_results(out / RESULTS)
+
+
+def test_eight_runs_are_one_row_each_and_match_a_direct_run(reference, sweep_file):
+    spec = load_sweep(sweep_file)
+    assert reference.num_rows == 8
+    assert reference.column("run").to_pylist() == list(range(8))
+    assert set(reference.column("status").to_pylist()) == {"ok"}
+    # sample 0's uniform draw, from (seed, sample) alone
+    rng = np.random.default_rng(np.random.SeedSequence(11, spawn_key=(0,)))
+    row = reference.slice(1, 1).to_pylist()[0]  # sample 0, ccpm
+    assert row["rig.friction.coulomb_N"] == pytest.approx(20.0 * rng.random(), rel=0, abs=1e-15)
+    # the row's metrics are those of the same run made directly
+    values = {p.key: row[p.key] for p in spec.parameters}
+    log = simulate("ccpm", "1", load_scenario("paper", values), 1.0)
+    direct = run_metrics(log)
+    assert [row[f"iae_mm_s_{j}"] for j in (1, 2, 3)] == direct["iae_mm_s"]
+    assert row["contour_iae_mm_s"] == direct["contour_iae_mm_s"]
+    assert 100 < row["worker_peak_rss_MiB"] < 1024
+
+
+def test_two_processes_and_dask_give_the_same_rows(reference, sweep_file, tmp_path):
+    spec = load_sweep(sweep_file)
+    with ProcessExecutor(2) as executor:
+        two = sweep(spec, executor, out=tmp_path / "jobs2", timeout_s=120, summary=False)
+    assert results_equal(read_results(tmp_path / "jobs2" / RESULTS), reference)
+    assert results_equal(two, reference)
+
+    from distributed import Client, LocalCluster
+
+    cluster = client = None
+    try:
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None, timeout=60,
+                               silence_logs=logging.ERROR)
+        client = Client(cluster, timeout=60)
+        client.wait_for_workers(2, timeout=60)
+        sweep(spec, DaskExecutor(client), out=tmp_path / "dask", timeout_s=120, summary=False)
+        # the command line on the same cluster, by its scheduler's address
+        from hpm.analysis.cli import main
+
+        assert main(["sweep", str(sweep_file), "--scheduler", cluster.scheduler_address,
+                     "--out", str(tmp_path / "scheduler")]) == 0
+    finally:
+        if client is not None:
+            client.close(timeout=30)
+        if cluster is not None:
+            cluster.close(timeout=30)
+    assert results_equal(read_results(tmp_path / "dask" / RESULTS), reference)
+    assert results_equal(read_results(tmp_path / "scheduler" / RESULTS), reference)
+
+
+def test_a_failing_sample_is_a_row_and_the_rest_run(tmp_path):
+    path = tmp_path / "fails.yaml"
+    path.write_text("""\
+scenario: paper
+parameters:
+  rig.payload.mass_kg: {distribution: grid, values: [38.5, -1.0, 45.0]}
+  simulation.max_constraint_gap_m: {distribution: grid, values: [1.0e-4, 1.0e-13]}
+controllers: [velocity]
+trajectories: [1]
+duration_s: 0.6
+""")
+    with ProcessExecutor(2) as executor:
+        table = sweep(load_sweep(path), executor, out=tmp_path / "out", timeout_s=120)
+    rows = table.to_pylist()
+    status = [(r["rig.payload.mass_kg"], r["simulation.max_constraint_gap_m"], r["status"])
+              for r in rows]
+    assert status == [(38.5, 1e-4, "ok"), (38.5, 1e-13, "guard"), (-1.0, 1e-4, "invalid"),
+                      (-1.0, 1e-13, "invalid"), (45.0, 1e-4, "ok"), (45.0, 1e-13, "guard")]
+    assert "field 'rig.payload.mass_kg' = -1.0" in rows[2]["message"]
+    assert "max_constraint_gap_m" in rows[1]["message"]
+    assert rows[1]["iae_mm_s_1"] is None and rows[0]["iae_mm_s_1"] > 0
+    # the heavier payload sinks more under velocity control
+    assert rows[4]["iae_mm_s_1"] > rows[0]["iae_mm_s_1"]
+    assert (tmp_path / "out" / "summary.html").is_file()
+    assert not (tmp_path / "out" / PARTIAL).exists()
+
+
+def _rows_done(path: Path) -> int:
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_metadata(path).num_rows
+    except Exception:  # not there yet, or being replaced
+        return 0
+
+
+def test_kill_then_resume_equals_an_uninterrupted_sweep(reference, sweep_file, tmp_path):
+    out = tmp_path / "killed"
+    command = [sys.executable, "-m", "hpm.analysis.cli", "sweep", str(sweep_file), "--jobs", "1",
+               "--runs-per-task", "1", "--out", str(out)]
+    proc = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while _rows_done(out / PARTIAL) < 2:
+            assert proc.poll() is None, "the sweep ended before it could be killed"
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    partial = read_results(out / PARTIAL)
+    assert 2 <= partial.num_rows < 8
+    assert not (out / RESULTS).exists()
+
+    from hpm.analysis.cli import main
+
+    # resumed on the other engine, through the command line's --dask-local
+    assert main(["sweep", str(sweep_file), "--dask-local", "2", "--resume", "--out",
+                 str(out)]) == 0
+    resumed = read_results(out / RESULTS)
+    assert results_equal(resumed, reference)
+    # the rows that were done were kept, not run again
+    kept = resumed.filter(np.isin(resumed.column("run").to_numpy(),
+                                  partial.column("run").to_numpy()))
+    assert kept.column("wall_time_s").to_pylist() == partial.column("wall_time_s").to_pylist()
+    assert not (out / PARTIAL).exists()
+
+
+def test_resume_refuses_results_of_another_sweep(sweep_file, tmp_path, capsys):
+    from hpm.analysis.cli import main
+
+    out = tmp_path / "other"
+    assert main(["sweep", str(sweep_file), "--samples", "1", "--out", str(out)]) == 0
+    assert main(["sweep", str(sweep_file), "--samples", "1", "--resume", "--out", str(out),
+                 "--set", "rig.friction.viscous_N_s_per_m=5"]) == 2
+    assert "made by another sweep" in capsys.readouterr().err
