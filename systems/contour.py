@@ -121,7 +121,7 @@ def _window_grid(curve, s_low: float, s_high: float, scan: int):
 # Half-widths [s] of the parameter interval around Newton's solution on which
 # the certificate shows the distance convex (beyond it, chords bound it):
 # short for fast paths, longer for slow ones, whose chords grow slowly.
-BASINS_S = (0.05, 0.2)
+BASINS_S = (0.05, 0.1, 0.2)
 
 
 def _is_nearest_by_certificate(curve, s: float, d_s: float, reach: float) -> bool:
