@@ -145,13 +145,16 @@ def fit_constants(commands, velocities, forces):
 
 
 def run_calibration(scenario: Scenario, *, duration: float = 1.0,
-                    window_start: float = 0.3) -> CalibrationResult:
+                    window_start: float = 0.3, progress=None) -> CalibrationResult:
+    """The calibration experiment on ``scenario``'s rig; ``progress(done,
+    total)``, when given, is called after each constant-command run."""
     rig = scenario.rig
     nominal_k1 = np.asarray(scenario.controller.k1_V_per_mm_s) * 1e3
     nominal_k2 = np.asarray(scenario.controller.k2_V_per_N)
     commands, velocities, forces = [], [], []
     holding = {}
-    for payload, speeds in calibration_runs(scenario):
+    runs = calibration_runs(scenario)
+    for done, (payload, speeds) in enumerate(runs, start=1):
         loaded = dc.replace(scenario, rig=dc.replace(rig, payload=dc.replace(rig.payload,
                                                                           mass_kg=payload)))
         if payload not in holding:
@@ -162,6 +165,8 @@ def run_calibration(scenario: Scenario, *, duration: float = 1.0,
         commands.append(command)
         velocities.append(v)
         forces.append(f)
+        if progress is not None:
+            progress(done, len(runs))
     commands, velocities, forces = map(np.array, (commands, velocities, forces))
     k1, k2 = fit_constants(commands, velocities, forces)
     return CalibrationResult(k1 * 1e-3, k2, np.asarray(rig.valve.k1_V_per_mm_s, float),

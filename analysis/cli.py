@@ -218,6 +218,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def _progress(args, total: float, unit: str, desc: str):
+    """A progress bar on a terminal (not with -q): yields ``update(done,
+    total)``; elsewhere a no-op."""
+    if args.quiet or not sys.stderr.isatty():
+        yield lambda done, total: None
+        return
+    from tqdm import tqdm
+
+    with tqdm(total=total, unit=unit, desc=desc, file=sys.stderr, leave=False) as bar:
+        def update(done, total):
+            bar.update(done - bar.n)
+
+        yield update
+
+
 def _load_trajectory(text: str):
     from hpm.systems.trajectories import PaperTrajectory, load_waypoints
 
@@ -248,7 +264,8 @@ def _cmd_simulate(args) -> int:
     check_trajectory(trajectory, scenario, duration)  # a refusal before any warning
     _warn(args.prog, trajectory_warnings(trajectory, scenario, duration))
     try:  # simulate() checks the whole path before it builds anything
-        log = simulate(args.controller, trajectory, scenario, duration)
+        with _progress(args, duration, "s", "simulated") as update:
+            log = simulate(args.controller, trajectory, scenario, duration, progress=update)
     except SimulationError as err:
         partial = write_partial_run(err.partial_log, args.out)
         raise SimulationError(err.time, f"{err.what} (log up to then in {partial})",
@@ -288,14 +305,15 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
-    from hpm.analysis.calibration import deviation_notes, run_calibration
+    from hpm.analysis.calibration import calibration_runs, deviation_notes, run_calibration
     from hpm.analysis.io import atomic_write_text
     from hpm.plant.parameters import Valve
 
     scenario = load_scenario(args.scenario)
     if args.out:
         check_output_file(args.out)
-    result = run_calibration(scenario)
+    with _progress(args, len(calibration_runs(scenario)), "run", "calibration") as update:
+        result = run_calibration(scenario, progress=update)
     paper = Valve()
     print(f"valve calibration on '{scenario.name}' ({len(result.commands_V)} constant-command runs)")
     print(result.table(paper.k1_V_per_mm_s, paper.k2_V_per_N))

@@ -23,6 +23,7 @@ import hashlib
 import json
 import re
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -231,6 +232,8 @@ def _reproduce_locked(loaded, durations, out: Path, *, jobs, resume, progress, a
                 tables["warnings"] += run_warnings(metrics, logs[name, trajectory, controller])
     tables["verdicts"] = {name: verdicts(tables["iae_mm_s"][name]) for name in names}
     try:
+        if progress and sys.stderr.isatty():  # the figures and the animation take seconds
+            print("writing the report, its figures and the animation ...", file=sys.stderr)
         _write_report(out, loaded, tables, logs, animation=animation)
         # tables.json last: the reproduction is complete when it exists.
         atomic_write_text(out / "tables.json", strict_json(tables))

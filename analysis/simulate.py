@@ -117,14 +117,15 @@ def check_trajectory(trajectory: Trajectory, scenario: Scenario, duration: float
 
 
 def simulate(controller: str, trajectory, scenario: Scenario, duration: float | None = None, *,
-             time_step: float | None = None, meshcat=None) -> RunLog:
+             time_step: float | None = None, meshcat=None, progress=None) -> RunLog:
     """Run ``controller`` (a registered name or alias: ``velocity``,
     ``velocity_force``, ``ccpm``, ``ccpm_force`` or ``a``-``d``) on
     ``trajectory`` (1, 2 or a :class:`Trajectory`) for ``duration`` [s]
     (default the scenario's). The platform starts at rest at the
     trajectory's first pose; the actuators start balanced for the first
     command. The log keeps the drawings of the diagram that ran
-    (``RunLog.figure_dot``, ``RunLog.diagram_dot``)."""
+    (``RunLog.figure_dot``, ``RunLog.diagram_dot``). ``progress(t, duration)``,
+    when given, is called after each stretch of simulated time [s]."""
     name = controller_name(controller)
     traj = resolve_trajectory(trajectory)
     duration = scenario.simulation.duration_s if duration is None else float(duration)
@@ -170,6 +171,8 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
             break
         failure = guard.check(plant_context, loop.rig.sensors.get_output_port_measured_lengths()
                               .Eval(loop.rig.sensors.GetMyContextFromRoot(context)))
+        if progress is not None:
+            progress(t_check, duration)
         if failure is not None:
             break
     advanced = time.perf_counter()

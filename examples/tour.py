@@ -99,6 +99,23 @@ display(HTML(f'<iframe srcdoc="{page.replace(chr(34), "&quot;")}" width="100%" '
              'height="420" style="border:0"></iframe>'))
 
 # %% [markdown]
+# ## A small sweep
+# The paper rig's uncertainty set (payload, calibration errors, friction, dead zone, bulk
+# modulus), 3 samples of 1 s on two worker processes: one Parquet-ready row per run.
+
+# %%
+from hpm.analysis.sweep import sweep
+from hpm.analysis.sweep_engines import ProcessExecutor
+from hpm.analysis.sweep_spec import load_sweep
+
+spec = load_sweep("monte_carlo").with_options(samples=3, duration_s=1.0)
+with ProcessExecutor(2) as executor:
+    table = sweep(spec, executor=executor, summary=False)
+print(f"sweep rows: {table.num_rows}, statuses: {sorted(set(table.column('status').to_pylist()))}")
+print("IAE cylinder 1 [mm s]:", np.round(table.column("iae_mm_s_1").to_pylist(), 2)
+      if "iae_mm_s_1" in table.column_names else table.column_names[:12])
+
+# %% [markdown]
 # ## Your own rig
 # Scenarios are dataclasses: vary one with `dataclasses.replace`. Here the payload is 20 %
 # heavier than the controller's model assumes.

@@ -132,3 +132,22 @@ def test_every_option_has_help():
     for name, sub in commands.choices.items():
         for action in sub._actions:
             assert action.help, f"hpm {name} {action.option_strings or action.dest}"
+
+
+def test_simulate_and_calibration_report_their_progress():
+    """The progress callbacks see the simulated time and the runs as they end."""
+    import dataclasses as dc
+
+    from hpm.analysis.calibration import calibration_runs, run_calibration
+    from hpm.analysis.simulate import simulate
+    from hpm.plant.parameters import Scenario
+
+    scenario = Scenario(name="paper")
+    seen = []
+    simulate("a", 1, scenario, 1.2, progress=lambda t, total: seen.append((t, total)))
+    assert seen == [(0.5, 1.2), (1.0, 1.2), (1.2, 1.2)]  # every guard interval, then the end
+    runs = []
+    run_calibration(scenario, duration=0.4, window_start=0.2,
+                    progress=lambda done, total: runs.append((done, total)))
+    total = len(calibration_runs(scenario))
+    assert runs == [(k, total) for k in range(1, total + 1)]
