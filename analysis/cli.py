@@ -105,6 +105,14 @@ def _count(flag: str, high: int):
     return parse
 
 
+def _controller_arg(p, help="a registered controller or its alias (a-d)"):
+    p.add_argument("--controller", required=True, type=_controller, help=help)
+
+
+def _trajectory_arg(p, help="1, 2, or a waypoint YAML file"):
+    p.add_argument("--trajectory", required=True, type=_trajectory, help=help)
+
+
 def build_parser() -> argparse.ArgumentParser:
     # -q / -v before or after the command: `hpm -q simulate ...`, `hpm simulate -q ...`.
     common = argparse.ArgumentParser(add_help=False)
@@ -137,10 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="scenario YAML or a name in scenarios/ (default: paper)")
 
     p = sub.add_parser("simulate", help="one closed-loop run: log.csv, metrics.json, tracking.png")
-    p.add_argument("--controller", required=True, type=_controller,
-                   help="velocity, velocity_force, ccpm, ccpm_force (or a-d)")
-    p.add_argument("--trajectory", required=True, type=_trajectory,
-                   help="1, 2, or a waypoint YAML file")
+    _controller_arg(p)
+    _trajectory_arg(p)
     scenario_arg(p)
     p.add_argument("--duration", type=_duration, default=None, help="seconds (default: scenario's)")
     p.add_argument("--out", required=True, help="output folder")
@@ -148,8 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_cmd_simulate)
 
     p = sub.add_parser("diagram", help="render a controller variant's Diagram")
-    p.add_argument("--controller", required=True, type=_controller,
-                   help="a registered controller or its alias (a-d)")
+    _controller_arg(p)
     scenario_arg(p)
     p.add_argument("--out", required=True, help="FILE.svg, FILE.png or FILE.pdf")
     p.add_argument("--style", choices=("figure", "drake"), default="figure",
@@ -167,7 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", help="output folder")
     p.set_defaults(run=_cmd_workspace)
 
-    p = sub.add_parser("compare", help="overlay several runs and tabulate their metrics")
+    p = sub.add_parser("compare", help="overlay several runs and list their metrics in a table")
     p.add_argument("runs", nargs="+", help="run folders (from hpm simulate or hpm reproduce)")
     p.add_argument("--out", required=True, help="output folder: compare.png, metrics.csv, "
                                                 "compare.md")
@@ -205,10 +210,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_cmd_sweep)
 
     p = sub.add_parser("animate", help="a 3-D animation of one run as self-contained HTML")
-    p.add_argument("--controller", required=True, type=_controller,
-                   help="a registered controller or its alias (a-d)")
-    p.add_argument("--trajectory", required=True, type=_trajectory,
-                   help="1, 2, or a waypoint YAML file")
+    _controller_arg(p)
+    _trajectory_arg(p)
     scenario_arg(p)
     p.add_argument("--duration", type=_duration, default=None,
                    help="seconds (default: scenario's)")
@@ -429,10 +432,8 @@ def _add_control_design(sub, scenario_arg):
     p.set_defaults(run=_cmd_linearize)
 
     p = sub.add_parser("tune", help="tune K_p, K_v, K_iv and the integral limit under margins")
-    p.add_argument("--controller", required=True, type=_controller,
-                   help="velocity, velocity_force (K_p only), ccpm, ccpm_force (or a-d)")
-    p.add_argument("--trajectory", required=True, type=_trajectory,
-                   help="the tuning path: 1, 2, or a waypoint YAML file")
+    _controller_arg(p, "velocity, velocity_force (K_p only), ccpm, ccpm_force (or a-d)")
+    _trajectory_arg(p, "the tuning path: 1, 2, or a waypoint YAML file")
     scenario_arg(p)
     p.add_argument("--duration", type=_duration, default=None, help="seconds per run")
     p.add_argument("--seed", type=_bounded("--seed", int, 0, 2**32 - 1), default=0,

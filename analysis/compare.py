@@ -28,7 +28,7 @@ def _label(folder: Path, log) -> str:
 
 
 def compare_runs(folders, out) -> dict:
-    """Overlay the runs in ``folders`` and tabulate their metrics into ``out``:
+    """Overlay the runs in ``folders`` and write a table of their metrics into ``out``:
     ``compare.png``, ``metrics.csv`` and ``compare.md``. Returns the paths.
 
     Parameters
