@@ -87,12 +87,10 @@ class QuinticPath:
         nodes = np.arange(n + 1) * self.step
         p, dp, ddp = curve(nodes)
         # The path at the nodes ``k * step``, exact: a grid for the contour
-        # search, with bounds on its speed and acceleration there.
+        # search, with its speed and acceleration there for the certificate.
         self.nodes = np.ascontiguousarray(p)
         self._speeds = np.linalg.norm(dp, axis=-1)
         self._accelerations = np.linalg.norm(ddp, axis=-1)
-        self.max_speed = float(np.max(self._speeds))
-        self.max_acceleration = float(np.max(self._accelerations))
         self._certificates = {}
         h = self.step
         p0, p1, d0, d1, a0, a1 = p[:-1], p[1:], dp[:-1] * h, dp[1:] * h, ddp[:-1] * h * h, ddp[1:] * h * h
@@ -114,7 +112,7 @@ class QuinticPath:
         ``|P(s') - P(s)|`` for ``s`` within half a step of node ``k`` and
         ``basin < |s' - s| <= reach``; ``speed[k]`` and ``curvature[k]``,
         bounds on ``|P'|`` from below and ``|P''|`` from above within
-        ``basin`` of it; ``reach_speed[k]``, the largest ``|P'|`` within
+        ``basin`` of it; ``local_speed[k]``, the largest ``|P'|`` within
         ``reach``. Cached per ``(reach, basin)``; see
         :func:`hpm.systems.contour._is_nearest_by_certificate`."""
         key = (float(reach), float(basin))
@@ -127,8 +125,8 @@ class QuinticPath:
                 d = np.linalg.norm(nodes[offset:] - nodes[:-offset], axis=1)
                 chord[:-offset] = np.minimum(chord[:-offset], d)
                 chord[offset:] = np.minimum(chord[offset:], d)
-            # Between nodes: P moves at most max_speed * h; P' and P'' change
-            # by at most max_acceleration * h and (bounded by) 2 max P'' / h * h.
+            # Between nodes P moves at most the local speed times h, |P'| drops
+            # by at most |P''| h; the curvature bound carries a 1.5 margin.
             size = 2 * (int(np.ceil(basin / h)) + 1) + 1
             local_speed = _sliding(np.max, self._speeds, 2 * far + 1)
             chord = chord - 2.0 * local_speed * h
