@@ -25,7 +25,7 @@ import subprocess
 import sys
 import threading
 
-__all__ = ["ProcessExecutor", "DaskExecutor", "run_isolated", "local_cluster", "open_executor",
+__all__ = ["ProcessExecutor", "WorkerDied", "DaskExecutor", "run_isolated", "local_cluster", "open_executor",
            "RUNS_PER_TASK"]
 
 # The process pool of analysis/experiments.py replaces its workers after as many.
@@ -43,9 +43,11 @@ QUIET_CLUSTER = {
 
 
 class ProcessExecutor(cf.Executor):
-    """``jobs`` forked worker processes; each task runs in a worker of its
-    own (``maxtasksperchild=1``), so a task of at most ``runs_per_task`` runs
-    bounds a worker's memory as the reproduction's pool does."""
+    """``jobs`` worker processes; each task runs in a process forked for it
+    alone, so a task of at most ``runs_per_task`` runs bounds a worker's
+    memory as the reproduction's pool does, and a worker that dies (killed,
+    out of memory, a crash in Drake) fails its own task only: its future
+    raises :class:`WorkerDied` and the other tasks go on."""
 
     def __init__(self, jobs: int | None = None, *, runs_per_task: int = RUNS_PER_TASK):
         from .experiments import default_jobs
@@ -53,30 +55,75 @@ class ProcessExecutor(cf.Executor):
 
         self.workers = default_jobs() if jobs is None else int(jobs)
         self.runs_per_task = runs_per_task
-        self._pool = multiprocessing.get_context("fork").Pool(self.workers, maxtasksperchild=1)
+        self._context = multiprocessing.get_context("fork")
+        self._threads = cf.ThreadPoolExecutor(self.workers, thread_name_prefix="hpm-worker")
         self._lock = threading.Lock()
+        self._children: set = set()
         self._closed = False
 
     def submit(self, fn, /, *args, **kwargs):
-        future = cf.Future()
-        future.set_running_or_notify_cancel()
         with self._lock:
             if self._closed:
                 raise RuntimeError("cannot submit after shutdown")
-            self._pool.apply_async(fn, args, kwargs, callback=future.set_result,
-                                   error_callback=future.set_exception)
-        return future
+            return self._threads.submit(self._run_forked, fn, args, kwargs)
+
+    def _run_forked(self, fn, args, kwargs):
+        receiver, sender = self._context.Pipe(duplex=False)
+        child = self._context.Process(target=_serve_forked, args=(sender, fn, args, kwargs),
+                                      daemon=True)
+        with self._lock:
+            if self._closed:
+                raise cf.CancelledError()
+            child.start()
+            self._children.add(child)
+        sender.close()
+        try:
+            try:
+                ok, value = receiver.recv()
+            except EOFError:  # the child ended without an answer
+                child.join()
+                raise WorkerDied(child.exitcode) from None
+            child.join()
+        finally:
+            receiver.close()
+            with self._lock:
+                self._children.discard(child)
+        if not ok:
+            raise value
+        return value
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False):
         with self._lock:
             if self._closed:
                 return
             self._closed = True
-        if wait and not cancel_futures:
-            self._pool.close()
-        else:
-            self._pool.terminate()
-        self._pool.join()
+            if not wait or cancel_futures:
+                for child in self._children:
+                    child.kill()
+        self._threads.shutdown(wait=wait or cancel_futures,
+                               cancel_futures=cancel_futures or not wait)
+
+
+class WorkerDied(RuntimeError):
+    """A worker process ended before it returned its task's result."""
+
+    def __init__(self, exitcode):
+        how = (f"killed by signal {-exitcode}" if exitcode is not None and exitcode < 0
+               else f"exited with status {exitcode}")
+        super().__init__(f"worker process {how} before returning its result")
+        self.exitcode = exitcode
+
+
+def _serve_forked(sender, fn, args, kwargs):
+    try:
+        result = (True, fn(*args, **kwargs))
+    except Exception as err:  # handed back to the caller, which raises it
+        result = (False, err)
+    try:
+        sender.send(result)
+    except Exception as err:  # an exception whose class cannot be rebuilt from its args
+        sender.send((False, RuntimeError(f"{type(result[1]).__name__}: {result[1]} ({err})")))
+    sender.close()
 
 
 class DaskExecutor(cf.Executor):

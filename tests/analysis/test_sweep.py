@@ -178,3 +178,26 @@ def test_resume_refuses_results_of_another_sweep(sweep_file, tmp_path, capsys):
     assert main(["sweep", str(sweep_file), "--samples", "1", "--resume", "--out", str(out),
                  "--set", "rig.friction.viscous_N_s_per_m=5"]) == 2
     assert "made by another sweep" in capsys.readouterr().err
+
+
+
+def test_a_worker_killed_mid_batch_fails_its_runs_only(reference, sweep_file, tmp_path,
+                                                       monkeypatch):
+    from hpm.analysis import sweep as sweep_module
+
+    original = sweep_module.run_batch
+
+    def dies_on_run_three(job):  # inherited by the forked workers
+        if any(run[0] == 3 for run in job["runs"]):
+            os.kill(os.getpid(), signal.SIGKILL)
+        return original(job)
+
+    monkeypatch.setattr(sweep_module, "run_batch", dies_on_run_three)
+    with ProcessExecutor(2) as executor:
+        table = sweep(load_sweep(sweep_file), executor, out=tmp_path, runs_per_task=1,
+                      timeout_s=120, summary=False)
+    rows = table.to_pylist()
+    assert [r["status"] for r in rows] == ["ok"] * 3 + ["error"] + ["ok"] * 4
+    assert "killed by signal 9" in rows[3]["message"]
+    ok = [i for i in range(8) if i != 3]
+    assert results_equal(table.take(ok), reference.take(ok))
