@@ -135,16 +135,17 @@ class WaypointTrajectory(Trajectory):
 
 
 def load_waypoints(path: str | Path) -> WaypointTrajectory:
-    """YAML: ``waypoints: [{t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}, ...]``."""
-    import yaml
+    """YAML: ``waypoints: [{t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}, ...]``,
+    read as scenarios are (YAML 1.2: ``no`` is a string, not false)."""
+    from hpm.plant.scenario import ScenarioError, load_yaml_text
 
     path = Path(path)
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = load_yaml_text(path.read_text(), str(path))
     except OSError as err:
         raise TrajectoryError(f"{path}: cannot be read ({err.strerror})") from None
-    except yaml.YAMLError as err:
-        raise TrajectoryError(f"{path}: not valid YAML ({err})") from None
+    except ScenarioError as err:
+        raise TrajectoryError(str(err)) from None
     rows = doc.get("waypoints") if isinstance(doc, dict) else None
     if not isinstance(rows, list) or not rows:
         raise TrajectoryError(f"{path}: field 'waypoints' must be a list of "

@@ -96,6 +96,9 @@ ARGUMENTS = [
 ]
 
 WAYPOINTS = [
+    # YAML 1.1 would read `no` as false, that is 0 rad
+    ("waypoint angle written no", "waypoints:\n  - {t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}\n"
+     "  - {t_s: 1, z_m: 0.6, alpha_rad: 0, beta_rad: no}\n", "waypoints[1]"),
     ("waypoint missing a key", "waypoints:\n  - {t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}\n"
      "  - {t_s: 1, z_m: 0.7, alpha_rad: 0}\n", "waypoints[1]"),
     ("waypoint beyond the stroke", "waypoints:\n  - {t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}\n"
