@@ -79,9 +79,11 @@ def deviation_notes(result: CalibrationResult, scenario: Scenario) -> list[str]:
         causes.append(f"seal friction ({rig.friction.coulomb_N:g} N Coulomb, "
                       f"{rig.friction.viscous_N_s_per_m:g} N s/m viscous), which the "
                       f"force sensing counts but the law has no term for")
-    if type(rig.actuator).__name__ != "SteadyActuator":
+    if type(rig.actuator).__name__ == "CompressibleActuator":
         causes.append("the compressible actuator, whose force lags the spool and is "
                       "bounded by the supply pressure")
+    elif type(rig.actuator).__name__ == "OrificeActuator":
+        causes.append("the orifice law, whose flow per volt changes with the load")
     if rig.sensors.quantization_m > 0.0 or rig.sensors.noise_std_m > 0.0:
         causes.append("quantised and noisy stroke readings in the velocity fit")
     if not causes:

@@ -30,6 +30,7 @@ __all__ = [
     "Cylinder",
     "Friction",
     "Sensors",
+    "OrificeActuator",
     "Rig",
     "CCPMGains",
     "Controller",
@@ -180,9 +181,12 @@ class Cylinder:
     """The cylinders' hydraulic hardware, whatever actuator model drives them."""
 
     # ASSUMPTION: 25 mm bore, equal-area (double-rod) piston, as eqs. 21-22
-    # use a single area A_p. With 10 bar supply it stalls at 491 N, above
-    # the 213-318 N that +-10 V gives at rest through the steady law, so the
-    # supply limit binds only when the load drives the piston against the valve.
+    # use a single area A_p. The rod's area is not modelled: the paper gives
+    # no rod size, and its k1, k2 are one number per cylinder for both
+    # directions, which an area ratio would split. With 10 bar supply it
+    # stalls at 491 N, above the 213-318 N that +-10 V gives at rest through
+    # the steady law, so the supply limit binds only when the load drives the
+    # piston against the valve.
     bore_m: float = param(0.025, unit="m", low=1.0e-3, high=1.0,
                           doc="piston bore, equal-area piston (assumed)")
     # Section 5: supply pressure 10 bar.
@@ -223,9 +227,45 @@ class CompressibleActuator:
                                  doc="share of (C_l + K_p) that is internal leakage (assumed)")
 
 
+@dc.dataclass
+class OrificeActuator:
+    """The valve's square-root orifice law (Merritt, Hydraulic Control
+    Systems, 1967, chs. 3 and 5), steady: a critically centred symmetric four-way
+    valve on ``rig.cylinder.supply_pressure_Pa`` with return at 0 feeds the
+    equal-area cylinder, ``A v + C_l P_L = K_q x_v sqrt(1 - sgn(x_v) P_L / P_s)``,
+    so the flow per volt falls as the load nears stall and differs with the
+    flow's direction. ``K_q`` and ``C_l`` follow from ``k1, k2``: eq. 30
+    fitted to this law at the calibration's loads returns them
+    (systems/hydraulics.py: orifice_constants)."""
+
+    # Share of the law's damping at null (A^2 / C_l + viscous) that the plant
+    # applies on the end-of-step speed, the actuator adding it back at the
+    # start-of-step speed: for a linear law this is SteadyActuator's split
+    # (0.5: the trapezoidal rule); the law's own slope is at most this.
+    implicit_damping_share: float = param(0.5, unit="1", low=0.0, high=1.0,
+                                          doc="share of the valve damping SAP applies implicitly")
+    # ASSUMPTION: the paper's k1, k2 come from calibration runs at the level
+    # pose with and without this payload (its text: "the load 38.5 kg appears
+    # no apparent influence on the linearity"), as hpm calibrate runs them;
+    # the valve's constants are those for which that calibration returns k1, k2.
+    calibration_payload_kg: float = param(38.5, unit="kg", low=0.0, high=1.0e4,
+                                          doc="payload of the loaded calibration runs "
+                                              "(Section 5.2, assumed)")
+    # ASSUMPTION: the calibration holds constant commands k1 v + k2 F aimed at
+    # speeds of this root mean square, about 0 at each load (hpm calibrate:
+    # +-20 and +-40 mm/s on a cylinder, half of that on the others: 25 mm/s).
+    # Where the law's flow per volt differs from 1 / k1 the speeds reached
+    # are offset from the aims, and how much that weighs in eq. 30's fit
+    # depends on how far the aims spread.
+    calibration_speed_m_per_s: float = param(0.025, unit="m/s", low=0.0, high=1.0,
+                                             low_open=True,
+                                             doc="rms of the calibration runs' aimed speeds "
+                                                 "(assumed)")
+
+
 # The actuator model: one tag in a scenario file (``actuator: !CompressibleActuator
 # {...}``), each with its own fields (systems/hydraulics.py: ACTUATOR_MODELS).
-ActuatorModel = typing.Union[SteadyActuator, CompressibleActuator]
+ActuatorModel = typing.Union[SteadyActuator, CompressibleActuator, OrificeActuator]
 
 
 @dc.dataclass

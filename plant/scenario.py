@@ -533,6 +533,7 @@ def _checks(s: Scenario):
            and p.izz_kg_m2 + p.ixx_kg_m2 >= p.iyy_kg_m2)
     yield ("rig.platform.izz_kg_m2", p.izz_kg_m2, tri,
            "principal moments must satisfy the triangle inequality")
+    yield from _orifice_checks(s)
     delay = c.computation_delay_s
     ratio = delay / sim.time_step_s
     yield ("controller.computation_delay_s", delay,
@@ -550,6 +551,25 @@ def _checks(s: Scenario):
                    f"must put every sample instant k * {period} on the plant step grid "
                    f"(k * {round(ratio)}) * {sim.time_step_s} exactly in floating point, "
                    f"as 0.01 s does with steps of 2, 1, 0.5 or 0.25 ms")
+
+
+def _orifice_checks(s: Scenario):
+    """The orifice law's constants come from calibration loads that must lie
+    inside the valve's stall force ``A_p P_s``."""
+    from .parameters import OrificeActuator
+
+    rig = s.rig
+    if not isinstance(rig.actuator, OrificeActuator):
+        return
+    # The loads are those the actuator's constants are derived from.
+    from hpm.systems.hydraulics import calibration_loads, stall_force
+
+    loads, stall = calibration_loads(rig), stall_force(rig.cylinder)
+    worst = float(np.max(np.abs(loads)))
+    yield ("rig.actuator.calibration_payload_kg", rig.actuator.calibration_payload_kg,
+           worst < stall,
+           f"gives level holding loads up to {worst:.1f} N, which must stay below the "
+           f"stall force A_p P_s = {stall:.1f} N of rig.cylinder (bore_m, supply_pressure_Pa)")
 
 
 def _on_step_grid(period: float, time_step: float, ratio: int, samples: int = 100_001) -> bool:

@@ -2,12 +2,19 @@
 
 Plain functions hold each equation; :class:`HydraulicActuator` wraps them.
 
-Command path (both fidelities): valve command ``u`` [V] -> saturation at
+Command path (every model): valve command ``u`` [V] -> saturation at
 ``+-command_limit_V`` -> spool, first order with the valve bandwidth
 (``tau = 1 / (2 pi f_b)``), exact discretisation -> dead zone (spool overlap:
 no flow for ``|x_v| < dead_zone_V``, continuous beyond) -> flow.
 
 - ``steady`` (eqs. 20-23 read as a plant): ``F = (x_v - k1 x_p_dot) / k2``.
+- ``orifice`` (Merritt, Hydraulic Control Systems, 1967, chs. 3 and 5: a
+  critically centred symmetric four-way valve, supply ``P_s``, return 0, on
+  an equal-area cylinder), steady: ``A v + C_l P_L = K_q x_v
+  sqrt(1 - sgn(x_v) P_L / P_s)`` (the flow reverses where the load drives
+  ``|P_L|`` past ``P_s``), solved in closed form for ``F = A P_L`` at the
+  piston speed. ``K_q`` (no-load flow gain) and ``C_l`` follow from ``k1, k2``
+  (:func:`orifice_constants`).
 - ``compressible`` (Merritt, Hydraulic Control Systems, 1967, ch. 5): load
   flow ``Q_L = K_x x_v - K_p P_L`` (eq. 20 with ``K_x = k_iv K_v``),
   ``(V_e / beta_e) dP_L/dt = Q_L - A_p x_p_dot - C_l P_L`` with the effective
@@ -18,7 +25,7 @@ no flow for ``|x_v| < dead_zone_V``, continuous beyond) -> flow.
   ``x_v``, ``x_p_dot`` and ``V_e`` held over a plant step the pressure ODE is
   linear and is advanced exactly, stable at any step.
 
-Both add seal friction ``-(F_c tanh(v / v_s) + b v)``. The end stops at the
+Each adds seal friction ``-(F_c tanh(v / v_s) + b v)``. The end stops at the
 stroke limits are the prismatic joint limits of the plant (SAP constraints).
 
 .. pydrake_system::
@@ -40,11 +47,14 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, LinearSystem, MatrixGain, Multiplexer, Saturation
 
+from hpm.plant.kinematics import base_points
 from hpm.plant.parameters import (
+    GRAVITY,
     CompressibleActuator,
     Cylinder,
     Friction,
     Geometry,
+    OrificeActuator,
     Rig,
     SteadyActuator,
     Valve,
@@ -58,6 +68,13 @@ __all__ = [
     "dead_zone",
     "spool_step",
     "steady_force",
+    "valve_opening",
+    "stall_force",
+    "level_holding_forces",
+    "calibration_loads",
+    "orifice_constants",
+    "orifice_force",
+    "orifice_speed",
     "pressure_step",
     "steady_pressure",
     "friction_force",
@@ -72,7 +89,8 @@ __all__ = [
 
 MM = 1e-3
 # The actuator models by their configuration type, and the name each goes by.
-ACTUATOR_MODELS = {SteadyActuator: "steady", CompressibleActuator: "compressible"}
+ACTUATOR_MODELS = {SteadyActuator: "steady", CompressibleActuator: "compressible",
+                   OrificeActuator: "orifice"}
 
 
 @dc.dataclass
@@ -85,8 +103,9 @@ class ActuatorConstants:
     dead_zone: float          # [V]
     spool_tau: float          # [s]
     area: float               # [m^2]
-    flow_gain: np.ndarray     # K_x = k_iv K_v [m^3/(s V)]
-    pressure_coeff: np.ndarray  # K_p [m^3/(s Pa)]
+    # K_x = k_iv K_v [m^3/(s V)]; for ``orifice`` the no-load flow gain K_q.
+    flow_gain: np.ndarray
+    pressure_coeff: np.ndarray  # K_p [m^3/(s Pa)]; 0 for ``orifice`` (in its square root)
     leakage: np.ndarray       # C_l [m^3/(s Pa)]
     bulk_modulus: float       # [Pa]
     hose_volume: float        # [m^3]
@@ -100,11 +119,18 @@ class ActuatorConstants:
 
 
 def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
-                       geometry: Geometry, actuator=None) -> ActuatorConstants:
+                       geometry: Geometry, actuator=None, *,
+                       calibration_loads=None) -> ActuatorConstants:
     """The constants in SI of ``actuator`` (a :class:`SteadyActuator`, the
-    default, or a :class:`CompressibleActuator`) on this valve and cylinder.
-    The steady model has no pressure state: its compressibility constants
-    are those a :class:`CompressibleActuator` would have by default, unused."""
+    default, a :class:`CompressibleActuator` or an :class:`OrificeActuator`)
+    on this valve and cylinder. The steady models have no pressure state:
+    their compressibility constants are those a :class:`CompressibleActuator`
+    would have by default, unused.
+
+    ``calibration_loads`` (2, 3) [N], needed by the orifice law only: the
+    loads per cylinder of the loaded and unloaded calibration runs
+    (:func:`calibration_loads`, which :func:`rig_actuator_constants` passes).
+    """
     actuator = SteadyActuator() if actuator is None else actuator
     model = ACTUATOR_MODELS[type(actuator)]
     hydraulics = actuator if isinstance(actuator, CompressibleActuator) else CompressibleActuator()
@@ -113,11 +139,20 @@ def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
     area = math.pi * cylinder.bore_m**2 / 4.0
     flow_gain = area / k1                    # k1 = A_p / (k_iv K_v)
     total = k2 * area * flow_gain            # k2 = (C_l + K_p) / (k_iv K_v A_p)
+    pressure_coeff = (1.0 - hydraulics.leakage_share) * total
+    leakage = hydraulics.leakage_share * total
+    if model == "orifice":
+        if calibration_loads is None:
+            raise ValueError("the orifice law needs calibration_loads (2, 3) [N]; "
+                             "rig_actuator_constants(rig) gives them")
+        flow_gain, leakage = orifice_constants(k1, k2, area, cylinder.supply_pressure_Pa,
+                                               calibration_loads,
+                                               actuator.calibration_speed_m_per_s)
+        pressure_coeff = np.zeros(3)
     return ActuatorConstants(
         k1=k1, k2=k2, command_limit=valve.command_limit_V, dead_zone=valve.dead_zone_V,
         spool_tau=1.0 / (2.0 * math.pi * valve.bandwidth_hz), area=area, flow_gain=flow_gain,
-        pressure_coeff=(1.0 - hydraulics.leakage_share) * total,
-        leakage=hydraulics.leakage_share * total, bulk_modulus=hydraulics.bulk_modulus_Pa,
+        pressure_coeff=pressure_coeff, leakage=leakage, bulk_modulus=hydraulics.bulk_modulus_Pa,
         hose_volume=hydraulics.hose_volume_m3, supply_pressure=cylinder.supply_pressure_Pa,
         stroke=geometry.max_length_m - geometry.min_length_m, min_length=geometry.min_length_m,
         coulomb=friction.coulomb_N, viscous=friction.viscous_N_s_per_m,
@@ -125,8 +160,120 @@ def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
 
 
 def rig_actuator_constants(rig: Rig) -> ActuatorConstants:
-    """:func:`actuator_constants` of ``rig``'s own valve, cylinder, friction and actuator."""
-    return actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry, rig.actuator)
+    """:func:`actuator_constants` of ``rig``'s own valve, cylinder, friction and
+    actuator (the orifice law with the rig's :func:`calibration_loads`)."""
+    loads = calibration_loads(rig) if isinstance(rig.actuator, OrificeActuator) else None
+    return actuator_constants(rig.valve, rig.cylinder, rig.friction, rig.geometry, rig.actuator,
+                              calibration_loads=loads)
+
+
+def stall_force(cylinder: Cylinder) -> float:
+    """``A_p P_s`` [N]: the largest force the supply can hold."""
+    return math.pi * cylinder.bore_m**2 / 4.0 * cylinder.supply_pressure_Pa
+
+
+def level_holding_forces(rig: Rig, payload_mass_kg: float) -> np.ndarray:
+    """Cylinder forces [N] holding the platform still at any level pose
+    with a payload of ``payload_mass_kg``.
+
+    Level, the legs are vertical (the joint circles are alike, eq. 5), so
+    each piston's weight is its own cylinder's and the platform's weight less
+    the counterbalance is shared so that the moments about the support's
+    axes vanish (both centres of mass lie on the axis).
+    """
+    points = base_points(rig.geometry)
+    shared = (rig.platform.mass_kg + payload_mass_kg) * GRAVITY - \
+        rig.support.counterbalance_force_N
+    balance = np.vstack([np.ones(3), points[:, 0], points[:, 1]])
+    return np.linalg.solve(balance, [shared, 0.0, 0.0]) + rig.leg.piston_mass_kg * GRAVITY
+
+
+def calibration_loads(rig: Rig) -> np.ndarray:
+    """(2, 3) [N]: the cylinder loads of the loaded and the unloaded
+    calibration runs, the level holding forces with
+    ``rig.actuator.calibration_payload_kg`` (an :class:`OrificeActuator`;
+    else the rig's payload) and with none."""
+    payload = getattr(rig.actuator, "calibration_payload_kg", rig.payload.mass_kg)
+    return np.array([level_holding_forces(rig, payload), level_holding_forces(rig, 0.0)])
+
+
+def orifice_constants(k1, k2, area: float, supply_pressure: float, loads,
+                      speed_rms: float):
+    """``(K_q, C_l)``: the no-load flow gain [m^3/(s V)] and the leakage
+    [m^3/(s Pa)] of the orifice law for which eq. 30's calibration returns
+    ``k1`` [V s/m] and ``k2`` [V/N].
+
+    The calibration (as hpm calibrate runs it) holds constant commands
+    ``u = k1 v_t + k2 F_g`` at each load ``F_g`` of ``loads`` (n, 3) [N],
+    aimed at speeds ``v_t`` of mean 0 and root mean square ``speed_rms``
+    [m/s], and fits ``u = k1 v + k2 F`` to the speeds reached. Write the
+    law's steady command as ``u = (a v + b F) w``, ``a = A / K_q``,
+    ``b = C_l / (A K_q)``, ``w = 1 / sqrt(1 - sgn(F) F / (A P_s))`` (the
+    spool open the way the load pushes). The speeds reached are
+    ``v = alpha_g v_t + beta_g``, ``alpha_g = k1 / (a w_g)``,
+    ``beta_g = F_g (k2 / w_g - b) / a``; the fit's normal equations return
+    ``k2`` when ``sum F_g beta_g = 0`` and ``k1`` when
+    ``sum alpha_g (alpha_g - 1) v_rms^2 + beta_g^2 = 0``, solved here for
+    ``b`` and then ``a``. At a single load this is the linear law there,
+    ``u = k1 v + k2 F``, exactly.
+    """
+    loads = np.atleast_2d(np.asarray(loads, float))
+    k1, k2 = np.asarray(k1, float), np.asarray(k2, float)
+    stall = area * supply_pressure
+    weight = 1.0 / np.sqrt(1.0 - np.sign(loads) * loads / stall)
+    squares = np.sum(loads**2, axis=0)
+    ratio = np.divide(np.sum(loads**2 / weight, axis=0), squares, out=1.0 / weight[0],
+                      where=squares > 0.0)
+    b = k2 * ratio
+    offsets = np.sum((loads * (k2 / weight - b) / k1)**2, axis=0) / speed_rms**2
+    gain = np.sum(1.0 / weight, axis=0) / (np.sum(1.0 / weight**2, axis=0) + offsets)
+    a = k1 / gain
+    flow_gain = area / a
+    return flow_gain, b * area * flow_gain
+
+
+def valve_opening(spool, c: ActuatorConstants):
+    """The flow-passing opening [V]: the spool less the dead zone (:func:`dead_zone`)."""
+    return dead_zone(spool, c.dead_zone)
+
+
+def _orifice_ab(c: ActuatorConstants):
+    """``a = A / K_q`` [V s/m] and ``b = C_l / (A K_q)`` [V/N]."""
+    return c.area / c.flow_gain, c.leakage / (c.area * c.flow_gain)
+
+
+def orifice_force(opening, velocity, c: ActuatorConstants):
+    """The orifice law solved for the cylinder force [N] at the valve
+    ``opening`` [V] and piston ``velocity`` [m/s].
+
+    With ``phi = P_L / P_s`` and ``s = sgn(x_v)``, Merritt's flow balance
+    ``a v + b F_s phi = x_v sgn(1 - s phi) sqrt(|1 - s phi|)`` (``F_s = A P_s``;
+    the flow reverses past the supply pressure) is a quadratic in
+    ``sqrt(|1 - s phi|)``: its root, written without cancellation, gives
+    ``phi``. The force falls with the speed (the law's damping is at most
+    ``a / b``) and is continuous through ``x_v = 0`` (``F = -a v / b``: the
+    leakage alone) and through ``|P_L| = P_s``.
+    """
+    a, b = _orifice_ab(c)
+    stall = c.area * c.supply_pressure
+    opening, velocity = np.asarray(opening, float), np.asarray(velocity, float)
+    s = np.where(opening < 0.0, -1.0, 1.0)
+    beta = np.abs(opening) / (b * stall)
+    margin = 1.0 + s * a * velocity / (b * stall)
+    root = beta + np.sqrt(beta**2 + 4.0 * np.abs(margin))
+    drop = np.divide(2.0 * np.abs(margin), root, out=np.zeros_like(root), where=root > 0.0)
+    return stall * s * (1.0 - np.sign(margin) * drop**2)
+
+
+def orifice_speed(opening, force, c: ActuatorConstants):
+    """The piston speed [m/s] at which the orifice law gives ``force`` [N]
+    at ``opening`` [V]: ``(K_q x_v sgn(d) sqrt(|d|) - C_l P_L) / A`` with
+    ``d = 1 - sgn(x_v) P_L / P_s``, the steady speed against that load."""
+    a, b = _orifice_ab(c)
+    opening, force = np.asarray(opening, float), np.asarray(force, float)
+    s = np.where(opening < 0.0, -1.0, 1.0)
+    drop = 1.0 - s * force / (c.area * c.supply_pressure)
+    return (opening * np.sign(drop) * np.sqrt(np.abs(drop)) - b * force) / a
 
 
 def saturate(command, limit: float):
@@ -189,13 +336,19 @@ class HydraulicActuator(LeafSystem):
     each leg, extending positive. Discrete state, updated every plant step
     ``dt``: spool positions (3) [V] and, for ``compressible``, load
     pressures (3) [Pa].
+
+    ``implicit_damping`` (3) [N s/m], when given, is damping the plant applies
+    on the end-of-step speed (its stroke joints' own); the output adds it back
+    on the start-of-step speed, so that the net force is the model's own up to
+    that split (:func:`plant_damping`).
     """
 
-    def __init__(self, constants: ActuatorConstants, dt: float):
+    def __init__(self, constants: ActuatorConstants, dt: float, *, implicit_damping=None):
         super().__init__()
         self._c = constants
         self._dt = dt
         self._compressible = constants.model == "compressible"
+        self._implicit = None if implicit_damping is None else np.asarray(implicit_damping, float)
         self._valve_command = self.DeclareVectorInputPort("valve_command", 3)
         self._piston_state = self.DeclareVectorInputPort("piston_state", 6)
         size = 6 if self._compressible else 3
@@ -219,8 +372,12 @@ class HydraulicActuator(LeafSystem):
         return self._force
 
     def cylinder_force(self, actuator_force, velocity) -> np.ndarray:
-        """The cylinder force [N]: this block's output is all of it."""
-        return np.asarray(actuator_force)
+        """The cylinder force [N] from this block's ``actuator_force`` and the
+        piston speed ``velocity`` at the same instant: the output less the
+        damping it adds back for the plant (all of it without any)."""
+        if self._implicit is None:
+            return np.asarray(actuator_force)
+        return np.asarray(actuator_force) - self._implicit * np.asarray(velocity)
 
     def spool_and_pressure(self, context):
         x = context.get_discrete_state(self._state).get_value()
@@ -234,7 +391,7 @@ class HydraulicActuator(LeafSystem):
         new[:3] = spool_step(x[:3], command, c.spool_tau, self._dt)
         if self._compressible:
             piston = self._piston_state.Eval(context)
-            new[3:] = pressure_step(x[3:], dead_zone(x[:3], c.dead_zone), piston[3:], piston[:3],
+            new[3:] = pressure_step(x[3:], valve_opening(x[:3], c), piston[3:], piston[:3],
                                     c, self._dt)
         discrete_state.get_mutable_vector(self._state).SetFromVector(new)
 
@@ -244,9 +401,14 @@ class HydraulicActuator(LeafSystem):
         velocity = self._piston_state.Eval(context)[3:]
         if self._compressible:
             force = c.area * x[3:]
+        elif c.model == "orifice":
+            force = orifice_force(valve_opening(x[:3], c), velocity, c)
         else:
-            force = steady_force(dead_zone(x[:3], c.dead_zone), velocity, c.k1, c.k2)
-        output.SetFromVector(force + friction_force(velocity, c))
+            force = steady_force(valve_opening(x[:3], c), velocity, c.k1, c.k2)
+        force = force + friction_force(velocity, c)
+        if self._implicit is not None:
+            force = force + self._implicit * velocity
+        output.SetFromVector(force)
 
     def set_steady_state(self, context, command, piston_state) -> None:
         """Spool at the saturated ``command`` and pressures balanced for the
@@ -255,7 +417,7 @@ class HydraulicActuator(LeafSystem):
         spool = saturate(np.asarray(command, float), c.command_limit)
         x = spool
         if self._compressible:
-            pressure = np.clip(steady_pressure(dead_zone(spool, c.dead_zone),
+            pressure = np.clip(steady_pressure(valve_opening(spool, c),
                                                np.asarray(piston_state)[3:], c),
                                -c.supply_pressure, c.supply_pressure)
             x = np.concatenate([spool, pressure])
@@ -263,7 +425,10 @@ class HydraulicActuator(LeafSystem):
 
 
 def damping_coefficient(c: ActuatorConstants) -> np.ndarray:
-    """``k1 / k2 + b`` [N s/m]: the steady law's force drop per unit piston speed."""
+    """``k1 / k2 + b`` [N s/m]: the steady law's force drop per unit piston
+    speed; for the orifice law its largest, at a closed valve, ``A^2 / C_l + b``."""
+    if c.model == "orifice":
+        return c.area**2 / c.leakage + c.viscous
     return c.k1 / c.k2 + c.viscous
 
 
@@ -393,14 +558,23 @@ def plant_damping(actuator, constants: ActuatorConstants) -> dict:
     :func:`hpm.plant.multibody.add_rig_plant`: for the steady law without
     Coulomb friction, ``implicit_damping_share`` of ``k1 / k2 + b`` on the
     end-of-step speed (``stroke_damping``) and the rest on the start-of-step
-    speed (``start_of_step_damping``); for every other model none, the
-    actuator applying all of its force itself."""
+    speed (``start_of_step_damping``); for the orifice law that share of its
+    damping at a closed valve (:func:`damping_coefficient`) on the end-of-step
+    speed, the actuator adding the same back on the start-of-step speed; for
+    every other model none, the actuator applying all of its force itself."""
+    none = {"stroke_damping": None, "start_of_step_damping": None}
+    if isinstance(actuator, OrificeActuator):
+        share = actuator.implicit_damping_share
+        if share <= 0.0:
+            return none
+        return {"stroke_damping": share * damping_coefficient(constants),
+                "start_of_step_damping": None}
     if not (isinstance(actuator, SteadyActuator) and supports_primitives(constants)):
-        return {"stroke_damping": None, "start_of_step_damping": None}
+        return none
     share = actuator.implicit_damping_share
     total = damping_coefficient(constants)
     if share <= 0.0:
-        return {"stroke_damping": None, "start_of_step_damping": None}
+        return none
     return {"stroke_damping": share * total, "start_of_step_damping": (1.0 - share) * total}
 
 
@@ -419,13 +593,16 @@ def add_actuator(builder: DiagramBuilder, actuator, constants: ActuatorConstants
     The steady law without Coulomb friction is linear in the piston speed
     and is built from Drake's primitives (:class:`SteadyValveActuator`),
     leaving its damping to the plant; the others are the
-    :class:`HydraulicActuator` LeafSystem."""
+    :class:`HydraulicActuator` LeafSystem (the orifice law's with the share
+    of its damping the plant applies)."""
     damping = plant_damping(actuator, constants)
     if isinstance(actuator, SteadyActuator) and supports_primitives(constants):
         block = builder.AddSystem(SteadyValveActuator(
             constants, dt, explicit_share=1.0 if damping["stroke_damping"] is None else 0.0))
     else:
-        block = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(constants, dt))
+        implicit = damping["stroke_damping"] if isinstance(actuator, OrificeActuator) else None
+        block = builder.AddNamedSystem("hydraulic_actuator", HydraulicActuator(
+            constants, dt, implicit_damping=implicit))
     builder.Connect(block.get_output_port_actuator_force(), plant.get_actuation_input_port())
     if block.get_input_port_piston_state() is not None:
         builder.Connect(piston_state(), block.get_input_port_piston_state())
