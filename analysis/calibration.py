@@ -72,12 +72,16 @@ def deviation_notes(result: CalibrationResult, scenario: Scenario) -> list[str]:
         return []
     rig = scenario.rig
     causes = []
-    if rig.valve.dead_zone_V > 0.0:
-        causes.append(f"a {rig.valve.dead_zone_V:g} V dead zone (no flow below it, so a "
+    if np.any(np.asarray(rig.valve.dead_zone_V) > 0.0):
+        causes.append(f"a {_values(rig.valve.dead_zone_V)} V dead zone (no flow below it, so a "
                       f"given speed takes more volts: k1 reads high)")
-    if rig.friction.coulomb_N > 0.0 or rig.friction.viscous_N_s_per_m > 0.0:
-        causes.append(f"seal friction ({rig.friction.coulomb_N:g} N Coulomb, "
-                      f"{rig.friction.viscous_N_s_per_m:g} N s/m viscous), which the "
+    if np.any(np.asarray(rig.valve.null_offset_V) != 0.0):
+        causes.append(f"a {_values(rig.valve.null_offset_V)} V null offset (flow at zero "
+                      f"command, which the law through the origin cannot fit)")
+    if (np.any(np.asarray(rig.friction.coulomb_N) > 0.0)
+            or np.any(np.asarray(rig.friction.viscous_N_s_per_m) > 0.0)):
+        causes.append(f"seal friction ({_values(rig.friction.coulomb_N)} N Coulomb, "
+                      f"{_values(rig.friction.viscous_N_s_per_m)} N s/m viscous), which the "
                       f"force sensing counts but the law has no term for")
     if type(rig.actuator).__name__ == "CompressibleActuator":
         causes.append("the compressible actuator, whose force lags the spool and is "
@@ -91,6 +95,13 @@ def deviation_notes(result: CalibrationResult, scenario: Scenario) -> list[str]:
     return [f"fitted constants differ from the rig's by up to {worst:.0%}: the rig departs "
             f"from the steady law eq. 30 fits, through " + "; ".join(causes) + ". The fit "
             "is then the steady law closest to this rig's runs, not the rig's valve constants."]
+
+
+def _values(value) -> str:
+    """A scalar or per-cylinder value for a note: ``15`` or ``10/20/30``."""
+    if isinstance(value, (list, tuple)):
+        return "/".join(f"{v:g}" for v in value)
+    return f"{value:g}"
 
 
 def calibration_runs(scenario: Scenario):

@@ -141,7 +141,7 @@ def _check_supported(scenario: Scenario):
         raise LinearisationError(
             f"rig.actuator = !{type(rig.actuator).__name__}: the linear analysis needs the "
             "steady valve law, !SteadyActuator")
-    if rig.friction.coulomb_N != 0.0:
+    if np.any(np.asarray(rig.friction.coulomb_N) != 0.0):
         raise LinearisationError(
             f"rig.friction.coulomb_N = {rig.friction.coulomb_N!r}: Coulomb friction has no "
             "slope at rest; the linear analysis needs 0")

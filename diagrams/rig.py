@@ -89,10 +89,12 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
 
     actuator = add_actuator(builder, rig.actuator, constants, dt, plant, piston_state)
     # When the actuator needs no piston speeds, ideal sensors select the
-    # lengths from the plant's state themselves: one block fewer at every step.
+    # lengths (and the rates, for a filter) from the plant's state
+    # themselves: one block fewer at every step.
     sensors = builder.AddNamedSystem("stroke_sensors", make_stroke_sensors(
-        rig.sensors, state_selector=(model.stroke_selector()[:3]
-                                     if actuator.get_input_port_piston_state() is None else None)))
+        rig.sensors, state_selector=(model.stroke_selector()
+                                     if actuator.get_input_port_piston_state() is None else None),
+        time_step=dt))
     if sensors.get_input_port_piston_state() is None:
         builder.Connect(plant.get_state_output_port(), sensors.get_input_port())
     else:

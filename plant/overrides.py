@@ -13,8 +13,8 @@ import dataclasses as dc
 import re
 import typing
 
-from .parameters import Scenario
-from .scenario import ScenarioError, Tagged, _is_dataclass_union, load_yaml_text
+from .parameters import Scenario, per_cylinder
+from .scenario import ScenarioError, Tagged, _is_dataclass_union, _is_number_or_list, load_yaml_text
 
 __all__ = ["parse_key", "parse_assignment", "apply_overrides", "base_value", "field_type"]
 
@@ -63,7 +63,8 @@ def parse_assignment(text: str, source: str = "--set") -> tuple[str, object]:
 def _walk(parts, key, value, source):
     """Yield (name, indices, field type, default, union member) for each part
     of ``key``; a field that is a union of dataclasses (``rig.actuator``) is
-    entered as the member that has the next part's field."""
+    entered as the member that has the next part's field. A per-cylinder
+    field's default is given as its three values (one number stands for all)."""
     schema, default = Scenario, Scenario()
     for depth, (name, indices) in enumerate(parts):
         if schema is None:
@@ -76,6 +77,8 @@ def _walk(parts, key, value, source):
                          f"{sorted(fields)}")
         tp = typing.get_type_hints(schema)[name]
         field_default = getattr(default, name)
+        if _is_number_or_list(tp) and indices:
+            field_default = per_cylinder(field_default)
         member = None
         if _is_dataclass_union(tp) and not indices and depth + 1 < len(parts):
             following = parts[depth + 1][0]
@@ -104,6 +107,8 @@ def base_value(document: dict, key: str, source: str = "<scenario>"):
     node, value = document, None
     for name, indices, tp, field_default, _ in _walk(parts, key, "(read)", source):
         value = node.get(name, field_default) if isinstance(node, dict) else field_default
+        if indices and _is_number_or_list(tp) and not isinstance(value, list):
+            value = per_cylinder(value) if _is_float(value) else value
         for i in indices:
             value = _index(value, i, key, "(read)", source)
         node = value
@@ -114,12 +119,19 @@ def base_value(document: dict, key: str, source: str = "<scenario>"):
 
 def field_type(key: str, source: str = "<scenario>"):
     """The type a value set at ``key`` must have: ``float`` for
-    ``rig.friction.coulomb_N`` and for ``controller.k1_V_per_mm_s[0]``."""
+    ``rig.friction.coulomb_N`` (one number for the three cylinders, or
+    ``[1]`` for one) and for ``controller.k1_V_per_mm_s[0]``."""
     *_, (name, indices, tp, _, _) = _walk(parse_key(key, source), key, "(type)", source)
+    if _is_number_or_list(tp):
+        return float
     for _ in indices:
         args = typing.get_args(tp)
         tp = args[0] if args else object
     return tp
+
+
+def _is_float(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _index(sequence, i, key, value, source):
@@ -175,6 +187,10 @@ def apply_overrides(document: dict | None, overrides, source: str = "--set") -> 
             sequence = node.get(name)
             if sequence is None:
                 sequence = list(copy.deepcopy(field_default))
+                node[name] = sequence
+            elif _is_number_or_list(tp) and _is_float(sequence):
+                # One number for the three cylinders: set one of them.
+                sequence = per_cylinder(sequence)
                 node[name] = sequence
             for i in indices[:-1]:
                 sequence = _index(sequence, i, key, value, source)

@@ -31,6 +31,8 @@ __all__ = [
     "Friction",
     "Sensors",
     "OrificeActuator",
+    "PerCylinder",
+    "per_cylinder",
     "Rig",
     "CCPMGains",
     "Controller",
@@ -40,6 +42,18 @@ __all__ = [
 ]
 
 GRAVITY = 9.81  # [m/s^2]
+
+# A per-cylinder value: one number for all three cylinders, or three. The list
+# comes first so that Drake's ``yaml_dump_typed`` writes a list as a list (it
+# cannot write a union's later member that is not a plain scalar).
+PerCylinder = list[float] | float
+
+
+def per_cylinder(value) -> list[float]:
+    """The three values of a :data:`PerCylinder` field (a number stands for all three)."""
+    if isinstance(value, (list, tuple)):
+        return [float(v) for v in value]
+    return [float(value)] * 3
 
 
 def _paper_joint_angles() -> list[float]:
@@ -170,10 +184,21 @@ class Valve:
     bandwidth_hz: float = param(100.0, unit="Hz", low=1.0e-3, high=1.0e5,
                                 doc="valve spool bandwidth, first order (Section 5)")
     # Section 5 mentions a small dead zone around zero spool without a value;
-    # the paper's model has none, so the default is 0.
-    dead_zone_V: float = param(0.0, unit="V", low=0.0, high="rig.valve.command_limit_V",
-                               high_open=True,
-                               doc="dead zone around zero spool (Section 5 gives no value)")
+    # the paper's model has none, so the default is 0. One number for all
+    # three valves or one each: spools are lapped to a tolerance, not alike.
+    dead_zone_V: PerCylinder = param(0.0, unit="V", low=0.0, high="rig.valve.command_limit_V",
+                                     high_open=True, broadcast_length=3,
+                                     doc="dead zone around zero spool, all or per cylinder "
+                                         "(Section 5 gives no value)")
+    # The command at which each spool passes no flow is not 0 V: the spool's
+    # hydraulic null and the amplifier's electrical zero are set separately
+    # and drift apart. The opening is the spool plus this, so an unloaded
+    # cylinder drifts at null_offset_V / k1 with no command. The paper's
+    # model has none. Beyond 1 V (10 % of the command range) a valve would be
+    # re-nulled, not used.
+    null_offset_V: list[float] = param([0.0, 0.0, 0.0], unit="V", length=3, low=-1.0, high=1.0,
+                                       doc="opening at zero command per valve, in volts of "
+                                           "command (the paper has none)")
 
 
 @dc.dataclass
@@ -272,10 +297,16 @@ ActuatorModel = typing.Union[SteadyActuator, CompressibleActuator, OrificeActuat
 class Friction:
     """Seal friction per cylinder; the paper's model has none."""
 
-    coulomb_N: float = param(0.0, unit="N", low=0.0, high=1.0e5,
-                             doc="Coulomb seal friction per cylinder (the paper has none)")
-    viscous_N_s_per_m: float = param(0.0, unit="N s/m", low=0.0, high=1.0e6,
-                                     doc="viscous seal friction per cylinder (the paper has none)")
+    # One number for all three cylinders or one each: seals and rods wear
+    # and are fitted differently, so a real rig's cylinders differ.
+    coulomb_N: PerCylinder = param(0.0, unit="N", low=0.0, high=1.0e5,
+                                   broadcast_length=3,
+                                   doc="Coulomb seal friction, all or per cylinder "
+                                       "(the paper has none)")
+    viscous_N_s_per_m: PerCylinder = param(0.0, unit="N s/m", low=0.0, high=1.0e6,
+                                           broadcast_length=3,
+                                           doc="viscous seal friction, all or per cylinder "
+                                               "(the paper has none)")
     # ASSUMPTION: speed over which Coulomb friction is smoothed (tanh) [m/s].
     stiction_speed_m_per_s: float = param(0.002, unit="m/s", low=1.0e-6, high=1.0,
                                           doc="smoothing speed of Coulomb friction (assumed)")
@@ -293,6 +324,13 @@ class Sensors:
     noise_std_m: float = param(0.0, unit="m", low=0.0, high=0.1,
                                doc="stroke sensor noise standard deviation; 0 disables")
     seed: int = param(0, unit="1", doc="seed of the sensor noise", low=0, high=2**32 - 1)
+    # A potentiometer's wiper signal is buffered and low-pass filtered before
+    # the A/D converter (an RC stage against noise and aliasing above half
+    # the sampling rate); an LVDT's demodulator needs one to remove its
+    # carrier. First order, before the sample-and-hold; at constant speed v
+    # the reading lags by v / (2 pi f). 0: none (the paper's model).
+    filter_hz: float = param(0.0, unit="Hz", low=0.0, high=1.0e5,
+                             doc="cut-off of the stroke signal's first-order filter; 0 disables")
 
 
 @dc.dataclass

@@ -24,7 +24,9 @@ class Range:
     ``low_open``/``high_open``. ``choices`` lists the allowed strings,
     ``pattern`` is a regular expression a string must match in full, and
     ``length`` is the number of items of a list field (each item then meets
-    the bounds); ``pattern_text`` says in words what ``pattern`` allows.
+    the bounds); ``broadcast_length`` allows one number or a list of that many
+    (a per-cylinder value, given once for all three or one each), each
+    meeting the bounds. ``pattern_text`` says in words what ``pattern`` allows.
     """
 
     low: float | str | None = None
@@ -34,6 +36,7 @@ class Range:
     choices: tuple = ()
     pattern: str | None = None
     length: int | None = None
+    broadcast_length: int | None = None
     # What ``pattern`` means, in words, for messages.
     pattern_text: str = ""
 
@@ -78,8 +81,21 @@ class Range:
         text = (f"{'(' if self.low_open or self.low is None else '['}"
                 f"{bound(self.low, '-inf')}, {bound(self.high, 'inf')}"
                 f"{')' if self.high_open or self.high is None else ']'}")
+        unit_text = f" {unit}" if unit and unit != "1" else ""
+        if self.broadcast_length:
+            return (f"must be a finite number in {text}{unit_text}, or {self.broadcast_length} "
+                    f"such numbers (one per cylinder)")
         each = f"{self.length} finite numbers, each in " if self.length else "a finite number in "
-        return f"must be {each}{text}" + (f" {unit}" if unit and unit != "1" else "")
+        return f"must be {each}{text}{unit_text}"
+
+    def admits_value(self, value, resolve=None) -> bool:
+        """True when a field's whole ``value`` is allowed: a scalar, or a list
+        of ``length`` allowed items, or either of these with ``broadcast_length``."""
+        length = self.length or self.broadcast_length
+        if length is None or self.broadcast_length and not isinstance(value, (list, tuple)):
+            return self.admits(value, resolve)
+        return (isinstance(value, (list, tuple)) and len(value) == length
+                and all(self.admits(v, resolve) for v in value))
 
 
 def param(default=None, *, unit: str, doc: str, factory=None, **range_args):

@@ -16,6 +16,7 @@ import math
 import os
 import re
 import stat
+import types
 import typing
 from pathlib import Path
 
@@ -327,6 +328,12 @@ def _is_dataclass_union(tp) -> bool:
                                                              typing.get_args(tp)))
 
 
+def _is_number_or_list(tp) -> bool:
+    """A :data:`~hpm.plant.parameters.PerCylinder` field: a list of numbers or one number."""
+    return typing.get_origin(tp) is types.UnionType and set(typing.get_args(tp)) == {
+        list[float], float}
+
+
 def load_yaml_text(text: str, source: str = "<text>"):
     """Plain Python data (dicts, lists, numbers, strings) from YAML ``text``.
 
@@ -430,6 +437,8 @@ def _build(schema, document: dict):
             values[key] = _build(_union_choice(tp, value, "", key), value)
         elif dc.is_dataclass(tp):
             values[key] = _build(tp, value)
+        elif _is_number_or_list(tp):
+            values[key] = [float(v) for v in value] if isinstance(value, list) else float(value)
         elif typing.get_origin(tp) is list:
             (item,) = typing.get_args(tp)
             values[key] = [item(v) for v in value]
@@ -462,10 +471,15 @@ def check_document(document, schema, source: str, prefix: str = "") -> None:
             check_document(value, _union_choice(tp, value, source, path), source, f"{path}.")
         elif dc.is_dataclass(tp):
             check_document(value, tp, source, f"{path}.")
+        elif _is_number_or_list(tp):
+            if not (_is(value, float) or isinstance(value, list)
+                    and all(_is(v, float) for v in value)):
+                raise ScenarioError(source, path, value, "must be a number or a list of numbers")
         elif typing.get_origin(tp) is list:
             (item,) = typing.get_args(tp)
             if not isinstance(value, list) or not all(_is(v, item) for v in value):
-                raise ScenarioError(source, path, value, f"must be a list of {_type_name(item)}s")
+                raise ScenarioError(source, path, value, f"must be a list of "
+                                    f"{_type_name(item).removeprefix('a ')}s")
         elif not _is(value, tp):
             raise ScenarioError(source, path, value, f"must be {_type_name(tp)}")
 
@@ -514,11 +528,7 @@ def _range_checks(scenario: Scenario):
                 or isinstance(field_range(item[2]).high, str)]
     for path, value, f in [i for i in ranged if i not in relative] + relative:
         rng = field_range(f)
-        if rng.length is not None:
-            ok = (isinstance(value, (list, tuple)) and len(value) == rng.length
-                  and all(rng.admits(v, resolve) for v in value))
-        else:
-            ok = rng.admits(value, resolve)
+        ok = rng.admits_value(value, resolve)
         if f.type in ("int", int) and ok:
             ok = isinstance(value, int) and not isinstance(value, bool)
         yield path, value, ok, rng.describe(field_unit(f), resolve)

@@ -4,8 +4,10 @@ Plain functions hold each equation; :class:`HydraulicActuator` wraps them.
 
 Command path (every model): valve command ``u`` [V] -> saturation at
 ``+-command_limit_V`` -> spool, first order with the valve bandwidth
-(``tau = 1 / (2 pi f_b)``), exact discretisation -> dead zone (spool overlap:
-no flow for ``|x_v| < dead_zone_V``, continuous beyond) -> flow.
+(``tau = 1 / (2 pi f_b)``), exact discretisation -> plus the valve's null
+offset (its opening at zero command) -> dead zone (spool overlap: no flow for
+``|x_v| < dead_zone_V``, continuous beyond) -> flow. Null offset, dead zone
+and friction are per cylinder.
 
 - ``steady`` (eqs. 20-23 read as a plant): ``F = (x_v - k1 x_p_dot) / k2``.
 - ``orifice`` (Merritt, Hydraulic Control Systems, 1967, chs. 3 and 5: a
@@ -45,7 +47,8 @@ import math
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Adder, LinearSystem, MatrixGain, Multiplexer, Saturation
+from pydrake.systems.primitives import (Adder, AffineSystem, LinearSystem, MatrixGain,
+                                        Multiplexer, Saturation)
 
 from hpm.plant.kinematics import base_points
 from hpm.plant.parameters import (
@@ -58,6 +61,7 @@ from hpm.plant.parameters import (
     Rig,
     SteadyActuator,
     Valve,
+    per_cylinder,
 )
 
 __all__ = [
@@ -100,7 +104,7 @@ class ActuatorConstants:
     k1: np.ndarray            # [V s/m]   eq. 23
     k2: np.ndarray            # [V/N]     eq. 23
     command_limit: float      # [V]
-    dead_zone: float          # [V]
+    dead_zone: np.ndarray     # [V] per cylinder
     spool_tau: float          # [s]
     area: float               # [m^2]
     # K_x = k_iv K_v [m^3/(s V)]; for ``orifice`` the no-load flow gain K_q.
@@ -112,10 +116,11 @@ class ActuatorConstants:
     supply_pressure: float    # [Pa]
     stroke: float             # [m]
     min_length: float         # [m]
-    coulomb: float            # [N]
-    viscous: float            # [N s/m]
+    coulomb: np.ndarray       # [N] per cylinder
+    viscous: np.ndarray       # [N s/m] per cylinder
     stiction_speed: float     # [m/s]
     model: str
+    null_offset: np.ndarray = dc.field(default_factory=lambda: np.zeros(3))  # [V]
 
 
 def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
@@ -150,13 +155,16 @@ def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
                                                actuator.calibration_speed_m_per_s)
         pressure_coeff = np.zeros(3)
     return ActuatorConstants(
-        k1=k1, k2=k2, command_limit=valve.command_limit_V, dead_zone=valve.dead_zone_V,
+        k1=k1, k2=k2, command_limit=valve.command_limit_V,
+        dead_zone=np.array(per_cylinder(valve.dead_zone_V)),
         spool_tau=1.0 / (2.0 * math.pi * valve.bandwidth_hz), area=area, flow_gain=flow_gain,
         pressure_coeff=pressure_coeff, leakage=leakage, bulk_modulus=hydraulics.bulk_modulus_Pa,
         hose_volume=hydraulics.hose_volume_m3, supply_pressure=cylinder.supply_pressure_Pa,
         stroke=geometry.max_length_m - geometry.min_length_m, min_length=geometry.min_length_m,
-        coulomb=friction.coulomb_N, viscous=friction.viscous_N_s_per_m,
-        stiction_speed=friction.stiction_speed_m_per_s, model=model)
+        coulomb=np.array(per_cylinder(friction.coulomb_N)),
+        viscous=np.array(per_cylinder(friction.viscous_N_s_per_m)),
+        stiction_speed=friction.stiction_speed_m_per_s, model=model,
+        null_offset=np.asarray(valve.null_offset_V, float))
 
 
 def rig_actuator_constants(rig: Rig) -> ActuatorConstants:
@@ -233,7 +241,10 @@ def orifice_constants(k1, k2, area: float, supply_pressure: float, loads,
 
 
 def valve_opening(spool, c: ActuatorConstants):
-    """The flow-passing opening [V]: the spool less the dead zone (:func:`dead_zone`)."""
+    """The flow-passing opening [V]: the spool plus the null offset, less the
+    dead zone (:func:`dead_zone`)."""
+    if np.any(c.null_offset != 0.0):
+        spool = spool + c.null_offset
     return dead_zone(spool, c.dead_zone)
 
 
@@ -281,9 +292,9 @@ def saturate(command, limit: float):
     return np.clip(command, -limit, limit)
 
 
-def dead_zone(spool, width: float):
-    """Overlapped spool: ``sign(x) max(|x| - width, 0)``."""
-    if width <= 0.0:
+def dead_zone(spool, width):
+    """Overlapped spool: ``sign(x) max(|x| - width, 0)``; ``width`` [V] one or per cylinder."""
+    if np.all(np.asarray(width) <= 0.0):
         return spool
     return np.sign(spool) * np.maximum(np.abs(spool) - width, 0.0)
 
@@ -323,7 +334,7 @@ def pressure_step(pressure, spool, velocity, lengths, c: ActuatorConstants, dt: 
 
 def friction_force(velocity, c: ActuatorConstants):
     """Seal friction on the piston [N], opposing ``velocity``."""
-    if c.coulomb == 0.0 and c.viscous == 0.0:
+    if np.all(c.coulomb == 0.0) and np.all(c.viscous == 0.0):
         return np.zeros_like(velocity)
     return -(c.coulomb * np.tanh(velocity / c.stiction_speed) + c.viscous * velocity)
 
@@ -435,7 +446,7 @@ def damping_coefficient(c: ActuatorConstants) -> np.ndarray:
 def supports_primitives(c: ActuatorConstants) -> bool:
     """The steady law without Coulomb friction is linear in the piston speed,
     so Drake's primitive systems carry it exactly."""
-    return c.model == "steady" and c.coulomb == 0.0
+    return c.model == "steady" and bool(np.all(c.coulomb == 0.0))
 
 
 class SteadyValveActuator(Diagram):
@@ -445,9 +456,9 @@ class SteadyValveActuator(Diagram):
 
     ``command_saturation`` (+-limit) -> ``valve_spool`` (the first-order
     spool, exact discretisation at the plant step, as :func:`spool_step`,
-    its output ``x_v / k2``) -> ``actuator_force``. With a dead zone the
-    spool feeds ``spool_overlap`` (``x - clip(x, +-d)``), then ``flow_gain``
-    (``1 / k2``).
+    its output ``(x_v + o) / k2`` with the null offset ``o``) ->
+    ``actuator_force``. With a dead zone the spool's ``x_v + o`` feeds
+    ``spool_overlap`` (``x - clip(x, +-d)``), then ``flow_gain`` (``1 / k2``).
 
     The law's damping ``-(k1 / k2 + b) v`` (:func:`damping_coefficient`):
     ``explicit_share`` of it acts here, on the start-of-step speed of the
@@ -474,7 +485,7 @@ class SteadyValveActuator(Diagram):
         decay = math.exp(-dt / c.spool_tau)
         speed = np.hstack([np.zeros((3, 3)), -np.diag(damping_coefficient(c))])
         explicit = self.explicit_share > 0.0
-        if c.dead_zone > 0.0:
+        if np.any(c.dead_zone > 0.0):
             flow = self._spool_with_overlap(builder, saturation, decay, dt)
             gain = builder.AddNamedSystem("flow_gain", MatrixGain(np.diag(1.0 / c.k2)))
             builder.Connect(flow, gain.get_input_port())
@@ -491,16 +502,18 @@ class SteadyValveActuator(Diagram):
             # [command, piston state], output x_v / k2 - share * (k1/k2 + b) v.
             # Each block crossed per plant step costs; this is the fewest.
             inputs = builder.AddNamedSystem("valve_inputs", Multiplexer([3, 6]))
-            self._spool = builder.AddNamedSystem("valve_spool", LinearSystem(
+            self._spool = builder.AddNamedSystem("valve_spool", _spool_system(
                 decay * eye, np.hstack([(1.0 - decay) * eye, np.zeros((3, 6))]),
-                np.diag(1.0 / c.k2), np.hstack([np.zeros((3, 3)), explicit_share * speed]), dt))
+                np.diag(1.0 / c.k2), np.hstack([np.zeros((3, 3)), explicit_share * speed]),
+                c.null_offset / c.k2, dt))
             builder.Connect(saturation.get_output_port(), inputs.get_input_port(0))
             builder.Connect(inputs.get_output_port(), self._spool.get_input_port())
             builder.ExportInput(inputs.get_input_port(1), "piston_state")
             force = self._spool.get_output_port()
         else:
-            self._spool = builder.AddNamedSystem("valve_spool", LinearSystem(
-                decay * eye, (1.0 - decay) * eye, np.diag(1.0 / c.k2), np.zeros((3, 3)), dt))
+            self._spool = builder.AddNamedSystem("valve_spool", _spool_system(
+                decay * eye, (1.0 - decay) * eye, np.diag(1.0 / c.k2), np.zeros((3, 3)),
+                c.null_offset / c.k2, dt))
             builder.Connect(saturation.get_output_port(), self._spool.get_input_port())
             force = self._spool.get_output_port()
         builder.ExportOutput(force, "actuator_force")
@@ -518,10 +531,10 @@ class SteadyValveActuator(Diagram):
     def _spool_with_overlap(self, builder, saturation, decay, dt):
         """The spool, then the dead zone ``x - clip(x, +-d)``: its output port."""
         eye = np.eye(3)
-        self._spool = builder.AddNamedSystem("valve_spool", LinearSystem(
-            decay * eye, (1.0 - decay) * eye, eye, np.zeros((3, 3)), dt))
+        self._spool = builder.AddNamedSystem("valve_spool", _spool_system(
+            decay * eye, (1.0 - decay) * eye, eye, np.zeros((3, 3)), self._c.null_offset, dt))
         builder.Connect(saturation.get_output_port(), self._spool.get_input_port())
-        band = np.full(3, self._c.dead_zone)
+        band = np.array(np.broadcast_to(self._c.dead_zone, 3), float)
         clip = builder.AddNamedSystem("spool_clip", Saturation(-band, band))
         overlap = builder.AddNamedSystem("spool_overlap", Adder(2, 3))
         negate = builder.AddNamedSystem("spool_clip_negated", MatrixGain(-eye))
@@ -550,6 +563,15 @@ class SteadyValveActuator(Diagram):
         """Spool at the saturated ``command`` (``context`` is this diagram's)."""
         spool_context = self.GetMutableSubsystemContext(self._spool, context)
         spool_context.SetDiscreteState(saturate(np.asarray(command, float), self._c.command_limit))
+
+
+def _spool_system(a, b, c, d, offset, dt):
+    """The discrete spool ``x[n+1] = a x + b u``, ``y = c x + d u + y0``, with
+    ``y0 = offset`` (already in the output's units): a LinearSystem when the
+    offset is 0."""
+    if not np.any(offset != 0.0):
+        return LinearSystem(a, b, c, d, dt)
+    return AffineSystem(a, b, np.zeros(a.shape[0]), c, d, np.asarray(offset, float), dt)
 
 
 def plant_damping(actuator, constants: ActuatorConstants) -> dict:

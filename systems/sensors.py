@@ -1,5 +1,5 @@
-"""Stroke potentiometers: sampled with a zero-order hold, optional A/D
-quantisation and seeded noise.
+"""Stroke potentiometers: an optional first-order filter on the signal,
+sampled with a zero-order hold, optional A/D quantisation and seeded noise.
 
 .. pydrake_system::
 
@@ -12,13 +12,16 @@ quantisation and seeded noise.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import MatrixGain, ZeroOrderHold
+from pydrake.systems.primitives import LinearSystem, MatrixGain, ZeroOrderHold
 
 from hpm.plant.parameters import Sensors
 
-__all__ = ["measure", "StrokeSensors", "IdealStrokeSensors", "make_stroke_sensors"]
+__all__ = ["measure", "filter_coefficients", "filter_step", "StrokeSensors",
+           "IdealStrokeSensors", "make_stroke_sensors"]
 
 
 def measure(lengths, sample_index: int, sensors: Sensors) -> np.ndarray:
@@ -33,21 +36,54 @@ def measure(lengths, sample_index: int, sensors: Sensors) -> np.ndarray:
     return reading
 
 
+def filter_coefficients(cutoff_hz: float, dt: float) -> tuple[float, float]:
+    """``(decay, rate_gain)`` of :func:`filter_step` for a first-order filter
+    ``tau y_dot = l - y``, ``tau = 1 / (2 pi f)`` [s], over a step ``dt`` [s]."""
+    tau = 1.0 / (2.0 * math.pi * cutoff_hz)
+    decay = math.exp(-dt / tau)
+    return decay, dt - tau * (1.0 - decay)
+
+
+def filter_step(filtered, lengths, rates, cutoff_hz: float, dt: float) -> np.ndarray:
+    """The filtered lengths [m] one step ``dt`` on: the exact step of
+    ``tau y_dot = l - y`` for a length moving at its ``rates`` [m/s] over the
+    step, ``y + (1 - e)(l - y) + (dt - tau (1 - e)) l_dot``, ``e = exp(-dt / tau)``."""
+    decay, rate_gain = filter_coefficients(cutoff_hz, dt)
+    return (decay * np.asarray(filtered) + (1.0 - decay) * np.asarray(lengths)
+            + rate_gain * np.asarray(rates))
+
+
+def _filtered(sensors: Sensors, time_step) -> bool:
+    if sensors.filter_hz <= 0.0:
+        return False
+    if time_step is None:
+        raise ValueError("a stroke signal filter (rig.sensors.filter_hz > 0) runs at the plant "
+                         "step: give time_step")
+    return True
+
+
 class StrokeSensors(LeafSystem):
     """Cylinder lengths as the rig computer reads them.
 
     Input ``piston_state`` (6): lengths [m] then rates [m/s]. Output
     ``measured_lengths`` (3) [m], sampled at each multiple of the period and
-    held until the next.
+    held until the next. With ``sensors.filter_hz > 0`` the lengths pass a
+    first-order filter first, a discrete state advanced every ``time_step``
+    [s] (:func:`filter_step`); quantisation and noise act on its output.
     """
 
-    def __init__(self, sensors: Sensors):
+    def __init__(self, sensors: Sensors, *, time_step: float | None = None):
         super().__init__()
         self._sensors = sensors
         self._period = sensors.sample_period_s
         self._piston_state = self.DeclareVectorInputPort("piston_state", 6)
         self._reading = self.DeclareDiscreteState(3)
         self._count = self.DeclareDiscreteState(1)
+        self._filter = None
+        if _filtered(sensors, time_step):
+            self._time_step = time_step
+            self._filter = self.DeclareDiscreteState(3)
+            self.DeclarePeriodicDiscreteUpdateEvent(time_step, 0.0, self._advance_filter)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._sample)
         self._measured = self.DeclareStateOutputPort("measured_lengths", self._reading)
 
@@ -57,37 +93,72 @@ class StrokeSensors(LeafSystem):
     def get_output_port_measured_lengths(self):
         return self._measured
 
+    def _signal(self, context):
+        """The lengths [m] the A/D converter sees now."""
+        if self._filter is None:
+            return self._piston_state.Eval(context)[:3]
+        return context.get_discrete_state(self._filter).get_value()
+
+    def _advance_filter(self, context, discrete_state):
+        piston = self._piston_state.Eval(context)
+        filtered = context.get_discrete_state(self._filter).get_value()
+        discrete_state.get_mutable_vector(self._filter).SetFromVector(filter_step(
+            filtered, piston[:3], piston[3:], self._sensors.filter_hz, self._time_step))
+
     def _sample(self, context, discrete_state):
         index = int(context.get_discrete_state(self._count).GetAtIndex(0)) + 1
-        reading = measure(self._piston_state.Eval(context)[:3], index, self._sensors)
+        reading = measure(self._signal(context), index, self._sensors)
         discrete_state.get_mutable_vector(self._reading).SetFromVector(reading)
         discrete_state.get_mutable_vector(self._count).SetAtIndex(0, index)
 
     def set_initial_reading(self, context, lengths) -> None:
-        """The reading held before the first sample (sample index 0)."""
+        """The reading held before the first sample (sample index 0), and the
+        filter at rest at ``lengths``."""
         context.SetDiscreteState(self._reading, measure(lengths, 0, self._sensors))
         context.SetDiscreteState(self._count, [0.0])
+        if self._filter is not None:
+            context.SetDiscreteState(self._filter, np.asarray(lengths, float))
 
 
 class IdealStrokeSensors(Diagram):
     """:class:`StrokeSensors` without quantisation or noise, from Drake's
-    primitive systems (``length_selector``, ``sample_and_hold``), so the
-    sampling costs no Python. Same ports and the same readings.
+    primitive systems (``length_selector``, ``length_filter`` when
+    ``sensors.filter_hz > 0``, ``sample_and_hold``), so the sampling costs no
+    Python. Same ports and the same readings.
 
-    With ``selector`` (3, n), the matrix taking the input to the three
-    lengths, the input is that n-vector (``state``, e.g. the plant's state)
-    instead of ``piston_state``."""
+    With ``selector`` (3 or 6, n), the matrix taking the input to the three
+    lengths (and then their rates, which the filter needs), the input is that
+    n-vector (``state``, e.g. the plant's state) instead of ``piston_state``."""
 
-    def __init__(self, sensors: Sensors, *, selector=None):
+    def __init__(self, sensors: Sensors, *, selector=None, time_step: float | None = None):
         super().__init__()
         if sensors.quantization_m > 0.0 or sensors.noise_std_m > 0.0:
             raise ValueError("IdealStrokeSensors has neither quantisation nor noise")
+        filtered = _filtered(sensors, time_step)
         builder = DiagramBuilder()
         matrix = np.hstack([np.eye(3), np.zeros((3, 3))]) if selector is None else selector
-        select = builder.AddNamedSystem("length_selector", MatrixGain(np.asarray(matrix, float)))
+        matrix = np.asarray(matrix, float)
+        self._filter = None
+        if filtered:
+            if selector is None:
+                matrix = np.eye(6)
+            if matrix.shape[0] != 6:
+                raise ValueError("the stroke signal filter needs the lengths and their rates: "
+                                 "a (6, n) selector")
+            decay, rate_gain = filter_coefficients(sensors.filter_hz, time_step)
+            eye = np.eye(3)
+            select = builder.AddNamedSystem("length_selector", MatrixGain(matrix))
+            self._filter = builder.AddNamedSystem("length_filter", LinearSystem(
+                decay * eye, np.hstack([(1.0 - decay) * eye, rate_gain * eye]), eye,
+                np.zeros((3, 6)), time_step))
+            builder.Connect(select.get_output_port(), self._filter.get_input_port())
+            signal = self._filter.get_output_port()
+        else:
+            select = builder.AddNamedSystem("length_selector", MatrixGain(matrix[:3]))
+            signal = select.get_output_port()
         self._hold = builder.AddNamedSystem("sample_and_hold",
                                             ZeroOrderHold(sensors.sample_period_s, 3))
-        builder.Connect(select.get_output_port(), self._hold.get_input_port())
+        builder.Connect(signal, self._hold.get_input_port())
         builder.ExportInput(select.get_input_port(), "piston_state" if selector is None else "state")
         builder.ExportOutput(self._hold.get_output_port(), "measured_lengths")
         builder.BuildInto(self)
@@ -101,16 +172,21 @@ class IdealStrokeSensors(Diagram):
         return self.GetOutputPort("measured_lengths")
 
     def set_initial_reading(self, context, lengths) -> None:
-        """The reading held before the first sample."""
-        self.GetMutableSubsystemContext(self._hold, context).SetDiscreteState(
-            np.asarray(lengths, float))
+        """The reading held before the first sample, and the filter at rest at ``lengths``."""
+        lengths = np.asarray(lengths, float)
+        self.GetMutableSubsystemContext(self._hold, context).SetDiscreteState(lengths)
+        if self._filter is not None:
+            self.GetMutableSubsystemContext(self._filter, context).SetDiscreteState(lengths)
 
 
-def make_stroke_sensors(sensors: Sensors, *, state_selector=None):
+def make_stroke_sensors(sensors: Sensors, *, state_selector=None,
+                        time_step: float | None = None):
     """The sensors block for ``sensors``: primitives when ideal, else the
-    LeafSystem. Ideal ones given ``state_selector`` (3, n) read the lengths
-    from that longer state (see :class:`IdealStrokeSensors`); the LeafSystem
-    always reads the piston state."""
+    LeafSystem. Ideal ones given ``state_selector`` (3 or 6, n) read the
+    lengths (and rates) from that longer state (see
+    :class:`IdealStrokeSensors`); the LeafSystem always reads the piston
+    state. ``time_step`` [s], the plant step, is the filter's step (needed
+    when ``sensors.filter_hz > 0``)."""
     if sensors.quantization_m > 0.0 or sensors.noise_std_m > 0.0:
-        return StrokeSensors(sensors)
-    return IdealStrokeSensors(sensors, selector=state_selector)
+        return StrokeSensors(sensors, time_step=time_step)
+    return IdealStrokeSensors(sensors, selector=state_selector, time_step=time_step)
