@@ -8,14 +8,11 @@ import math
 import numpy as np
 import pytest
 from scipy.optimize import brentq
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
 
 from hpm.analysis.calibration import calibration_runs, fit_constants, run_calibration
 from hpm.diagrams.rig import add_rig
-from hpm.plant.multibody import platform_state, set_platform_state, static_equilibrium_forces, \
-    stroke_state
+from hpm.plant.multibody import static_equilibrium_forces
 from hpm.plant.parameters import OrificeActuator, Scenario, SteadyActuator
 from hpm.plant.scenario import ScenarioError, load_scenario, validate_scenario
 from hpm.systems.hydraulics import (
@@ -166,20 +163,12 @@ def test_flow_per_volt_differs_extending_and_retracting_under_load(share):
 
 
 def _vertical_run(scenario, command, z0, duration, z_dot0=0.0):
-    """A constant command on all three valves from the level pose at height
-    ``z0`` [m] rising at ``z_dot0`` [m/s]: the final stroke speeds [m/s] and pose."""
-    builder = DiagramBuilder()
-    rig = add_rig(builder, scenario)
-    source = builder.AddSystem(ConstantVectorSource(command))
-    builder.Connect(source.get_output_port(), rig.valve_command_input())
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    plant_context = rig.plant.GetMyContextFromRoot(context)
-    set_platform_state(rig.model, plant_context, [z0, 0.0, 0.0], [z_dot0, 0.0, 0.0])
-    rig.actuator.set_steady_state(rig.actuator.GetMyMutableContextFromRoot(context), command,
-                                  np.r_[[z0] * 3, [z_dot0] * 3])
-    Simulator(diagram, context).AdvanceTo(duration)
-    return stroke_state(rig.model, plant_context)[1], platform_state(rig.model, plant_context)[0]
+    """The stroke speeds [m/s] and lengths [m] at the end of a constant
+    ``command`` from the level pose at ``z0`` [m] rising at ``z_dot0`` [m/s]."""
+    from test_rig_extensions import _run
+
+    strokes, _ = _run(scenario, command, z0, duration, z_dot0)
+    return strokes[-1, 3:], strokes[-1, :3]
 
 
 @pytest.mark.parametrize("command, z0", [(6.5, 0.6), (-4.0, 0.85)])
@@ -201,9 +190,10 @@ def test_steady_speed_in_the_rig_is_merritts(command, z0):
     c = rig_actuator_constants(scenario.rig)
     load = level_holding_forces(scenario.rig, scenario.rig.payload.mass_kg)
     expected = _merritt_speed(np.full(3, command), load, c)
-    speeds, pose = _vertical_run(scenario, np.full(3, command), z0, 0.5, expected[0])
+    speeds, lengths = _vertical_run(scenario, np.full(3, command), z0, 0.5, expected[0])
     np.testing.assert_allclose(speeds, expected, rtol=1e-6)
-    assert abs(pose[1]) < 1e-9 and abs(pose[2]) < 1e-9  # level: the loads stayed the holding ones
+    # Level: the loads stayed the holding ones.
+    np.testing.assert_allclose(lengths, lengths[0], rtol=0, atol=1e-9)
     pulled, _ = _vertical_run(scenario, np.full(3, command), z0, 0.5, 1.01 * expected[0])
     np.testing.assert_allclose(pulled, expected, rtol=1e-4)
     # Both directions of flow are exercised, and the law is not the linear one there.
