@@ -154,7 +154,8 @@ def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_fo
     measured = rig.sensors.get_output_port_measured_lengths()
     builder.Connect(measured, law.get_input_port_measured_lengths())
     if with_force:
-        model = RigDynamicsModel.from_rig(scenario.rig, c.mass_estimate_factor)
+        model = RigDynamicsModel.from_rig(scenario.rig, c.mass_estimate_factor,
+                                          c.counterbalance_error_N)
         force = blocks["inverse_dynamics"] = builder.AddNamedSystem(
             "inverse_dynamics", InverseDynamics(model, motion))
         builder.Connect(source.get_output_port_desired_motion(),

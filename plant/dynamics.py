@@ -39,12 +39,14 @@ class RigDynamicsModel:
     counterbalance_force: float
 
     @classmethod
-    def from_rig(cls, rig: Rig, mass_factor: float = 1.0) -> "RigDynamicsModel":
+    def from_rig(cls, rig: Rig, mass_factor: float = 1.0,
+                 counterbalance_error: float = 0.0) -> "RigDynamicsModel":
         """The rig's bodies, with every mass and inertia scaled by ``mass_factor``
-        (a controller's estimate; 1 = exact)."""
+        and the counterbalance off by ``counterbalance_error`` [N] (a
+        controller's estimate; 1 and 0 = exact)."""
         return cls(rig, platform_mass(rig).scaled(mass_factor),
                    cylinder_mass(rig).scaled(mass_factor), piston_mass(rig).scaled(mass_factor),
-                   rig.support.counterbalance_force_N)
+                   rig.support.counterbalance_force_N + counterbalance_error)
 
 
 def _body_kinematics(model: RigDynamicsModel, q, q_dot, q_ddot):

@@ -403,6 +403,11 @@ class Controller:
     # (1 = exact model).
     mass_estimate_factor: float = param(1.0, unit="1", low=1.0e-3, high=100.0,
                                         doc="controller mass and inertia estimates over the rig's")
+    # The controller's estimate of the support's counterbalance less the
+    # rig's own [N] (0 = exact model): a rig whose support force is not known
+    # exactly, as the paper's authors knew only "about 100 N per cylinder".
+    counterbalance_error_N: float = param(0.0, unit="N", low=-1.0e6, high=1.0e6,
+                                          doc="controller's counterbalance estimate less the rig's")
     ccpm: CCPMGains = dc.field(default_factory=CCPMGains)
 
 

@@ -58,6 +58,7 @@ controller:
   k1_V_per_mm_s: [0.0206, 0.0191, 0.0202]
   k2_V_per_N: [0.047, 0.0314, 0.0314]
   mass_estimate_factor: 1.0
+  counterbalance_error_N: 0.0
   ccpm:
     kv_per_s: 40.0
     kiv_per_s2: 100.0
