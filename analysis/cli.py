@@ -29,6 +29,7 @@ from hpm.plant.scenario import (
 from hpm.systems.trajectories import TrajectoryError
 
 from .experiments import Terminated, stop_on_signals
+from .fit import FitError
 from .io import OutputError, check_output_dir, check_output_file, strict_json
 from .launch import VersionAction
 from .reproduce import ReproductionError
@@ -218,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="FILE.html")
     p.set_defaults(run=_cmd_animate)
     _add_control_design(sub, scenario_arg)
+    _add_fit(sub)
     return parser
 
 
@@ -490,6 +492,72 @@ def _cmd_tune(args) -> int:
     return 0
 
 
+def _add_fit(sub):
+    """``hpm fit`` (:mod:`hpm.analysis.fit`)."""
+    p = sub.add_parser("fit", help="fit the rig to measured targets: fitted.yaml, report.md")
+    p.add_argument("--targets", required=True,
+                   help="targets YAML or a name in targets/ (e.g. paper_table3)")
+    p.add_argument("--candidates", default="candidates",
+                   help="candidate parameters YAML or a name in targets/ (default candidates)")
+    p.add_argument("--fit-on", required=True, metavar="SELECTION",
+                   help="comma-separated: all, a controller (a-d), a trajectory (1, 2), "
+                        "CONTROLLER:TRAJECTORY, calibration, relations; the rest is held out")
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument("--jobs", type=_jobs, default=None,
+                        help="local worker processes (the default engine; default: cores)")
+    engine.add_argument("--dask-local", type=_count("--dask-local", 64), default=None,
+                        metavar="N", help="a Dask LocalCluster of N worker processes")
+    engine.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="an existing Dask cluster, tcp://HOST:PORT")
+    p.add_argument("--budget", type=_bounded("--budget", int, 2, 100_000), default=300,
+                   metavar="EVALS", help="candidate rigs the search may evaluate (default 300); "
+                   "the analysis at the optimum adds up to 2 n + 9 for n parameters")
+    p.add_argument("--seed", type=_bounded("--seed", int, 0, 2**32 - 1), default=0,
+                   help="seed of the search; the same seed gives the same fit (default 0)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the fit whose checkpoint is in --out")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(run=_cmd_fit)
+
+
+def _cmd_fit(args) -> int:
+    from hpm.analysis.fit import FitProblem, FitSettings, fit
+    from hpm.analysis.fit_report import FIT_FILES, REPORT_FILES, write_fit
+    from hpm.analysis.io import locked_folder
+    from hpm.analysis.sweep_engines import open_executor
+    from hpm.analysis.targets import load_candidates, load_targets
+
+    targets = load_targets(args.targets)
+    candidates = load_candidates(args.candidates)
+    problem = FitProblem(targets, candidates, args.fit_on)
+    problem.check_trajectories()
+    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
+        raise UsageError(f"--scheduler = {args.scheduler!r}: must be tcp://HOST:PORT")
+    check_output_dir(args.out, replaceable=FIT_FILES)
+    settings = FitSettings(budget=args.budget, seed=args.seed)
+    settings.check()
+    out = Path(args.out)
+
+    def report(phase, generation, evaluations, best):
+        if not args.quiet:
+            print(f"{phase} {generation}: {evaluations} evaluations, best sum of squared log "
+                  f"residuals {best:.4g}", file=sys.stderr, flush=True)
+
+    with locked_folder(out):
+        for name in REPORT_FILES:  # an interrupted fit leaves no result that looks whole
+            (out / name).unlink(missing_ok=True)
+        with open_executor(jobs=args.jobs, dask_local=args.dask_local,
+                           scheduler=args.scheduler) as executor:
+            result = fit(problem, executor, settings, out=out, resume=args.resume,
+                         on_generation=report)
+        summary = write_fit(result, out)
+    print(f"fit of '{targets.name}' on {args.fit_on}: sum of squared log residuals "
+          f"{result.objective:.4g} after {result.evaluations} evaluations "
+          f"({summary['wall_time_per_evaluation_s']:.2f} s each); wrote {out / 'fitted.yaml'} "
+          f"and {out / 'report.md'}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     command = "hpm"
@@ -514,7 +582,7 @@ def main(argv=None) -> int:
                 raise caught.exception()
             return code
     except (ScenarioError, KinematicsError, TrajectoryError, UsageError, ReproductionError,
-            OutputError) as err:
+            OutputError, FitError) as err:
         print(f"{command}: error: {_one_line(err)}", file=sys.stderr)
         return 2
     except SimulationError as err:

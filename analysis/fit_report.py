@@ -1,0 +1,402 @@
+"""What ``hpm fit`` writes: the fitted scenario, the report and its figures.
+
+- ``fitted.yaml``: the whole scenario of the fitted rig with its rig
+  computer's derived constants, each fitted or derived value under a comment
+  giving its provenance; ``hpm simulate --scenario fitted.yaml`` runs it
+  (its ``simulation.duration_s`` is the fitted run length).
+- ``report.md`` with ``bars.png`` (measured against model), ``parameters.png``
+  (fitted values within their bounds), ``singular_values.png`` and
+  ``profile.png`` (identifiability).
+- ``fit.json``: the same numbers for programs.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .fit import FitResult
+
+__all__ = ["fitted_yaml", "fit_summary", "write_fit", "FIT_FILES", "REPORT_FILES"]
+
+REPORT_FILES = ("fitted.yaml", "report.md", "fit.json", "bars.png", "parameters.png",
+                "singular_values.png", "profile.png")
+# Everything a fit folder may hold: the outputs and the search's own files.
+FIT_FILES = REPORT_FILES + ("checkpoint.pkl", "evaluations.jsonl")
+
+
+def _g(x, digits: int = 4) -> str:
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
+        f"{x:.{digits}g}"
+
+
+def _provenance(result: FitResult) -> dict:
+    """Dotted key (list items by their list's key) -> comment lines."""
+    problem = result.problem
+    c = problem.candidates
+    values = problem.values(result.best_unit)
+    notes: dict[str, list[str]] = {}
+    for p in problem.parameters:
+        base = p.key.split("[")[0]
+        index = f"[{p.key.split('[')[1]}" if "[" in p.key else ""
+        start = f", start {p.start:.6g}" if p.start != values[p.key] else ", at its start"
+        notes.setdefault(base, []).append(
+            f"fitted{index}: {values[p.key]:.6g} in [{p.low:g}, {p.high:g}] ({p.scale}{start}) "
+            f"on {problem.fit_on}")
+    rig_support = values.get("rig.support.counterbalance_force_N",
+                             _base_value(c.document, "rig.support.counterbalance_force_N"))
+    notes["controller.k1_V_per_mm_s"] = [
+        f"derived: eq. 30 calibration run on this rig ({len(_runs())} constant-command runs of "
+        f"{c.calibration_duration_s:g} s, slope from {c.calibration_window_start_s:g} s)"]
+    notes["controller.k2_V_per_N"] = list(notes["controller.k1_V_per_mm_s"])
+    notes["controller.counterbalance_error_N"] = [
+        f"derived: the authors' support model, {c.controller_counterbalance_N:g} N (about 100 N "
+        f"per cylinder), less this rig's {rig_support:.6g} N"]
+    notes["controller.mass_estimate_factor"] = ["derived: Table 1's CAD masses, the rig's own"]
+    return notes
+
+
+def _runs():
+    from .calibration import calibration_runs
+    from hpm.plant.parameters import Scenario
+
+    return calibration_runs(Scenario())
+
+
+def _base_value(document, key):
+    from hpm.plant.overrides import base_value
+
+    return base_value(document, key)
+
+
+def fitted_yaml(result: FitResult) -> str:
+    """The fitted scenario as YAML, comments above each fitted or derived key.
+
+    Raises ``ValueError`` when the optimum has no calibration (every
+    candidate failed)."""
+    from pydrake.common.yaml import yaml_dump_typed
+
+    from hpm.plant.scenario import scenario_from_document
+
+    if result.rig_document is None:
+        raise ValueError("the optimum has no calibrated constants: no candidate could be run")
+    problem = result.problem
+    c = problem.candidates
+    name = f"{c.scenario_name}_fitted"
+    scenario = scenario_from_document(result.rig_document, c.source, c.scenario_name)
+    text = yaml_dump_typed(dc.replace(scenario, name=name))
+    notes = _provenance(result)
+    for key in c.fixed:
+        notes.setdefault(key, []).append(f"set by {Path(c.source).name}")
+    lines = [
+        f"# The rig fitted by `hpm fit` to {Path(problem.targets.source).name} "
+        f"('{problem.targets.name}') on {problem.fit_on}:",
+        f"# {len(problem.fitted)} values and {len(problem.fitted_relations)} relations fitted, "
+        f"sum of squared log residuals {result.objective:.4g}, "
+        f"{result.evaluations} evaluations (seed {result.settings.seed}).",
+        f"# Candidates: {Path(c.source).name} on the '{c.scenario_name}' scenario. "
+        "`hpm simulate --scenario` this file runs the fitted rig;",
+        "# its simulation.duration_s is the run length the fit used.",
+    ]
+    stack: list[tuple[int, str]] = []
+    for line in text.splitlines():
+        stripped = line.lstrip(" ")
+        indent = len(line) - len(stripped)
+        key = stripped.split(":", 1)[0]
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        path = ".".join([k for _, k in stack] + [key])
+        for note in notes.get(path, []):
+            lines.append(" " * indent + "# " + note)
+        lines.append(line)
+        if stripped.endswith(":") or ": !" in stripped:
+            stack.append((indent, key))
+    return "\n".join(lines) + "\n"
+
+
+def _target_rows(result: FitResult) -> list[dict]:
+    problem = result.problem
+    fitted = set(problem.fitted)
+    rows = []
+    for t in problem.targets.values:
+        model = result.full.model_value(t) if result.full else math.nan
+        start = result.start.model_value(t) if result.start else math.nan
+        residual = math.log(model / t.value) if math.isfinite(model) and model > 0 else None
+        rows.append({"label": t.label, "kind": t.kind, "controller": t.controller,
+                     "trajectory": t.trajectory, "cylinder": t.cylinder, "unit": t.unit,
+                     "measured": t.value, "start": _finite(start), "model": _finite(model),
+                     "log_residual": residual,
+                     "error": None if residual is None else model / t.value - 1.0,
+                     "fitted": t in fitted})
+    return rows
+
+
+def _finite(x):
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def _relation_rows(result: FitResult) -> list[dict]:
+    problem = result.problem
+    fitted = set(problem.fitted_relations)
+    rows = []
+    for r in problem.targets.relations:
+        ratio = result.full.ratio(r) if result.full else math.nan
+        start = result.start.ratio(r) if result.start else math.nan
+        rows.append({"name": r.name, "statement": r.statement(), "source": r.source,
+                     "start": _finite(start), "model": _finite(ratio),
+                     "holds": bool(r.holds(ratio)), "held_at_start": bool(r.holds(start)),
+                     "fitted": r in fitted})
+    return rows
+
+
+def fit_summary(result: FitResult) -> dict:
+    """The fit as plain data (``fit.json``)."""
+    problem = result.problem
+    values = problem.values(result.best_unit)
+    parameters = []
+    for p, u in zip(problem.parameters, result.best_unit):
+        parameters.append({"key": p.key, "value": values[p.key], "start": p.start,
+                           "low": p.low, "high": p.high, "scale": p.scale, "step": p.step,
+                           "unit_position": float(p.to_unit(values[p.key])),
+                           "at_bound": bool(p.to_unit(values[p.key]) < 1e-3
+                                            or p.to_unit(values[p.key]) > 1 - 1e-3),
+                           "reason": p.reason})
+    rows = _target_rows(result)
+    held = [r for r in rows if not r["fitted"] and r["log_residual"] is not None]
+    fitted = [r for r in rows if r["fitted"] and r["log_residual"] is not None]
+    content = {
+        "targets": problem.targets.source, "candidates": problem.candidates.source,
+        "fit_on": problem.fit_on, "seed": result.settings.seed,
+        "budget": result.settings.budget, "evaluations": result.evaluations,
+        "analysis_evaluations": result.analysis_evaluations,
+        "candidates_simulated": result.computed, "generations": result.generations,
+        "wall_time_s": result.wall_s,
+        "wall_time_per_evaluation_s": result.wall_s / max(1, result.evaluations
+                                                          + result.analysis_evaluations),
+        "objective": result.objective,
+        "rms_log_residual_fitted": _rms([r["log_residual"] for r in fitted]),
+        "rms_log_residual_held_out": _rms([r["log_residual"] for r in held]),
+        "parameters": parameters, "derived": result.derived,
+        "targets_table": rows, "relations": _relation_rows(result),
+        "failures_at_optimum": {str(k): v for k, v in (result.full.failures.items()
+                                                        if result.full else [])},
+        "history": [{"phase": h[0], "generation": h[1], "objective": h[3], "unit": h[2]}
+                    for h in result.history],
+    }
+    ident = result.identifiability
+    if ident is not None:
+        content["identifiability"] = {
+            "residuals": problem.residual_labels, "parameters": ident.names,
+            "jacobian": ident.jacobian.tolist(),
+            "singular_values": ident.singular_values.tolist(),
+            "directions": ident.directions.tolist(), "null": ident.null,
+            "spread": ident.spread.tolist(), "worst": ident.names[ident.worst],
+            "profile": result.profile}
+    return content
+
+
+def _rms(values):
+    values = [v for v in values if v is not None]
+    return float(np.sqrt(np.mean(np.square(values)))) if values else None
+
+
+def _report(result: FitResult, summary: dict) -> str:
+    problem = result.problem
+    s = result.settings
+    per_eval = summary["wall_time_per_evaluation_s"]
+    lines = [
+        f"# Fit: {problem.targets.name} on {problem.fit_on}", "",
+        f"Targets `{problem.targets.source}`, candidates `{problem.candidates.source}` "
+        f"({len(problem.parameters)} parameters on the '{problem.candidates.scenario_name}' "
+        f"scenario). Residuals `log(model / measured)`; {len(problem.fitted)} values and "
+        f"{len(problem.fitted_relations)} relations fitted. CMA-ES (seed {s.seed}) then a "
+        f"bounded least-squares polish: {result.evaluations} evaluations in "
+        f"{result.generations} generations (budget {s.budget}), "
+        f"{result.analysis_evaluations} more for the analysis at the optimum; "
+        f"{summary['wall_time_s']:.0f} s wall, {per_eval:.2f} s per evaluation. "
+        f"Sum of squared log residuals {result.objective:.4g} (RMS "
+        f"{_g(summary['rms_log_residual_fitted'], 3)} fitted, "
+        f"{_g(summary['rms_log_residual_held_out'], 3)} held out).", "",
+        "Each candidate rig's controller keeps what the paper's authors had, derived: "
+        "k1, k2 from the eq. 30 calibration on that rig, Table 1's masses, the support "
+        f"model of {problem.candidates.controller_counterbalance_N:g} N.", "",
+        "## Fitted parameters", "",
+        "![fitted values within their bounds](parameters.png)", "",
+        "| parameter | start | fitted | bounds | scale | position |", "|---|---|---|---|---|---|"]
+    for p in summary["parameters"]:
+        flag = " (at a bound)" if p["at_bound"] else ""
+        lines.append(f"| `{p['key']}` | {_g(p['start'], 5)} | {_g(p['value'], 5)} | "
+                     f"[{p['low']:g}, {p['high']:g}] | {p['scale']} | "
+                     f"{p['unit_position']:.0%}{flag} |")
+    if result.derived:
+        d = result.derived
+        lines += ["", "Derived for the fitted rig: k1 = "
+                  + ", ".join(f"{v:.5f}" for v in d["controller.k1_V_per_mm_s"])
+                  + " V/(mm/s), k2 = " + ", ".join(f"{v:.5f}" for v in d["controller.k2_V_per_N"])
+                  + f" V/N, counterbalance error {d['controller.counterbalance_error_N']:+.1f} N."]
+    lines += ["", "## Targets", "", "![measured against model](bars.png)", "",
+              "| target | measured | start | fitted model | error | log residual | |",
+              "|---|---|---|---|---|---|---|"]
+    for r in summary["targets_table"]:
+        error = "-" if r["error"] is None else f"{r['error']:+.1%}"
+        lines.append(f"| {r['label']} [{r['unit']}] | {_g(r['measured'], 6)} | "
+                     f"{_g(r['start'], 4)} | {_g(r['model'], 4)} | {error} | "
+                     f"{_g(r['log_residual'], 3)} | {'fitted' if r['fitted'] else 'held out'} |")
+    held = [r for r in summary["targets_table"] if not r["fitted"]]
+    if held:
+        lines += ["", "Held-out prediction error (values not fitted on): "
+                  + ", ".join(f"{r['label']} {r['error']:+.0%}" if r["error"] is not None
+                              else f"{r['label']} (failed)" for r in held) + "."]
+    if summary["relations"]:
+        lines += ["", "## Relations", "",
+                  "| relation | statement | start | fitted model | holds | |",
+                  "|---|---|---|---|---|---|"]
+        for r in summary["relations"]:
+            lines.append(f"| {r['name']} | {r['statement']} | {_g(r['start'], 3)} | "
+                         f"{_g(r['model'], 3)} | {'yes' if r['holds'] else 'no'} | "
+                         f"{'fitted' if r['fitted'] else 'held out'} |")
+    if summary["failures_at_optimum"]:
+        lines += ["", "Failed at the optimum: " + "; ".join(
+            f"{k}: {v}" for k, v in summary["failures_at_optimum"].items())]
+    ident = result.identifiability
+    if ident is not None:
+        sv = ident.singular_values
+        lines += ["", "## Identifiability", "",
+                  f"Jacobian of the {len(problem.residual_labels)} fitted log residuals against "
+                  f"the {len(ident.names)} parameters' unit coordinates (0 at the lower bound, "
+                  f"1 at the upper; log scale in log), central differences of "
+                  f"{s.jacobian_step:g} at the optimum. A direction whose singular value is "
+                  f"below 1 % of the largest moves no residual by more than 1 % of what the "
+                  "best-determined direction does: the data cannot tell it from no change.", "",
+                  "![singular values](singular_values.png)", "",
+                  "| k | singular value | / largest | direction (components >= 25 % of its largest) |",
+                  "|---|---|---|---|"]
+        for k in range(len(sv)):
+            combo = ", ".join(f"{v:+.2f} `{n}`" for n, v in ident.combination(k))
+            mark = " (cannot be told apart)" if k in ident.null else ""
+            lines.append(f"| {k + 1} | {sv[k]:.3g} | {sv[k] / sv[0]:.2e}{mark} | {combo} |"
+                         if sv[0] > 0 else f"| {k + 1} | 0 | - | {combo} |")
+        m = len(problem.residual_labels)
+        if len(ident.names) > m:
+            lines += ["", f"{len(ident.names)} parameters against {m} residuals: at least "
+                      f"{len(ident.names) - m} directions are undetermined whatever the data."]
+        if result.profile:
+            pr = result.profile
+            lines += ["", f"Worst determined: `{pr['parameter']}`: by the linearised "
+                      f"model, a change of {0.01 * ident.spread[ident.worst]:.2%} of its range "
+                      "moves the fitted log residuals by 0.01 (about 1 %), the most of any "
+                      "parameter. Its profile: the "
+                      "objective with it held on a grid across its bounds and the other "
+                      "parameters re-fitted by the linearised model.", "",
+                      "![profile of the worst-determined parameter](profile.png)", "",
+                      "| value | objective | linear prediction |", "|---|---|---|"]
+            for v, f, g in zip(pr["values"], pr["objective"], pr["predicted"]):
+                lines.append(f"| {v:.5g} | {f:.4g} | {g:.4g} |")
+    lines += ["", "## Why these ranges", ""]
+    for p in summary["parameters"]:
+        lines.append(f"- `{p['key']}`: {p['reason']}")
+    return "\n".join(lines) + "\n"
+
+
+def _figures(result: FitResult, summary: dict, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .io import save_figure
+
+    rows = summary["targets_table"]
+    groups = {}
+    for r in rows:
+        groups.setdefault(r["kind"] if r["kind"] != "iae" else "iae", []).append(r)
+    panels = [("iae", "IAE [mm s]", True), ("k1", "k1 [V/(mm/s)]", False),
+              ("k2", "k2 [V/N]", False)]
+    panels = [p for p in panels if p[0] in groups]
+    widths = [max(3, len(groups[k])) for k, _, _ in panels]
+    fig, axes = plt.subplots(1, len(panels), figsize=(2.2 + 0.55 * sum(widths), 4.2),
+                             gridspec_kw={"width_ratios": widths}, squeeze=False)
+    for ax, (kind, label, log) in zip(axes[0], panels):
+        items = groups[kind]
+        x = np.arange(len(items))
+        ax.bar(x - 0.27, [r["measured"] for r in items], 0.27, label="measured", color="0.35")
+        ax.bar(x, [r["start"] or 0 for r in items], 0.27, label="model, start", color="0.75")
+        ax.bar(x + 0.27, [r["model"] or 0 for r in items], 0.27, label="model, fitted",
+               color=["tab:blue" if r["fitted"] else "tab:orange" for r in items])
+        ax.set_xticks(x, [r["label"] for r in items], rotation=60, fontsize=8)
+        ax.set_ylabel(label)
+        if log:
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0][0].legend(fontsize=8, title="fitted: blue, held out: orange", title_fontsize=7)
+    fig.suptitle(f"{result.problem.targets.name}: measured and model")
+    fig.tight_layout()
+    save_figure(fig, out / "bars.png", dpi=110)
+    plt.close(fig)
+
+    params = summary["parameters"]
+    fig, ax = plt.subplots(figsize=(7.5, 0.38 * len(params) + 1.2))
+    y = np.arange(len(params))[::-1]
+    ax.barh(y, [1.0] * len(params), color="0.92", edgecolor="0.6")
+    ax.scatter([result.problem.parameters[i].to_unit(p["start"]) for i, p in enumerate(params)],
+               y, marker="|", s=200, color="0.4", label="start")
+    ax.scatter([p["unit_position"] for p in params], y, color="tab:blue", zorder=3,
+               label="fitted")
+    ax.set_yticks(y, [f"{p['key']} = {p['value']:.4g}" for p in params], fontsize=8)
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_xlabel("position within bounds (log scale where the candidate is)")
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    save_figure(fig, out / "parameters.png", dpi=110)
+    plt.close(fig)
+
+    ident = result.identifiability
+    if ident is None:
+        return
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    sv = np.maximum(ident.singular_values, 1e-12)
+    ax.semilogy(np.arange(1, len(sv) + 1), sv, "o-")
+    ax.axhline(sv[0] * 1e-2, color="tab:red", ls="--", lw=1, label="1 % of the largest")
+    ax.set_xlabel("k")
+    ax.set_ylabel("singular value of the log-residual Jacobian")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, out / "singular_values.png", dpi=110)
+    plt.close(fig)
+
+    pr = result.profile
+    if pr:
+        fig, ax = plt.subplots(figsize=(6, 3.6))
+        ax.plot(pr["values"], pr["objective"], "o-", label="model")
+        ax.plot(pr["values"], pr["predicted"], "--", color="0.5", label="linearised")
+        best = result.problem.values(result.best_unit)[pr["parameter"]]
+        ax.axvline(best, color="tab:blue", lw=1, label="fitted")
+        ax.set_xlabel(pr["parameter"])
+        ax.set_ylabel("sum of squared log residuals")
+        if result.problem.parameters[ident.worst].scale == "log":
+            ax.set_xscale("log")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        save_figure(fig, out / "profile.png", dpi=110)
+        plt.close(fig)
+
+
+def write_fit(result: FitResult, out) -> dict:
+    """Write ``fit.json``, the figures, ``report.md`` and ``fitted.yaml``
+    (last) into ``out``; returns the summary."""
+    from .io import atomic_write_text, strict_json
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = fit_summary(result)
+    text = fitted_yaml(result)
+    atomic_write_text(out / "fit.json", strict_json(summary))
+    _figures(result, summary, out)
+    atomic_write_text(out / "report.md", _report(result, summary))
+    atomic_write_text(out / "fitted.yaml", text)
+    return summary
