@@ -79,9 +79,10 @@ class FitError(ValueError):
 class FitSettings:
     """How the search runs.
 
-    ``budget`` counts the optimiser's evaluations (CMA-ES and the polish;
-    CMA-ES ends its last generation whole). The analysis at the optimum
-    adds ``2 n + profile_points + 1`` evaluations for ``n`` parameters.
+    ``budget`` counts the optimiser's evaluations: CMA-ES runs the whole
+    generations that fit in ``1 - polish_share`` of it, the polish the
+    rest. The analysis at the optimum adds at most ``2 n + profile_points
+    + 2`` evaluations for ``n`` parameters.
     """
 
     budget: int = 300
@@ -122,17 +123,17 @@ def _digest(data) -> str:
     return hashlib.sha256(_canonical(data).encode()).hexdigest()
 
 
-def derived_values(constants: dict, rig_counterbalance_N: float, candidates: Candidates) -> dict:
+def derived_values(constants: dict, rig_counterbalance_N: float, support_model_N: float,
+                   mass_estimate_factor: float) -> dict:
     """What the rig computer has for a candidate rig, as scenario overrides:
     the calibrated ``k1``, ``k2`` (``constants``), the authors' support
-    model (as ``controller.counterbalance_error_N``, against the rig's
-    ``rig_counterbalance_N``) and the Table 1 masses."""
+    model ``support_model_N`` [N] (as ``controller.counterbalance_error_N``,
+    against the rig's own ``rig_counterbalance_N``) and the Table 1 masses."""
     return {
         "controller.k1_V_per_mm_s": [float(v) for v in constants["k1_V_per_mm_s"]],
         "controller.k2_V_per_N": [float(v) for v in constants["k2_V_per_N"]],
-        "controller.counterbalance_error_N":
-            float(candidates.controller_counterbalance_N - rig_counterbalance_N),
-        "controller.mass_estimate_factor": float(candidates.mass_estimate_factor),
+        "controller.counterbalance_error_N": float(support_model_N - rig_counterbalance_N),
+        "controller.mass_estimate_factor": float(mass_estimate_factor),
     }
 
 
@@ -167,14 +168,8 @@ def evaluate_candidate(job: dict) -> dict:
                               "wall_time_s": time.perf_counter() - start}
         if constants is None:
             return out
-    support, mass = job["controller"]
-    derived = {
-        "controller.k1_V_per_mm_s": list(constants["k1_V_per_mm_s"]),
-        "controller.k2_V_per_N": list(constants["k2_V_per_N"]),
-        "controller.counterbalance_error_N":
-            float(support - scenario.rig.support.counterbalance_force_N),
-        "controller.mass_estimate_factor": float(mass),
-    }
+    derived = derived_values(constants, scenario.rig.support.counterbalance_force_N,
+                             *job["controller"])
     values = {**job["values"], **derived}
     runs = [(k, 0, 0, controller, label, values) for k, (controller, label)
             in enumerate(job["runs"])]
@@ -377,14 +372,12 @@ class Evaluator:
 
     def __call__(self, candidates: list[dict], runs=None) -> list[Evaluation]:
         """Evaluate each candidate (key -> value) on ``runs`` (default the
-        fitted runs); the calibration is always done."""
-        import concurrent.futures as cf
-
+        fitted runs); the calibration is always done, once per rig."""
         problem = self.problem
         c = problem.candidates
         runs = problem.fit_runs if runs is None else sorted(runs)
         self.count += len(candidates)
-        evaluations, jobs = [], {}
+        evaluations, keys = [], []
         for values in candidates:
             ev = Evaluation(dict(values))
             evaluations.append(ev)
@@ -395,11 +388,30 @@ class Evaluator:
             except ScenarioError as err:
                 ev.failures["scenario"] = str(err)
                 continue
-            cal_key = self._calibration_key(scenario)
+            keys.append((self._calibration_key(scenario), ev.values))
+        # Waves: candidates of a rig not yet calibrated wait for the one that calibrates it.
+        while True:
+            jobs = self._jobs(keys, runs)
+            if not jobs:
+                break
+            self._run(jobs)
+        for ev in evaluations:
+            if "scenario" not in ev.failures:
+                self._fill(ev, runs)
+        return evaluations
+
+    def _jobs(self, keys, runs) -> dict:
+        c = self.problem.candidates
+        jobs, calibrating = {}, set()
+        for cal_key, values in keys:
             cached = self.cache.calibrations.get(cal_key)
             pending = [r for r in runs if self._run_key(values, r) not in self.cache.runs]
             if cached is not None and (cached["status"] != "ok" or not pending):
                 continue
+            if cached is None:
+                if cal_key in calibrating:
+                    continue
+                calibrating.add(cal_key)
             job_key = _canonical(values)
             if job_key in jobs:
                 continue
@@ -410,30 +422,32 @@ class Evaluator:
                 "calibration": (c.calibration_duration_s, c.calibration_window_start_s),
                 "controller": (c.controller_counterbalance_N, c.mass_estimate_factor),
                 "runs": pending,
-                "trajectories": {label: problem.trajectories[label] for _, label in pending},
+                "trajectories": {label: self.problem.trajectories[label]
+                                 for _, label in pending},
             })
-        if jobs:
-            start = time.perf_counter()
-            futures = {self.executor.submit(evaluate_candidate, job): key
-                       for key, (_, _, _, job) in jobs.items()}
-            try:
-                for future in cf.as_completed(futures):
-                    cal_key, values, pending, _ = jobs[futures[future]]
-                    try:
-                        out = future.result()
-                    except Exception as err:  # the worker died: the candidate failed
-                        out = _worker_failure(err, cal_key in self.cache.calibrations, pending)
-                    self._keep(cal_key, values, out)
-                    self.computed += 1
-            except BaseException:
-                for future in futures:
-                    future.cancel()
-                raise
+        return jobs
+
+    def _run(self, jobs: dict) -> None:
+        import concurrent.futures as cf
+
+        start = time.perf_counter()
+        futures = {self.executor.submit(evaluate_candidate, job): key
+                   for key, (_, _, _, job) in jobs.items()}
+        try:
+            for future in cf.as_completed(futures):
+                cal_key, values, pending, _ = jobs[futures[future]]
+                try:
+                    out = future.result()
+                except Exception as err:  # the worker died: the candidate failed
+                    out = _worker_failure(err, cal_key in self.cache.calibrations, pending)
+                self._keep(cal_key, values, out)
+                self.computed += 1
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+        finally:
             self.wall_s += time.perf_counter() - start
-        for ev in evaluations:
-            if "scenario" not in ev.failures:
-                self._fill(ev, runs)
-        return evaluations
 
     def _keep(self, cal_key: str, values: dict, out: dict) -> None:
         if out["calibration"] is not None:
@@ -475,7 +489,7 @@ class Evaluator:
         scenario = scenario_from_document(document, c.source, c.scenario_name)
         cal = self.cache.calibrations[self._calibration_key(scenario)]
         derived = derived_values(cal["constants"], scenario.rig.support.counterbalance_force_N,
-                                 c)
+                                 c.controller_counterbalance_N, c.mass_estimate_factor)
         return apply_overrides(document, derived.items(), c.source), derived
 
 
@@ -607,6 +621,7 @@ class FitResult:
     evaluations: int           # optimiser evaluations
     computed: int              # candidates actually simulated (not from the cache)
     wall_s: float
+    stopped: str = ""                    # why CMA-ES stopped
     start: Evaluation | None = None
     full: Evaluation | None = None       # the optimum on every run the targets read
     rig_document: dict | None = None     # the fitted scenario with the derived values
@@ -622,6 +637,10 @@ def _cma_options(problem: FitProblem, settings: FitSettings, budget: int) -> dic
                "maxfevals": budget, "tolfun": 1e-12, "tolx": 1e-6, "tolflatfitness": 3}
     if settings.popsize is not None:
         options["popsize"] = settings.popsize
+    if problem.size == 1:
+        # cma 4.6 cannot clamp the step of a one-dimensional search to a
+        # third of the bounds (its sigma_vec is not set up for N = 1).
+        options["maxstd"] = math.inf
     return options
 
 
@@ -710,7 +729,8 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
                     evaluation=evaluator([problem.values(u)])[0])
         evaluator.count = state["count"]
 
-    while not es.stop():
+    # Whole generations within the CMA-ES share of the budget; the rest is the polish's.
+    while not es.stop() and es.countevals + es.popsize <= cma_budget:
         points = es.ask()
         evaluations = evaluator([problem.values(u) for u in points])
         fitness = [problem.objective(ev) for ev in evaluations]
@@ -723,12 +743,14 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
         if on_generation is not None:
             on_generation("cma", state["generation"], evaluator.count, best["objective"])
     generations = state["generation"]
+    stopped = ", ".join(sorted(es.stop())) or "its share of the budget"
 
     # The polish: bounded least squares from the best point, on the
     # coordinates without a coarse grid. Deterministic, so a resumed fit
     # replays it from the cache.
     free = [j for j, p in enumerate(problem.parameters) if p.polished]
-    limit = evaluator.count + polish_budget
+    limit = settings.budget
+    polish_budget = limit - evaluator.count
     if polish_budget > len(free) + 1 and free and best["unit"] is not None:
         from scipy.optimize import least_squares
 
@@ -767,7 +789,7 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
             pass
     result = FitResult(problem, settings, best["evaluation"], best["unit"], best["objective"],
                        history, generations, evaluator.count, evaluator.computed,
-                       time.perf_counter() - start_time)
+                       time.perf_counter() - start_time, stopped=stopped)
     _finish(result, evaluator)
     result.wall_s = time.perf_counter() - start_time
     return result

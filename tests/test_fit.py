@@ -1,0 +1,238 @@
+"""``hpm fit`` on the model itself: targets made by a synthetic rig with
+three parameters changed, recovered within 5 %; bounds kept; a fit stopped
+after a generation and resumed ends where an uninterrupted one does; the
+fitted scenario runs the fitted values again. Short runs (1-1.5 s), short
+calibration runs, small budgets."""
+
+import json
+import textwrap
+
+import numpy as np
+import pytest
+import yaml
+
+from hpm.analysis.calibration import run_calibration
+from hpm.analysis.cli import main
+from hpm.analysis.fit import (
+    CHECKPOINT,
+    EVALUATIONS,
+    Evaluator,
+    FitProblem,
+    FitSettings,
+    fit,
+)
+from hpm.analysis.fit_report import fitted_yaml, write_fit
+from hpm.analysis.metrics import iae_mm_s
+from hpm.analysis.simulate import simulate
+from hpm.analysis.sweep_engines import ProcessExecutor
+from hpm.analysis.targets import load_candidates, load_targets
+from hpm.diagrams.variants import build_controller
+from hpm.plant.scenario import load_scenario
+from hpm.systems.trajectories import PaperTrajectory
+
+CANDIDATES = """\
+    name: synthetic
+    scenario: paper
+    controller:
+      calibration: {duration_s: 0.15, window_start_s: 0.05}
+      counterbalance_force_N: 352.5
+    parameters:
+      rig.support.counterbalance_force_N:
+        {low: 360.0, high: 560.0, scale: linear, reason: a support force above the model's}
+      rig.valve.k1_V_per_mm_s[1]:
+        {low: 0.015, high: 0.025, scale: log, reason: the second valve's flow gain}
+      simulation.duration_s:
+        {low: 1.0, high: 1.5, scale: linear, step: 0.01, reason: whole samples of a short run}
+"""
+TRUTH = {"rig.support.counterbalance_force_N": 420.0, "rig.valve.k1_V_per_mm_s[1]": 0.021,
+         "simulation.duration_s": 1.35}
+
+
+@pytest.fixture(scope="module")
+def executor():
+    pool = ProcessExecutor(2)
+    yield pool
+    pool.shutdown()
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory, executor):
+    """The candidates file and a targets file written from the synthetic rig's runs."""
+    folder = tmp_path_factory.mktemp("synthetic")
+    candidates_path = folder / "candidates.yaml"
+    candidates_path.write_text(textwrap.dedent(CANDIDATES))
+    candidates = load_candidates(candidates_path)
+    paper = load_targets("paper_table3")
+    problem = FitProblem(paper, candidates, "a:1,b:1,calibration")
+    (truth,) = Evaluator(problem, executor)([TRUTH])
+    assert not truth.failures
+    doc = {"name": "synthetic",
+           "iae": [{"trajectory": int(t), "controller": c, "cylinder": i + 1, "iae_mm_s": v}
+                   for (c, t), values in sorted(truth.iae.items())
+                   for i, v in enumerate(values)],
+           "calibration": truth.constants}
+    targets_path = folder / "targets.yaml"
+    targets_path.write_text(yaml.safe_dump(doc))
+    return candidates_path, targets_path, truth
+
+
+@pytest.fixture(scope="module")
+def run_length(synthetic):
+    """Candidates of the synthetic rig but for its run length: one parameter
+    the calibration does not depend on, so each fit calibrates once."""
+    candidates_path, targets_path, _ = synthetic
+    path = candidates_path.parent / "run_length.yaml"
+    path.write_text(textwrap.dedent("""\
+        scenario: paper
+        set:
+          rig.support.counterbalance_force_N: 420.0
+          rig.valve.k1_V_per_mm_s[1]: 0.021
+        controller:
+          calibration: {duration_s: 0.15, window_start_s: 0.05}
+          counterbalance_force_N: 352.5
+        parameters:
+          simulation.duration_s:
+            {low: 1.0, high: 1.5, scale: linear, step: 0.01, reason: whole samples of a run}
+        """))
+    return path, targets_path
+
+
+@pytest.fixture(scope="module")
+def recovered(synthetic, executor, tmp_path_factory):
+    candidates_path, targets_path, _ = synthetic
+    problem = FitProblem(load_targets(targets_path), load_candidates(candidates_path), "all")
+    out = tmp_path_factory.mktemp("recovered")
+    settings = FitSettings(budget=30, seed=0, polish_share=0.6, analysis=False)
+    return fit(problem, executor, settings, out=out), out
+
+
+def test_the_fit_recovers_the_synthetic_rig(recovered):
+    result, _ = recovered
+    values = result.problem.values(result.best_unit)
+    for key, truth in TRUTH.items():
+        assert values[key] == pytest.approx(truth, rel=0.05), key
+    assert result.objective < 1e-3
+    # every residual small: 0.01 in log is 1 %
+    assert np.max(np.abs(result.problem.residuals(result.best))) < 0.01
+
+
+def test_bounds_are_respected(recovered):
+    result, _ = recovered
+    assert len(result.history) >= result.settings.budget - 5
+    for p, column in zip(result.problem.parameters, np.array([h[2] for h in result.history]).T):
+        assert np.all((column >= 0.0) & (column <= 1.0)), p.key
+        assert all(p.low <= p.from_unit(u) <= p.high for u in column)
+    # the search did move off its start within the bounds
+    assert len({tuple(h[2]) for h in result.history}) > 20
+
+
+def test_the_controller_is_derived_from_the_calibration_of_the_fitted_rig(recovered, synthetic):
+    result, _ = recovered
+    scenario = load_scenario("paper", result.problem.values(result.best_unit))
+    calibration = run_calibration(scenario, duration=0.15, window_start=0.05)
+    np.testing.assert_allclose(result.derived["controller.k1_V_per_mm_s"],
+                               calibration.k1_V_per_mm_s, rtol=1e-12)
+    np.testing.assert_allclose(result.derived["controller.k2_V_per_N"],
+                               calibration.k2_V_per_N, rtol=1e-12)
+    rig_support = result.problem.values(result.best_unit)["rig.support.counterbalance_force_N"]
+    assert result.derived["controller.counterbalance_error_N"] == pytest.approx(
+        352.5 - rig_support, abs=1e-9)
+
+
+def test_fitted_yaml_reproduces_the_fitted_values(recovered, tmp_path):
+    result, out = recovered
+    summary = write_fit(result, out)
+    text = (out / "fitted.yaml").read_text()
+    assert text == fitted_yaml(result)
+    assert "# fitted[1]: " in text and "# derived: eq. 30 calibration" in text
+    assert "# derived: the authors' support model, 352.5 N" in text
+    scenario = load_scenario(out / "fitted.yaml")
+    assert scenario.simulation.duration_s == result.problem.values(
+        result.best_unit)["simulation.duration_s"]
+    log = simulate("velocity_force", 1, scenario)
+    rows = {r["label"]: r for r in summary["targets_table"]}
+    np.testing.assert_allclose(iae_mm_s(log), [rows[f"b1.{i}"]["model"] for i in (1, 2, 3)],
+                               rtol=1e-12)
+    report = (out / "report.md").read_text()
+    assert "## Fitted parameters" in report and "## Targets" in report
+    assert json.loads((out / "fit.json").read_text())["evaluations"] == result.evaluations
+
+
+class _Killed(KeyboardInterrupt):
+    pass
+
+
+def test_a_fit_resumed_after_a_kill_ends_where_an_uninterrupted_one_does(run_length, executor,
+                                                                         tmp_path):
+    candidates_path, targets_path = run_length
+    problem = FitProblem(load_targets(targets_path), load_candidates(candidates_path), "a:1")
+    settings = FitSettings(budget=12, seed=3, popsize=4, polish_share=0.0, analysis=False)
+    whole = fit(problem, executor, settings, out=tmp_path / "whole")
+
+    def kill_after_first(phase, generation, evaluations, best):
+        if generation == 1:
+            raise _Killed
+
+    with pytest.raises(_Killed):
+        fit(problem, executor, settings, out=tmp_path / "cut", on_generation=kill_after_first)
+    assert (tmp_path / "cut" / CHECKPOINT).exists()
+    assert not (tmp_path / "cut" / "fitted.yaml").exists()
+    lines = (tmp_path / "cut" / EVALUATIONS).read_text().splitlines()
+    assert len(lines) == 1 + 4  # one calibration, one run per candidate of a generation
+    resumed = fit(problem, executor, settings, out=tmp_path / "cut", resume=True)
+    assert resumed.generations == whole.generations == 3  # 12 evaluations of 4
+    np.testing.assert_array_equal(resumed.best_unit, whole.best_unit)
+    assert resumed.objective == whole.objective
+    assert [h[2] for h in resumed.history] == [h[2] for h in whole.history]
+    # the first generation came from the checkpoint and the evaluations, not run again
+    assert resumed.computed == whole.computed - 4
+
+
+def test_resume_refuses_another_fits_checkpoint(run_length, executor, tmp_path):
+    from hpm.analysis.fit import FitError
+
+    candidates_path, targets_path = run_length
+    problem = FitProblem(load_targets(targets_path), load_candidates(candidates_path), "a:1")
+    settings = FitSettings(budget=4, seed=0, popsize=4, polish_share=0.0, analysis=False)
+    fit(problem, executor, settings, out=tmp_path)
+    with pytest.raises(FitError, match="made by another fit"):
+        fit(problem, executor, FitSettings(budget=4, seed=1, popsize=4, polish_share=0.0,
+                                           analysis=False), out=tmp_path, resume=True)
+
+
+def test_the_command_line_fit_writes_a_report_and_a_runnable_scenario(run_length, tmp_path,
+                                                                      capsys):
+    one, targets_path = run_length
+    out = tmp_path / "fit"
+    assert main(["fit", "--targets", str(targets_path), "--candidates", str(one), "--fit-on",
+                 "a:1", "--budget", "8", "--jobs", "2", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "cma 1: 4 evaluations" in captured.err and "wrote" in captured.out
+    for name in ("fitted.yaml", "report.md", "fit.json", "bars.png", "parameters.png",
+                 "singular_values.png", "profile.png"):
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "fit.json").read_text())
+    # one parameter, three residuals: one singular value, nothing left undetermined
+    ident = summary["identifiability"]
+    assert len(ident["singular_values"]) == 1 and ident["null"] == []
+    # eight evaluations move the run length from its start towards the synthetic 1.35 s
+    assert abs(summary["parameters"][0]["value"] - 1.35) < abs(1.0 - 1.35)
+    start = sum(np.log(r["start"] / r["measured"]) ** 2 for r in summary["targets_table"]
+                if r["fitted"])
+    assert summary["objective"] < start
+    held = [r for r in summary["targets_table"] if not r["fitted"]]
+    assert {r["label"] for r in held} >= {"b1.1", "k1.2"}
+    assert "Identifiability" in (out / "report.md").read_text()
+
+
+def test_the_controllers_support_model_shifts_the_computed_force():
+    """controller.counterbalance_error_N: the inverse dynamics' counterbalance
+    is the rig's plus the error; with the legs vertical (trajectory 1 at
+    t = 0: z = 0.6 m, no tilt) each cylinder's computed force drops by a
+    third of it."""
+    base = load_scenario("paper", {"simulation.duration_s": 0.1})
+    off = load_scenario("paper", {"simulation.duration_s": 0.1,
+                                  "controller.counterbalance_error_N": 60.0})
+    forces = [build_controller("velocity_force", PaperTrajectory(1), s, duration=0.1)
+              .block("inverse_dynamics").table("computed_force")[0] for s in (base, off)]
+    np.testing.assert_allclose(forces[0] - forces[1], [20.0, 20.0, 20.0], atol=1e-9)
