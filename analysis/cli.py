@@ -106,6 +106,22 @@ def _count(flag: str, high: int):
     return parse
 
 
+def _engine_args(p):
+    """Where the runs execute: ``--jobs``, ``--dask-local`` or ``--scheduler``."""
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument("--jobs", type=_jobs, default=None,
+                        help="local worker processes (the default engine; default: cores)")
+    engine.add_argument("--dask-local", type=_count("--dask-local", 64), default=None,
+                        metavar="N", help="a Dask LocalCluster of N worker processes")
+    engine.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="an existing Dask cluster, tcp://HOST:PORT")
+
+
+def _check_scheduler(args) -> None:
+    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
+        raise UsageError(f"--scheduler = {args.scheduler!r}: must be tcp://HOST:PORT")
+
+
 def _controller_arg(p, help="a registered controller or its alias (a-d)"):
     p.add_argument("--controller", required=True, type=_controller, help=help)
 
@@ -195,13 +211,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=_count("--samples", 1_000_000), default=None,
                    help="samples (default: the file's)")
     p.add_argument("--duration", type=_duration, default=None, help="seconds per run")
-    engine = p.add_mutually_exclusive_group()
-    engine.add_argument("--jobs", type=_jobs, default=None,
-                        help="local worker processes (the default engine; default: cores)")
-    engine.add_argument("--dask-local", type=_count("--dask-local", 64), default=None,
-                        metavar="N", help="a Dask LocalCluster of N worker processes")
-    engine.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                        help="an existing Dask cluster, tcp://HOST:PORT")
+    _engine_args(p)
     p.add_argument("--runs-per-task", type=_count("--runs-per-task", 1000), default=None,
                    metavar="N", help="runs per worker process before it is replaced "
                    "(default 20)")
@@ -367,8 +377,7 @@ def _cmd_sweep(args) -> int:
 
     spec = load_sweep(args.file, args.overrides).with_options(samples=args.samples,
                                                               duration_s=args.duration)
-    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
-        raise UsageError(f"--scheduler = {args.scheduler!r}: must be tcp://HOST:PORT")
+    _check_scheduler(args)
     options = {} if args.runs_per_task is None else {"runs_per_task": args.runs_per_task}
     try:
         with open_executor(jobs=args.jobs, dask_local=args.dask_local,
@@ -502,13 +511,7 @@ def _add_fit(sub):
     p.add_argument("--fit-on", required=True, metavar="SELECTION",
                    help="comma-separated: all, a controller (a-d), a trajectory (1, 2), "
                         "CONTROLLER:TRAJECTORY, calibration, relations; the rest is held out")
-    engine = p.add_mutually_exclusive_group()
-    engine.add_argument("--jobs", type=_jobs, default=None,
-                        help="local worker processes (the default engine; default: cores)")
-    engine.add_argument("--dask-local", type=_count("--dask-local", 64), default=None,
-                        metavar="N", help="a Dask LocalCluster of N worker processes")
-    engine.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                        help="an existing Dask cluster, tcp://HOST:PORT")
+    _engine_args(p)
     p.add_argument("--budget", type=_bounded("--budget", int, 2, 100_000), default=300,
                    metavar="EVALS", help="candidate rigs the search may evaluate (default 300); "
                    "the analysis at the optimum adds up to 2 n + 9 for n parameters")
@@ -531,8 +534,7 @@ def _cmd_fit(args) -> int:
     candidates = load_candidates(args.candidates)
     problem = FitProblem(targets, candidates, args.fit_on)
     problem.check_trajectories()
-    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
-        raise UsageError(f"--scheduler = {args.scheduler!r}: must be tcp://HOST:PORT")
+    _check_scheduler(args)
     check_output_dir(args.out, replaceable=FIT_FILES)
     settings = FitSettings(budget=args.budget, seed=args.seed)
     settings.check()

@@ -92,7 +92,7 @@ class FitSettings:
     popsize: int | None = None
     sigma0: float = 0.25
     # Share of the budget kept for the least-squares polish.
-    polish_share: float = 0.25
+    polish_share: float = 0.5
     # Finite-difference steps in the unit cube: polish (forward) and the
     # identifiability Jacobian (central).
     polish_step: float = 0.01
@@ -554,6 +554,25 @@ class Identifiability:
     null: list                    # indices k of the directions the data cannot tell apart
     spread: np.ndarray            # (n,) linearised spread per unit coordinate
     worst: int                    # the worst-determined parameter
+
+    @property
+    def rank(self) -> int:
+        """Directions at or above the threshold: what the data determine."""
+        return len(self.names) - len(self.null)
+
+    @property
+    def sensitivity(self) -> np.ndarray:
+        """Per parameter, the norm of its Jacobian column: the change of the
+        log residuals over its whole range, by the linearised model."""
+        return np.linalg.norm(self.jacobian, axis=0)
+
+    @property
+    def determined_share(self) -> np.ndarray:
+        """Per parameter, the length of its axis's projection on the
+        determined directions: 1 when the data fix it (alone or with
+        others), 0 when no residual moves with it."""
+        kept = [k for k in range(len(self.names)) if k not in self.null]
+        return np.linalg.norm(self.directions[:, kept], axis=1)
 
     def combination(self, k: int, share: float = 0.25) -> list:
         """(name, component) of direction ``k``'s parameters above ``share``

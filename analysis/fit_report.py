@@ -117,13 +117,17 @@ def fitted_yaml(result: FitResult) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _start_and_fitted(result: FitResult, read) -> tuple:
+    """``read(evaluation)`` at the start and at the optimum (nan where not evaluated)."""
+    return tuple(read(ev) if ev is not None else math.nan for ev in (result.start, result.full))
+
+
 def _target_rows(result: FitResult) -> list[dict]:
     problem = result.problem
     fitted = set(problem.fitted)
     rows = []
     for t in problem.targets.values:
-        model = result.full.model_value(t) if result.full else math.nan
-        start = result.start.model_value(t) if result.start else math.nan
+        start, model = _start_and_fitted(result, lambda ev: ev.model_value(t))
         residual = math.log(model / t.value) if math.isfinite(model) and model > 0 else None
         rows.append({"label": t.label, "kind": t.kind, "controller": t.controller,
                      "trajectory": t.trajectory, "cylinder": t.cylinder, "unit": t.unit,
@@ -143,8 +147,7 @@ def _relation_rows(result: FitResult) -> list[dict]:
     fitted = set(problem.fitted_relations)
     rows = []
     for r in problem.targets.relations:
-        ratio = result.full.ratio(r) if result.full else math.nan
-        start = result.start.ratio(r) if result.start else math.nan
+        start, ratio = _start_and_fitted(result, lambda ev: ev.ratio(r))
         rows.append({"name": r.name, "statement": r.statement(), "source": r.source,
                      "start": _finite(start), "model": _finite(ratio),
                      "holds": bool(r.holds(ratio)), "held_at_start": bool(r.holds(start)),
@@ -194,7 +197,10 @@ def fit_summary(result: FitResult) -> dict:
             "singular_values": ident.singular_values.tolist(),
             "directions": ident.directions.tolist(), "null": ident.null,
             "spread": ident.spread.tolist(), "worst": ident.names[ident.worst],
-            "profile": result.profile}
+            "sensitivity": ident.sensitivity.tolist(),
+            "determined_share": ident.determined_share.tolist(), "profile": result.profile}
+        if result.profile:
+            content["converged"] = min(result.profile["objective"]) >= result.objective
     return content
 
 
@@ -263,42 +269,62 @@ def _report(result: FitResult, summary: dict) -> str:
             f"{k}: {v}" for k, v in summary["failures_at_optimum"].items())]
     ident = result.identifiability
     if ident is not None:
-        sv = ident.singular_values
-        lines += ["", "## Identifiability", "",
-                  f"Jacobian of the {len(problem.residual_labels)} fitted log residuals against "
-                  f"the {len(ident.names)} parameters' unit coordinates (0 at the lower bound, "
-                  f"1 at the upper; log scale in log), central differences of "
-                  f"{s.jacobian_step:g} at the optimum. A direction whose singular value is "
-                  f"below 1 % of the largest moves no residual by more than 1 % of what the "
-                  "best-determined direction does: the data cannot tell it from no change.", "",
-                  "![singular values](singular_values.png)", "",
-                  "| k | singular value | / largest | direction (components >= 25 % of its largest) |",
-                  "|---|---|---|---|"]
-        for k in range(len(sv)):
-            combo = ", ".join(f"{v:+.2f} `{n}`" for n, v in ident.combination(k))
-            mark = " (cannot be told apart)" if k in ident.null else ""
-            lines.append(f"| {k + 1} | {sv[k]:.3g} | {sv[k] / sv[0]:.2e}{mark} | {combo} |"
-                         if sv[0] > 0 else f"| {k + 1} | 0 | - | {combo} |")
-        m = len(problem.residual_labels)
-        if len(ident.names) > m:
-            lines += ["", f"{len(ident.names)} parameters against {m} residuals: at least "
-                      f"{len(ident.names) - m} directions are undetermined whatever the data."]
-        if result.profile:
-            pr = result.profile
-            lines += ["", f"Worst determined: `{pr['parameter']}`: by the linearised "
-                      f"model, a change of {0.01 * ident.spread[ident.worst]:.2%} of its range "
-                      "moves the fitted log residuals by 0.01 (about 1 %), the most of any "
-                      "parameter. Its profile: the "
-                      "objective with it held on a grid across its bounds and the other "
-                      "parameters re-fitted by the linearised model.", "",
-                      "![profile of the worst-determined parameter](profile.png)", "",
-                      "| value | objective | linear prediction |", "|---|---|---|"]
-            for v, f, g in zip(pr["values"], pr["objective"], pr["predicted"]):
-                lines.append(f"| {v:.5g} | {f:.4g} | {g:.4g} |")
+        lines += _identifiability_lines(result, ident)
     lines += ["", "## Why these ranges", ""]
     for p in summary["parameters"]:
         lines.append(f"- `{p['key']}`: {p['reason']}")
     return "\n".join(lines) + "\n"
+
+
+def _identifiability_lines(result: FitResult, ident) -> list:
+    problem, s = result.problem, result.settings
+    sv = ident.singular_values
+    m, n = len(problem.residual_labels), len(ident.names)
+    shown = min(m, n)
+    lines = ["", "## Identifiability", "",
+             f"Jacobian of the {m} fitted log residuals against the {n} parameters' unit "
+             "coordinates (0 at the lower bound, 1 at the upper; in log where the scale is "
+             f"log), central differences of {s.jacobian_step:g} at the optimum. A direction "
+             "whose singular value is below 1 % of the largest moves the residuals by less "
+             "than 1 % of what the best-determined one does: the data cannot tell it from no "
+             f"change. {ident.rank} of {n} directions are determined"
+             + (f"; with {m} residuals at most {m} can be, whatever the data." if n > m else "."),
+             "", "![singular values](singular_values.png)", "",
+             "| k | singular value | / largest | direction (components >= 25 % of its largest) |",
+             "|---|---|---|---|"]
+    for k in range(shown):
+        combo = ", ".join(f"{v:+.2f} `{name}`" for name, v in ident.combination(k))
+        mark = " (cannot be told apart)" if k in ident.null else ""
+        ratio = f"{sv[k] / sv[0]:.2e}" if sv[0] > 0 else "-"
+        lines.append(f"| {k + 1} | {sv[k]:.3g} | {ratio}{mark} | {combo} |")
+    lines += ["", "Per parameter: how far the residuals move over its whole range (the norm "
+              "of its Jacobian column), and the share of its axis that lies in the determined "
+              "directions (1: the data fix it, alone or in a combination; 0: nothing measured "
+              "moves with it).", "", "| parameter | residual change over its range | "
+              "determined share |", "|---|---|---|"]
+    for name, change, share in zip(ident.names, ident.sensitivity, ident.determined_share):
+        lines.append(f"| `{name}` | {change:.3g} | {share:.2f} |")
+    blind = [name for name, share in zip(ident.names, ident.determined_share) if share < 0.1]
+    if blind:
+        lines += ["", "Not determined by these targets at all: "
+                  + ", ".join(f"`{name}`" for name in blind) + "."]
+    if result.profile:
+        pr = result.profile
+        lines += ["", f"Worst determined: `{pr['parameter']}` (by the linearised model a "
+                  f"change of {0.01 * ident.spread[ident.worst]:.2%} of its range moves the "
+                  "log residuals by 0.01, the most of any parameter). Its profile: the "
+                  "objective with it held on a grid across its bounds and the other "
+                  "parameters re-fitted by the linearised model.", "",
+                  "![profile of the worst-determined parameter](profile.png)", "",
+                  "| value | objective | linear prediction |", "|---|---|---|"]
+        for v, f, g in zip(pr["values"], pr["objective"], pr["predicted"]):
+            lines.append(f"| {v:.5g} | {f:.4g} | {g:.4g} |")
+        best = min(pr["objective"])
+        if best < result.objective:
+            lines += ["", f"The profile's points reach {best:.4g}, below the search's "
+                      f"{result.objective:.4g}: the search had not converged. A larger "
+                      "`--budget` with `--resume` continues it."]
+    return lines
 
 
 def _figures(result: FitResult, summary: dict, out: Path) -> None:

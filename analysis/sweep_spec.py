@@ -350,15 +350,21 @@ def _uncertainty_parameters(ref, here: Path, source: str) -> dict:
     return {str(k): (v, where) for k, v in doc["parameters"].items()}
 
 
-def _parameter(key: str, spec, base_document: dict, source: str) -> Parameter:
-    field = f"parameters.{key}"
+def scenario_key(key: str, document: dict, source: str, field: str, error=None):
+    """``(value in document or default, field type)`` of the dotted scenario
+    ``key``; ``error`` (default :class:`SweepError`) names ``field`` when it
+    is not a key of the scenario."""
     try:
         parse_key(key, source)
-        base = base_value(base_document, key, source)
-        tp = field_type(key, source)
+        return base_value(document, key, source), field_type(key, source)
     except ScenarioError as err:
-        raise SweepError(source, field, err.value, f"not a scenario key: '{err.field}' "
-                         f"{err.allowed}") from None
+        raise (error or SweepError)(source, field, err.value, f"not a scenario key: "
+                                    f"'{err.field}' {err.allowed}") from None
+
+
+def _parameter(key: str, spec, base_document: dict, source: str) -> Parameter:
+    field = f"parameters.{key}"
+    base, tp = scenario_key(key, base_document, source, field)
     if not isinstance(spec, dict):
         raise SweepError(source, field, spec, "must be a mapping with 'distribution' and its "
                          "settings")

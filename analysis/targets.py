@@ -33,7 +33,7 @@ import math
 from pathlib import Path
 
 from hpm import data_path
-from hpm.plant.overrides import apply_overrides, base_value, field_type, parse_key
+from hpm.plant.overrides import apply_overrides
 from hpm.plant.scenario import (
     ScenarioError,
     load_yaml_text,
@@ -656,14 +656,10 @@ def load_candidates(name_or_path) -> Candidates:
 
 
 def _candidate(key: str, spec, base: dict, source: str, where: str) -> Candidate:
+    from .sweep_spec import scenario_key
+
     field = f"parameters.{key}"
-    try:
-        parse_key(key, source)
-        value = base_value(base, key, source)
-        tp = field_type(key, source)
-    except ScenarioError as err:
-        raise TargetsError(source, field, err.value, f"not a scenario key: '{err.field}' "
-                           f"{err.allowed}") from None
+    value, tp = scenario_key(key, base, source, field, TargetsError)
     if tp is not float or not _number(value):
         raise TargetsError(source, field, value, f"must be a number field (a list item by "
                            f"index, rig.valve.k1_V_per_mm_s[0]); '{key}' is "

@@ -64,6 +64,13 @@ def test_the_product_is_the_null_direction():
     assert ident.worst == 0
     names = [n for n, _ in ident.combination(2)]
     assert names == ["a", "b"]
+    # a and b are determined only along their product; c alone
+    assert ident.rank == 2
+    np.testing.assert_allclose(ident.determined_share,
+                               [LOG_RANGE[0] / np.linalg.norm(LOG_RANGE),
+                                LOG_RANGE[1] / np.linalg.norm(LOG_RANGE), 1.0], rtol=1e-6)
+    np.testing.assert_allclose(ident.sensitivity, [math.sqrt(2) * LOG_RANGE[0],
+                                                   math.sqrt(2) * LOG_RANGE[1], 1.0], rtol=1e-4)
 
 
 def test_the_profile_along_the_product_is_flat_where_b_can_compensate():

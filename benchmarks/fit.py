@@ -1,0 +1,200 @@
+"""The fit of the model to the paper's Table 3 on velocity control (a), and
+what the eq. 30 calibration costs in it.
+
+    python -m hpm.analysis.launch benchmarks/fit.py                    # the benchmark: budget 300
+    python -m hpm.analysis.launch benchmarks/fit.py --budget 80        # a short fit
+    python -m hpm.analysis.launch benchmarks/fit.py --calibration 8    # short calibration runs
+                                                                       # against full ones
+
+The fit is ``hpm fit --targets paper_table3 --fit-on a`` (the six IAE values
+of controller (a) on both trajectories, the shipped candidates) on 2 local
+workers. Target: at most 30 minutes on the 2-core machine. Reported: the
+evaluations (optimiser and analysis), wall time and CPU time per evaluation,
+the share of a worker's time spent in the calibration, every residual.
+
+``--calibration N`` draws N candidate rigs (seeded, uniform over the
+candidates' bounds), calibrates each with full runs (1 s, slope from 0.3 s)
+and with the candidates file's short ones, and compares the constants and
+the IAE of (a) on both trajectories run with each. Results go to
+``benchmarks/fit_results.json``; the figures and their history to
+``benchmarks/README.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+FULL_CALIBRATION = (1.0, 0.3)  # run_calibration's own defaults [s]
+
+
+def _cpu_s() -> float:
+    """CPU time of this process and of its ended children [s]."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def bench_fit(budget: int, jobs: int, seed: int, out: Path) -> dict:
+    from hpm.analysis.fit import EVALUATIONS, FitProblem, FitSettings, fit
+    from hpm.analysis.fit_report import write_fit
+    from hpm.analysis.sweep_engines import open_executor
+    from hpm.analysis.targets import load_candidates, load_targets
+
+    problem = FitProblem(load_targets("paper_table3"), load_candidates("candidates"), "a")
+    problem.check_trajectories()
+    start, cpu = time.perf_counter(), _cpu_s()
+
+    def report(phase, generation, evaluations, best):
+        print(f"{phase} {generation}: {evaluations} evaluations, best {best:.4g} "
+              f"({time.perf_counter() - start:.0f} s)", file=sys.stderr, flush=True)
+
+    with open_executor(jobs=jobs) as executor:
+        result = fit(problem, executor, FitSettings(budget=budget, seed=seed), out=out,
+                     on_generation=report)
+    summary = write_fit(result, out)
+    wall, cpu = time.perf_counter() - start, _cpu_s() - cpu
+    evaluations = result.evaluations + result.analysis_evaluations
+    items = [json.loads(line) for line in (out / EVALUATIONS).read_text().splitlines()]
+    calibration = [i["wall_time_s"] for i in items if i["kind"] == "calibration"]
+    runs = [i["wall_time_s"] for i in items if i["kind"] == "run"]
+    return {
+        "command": f"hpm fit --targets paper_table3 --fit-on a --budget {budget} "
+                   f"--jobs {jobs} --seed {seed} --out DIR",
+        "budget": budget, "jobs": jobs, "seed": seed,
+        "evaluations": result.evaluations, "analysis_evaluations": result.analysis_evaluations,
+        "candidates_simulated": result.computed, "generations": result.generations,
+        "cma_stopped": result.stopped,
+        "wall_s": wall, "wall_per_evaluation_s": wall / evaluations,
+        "cpu_s": cpu, "cpu_per_evaluation_s": cpu / evaluations,
+        "calibrations": len(calibration), "runs": len(runs),
+        "calibration_worker_s_total": sum(calibration), "runs_worker_s_total": sum(runs),
+        "calibration_share": sum(calibration) / (sum(calibration) + sum(runs)),
+        "objective": result.objective,
+        "rms_log_residual_fitted": summary["rms_log_residual_fitted"],
+        "rms_log_residual_held_out": summary["rms_log_residual_held_out"],
+        "targets": [{k: r[k] for k in ("label", "measured", "start", "model", "log_residual",
+                                        "fitted")} for r in summary["targets_table"]],
+        "relations": [{k: r[k] for k in ("name", "model", "holds")}
+                      for r in summary["relations"]],
+        "parameters": {p["key"]: p["value"] for p in summary["parameters"]},
+        "target_met": wall <= 30 * 60,
+    }
+
+
+def _calibrate_pair(job):
+    """One rig: both calibrations and (a) on both trajectories with each."""
+    from hpm.analysis.calibration import run_calibration
+    from hpm.analysis.metrics import iae_mm_s
+    from hpm.analysis.simulate import SimulationError, simulate
+    from hpm.plant.overrides import apply_overrides
+    from hpm.plant.scenario import scenario_from_document
+
+    document, values, name, (short, window) = job
+    scenario = scenario_from_document(apply_overrides(document, values.items()), "bench", name)
+    out = {}
+    for label, (duration, start) in (("full", FULL_CALIBRATION), ("short", (short, window))):
+        t0 = time.perf_counter()
+        cal = run_calibration(scenario, duration=duration, window_start=start)
+        out[f"{label}_wall_s"] = time.perf_counter() - t0
+        out[label] = {"k1": cal.k1_V_per_mm_s.tolist(), "k2": cal.k2_V_per_N.tolist()}
+        controlled = scenario_from_document(apply_overrides(document, {
+            **values, "controller.k1_V_per_mm_s": out[label]["k1"],
+            "controller.k2_V_per_N": out[label]["k2"]}.items()), "bench", name)
+        for trajectory in (1, 2):
+            try:
+                iae = iae_mm_s(simulate("velocity", trajectory, controlled)).tolist()
+            except (SimulationError, ValueError) as err:
+                iae = str(err)
+            out[f"{label}_iae_{trajectory}"] = iae
+    return out
+
+
+def bench_calibration(count: int, jobs: int, seed: int) -> dict:
+    from hpm.analysis.sweep_engines import open_executor
+    from hpm.analysis.targets import load_candidates
+
+    candidates = load_candidates("candidates")
+    rng = np.random.default_rng(seed)
+    rigs = []
+    for _ in range(count):
+        u = rng.random(len(candidates.parameters))
+        # the shipped run length, so the IAE compares the same runs
+        rigs.append({p.key: p.from_unit(x) for p, x in zip(candidates.parameters, u)
+                     if p.key != "simulation.duration_s"})
+    settings = (candidates.calibration_duration_s, candidates.calibration_window_start_s)
+    start = time.perf_counter()
+    with open_executor(jobs=jobs, runs_per_task=1) as executor:
+        futures = [executor.submit(_calibrate_pair, (candidates.document, values,
+                                                     candidates.scenario_name, settings))
+                   for values in rigs]
+        results = [f.result() for f in futures]
+    k_dev, iae_dev = [], []
+    for r in results:
+        for key in ("k1", "k2"):
+            k_dev.append(np.max(np.abs(np.array(r["short"][key]) / np.array(r["full"][key])
+                                       - 1.0)))
+        for trajectory in (1, 2):
+            a, b = r[f"full_iae_{trajectory}"], r[f"short_iae_{trajectory}"]
+            if isinstance(a, list) and isinstance(b, list):
+                iae_dev.append(np.max(np.abs(np.array(b) / np.array(a) - 1.0)))
+    return {
+        "rigs": count, "seed": seed, "full": FULL_CALIBRATION, "short": settings,
+        "wall_s": time.perf_counter() - start,
+        "full_wall_median_s": float(np.median([r["full_wall_s"] for r in results])),
+        "short_wall_median_s": float(np.median([r["short_wall_s"] for r in results])),
+        "k_relative_deviation_max": float(np.max(k_dev)),
+        "k_relative_deviation_median": float(np.median(k_dev)),
+        "iae_relative_deviation_max": float(np.max(iae_dev)) if iae_dev else None,
+        "iae_relative_deviation_median": float(np.median(iae_dev)) if iae_dev else None,
+        "iae_compared": len(iae_dev),
+        "rig_values": rigs, "results": results,
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--budget", type=int, default=300, help="fit evaluations (default 300)")
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the fit (default 0)")
+    parser.add_argument("--calibration", type=int, default=0, metavar="N",
+                        help="only compare short and full calibration runs on N rigs")
+    parser.add_argument("--out", default=None, help="fit folder (default a temporary one)")
+    parser.add_argument("--results", default=str(HERE / "fit_results.json"),
+                        help="JSON file the results are merged into")
+    args = parser.parse_args(argv)
+    results_path = Path(args.results)
+    results = json.loads(results_path.read_text()) if results_path.exists() else {}
+    machine = {"when": time.strftime("%Y-%m-%d %H:%M"), "load_average_start": os.getloadavg(),
+               "cpus": os.cpu_count(), "python": platform.python_version()}
+    if args.calibration:
+        phase = bench_calibration(args.calibration, args.jobs, args.seed + 2008)
+        key = "calibration"
+    else:
+        import tempfile
+
+        out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="hpm-fit-bench-"))
+        phase = bench_fit(args.budget, args.jobs, args.seed, out)
+        phase["out"] = str(out)
+        key = "fit" if args.budget >= 300 else "short_fit"
+    phase["machine"] = {**machine, "load_average_end": os.getloadavg()}
+    results[key] = phase
+    from hpm.analysis.io import atomic_write_text, strict_json
+
+    atomic_write_text(results_path, strict_json(results))
+    shown = {k: v for k, v in phase.items() if k not in ("targets", "results", "rig_values")}
+    print(json.dumps(shown, indent=2, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
