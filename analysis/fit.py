@@ -80,8 +80,8 @@ class FitSettings:
     """How the search runs.
 
     ``budget`` counts the optimiser's evaluations: CMA-ES runs the whole
-    generations that fit in ``1 - polish_share`` of it, the polish the
-    rest. The analysis at the optimum adds at most ``2 n + profile_points
+    generations that fit in ``1 - polish_share`` of it (at least one), the
+    polish the rest. The analysis at the optimum adds at most ``2 n + profile_points
     + 2`` evaluations for ``n`` parameters.
     """
 
@@ -730,6 +730,7 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
                                       _cma_options(problem, settings, cma_budget))
         state = {"digest": digest, "es": es, "generation": 0, "history": [], "count": 0}
     es, history = state["es"], state["history"]
+    cma_budget = max(cma_budget, es.popsize)  # at least one generation
     es.opts.set({"maxfevals": cma_budget})  # a resumed fit may be given a larger budget
     evaluator.count = state["count"]
     best = {"objective": math.inf, "unit": None, "evaluation": None}

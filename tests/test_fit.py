@@ -193,10 +193,11 @@ def test_resume_refuses_another_fits_checkpoint(run_length, executor, tmp_path):
 
     candidates_path, targets_path = run_length
     problem = FitProblem(load_targets(targets_path), load_candidates(candidates_path), "a:1")
-    settings = FitSettings(budget=4, seed=0, popsize=4, polish_share=0.0, analysis=False)
-    fit(problem, executor, settings, out=tmp_path)
+    # a budget below one generation still runs one
+    settings = FitSettings(budget=2, seed=0, popsize=4, polish_share=0.0, analysis=False)
+    assert fit(problem, executor, settings, out=tmp_path).evaluations == 4
     with pytest.raises(FitError, match="made by another fit"):
-        fit(problem, executor, FitSettings(budget=4, seed=1, popsize=4, polish_share=0.0,
+        fit(problem, executor, FitSettings(budget=2, seed=1, popsize=4, polish_share=0.0,
                                            analysis=False), out=tmp_path, resume=True)
 
 
