@@ -357,9 +357,11 @@ def _figures(result: FitResult, summary: dict, out: Path) -> None:
         if log:
             ax.set_yscale("log")
         ax.grid(alpha=0.3, axis="y")
-    axes[0][0].legend(fontsize=8, title="fitted: blue, held out: orange", title_fontsize=7)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, [*labels[:2], "model, fitted (blue: fitted on, orange: held out)"],
+               loc="lower center", ncol=3, fontsize=8, frameon=False)
     fig.suptitle(f"{result.problem.targets.name}: measured and model")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     save_figure(fig, out / "bars.png", dpi=110)
     plt.close(fig)
 

@@ -140,3 +140,9 @@ parameters:
       The paper gives no run length and IAE grows with it. Trajectory 1's tilt has a 5 s
       period; its rising height takes a cylinder past the 900 mm end stop at 25.6 s, and
       at 22 s it stays 18 mm short of it.
+# Candidates to add once the rig has the fields: the valves' null offsets
+# (rig.valve.null_offset_V, one per cylinder: a spool's zero off the command's
+# zero), friction and dead zone per cylinder, the stroke sensors' filter
+# (rig.sensors.filter_hz), and the square-root orifice law
+# (set: rig.actuator: !OrificeActuator {}, in a candidates file of its own, as
+# the compressible actuator's bulk modulus and hose volume then do not apply).
