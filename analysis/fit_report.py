@@ -403,6 +403,8 @@ def _figures(result: FitResult, summary: dict, out: Path) -> None:
         ax.plot(pr["values"], pr["predicted"], "--", color="0.5", label="linearised")
         best = result.problem.values(result.best_unit)[pr["parameter"]]
         ax.axvline(best, color="tab:blue", lw=1, label="fitted")
+        ax.axhline(result.objective, color="tab:red", ls=":", lw=1,
+                   label="the search's optimum")
         ax.set_xlabel(pr["parameter"])
         ax.set_ylabel("sum of squared log residuals")
         if result.problem.parameters[ident.worst].scale == "log":
