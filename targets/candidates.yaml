@@ -7,9 +7,10 @@
 #                 steps; the run length in whole 10 ms samples, as IAE sums them).
 name: paper_rig
 description: >-
-  The paper's rig with compressible oil: support force, each valve's true constants,
-  dead zone, seal friction, spool bandwidth, the computer's delay, oil stiffness,
-  hose volume and the unreported run length.
+  The paper's rig with compressible oil: support force, each valve's true constants, dead
+  zone and null offset, each cylinder's seal friction, spool bandwidth, the computer's
+  delay, the stroke signal's filter, oil stiffness, hose volume and the unreported run
+  length.
 scenario: paper
 set:
   # Chamber and hose compressibility, so that the bulk modulus and hose volume act.
@@ -81,27 +82,86 @@ parameters:
     low: 0.0157
     high: 0.0628
     reason: As for cylinder 1, a factor 2 either way of the calibrated 0.0314 V/N.
-  rig.valve.dead_zone_V:
+  rig.valve.dead_zone_V[0]:
     low: 0.0
     high: 0.5
     scale: linear
     reason: >-
       Section 5.2 sees "a tiny dead zone" around zero command; a servo-capable
-      proportional valve has a few per cent of spool overlap, 0-5 % of the +-10 V range.
-  rig.friction.coulomb_N:
+      proportional valve has a few per cent of spool overlap, 0-5 % of the +-10 V range,
+      each spool lapped to its own tolerance.
+  rig.valve.dead_zone_V[1]:
+    low: 0.0
+    high: 0.5
+    scale: linear
+    reason: >-
+      As for valve 1: the spool overlap of valve 2, 0-5 % of the +-10 V range.
+  rig.valve.dead_zone_V[2]:
+    low: 0.0
+    high: 0.5
+    scale: linear
+    reason: >-
+      As for valve 1: the spool overlap of valve 3, 0-5 % of the +-10 V range.
+  rig.valve.null_offset_V[0]:
+    low: -0.3
+    high: 0.3
+    scale: linear
+    reason: >-
+      The command at which the spool passes no flow: its hydraulic null and the
+      amplifier's zero drift apart, and an unloaded cylinder creeps at offset / k1 (15
+      mm/s at 0.3 V); beyond a few tenths of a volt a valve is re-nulled. Under velocity
+      control it acts as a constant load.
+  rig.valve.null_offset_V[1]:
+    low: -0.3
+    high: 0.3
+    scale: linear
+    reason: >-
+      As for valve 1: the null offset of valve 2, within +-0.3 V.
+  rig.valve.null_offset_V[2]:
+    low: -0.3
+    high: 0.3
+    scale: linear
+    reason: >-
+      As for valve 1: the null offset of valve 3, within +-0.3 V.
+  rig.friction.coulomb_N[0]:
     low: 0.0
     high: 40.0
     scale: linear
     reason: >-
-      Seal friction of a 25 mm bore cylinder at 10 bar: standard seals 10-40 N,
-      low-friction seals a few newtons; up to 40 % of the 100 N each cylinder carries.
-  rig.friction.viscous_N_s_per_m:
+      Seal friction of a 25 mm bore cylinder at 10 bar: standard seals 10-40 N, low-
+      friction seals a few newtons; up to 40 % of the 100 N each cylinder carries. Per
+      cylinder: seals and rods wear and are fitted differently.
+  rig.friction.coulomb_N[1]:
+    low: 0.0
+    high: 40.0
+    scale: linear
+    reason: >-
+      As for cylinder 1: the Coulomb seal friction of cylinder 2, 0-40 N.
+  rig.friction.coulomb_N[2]:
+    low: 0.0
+    high: 40.0
+    scale: linear
+    reason: >-
+      As for cylinder 1: the Coulomb seal friction of cylinder 3, 0-40 N.
+  rig.friction.viscous_N_s_per_m[0]:
     low: 0.0
     high: 300.0
     scale: linear
     reason: >-
       Viscous seal friction up to 300 N s/m, against the valve's own damping k1 / k2 of
-      440-640 N s/m.
+      440-640 N s/m; per cylinder, as their seals differ.
+  rig.friction.viscous_N_s_per_m[1]:
+    low: 0.0
+    high: 300.0
+    scale: linear
+    reason: >-
+      As for cylinder 1: the viscous seal friction of cylinder 2, 0-300 N s/m.
+  rig.friction.viscous_N_s_per_m[2]:
+    low: 0.0
+    high: 300.0
+    scale: linear
+    reason: >-
+      As for cylinder 1: the viscous seal friction of cylinder 3, 0-300 N s/m.
   rig.valve.bandwidth_hz:
     low: 20.0
     high: 150.0
@@ -131,6 +191,15 @@ parameters:
     reason: >-
       Oil between valve and piston per chamber: 0.5-4 m of 6-12 mm hose (14-450 cm3) and
       the valve's ports.
+  rig.sensors.filter_hz:
+    low: 5.0
+    high: 500.0
+    scale: log
+    start: 500.0
+    reason: >-
+      The stroke signal's first-order filter before the A/D converter (an RC stage against
+      noise and aliasing, at or below half the 100 Hz sampling rate on a careful rig); at
+      500 Hz the lag at 300 mm/s is 0.1 mm, as good as none, at 5 Hz 10 mm.
   simulation.duration_s:
     low: 4.0
     high: 22.0
@@ -140,9 +209,6 @@ parameters:
       The paper gives no run length and IAE grows with it. Trajectory 1's tilt has a 5 s
       period; its rising height takes a cylinder past the 900 mm end stop at 25.6 s, and
       at 22 s it stays 18 mm short of it.
-# Candidates to add once the rig has the fields: the valves' null offsets
-# (rig.valve.null_offset_V, one per cylinder: a spool's zero off the command's
-# zero), friction and dead zone per cylinder, the stroke sensors' filter
-# (rig.sensors.filter_hz), and the square-root orifice law
-# (set: rig.actuator: !OrificeActuator {}, in a candidates file of its own, as
-# the compressible actuator's bulk modulus and hose volume then do not apply).
+# The square-root orifice law instead of the linearised valve is another
+# actuator: targets/candidates_orifice.yaml (the compressible actuator's bulk
+# modulus and hose volume do not apply to it).

@@ -200,11 +200,16 @@ def test_shipped_candidates_are_argued_and_bounded():
     candidates = load_candidates("candidates")
     keys = candidates.keys
     for key in ("rig.support.counterbalance_force_N", "rig.valve.k1_V_per_mm_s[0]",
-                "rig.valve.k2_V_per_N[2]", "rig.valve.dead_zone_V", "rig.friction.coulomb_N",
-                "rig.friction.viscous_N_s_per_m", "rig.valve.bandwidth_hz",
-                "controller.computation_delay_s", "rig.actuator.bulk_modulus_Pa",
-                "rig.actuator.hose_volume_m3", "simulation.duration_s"):
+                "rig.valve.k2_V_per_N[2]", "rig.valve.dead_zone_V[1]", "rig.friction.coulomb_N[2]",
+                "rig.friction.viscous_N_s_per_m[0]", "rig.valve.null_offset_V[2]",
+                "rig.valve.bandwidth_hz", "controller.computation_delay_s",
+                "rig.actuator.bulk_modulus_Pa", "rig.actuator.hose_volume_m3",
+                "rig.sensors.filter_hz", "simulation.duration_s"):
         assert key in keys
+    orifice = load_candidates("candidates_orifice")
+    assert set(orifice.keys) == set(keys) - {"rig.actuator.bulk_modulus_Pa",
+                                             "rig.actuator.hose_volume_m3"}
+    assert orifice.document["rig"]["actuator"].tag == "OrificeActuator"
     for p in candidates.parameters:
         assert p.low < p.high and p.low <= p.start <= p.high
         assert len(p.reason.split()) >= 8, p.key
