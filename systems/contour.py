@@ -118,37 +118,67 @@ def _window_grid(curve, s_low: float, s_high: float, scan: int):
     return grid, curve(grid)[0]
 
 
-# Half-widths [s] of the parameter interval around Newton's solution on which
-# the certificate shows the distance convex (beyond it, chords bound it):
-# short for fast paths, longer for slow ones, whose chords grow slowly.
-BASINS_S = (0.05, 0.1, 0.2)
-
-
 def _is_nearest_by_certificate(curve, s: float, d_s: float, reach: float) -> bool:
-    """Whether Newton's minimum ``s`` (squared distance ``d_s``) is the
-    nearest point of a tabulated path within ``reach`` [s] of it,
-    shown from bounds precomputed along the path
-    (:meth:`~hpm.systems.tables.QuinticPath.nearest_certificate`), in a few
-    float operations:
-
-    - within a basin (``BASINS_S``) of ``s`` the squared distance is convex,
-      ``g'' = |P'|^2 + (P - a) . P'' >= speed^2 - (d + v basin) curvature > 0``,
-      so ``s`` is its only minimum there;
-    - beyond it every point of the path is at least ``chord`` from ``P(s)``,
-      so at least ``chord - d >= d`` from the point when ``chord >= 2 d``.
-
-    False means: search the window (:func:`_nearest_in_window`)."""
+    """Whether Newton's stationary point ``s`` (squared distance ``d_s``) is
+    the nearest point of a tabulated path within ``reach`` [s] of it, shown
+    by one look-up in bounds precomputed along the path
+    (:meth:`~hpm.systems.tables.QuinticPath.nearest_certificate`: a convex
+    basin around ``s``, chords beyond it). False means: try
+    :func:`_is_nearest_by_bounds`."""
     certificate = getattr(curve, "nearest_certificate", None)
     if certificate is None or not 0.0 <= s <= curve.horizon:
         return False
-    d = math.sqrt(d_s)
-    for basin in BASINS_S:
-        chord, speed, curvature, local_speed = certificate(reach, basin)
-        k = min(int(s / curve.step + 0.5), len(chord) - 1)
-        spread = d + local_speed[k] * basin
-        if chord[k] >= 2.0 * d and speed[k] > 0.0 and speed[k] ** 2 > spread * curvature[k]:
-            return True
-    return False
+    bound = certificate(reach)
+    k = int(s / curve.step)
+    return d_s < bound[k if k < len(bound) else -1]
+
+
+def _is_nearest_by_bounds(curve, point, s: float, value, d_s: float, s_low: float,
+                          s_high: float) -> bool:
+    """Whether Newton's stationary point ``s`` (``P(s) = value``, squared
+    distance ``d_s``) is the nearest point of a tabulated path to ``point``
+    on ``[s_low, s_high]``, shown from the path's per-segment bounds
+    (:class:`~hpm.systems.tables.QuinticPath`) and the distances to its
+    nodes in the window, with ``g(s') = |P(s') - point|^2 / 2``:
+
+    - on the segments ``j - 1 .. j + 1`` around ``s`` (segment ``j``), all
+      within ``2 h`` of it, ``g'' = |P'|^2 + (P - a) . P''
+      >= v^2 + (P(s) - a) . P''(s) - 2 h (d J + V M) > 0``
+      (``v``, ``V``: lowest and highest ``|P'|``, ``M``: highest ``|P''|``,
+      ``J``: highest ``|P'''|`` there, ``d = |P(s) - a|``): ``s`` is the
+      only minimum there;
+    - on every other segment of the window ``|P - a|^2`` is at least the
+      least of its ends' less ``(V^2 + (D + V h) M) h^2 / 4`` (``|P - a|^2``
+      has a second derivative of at most ``2 (V^2 + D M)`` there, ``D`` the
+      distance at an end), and each end must exceed ``d^2``.
+
+    A handful of numpy operations on the window's nodes; False means: search
+    the window (:func:`_nearest_in_window`)."""
+    bounds = getattr(curve, "local_bounds", None)
+    if bounds is None or s_low < 0.0 or s_high > curve.horizon:
+        return False
+    h = curve.step
+    segments = len(bounds)
+    j = int(s / h)
+    if j >= segments:
+        j = segments - 1
+    low2, speed, acceleration, jerk = bounds[j]
+    f0, f1, f2 = curve.second_derivative(s)
+    curving = (value[0] - point[0]) * f0 + (value[1] - point[1]) * f1 + (value[2] - point[2]) * f2
+    if low2 + curving - 2.0 * h * (math.sqrt(d_s) * jerk + speed * acceleration) <= 0.0:
+        return False
+    first = int(s_low / h)
+    last = min(math.ceil(s_high / h), segments)
+    offsets = curve.nodes[first:last + 1] - point
+    squared = np.einsum("ij,ij->i", offsets, offsets)
+    bound = (squared - curve.node_margin[first:last + 1]
+             - curve.node_margin_per_m[first:last + 1] * np.sqrt(squared))
+    # The nodes of the segments outside j - 1 .. j + 1, with a margin so
+    # that rounding never decides.
+    limit = d_s * (1.0 + 1e-9) + 1e-20
+    left, right = bound[:max(j - first, 0)], bound[j + 2 - first:]
+    return bool((left.size == 0 or left.min() > limit)
+                and (right.size == 0 or right.min() > limit))
 
 
 def _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan):
@@ -219,9 +249,12 @@ def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64,
         s, converged = _newton_one(curve, point, s_guess, s_low, s_high, tol)
         value = None
     if converged and s_low < s < s_high and value is not None:
-        # The common case, a tabulated path and no other basin near: floats only.
-        d_s = sum((v - x) ** 2 for v, x in zip(value, point))
-        if _is_nearest_by_certificate(curve, s, d_s, s_high - s_low if reach is None else reach):
+        # The common case, a tabulated path and no other basin near: a
+        # look-up, else a few numpy operations.
+        r0, r1, r2 = value[0] - point[0], value[1] - point[1], value[2] - point[2]
+        d_s = r0 * r0 + r1 * r1 + r2 * r2
+        if (_is_nearest_by_certificate(curve, s, d_s, s_high - s_low if reach is None else reach)
+                or _is_nearest_by_bounds(curve, point, s, value, d_s, s_low, s_high)):
             return s, value
     best, _ = _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan)
     if best != s or value is None:
@@ -260,8 +293,7 @@ class ContourError(LeafSystem):
         super().__init__()
         self._curve = QuinticPath(link_space_path(trajectory, geometry), horizon + window, period)
         # The certificate's bounds now, not inside the first step of a run.
-        for basin in BASINS_S:
-            self._curve.nearest_certificate(2.0 * window, basin)
+        self._curve.nearest_certificate(2.0 * window)
         self._window = window
         self._period = period
         # 1e-10 s on the path parameter is below 1e-10 m on the paper's paths.

@@ -62,12 +62,48 @@ class SampledMotion:
         return k if 0 <= k < len(self.rows) else None
 
 
-def _sliding(reduce, values: np.ndarray, size: int) -> np.ndarray:
-    """``reduce`` over a window of ``size`` samples centred on each sample,
-    the ends padded with the end values."""
-    half = size // 2
-    padded = np.concatenate([np.full(half, values[0]), values, np.full(half, values[-1])])
-    return reduce(np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1), axis=-1)
+def _segment_bounds(coeffs: np.ndarray, step: float):
+    """Bounds over each segment of a quintic ``p(u) = sum c_k u^k``, ``u`` in
+    [0, 1], ``s = (j + u) step`` (``coeffs`` (n, 6, 3)): the lowest and the
+    highest ``|P'|`` [m/s], the highest ``|P''|`` [m/s^2] and ``|P'''|``
+    [m/s^3], from the coefficients alone.
+
+    In each derivative the part linear in ``u`` has a norm convex in ``u``
+    (largest at an end, least at the foot of the perpendicular from 0); the
+    rest is at most the sum of its coefficients' norms."""
+    def norm(x):
+        return np.linalg.norm(x, axis=-1)
+
+    c1, c2, c3, c4, c5 = (coeffs[:, k] for k in range(1, 6))
+    rest = 3 * norm(c3) + 4 * norm(c4) + 5 * norm(c5)
+    line = 2 * c2
+    length2 = np.einsum("ij,ij->i", line, line)
+    foot = np.clip(-np.einsum("ij,ij->i", c1, line) / np.where(length2 > 0.0, length2, 1.0),
+                   0.0, 1.0)
+    low = norm(c1 + foot[:, None] * line) - rest
+    high = np.maximum(norm(c1), norm(c1 + line)) + rest
+    second = np.maximum(norm(2 * c2), norm(2 * c2 + 6 * c3)) + 12 * norm(c4) + 20 * norm(c5)
+    third = np.maximum(norm(6 * c3), norm(6 * c3 + 24 * c4)) + 60 * norm(c5)
+    # A relative 1e-12 covers the rounding of these sums.
+    up, down = 1.0 + 1e-12, 1.0 - 1e-12
+    return (low * down / step, high * up / step, second * up / step**2,
+            third * up / step**3)
+
+
+def _window_max(values: np.ndarray, half: int) -> np.ndarray:
+    """The largest of ``values[j - half .. j + half]`` (clipped to the array) per ``j``."""
+    padded = np.concatenate([np.full(half, -np.inf), values, np.full(half, -np.inf)])
+    return np.max(np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1), axis=-1)
+
+
+def _window_min(values: np.ndarray, half: int) -> np.ndarray:
+    """The least of ``values[j - half .. j + half]`` (clipped to the array) per ``j``."""
+    return -_window_max(-values, half)
+
+
+def _per_node(values: np.ndarray) -> np.ndarray:
+    """Per node, the larger of the values of the (one or two) segments it bounds."""
+    return np.concatenate([values[:1], np.maximum(values[:-1], values[1:]), values[-1:]])
 
 
 class QuinticPath:
@@ -86,11 +122,8 @@ class QuinticPath:
         self.horizon = n * self.step
         nodes = np.arange(n + 1) * self.step
         p, dp, ddp = curve(nodes)
-        # The path at the nodes ``k * step``, exact: a grid for the contour
-        # search, with its speed and acceleration there for the certificate.
+        # The path at the nodes ``k * step``, exact: a grid for the contour search.
         self.nodes = np.ascontiguousarray(p)
-        self._speeds = np.linalg.norm(dp, axis=-1)
-        self._accelerations = np.linalg.norm(ddp, axis=-1)
         self._certificates = {}
         h = self.step
         p0, p1, d0, d1, a0, a1 = p[:-1], p[1:], dp[:-1] * h, dp[1:] * h, ddp[:-1] * h * h, ddp[1:] * h * h
@@ -104,37 +137,77 @@ class QuinticPath:
         # The same coefficients as Python floats, per segment and axis, for
         # one-point queries (numpy's per-call cost dominates at size 3).
         self._rows = np.swapaxes(self._coeffs, 1, 2).tolist()  # [n][3][6]
-        # Flat per segment, axes in turn, for the Newton loop of `newton`.
+        # Flat per segment, axes in turn, for `value`; for `newton` with the
+        # derivatives' multiples 2 c2, 3 c3, 4 c4, 6 c3, 12 c4 after each
+        # axis's c0..c5, each the float the expression gives at run time, so
+        # the results are the same to the bit.
         self._flat = [tuple(c for axis in row for c in axis) for row in self._rows]
+        self._newton_rows = [tuple(x for c0, c1, c2, c3, c4, c5 in row
+                                   for x in (c0, c1, c2, c3, c4, c5,
+                                             2 * c2, 3 * c3, 4 * c4, 6 * c3, 12 * c4))
+                             for row in self._rows]
+        bounds = _segment_bounds(self._coeffs, h)
+        self.low_speed, self.high_speed, self.high_acceleration, self.high_jerk = bounds
+        # Per segment j, over segments j - 1 .. j + 1: the lowest |P'| squared,
+        # the highest |P'|, |P''| and |P'''| (for `_is_nearest_by_bounds`).
+        low = np.maximum(_window_min(self.low_speed, 1), 0.0)
+        self.local_bounds = list(zip((low * low).tolist(),
+                                     *(_window_max(b, 1).tolist() for b in bounds[1:])))
+        # Per node, the two terms of the bound between nodes: on a segment
+        # |P - a|^2 >= (the least at its ends) - (V^2 + (D + V h) M) h^2 / 4,
+        # V, M the segment's highest |P'|, |P''| and D the distance at an end.
+        self.node_margin = _per_node(0.25 * h * h * self.high_speed
+                                     * (self.high_speed + h * self.high_acceleration))
+        self.node_margin_per_m = _per_node(0.25 * h * h * self.high_acceleration)
 
-    def nearest_certificate(self, reach: float, basin: float):
-        """Per node ``k``, as lists: ``chord[k]``, a lower bound on
-        ``|P(s') - P(s)|`` for ``s`` within half a step of node ``k`` and
-        ``basin < |s' - s| <= reach``; ``speed[k]`` and ``curvature[k]``,
-        bounds on ``|P'|`` from below and ``|P''|`` from above within
-        ``basin`` of it; ``local_speed[k]``, the largest ``|P'|`` within
-        ``reach``. Cached per ``(reach, basin)``; see
-        :func:`hpm.systems.contour._is_nearest_by_certificate`."""
-        key = (float(reach), float(basin))
+    def nearest_certificate(self, reach: float, basins=(0.05, 0.1, 0.2)) -> list:
+        """Per segment ``j``, a squared distance ``d2_max[j]`` [m^2]: a point at
+        a squared distance below it from ``P(s)``, ``s`` in segment ``j`` a
+        stationary point of the distance, has no nearer point of the path
+        within ``reach`` [s] of ``s``; -1 where no basin gives one. Cached
+        per ``reach``; see :func:`hpm.systems.contour._is_nearest_by_certificate`.
+
+        For a basin of ``B`` segments each side (one per entry of ``basins``
+        [s]) with ``v``, ``V`` its lowest and highest ``|P'|``, ``M`` its
+        highest ``|P''|`` and ``delta = (B + 1) step`` the farthest its points
+        lie from ``s``:
+
+        - the squared distance ``g`` is convex on the basin where
+          ``g'' >= v^2 - (d + V delta) M > 0``, i.e. ``d < v^2 / M - V delta``,
+          so ``s`` is its only minimum there;
+        - beyond it every point of the path is at least ``chord`` from
+          ``P(s)``, so at least ``chord - d >= d`` from the point when
+          ``d <= chord / 2``; ``chord`` is the least distance between nodes of
+          the two segments less their highest speeds times half a step.
+        """
+        key = float(reach)
         if key not in self._certificates:
             h, nodes = self.step, self.nodes
-            n = len(nodes)
-            near, far = int(np.ceil(basin / h)) - 1, int(np.ceil(reach / h)) + 1
-            chord = np.full(n, np.inf)
-            for offset in range(max(near, 1), min(far, n - 1) + 1):
-                d = np.linalg.norm(nodes[offset:] - nodes[:-offset], axis=1)
-                chord[:-offset] = np.minimum(chord[:-offset], d)
-                chord[offset:] = np.minimum(chord[offset:], d)
-            # Between nodes P moves at most the local speed times h, |P'| drops
-            # by at most |P''| h; the curvature bound carries a 1.5 margin.
-            size = 2 * (int(np.ceil(basin / h)) + 1) + 1
-            local_speed = _sliding(np.max, self._speeds, 2 * far + 1)
-            chord = chord - 2.0 * local_speed * h
-            speed = (_sliding(np.min, self._speeds, size)
-                     - _sliding(np.max, self._accelerations, size) * h)
-            curvature = _sliding(np.max, self._accelerations, size) * 1.5
-            self._certificates[key] = (chord.tolist(), speed.tolist(), curvature.tolist(),
-                                       local_speed.tolist())
+            segments = len(nodes) - 1
+            far = int(np.ceil(reach / h)) + 1
+            near = sorted({max(1, int(np.ceil(b / h))) for b in basins})
+            speed = _per_node(self.high_speed)
+            chords = {b: np.full(segments + 1, np.inf) for b in near}
+            for offset in range(near[0], min(far + 1, segments) + 1):
+                gap = (np.linalg.norm(nodes[offset:] - nodes[:-offset], axis=1)
+                       - 0.5 * h * (speed[offset:] + speed[:-offset]))
+                for b in near:
+                    if offset >= b:
+                        np.minimum(chords[b][:-offset], gap, out=chords[b][:-offset])
+                        np.minimum(chords[b][offset:], gap, out=chords[b][offset:])
+            best = np.full(segments, -np.inf)
+            for b in near:
+                low = _window_min(self.low_speed, b)
+                curvature = _window_max(self.high_acceleration, b)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    convex = (np.where(curvature > 0.0, low * low / curvature, np.inf)
+                              - _window_max(self.high_speed, b) * (b + 1) * h)
+                convex = np.where(low > 0.0, convex, -np.inf)
+                chord = np.minimum(chords[b][:-1], chords[b][1:])
+                best = np.maximum(best, np.minimum(convex, 0.5 * chord))
+            # Squared, 1e-9 below: rounding never decides.
+            self._certificates[key] = np.where(best > 0.0, best * best * (1.0 - 1e-9),
+                                               -1.0).tolist()
         return self._certificates[key]
 
     def at(self, s: float):
@@ -155,7 +228,8 @@ class QuinticPath:
     def newton(self, point, s: float, s_low: float, s_high: float, tol: float,
                iterations: int = 30):
         """Safeguarded Newton on ``g'(s) = (P(s) - point) . P'(s) = 0`` within
-        ``[s_low, s_high]``, all on Python floats: ``(s, converged, P(s))``.
+        ``[s_low, s_high]``, all on Python floats: ``(s, converged, P(s))``,
+        or None when the interval leaves ``[0, horizon]``.
 
         The arithmetic is that of :meth:`at` and :func:`hpm.systems.contour._newton_one`,
         operation for operation (the same result to the bit), written out in
@@ -164,31 +238,43 @@ class QuinticPath:
         if s_low < 0.0 or s_high > self.horizon:
             return None
         a0, a1, a2 = point
-        step, rows, last = self.step, self._flat, len(self._flat) - 1
+        step, rows, last = self.step, self._newton_rows, len(self._newton_rows) - 1
         h1, h2 = 1.0 / step, 1.0 / (step * step)
-        s = min(max(s, s_low), s_high)
+        # min(max(s, s_low), s_high) without the calls.
+        if s < s_low:
+            s = s_low
+        if s > s_high:
+            s = s_high
         converged = False
         for _ in range(iterations):
             x = s / step
-            k = min(int(x), last)
+            k = int(x)
+            if k > last:
+                k = last
             u = x - k
-            (b0, b1, b2, b3, b4, b5, c0, c1, c2, c3, c4, c5,
-             e0, e1, e2, e3, e4, e5) = rows[k]
-            p0 = b0 + u * (b1 + u * (b2 + u * (b3 + u * (b4 + u * b5))))
-            p1 = c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5))))
-            p2 = e0 + u * (e1 + u * (e2 + u * (e3 + u * (e4 + u * e5))))
-            d0 = (b1 + u * (2 * b2 + u * (3 * b3 + u * (4 * b4 + u * 5 * b5)))) * h1
-            d1 = (c1 + u * (2 * c2 + u * (3 * c3 + u * (4 * c4 + u * 5 * c5)))) * h1
-            d2 = (e1 + u * (2 * e2 + u * (3 * e3 + u * (4 * e4 + u * 5 * e5)))) * h1
-            f0 = (2 * b2 + u * (6 * b3 + u * (12 * b4 + u * 20 * b5))) * h2
-            f1 = (2 * c2 + u * (6 * c3 + u * (12 * c4 + u * 20 * c5))) * h2
-            f2 = (2 * e2 + u * (6 * e3 + u * (12 * e4 + u * 20 * e5))) * h2
-            r0, r1, r2 = p0 - a0, p1 - a1, p2 - a2
-            g2 = d0 * d0 + d1 * d1 + d2 * d2 + r0 * f0 + r1 * f1 + r2 * f2
+            u5, u20 = u * 5, u * 20
+            (b0, b1, b2, b3, b4, b5, b2x2, b3x3, b4x4, b3x6, b4x12,
+             c0, c1, c2, c3, c4, c5, c2x2, c3x3, c4x4, c3x6, c4x12,
+             e0, e1, e2, e3, e4, e5, e2x2, e3x3, e4x4, e3x6, e4x12) = rows[k]
+            r0 = b0 + u * (b1 + u * (b2 + u * (b3 + u * (b4 + u * b5)))) - a0
+            r1 = c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5)))) - a1
+            r2 = e0 + u * (e1 + u * (e2 + u * (e3 + u * (e4 + u * e5)))) - a2
+            d0 = (b1 + u * (b2x2 + u * (b3x3 + u * (b4x4 + u5 * b5)))) * h1
+            d1 = (c1 + u * (c2x2 + u * (c3x3 + u * (c4x4 + u5 * c5)))) * h1
+            d2 = (e1 + u * (e2x2 + u * (e3x3 + u * (e4x4 + u5 * e5)))) * h1
+            g2 = (d0 * d0 + d1 * d1 + d2 * d2
+                  + r0 * ((b2x2 + u * (b3x6 + u * (b4x12 + u20 * b5))) * h2)
+                  + r1 * ((c2x2 + u * (c3x6 + u * (c4x12 + u20 * c5))) * h2)
+                  + r2 * ((e2x2 + u * (e3x6 + u * (e4x12 + u20 * e5))) * h2))
             if g2 <= 0.0:
                 break
-            s_new = min(max(s - (r0 * d0 + r1 * d1 + r2 * d2) / g2, s_low), s_high)
-            if abs(s_new - s) <= tol * max(1.0, abs(s)):
+            s_new = s - (r0 * d0 + r1 * d1 + r2 * d2) / g2
+            if s_new < s_low:
+                s_new = s_low
+            if s_new > s_high:
+                s_new = s_high
+            # tol * max(1.0, abs(s)), s >= 0 here.
+            if abs(s_new - s) <= tol * (s if s > 1.0 else 1.0):
                 s, converged = s_new, True
                 break
             s = s_new
@@ -205,6 +291,17 @@ class QuinticPath:
         return (b0 + u * (b1 + u * (b2 + u * (b3 + u * (b4 + u * b5)))),
                 c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5)))),
                 e0 + u * (e1 + u * (e2 + u * (e3 + u * (e4 + u * e5)))))
+
+    def second_derivative(self, s: float):
+        """``P''(s)`` alone as a 3-tuple of floats (as :meth:`at`, to the bit)."""
+        if not 0.0 <= s <= self.horizon:
+            return self.at(s)[2]
+        x = s / self.step
+        k = min(int(x), len(self._rows) - 1)
+        u = x - k
+        h2 = 1.0 / (self.step * self.step)
+        return tuple((2 * c2 + u * (6 * c3 + u * (12 * c4 + u * 20 * c5))) * h2
+                     for _, _, c2, c3, c4, c5 in self._rows[k])
 
     def __call__(self, s):
         s = np.asarray(s, float)

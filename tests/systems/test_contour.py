@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from hpm.plant.kinematics import inverse_kinematics
+from hpm.plant.parameters import Geometry
 from hpm.systems.contour import ContourError, link_space_path, nearest_point
 from hpm.systems.trajectories import PaperTrajectory
 
@@ -199,3 +200,70 @@ def test_contour_search_finds_the_nearest_point_in_its_window(geometry, which):
         worst_block = max(worst_block, np.linalg.norm(block.compute(context)[1]) - reference[k])
     assert worst_vectorised < 1e-9
     assert worst_block < 1e-9
+
+
+def test_segment_bounds_hold_between_the_nodes():
+    """The per-segment bounds on |P'|, |P''| and |P'''| of the quintic hold
+    at 200 points inside every segment, and are within 10 % of what they see."""
+    from hpm.systems.tables import QuinticPath
+
+    path = QuinticPath(link_space_path(PaperTrajectory(1), Geometry()), 3.0, 0.01)
+    h, c = path.step, path._coeffs
+    u = np.linspace(0.0, 1.0, 201)[:, None, None]
+    c1, c2, c3, c4, c5 = (c[None, :, k] for k in range(1, 6))
+    first = np.linalg.norm(c1 + 2 * c2 * u + 3 * c3 * u**2 + 4 * c4 * u**3 + 5 * c5 * u**4, axis=-1) / h
+    second = np.linalg.norm(2 * c2 + 6 * c3 * u + 12 * c4 * u**2 + 20 * c5 * u**3, axis=-1) / h**2
+    third = np.linalg.norm(6 * c3 + 24 * c4 * u + 60 * c5 * u**2, axis=-1) / h**3
+    assert np.all(path.low_speed <= first.min(axis=0))
+    assert np.all(path.high_speed >= first.max(axis=0))
+    assert np.all(path.high_acceleration >= second.max(axis=0))
+    assert np.all(path.high_jerk >= third.max(axis=0))
+    np.testing.assert_allclose(path.low_speed, first.min(axis=0), rtol=0.1)
+    np.testing.assert_allclose(path.high_speed, first.max(axis=0), rtol=0.1)
+
+
+@pytest.mark.parametrize("which", ["1", "coil"])
+def test_certificates_accept_only_the_nearest_point(geometry, which):
+    """Points up to 10 mm off a path, lagging or leading it: wherever either
+    certificate accepts Newton's point, a dense scan of the window finds none
+    nearer (to 1e-12 m). On trajectory 1 (slow turns) they accept nearly every
+    sample; on a coil whose turns lie 6 mm apart some points are nearer the
+    next turn, and neither accepts those."""
+    from hpm.systems.contour import _is_nearest_by_bounds, _is_nearest_by_certificate
+    from hpm.systems.tables import QuinticPath
+
+    window = 0.5
+    if which == "1":
+        exact = link_space_path(PaperTrajectory(1), geometry)
+    else:
+        # 0.1 m radius, one turn per 0.5 s, 6 mm pitch: the next turn is in the window.
+        w, pitch = 4 * np.pi, 0.006 / (4 * np.pi)
+        exact = lambda s: (np.stack([0.1 * np.cos(w * s), 0.1 * np.sin(w * s), pitch * w * s], -1),
+                           np.stack([-0.1 * w * np.sin(w * s), 0.1 * w * np.cos(w * s),
+                                     pitch * w + 0 * s], -1),
+                           np.stack([-0.1 * w * w * np.cos(w * s), -0.1 * w * w * np.sin(w * s),
+                                     0 * s], -1))
+    path = QuinticPath(exact, 6.0, 0.01)
+    rng = np.random.default_rng(3)
+    n = 600
+    times = np.round(rng.uniform(0.6, 5.0, n) / 0.01) * 0.01
+    offsets = rng.normal(size=(n, 3))
+    offsets *= (rng.uniform(0.0, 0.01, n) / np.linalg.norm(offsets, axis=1))[:, None]
+    points = path(times + rng.uniform(-0.3, 0.3, n))[0] + offsets
+    reference = _dense_nearest(path, points, times - window, times + window, step=1e-3)
+    accepted = converged = wrong = 0
+    for t, point, best in zip(times, points.tolist(), reference):
+        s, ok, value = path.newton(point, t, t - window, t + window, 1e-10)
+        if not (ok and t - window < s < t + window):
+            continue
+        converged += 1
+        d_s = sum((v - x) ** 2 for v, x in zip(value, point))
+        if (_is_nearest_by_certificate(path, s, d_s, 2 * window)
+                or _is_nearest_by_bounds(path, point, s, value, d_s, t - window, t + window)):
+            accepted += 1
+            wrong += np.sqrt(d_s) > best + 1e-12
+    assert wrong == 0
+    if which == "1":
+        assert accepted >= 0.97 * converged
+    else:
+        assert 0.1 * converged < accepted < converged
