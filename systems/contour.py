@@ -37,7 +37,7 @@ from pydrake.systems.framework import LeafSystem
 from hpm.plant.kinematics import link_motion
 from hpm.plant.parameters import Geometry
 
-from .tables import QuinticPath, sample_time
+from .tables import QuinticPath
 
 __all__ = ["link_space_path", "nearest_point", "nearest_points", "contour_errors", "ContourError"]
 
@@ -237,25 +237,31 @@ def nearest_point(curve: Callable, point, s_guess: float, s_low: float, s_high: 
     return _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan)[0]
 
 
-def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64, reach=None):
+def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64, reach=None,
+                             bound=None):
     """:func:`nearest_point` and the curve's point there, ``(s, P(s))``: one
     Newton loop on floats for a tabulated path (:meth:`QuinticPath.newton`),
-    then the window's other basins and ends (:func:`_nearest_in_window`);
-    ``reach`` [s], at least the window's width, keys the certificate's bounds."""
+    accepted where a certificate proves it the nearest, else the window's
+    other basins and ends (:func:`_nearest_in_window`). ``reach`` [s], at
+    least the window's width, keys the certificate's bounds; ``bound`` is
+    that certificate when the caller holds it."""
     fast = curve.newton(point, s_guess, s_low, s_high, tol) if hasattr(curve, "newton") else None
-    if fast is not None:
-        s, converged, value = fast
-    else:
+    if fast is None:
         s, converged = _newton_one(curve, point, s_guess, s_low, s_high, tol)
         value = None
-    if converged and s_low < s < s_high and value is not None:
-        # The common case, a tabulated path and no other basin near: a
-        # look-up, else a few numpy operations.
-        r0, r1, r2 = value[0] - point[0], value[1] - point[1], value[2] - point[2]
-        d_s = r0 * r0 + r1 * r1 + r2 * r2
-        if (_is_nearest_by_certificate(curve, s, d_s, s_high - s_low if reach is None else reach)
-                or _is_nearest_by_bounds(curve, point, s, value, d_s, s_low, s_high)):
-            return s, value
+    else:
+        s, converged, value = fast
+        if converged and s_low < s < s_high:
+            # The common case, no other basin near: one look-up
+            # (_is_nearest_by_certificate), else a few numpy operations.
+            r0, r1, r2 = value[0] - point[0], value[1] - point[1], value[2] - point[2]
+            d_s = r0 * r0 + r1 * r1 + r2 * r2
+            if bound is None:
+                bound = curve.nearest_certificate(s_high - s_low if reach is None else reach)
+            k = int(s / curve.step)
+            if (d_s < bound[k if k < len(bound) else -1]
+                    or _is_nearest_by_bounds(curve, point, s, value, d_s, s_low, s_high)):
+                return s, value
     best, _ = _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan)
     if best != s or value is None:
         s, value = best, _point_query(curve)(best)[0]
@@ -293,13 +299,14 @@ class ContourError(LeafSystem):
         super().__init__()
         self._curve = QuinticPath(link_space_path(trajectory, geometry), horizon + window, period)
         # The certificate's bounds now, not inside the first step of a run.
-        self._curve.nearest_certificate(2.0 * window)
+        self._bound = self._curve.nearest_certificate(2.0 * window)
         self._window = window
         self._period = period
         # 1e-10 s on the path parameter is below 1e-10 m on the paper's paths.
         self._tol = 1e-10
         self._hold = hold
         self._measured = self.DeclareVectorInputPort("measured_lengths", 3)
+        self._evaluate_measured = self._measured.Eval
         # Two groups, each read or written with one call per event: the
         # search's own state (s), and what the output holds (E_r).
         self._s = self.DeclareDiscreteState(1)
@@ -316,14 +323,17 @@ class ContourError(LeafSystem):
     def _solve(self, context, previous: float) -> tuple[float, list]:
         """``(s*, E_r)`` for the input and time in ``context``, as floats,
         warm-started from the ``previous`` solution advanced by one sample."""
-        m = self._measured.Eval(context).tolist()
+        m = self._evaluate_measured(context).tolist()
         t = context.get_time()
+        period, window = self._period, self._window
         if self._hold:
-            t = sample_time(t, self._period)
-        s, p = _nearest_point_and_value(self._curve, m, max(previous + self._period,
-                                                            t - self._window),
-                                        max(t - self._window, 0.0), t + self._window, self._tol,
-                                        reach=2.0 * self._window)
+            t = math.floor(t / period + 1e-9) * period  # sample_time, without the calls
+        # max(previous + T, t - w) and max(t - w, 0) as comparisons.
+        start, guess = t - window, previous + period
+        if start > guess:
+            guess = start
+        s, p = _nearest_point_and_value(self._curve, m, guess, 0.0 if 0.0 > start else start,
+                                        t + window, self._tol, bound=self._bound)
         return s, [p[0] - m[0], p[1] - m[1], p[2] - m[2]]
 
     def compute(self, context) -> tuple[float, np.ndarray]:
@@ -343,6 +353,8 @@ class ContourError(LeafSystem):
         # Floats and one call per group: after a plant step every call into
         # Drake and every numpy call costs several microseconds. Drake hands
         # the update the current state in ``discrete_state``: read it there.
+        # The groups are written through their numpy views: set_value would
+        # convert a list to a new array first.
         s, error = self._solve(context, float(discrete_state.get_value(self._s)[0]))
-        discrete_state.set_value(self._s, [s])
-        discrete_state.set_value(self._held, error)
+        discrete_state.get_mutable_value(self._s)[0] = s
+        discrete_state.get_mutable_value(self._held)[:] = error
