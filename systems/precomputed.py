@@ -11,6 +11,8 @@ input; the precomputation only moves the work out of the loop.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
@@ -33,18 +35,23 @@ class PrecomputedMotionBlock(LeafSystem):
         self._input = self.DeclareVectorInputPort("desired_motion", 9)
         self._ports = {}
         for name, (size, _) in outputs.items():
-            rows = self._tables[name].tolist()
             self._ports[name] = self.DeclareVectorOutputPort(
-                name, BasicVector(size), self._make_calc(name, rows),
+                name, BasicVector(size), self._make_calc(name),
                 prerequisites_of_calc={self._input.ticket()})
 
-    def _make_calc(self, name, rows):
-        function, expected, motion = self._functions[name], self._motion.rows, self._motion
+    def _make_calc(self, name):
+        function, expected = self._functions[name], self._motion.rows
+        period, count = self._motion.period, len(expected)
+        # One contiguous array per row: SetFromVector takes it without
+        # converting, as it would a list.
+        rows = list(np.ascontiguousarray(self._tables[name]))
+        evaluate, floor = self._input.Eval, math.floor
 
         def calc(context, output):
-            m = self._input.Eval(context)
-            k = motion.row_at(context.get_time())
-            if k is not None and m.tolist() == expected[k]:
+            m = evaluate(context)
+            # SampledMotion.row_at, without the calls.
+            k = floor(context.get_time() / period + 1e-9)
+            if 0 <= k < count and m.tolist() == expected[k]:
                 output.SetFromVector(rows[k])
             else:
                 output.SetFromVector(function(m[None, :])[0])
