@@ -13,8 +13,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import MatrixGain, Multiplexer, Saturation, ZeroOrderHold
+from pydrake.systems.framework import LeafSystem
 
 __all__ = ["ccpm_velocity", "integrate_contour_error", "CCPM"]
 
@@ -31,58 +30,70 @@ def integrate_contour_error(integral, contour_error, dt: float, limit: float) ->
     return np.clip(np.asarray(integral) + dt * np.asarray(contour_error), -limit, limit)
 
 
-class CCPM(Diagram):
+class CCPM(LeafSystem):
     """Inputs ``desired_length_rates`` (3) [m/s] (``V_a``) and ``contour_error``
     (3) [m] (``E_r``); output ``velocity_command`` (3) [m/s] (eq. 29), direct
-    feedthrough. The clamped integral of ``E_r`` (3) [m s] is held between
-    samples and stepped every ``period`` [s] at ``offset`` (with the valve
-    law, which reads the integral over the samples before this one).
+    feedthrough. Discrete state: the clamped integral of ``E_r`` (3) [m s],
+    held between samples and stepped every ``period`` [s] at ``offset`` (with
+    the valve law, which reads the integral over the samples before this one).
 
-    Built from Drake's primitives so no Python runs per sample:
-    ``ccpm_inputs`` ``[V_a, E_r, I]`` -> ``ccpm_gain`` (eq. 29) and
-    -> ``integral_step`` (``I + T E_r``) -> ``integral_clamp``
-    (:func:`integrate_contour_error`) -> ``integral`` (a zero-order hold)
-    -> back to ``ccpm_inputs``.
+    One leaf system whose two callbacks do, on floats, the arithmetic of
+    :func:`ccpm_velocity` and :func:`integrate_contour_error` operation for
+    operation: every leaf system costs the simulator work at each plant step,
+    and the five primitives this was built from (a multiplexer, two gains, a
+    clamp and a hold) cost more than the two callbacks (benchmarks/README.md).
     """
 
     def __init__(self, kv: float, kiv: float, integral_limit: float, period: float, *,
                  offset: float = 0.0):
         super().__init__()
-        eye, zero = np.eye(3), np.zeros((3, 3))
-        builder = DiagramBuilder()
-        inputs = builder.AddNamedSystem("ccpm_inputs", Multiplexer([3, 3, 3]))
-        gain = builder.AddNamedSystem("ccpm_gain", MatrixGain(np.hstack([eye, kv * eye,
-                                                                         kiv * eye])))
-        step = builder.AddNamedSystem("integral_step", MatrixGain(np.hstack([zero, period * eye,
-                                                                             eye])))
-        limit = np.full(3, float(integral_limit))
-        clamp = builder.AddNamedSystem("integral_clamp", Saturation(-limit, limit))
-        self._integral = builder.AddNamedSystem("integral", ZeroOrderHold(period, 3, offset))
-        builder.ExportInput(inputs.get_input_port(0), "desired_length_rates")
-        builder.ExportInput(inputs.get_input_port(1), "contour_error")
-        builder.Connect(self._integral.get_output_port(), inputs.get_input_port(2))
-        builder.Connect(inputs.get_output_port(), gain.get_input_port())
-        builder.Connect(inputs.get_output_port(), step.get_input_port())
-        builder.Connect(step.get_output_port(), clamp.get_input_port())
-        builder.Connect(clamp.get_output_port(), self._integral.get_input_port())
-        builder.ExportOutput(gain.get_output_port(), "velocity_command")
-        builder.BuildInto(self)
+        self._kv, self._kiv = float(kv), float(kiv)
+        self._limit, self._period = float(integral_limit), float(period)
+        self._rates = self.DeclareVectorInputPort("desired_length_rates", 3)
+        self._error = self.DeclareVectorInputPort("contour_error", 3)
+        self._evaluate_rates, self._evaluate_error = self._rates.Eval, self._error.Eval
+        self._integral = self.DeclareDiscreteState(3)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._step)
+        self._command = self.DeclareVectorOutputPort(
+            "velocity_command", 3, self._calc,
+            prerequisites_of_calc={self._rates.ticket(), self._error.ticket(),
+                                   self.discrete_state_ticket(self._integral)})
 
     def get_input_port_desired_length_rates(self):
-        return self.GetInputPort("desired_length_rates")
+        return self._rates
 
     def get_input_port_contour_error(self):
-        return self.GetInputPort("contour_error")
+        return self._error
 
     def get_output_port_velocity_command(self):
-        return self.GetOutputPort("velocity_command")
+        return self._command
 
     def integral(self, context) -> np.ndarray:
-        """The held integral [m s] (``context`` is this diagram's)."""
-        return np.array(self.GetSubsystemContext(self._integral, context)
-                        .get_discrete_state_vector().CopyToVector())
+        """The held integral [m s] (``context`` is this block's)."""
+        return np.array(context.get_discrete_state(self._integral).CopyToVector())
 
     def set_integral(self, context, integral) -> None:
-        """Set the held integral [m s] (``context`` is this diagram's)."""
-        self.GetMutableSubsystemContext(self._integral, context).SetDiscreteState(
-            np.asarray(integral, float))
+        """Set the held integral [m s] (``context`` is this block's)."""
+        context.SetDiscreteState(self._integral, np.asarray(integral, float))
+
+    # Both callbacks read and write through numpy views and lists of floats:
+    # each numpy operation on a 3-vector costs more than the arithmetic.
+    def _calc(self, context, output):
+        rates = self._evaluate_rates(context).tolist()
+        error = self._evaluate_error(context).tolist()
+        integral = context.get_discrete_state(self._integral).get_value().tolist()
+        kv, kiv = self._kv, self._kiv
+        output.get_mutable_value()[:] = [rates[0] + kv * error[0] + kiv * integral[0],
+                                         rates[1] + kv * error[1] + kiv * integral[1],
+                                         rates[2] + kv * error[2] + kiv * integral[2]]
+
+    def _step(self, context, discrete_state):
+        error = self._evaluate_error(context).tolist()
+        integral = discrete_state.get_mutable_value(self._integral)
+        dt, limit = self._period, self._limit
+        stepped = []
+        for value, e in zip(integral.tolist(), error):
+            value = value + dt * e
+            # np.clip(value, -limit, limit)
+            stepped.append(-limit if value < -limit else limit if value > limit else value)
+        integral[:] = stepped

@@ -136,6 +136,29 @@ def test_ccpm_is_eq29_with_clamped_integral():
                                rates + 20 * err + 40 * integral, rtol=1e-12)
 
 
+def test_ccpm_block_is_its_equation_functions_to_the_bit():
+    """Sample by sample, the block's command and integral are what
+    ccpm_velocity and integrate_contour_error give, to the bit (the clamp
+    acting on one axis)."""
+    from hpm.systems.ccpm import ccpm_velocity, integrate_contour_error
+
+    rng = np.random.default_rng(9)
+    kv, kiv, limit, period = 23.7, 41.3, 0.0004, 0.01
+    ccpm = CCPM(kv, kiv, limit, period)
+    context = ccpm.CreateDefaultContext()
+    integral = np.zeros(3)
+    for _ in range(40):
+        rates, err = rng.normal(0, 0.05, 3), rng.normal(0, 0.002, 3) + [0.0, 0.0, 0.004]
+        ccpm.get_input_port_desired_length_rates().FixValue(context, rates)
+        ccpm.get_input_port_contour_error().FixValue(context, err)
+        np.testing.assert_array_equal(ccpm.get_output_port_velocity_command().Eval(context),
+                                      ccpm_velocity(rates, err, integral, kv, kiv))
+        _advance(ccpm, context)
+        integral = integrate_contour_error(integral, err, period, limit)
+        np.testing.assert_array_equal(ccpm.integral(context), integral)
+    assert integral[2] == limit
+
+
 def test_sensors_sample_on_the_period_and_hold():
     sensors = StrokeSensors(Sensors())
     context = sensors.CreateDefaultContext()
