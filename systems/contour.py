@@ -181,6 +181,18 @@ def _is_nearest_by_bounds(curve, point, s: float, value, d_s: float, s_low: floa
                 and (right.size == 0 or right.min() > limit))
 
 
+def _rises_into_window(curve, point, s, value, s_low, s_high) -> bool:
+    """Whether ``s``, an end of the window, is where the distance to
+    ``point`` (``P(s) = value``) rises into the window: there the
+    certificates' convex basin makes it the least within the basin, as a
+    stationary point inside would be."""
+    if s != s_low and s != s_high:
+        return False
+    d = curve.at(s)[1]
+    slope = sum((v - x) * dv for v, x, dv in zip(value, point, d))
+    return (s != s_low or slope >= 0.0) and (s != s_high or slope <= 0.0)
+
+
 def _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan):
     """``(s, |P(s) - point|^2)`` of the nearest point within the window: the
     Newton solution ``s`` compared with the minimum of every basin a grid of
@@ -251,7 +263,8 @@ def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64,
         value = None
     else:
         s, converged, value = fast
-        if converged and s_low < s < s_high:
+        if converged and (s_low < s < s_high or _rises_into_window(curve, point, s, value,
+                                                                   s_low, s_high)):
             # The common case, no other basin near: one look-up
             # (_is_nearest_by_certificate), else a few numpy operations.
             r0, r1, r2 = value[0] - point[0], value[1] - point[1], value[2] - point[2]

@@ -224,12 +224,14 @@ def test_segment_bounds_hold_between_the_nodes():
 
 @pytest.mark.parametrize("which", ["1", "coil"])
 def test_certificates_accept_only_the_nearest_point(geometry, which):
-    """Points up to 10 mm off a path, lagging or leading it: wherever either
-    certificate accepts Newton's point, a dense scan of the window finds none
-    nearer (to 1e-12 m). On trajectory 1 (slow turns) they accept nearly every
+    """Points up to 10 mm off a path, lagging or leading it, some beyond the
+    window: wherever either certificate accepts Newton's point (inside the
+    window, or at an end where the distance rises into it), a dense scan of
+    the window finds none nearer (to 1e-12 m). On trajectory 1 (slow turns) they accept nearly every
     sample; on a coil whose turns lie 6 mm apart some points are nearer the
     next turn, and neither accepts those."""
-    from hpm.systems.contour import _is_nearest_by_bounds, _is_nearest_by_certificate
+    from hpm.systems.contour import (_is_nearest_by_bounds, _is_nearest_by_certificate,
+                                     _rises_into_window)
     from hpm.systems.tables import QuinticPath
 
     window = 0.5
@@ -249,12 +251,13 @@ def test_certificates_accept_only_the_nearest_point(geometry, which):
     times = np.round(rng.uniform(0.6, 5.0, n) / 0.01) * 0.01
     offsets = rng.normal(size=(n, 3))
     offsets *= (rng.uniform(0.0, 0.01, n) / np.linalg.norm(offsets, axis=1))[:, None]
-    points = path(times + rng.uniform(-0.3, 0.3, n))[0] + offsets
+    points = path(times + rng.uniform(-0.7, 0.7, n))[0] + offsets
     reference = _dense_nearest(path, points, times - window, times + window, step=1e-3)
     accepted = converged = wrong = 0
     for t, point, best in zip(times, points.tolist(), reference):
         s, ok, value = path.newton(point, t, t - window, t + window, 1e-10)
-        if not (ok and t - window < s < t + window):
+        if not (ok and (t - window < s < t + window
+                        or _rises_into_window(path, point, s, value, t - window, t + window))):
             continue
         converged += 1
         d_s = sum((v - x) ** 2 for v, x in zip(value, point))
@@ -264,6 +267,6 @@ def test_certificates_accept_only_the_nearest_point(geometry, which):
             wrong += np.sqrt(d_s) > best + 1e-12
     assert wrong == 0
     if which == "1":
-        assert accepted >= 0.97 * converged
+        assert accepted >= 0.95 * converged
     else:
         assert 0.1 * converged < accepted < converged
