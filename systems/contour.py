@@ -11,8 +11,11 @@ Method: minimise ``g(s) = |P_d(s) - P_a|^2 / 2`` over a window
 ``g'(s) = (P_d - P_a) . P_d'``, ``g'' = |P_d'|^2 + (P_d - P_a) . P_d''``,
 warm-started from the previous solution. The window keeps the search on the
 current turn of a curve that comes back near itself (trajectory 2's link
-path is a helix whose turns lie about 14 mm apart along its axis). Where
-Newton leaves the window, meets negative curvature or does not converge, a
+path is a helix whose turns lie about 14 mm apart along its axis). On a
+tabulated path, bounds on the path's derivatives per segment prove Newton's
+point the nearest in the window for nearly every sample: by one look-up, else
+from the distances to the window's nodes. Where they cannot (Newton meets
+negative curvature, does not converge, or another basin may be nearer), a
 dense scan of the window picks the start and Newton polishes it; the result
 is checked against the window ends, so the global minimum within the window
 is returned.
