@@ -2,8 +2,10 @@
 
 Wall time on a shared VM drifts by tens of percent between runs; the count
 of instructions executed inside ``Simulator.AdvanceTo`` does not. This
-script counts them for the two floors of ``bench.py`` and for each closed
-loop on trajectory 1, and writes benchmarks/instructions.json. Needs
+script counts them for the floors of ``bench.py`` (at rest, drifting, and
+moving along each trajectory) and for each closed loop on each trajectory
+(``--trajectories``, default 1 and 2), and writes
+benchmarks/instructions.json. Needs
 ``valgrind`` (Debian package; ``make bench-instructions``). Counts run on
 the allocator ``hpm`` starts on (``HPM_ALLOCATOR`` chooses). Each count runs
 the simulation about 50 times slower than native, two at a time.
@@ -37,27 +39,28 @@ import sys
 sys.path.insert(0, {root!r}); sys.path.insert(0, {bench!r})
 from hpm.plant.scenario import load_scenario
 scenario = load_scenario("paper")
-what, duration = {what!r}, {duration!r}
+what, duration, trajectory = {what!r}, {duration!r}, {trajectory!r}
 if what == "rest":
     import bench; bench.bare_plant_seconds(scenario, duration, 1)
 elif what == "drifting":
     import bench; bench.bare_plant_seconds(scenario, duration, 1, drift=True)
 elif what == "moving":
-    import bench; bench.moving_plant_seconds(scenario, duration, 1, 1)
+    import bench; bench.moving_plant_seconds(scenario, duration, 1, trajectory)
 else:
-    from hpm.analysis.simulate import simulate; simulate(what, 1, scenario, duration)
+    from hpm.analysis.simulate import simulate; simulate(what, trajectory, scenario, duration)
 """
 
 
-def count(what: str, duration: float, env: dict | None = None) -> int:
-    """Instructions callgrind counts inside AdvanceTo for one run of ``what``,
-    in ``env`` (default: this one, on the allocator ``hpm`` would start on;
+def count(what: str, duration: float, env: dict | None = None, trajectory: int = 1) -> int:
+    """Instructions callgrind counts inside AdvanceTo for one run of ``what``
+    (a floor or a controller; ``trajectory`` for the moving floor and the
+    closed loops), in ``env`` (default: this one, on the allocator ``hpm`` would start on;
     valgrind follows no exec, so its client gets that environment directly)."""
     env = environment()[0] if env is None else env
     with tempfile.TemporaryDirectory() as tmp:
         script = Path(tmp) / "run.py"
         script.write_text(RUN.format(root=str(ROOT), bench=str(ROOT / "benchmarks"), what=what,
-                                     duration=duration))
+                                     duration=duration, trajectory=trajectory))
         done = subprocess.run(
             ["valgrind", "--tool=callgrind", "--collect-atstart=no", TOGGLE,
              f"--callgrind-out-file={tmp}/out", sys.executable, str(script)],
@@ -71,26 +74,41 @@ def count(what: str, duration: float, env: dict | None = None) -> int:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=3.0)
+    parser.add_argument("--trajectories", type=int, nargs="+", default=[1, 2], choices=[1, 2])
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "instructions.json"))
     args = parser.parse_args(argv)
     if shutil.which("valgrind") is None:
         print("valgrind is not installed (apt-get install valgrind)", file=sys.stderr)
         return 2
-    names = ["rest", "drifting", "moving", *CONTROLLERS]
+    runs = [("rest", 1), ("drifting", 1)] + [(name, t) for t in args.trajectories
+                                             for name in ("moving", *CONTROLLERS)]
     with ThreadPoolExecutor(max_workers=2) as pool:
-        counts = dict(zip(names, pool.map(lambda w: count(w, args.duration), names)))
-    moving = counts["moving"]
-    results = {"duration_s": args.duration, "trajectory": 1, "instructions": counts,
-               "ratio_to_moving": {c: counts[c] / moving for c in CONTROLLERS},
-               "ratio_to_rest": {c: counts[c] / counts["rest"] for c in CONTROLLERS},
-               "ratio_to_drifting": {c: counts[c] / counts["drifting"] for c in CONTROLLERS}}
+        found = list(pool.map(lambda run: count(run[0], args.duration, trajectory=run[1]), runs))
+    counts = {f"{name}/{t}" if name not in ("rest", "drifting") else name: n
+              for (name, t), n in zip(runs, found)}
+    results = {"duration_s": args.duration, "trajectories": args.trajectories}
+    for t in args.trajectories:
+        loops = {c: counts[f"{c}/{t}"] for c in CONTROLLERS}
+        moving = counts[f"moving/{t}"]
+        # Trajectory 1 under the keys of the counts before trajectory 2 was added.
+        key = "" if t == 1 else f"trajectory_{t}_"
+        results[f"{key}instructions"] = (
+            {"rest": counts["rest"], "drifting": counts["drifting"], "moving": moving, **loops}
+            if t == 1 else {"moving": moving, **loops})
+        results[f"{key}ratio_to_moving"] = {c: n / moving for c, n in loops.items()}
+        results[f"{key}ratio_to_rest"] = {c: n / counts["rest"] for c, n in loops.items()}
+        results[f"{key}ratio_to_drifting"] = {c: n / counts["drifting"] for c, n in loops.items()}
     atomic_write_text(args.out, json.dumps(results, indent=2))
-    print(f"instructions inside AdvanceTo, {args.duration:g} s simulated, trajectory 1:")
-    for name in names:
-        extra = (f"  {counts[name] / moving:.3f}x moving, "
-                 f"{counts[name] / counts['drifting']:.3f}x drifting, "
-                 f"{counts[name] / counts['rest']:.3f}x rest" if name in CONTROLLERS else "")
-        print(f"  {name:16s} {counts[name] / 1e9:7.3f} G{extra}")
+    print(f"instructions inside AdvanceTo, {args.duration:g} s simulated:")
+    for name in ("rest", "drifting"):
+        print(f"  {name:19s} {counts[name] / 1e9:7.3f} G")
+    for t in args.trajectories:
+        moving = counts[f"moving/{t}"]
+        print(f"  {f'moving/{t}':19s} {moving / 1e9:7.3f} G")
+        for c in CONTROLLERS:
+            n = counts[f"{c}/{t}"]
+            print(f"  {f'{c}/{t}':19s} {n / 1e9:7.3f} G  {n / moving:.3f}x moving, "
+                  f"{n / counts['drifting']:.3f}x drifting, {n / counts['rest']:.3f}x rest")
     print(f"wrote {args.out}")
     return 0
 

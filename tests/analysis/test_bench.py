@@ -56,3 +56,26 @@ def test_benchmark_writes_its_figures(tmp_path):
     assert targets["step halved changes IAE <= 1 %"]["met"] == (worst_step <= 0.01)
     assert targets["eight runs <= 8 s, < 2 GiB"]["met"] == (
         results["eight_runs_wall_s"] <= 8.0 and results["peak_memory_MiB"] < 2048)
+
+
+def test_python_per_sample_counts_each_blocks_callbacks(tmp_path):
+    """Per 10 ms sample of a CCPM run with computed force: one contour
+    update, the CCPM's command and integral step, and the three precomputed
+    outputs (inverse kinematics' two, inverse dynamics' one); one contour
+    search per sample, each ended by the look-up, the nodes' bounds or the
+    window search."""
+    import python_per_sample
+
+    out = tmp_path / "python.json"
+    assert python_per_sample.main(["--duration", "0.5", "--repeats", "1", "--controllers",
+                                   "ccpm_force", "--out", str(out)]) == 0
+    runs = json.loads(out.read_text())["runs"]
+    assert set(runs) == {"ccpm_force/1", "ccpm_force/2"}
+    for blocks in runs.values():
+        calls = {block: entry["calls_per_sample"] for block, entry in blocks.items()}
+        assert calls == {"contour_error": 1.0, "ccpm": 2.0,
+                         "inverse_kinematics, inverse_dynamics": 3.0}
+        assert all(entry["us_per_sample"] > 0.0 for entry in blocks.values())
+        searches = blocks["contour_error"]["searches"]
+        assert searches["searches"] == 50
+        assert searches["by_bounds"] + searches["window_search"] <= 50
