@@ -210,13 +210,17 @@ class QuinticPath:
                                                -1.0).tolist()
         return self._certificates[key]
 
+    def _locate(self, s: float):
+        """The segment of ``s`` in ``[0, horizon]`` and the local parameter ``u`` in it."""
+        x = s / self.step
+        k = min(int(x), len(self._rows) - 1)
+        return k, x - k
+
     def at(self, s: float):
         """``(P, P', P'')`` at one parameter ``s``, as three 3-tuples of floats."""
         if not 0.0 <= s <= self.horizon:
             return tuple(tuple(float(x) for x in v) for v in self._curve(s))
-        x = s / self.step
-        k = min(int(x), len(self._rows) - 1)
-        u = x - k
+        k, u = self._locate(s)
         h1, h2 = 1.0 / self.step, 1.0 / (self.step * self.step)
         value, d1, d2 = [], [], []
         for c0, c1, c2, c3, c4, c5 in self._rows[k]:
@@ -284,9 +288,7 @@ class QuinticPath:
         """``P(s)`` alone as a 3-tuple of floats (as :meth:`at`, to the bit)."""
         if not 0.0 <= s <= self.horizon:
             return self.at(s)[0]
-        x = s / self.step
-        k = min(int(x), len(self._flat) - 1)
-        u = x - k
+        k, u = self._locate(s)
         (b0, b1, b2, b3, b4, b5, c0, c1, c2, c3, c4, c5, e0, e1, e2, e3, e4, e5) = self._flat[k]
         return (b0 + u * (b1 + u * (b2 + u * (b3 + u * (b4 + u * b5)))),
                 c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5)))),
@@ -296,9 +298,7 @@ class QuinticPath:
         """``P''(s)`` alone as a 3-tuple of floats (as :meth:`at`, to the bit)."""
         if not 0.0 <= s <= self.horizon:
             return self.at(s)[2]
-        x = s / self.step
-        k = min(int(x), len(self._rows) - 1)
-        u = x - k
+        k, u = self._locate(s)
         h2 = 1.0 / (self.step * self.step)
         return tuple((2 * c2 + u * (6 * c3 + u * (12 * c4 + u * 20 * c5))) * h2
                      for _, _, c2, c3, c4, c5 in self._rows[k])
