@@ -113,6 +113,21 @@ class QuinticPath:
     The interpolation error is at most ``max|P^(6)| step^6 / 46080``: below
     1e-14 m for the paper's paths at a 10 ms step. Outside the horizon the
     exact curve is used.
+
+    Attributes
+    ----------
+    nodes : ndarray (n + 1, 3)
+        The path at ``k * step`` [m], exact.
+    low_speed, high_speed, high_acceleration, high_jerk : ndarray (n,)
+        Per segment, bounds on ``|P'|`` [m/s] from below and above, on
+        ``|P''|`` [m/s^2] and on ``|P'''|`` [m/s^3] from above.
+    local_bounds : list
+        Per segment ``j``, over segments ``j - 1 .. j + 1``: the lowest
+        ``|P'|`` squared, the highest ``|P'|``, ``|P''|`` and ``|P'''|``.
+    node_margin, node_margin_per_m : ndarray (n + 1,)
+        Per node, ``A`` [m^2] and ``B`` [m]: on each segment it bounds,
+        ``|P - a|^2`` is at least the least at the segment's ends less
+        ``A + B D``, ``D`` the distance to ``a`` at the node.
     """
 
     def __init__(self, curve, horizon: float, step: float):
