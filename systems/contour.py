@@ -11,8 +11,11 @@ Method: minimise ``g(s) = |P_d(s) - P_a|^2 / 2`` over a window
 ``g'(s) = (P_d - P_a) . P_d'``, ``g'' = |P_d'|^2 + (P_d - P_a) . P_d''``,
 warm-started from the previous solution. The window keeps the search on the
 current turn of a curve that comes back near itself (trajectory 2's link
-path is a helix whose turns lie about 14 mm apart along its axis). Where
-Newton leaves the window, meets negative curvature or does not converge, a
+path is a helix whose turns lie about 14 mm apart along its axis). On a
+tabulated path, bounds on the path's derivatives per segment prove Newton's
+point the nearest in the window for nearly every sample: by one look-up, else
+from the distances to the window's nodes. Where they cannot (Newton meets
+negative curvature, does not converge, or another basin may be nearer), a
 dense scan of the window picks the start and Newton polishes it; the result
 is checked against the window ends, so the global minimum within the window
 is returned.
@@ -37,7 +40,7 @@ from pydrake.systems.framework import LeafSystem
 from hpm.plant.kinematics import link_motion
 from hpm.plant.parameters import Geometry
 
-from .tables import QuinticPath, sample_time
+from .tables import QuinticPath
 
 __all__ = ["link_space_path", "nearest_point", "nearest_points", "contour_errors", "ContourError"]
 
@@ -118,37 +121,79 @@ def _window_grid(curve, s_low: float, s_high: float, scan: int):
     return grid, curve(grid)[0]
 
 
-# Half-widths [s] of the parameter interval around Newton's solution on which
-# the certificate shows the distance convex (beyond it, chords bound it):
-# short for fast paths, longer for slow ones, whose chords grow slowly.
-BASINS_S = (0.05, 0.1, 0.2)
-
-
 def _is_nearest_by_certificate(curve, s: float, d_s: float, reach: float) -> bool:
-    """Whether Newton's minimum ``s`` (squared distance ``d_s``) is the
-    nearest point of a tabulated path within ``reach`` [s] of it,
-    shown from bounds precomputed along the path
-    (:meth:`~hpm.systems.tables.QuinticPath.nearest_certificate`), in a few
-    float operations:
-
-    - within a basin (``BASINS_S``) of ``s`` the squared distance is convex,
-      ``g'' = |P'|^2 + (P - a) . P'' >= speed^2 - (d + v basin) curvature > 0``,
-      so ``s`` is its only minimum there;
-    - beyond it every point of the path is at least ``chord`` from ``P(s)``,
-      so at least ``chord - d >= d`` from the point when ``chord >= 2 d``.
-
-    False means: search the window (:func:`_nearest_in_window`)."""
+    """Whether Newton's stationary point ``s`` (squared distance ``d_s``) is
+    the nearest point of a tabulated path within ``reach`` [s] of it, shown
+    by one look-up in bounds precomputed along the path
+    (:meth:`~hpm.systems.tables.QuinticPath.nearest_certificate`: a convex
+    basin around ``s``, chords beyond it). False means: try
+    :func:`_is_nearest_by_bounds`."""
     certificate = getattr(curve, "nearest_certificate", None)
     if certificate is None or not 0.0 <= s <= curve.horizon:
         return False
-    d = math.sqrt(d_s)
-    for basin in BASINS_S:
-        chord, speed, curvature, local_speed = certificate(reach, basin)
-        k = min(int(s / curve.step + 0.5), len(chord) - 1)
-        spread = d + local_speed[k] * basin
-        if chord[k] >= 2.0 * d and speed[k] > 0.0 and speed[k] ** 2 > spread * curvature[k]:
-            return True
-    return False
+    bound = certificate(reach)
+    k = int(s / curve.step)
+    return d_s < bound[k if k < len(bound) else -1]
+
+
+def _is_nearest_by_bounds(curve, point, s: float, value, d_s: float, s_low: float,
+                          s_high: float) -> bool:
+    """Whether Newton's stationary point ``s`` (``P(s) = value``, squared
+    distance ``d_s``) is the nearest point of a tabulated path to ``point``
+    on ``[s_low, s_high]``, shown from the path's per-segment bounds
+    (:class:`~hpm.systems.tables.QuinticPath`) and the distances to its
+    nodes in the window, with ``g(s') = |P(s') - point|^2 / 2``:
+
+    - on the segments ``j - 1 .. j + 1`` around ``s`` (segment ``j``), all
+      within ``2 h`` of it, ``g'' = |P'|^2 + (P - a) . P''
+      >= v^2 + (P(s) - a) . P''(s) - 2 h (d J + V M) > 0``
+      (``v``, ``V``: lowest and highest ``|P'|``, ``M``: highest ``|P''|``,
+      ``J``: highest ``|P'''|`` there, ``d = |P(s) - a|``): ``s`` is the
+      only minimum there;
+    - on every other segment of the window ``|P - a|^2`` is at least the
+      least of its ends' less ``(V^2 + (D + V h) M) h^2 / 4`` (``|P - a|^2``
+      has a second derivative of at most ``2 (V^2 + D M)`` there, ``D`` the
+      distance at an end), and each end must exceed ``d^2``.
+
+    A handful of numpy operations on the window's nodes; False means: search
+    the window (:func:`_nearest_in_window`)."""
+    bounds = getattr(curve, "local_bounds", None)
+    if bounds is None or s_low < 0.0 or s_high > curve.horizon:
+        return False
+    h = curve.step
+    segments = len(bounds)
+    j = int(s / h)
+    if j >= segments:
+        j = segments - 1
+    low2, speed, acceleration, jerk = bounds[j]
+    f0, f1, f2 = curve.second_derivative(s)
+    curving = (value[0] - point[0]) * f0 + (value[1] - point[1]) * f1 + (value[2] - point[2]) * f2
+    if low2 + curving - 2.0 * h * (math.sqrt(d_s) * jerk + speed * acceleration) <= 0.0:
+        return False
+    first = int(s_low / h)
+    last = min(math.ceil(s_high / h), segments)
+    offsets = curve.nodes[first:last + 1] - point
+    squared = np.einsum("ij,ij->i", offsets, offsets)
+    bound = (squared - curve.node_margin[first:last + 1]
+             - curve.node_margin_per_m[first:last + 1] * np.sqrt(squared))
+    # The nodes of the segments outside j - 1 .. j + 1, with a margin so
+    # that rounding never decides.
+    limit = d_s * (1.0 + 1e-9) + 1e-20
+    left, right = bound[:max(j - first, 0)], bound[j + 2 - first:]
+    return bool((left.size == 0 or left.min() > limit)
+                and (right.size == 0 or right.min() > limit))
+
+
+def _rises_into_window(curve, point, s, value, s_low, s_high) -> bool:
+    """Whether ``s``, an end of the window, is where the distance to
+    ``point`` (``P(s) = value``) rises into the window: there the
+    certificates' convex basin makes it the least within the basin, as a
+    stationary point inside would be."""
+    if s != s_low and s != s_high:
+        return False
+    d = curve.at(s)[1]
+    slope = sum((v - x) * dv for v, x, dv in zip(value, point, d))
+    return (s != s_low or slope >= 0.0) and (s != s_high or slope <= 0.0)
 
 
 def _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan):
@@ -207,22 +252,32 @@ def nearest_point(curve: Callable, point, s_guess: float, s_low: float, s_high: 
     return _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan)[0]
 
 
-def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64, reach=None):
+def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64, reach=None,
+                             bound=None):
     """:func:`nearest_point` and the curve's point there, ``(s, P(s))``: one
     Newton loop on floats for a tabulated path (:meth:`QuinticPath.newton`),
-    then the window's other basins and ends (:func:`_nearest_in_window`);
-    ``reach`` [s], at least the window's width, keys the certificate's bounds."""
+    accepted where a certificate proves it the nearest, else the window's
+    other basins and ends (:func:`_nearest_in_window`). ``reach`` [s], at
+    least the window's width, keys the certificate's bounds; ``bound`` is
+    that certificate when the caller holds it."""
     fast = curve.newton(point, s_guess, s_low, s_high, tol) if hasattr(curve, "newton") else None
-    if fast is not None:
-        s, converged, value = fast
-    else:
+    if fast is None:
         s, converged = _newton_one(curve, point, s_guess, s_low, s_high, tol)
         value = None
-    if converged and s_low < s < s_high and value is not None:
-        # The common case, a tabulated path and no other basin near: floats only.
-        d_s = sum((v - x) ** 2 for v, x in zip(value, point))
-        if _is_nearest_by_certificate(curve, s, d_s, s_high - s_low if reach is None else reach):
-            return s, value
+    else:
+        s, converged, value = fast
+        if converged and (s_low < s < s_high or _rises_into_window(curve, point, s, value,
+                                                                   s_low, s_high)):
+            # The common case, no other basin near: one look-up
+            # (_is_nearest_by_certificate), else a few numpy operations.
+            r0, r1, r2 = value[0] - point[0], value[1] - point[1], value[2] - point[2]
+            d_s = r0 * r0 + r1 * r1 + r2 * r2
+            if bound is None:
+                bound = curve.nearest_certificate(s_high - s_low if reach is None else reach)
+            k = int(s / curve.step)
+            if (d_s < bound[k if k < len(bound) else -1]
+                    or _is_nearest_by_bounds(curve, point, s, value, d_s, s_low, s_high)):
+                return s, value
     best, _ = _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan)
     if best != s or value is None:
         s, value = best, _point_query(curve)(best)[0]
@@ -260,14 +315,14 @@ class ContourError(LeafSystem):
         super().__init__()
         self._curve = QuinticPath(link_space_path(trajectory, geometry), horizon + window, period)
         # The certificate's bounds now, not inside the first step of a run.
-        for basin in BASINS_S:
-            self._curve.nearest_certificate(2.0 * window, basin)
+        self._bound = self._curve.nearest_certificate(2.0 * window)
         self._window = window
         self._period = period
         # 1e-10 s on the path parameter is below 1e-10 m on the paper's paths.
         self._tol = 1e-10
         self._hold = hold
         self._measured = self.DeclareVectorInputPort("measured_lengths", 3)
+        self._evaluate_measured = self._measured.Eval
         # Two groups, each read or written with one call per event: the
         # search's own state (s), and what the output holds (E_r).
         self._s = self.DeclareDiscreteState(1)
@@ -284,14 +339,17 @@ class ContourError(LeafSystem):
     def _solve(self, context, previous: float) -> tuple[float, list]:
         """``(s*, E_r)`` for the input and time in ``context``, as floats,
         warm-started from the ``previous`` solution advanced by one sample."""
-        m = self._measured.Eval(context).tolist()
+        m = self._evaluate_measured(context).tolist()
         t = context.get_time()
+        period, window = self._period, self._window
         if self._hold:
-            t = sample_time(t, self._period)
-        s, p = _nearest_point_and_value(self._curve, m, max(previous + self._period,
-                                                            t - self._window),
-                                        max(t - self._window, 0.0), t + self._window, self._tol,
-                                        reach=2.0 * self._window)
+            t = math.floor(t / period + 1e-9) * period  # sample_time, without the calls
+        # max(previous + T, t - w) and max(t - w, 0) as comparisons.
+        start, guess = t - window, previous + period
+        if start > guess:
+            guess = start
+        s, p = _nearest_point_and_value(self._curve, m, guess, 0.0 if 0.0 > start else start,
+                                        t + window, self._tol, bound=self._bound)
         return s, [p[0] - m[0], p[1] - m[1], p[2] - m[2]]
 
     def compute(self, context) -> tuple[float, np.ndarray]:
@@ -311,6 +369,8 @@ class ContourError(LeafSystem):
         # Floats and one call per group: after a plant step every call into
         # Drake and every numpy call costs several microseconds. Drake hands
         # the update the current state in ``discrete_state``: read it there.
+        # The groups are written through their numpy views: set_value would
+        # convert a list to a new array first.
         s, error = self._solve(context, float(discrete_state.get_value(self._s)[0]))
-        discrete_state.set_value(self._s, [s])
-        discrete_state.set_value(self._held, error)
+        discrete_state.get_mutable_value(self._s)[0] = s
+        discrete_state.get_mutable_value(self._held)[:] = error
