@@ -122,6 +122,16 @@ def _check_scheduler(args) -> None:
         raise UsageError(f"--scheduler = {args.scheduler!r}: must be tcp://HOST:PORT")
 
 
+def _open_engine(args):
+    """The executor ``_engine_args`` asked for, as a context manager."""
+    from hpm.analysis.sweep_engines import open_executor
+
+    _check_scheduler(args)
+    size = getattr(args, "runs_per_task", None)
+    return open_executor(jobs=args.jobs, dask_local=args.dask_local, scheduler=args.scheduler,
+                         **({} if size is None else {"runs_per_task": size}))
+
+
 def _controller_arg(p, help="a registered controller or its alias (a-d)"):
     p.add_argument("--controller", required=True, type=_controller, help=help)
 
@@ -455,6 +465,13 @@ def _add_control_design(sub, scenario_arg):
                    help="generations after the initial population (default 6)")
     p.add_argument("--max-saturated-share", type=_bounded("--max-saturated-share", float, 0, 1),
                    default=0.30, help="largest share of clipped valve samples (default 0.30)")
+    p.add_argument("--robust", default=None, metavar="SWEEP",
+                   help="sweep YAML or a name in sweeps/ (e.g. monte_carlo): minimise mean + 1 "
+                        "std over its Monte-Carlo samples, the same for every candidate; "
+                        "margins stay the nominal rig's")
+    p.add_argument("--samples", type=_count("--samples", 100_000), default=None,
+                   help="with --robust: samples (default: the sweep file's)")
+    _engine_args(p)
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(run=_cmd_tune)
 
@@ -490,9 +507,23 @@ def _cmd_tune(args) -> int:
     settings = TuneSettings(seed=args.seed, population=args.population,
                             generations=args.generations,
                             max_saturated_share=args.max_saturated_share)
+    engine = [f for f in ("jobs", "dask_local", "scheduler", "samples")
+              if getattr(args, f) is not None]
+    robust = None
+    if args.robust is not None:
+        from hpm.analysis.sweep_spec import load_sweep
+        from hpm.analysis.tune import robust_spec
+
+        robust = load_sweep(args.robust).with_options(samples=args.samples)
+        robust_spec(robust, args.controller, trajectory)  # refuses a sweep that varies gains
+    elif engine:
+        raise UsageError(f"--{engine[0].replace('_', '-')}: applies to a robust tuning only "
+                         "(give --robust SWEEP)")
+    check_output_dir(args.out)
     try:
-        result = tune(args.controller, trajectory, scenario, duration=args.duration,
-                      settings=settings)
+        with (_open_engine(args) if robust is not None else contextlib.nullcontext()) as ex:
+            result = tune(args.controller, trajectory, scenario, duration=args.duration,
+                          settings=settings, robust=robust, executor=ex)
     except LinearisationError as err:
         raise UsageError(str(err)) from None
     write_tuning(result, args.out)

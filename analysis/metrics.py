@@ -7,7 +7,7 @@ import numpy as np
 from .simulate import RunLog
 
 __all__ = ["tracking_errors", "iae_mm_s", "max_abs_error_mm", "contour_iae_mm_s",
-           "max_contour_error_mm", "saturated_share", "end_stop_contact", "run_metrics"]
+           "max_contour_error_mm", "rms_command_V", "saturated_share", "end_stop_contact", "run_metrics"]
 
 # A length within this of a stroke limit [m] counts as touching the end stop:
 # SAP's limit constraint is stiff but compliant, a contact settles within
@@ -46,6 +46,13 @@ def max_contour_error_mm(log: RunLog) -> float:
     return float(np.linalg.norm(log.columns(*CONTOUR), axis=1).max() * 1e3)
 
 
+def rms_command_V(log: RunLog) -> np.ndarray:
+    """Per cylinder, the RMS valve command [V] over the rows after t = 0
+    (those eq. 31 sums): the valve effort."""
+    u = log.columns("u1_V", "u2_V", "u3_V")[1:]
+    return np.sqrt(np.mean(u ** 2, axis=0))
+
+
 def saturated_share(log: RunLog) -> np.ndarray:
     """Per cylinder, the share of logged samples whose controller command
     lay beyond the valve's range, so the valve got the clipped one."""
@@ -74,6 +81,7 @@ def run_metrics(log: RunLog) -> dict:
         "contour_iae_mm_s": contour_iae_mm_s(log),
         "max_contour_error_mm": max_contour_error_mm(log),
         "max_abs_command_V": np.abs(u).max(axis=0).tolist(),
+        "rms_command_V": rms_command_V(log).tolist(),
         "saturated_share": saturated_share(log).tolist(),
         "end_stop_contact": end_stop_contact(log).tolist(),
     }

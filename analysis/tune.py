@@ -9,6 +9,18 @@ commands saturate in more than the allowed share of samples (any cylinder)
 is infeasible. Candidates are searched by SciPy's differential evolution
 with the margins as its constraints, seeded (so a tuning is reproduced from
 its seed), with the scenario's own gains in the first population.
+
+The robust form (``robust=``, a sweep file) runs each candidate on every
+Monte-Carlo sample of the sweep instead of the one scenario, through the
+sweep engine (:func:`hpm.analysis.sweep.sweep`, on its executor), and
+minimises the samples' mean objective plus one standard deviation. The
+samples are drawn from the sweep's seed alone, so every candidate meets the
+same rigs (common random numbers) and differences between candidates are the
+gains' own. The margins stay those of the nominal rig, the tuning scenario:
+the linear analysis needs the steady valve law without Coulomb friction,
+which the Monte-Carlo rigs (compressible oil, seal friction) are not, and
+the margin bounds are already the allowance for a model that is wrong by as
+much as the samples' calibration errors (at most 8 % on ``k1``: 0.7 dB).
 """
 
 from __future__ import annotations
@@ -22,12 +34,14 @@ import numpy as np
 from scipy.optimize import NonlinearConstraint, differential_evolution
 
 from hpm.diagrams.variants import controller_name
+from hpm.plant.overrides import apply_overrides
 from hpm.plant.parameters import Scenario
-from hpm.systems.trajectories import Trajectory, WaypointTrajectory
+from hpm.systems.trajectories import PaperTrajectory, Trajectory, WaypointTrajectory
 
 from . import linear
-from .metrics import contour_iae_mm_s, iae_mm_s, saturated_share
+from .metrics import run_metrics
 from .simulate import SimulationError, resolve_trajectory, simulate
+from .sweep_spec import SweepError, SweepSpec
 
 __all__ = [
     "GAINS",
@@ -38,6 +52,9 @@ __all__ = [
     "held_out_path",
     "with_gains",
     "gains_of",
+    "GAIN_KEYS",
+    "robust_spec",
+    "sample_objective",
     "linear_screen",
     "tune",
     "write_tuning",
@@ -45,6 +62,10 @@ __all__ = [
 
 # The tuned gains (units in the names).
 GAINS = ("kp_per_s", "kv_per_s", "kiv_per_s2", "integral_limit_m_s")
+# Their dotted scenario keys (hpm.plant.overrides).
+GAIN_KEYS = {"kp_per_s": "controller.kp_per_s", "kv_per_s": "controller.ccpm.kv_per_s",
+             "kiv_per_s2": "controller.ccpm.kiv_per_s2",
+             "integral_limit_m_s": "controller.ccpm.integral_limit_m_s"}
 # The search's coordinates and bounds. The CCPM is searched as a PI loop
 # across the path: its gain there ``g = K_p + K_v`` [1/s], the CCPM's share
 # of it ``r = K_v / g``, its integral zero ``K_iv / g`` as a share ``rho``
@@ -113,6 +134,11 @@ class Evaluation:
     objective: float = math.inf
     feasible: bool = False
     failure: str = ""
+    # Robust form: each sample's objective (sweep order), their mean and
+    # standard deviation (ddof 1); ``objective`` is then mean + std.
+    sample_objectives: list = dc.field(default_factory=list)
+    objective_mean: float = math.nan
+    objective_std: float = math.nan
 
 
 @dc.dataclass
@@ -125,6 +151,9 @@ class TuneResult:
     best: Evaluation
     history: list
     held_out: list = dc.field(default_factory=list)
+    duration_s: float = math.nan
+    # The robust form's Monte-Carlo set (one controller, the tuning path), or None.
+    robust: SweepSpec | None = None
 
     def tuned_scenario(self) -> Scenario:
         return with_gains(self.scenario, self.best.gains)
@@ -196,25 +225,118 @@ def linear_screen(scenario: Scenario, controller: str, trajectory, duration: flo
     return screen.margins(scenario, ccpm)
 
 
-def _measure(ev: Evaluation, log, settings: TuneSettings) -> None:
-    """Fill ``ev`` from a run's ``log``: IAEs, valve effort, saturation, objective."""
-    ev.tracking_iae_mm_s = float(np.mean(iae_mm_s(log)))
-    ev.contour_iae_mm_s = contour_iae_mm_s(log)
-    u = log.columns("u1_V", "u2_V", "u3_V")[1:]
-    ev.valve_effort_V = float(np.sqrt(np.mean(u ** 2)))
-    ev.saturated_share = float(np.max(saturated_share(log)))
-    ev.objective = (settings.tracking_weight * ev.tracking_iae_mm_s
-                    + settings.contour_weight * ev.contour_iae_mm_s)
+def sample_objective(metrics: dict, settings: TuneSettings) -> dict:
+    """One run's tuning figures from its metrics (``run_metrics`` or a
+    sweep row, lists flattened as ``name_1``...): mean tracking IAE and
+    contour IAE [mm s], valve effort (RMS command over cylinders [V]), the
+    worst cylinder's saturated share and the weighted objective [mm s]."""
+    def values(name):
+        if name in metrics:
+            return np.asarray(metrics[name], float)
+        return np.array([metrics[f"{name}_{i}"] for i in (1, 2, 3)], float)
+
+    tracking = float(np.mean(values("iae_mm_s")))
+    contour = float(metrics["contour_iae_mm_s"])
+    return {"tracking_iae_mm_s": tracking, "contour_iae_mm_s": contour,
+            "valve_effort_V": float(np.sqrt(np.mean(values("rms_command_V") ** 2))),
+            "saturated_share": float(np.max(values("saturated_share"))),
+            "objective": settings.tracking_weight * tracking + settings.contour_weight * contour}
+
+
+def _fill(ev: Evaluation, figures: dict) -> None:
+    for key, value in figures.items():
+        setattr(ev, key, value)
+
+
+class _NominalRuns:
+    """Each candidate run once, on the tuning scenario."""
+
+    def __init__(self, controller, scenario, duration, settings):
+        self.controller, self.scenario = controller, scenario
+        self.duration, self.settings = duration, settings
+
+    def measure(self, ev: Evaluation, trajectory) -> None:
+        try:
+            log = simulate(self.controller, trajectory, with_gains(self.scenario, ev.gains),
+                           self.duration)
+        except SimulationError as err:
+            ev.failure = err.what
+            return
+        _fill(ev, sample_objective(run_metrics(log), self.settings))
+
+
+def _sweep_trajectory(trajectory: Trajectory):
+    """``(label, data)`` as a sweep spec holds a path."""
+    if isinstance(trajectory, PaperTrajectory):
+        return trajectory.name, trajectory.number
+    return trajectory.name, trajectory
+
+
+def robust_spec(spec: SweepSpec, controller: str, trajectory, duration: float | None = None,
+                gains: dict | None = None) -> SweepSpec:
+    """The sweep ``spec`` narrowed to one ``controller`` on one ``trajectory``
+    for ``duration`` [s] (default the sweep's), with ``gains`` set in its base
+    scenario: the runs of one candidate of a robust tuning. Its samples are
+    the sweep's own (drawn from its seed and the sample's index alone).
+
+    Raises
+    ------
+    SweepError
+        When the sweep varies a gain the tuning sets.
+    """
+    name = controller_name(controller)
+    tuned = [GAIN_KEYS[gain] for gain in _names(name)]
+    for p in spec.parameters:
+        if p.key in tuned:
+            raise SweepError(spec.source, f"parameters.{p.key}", p.distribution,
+                             f"a robust tuning sets {tuned} itself; the sweep must not vary them")
+    document = spec.scenario_document
+    if gains:
+        document = apply_overrides(document, [(GAIN_KEYS[k], float(v)) for k, v in gains.items()],
+                                   "tuning gains")
+    narrowed = dc.replace(spec, controllers=(name,),
+                          trajectories=(_sweep_trajectory(resolve_trajectory(trajectory)),),
+                          scenario_document=document)
+    return narrowed if duration is None else narrowed.with_options(duration_s=duration)
+
+
+class _RobustRuns:
+    """Each candidate run on every sample of a sweep, through its executor:
+    the objective is the samples' mean plus one standard deviation."""
+
+    def __init__(self, spec: SweepSpec, controller, duration, settings, executor):
+        self.spec, self.controller = spec, controller
+        self.duration, self.settings, self.executor = duration, settings, executor
+
+    def measure(self, ev: Evaluation, trajectory) -> None:
+        from .sweep import sweep
+
+        spec = robust_spec(self.spec, self.controller, trajectory, self.duration, ev.gains)
+        rows = sweep(spec, self.executor, summary=False).to_pylist()
+        failed = [row for row in rows if row["status"] != "ok"]
+        if failed:
+            ev.failure = (f"{len(failed)} of {len(rows)} samples failed; sample "
+                          f"{failed[0]['sample']}: {failed[0]['message']}")
+            return
+        figures = [sample_objective(row, self.settings) for row in rows]
+        objectives = np.array([f["objective"] for f in figures])
+        for key in ("tracking_iae_mm_s", "contour_iae_mm_s", "valve_effort_V",
+                    "saturated_share"):
+            setattr(ev, key, float(np.mean([f[key] for f in figures])))
+        ev.sample_objectives = objectives.tolist()
+        ev.objective_mean = float(np.mean(objectives))
+        ev.objective_std = float(np.std(objectives, ddof=1)) if len(objectives) > 1 else 0.0
+        ev.objective = ev.objective_mean + ev.objective_std
 
 
 class _Objective:
-    def __init__(self, controller, trajectory, scenario, duration, settings, screen):
+    def __init__(self, controller, trajectory, scenario, settings, screen, runs):
         self.controller = controller
         self.trajectory = trajectory
         self.scenario = scenario
-        self.duration = duration
         self.settings = settings
         self.screen = screen
+        self.runs = runs
         self.names = _names(controller)
         self.history: list[Evaluation] = []
         self.cache: dict = {}
@@ -238,15 +360,9 @@ class _Objective:
         if ev.simulated or not (ev.feasible or reference):
             return ev
         ev.simulated = True
-        try:
-            log = simulate(self.controller, self.trajectory, with_gains(self.scenario, gains),
-                           self.duration)
-        except SimulationError as err:
-            ev.failure = err.what
-            ev.feasible = False
-            return ev
-        _measure(ev, log, self.settings)
-        ev.feasible &= ev.saturated_share <= self.settings.max_saturated_share
+        self.runs.measure(ev, self.trajectory)
+        ev.feasible &= (not ev.failure
+                        and ev.saturated_share <= self.settings.max_saturated_share)
         return ev
 
     def _gains(self, x) -> dict:
@@ -283,19 +399,33 @@ def _check_settings(settings: TuneSettings):
 
 
 def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | None = None,
-         settings: TuneSettings | None = None, held_out=None) -> TuneResult:
+         settings: TuneSettings | None = None, held_out=None, robust: SweepSpec | None = None,
+         executor=None) -> TuneResult:
     """Tune ``controller``'s gains on ``trajectory`` (1, 2 or a Trajectory)
-    for ``duration`` [s] (default the scenario's).
+    for ``duration`` [s] (default the scenario's, or the sweep's with ``robust``).
 
     Parameters
     ----------
     controller : str
         A variant name or alias; velocity variants tune ``K_p`` only.
+    scenario : Scenario
+        The nominal rig: its gains are the defaults, its linear loop gives
+        the margins, and without ``robust`` it is the rig every run uses.
     settings : TuneSettings
         Weights, margin and saturation bounds, seed and search size.
     held_out : list of trajectories, optional
         Run with the default and the tuned gains after the search (default:
-        the other paper trajectory and :func:`held_out_path`).
+        the other paper trajectory and :func:`held_out_path`), on the same
+        rigs as the search.
+    robust : SweepSpec, optional
+        A sweep (:func:`hpm.analysis.sweep_spec.load_sweep`) whose samples
+        every candidate runs on; the objective is their mean plus one
+        standard deviation, the saturation bound applies to the samples'
+        mean share. Its controllers and trajectories are replaced by
+        ``controller`` and ``trajectory``.
+    executor : concurrent.futures.Executor, optional
+        Where the robust form's runs execute (default: local processes over
+        the cores, :func:`hpm.analysis.sweep_engines.open_executor`).
 
     Returns
     -------
@@ -307,10 +437,22 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
     _check_settings(settings)
     name = controller_name(controller)
     traj = resolve_trajectory(trajectory)
-    duration = scenario.simulation.duration_s if duration is None else float(duration)
+    if robust is not None:
+        robust = robust_spec(robust, name, traj, duration)  # refuses a sweep that varies gains
+        duration = robust.duration_s
+        if executor is None:
+            from .sweep_engines import open_executor
+
+            with open_executor() as owned:
+                return tune(name, traj, scenario, duration=duration, settings=settings,
+                            held_out=held_out, robust=robust, executor=owned)
+        runs = _RobustRuns(robust, name, duration, settings, executor)
+    else:
+        duration = scenario.simulation.duration_s if duration is None else float(duration)
+        runs = _NominalRuns(name, scenario, duration, settings)
     screen = _Screen(scenario, traj, duration, settings.margin_poses,
                      ccpm=name.startswith("ccpm"))
-    objective = _Objective(name, traj, scenario, duration, settings, screen)
+    objective = _Objective(name, traj, scenario, settings, screen, runs)
     default = objective.evaluate(gains_of(scenario, name), reference=True)
     bounds = list(_search(name).values())
     x0 = np.clip(_to_search(default.gains, name.startswith("ccpm")), [b[0] for b in bounds],
@@ -327,7 +469,8 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
     feasible = [ev for ev in objective.history if ev.feasible]
     # Without a feasible candidate the defaults stand (the report says so).
     best = min(feasible, key=lambda ev: ev.objective) if feasible else default
-    result = TuneResult(name, traj.name, scenario, settings, default, best, objective.history)
+    result = TuneResult(name, traj.name, scenario, settings, default, best, objective.history,
+                        duration_s=duration, robust=robust)
     if held_out is None:
         other = {"1": 2, "2": 1}.get(traj.name)
         held_out = ([resolve_trajectory(other)] if other else []) + [held_out_path()]
@@ -335,11 +478,7 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
         row = {"trajectory": path.name}
         for label, gains in (("default", default.gains), ("tuned", best.gains)):
             ev = Evaluation(dict(gains), math.nan, math.nan, True, simulated=True)
-            try:
-                log = simulate(name, path, with_gains(scenario, gains), duration)
-                _measure(ev, log, settings)
-            except SimulationError as err:
-                ev.failure = err.what
+            runs.measure(ev, path)
             row[label] = ev
         row["change"] = row["tuned"].objective / row["default"].objective - 1.0
         result.held_out.append(row)
@@ -398,13 +537,25 @@ def _pareto_figure(result: TuneResult, path: Path):
 def _report(result: TuneResult) -> str:
     s = result.settings
     d, b = result.default, result.best
+    robust = result.robust
+    if robust is None:
+        what = (f"Objective: {s.tracking_weight:g} x mean tracking IAE + {s.contour_weight:g} x "
+                "contour IAE [mm s], one run per candidate")
+        rigs = f"on the rig '{result.scenario.name}'"
+    else:
+        what = (f"Objective: mean + 1 standard deviation (ddof 1) over {robust.samples} "
+                f"Monte-Carlo samples of sweep '{robust.name}' (seed {robust.seed}, the same "
+                f"samples for every candidate) of {s.tracking_weight:g} x mean tracking IAE + "
+                f"{s.contour_weight:g} x contour IAE [mm s]")
+        rigs = f"on the samples of '{robust.name}' (base scenario '{robust.scenario_name}')"
     lines = [f"# Tuning: {result.controller} on trajectory {result.trajectory} "
              f"({result.scenario.name})", "",
-             f"Objective: {s.tracking_weight:g} x mean tracking IAE + {s.contour_weight:g} x "
-             f"contour IAE [mm s]; gain margin >= {s.min_gain_margin_db:g} dB, phase margin >= "
-             f"{s.min_phase_margin_deg:g} deg at {s.margin_poses} poses along the path; "
-             f"saturated share <= {s.max_saturated_share:.0%}. Differential evolution, seed "
-             f"{s.seed}, {len(result.history)} candidates.", "",
+             f"{what}; {s.min_gain_margin_db:g} dB gain margin and {s.min_phase_margin_deg:g} "
+             f"deg phase margin at {s.margin_poses} poses along the path, on the nominal rig "
+             f"'{result.scenario.name}'; saturated share <= {s.max_saturated_share:.0%}"
+             f"{' (mean over the samples)' if robust is not None else ''}. Runs of "
+             f"{result.duration_s:g} s {rigs}. Differential evolution, seed {s.seed}, "
+             f"{len(result.history)} candidates.", "",
              "| | " + " | ".join(d.gains) + " | objective | tracking IAE | contour IAE | "
              "GM [dB] | PM [deg] | saturated | feasible |",
              "|---|" + "---|" * (len(d.gains) + 7)]
@@ -414,9 +565,12 @@ def _report(result: TuneResult) -> str:
                      f"{ev.contour_iae_mm_s:.2f} | {ev.gain_margin_db:.1f} | "
                      f"{ev.phase_margin_deg:.1f} | {ev.saturated_share:.1%} | "
                      f"{'yes' if ev.feasible else 'no'} |")
+    if robust is not None:
+        lines += ["", f"Objective over the samples, mean + std: default {d.objective_mean:.2f} + "
+                  f"{d.objective_std:.2f}, tuned {b.objective_mean:.2f} + {b.objective_std:.2f}."]
     if not b.feasible:
         lines += ["", "No candidate met the bounds: the defaults stand."]
-    lines += ["", "Held-out runs (same objective):", "",
+    lines += ["", f"Held-out runs (same objective, {rigs}):", "",
               "| trajectory | default | tuned | change |", "|---|---|---|---|"]
     for row in result.held_out:
         lines.append(f"| {row['trajectory']} | {row['default'].objective:.2f} | "
@@ -425,23 +579,32 @@ def _report(result: TuneResult) -> str:
 
 
 def write_tuning(result: TuneResult, out) -> dict:
-    """``out/tuned.yaml`` (the scenario with the tuned gains), ``out/tuning.json``,
-    ``out/report.md`` and ``out/pareto.png``; returns the JSON's content."""
+    """``out/pareto.png``, ``out/tuning.json``, ``out/report.md`` and, last,
+    ``out/tuned.yaml`` (the nominal scenario with the tuned gains): a folder
+    holding ``tuned.yaml`` holds a whole tuning. Returns the JSON's content."""
     from pydrake.common.yaml import yaml_dump_typed
 
     from .io import atomic_write_text
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    (out / "tuned.yaml").unlink(missing_ok=True)  # an earlier tuning's, until this one is whole
     tuned = result.tuned_scenario()
     tuned = dc.replace(tuned, name=f"{result.scenario.name}_tuned_{result.controller}")
-    atomic_write_text(out / "tuned.yaml", yaml_dump_typed(tuned))
     _pareto_figure(result, out / "pareto.png")
     content = {
         "controller": result.controller,
         "trajectory": result.trajectory,
         "scenario": result.scenario.name,
         "settings": dc.asdict(result.settings),
+        "duration_s": result.duration_s,
+        "robust": None if result.robust is None else {
+            "sweep": result.robust.name, "source": result.robust.source,
+            "samples": result.robust.samples, "seed": result.robust.seed,
+            "scenario": result.robust.scenario_name,
+            "parameters": [p.key for p in result.robust.parameters],
+            "objective": "mean + 1 std (ddof 1) of the samples' objectives",
+            "margins": f"on the nominal rig '{result.scenario.name}'"},
         "default": _evaluation_dict(result.default),
         "tuned": _evaluation_dict(result.best),
         "pareto_front": [_evaluation_dict(ev) for ev in pareto_front(result.history)],
@@ -453,4 +616,6 @@ def write_tuning(result: TuneResult, out) -> dict:
     }
     atomic_write_text(out / "tuning.json", json.dumps(content, indent=2, allow_nan=False))
     atomic_write_text(out / "report.md", _report(result))
+    # Last: a folder with tuned.yaml is a whole tuning.
+    atomic_write_text(out / "tuned.yaml", yaml_dump_typed(tuned))
     return content
