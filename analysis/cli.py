@@ -465,6 +465,13 @@ def _add_control_design(sub, scenario_arg):
                    help="generations after the initial population (default 6)")
     p.add_argument("--max-saturated-share", type=_bounded("--max-saturated-share", float, 0, 1),
                    default=0.30, help="largest share of clipped valve samples (default 0.30)")
+    p.add_argument("--min-gain-margin", type=_bounded("--min-gain-margin", float, 0, 40),
+                   default=6.0, metavar="DB", help="gain margin bound, dB (default 6)")
+    p.add_argument("--min-phase-margin", type=_bounded("--min-phase-margin", float, 0, 90),
+                   default=40.0, metavar="DEG", help="phase margin bound, degrees (default 40)")
+    p.add_argument("--absolute-margins", action="store_true",
+                   help="keep the margin bounds even where the scenario's own gains miss them "
+                        "(default: such a bound becomes the defaults' own worst margin)")
     p.add_argument("--robust", default=None, metavar="SWEEP",
                    help="sweep YAML or a name in sweeps/ (e.g. monte_carlo): minimise mean + 1 "
                         "std over its Monte-Carlo samples, the same for every candidate; "
@@ -506,7 +513,10 @@ def _cmd_tune(args) -> int:
     trajectory = _load_trajectory(args.trajectory)
     settings = TuneSettings(seed=args.seed, population=args.population,
                             generations=args.generations,
-                            max_saturated_share=args.max_saturated_share)
+                            max_saturated_share=args.max_saturated_share,
+                            min_gain_margin_db=args.min_gain_margin,
+                            min_phase_margin_deg=args.min_phase_margin,
+                            relative_margins=not args.absolute_margins)
     engine = [f for f in ("jobs", "dask_local", "scheduler", "samples")
               if getattr(args, f) is not None]
     robust = None
@@ -527,8 +537,11 @@ def _cmd_tune(args) -> int:
     except LinearisationError as err:
         raise UsageError(str(err)) from None
     write_tuning(result, args.out)
+    b = result.bounds
     print(f"objective {result.default.objective:.2f} (default) -> {result.best.objective:.2f} "
-          f"(tuned, {len(result.history)} candidates); wrote {Path(args.out) / 'tuned.yaml'}")
+          f"(tuned, {len(result.history)} candidates) under GM >= {b.gain_margin_db:.2f} dB, "
+          f"PM >= {b.phase_margin_deg:.2f} deg ({b.reason}); wrote "
+          f"{Path(args.out) / 'tuned.yaml'}")
     return 0
 
 

@@ -49,6 +49,9 @@ __all__ = [
     "TuneSettings",
     "Evaluation",
     "TuneResult",
+    "MarginBounds",
+    "margin_bounds",
+    "full_gain_times",
     "held_out_path",
     "with_gains",
     "gains_of",
@@ -109,9 +112,20 @@ class TuneSettings:
     # The paper's trajectory 2 saturates cylinder 1 in about 28 % of samples
     # with the default gains (its demand exceeds the valve): 30 % lets it through.
     max_saturated_share: float = 0.30
-    # Poses along the trajectory where the margins are checked (the
-    # mid-points of as many equal stretches of the run).
+    # Poses along the trajectory where the search checks the margins: the
+    # mid-points of as many equal stretches of the run and, for the CCPM,
+    # each cylinder's full-gain point (full_gain_times).
     margin_poses: int = 4
+    # The best candidates are checked again at as many more equally spaced
+    # poses (beside the search's); the first that still meets the margins
+    # is the tuning's result.
+    check_poses: int = 50
+    # When the scenario's own gains miss a margin bound (at the check poses),
+    # that bound becomes their own worst margin: the tuning never returns
+    # gains less robust than those it replaces. The paper's CCPM needs this:
+    # its defaults have 18.5 deg at worst, and every gain set with 40 deg at
+    # every path point tracks trajectory 2 far worse (README, control design).
+    relative_margins: bool = True
     seed: int = 0
     # Differential evolution: population per gain, generations.
     population: int = 5
@@ -152,6 +166,9 @@ class TuneResult:
     history: list
     held_out: list = dc.field(default_factory=list)
     duration_s: float = math.nan
+    # Margins of the default and tuned gains at the check poses.
+    checked: dict = dc.field(default_factory=dict)
+    bounds: "MarginBounds | None" = None
     # The robust form's Monte-Carlo set (one controller, the tuning path), or None.
     robust: SweepSpec | None = None
 
@@ -192,28 +209,57 @@ def with_gains(scenario: Scenario, gains: dict) -> Scenario:
         c, kp_per_s=gains.get("kp_per_s", c.kp_per_s), ccpm=ccpm))
 
 
+def full_gain_times(trajectory: Trajectory, geometry, duration: float,
+                    period: float) -> list:
+    """Per cylinder, the path time in ``(0, duration)`` [s] (on a grid of
+    ``period``) where its share of the link-space path's unit tangent is
+    smallest. There the cylinder's axis lies (nearly) in the plane normal to
+    the path, so it sees the CCPM's contour loop at its full gain
+    ``K_p + K_v``: its lowest phase margin along the path."""
+    from hpm.systems.contour import link_space_path
+
+    times = np.arange(1, int(round(duration / period))) * period
+    _, derivative, _ = link_space_path(trajectory, geometry)(times)
+    derivative = np.asarray(derivative, float).reshape(len(times), 3)
+    speed = np.linalg.norm(derivative, axis=1)
+    moving = speed > 1e-3 * speed.max()  # a waypoint path stands still at its ends
+    share = np.where(moving[:, None], np.abs(derivative) / np.maximum(speed, 1e-300)[:, None],
+                     np.inf)
+    return sorted({float(times[np.argmin(share[:, i])]) for i in range(3)})
+
+
 class _Screen:
     """The rig linearised at poses along a trajectory, with the path's tangents."""
 
     def __init__(self, scenario: Scenario, trajectory: Trajectory, duration: float, count: int,
-                 *, ccpm: bool):
+                 *, ccpm: bool, extra_times=()):
         # Mid-points of equal stretches: a waypoint path stands still at its ends.
-        times = (np.arange(count) + 0.5) * duration / count
-        q = trajectory.evaluate(times)[0]
+        times = set(((np.arange(count) + 0.5) * duration / count).tolist()) | set(extra_times)
+        if ccpm:
+            times |= set(full_gain_times(trajectory, scenario.rig.geometry, duration,
+                                         scenario.controller.sample_period_s))
+        times = sorted(times)
+        self.times = times
+        q = trajectory.evaluate(np.array(times))[0]
         self.models = [linear.rig_linear_model(scenario, pose) for pose in q]
         self.tangents = ([linear.path_tangent(trajectory, scenario.rig.geometry, t) for t in times]
-                         if ccpm else [None] * count)
+                         if ccpm else [None] * len(times))
+
+    def profile(self, scenario: Scenario, ccpm: bool) -> list:
+        """``(time [s], min gain margin [dB], min phase margin [deg], stable)`` per pose."""
+        out = []
+        for t, model, tangent in zip(self.times, self.models, self.tangents):
+            controller = linear.controller_model(scenario, ccpm=ccpm, tangent=tangent)
+            result = linear.loop_summary(model, controller)
+            out.append((t, float(min(result["gain_margin_db"])),
+                        float(min(result["phase_margin_deg"])), bool(result["stable"])))
+        return out
 
     def margins(self, scenario: Scenario, ccpm: bool):
         """``(min gain margin [dB], min phase margin [deg], all closed loops stable)``."""
-        gains, phases, stable = [], [], True
-        for model, tangent in zip(self.models, self.tangents):
-            controller = linear.controller_model(scenario, ccpm=ccpm, tangent=tangent)
-            result = linear.loop_summary(model, controller)
-            stable &= result["stable"]
-            gains.append(min(result["gain_margin_db"]))
-            phases.append(min(result["phase_margin_deg"]))
-        return float(min(gains)), float(min(phases)), bool(stable)
+        profile = self.profile(scenario, ccpm)
+        return (min(p[1] for p in profile), min(p[2] for p in profile),
+                all(p[3] for p in profile))
 
 
 def linear_screen(scenario: Scenario, controller: str, trajectory, duration: float,
@@ -329,9 +375,44 @@ class _RobustRuns:
         ev.objective = ev.objective_mean + ev.objective_std
 
 
+@dc.dataclass
+class MarginBounds:
+    """The margin bounds a tuning keeps, and why."""
+
+    gain_margin_db: float
+    phase_margin_deg: float
+    reason: str = "as asked"
+
+    def met(self, gm: float, pm: float, stable: bool) -> bool:
+        return bool(stable and gm >= self.gain_margin_db and pm >= self.phase_margin_deg)
+
+
+def margin_bounds(settings: TuneSettings, default_margins) -> MarginBounds:
+    """The asked bounds, or with ``settings.relative_margins`` each bound the
+    defaults miss lowered to their own worst margin ``default_margins``
+    ``(GM [dB], PM [deg], stable)``; an unstable default changes nothing."""
+    gm, pm = settings.min_gain_margin_db, settings.min_phase_margin_deg
+    d_gm, d_pm, stable = default_margins
+    if not (settings.relative_margins and stable):
+        return MarginBounds(gm, pm)
+    lowered = []
+    if d_gm < gm:
+        lowered.append(f"gain margin {gm:g} -> {d_gm:.2f} dB")
+        gm = d_gm
+    if d_pm < pm:
+        lowered.append(f"phase margin {pm:g} -> {d_pm:.2f} deg")
+        pm = d_pm
+    if not lowered:
+        return MarginBounds(gm, pm)
+    return MarginBounds(gm, pm, "the defaults' own worst margins, since they miss the asked "
+                        "bounds (" + ", ".join(lowered) + "): no tuned gain set is less robust "
+                        "than the defaults")
+
+
 class _Objective:
-    def __init__(self, controller, trajectory, scenario, settings, screen, runs):
+    def __init__(self, controller, trajectory, scenario, settings, screen, runs, bounds):
         self.controller = controller
+        self.bounds = bounds
         self.trajectory = trajectory
         self.scenario = scenario
         self.settings = settings
@@ -348,8 +429,7 @@ class _Objective:
             scenario = with_gains(self.scenario, gains)
             gm, pm, stable = self.screen.margins(scenario, self.controller.startswith("ccpm"))
             ev = Evaluation(dict(gains), gm, pm, stable)
-            s = self.settings
-            ev.feasible = gm >= s.min_gain_margin_db and pm >= s.min_phase_margin_deg and stable
+            ev.feasible = self.bounds.met(gm, pm, stable)
             self.cache[key] = ev
             self.history.append(ev)
         return self.cache[key]
@@ -364,6 +444,11 @@ class _Objective:
         ev.feasible &= (not ev.failure
                         and ev.saturated_share <= self.settings.max_saturated_share)
         return ev
+
+    def constraint(self) -> NonlinearConstraint:
+        """Differential evolution's constraint on :meth:`margins`."""
+        return NonlinearConstraint(self.margins, [self.bounds.gain_margin_db,
+                                                  self.bounds.phase_margin_deg, 0.5], np.inf)
 
     def _gains(self, x) -> dict:
         return _to_gains(x, self.controller.startswith("ccpm"))
@@ -389,6 +474,7 @@ def _check_settings(settings: TuneSettings):
               ("contour_weight", settings.contour_weight >= 0.0, ">= 0"),
               ("max_saturated_share", 0.0 <= settings.max_saturated_share <= 1.0, "in [0, 1]"),
               ("margin_poses", settings.margin_poses >= 1, ">= 1"),
+              ("check_poses", settings.check_poses >= 0, ">= 0"),
               ("population", settings.population >= 2, ">= 2"),
               ("generations", settings.generations >= 0, ">= 0")]
     for field, ok, allowed in checks:
@@ -396,6 +482,33 @@ def _check_settings(settings: TuneSettings):
             raise ValueError(f"tuning setting {field} = {getattr(settings, field)!r}: must be {allowed}")
     if settings.tracking_weight + settings.contour_weight <= 0.0:
         raise ValueError("tuning weights: tracking_weight + contour_weight must be > 0")
+
+
+def _check_summary(check: _Screen, scenario: Scenario, controller: str) -> dict:
+    """The worst margins over the check's poses, and where they fall."""
+    profile = check.profile(scenario, controller.startswith("ccpm"))
+    gm = min(profile, key=lambda p: p[1])
+    pm = min(profile, key=lambda p: p[2])
+    return {"poses": len(profile), "gain_margin_db": gm[1], "gain_margin_time_s": gm[0],
+            "phase_margin_deg": pm[2], "phase_margin_time_s": pm[0],
+            "stable": all(p[3] for p in profile)}
+
+
+def _checked_best(objective: "_Objective", default: Evaluation, check: "_Screen | None"):
+    """The feasible candidate of lowest objective whose margins also hold at
+    every pose of ``check``; the defaults when none does (the report says so)."""
+    ccpm = objective.controller.startswith("ccpm")
+    for ev in sorted((ev for ev in objective.history if ev.feasible),
+                     key=lambda ev: ev.objective):
+        if check is None:
+            return ev
+        gm, pm, stable = check.margins(with_gains(objective.scenario, ev.gains), ccpm)
+        if objective.bounds.met(gm, pm, stable):
+            return ev
+        ev.feasible = False
+        ev.failure = (f"margins at {len(check.times)} check poses: {gm:.1f} dB, {pm:.1f} deg, "
+                      f"{'stable' if stable else 'unstable'}")
+    return default
 
 
 def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | None = None,
@@ -450,27 +563,30 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
     else:
         duration = scenario.simulation.duration_s if duration is None else float(duration)
         runs = _NominalRuns(name, scenario, duration, settings)
-    screen = _Screen(scenario, traj, duration, settings.margin_poses,
-                     ccpm=name.startswith("ccpm"))
-    objective = _Objective(name, traj, scenario, settings, screen, runs)
-    default = objective.evaluate(gains_of(scenario, name), reference=True)
-    bounds = list(_search(name).values())
-    x0 = np.clip(_to_search(default.gains, name.startswith("ccpm")), [b[0] for b in bounds],
-                 [b[1] for b in bounds])
+    ccpm = name.startswith("ccpm")
+    s = settings
+    screen = _Screen(scenario, traj, duration, s.margin_poses, ccpm=ccpm)
+    # The check's poses hold the search's: a candidate that passes the check
+    # passes the search's screen.
+    check = (_Screen(scenario, traj, duration, s.check_poses, ccpm=ccpm, extra_times=screen.times)
+             if s.check_poses else screen)
+    default_gains = gains_of(scenario, name)
+    bounds = margin_bounds(s, check.margins(scenario, ccpm))
+    objective = _Objective(name, traj, scenario, s, screen, runs, bounds)
+    default = objective.evaluate(default_gains, reference=True)
+    box = list(_search(name).values())
+    x0 = np.clip(_to_search(default.gains, ccpm), [b[0] for b in box], [b[1] for b in box])
     # Feasibility rules (Lampinen): a candidate meeting the margins beats one
     # that does not, two that do not compare by how far they miss. Generation
     # 0 is the initial population alone.
-    s = settings
-    bound = NonlinearConstraint(objective.margins, [s.min_gain_margin_db,
-                                                    s.min_phase_margin_deg, 0.5], np.inf)
-    differential_evolution(objective, bounds, seed=s.seed, popsize=s.population,
+    differential_evolution(objective, box, seed=s.seed, popsize=s.population,
                            maxiter=s.generations, x0=x0, polish=False, init="sobol",
-                           updating="deferred", tol=0.0, constraints=bound)
-    feasible = [ev for ev in objective.history if ev.feasible]
-    # Without a feasible candidate the defaults stand (the report says so).
-    best = min(feasible, key=lambda ev: ev.objective) if feasible else default
-    result = TuneResult(name, traj.name, scenario, settings, default, best, objective.history,
-                        duration_s=duration, robust=robust)
+                           updating="deferred", tol=0.0, constraints=objective.constraint())
+    best = _checked_best(objective, default, check if s.check_poses else None)
+    result = TuneResult(name, traj.name, scenario, s, default, best, objective.history,
+                        duration_s=duration, robust=robust, bounds=bounds)
+    result.checked = {label: _check_summary(check, with_gains(scenario, ev.gains), name)
+                      for label, ev in (("default", default), ("tuned", best))}
     if held_out is None:
         other = {"1": 2, "2": 1}.get(traj.name)
         held_out = ([resolve_trajectory(other)] if other else []) + [held_out_path()]
@@ -548,28 +664,40 @@ def _report(result: TuneResult) -> str:
                 f"samples for every candidate) of {s.tracking_weight:g} x mean tracking IAE + "
                 f"{s.contour_weight:g} x contour IAE [mm s]")
         rigs = f"on the samples of '{robust.name}' (base scenario '{robust.scenario_name}')"
+    bounds = result.bounds or MarginBounds(s.min_gain_margin_db, s.min_phase_margin_deg)
+    poses = result.checked.get("tuned", {}).get("poses", s.margin_poses)
     lines = [f"# Tuning: {result.controller} on trajectory {result.trajectory} "
              f"({result.scenario.name})", "",
-             f"{what}; {s.min_gain_margin_db:g} dB gain margin and {s.min_phase_margin_deg:g} "
-             f"deg phase margin at {s.margin_poses} poses along the path, on the nominal rig "
-             f"'{result.scenario.name}'; saturated share <= {s.max_saturated_share:.0%}"
-             f"{' (mean over the samples)' if robust is not None else ''}. Runs of "
-             f"{result.duration_s:g} s {rigs}. Differential evolution, seed {s.seed}, "
-             f"{len(result.history)} candidates.", "",
+             f"{what}. Runs of {result.duration_s:g} s {rigs}; saturated share <= "
+             f"{s.max_saturated_share:.0%}{' (mean over the samples)' if robust else ''}. "
+             f"Differential evolution, seed {s.seed}, {len(result.history)} candidates.", "",
+             f"Margin bounds used: gain margin >= {bounds.gain_margin_db:.2f} dB, phase margin "
+             f">= {bounds.phase_margin_deg:.2f} deg ({bounds.reason}; asked "
+             f"{s.min_gain_margin_db:g} dB, {s.min_phase_margin_deg:g} deg). They hold for "
+             f"every cylinder's loop (broken at its valve command, the others closed) on the "
+             f"nominal rig '{result.scenario.name}' at {poses} path points, the CCPM's contour "
+             "error linearised about the path's tangent at each.", "",
              "| | " + " | ".join(d.gains) + " | objective | tracking IAE | contour IAE | "
              "GM [dB] | PM [deg] | saturated | feasible |",
              "|---|" + "---|" * (len(d.gains) + 7)]
     for label, ev in (("default", d), ("tuned", b)):
+        c = result.checked.get(label, {})
+        gm, pm = c.get("gain_margin_db", ev.gain_margin_db), c.get("phase_margin_deg",
+                                                                    ev.phase_margin_deg)
         lines.append(f"| {label} | " + " | ".join(f"{v:.4g}" for v in ev.gains.values())
                      + f" | {ev.objective:.2f} | {ev.tracking_iae_mm_s:.2f} | "
-                     f"{ev.contour_iae_mm_s:.2f} | {ev.gain_margin_db:.1f} | "
-                     f"{ev.phase_margin_deg:.1f} | {ev.saturated_share:.1%} | "
-                     f"{'yes' if ev.feasible else 'no'} |")
+                     f"{ev.contour_iae_mm_s:.2f} | {gm:.1f} | {pm:.1f} | "
+                     f"{ev.saturated_share:.1%} | {'yes' if ev.feasible else 'no'} |")
+    if result.checked:
+        lines += ["", "Worst margins along the path: " + "; ".join(
+            f"{label} {v['gain_margin_db']:.2f} dB at {v['gain_margin_time_s']:.2f} s, "
+            f"{v['phase_margin_deg']:.2f} deg at {v['phase_margin_time_s']:.2f} s"
+            for label, v in result.checked.items()) + "."]
     if robust is not None:
         lines += ["", f"Objective over the samples, mean + std: default {d.objective_mean:.2f} + "
                   f"{d.objective_std:.2f}, tuned {b.objective_mean:.2f} + {b.objective_std:.2f}."]
-    if not b.feasible:
-        lines += ["", "No candidate met the bounds: the defaults stand."]
+    if b is d:
+        lines += ["", "No candidate within the bounds beat the defaults: they stand."]
     lines += ["", f"Held-out runs (same objective, {rigs}):", "",
               "| trajectory | default | tuned | change |", "|---|---|---|---|"]
     for row in result.held_out:
@@ -607,6 +735,8 @@ def write_tuning(result: TuneResult, out) -> dict:
             "margins": f"on the nominal rig '{result.scenario.name}'"},
         "default": _evaluation_dict(result.default),
         "tuned": _evaluation_dict(result.best),
+        "margin_bounds": None if result.bounds is None else dc.asdict(result.bounds),
+        "checked_margins": result.checked,
         "pareto_front": [_evaluation_dict(ev) for ev in pareto_front(result.history)],
         "held_out": [{"trajectory": row["trajectory"], "default": _evaluation_dict(row["default"]),
                       "tuned": _evaluation_dict(row["tuned"]),

@@ -12,7 +12,7 @@ from hpm.analysis.metrics import run_metrics
 from hpm.analysis.simulate import simulate
 from hpm.plant.scenario import load_scenario
 
-SMALL = dict(population=2, generations=0, margin_poses=2, seed=7)
+SMALL = dict(population=2, generations=0, margin_poses=2, check_poses=2, seed=7)
 
 
 @pytest.fixture(scope="module")
@@ -43,10 +43,10 @@ def tuned_velocity(paper):
 def test_candidates_keep_the_bounds_and_report_plain_runs(paper, tuned, tuned_velocity):
     assert tuned.default.gains == tune.gains_of(paper, "ccpm") and tuned.default.simulated
     for result in (tuned, tuned_velocity):
-        s = result.settings
+        s, b = result.settings, result.bounds
         for ev in result.history:
-            screened = (ev.gain_margin_db >= s.min_gain_margin_db
-                        and ev.phase_margin_deg >= s.min_phase_margin_deg and ev.stable)
+            screened = (ev.gain_margin_db >= b.gain_margin_db
+                        and ev.phase_margin_deg >= b.phase_margin_deg and ev.stable)
             # Only the defaults are run without passing the linear screen.
             assert ev.simulated == (screened or ev is result.default)
             if ev.feasible:
@@ -103,3 +103,41 @@ def test_ccpm_search_coordinates_map_back_to_the_gains(paper):
     back = tune._to_gains(x, True)
     assert back.keys() == gains.keys()
     np.testing.assert_allclose(list(back.values()), list(gains.values()), rtol=1e-12)
+
+
+def test_bounds_the_defaults_miss_fall_to_their_own_worst_margin(paper, tuned):
+    """The CCPM's defaults miss 40 deg: the bound becomes their worst phase
+    margin over the check's poses, recomputed here: the mid-points and each
+    cylinder's full-gain point, found from finite differences of the
+    inverse kinematics along the path."""
+    from hpm.analysis import linear
+    from hpm.plant.kinematics import inverse_kinematics
+    from hpm.systems.trajectories import PaperTrajectory
+
+    path, geometry = PaperTrajectory(1), paper.rig.geometry
+
+    def rates(t, h=1e-6):
+        ahead, behind = path.evaluate(np.array([t + h, t - h]))[0]
+        return (inverse_kinematics(ahead, geometry) - inverse_kinematics(behind, geometry)) / (2 * h)
+
+    grid = np.arange(1, 100) * 0.01
+    shares = np.array([np.abs(d) / np.linalg.norm(d) for d in map(rates, grid)])
+    times = {0.25, 0.75} | {float(grid[np.argmin(shares[:, i])]) for i in range(3)}
+    margins = []
+    for t in sorted(times):
+        tangent = rates(t) / np.linalg.norm(rates(t))
+        model = linear.rig_linear_model(paper, path.evaluate(np.array([t]))[0][0])
+        summary = linear.loop_summary(model, linear.controller_model(paper, ccpm=True,
+                                                                     tangent=tangent))
+        margins.append((min(summary["gain_margin_db"]), min(summary["phase_margin_deg"])))
+    worst_gm, worst_pm = np.min(margins, axis=0)
+    assert worst_pm < 40.0
+    assert tuned.bounds.phase_margin_deg == pytest.approx(worst_pm, abs=1e-6)
+    assert tuned.bounds.gain_margin_db == pytest.approx(min(6.0, worst_gm), abs=1e-6)
+    assert "defaults' own worst" in tuned.bounds.reason
+    assert tuned.best.feasible and tuned.default.feasible
+    # Asked for absolute bounds, or with an unstable default, the asked ones stand.
+    asked = tune.TuneSettings(relative_margins=False)
+    assert tune.margin_bounds(asked, (3.0, 20.0, True)) == tune.MarginBounds(6.0, 40.0)
+    assert tune.margin_bounds(tune.TuneSettings(), (3.0, 20.0, False)) == tune.MarginBounds(6.0, 40.0)
+    assert tune.margin_bounds(tune.TuneSettings(), (8.0, 45.0, True)) == tune.MarginBounds(6.0, 40.0)

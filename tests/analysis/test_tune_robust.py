@@ -14,7 +14,7 @@ from hpm.analysis.sweep_spec import Parameter, SweepError, load_sweep
 from hpm.plant.overrides import apply_overrides
 from hpm.plant.scenario import load_scenario, scenario_from_document
 
-SETTINGS = dict(population=2, generations=0, margin_poses=1, seed=5)
+SETTINGS = dict(population=2, generations=0, margin_poses=1, check_poses=1, seed=5)
 
 
 @pytest.fixture(scope="module")
