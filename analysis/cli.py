@@ -469,6 +469,9 @@ def _add_control_design(sub, scenario_arg):
                    default=6.0, metavar="DB", help="gain margin bound, dB (default 6)")
     p.add_argument("--min-phase-margin", type=_bounded("--min-phase-margin", float, 0, 90),
                    default=40.0, metavar="DEG", help="phase margin bound, degrees (default 40)")
+    p.add_argument("--check-poses", type=_bounded("--check-poses", int, 0, 1000), default=50,
+                   metavar="N", help="path points where the best candidates' margins are "
+                   "checked again, beside the search's (default 50)")
     p.add_argument("--absolute-margins", action="store_true",
                    help="keep the margin bounds even where the scenario's own gains miss them "
                         "(default: such a bound becomes the defaults' own worst margin)")
@@ -516,7 +519,8 @@ def _cmd_tune(args) -> int:
                             max_saturated_share=args.max_saturated_share,
                             min_gain_margin_db=args.min_gain_margin,
                             min_phase_margin_deg=args.min_phase_margin,
-                            relative_margins=not args.absolute_margins)
+                            relative_margins=not args.absolute_margins,
+                            check_poses=args.check_poses)
     engine = [f for f in ("jobs", "dask_local", "scheduler", "samples")
               if getattr(args, f) is not None]
     robust = None

@@ -264,8 +264,10 @@ class _Screen:
 
 def linear_screen(scenario: Scenario, controller: str, trajectory, duration: float,
                   count: int = 4):
-    """Margins of ``controller`` at ``count`` poses along ``trajectory``:
-    ``(min gain margin [dB], min phase margin [deg], stable)``."""
+    """Margins of ``controller`` at the mid-points of ``count`` equal
+    stretches of ``trajectory`` (and, for the CCPM, each cylinder's
+    :func:`full_gain_times` point): ``(min gain margin [dB], min phase
+    margin [deg], stable)``."""
     ccpm = controller_name(controller).startswith("ccpm")
     screen = _Screen(scenario, resolve_trajectory(trajectory), duration, count, ccpm=ccpm)
     return screen.margins(scenario, ccpm)
@@ -672,11 +674,13 @@ def _report(result: TuneResult) -> str:
              f"{s.max_saturated_share:.0%}{' (mean over the samples)' if robust else ''}. "
              f"Differential evolution, seed {s.seed}, {len(result.history)} candidates.", "",
              f"Margin bounds used: gain margin >= {bounds.gain_margin_db:.2f} dB, phase margin "
-             f">= {bounds.phase_margin_deg:.2f} deg ({bounds.reason}; asked "
-             f"{s.min_gain_margin_db:g} dB, {s.min_phase_margin_deg:g} deg). They hold for "
-             f"every cylinder's loop (broken at its valve command, the others closed) on the "
-             f"nominal rig '{result.scenario.name}' at {poses} path points, the CCPM's contour "
-             "error linearised about the path's tangent at each.", "",
+             f">= {bounds.phase_margin_deg:.2f} deg ({bounds.reason}"
+             + ("" if bounds.reason == "as asked" else
+                f"; asked {s.min_gain_margin_db:g} dB, {s.min_phase_margin_deg:g} deg")
+             + "), for every cylinder's loop (broken at its valve command, the others closed) "
+             f"on the nominal rig '{result.scenario.name}' at {poses} path points"
+             + (", the contour error linearised about the path's tangent at each."
+                if result.controller.startswith("ccpm") else "."), "",
              "| | " + " | ".join(d.gains) + " | objective | tracking IAE | contour IAE | "
              "GM [dB] | PM [deg] | saturated | feasible |",
              "|---|" + "---|" * (len(d.gains) + 7)]

@@ -1,6 +1,7 @@
 """The robust tuning: mean + 1 std over a sweep's samples, those of plain runs."""
 
 import dataclasses as dc
+import json
 
 import numpy as np
 import pytest
@@ -92,3 +93,15 @@ def test_cli_refuses_engine_options_without_robust(tmp_path, capsys):
                  "--out", str(tmp_path / "t")]) == 2
     assert "no_such_sweep" in capsys.readouterr().err
     assert not (tmp_path / "t").exists()
+
+
+def test_cli_robust_tuning_writes_a_whole_tuning(tmp_path):
+    out = tmp_path / "tuned"
+    assert main(["tune", "--controller", "a", "--trajectory", "1", "--duration", "0.5",
+                 "--population", "2", "--generations", "0", "--robust", "monte_carlo",
+                 "--samples", "2", "--jobs", "1", "--check-poses", "1", "--out", str(out)]) == 0
+    content = json.loads((out / "tuning.json").read_text())
+    assert content["robust"]["samples"] == 2 and content["duration_s"] == 0.5
+    assert len(content["tuned"]["sample_objectives"]) == 2
+    tuned = load_scenario(out / "tuned.yaml")
+    assert tuned.controller.kp_per_s == pytest.approx(content["tuned"]["gains"]["kp_per_s"])
