@@ -406,9 +406,9 @@ def margin_bounds(settings: TuneSettings, default_margins) -> MarginBounds:
         pm = d_pm
     if not lowered:
         return MarginBounds(gm, pm)
-    return MarginBounds(gm, pm, "the defaults' own worst margins, since they miss the asked "
-                        "bounds (" + ", ".join(lowered) + "): no tuned gain set is less robust "
-                        "than the defaults")
+    return MarginBounds(gm, pm, "the defaults' own worst, as they miss the asked bound: "
+                        + ", ".join(lowered) + "; no tuned gain set is less robust than the "
+                        "defaults")
 
 
 class _Objective:
