@@ -6,7 +6,12 @@ Each candidate is screened first by the linear analysis
 loop must close stable with a gain margin and a phase margin at least the
 bounds on every cylinder. Only then is it simulated; a run whose valve
 commands saturate in more than the allowed share of samples (any cylinder)
-is infeasible. Candidates are searched by SciPy's differential evolution
+is infeasible. For the CCPM the poses include each cylinder's full-gain
+point (:func:`full_gain_times`), where its margin is lowest; the best
+candidates are checked again at more poses. A bound the scenario's own gains
+miss is lowered to their worst margin (:func:`margin_bounds`), so a tuning
+never returns gains less robust than those it replaces.
+Candidates are searched by SciPy's differential evolution
 with the margins as its constraints, seeded (so a tuning is reproduced from
 its seed), with the scenario's own gains in the first population.
 
