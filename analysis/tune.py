@@ -21,7 +21,8 @@ sweep engine (:func:`hpm.analysis.sweep.sweep`, on its executor), and
 minimises the samples' mean objective plus one standard deviation. The
 samples are drawn from the sweep's seed alone, so every candidate meets the
 same rigs (common random numbers) and differences between candidates are the
-gains' own. The margins stay those of the nominal rig, the tuning scenario:
+gains' own. The margins and the saturated share stay those of the nominal
+rig, the tuning scenario (see :class:`_RobustRuns` for the share); for the margins:
 the linear analysis needs the steady valve law without Coulomb friction,
 which the Monte-Carlo rigs (compressible oil, seal friction) are not, and
 the margin bounds are already the allowance for a model that is wrong by as
@@ -355,15 +356,25 @@ def robust_spec(spec: SweepSpec, controller: str, trajectory, duration: float | 
 
 class _RobustRuns:
     """Each candidate run on every sample of a sweep, through its executor:
-    the objective is the samples' mean plus one standard deviation."""
+    the objective is the samples' mean plus one standard deviation. The
+    saturated share is the nominal rig's, as the margins are: the bound is
+    one the paper's trajectory 2 meets on the paper's rig (28 %); the
+    Monte-Carlo rigs saturate more (36 % at the paper's gains on eight
+    samples), and there only gains that track far worse would pass."""
 
-    def __init__(self, spec: SweepSpec, controller, duration, settings, executor):
+    def __init__(self, spec: SweepSpec, controller, duration, settings, executor, nominal):
         self.spec, self.controller = spec, controller
         self.duration, self.settings, self.executor = duration, settings, executor
+        self.nominal = _NominalRuns(controller, nominal, duration, settings)
 
     def measure(self, ev: Evaluation, trajectory) -> None:
         from .sweep import sweep
 
+        nominal = Evaluation(dict(ev.gains), math.nan, math.nan, True)
+        self.nominal.measure(nominal, trajectory)
+        if nominal.failure:
+            ev.failure = f"nominal rig: {nominal.failure}"
+            return
         spec = robust_spec(self.spec, self.controller, trajectory, self.duration, ev.gains)
         rows = sweep(spec, self.executor, summary=False).to_pylist()
         failed = [row for row in rows if row["status"] != "ok"]
@@ -373,9 +384,9 @@ class _RobustRuns:
             return
         figures = [sample_objective(row, self.settings) for row in rows]
         objectives = np.array([f["objective"] for f in figures])
-        for key in ("tracking_iae_mm_s", "contour_iae_mm_s", "valve_effort_V",
-                    "saturated_share"):
+        for key in ("tracking_iae_mm_s", "contour_iae_mm_s", "valve_effort_V"):
             setattr(ev, key, float(np.mean([f[key] for f in figures])))
+        ev.saturated_share = nominal.saturated_share
         ev.sample_objectives = objectives.tolist()
         ev.objective_mean = float(np.mean(objectives))
         ev.objective_std = float(np.std(objectives, ddof=1)) if len(objectives) > 1 else 0.0
@@ -540,8 +551,8 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
     robust : SweepSpec, optional
         A sweep (:func:`hpm.analysis.sweep_spec.load_sweep`) whose samples
         every candidate runs on; the objective is their mean plus one
-        standard deviation, the saturation bound applies to the samples'
-        mean share. Its controllers and trajectories are replaced by
+        standard deviation, while the margins and the saturation bound stay
+        the nominal rig's (``scenario``). Its controllers and trajectories are replaced by
         ``controller`` and ``trajectory``.
     executor : concurrent.futures.Executor, optional
         Where the robust form's runs execute (default: local processes over
@@ -566,7 +577,7 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
             with open_executor() as owned:
                 return tune(name, traj, scenario, duration=duration, settings=settings,
                             held_out=held_out, robust=robust, executor=owned)
-        runs = _RobustRuns(robust, name, duration, settings, executor)
+        runs = _RobustRuns(robust, name, duration, settings, executor, scenario)
     else:
         duration = scenario.simulation.duration_s if duration is None else float(duration)
         runs = _NominalRuns(name, scenario, duration, settings)
@@ -676,7 +687,7 @@ def _report(result: TuneResult) -> str:
     lines = [f"# Tuning: {result.controller} on trajectory {result.trajectory} "
              f"({result.scenario.name})", "",
              f"{what}. Runs of {result.duration_s:g} s {rigs}; saturated share <= "
-             f"{s.max_saturated_share:.0%}{' (mean over the samples)' if robust else ''}. "
+             f"{s.max_saturated_share:.0%}{' on the nominal rig' if robust else ''}. "
              f"Differential evolution, seed {s.seed}, {len(result.history)} candidates.", "",
              f"Margin bounds used: gain margin >= {bounds.gain_margin_db:.2f} dB, phase margin "
              f">= {bounds.phase_margin_deg:.2f} deg ({bounds.reason}"
