@@ -232,15 +232,30 @@ def nearest_points(curve: Callable, points, s_guess, s_low, s_high, *, tol: floa
                    scan: int = 64) -> np.ndarray:
     """Path parameters of the points of ``curve`` nearest each of ``points (N, 3)``,
     each searched on its own ``[s_low, s_high]``: Newton for all at once,
-    then each checked against the other basins of its window
-    (:func:`_nearest_in_window`)."""
+    then each checked against the other basins of its window: on a
+    tabulated path by the certificates where they hold
+    (:func:`_is_nearest_by_certificate`, all at once, then
+    :func:`_is_nearest_by_bounds`), else by :func:`_nearest_in_window`."""
     points = np.atleast_2d(np.asarray(points, float))
     n = len(points)
     s_low = np.broadcast_to(np.asarray(s_low, float), (n,)).copy()
     s_high = np.broadcast_to(np.asarray(s_high, float), (n,)).copy()
     s, converged = _newton(curve, points, np.broadcast_to(np.asarray(s_guess, float), (n,)).copy(),
                            s_low, s_high, tol)
-    for k in range(n):
+    check = converged & (s_low < s) & (s < s_high)
+    certified = np.zeros(n, bool)
+    if hasattr(curve, "local_bounds") and n and np.all(s_low >= 0.0) \
+            and np.all(s_high <= curve.horizon):
+        values = curve(s)[0]
+        d_s = np.einsum("ij,ij->i", values - points, values - points)
+        bound = np.asarray(curve.nearest_certificate(float(np.max(s_high - s_low))))
+        k = np.minimum((s / curve.step).astype(int), len(bound) - 1)
+        certified = check & (d_s < bound[k])
+        for i in np.flatnonzero(check & ~certified):
+            certified[i] = _is_nearest_by_bounds(curve, points[i].tolist(), float(s[i]),
+                                                 values[i].tolist(), float(d_s[i]),
+                                                 float(s_low[i]), float(s_high[i]))
+    for k in np.flatnonzero(~certified):
         s[k] = _nearest_in_window(curve, points[k], float(s[k]), bool(converged[k]),
                                   float(s_low[k]), float(s_high[k]), tol, scan)[0]
     return s
