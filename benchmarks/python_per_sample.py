@@ -6,7 +6,8 @@ that Drake calls (an output's calc, a discrete update) its calls and its time
 per sample (CPU time), inclusive of what it calls, grouped by the Fig. 9
 block whose module defines it, and how the contour block's searches
 ended (by the certificate's look-up, by the bounds on the window's nodes, or
-in the window search). cProfile adds its own cost to every Python call, so the
+in the window search), and the CPU time of the log's contour errors that
+``simulate()`` forms after the run. cProfile adds its own cost to every Python call, so the
 times are an upper bound and mainly compare blocks and versions; the
 instruction counts (``instructions.py``) are the load-independent figure.
 Writes benchmarks/python_per_sample.json.
@@ -79,7 +80,7 @@ def profile_run(controller: str, trajectory: int, scenario, duration: float) -> 
     for name, function in originals.items():
         setattr(contour, name, counting(name, function))
     try:
-        simulate_module.simulate(controller, trajectory, scenario, duration)
+        log = simulate_module.simulate(controller, trajectory, scenario, duration)
     finally:
         simulate_module.Simulator = original
         for name, function in originals.items():
@@ -118,6 +119,12 @@ def profile_run(controller: str, trajectory: int, scenario, duration: float) -> 
                     nested["us_per_sample"] -= 1e6 * callers[caller][3] / samples
     if searches["searches"]:
         blocks["contour_error"]["searches"] = searches
+    # After the run: the log's contour errors of every row, as simulate() forms them.
+    start = time.thread_time()
+    contour.contour_errors(simulate_module.resolve_trajectory(trajectory), scenario.rig.geometry,
+                           log.t, log.columns("l1_m", "l2_m", "l3_m"),
+                           scenario.controller.ccpm.contour_window_s)
+    blocks["logged_contour_errors"] = {"ms_per_run": 1e3 * (time.thread_time() - start)}
     return blocks
 
 
@@ -136,12 +143,15 @@ def main(argv=None) -> int:
             runs = [profile_run(controller, trajectory, scenario, args.duration)
                     for _ in range(args.repeats)]
             best = {block: min((run[block] for run in runs if block in run),
-                               key=lambda entry: entry["us_per_sample"])
+                               key=lambda entry: entry.get("us_per_sample", entry.get("ms_per_run")))
                     for block in runs[0]}
+            logged = best.pop("logged_contour_errors")
             key = f"{controller}/{trajectory}"
             results["runs"][key] = best
+            results.setdefault("logged_contour_errors_ms", {})[key] = logged["ms_per_run"]
             total = sum(entry["us_per_sample"] for entry in best.values())
-            print(f"{key}: {total:.1f} us of Python per sample (under cProfile)")
+            print(f"{key}: {total:.1f} us of Python per sample (under cProfile); the log's "
+                  f"contour errors after the run {logged['ms_per_run']:.1f} ms")
             if "searches" in best.get("contour_error", {}):
                 found = best["contour_error"]["searches"]
                 print(f"  contour searches: {found['searches']}, proved by the nodes' bounds "
