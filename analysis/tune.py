@@ -130,7 +130,7 @@ class TuneSettings:
     # that bound becomes their own worst margin: the tuning never returns
     # gains less robust than those it replaces. The paper's CCPM needs this:
     # its defaults have 18.5 deg at worst, and every gain set with 40 deg at
-    # every path point tracks trajectory 2 far worse (README, control design).
+    # every path point tracks trajectory 2 far worse (docs/control_design.md).
     relative_margins: bool = True
     seed: int = 0
     # Differential evolution: population per gain, generations.

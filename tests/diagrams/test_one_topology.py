@@ -70,7 +70,7 @@ def test_every_run_matches_the_runs_before_one_topology():
     stored before the controller became one topology: tracking IAE within
     1e-6 relative. The contour search now returns the nearest point of its
     whole window (tests/systems/test_contour.py); a contour IAE can only
-    fall by that, and those that moved are listed in the README."""
+    fall by that, and those that moved are listed in docs/modelling.md."""
     cases = [(load_scenario(name), c, t, 10.0) for name in ("paper", "realistic")
              for t in ("1", "2") for c in CONTROLLERS]
     logs = run_cases(cases, jobs=2)
