@@ -26,10 +26,15 @@ import sys
 import threading
 
 __all__ = ["ProcessExecutor", "WorkerDied", "DaskExecutor", "run_isolated", "local_cluster", "open_executor",
-           "RUNS_PER_TASK"]
+           "RUNS_PER_TASK", "DASK_RUNS_PER_TASK"]
 
 # The process pool of analysis/experiments.py replaces its workers after as many.
 RUNS_PER_TASK = 20
+# A Dask task starts a fresh interpreter (about 1.1 s to import Drake and the
+# project, where a forked worker inherits them): over 50 runs that is 3 % of
+# the task's time, over 20 it was 7 %. Drake keeps about 5 MiB per run, so a
+# task's process stays near 450 MiB.
+DASK_RUNS_PER_TASK = 50
 
 # Idle, the two workers of a LocalCluster take 6.6 % of one core with Dask's
 # defaults and 4.2 % with these (scheduler and client 3.8 % either way; see
@@ -130,7 +135,7 @@ class DaskExecutor(cf.Executor):
     """Tasks on a Dask cluster through ``client``, each run by
     :func:`run_isolated` in a fresh process on its worker."""
 
-    def __init__(self, client, *, runs_per_task: int = RUNS_PER_TASK):
+    def __init__(self, client, *, runs_per_task: int = DASK_RUNS_PER_TASK):
         self.client = client
         self.runs_per_task = runs_per_task
         self.workers = max(1, sum(w.get("nthreads", 1) for w in
@@ -146,10 +151,14 @@ class DaskExecutor(cf.Executor):
 
 def run_isolated(fn, *args, **kwargs):
     """``fn(*args, **kwargs)`` in a fresh ``python -m hpm.analysis.sweep_engines``
-    process of this interpreter; its memory goes with it."""
+    process of this interpreter, started on the allocator ``hpm`` starts on
+    (:mod:`hpm.analysis.launch`: a Dask worker may itself run on any); its
+    memory goes with it."""
+    from .launch import environment
+
     payload = pickle.dumps((fn, args, kwargs), protocol=pickle.HIGHEST_PROTOCOL)
     proc = subprocess.run([sys.executable, "-m", "hpm.analysis.sweep_engines"], input=payload,
-                          capture_output=True, check=False)
+                          capture_output=True, check=False, env=environment()[0])
     if proc.returncode != 0 or not proc.stdout:
         tail = proc.stderr.decode(errors="replace").strip().splitlines()[-5:]
         raise RuntimeError(f"worker process exited with status {proc.returncode}: "
@@ -179,7 +188,8 @@ def _serve_one() -> int:
 
 
 @contextlib.contextmanager
-def local_cluster(workers: int, *, timeout_s: float = 120.0, runs_per_task: int = RUNS_PER_TASK):
+def local_cluster(workers: int, *, timeout_s: float = 120.0,
+                  runs_per_task: int = DASK_RUNS_PER_TASK):
     """A Dask ``LocalCluster`` of ``workers`` single-threaded worker processes
     on 127.0.0.1, as a :class:`DaskExecutor`; closed on exit."""
     import logging
@@ -217,18 +227,21 @@ def _scheduler(address: str, timeout_s: float, runs_per_task: int):
 @contextlib.contextmanager
 def open_executor(*, jobs: int | None = None, dask_local: int | None = None,
                   scheduler: str | None = None, timeout_s: float = 120.0,
-                  runs_per_task: int = RUNS_PER_TASK):
+                  runs_per_task: int | None = None):
     """The executor a command line asks for: local processes (``jobs``, the
     default), a Dask ``LocalCluster`` of ``dask_local`` workers, or the Dask
-    cluster whose scheduler is at ``scheduler`` (``tcp://HOST:PORT``)."""
+    cluster whose scheduler is at ``scheduler`` (``tcp://HOST:PORT``); runs
+    per task by default :data:`RUNS_PER_TASK` locally, :data:`DASK_RUNS_PER_TASK`
+    on Dask."""
     if dask_local is not None:
-        with local_cluster(dask_local, timeout_s=timeout_s, runs_per_task=runs_per_task) as ex:
+        with local_cluster(dask_local, timeout_s=timeout_s,
+                           runs_per_task=runs_per_task or DASK_RUNS_PER_TASK) as ex:
             yield ex
     elif scheduler is not None:
-        with _scheduler(scheduler, timeout_s, runs_per_task) as ex:
+        with _scheduler(scheduler, timeout_s, runs_per_task or DASK_RUNS_PER_TASK) as ex:
             yield ex
     else:
-        executor = ProcessExecutor(jobs, runs_per_task=runs_per_task)
+        executor = ProcessExecutor(jobs, runs_per_task=runs_per_task or RUNS_PER_TASK)
         try:
             yield executor
         except BaseException:
@@ -238,4 +251,7 @@ def open_executor(*, jobs: int | None = None, dask_local: int | None = None,
 
 
 if __name__ == "__main__":
+    from hpm.analysis import launch
+
+    launch._settle(dict(os.environ))  # started by run_isolated on its allocator
     sys.exit(_serve_one())

@@ -212,3 +212,18 @@ def test_the_launched_process_runs_args_with_its_environment_restored(tmp_path, 
         assert seen["marker"] is None
     if choice == "tcache":
         assert "tcache_count=65535" in seen["allocator"]
+
+
+@needs_linux
+@pytest.mark.parametrize("choice, allocator", [
+    ("auto", "mimalloc"), ("system", "malloc; HPM_ALLOCATOR=system")])
+def test_a_fresh_task_process_starts_on_the_chosen_allocator(monkeypatch, choice, allocator):
+    """What a Dask worker runs each task in (run_isolated): a new interpreter,
+    started on the allocator whatever the worker itself runs on."""
+    from hpm.analysis.launch import describe
+    from hpm.analysis.sweep_engines import run_isolated
+
+    monkeypatch.setenv(CHOICE_VARIABLE, choice)
+    monkeypatch.delenv(MARKER_VARIABLE, raising=False)
+    text = run_isolated(describe)
+    assert (text.startswith(allocator) if choice == "auto" else text.endswith(allocator)), text
