@@ -207,7 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reproduce", help="the paper reproduction: tables, figures, report")
     p.add_argument("--scenario", default=None, action="append",
-                   help="scenario YAML or name; may be repeated (default: paper and realistic)")
+                   help="scenario YAML or name; may be repeated (default: paper, fitted and realistic)")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.add_argument("--duration", type=_duration, default=None, help="seconds per run")
     p.add_argument("--jobs", type=_jobs, default=None, help="parallel processes (default: cores)")

@@ -601,21 +601,31 @@ def identifiability(J, names, *, null_share: float = NULL_SHARE) -> Identifiabil
     return Identifiability(list(names), J, singular, vt.T, null, spread, int(np.argmax(spread)))
 
 
-def linearised_profile(J, r0, u0, j: int, grid):
+def linearised_profile(J, r0, u0, j: int, grid, *, damping: float = 1e-3):
     """Points along parameter ``j`` (its unit coordinate on ``grid``) with
-    every other coordinate re-fitted to the linearised residuals
-    ``r0 + J (u - u0)`` (least squares, clipped to the unit cube), and the
-    objective the linear model predicts there."""
+    the other coordinates re-fitted, by the linearised residuals, to undo
+    what moving ``j`` does (``min |J_o du_o + J_j du_j|``: bounded least
+    squares inside the unit cube, damped by ``damping`` times the largest
+    singular value so that what the data do not determine stays put), and
+    the objective ``|r0 + J (u - u0)|^2`` the linear model predicts there.
+    The re-fit compensates; it does not also descend from an unconverged
+    ``u0``: with more parameters than residuals that would zero the linear
+    model far outside where it holds."""
+    from scipy.optimize import lsq_linear
+
     J, r0, u0 = np.asarray(J, float), np.asarray(r0, float), np.asarray(u0, float)
     others = [k for k in range(len(u0)) if k != j]
+    top = np.linalg.norm(J, 2) if J.size else 0.0
+    lam = damping * (top if top > 0 else 1.0)
+    A = np.vstack([J[:, others], lam * np.eye(len(others))]) if others else None
     points, predicted = [], []
     for x in grid:
-        du = np.zeros(len(u0))
-        du[j] = x - u0[j]
+        point = u0.copy()
+        point[j] = x
         if others:
-            rest, *_ = np.linalg.lstsq(J[:, others], -(r0 + J[:, j] * du[j]), rcond=None)
-            du[others] = rest
-        point = np.clip(u0 + du, 0.0, 1.0)
+            b = np.concatenate([-J[:, j] * (x - u0[j]), np.zeros(len(others))])
+            rest = lsq_linear(A, b, bounds=(-u0[others], 1.0 - u0[others]), method="bvls")
+            point[others] = np.clip(u0[others] + rest.x, 0.0, 1.0)  # rounding only
         points.append(point)
         predicted.append(float(np.sum((r0 + J @ (point - u0)) ** 2)))
     return points, predicted
@@ -730,6 +740,20 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
                                       _cma_options(problem, settings, cma_budget))
         state = {"digest": digest, "es": es, "generation": 0, "history": [], "count": 0}
     es, history = state["es"], state["history"]
+    # Wall time over every session of this fit, a resumed one included.
+    earlier_wall = state.get("wall_s", 0.0)
+
+    def elapsed() -> float:
+        return earlier_wall + time.perf_counter() - start_time
+
+    def checkpoint(searched: int | None = None) -> None:
+        """Save the search; after the CMA-ES phase only its ``searched``
+        history, so that a resumed polish starts where this one did."""
+        if out is not None:
+            state["wall_s"] = elapsed()
+            saved = state if searched is None else {**state, "history": history[:searched]}
+            _write_checkpoint(out / CHECKPOINT, saved)
+
     cma_budget = max(cma_budget, es.popsize)  # at least one generation
     es.opts.set({"maxfevals": cma_budget})  # a resumed fit may be given a larger budget
     evaluator.count = state["count"]
@@ -758,11 +782,11 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
         state["generation"] += 1
         consider("cma", state["generation"], points, evaluations)
         state["count"] = evaluator.count
-        if out is not None:
-            _write_checkpoint(out / CHECKPOINT, state)
+        checkpoint()
         if on_generation is not None:
             on_generation("cma", state["generation"], evaluator.count, best["objective"])
     generations = state["generation"]
+    searched = len(history)
     stopped = ", ".join(sorted(es.stop())) or "its share of the budget"
 
     # The polish: bounded least squares from the best point, on the
@@ -789,6 +813,7 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
             evs = evaluator([problem.values(u) for u in us])
             step[0] += 1
             consider("polish", step[0], us, evs)
+            checkpoint(searched)  # the polish replays from the cache; this keeps its time
             if on_generation is not None:
                 on_generation("polish", step[0], evaluator.count, best["objective"])
             return [problem.residuals(ev) for ev in evs]
@@ -809,9 +834,10 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
             pass
     result = FitResult(problem, settings, best["evaluation"], best["unit"], best["objective"],
                        history, generations, evaluator.count, evaluator.computed,
-                       time.perf_counter() - start_time, stopped=stopped)
+                       elapsed(), stopped=stopped)
     _finish(result, evaluator)
-    result.wall_s = time.perf_counter() - start_time
+    result.wall_s = elapsed()
+    checkpoint(searched)
     return result
 
 

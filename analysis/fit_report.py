@@ -28,6 +28,16 @@ REPORT_FILES = ("fitted.yaml", "report.md", "fit.json", "bars.png", "parameters.
 FIT_FILES = REPORT_FILES + ("checkpoint.pkl", "evaluations.jsonl")
 
 
+
+def _shown(source: str) -> str:
+    """A shipped file as its path in the project (``targets/...``), others as given."""
+    from .targets import TARGETS_DIR
+
+    try:
+        return Path(source).resolve().relative_to(TARGETS_DIR.parent).as_posix()
+    except ValueError:
+        return source
+
 def _g(x, digits: int = 4) -> str:
     return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
         f"{x:.{digits}g}"
@@ -171,7 +181,7 @@ def fit_summary(result: FitResult) -> dict:
     held = [r for r in rows if not r["fitted"] and r["log_residual"] is not None]
     fitted = [r for r in rows if r["fitted"] and r["log_residual"] is not None]
     content = {
-        "targets": problem.targets.source, "candidates": problem.candidates.source,
+        "targets": _shown(problem.targets.source), "candidates": _shown(problem.candidates.source),
         "fit_on": problem.fit_on, "seed": result.settings.seed,
         "budget": result.settings.budget, "evaluations": result.evaluations,
         "analysis_evaluations": result.analysis_evaluations,
@@ -215,7 +225,8 @@ def _report(result: FitResult, summary: dict) -> str:
     per_eval = summary["wall_time_per_evaluation_s"]
     lines = [
         f"# Fit: {problem.targets.name} on {problem.fit_on}", "",
-        f"Targets `{problem.targets.source}`, candidates `{problem.candidates.source}` "
+        f"Targets `{_shown(problem.targets.source)}`, candidates "
+        f"`{_shown(problem.candidates.source)}` "
         f"({len(problem.parameters)} parameters on the '{problem.candidates.scenario_name}' "
         f"scenario). Residuals `log(model / measured)`; {len(problem.fitted)} values and "
         f"{len(problem.fitted_relations)} relations fitted. CMA-ES (seed {s.seed}) then a "

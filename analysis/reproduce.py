@@ -59,7 +59,11 @@ from .simulate import simulate
 
 __all__ = ["DEFAULT_SCENARIOS", "scenario_digest", "reproduce", "assumptions", "ReproductionError"]
 
-DEFAULT_SCENARIOS = (DEFAULT_SCENARIO, SCENARIO_DIR / "realistic.yaml")
+# The paper's rig as published, the rig fitted to its Table 3, and a
+# hand-picked set of imperfections.
+DEFAULT_SCENARIOS = (DEFAULT_SCENARIO, SCENARIO_DIR / "fitted.yaml", SCENARIO_DIR / "realistic.yaml")
+# Table 4's statements as relations between runs, checked on every scenario.
+RELATION_TARGETS = "paper_table3"
 SUMMARY_FILES = ("tables.json", "report.md", "report.html", "animation.html")
 
 
@@ -149,7 +153,7 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
     Parameters
     ----------
     scenarios
-        Scenarios or their files (default: paper and realistic).
+        Scenarios or their files (default: paper, fitted and realistic).
     out
         The output folder; locked against a second writer while this runs.
     duration
@@ -231,6 +235,7 @@ def _reproduce_locked(loaded, durations, out: Path, *, jobs, resume, progress, a
                 logs[name, trajectory, controller] = read_run(folder)
                 tables["warnings"] += run_warnings(metrics, logs[name, trajectory, controller])
     tables["verdicts"] = {name: verdicts(tables["iae_mm_s"][name]) for name in names}
+    tables["relations"] = {name: relation_checks(tables["iae_mm_s"][name]) for name in names}
     try:
         if progress and sys.stderr.isatty():  # the figures and the animation take seconds
             print("writing the report, its figures and the animation ...", file=sys.stderr)
@@ -242,6 +247,22 @@ def _reproduce_locked(loaded, durations, out: Path, *, jobs, resume, progress, a
             (out / name).unlink(missing_ok=True)
         raise
     return tables
+
+
+def relation_checks(iae: dict) -> list[dict]:
+    """Table 4's statements (the relations of ``targets/paper_table3.yaml``)
+    judged on one scenario's ``iae[trajectory][controller]``."""
+    from .targets import load_targets
+
+    runs = {(c, t): values for t, by_controller in iae.items()
+            for c, values in by_controller.items()}
+    checks = []
+    for relation in load_targets(RELATION_TARGETS).relations:
+        ratio = relation.ratio(runs)
+        checks.append({"name": relation.name, "statement": relation.statement(),
+                       "ratio": ratio, "holds": relation.holds(ratio),
+                       "source": relation.source})
+    return checks
 
 
 def _fmt(values, digits=2):
@@ -299,6 +320,11 @@ def _write_report(out: Path, scenarios, tables, logs, *, animation: bool) -> Non
         doc.heading("The paper's claims, judged on this run", 3)
         for key, v in tables["verdicts"][name].items():
             doc.verdict(key, v["claim"], v["verdict"], _claim_detail(key, v))
+        doc.heading("Table 4's statements as relations, judged on this run", 3)
+        doc.table(["relation", "statement", "this run", "holds", "the paper's words"],
+                  [[r["name"], r["statement"], f"{r['ratio']:.2f}",
+                    "yes" if r["holds"] else "no", r["source"]]
+                   for r in tables["relations"][name]])
         for traj in TRAJECTORIES:
             runs = {c: logs[name, traj, c] for c in controllers()}
             for tag, pair in (("fig12", ("velocity", "velocity_force")),

@@ -29,7 +29,7 @@ def test_wheel_has_one_top_level_name_and_its_data(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     top = {name.split("/")[0] for name in names if ".dist-info/" not in name}
     assert top == {"hpm"}
-    for scenario in ("paper", "paper_literal", "realistic"):
+    for scenario in ("paper", "paper_literal", "realistic", "fitted"):
         assert f"hpm/scenarios/{scenario}.yaml" in names
     assert "hpm/scenarios/uncertainty/paper.yaml" in names
     assert "hpm/sweeps/monte_carlo.yaml" in names

@@ -5,6 +5,7 @@ fitted scenario runs the fitted values again. Short runs (1-1.5 s), short
 calibration runs, small budgets."""
 
 import json
+import pickle
 import textwrap
 
 import numpy as np
@@ -179,13 +180,34 @@ def test_a_fit_resumed_after_a_kill_ends_where_an_uninterrupted_one_does(run_len
     assert not (tmp_path / "cut" / "fitted.yaml").exists()
     lines = (tmp_path / "cut" / EVALUATIONS).read_text().splitlines()
     assert len(lines) == 1 + 4  # one calibration, one run per candidate of a generation
+    cut_wall = pickle.loads((tmp_path / "cut" / CHECKPOINT).read_bytes())["wall_s"]
     resumed = fit(problem, executor, settings, out=tmp_path / "cut", resume=True)
+    assert resumed.wall_s > cut_wall > 0  # the killed session's time counts
     assert resumed.generations == whole.generations == 3  # 12 evaluations of 4
     np.testing.assert_array_equal(resumed.best_unit, whole.best_unit)
     assert resumed.objective == whole.objective
     assert [h[2] for h in resumed.history] == [h[2] for h in whole.history]
     # the first generation came from the checkpoint and the evaluations, not run again
     assert resumed.computed == whole.computed - 4
+
+
+def test_a_fit_killed_in_its_polish_resumes_to_the_same_optimum(run_length, executor, tmp_path):
+    candidates_path, targets_path = run_length
+    problem = FitProblem(load_targets(targets_path), load_candidates(candidates_path), "a:1")
+    settings = FitSettings(budget=12, seed=3, popsize=4, polish_share=0.5, analysis=False)
+    whole = fit(problem, executor, settings, out=tmp_path / "whole")
+
+    def kill_in_polish(phase, generation, evaluations, best):
+        if phase == "polish" and generation == 2:
+            raise _Killed
+
+    with pytest.raises(_Killed):
+        fit(problem, executor, settings, out=tmp_path / "cut", on_generation=kill_in_polish)
+    resumed = fit(problem, executor, settings, out=tmp_path / "cut", resume=True)
+    assert any(h[0] == "polish" for h in whole.history)
+    np.testing.assert_array_equal(resumed.best_unit, whole.best_unit)
+    assert resumed.objective == whole.objective
+    assert [h[2] for h in resumed.history] == [h[2] for h in whole.history]
 
 
 def test_resume_refuses_another_fits_checkpoint(run_length, executor, tmp_path):

@@ -85,3 +85,35 @@ def test_the_profile_along_the_product_is_flat_where_b_can_compensate():
         assert g == pytest.approx(float(r0 @ r0), abs=1e-6)
     np.testing.assert_allclose(r0, [math.log(math.sqrt(4.4) / 2.0),
                                     math.log(math.sqrt(4.4) / 2.2), 0.0], atol=1e-9)
+
+
+def test_the_profile_of_an_undetermined_parameter_leaves_the_others_at_the_optimum():
+    """More parameters than residuals, away from an optimum, and parameter 2
+    moving no residual: its profile keeps every other coordinate (a re-fit
+    that also descended would zero the linear model far away and clip that
+    back to the cube) and predicts the objective at ``u0`` all along."""
+    rng = np.random.default_rng(7)
+    J = rng.normal(scale=0.5, size=(4, 9))
+    J[:, 2] = 0.0
+    r0 = rng.normal(scale=0.5, size=4)
+    u0 = rng.uniform(0.2, 0.8, size=9)
+    grid = np.linspace(0.0, 1.0, 7)
+    points, predicted = linearised_profile(J, r0, u0, 2, grid)
+    for x, u, g in zip(grid, points, predicted):
+        assert u[2] == x
+        np.testing.assert_allclose(np.delete(u, 2), np.delete(u0, 2), atol=1e-12)
+        assert g == pytest.approx(float(r0 @ r0), rel=1e-12)
+
+
+def test_the_profile_compensates_within_the_cube():
+    """A determined parameter: the re-fit undoes at most what its move does
+    (the zero re-fit is feasible) and every point lies in the unit cube."""
+    rng = np.random.default_rng(8)
+    J = rng.normal(scale=2.0, size=(4, 9))
+    r0 = rng.normal(scale=0.5, size=4)
+    u0 = rng.uniform(0.2, 0.8, size=9)
+    points, _ = linearised_profile(J, r0, u0, 2, np.linspace(0.0, 1.0, 7))
+    for u in points:
+        assert np.all((0.0 <= u) & (u <= 1.0))
+        moved = J[:, 2] * (u[2] - u0[2])
+        assert np.sum((J @ (u - u0)) ** 2) <= float(moved @ moved) + 1e-12

@@ -26,14 +26,14 @@ def _metrics(results, scenario, controller, trajectory):
 def test_all_outputs_present(results):
     for name in ("tables.json", "report.md", "report.html", "animation.html"):
         assert (results / name).stat().st_size > 1000, name
-    assert len(list((results / "figures").glob("*.png"))) == 2 * 2 * 4
+    assert len(list((results / "figures").glob("*.png"))) == 3 * 2 * 4
     assert sorted(p.stem for p in (results / "diagrams").glob("*.svg")) == sorted(CONTROLLERS)
     assert not list(results.rglob("*.partial")) and not list(results.rglob("*.tmp*"))
 
 
 def test_tables_match_each_runs_metrics(results):
     tables = json.loads((results / "tables.json").read_text())
-    assert set(tables["iae_mm_s"]) == {"paper", "realistic"}
+    assert set(tables["iae_mm_s"]) == {"paper", "fitted", "realistic"}
     for scenario, by_traj in tables["iae_mm_s"].items():
         assert tables["duration_s"][scenario] == float(DURATION)
         for trajectory, by_controller in by_traj.items():
@@ -65,6 +65,28 @@ def test_every_verdict_follows_from_the_numbers(results):
             assert f"**({key}) {claim['claim']}** — **{claim['verdict']}**" in report
 
 
+def test_table4_relations_follow_from_the_numbers(results):
+    """Each relation's ratio, from the runs' own metrics by hand."""
+    tables = json.loads((results / "tables.json").read_text())
+    expected = {  # name: (numerator (controller, trajectory, cylinders), denominator)
+        "t1_cylinder_1_improves_markedly": (("ccpm_force", "1", [0]), ("ccpm", "1", [0])),
+        "t1_cylinder_2_worse": (("ccpm_force", "1", [1]), ("ccpm", "1", [1])),
+        "t1_cylinder_3_worse_186": (("ccpm_force", "1", [2]), ("ccpm", "1", [2])),
+        "t2_mild_improvement": (("ccpm_force", "2", [0, 1, 2]), ("ccpm", "2", [0, 1, 2])),
+    }
+    holds = {"t1_cylinder_1_improves_markedly": lambda r: r < 0.8,
+             "t1_cylinder_2_worse": lambda r: r > 1.0,
+             "t1_cylinder_3_worse_186": lambda r: abs(r / 1.86 - 1) <= 0.1,
+             "t2_mild_improvement": lambda r: 0.7 < r < 1.0}
+    for scenario, checks in tables["relations"].items():
+        assert [c["name"] for c in checks] == list(expected)
+        for check in checks:
+            sums = [sum(_metrics(results, scenario, c, t)["iae_mm_s"][k] for k in cyl)
+                    for c, t, cyl in expected[check["name"]]]
+            assert check["ratio"] == pytest.approx(sums[0] / sums[1], rel=1e-12)
+            assert check["holds"] == holds[check["name"]](sums[0] / sums[1])
+
+
 def _pixels(path):
     from PIL import Image
 
@@ -73,9 +95,9 @@ def _pixels(path):
 
 def test_report_renders_in_abrowser(results, tmp_path):
     dom = browser(results / "report.html", tmp_path, dump_dom=True)
-    assert dom.count("<table") == 6  # Tables 3, 4 and contour IAE per scenario
+    assert dom.count("<table") == 12  # Tables 3, 4, contour IAE and relations per scenario
     assert "41.1" in dom and "162.9" in dom  # the paper's Table 3 beside ours
-    assert dom.count('src="data:image/png;base64,') == 16
+    assert dom.count('src="data:image/png;base64,') == 24
     assert dom.count("<svg") >= 4
     shot = tmp_path / "report.png"
     browser(results / "report.html", tmp_path, screenshot=shot, size="1200,2400")
