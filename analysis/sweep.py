@@ -180,16 +180,8 @@ def _resumed_rows(out: Path, spec, runs) -> list[dict]:
     return [row for row in table.to_pylist() if row["run"] in keep]
 
 
-def _batches(pending, size: int, workers: int = 1):
-    """Batches of at most ``size`` runs, shrinking towards the end (each at
-    most a ``2 workers``-th of what is left), so the workers' last tasks end
-    close together instead of one worker idling through another's batch."""
-    batches, i = [], 0
-    while i < len(pending):
-        n = max(1, min(size, math.ceil((len(pending) - i) / (2 * workers))))
-        batches.append(pending[i:i + n])
-        i += n
-    return batches
+def _batches(pending, size: int):
+    return [pending[i:i + size] for i in range(0, len(pending), size)]
 
 
 def sweep(spec, executor: cf.Executor | None = None, *, out=None, resume: bool = False,
@@ -268,7 +260,7 @@ def _execute(spec, executor, runs, rows, pending, out, progress, size, timeout_s
     futures = {}
     try:
         futures = {executor.submit(run_batch, _job(spec, batch)): batch
-                   for batch in _batches(pending, size, workers)}
+                   for batch in _batches(pending, size)}
         while futures:
             finished, _ = cf.wait(futures, timeout=timeout_s, return_when=cf.FIRST_COMPLETED)
             if not finished:
