@@ -235,7 +235,11 @@ def _reproduce_locked(loaded, durations, out: Path, *, jobs, resume, progress, a
                 logs[name, trajectory, controller] = read_run(folder)
                 tables["warnings"] += run_warnings(metrics, logs[name, trajectory, controller])
     tables["verdicts"] = {name: verdicts(tables["iae_mm_s"][name]) for name in names}
-    tables["relations"] = {name: relation_checks(tables["iae_mm_s"][name]) for name in names}
+    from .targets import load_targets
+
+    relations = load_targets(RELATION_TARGETS).relations
+    tables["relations"] = {name: relation_checks(tables["iae_mm_s"][name], relations)
+                           for name in names}
     try:
         if progress and sys.stderr.isatty():  # the figures and the animation take seconds
             print("writing the report, its figures and the animation ...", file=sys.stderr)
@@ -249,15 +253,13 @@ def _reproduce_locked(loaded, durations, out: Path, *, jobs, resume, progress, a
     return tables
 
 
-def relation_checks(iae: dict) -> list[dict]:
-    """Table 4's statements (the relations of ``targets/paper_table3.yaml``)
+def relation_checks(iae: dict, relations) -> list[dict]:
+    """``relations`` (Table 4's statements: those of ``targets/paper_table3.yaml``)
     judged on one scenario's ``iae[trajectory][controller]``."""
-    from .targets import load_targets
-
     runs = {(c, t): values for t, by_controller in iae.items()
             for c, values in by_controller.items()}
     checks = []
-    for relation in load_targets(RELATION_TARGETS).relations:
+    for relation in relations:
         ratio = relation.ratio(runs)
         checks.append({"name": relation.name, "statement": relation.statement(),
                        "ratio": ratio, "holds": relation.holds(ratio),

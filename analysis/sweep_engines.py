@@ -214,7 +214,7 @@ def local_cluster(workers: int, *, timeout_s: float = 120.0,
 
 
 @contextlib.contextmanager
-def _scheduler(address: str, timeout_s: float, runs_per_task: int):
+def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PER_TASK):
     from distributed import Client
 
     client = Client(address, timeout=timeout_s)
@@ -231,17 +231,17 @@ def open_executor(*, jobs: int | None = None, dask_local: int | None = None,
     """The executor a command line asks for: local processes (``jobs``, the
     default), a Dask ``LocalCluster`` of ``dask_local`` workers, or the Dask
     cluster whose scheduler is at ``scheduler`` (``tcp://HOST:PORT``); runs
-    per task by default :data:`RUNS_PER_TASK` locally, :data:`DASK_RUNS_PER_TASK`
-    on Dask."""
+    per task by default each engine's own (:data:`RUNS_PER_TASK` locally,
+    :data:`DASK_RUNS_PER_TASK` on Dask)."""
+    size = {} if runs_per_task is None else {"runs_per_task": runs_per_task}
     if dask_local is not None:
-        with local_cluster(dask_local, timeout_s=timeout_s,
-                           runs_per_task=runs_per_task or DASK_RUNS_PER_TASK) as ex:
+        with local_cluster(dask_local, timeout_s=timeout_s, **size) as ex:
             yield ex
     elif scheduler is not None:
-        with _scheduler(scheduler, timeout_s, runs_per_task or DASK_RUNS_PER_TASK) as ex:
+        with _scheduler(scheduler, timeout_s, **size) as ex:
             yield ex
     else:
-        executor = ProcessExecutor(jobs, runs_per_task=runs_per_task or RUNS_PER_TASK)
+        executor = ProcessExecutor(jobs, **size)
         try:
             yield executor
         except BaseException:
