@@ -55,6 +55,8 @@ __all__ = [
     "jacobian",
     "identifiability",
     "linearised_profile",
+    "search_reach",
+    "REACH_BAND",
     "fit",
     "CHECKPOINT",
     "EVALUATIONS",
@@ -481,6 +483,13 @@ class Evaluator:
                 ev.iae[run] = [float(v) for v in item["iae_mm_s"]]
                 ev.metrics[run] = item["metrics"]
 
+    def cached(self, values: dict, runs=None) -> Evaluation:
+        """The candidate ``values`` from the cache alone (nothing is run, the
+        budget is not counted): what is not there is a failure ``not run``."""
+        ev = Evaluation(dict(values))
+        self._fill(ev, self.problem.all_runs if runs is None else sorted(runs))
+        return ev
+
     def rig_scenario(self, values: dict):
         """The candidate rig's scenario with what its rig computer derives
         (the calibration must have been run)."""
@@ -658,6 +667,7 @@ class FitResult:
     identifiability: Identifiability | None = None
     profile: dict | None = None
     analysis_evaluations: int = 0
+    reach: list | None = None            # search_reach() over the history
 
 
 def _cma_options(problem: FitProblem, settings: FitSettings, budget: int) -> dict:
@@ -841,6 +851,46 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
     return result
 
 
+# The band a value counts as reproduced within (the fit on all twelve values asks +-20 %).
+REACH_BAND = 0.2
+
+
+def search_reach(problem: FitProblem, history, cached, band: float = REACH_BAND) -> list:
+    """For each fitted IAE value, what the search's candidates made of it:
+    the range of their errors ``model / measured - 1``, how many put it
+    within ``band``, and the least objective among those, with how many
+    other fitted values were within ``band`` there. A value the optimum misses
+    that no searched candidate reached, or reached only at a far worse
+    objective, is one the candidate families cannot give with the others.
+    ``cached(values) -> Evaluation`` reads a candidate's runs (no runs are
+    made); ``history``: the fit's ``(phase, generation, unit, objective)``."""
+    targets = [t for t in problem.fitted if t.kind == "iae"]
+    errors, objectives = [], []
+    for _, _, u, f in history:
+        ev = cached(problem.values(u))
+        errors.append([ev.model_value(t) / t.value - 1.0 for t in targets])
+        objectives.append(f)
+    errors = np.array(errors, float).reshape(len(history), len(targets))
+    objectives = np.array(objectives, float)
+    inside = np.abs(errors) <= band  # nan (a failed run) is never inside
+    reach = []
+    for j, t in enumerate(targets):
+        column = errors[:, j]
+        finite = np.isfinite(column)
+        rows = np.flatnonzero(inside[:, j])
+        entry = {"label": t.label, "band": band, "searched": int(finite.sum()),
+                 "min_error": float(column[finite].min()) if finite.any() else None,
+                 "max_error": float(column[finite].max()) if finite.any() else None,
+                 "within": int(rows.size), "best_objective_within": None,
+                 "others_within_there": None}
+        if rows.size:
+            k = rows[np.argmin(objectives[rows])]
+            entry["best_objective_within"] = float(objectives[k])
+            entry["others_within_there"] = int(inside[k].sum() - 1)
+        reach.append(entry)
+    return reach
+
+
 def _finish(result: FitResult, evaluator: Evaluator) -> None:
     """The optimum on every run, the derived scenario, identifiability."""
     problem, settings = result.problem, result.settings
@@ -872,3 +922,4 @@ def _finish(result: FitResult, evaluator: Evaluator) -> None:
             "points": [np.asarray(p).tolist() for p in points],
         }
     result.analysis_evaluations = evaluator.count - count
+    result.reach = search_reach(problem, result.history, evaluator.cached)

@@ -199,6 +199,8 @@ def fit_summary(result: FitResult) -> dict:
         "history": [{"phase": h[0], "generation": h[1], "objective": h[3], "unit": h[2]}
                     for h in result.history],
     }
+    if result.reach is not None:
+        content["reach"] = result.reach
     ident = result.identifiability
     if ident is not None:
         content["identifiability"] = {
@@ -279,6 +281,8 @@ def _report(result: FitResult, summary: dict) -> str:
     if summary["failures_at_optimum"]:
         lines += ["", "Failed at the optimum: " + "; ".join(
             f"{k}: {v}" for k, v in summary["failures_at_optimum"].items())]
+    if summary.get("reach"):
+        lines += _reach_lines(result, summary)
     ident = result.identifiability
     if ident is not None:
         lines += _identifiability_lines(result, ident)
@@ -286,6 +290,32 @@ def _report(result: FitResult, summary: dict) -> str:
     for p in summary["parameters"]:
         lines.append(f"- `{p['key']}`: {p['reason']}")
     return "\n".join(lines) + "\n"
+
+
+def _reach_lines(result: FitResult, summary: dict) -> list:
+    reach = summary["reach"]
+    band = reach[0]["band"]
+    errors = {r["label"]: r["error"] for r in summary["targets_table"]}
+    lines = ["", "## What the search reached", "",
+             f"Each fitted value over the {len(result.history)} candidates the search "
+             f"evaluated: the range of its error, how many candidates gave it within "
+             f"±{band:.0%}, and the least objective among those, with how many of the other "
+             f"fitted values were within ±{band:.0%} there (the optimum's objective is "
+             f"{result.objective:.4g}). A value the optimum misses that the search reached only "
+             "at a far worse objective is one these candidates cannot give together with "
+             "the others.", "",
+             "| value | error at the optimum | searched range | within | least objective "
+             "there | others within there |", "|---|---|---|---|---|---|"]
+    for r in reach:
+        error = errors.get(r["label"])
+        shown = "-" if error is None else f"{error:+.0%}"
+        spread = ("-" if r["min_error"] is None
+                  else f"{r['min_error']:+.0%} .. {r['max_error']:+.0%}")
+        least = "-" if r["best_objective_within"] is None else _g(r["best_objective_within"], 4)
+        others = "-" if r["others_within_there"] is None else str(r["others_within_there"])
+        lines.append(f"| {r['label']} | {shown} | {spread} | {r['within']} of "
+                     f"{r['searched']} | {least} | {others} |")
+    return lines
 
 
 def _identifiability_lines(result: FitResult, ident) -> list:

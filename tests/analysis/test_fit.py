@@ -17,6 +17,7 @@ from hpm.analysis.cli import main
 from hpm.analysis.fit import (
     CHECKPOINT,
     EVALUATIONS,
+    EvaluationCache,
     Evaluator,
     FitProblem,
     FitSettings,
@@ -157,6 +158,32 @@ def test_fitted_yaml_reproduces_the_fitted_values(recovered, tmp_path):
     report = (out / "report.md").read_text()
     assert "## Fitted parameters" in report and "## Targets" in report
     assert json.loads((out / "fit.json").read_text())["evaluations"] == result.evaluations
+
+
+def test_the_search_reach_counts_what_the_searched_candidates_gave(recovered):
+    """The reach, recomputed from the evaluations file by hand: every
+    candidate's error on each fitted value, the count within 20 %, and the
+    least objective among those (the optimum's, on a fit that reproduces
+    every value)."""
+    result, out = recovered
+    problem = result.problem
+    cache = Evaluator(problem, None, EvaluationCache(out / EVALUATIONS)).cached
+    targets = [t for t in problem.fitted if t.kind == "iae"]
+    evaluations = [cache(problem.values(h[2])) for h in result.history]
+    reach = {r["label"]: r for r in result.reach}
+    assert set(reach) == {t.label for t in targets}
+    for t in targets:
+        run, i = t.run, t.cylinder - 1
+        errors = [ev.iae[run][i] / t.value - 1.0 for ev in evaluations if run in ev.iae]
+        within = [problem.objective(ev) for ev in evaluations
+                  if run in ev.iae and abs(ev.iae[run][i] / t.value - 1.0) <= 0.2]
+        r = reach[t.label]
+        assert (r["searched"], r["within"]) == (len(errors), len(within))
+        assert r["min_error"] == pytest.approx(min(errors), rel=1e-12)
+        assert r["max_error"] == pytest.approx(max(errors), rel=1e-12)
+        assert r["best_objective_within"] == pytest.approx(min(within), rel=1e-12)
+        assert r["best_objective_within"] == pytest.approx(result.objective, rel=1e-12)
+        assert r["others_within_there"] == len(targets) - 1
 
 
 class _Killed(KeyboardInterrupt):
