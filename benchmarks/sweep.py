@@ -7,7 +7,8 @@ processes (1 and 2 workers) and on a Dask LocalCluster of 2 workers.
 The sweep varies the payload and the controller's calibration constants of
 the default rig (``paper``) around their values, so every run differs while
 each has the default rig's structure and cost; every controller runs on both
-trajectories. Targets: ``--runs`` runs with 2 workers in at most 12 minutes;
+trajectories. Targets: ``--runs`` runs with 2 workers in at most 12 minutes
+(8 on the allocator ``hpm`` starts on);
 2 workers at least 1.8x the throughput of 1; Dask within 10 % of the process
 pool; every worker process under 1 GiB at its peak. Results go to
 ``benchmarks/sweep_results.json``; the figures and their history to
@@ -27,6 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 HERE = Path(__file__).resolve().parent
@@ -81,6 +83,19 @@ def _timed(spec, executor, runs: int, out: Path) -> dict:
     }
 
 
+def _combined(halves: list) -> dict:
+    """The halves of one worker's timing as one (medians of all their runs
+    are not kept, so the run median is the halves' mean)."""
+    runs = sum(h["runs"] for h in halves)
+    wall = sum(h["wall_s"] for h in halves)
+    return {"runs": runs, "failed": sum(h["failed"] for h in halves), "wall_s": wall,
+            "runs_per_s": runs / wall,
+            "run_wall_median_s": float(np.mean([h["run_wall_median_s"] for h in halves])),
+            "worker_peak_rss_MiB": max(h["worker_peak_rss_MiB"] for h in halves),
+            "cpu_s_per_run": sum(h["cpu_s_per_run"] * h["runs"] for h in halves) / runs,
+            "halves": halves}
+
+
 def _dask_worker_rss(client) -> float:
     import psutil
 
@@ -91,12 +106,13 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=1000, help="runs with 2 workers and on Dask")
     parser.add_argument("--single-runs", type=int, default=None,
-                        help="runs with 1 worker (default: a tenth of --runs, at least 16)")
+                        help="runs with 1 worker, half before and half after the 2 workers "
+                             "(default: a tenth of --runs, at least 16)")
     parser.add_argument("--out", default=str(HERE / "sweep_results.json"))
     args = parser.parse_args(argv)
     single = args.single_runs or max(16, args.runs // 10)
     runs = math.ceil(args.runs / 8) * 8
-    single = math.ceil(single / 8) * 8
+    half = math.ceil(single / 16) * 8  # runs in each half of the one-worker timing
 
     from hpm.analysis.sweep_engines import ProcessExecutor, local_cluster
 
@@ -105,18 +121,25 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         spec = _spec(runs, tmp)
-        spec_single = spec.with_options(samples=single // 8)
+        spec_single = spec.with_options(samples=half // 8)
         # CPU per run (all processes, start-up included) is what a loaded
         # machine changes least: wall times on a shared one are not figures.
-        cpu = _children_cpu_s()
-        with ProcessExecutor(1) as executor:
-            results["processes_1"] = _timed(spec_single, executor, single, tmp / "p1")
-        now = _children_cpu_s()
-        results["processes_1"]["cpu_s_per_run"], cpu = (now - cpu) / single, now
-        with ProcessExecutor(2) as executor:
-            results["processes_2"] = _timed(spec, executor, runs, tmp / "p2")
-        now = _children_cpu_s()
-        results["processes_2"]["cpu_s_per_run"], cpu = (now - cpu) / runs, now
+        # One worker is timed in two halves, before and after the two
+        # workers (A B A): a machine that drifts over the benchmark moves
+        # both sides of the 2-over-1 ratio alike.
+        halves = []
+        for which in (0, 1):
+            if which == 1:
+                with ProcessExecutor(2) as executor:
+                    results["processes_2"] = _timed(spec, executor, runs, tmp / "p2")
+                now = _children_cpu_s()
+                results["processes_2"]["cpu_s_per_run"], cpu = (now - cpu) / runs, now
+            cpu = _children_cpu_s()
+            with ProcessExecutor(1) as executor:
+                halves.append(_timed(spec_single, executor, half, tmp / f"p1_{which}"))
+            now = _children_cpu_s()
+            halves[-1]["cpu_s_per_run"], cpu = (now - cpu) / half, now
+        results["processes_1"] = _combined(halves)
         with local_cluster(2) as executor:
             results["dask_2"] = _timed(spec, executor, runs, tmp / "dask")
             results["dask_2"]["dask_worker_rss_MiB"] = _dask_worker_rss(executor.client)
@@ -127,6 +150,7 @@ def main(argv=None) -> int:
     results["targets"] = {
         "minutes_for_1000_runs_2_workers": minutes_per_1000,
         "within_12_minutes": minutes_per_1000 <= 12.0,
+        "within_8_minutes": minutes_per_1000 <= 8.0,
         "speedup_2_over_1": p2["runs_per_s"] / p1["runs_per_s"],
         "speedup_at_least_1.8": p2["runs_per_s"] / p1["runs_per_s"] >= 1.8,
         "dask_over_processes": dk["runs_per_s"] / p2["runs_per_s"],
