@@ -79,6 +79,7 @@ __all__ = [
     "linear_analysis",
     "write_linear",
     "open_loop_sine_run",
+    "holding_command",
     "sine_fit",
 ]
 
@@ -133,6 +134,14 @@ class RigLinearModel:
     sampled: control.StateSpace
     period: float
     delay: float
+
+
+def holding_command(constants, force) -> np.ndarray:
+    """The valve command [V] that holds the cylinder ``force`` [N] at rest
+    under the steady law ``F = dead_zone(x_v + o) / k2`` (null offset ``o``,
+    the dead zone's slope 1 beyond it): ``k2 F + sign(F) d - o``."""
+    force = np.asarray(force, float)
+    return constants.k2 * force + np.sign(force) * constants.dead_zone - constants.null_offset
 
 
 def _check_supported(scenario: Scenario):
@@ -262,8 +271,7 @@ def linearize_plant(scenario: Scenario, pose, *, method: str = "auto") -> PlantL
     set_platform_state(model, plant_context, pose)
     force = static_equilibrium_forces(model, pose)
     constants = rig_actuator_constants(rig)
-    # The steady law at rest: F = dead_zone(x_v) / k2, the dead zone's slope 1 beyond it.
-    command = constants.k2 * force + np.sign(force) * constants.dead_zone
+    command = holding_command(constants, force)
     if np.any(np.abs(command) >= constants.command_limit):
         i = int(np.argmax(np.abs(command)))
         raise LinearisationError(
@@ -680,8 +688,8 @@ def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: fl
     builder = DiagramBuilder()
     blocks = add_rig(builder, scenario)
     model, actuator = blocks.model, blocks.actuator
-    force = static_equilibrium_forces(model, pose)
-    hold = builder.AddSystem(ConstantVectorSource(constants.k2 * force))
+    held = holding_command(constants, static_equilibrium_forces(model, pose))
+    hold = builder.AddSystem(ConstantVectorSource(held))
     amplitudes = np.zeros(3)
     amplitudes[cylinder] = amplitude_V
     sine = builder.AddSystem(Sine(amplitudes, np.full(3, 2.0 * math.pi * frequency_hz),
@@ -695,7 +703,7 @@ def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: fl
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     set_platform_state(model, model.plant.GetMyMutableContextFromRoot(context), pose)
-    actuator.set_steady_state(actuator.GetMyMutableContextFromRoot(context), constants.k2 * force,
+    actuator.set_steady_state(actuator.GetMyMutableContextFromRoot(context), held,
                               np.concatenate([inverse_kinematics(pose, rig.geometry), np.zeros(3)]))
     simulator = Simulator(diagram, context)
     simulator.AdvanceTo(duration)

@@ -218,3 +218,22 @@ def test_bad_inputs_are_named(paper):
     with pytest.raises(linear.LinearisationError, match="method"):
         linear.linearize_plant(paper, POSE, method="symbolic")
     assert np.all(inverse_kinematics(POSE, paper.rig.geometry) < 0.9)
+
+
+def test_the_holding_command_holds_a_rig_with_a_null_offset_and_a_dead_zone(paper):
+    """Driven by its holding command alone, a rig whose valves have a null
+    offset and a dead zone stays at the pose: ignoring the offset's 0.1 V
+    would move cylinder 1 at about 0.1 V / k1 = 5 mm/s."""
+    rig = dc.replace(paper.rig, valve=dc.replace(paper.rig.valve, null_offset_V=[0.1, -0.05, 0.0],
+                                                 dead_zone_V=0.05))
+    scenario = dc.replace(paper, rig=rig)
+    constants = linear.rig_actuator_constants(rig)
+    force = np.array([400.0, -300.0, 250.0])
+    np.testing.assert_allclose(linear.holding_command(constants, force),
+                               constants.k2 * force + [0.05, -0.05, 0.05] - [0.1, -0.05, 0.0],
+                               rtol=0, atol=1e-15)
+    t, lengths = linear.open_loop_sine_run(scenario, POSE, 0, 1.0, 0.0, 1.0)
+    start = inverse_kinematics(POSE, rig.geometry)
+    # The tilt is unstable (+0.15, +0.19 rad/s), but from rest at the
+    # equilibrium only rounding moves it.
+    assert np.max(np.abs(lengths - start)) < 1e-6
