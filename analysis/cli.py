@@ -472,6 +472,11 @@ def _add_control_design(sub, scenario_arg):
     p.add_argument("--check-poses", type=_bounded("--check-poses", int, 0, 1000), default=50,
                    metavar="N", help="path points where the best candidates' margins are "
                    "checked again, beside the search's (default 50)")
+    p.add_argument("--revert-tolerance", type=_bounded("--revert-tolerance", float, 0, 1),
+                   default=0.01, metavar="SHARE",
+                   help="after the search, set back to its default each gain whose change buys "
+                        "less than this share of the objective (default 0.01; 0: keep the "
+                        "search's best)")
     p.add_argument("--absolute-margins", action="store_true",
                    help="keep the margin bounds even where the scenario's own gains miss them "
                         "(default: such a bound becomes the defaults' own worst margin)")
@@ -520,7 +525,8 @@ def _cmd_tune(args) -> int:
                             min_gain_margin_db=args.min_gain_margin,
                             min_phase_margin_deg=args.min_phase_margin,
                             relative_margins=not args.absolute_margins,
-                            check_poses=args.check_poses)
+                            check_poses=args.check_poses,
+                            revert_tolerance=args.revert_tolerance)
     engine = [f for f in ("jobs", "dask_local", "scheduler", "samples")
               if getattr(args, f) is not None]
     robust = None

@@ -11,6 +11,9 @@ point (:func:`full_gain_times`), where its margin is lowest; the best
 candidates are checked again at more poses. A bound the scenario's own gains
 miss is lowered to their worst margin (:func:`margin_bounds`), so a tuning
 never returns gains less robust than those it replaces.
+Last, a gain whose change buys less than ``revert_tolerance`` of the
+objective goes back to its default (:func:`revert_unsupported`): the tuning
+trajectory does not set a gain it barely sees.
 Candidates are searched by SciPy's differential evolution
 with the margins as its constraints, seeded (so a tuning is reproduced from
 its seed), with the scenario's own gains in the first population.
@@ -65,6 +68,7 @@ __all__ = [
     "robust_spec",
     "sample_objective",
     "linear_screen",
+    "revert_unsupported",
     "tune",
     "write_tuning",
 ]
@@ -132,6 +136,18 @@ class TuneSettings:
     # its defaults have 18.5 deg at worst, and every gain set with 40 deg at
     # every path point tracks trajectory 2 far worse (docs/control_design.md).
     relative_margins: bool = True
+    # After the search, each gain change that buys less than this share of
+    # the objective goes back to its default, cheapest first, while the
+    # bounds still hold (revert_unsupported); 0 keeps the search's best. A
+    # gain the tuning trajectory barely sees is set by nothing there, and a
+    # change under 1 % is far inside what the model knows of the rig (8
+    # Monte-Carlo rigs spread velocity control's objective by 21 %). The
+    # paper's trajectory 2 saturates a valve in over a quarter of its
+    # samples, so it hardly sees the CCPM's along-path gain K_p: the
+    # search's 11.2/s there scores 0.15 % better than the default 20/s but
+    # raises the along-path error on the slow, unsaturated trajectory 1 by
+    # half (docs/control_design.md).
+    revert_tolerance: float = 0.01
     seed: int = 0
     # Differential evolution: population per gain, generations.
     population: int = 5
@@ -177,6 +193,10 @@ class TuneResult:
     bounds: "MarginBounds | None" = None
     # The robust form's Monte-Carlo set (one controller, the tuning path), or None.
     robust: SweepSpec | None = None
+    # The search's best (before revert_unsupported) and the gains reverted,
+    # in order, with the objective after each: [(gain, objective)].
+    searched: Evaluation | None = None
+    reverted: list = dc.field(default_factory=list)
 
     def tuned_scenario(self) -> Scenario:
         return with_gains(self.scenario, self.best.gains)
@@ -493,6 +513,7 @@ def _check_settings(settings: TuneSettings):
               ("max_saturated_share", 0.0 <= settings.max_saturated_share <= 1.0, "in [0, 1]"),
               ("margin_poses", settings.margin_poses >= 1, ">= 1"),
               ("check_poses", settings.check_poses >= 0, ">= 0"),
+              ("revert_tolerance", settings.revert_tolerance >= 0.0, ">= 0"),
               ("population", settings.population >= 2, ">= 2"),
               ("generations", settings.generations >= 0, ">= 0")]
     for field, ok, allowed in checks:
@@ -512,21 +533,62 @@ def _check_summary(check: _Screen, scenario: Scenario, controller: str) -> dict:
             "stable": all(p[3] for p in profile)}
 
 
+def _passes_check(objective: "_Objective", ev: Evaluation, check: "_Screen | None") -> bool:
+    """Whether ``ev``'s margins also hold at every pose of ``check`` (None:
+    no check); a candidate that fails is marked infeasible, with the reason."""
+    if check is None:
+        return True
+    gm, pm, stable = check.margins(with_gains(objective.scenario, ev.gains),
+                                   objective.controller.startswith("ccpm"))
+    if objective.bounds.met(gm, pm, stable):
+        return True
+    ev.feasible = False
+    ev.failure = (f"margins at {len(check.times)} check poses: {gm:.1f} dB, {pm:.1f} deg, "
+                  f"{'stable' if stable else 'unstable'}")
+    return False
+
+
 def _checked_best(objective: "_Objective", default: Evaluation, check: "_Screen | None"):
     """The feasible candidate of lowest objective whose margins also hold at
     every pose of ``check``; the defaults when none does (the report says so)."""
-    ccpm = objective.controller.startswith("ccpm")
     for ev in sorted((ev for ev in objective.history if ev.feasible),
                      key=lambda ev: ev.objective):
-        if check is None:
+        if _passes_check(objective, ev, check):
             return ev
-        gm, pm, stable = check.margins(with_gains(objective.scenario, ev.gains), ccpm)
-        if objective.bounds.met(gm, pm, stable):
-            return ev
-        ev.feasible = False
-        ev.failure = (f"margins at {len(check.times)} check poses: {gm:.1f} dB, {pm:.1f} deg, "
-                      f"{'stable' if stable else 'unstable'}")
     return default
+
+
+def revert_unsupported(objective: "_Objective", default: Evaluation, best: Evaluation,
+                       check: "_Screen | None", tolerance: float):
+    """``best`` with the gain changes its objective does not support undone:
+    ``(evaluation, [(gain, objective)...])``.
+
+    Step by step, each gain that still differs from ``default`` is set back
+    to its default alone and the candidate evaluated as in the search (linear
+    screen, run, saturated share) and at the ``check`` poses; of those that
+    keep the bounds with an objective at most ``(1 + tolerance)`` times the
+    lowest met so far (``best``'s or a step's: a small search's best can be
+    beaten by setting a gain back), the lowest is taken (the first of
+    ``objective.names`` on a tie), until none is left. The steps together
+    then cost at most ``tolerance`` of the lowest objective they met."""
+    current, steps, lowest, done = best, [], best.objective, set()
+    while True:
+        trials = []
+        for name in objective.names:
+            # Each gain once: a candidate the cache rounds to one met before
+            # may hold its gains to the last digit only.
+            if name in done or current.gains[name] == default.gains[name]:
+                continue
+            ev = objective.evaluate({**current.gains, name: default.gains[name]})
+            if (ev.feasible and ev.objective <= lowest * (1.0 + tolerance)
+                    and _passes_check(objective, ev, check)):
+                trials.append((ev.objective, len(trials), name, ev))
+        if not trials:
+            return current, steps
+        value, _, name, current = min(trials)
+        steps.append((name, value))
+        done.add(name)
+        lowest = min(lowest, value)
 
 
 def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | None = None,
@@ -600,11 +662,16 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
     differential_evolution(objective, box, seed=s.seed, popsize=s.population,
                            maxiter=s.generations, x0=x0, polish=False, init="sobol",
                            updating="deferred", tol=0.0, constraints=objective.constraint())
-    best = _checked_best(objective, default, check if s.check_poses else None)
+    searched = _checked_best(objective, default, check if s.check_poses else None)
+    best, reverted = searched, []
+    if searched is not default and s.revert_tolerance > 0.0:
+        best, reverted = revert_unsupported(objective, default, searched,
+                                            check if s.check_poses else None, s.revert_tolerance)
     result = TuneResult(name, traj.name, scenario, s, default, best, objective.history,
-                        duration_s=duration, robust=robust, bounds=bounds)
+                        duration_s=duration, robust=robust, bounds=bounds, searched=searched,
+                        reverted=reverted)
     result.checked = {label: _check_summary(check, with_gains(scenario, ev.gains), name)
-                      for label, ev in (("default", default), ("tuned", best))}
+                      for label, ev in _labelled(result)}
     if held_out is None:
         other = {"1": 2, "2": 1}.get(traj.name)
         held_out = ([resolve_trajectory(other)] if other else []) + [held_out_path()]
@@ -668,6 +735,15 @@ def _pareto_figure(result: TuneResult, path: Path):
     plt.close(fig)
 
 
+def _labelled(result: TuneResult) -> list:
+    """``(label, evaluation)`` of the defaults, the search's best when some
+    of its changes were reverted, and the tuned gains."""
+    rows = [("default", result.default)]
+    if result.reverted:
+        rows.append(("searched", result.searched))
+    return rows + [("tuned", result.best)]
+
+
 def _report(result: TuneResult) -> str:
     s = result.settings
     d, b = result.default, result.best
@@ -700,7 +776,7 @@ def _report(result: TuneResult) -> str:
              "| | " + " | ".join(d.gains) + " | objective | tracking IAE | contour IAE | "
              "GM [dB] | PM [deg] | saturated | feasible |",
              "|---|" + "---|" * (len(d.gains) + 7)]
-    for label, ev in (("default", d), ("tuned", b)):
+    for label, ev in _labelled(result):
         c = result.checked.get(label, {})
         gm, pm = c.get("gain_margin_db", ev.gain_margin_db), c.get("phase_margin_deg",
                                                                     ev.phase_margin_deg)
@@ -716,8 +792,15 @@ def _report(result: TuneResult) -> str:
     if robust is not None:
         lines += ["", f"Objective over the samples, mean + std: default {d.objective_mean:.2f} + "
                   f"{d.objective_std:.2f}, tuned {b.objective_mean:.2f} + {b.objective_std:.2f}."]
+    if result.reverted:
+        lines += ["", f"Gain changes of the search's best that bought less than "
+                  f"{s.revert_tolerance:.1%} of its objective went back to their defaults "
+                  "(one at a time, cheapest first, the bounds kept): " + ", ".join(
+                      f"{gain} (objective {value:.3f})" for gain, value in result.reverted)
+                  + "."]
     if b is d:
-        lines += ["", "No candidate within the bounds beat the defaults: they stand."]
+        lines += ["", "No candidate within the bounds beat the defaults: they stand."
+                  if not result.reverted else "The tuned gains are the defaults."]
     lines += ["", f"Held-out runs (same objective, {rigs}):", "",
               "| trajectory | default | tuned | change |", "|---|---|---|---|"]
     for row in result.held_out:
@@ -755,6 +838,8 @@ def write_tuning(result: TuneResult, out) -> dict:
             "margins": f"on the nominal rig '{result.scenario.name}'"},
         "default": _evaluation_dict(result.default),
         "tuned": _evaluation_dict(result.best),
+        "searched": None if result.searched is None else _evaluation_dict(result.searched),
+        "reverted": [{"gain": gain, "objective": value} for gain, value in result.reverted],
         "margin_bounds": None if result.bounds is None else dc.asdict(result.bounds),
         "checked_margins": result.checked,
         "pareto_front": [_evaluation_dict(ev) for ev in pareto_front(result.history)],

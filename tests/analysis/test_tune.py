@@ -78,7 +78,13 @@ def test_write_tuning_gives_a_loadable_scenario(paper, tuned, tmp_path):
     assert scenario.controller.ccpm.kv_per_s == pytest.approx(tuned.best.gains["kv_per_s"])
     assert scenario.controller.kp_per_s == pytest.approx(tuned.best.gains["kp_per_s"])
     assert json.loads((tmp_path / "tuning.json").read_text())["tuned"] == content["tuned"]
-    assert "| default |" in (tmp_path / "report.md").read_text()
+    report = (tmp_path / "report.md").read_text()
+    assert "| default |" in report
+    # The small search's integral limit does not bind in 1 s: it goes back.
+    assert [r["gain"] for r in content["reverted"]] == [g for g, _ in tuned.reverted] == [
+        "integral_limit_m_s"]
+    assert content["searched"]["gains"] == tuned.searched.gains
+    assert "| searched |" in report and "went back to their defaults" in report
     assert (tmp_path / "pareto.png").stat().st_size > 0
 
 
@@ -141,3 +147,76 @@ def test_bounds_the_defaults_miss_fall_to_their_own_worst_margin(paper, tuned):
     assert tune.margin_bounds(asked, (3.0, 20.0, True)) == tune.MarginBounds(6.0, 40.0)
     assert tune.margin_bounds(tune.TuneSettings(), (3.0, 20.0, False)) == tune.MarginBounds(6.0, 40.0)
     assert tune.margin_bounds(tune.TuneSettings(), (8.0, 45.0, True)) == tune.MarginBounds(6.0, 40.0)
+
+
+class _Additive:
+    """An objective whose every gain change has a known price: 10 minus the
+    saving of each gain that differs from the defaults; with kp set back
+    while kv is not, the candidate is infeasible (as a saturated run is)."""
+
+    names = list(tune.GAINS)
+    saving = {"kp_per_s": 0.03, "kv_per_s": 0.06, "kiv_per_s2": 4.0, "integral_limit_m_s": 0.0}
+
+    def __init__(self, default):
+        self.default, self.evaluated = default, []
+
+    def evaluate(self, gains):
+        self.evaluated.append(dict(gains))
+        changed = [n for n in self.names if gains[n] != self.default[n]]
+        ev = tune.Evaluation(dict(gains), 10.0, 50.0, True, simulated=True)
+        ev.objective = 10.0 + sum(self.saving.values()) - sum(self.saving[n] for n in changed)
+        ev.feasible = not ("kv_per_s" in changed and "kp_per_s" not in changed)
+        return ev
+
+
+def test_gain_changes_the_objective_does_not_pay_for_go_back():
+    default = {"kp_per_s": 20.0, "kv_per_s": 40.0, "kiv_per_s2": 100.0, "integral_limit_m_s": 0.005}
+    searched = {"kp_per_s": 11.0, "kv_per_s": 41.0, "kiv_per_s2": 0.5, "integral_limit_m_s": 0.018}
+    objective = _Additive(default)
+    best = objective.evaluate(searched)
+    assert best.objective == pytest.approx(10.0)
+    default_ev = tune.Evaluation(dict(default), 10.0, 50.0, True, simulated=True)
+    # 1 % of 10 allows 0.1: the limit (free) goes back first; kp alone is
+    # infeasible, so kv (0.06) follows, then kp (0.03 more, 0.09 in all);
+    # kiv (4.0) stays.
+    tuned, steps = tune.revert_unsupported(objective, default_ev, best, None, 0.01)
+    assert [name for name, _ in steps] == ["integral_limit_m_s", "kv_per_s", "kp_per_s"]
+    np.testing.assert_allclose([v for _, v in steps], [10.0, 10.06, 10.09], rtol=1e-12)
+    assert tuned.gains == {**default, "kiv_per_s2": 0.5}
+    # Half a per cent allows 0.05: only the limit goes back (kv costs 0.06).
+    tuned, steps = tune.revert_unsupported(_Additive(default), default_ev, best, None, 0.005)
+    assert steps == [("integral_limit_m_s", pytest.approx(10.0))]
+    assert tuned.gains == {**searched, "integral_limit_m_s": 0.005}
+
+
+def test_a_tuning_reverts_what_its_plain_runs_do_not_pay_for(paper):
+    """A short tuning of (d) on trajectory 2 whose search sets back three gains:
+    every step's objective is that of a plain run of its gains, each step
+    stays within the tolerance of the lowest met so far, and setting back
+    the gain left costs more than the tolerance in a plain run too."""
+    settings = tune.TuneSettings(**SMALL)
+    result = tune.tune("ccpm_force", 2, paper, duration=1.0, settings=settings, held_out=[])
+
+    def plain(gains):
+        metrics = run_metrics(simulate("ccpm_force", 2, tune.with_gains(paper, gains), 1.0))
+        return np.mean(metrics["iae_mm_s"]) + metrics["contour_iae_mm_s"]
+
+    default = result.default.gains
+    assert result.searched is not result.best and len(result.reverted) >= 1
+    gains, lowest = dict(result.searched.gains), result.searched.objective
+    assert lowest == pytest.approx(plain(gains), rel=1e-12)
+    for name, value in result.reverted:
+        gains[name] = default[name]
+        assert value == pytest.approx(plain(gains), rel=1e-12)
+        assert value <= lowest * (1.0 + settings.revert_tolerance)
+        lowest = min(lowest, value)
+    assert result.best.gains == gains and result.best.feasible
+    left = [name for name in gains if gains[name] != default[name]]
+    assert left  # the defaults do not stand
+    for name in left:
+        assert plain({**gains, name: default[name]}) > lowest * (1.0 + settings.revert_tolerance)
+    assert result.checked["tuned"]["phase_margin_deg"] >= result.bounds.phase_margin_deg
+    # Asked not to, the tuning keeps the search's best.
+    kept = tune.tune("ccpm_force", 2, paper, duration=1.0, held_out=[],
+                     settings=tune.TuneSettings(**SMALL, revert_tolerance=0.0))
+    assert kept.best.gains == result.searched.gains and kept.reverted == []
