@@ -10,7 +10,10 @@ each has the default rig's structure and cost; every controller runs on both
 trajectories. Targets: ``--runs`` runs with 2 workers in at most 12 minutes
 (8 on the allocator ``hpm`` starts on);
 2 workers at least 1.8x the throughput of 1; Dask within 10 % of the process
-pool; every worker process under 1 GiB at its peak. Results go to
+pool; every worker process under 1 GiB at its peak. Beside them, two
+independent one-worker sweeps run side by side in their own processes: what
+this machine gives two workers at once, against which the pool's two
+workers are measured too. Results go to
 ``benchmarks/sweep_results.json``; the figures and their history to
 ``benchmarks/README.md``.
 """
@@ -96,6 +99,56 @@ def _combined(halves: list) -> dict:
             "halves": halves}
 
 
+def _single_worker_side(spec_path: str, out: str) -> int:
+    """One side of the paired single workers: load the sweep, wait for the
+    parent's go on stdin, run it on one worker, print the timing as JSON."""
+    from hpm.analysis.sweep_engines import ProcessExecutor
+    from hpm.analysis.sweep_spec import load_sweep
+
+    import hpm.analysis.sweep  # noqa: F401  (imported before the go, as in the parent)
+
+    spec = load_sweep(spec_path)
+    runs = spec.samples * len(spec.controllers) * len(spec.trajectories)
+    print("ready", flush=True)
+    sys.stdin.readline()
+    cpu = _children_cpu_s()
+    with ProcessExecutor(1) as executor:
+        timing = _timed(spec, executor, runs, Path(out))
+    timing["cpu_s_per_run"] = (_children_cpu_s() - cpu) / runs
+    print(json.dumps(timing))
+    return 0
+
+
+def _paired_single_workers(spec, runs: int, folder: Path) -> dict:
+    """Two independent one-worker sweeps of the same runs side by side, each in
+    its own process (no shared pool, parent or scheduler): what the machine
+    gives two such workers at once, the ceiling for a two-worker engine."""
+    import subprocess
+
+    path = folder / "paired.yaml"
+    path.write_text(yaml.safe_dump({**SWEEP, "samples": spec.samples}))
+    command = [sys.executable, "-m", "hpm.analysis.launch", str(Path(__file__).resolve()),
+               "--single-worker-side", str(path)]
+    sides = [subprocess.Popen(command + [str(folder / f"paired_{i}")], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True) for i in (0, 1)]
+    for side in sides:  # both have imported the project and wait for the go
+        if side.stdout.readline().strip() != "ready":
+            raise RuntimeError("a paired single worker did not start")
+    start = time.perf_counter()
+    for side in sides:
+        side.stdin.write("go\n")
+        side.stdin.flush()
+    outputs = [side.communicate()[0] for side in sides]
+    wall = time.perf_counter() - start
+    if any(side.returncode for side in sides):
+        raise RuntimeError(f"a paired single worker failed: {outputs}")
+    timings = [json.loads(out.strip().splitlines()[-1]) for out in outputs]
+    total = sum(t["runs"] for t in timings)
+    return {"runs": total, "wall_s": wall, "runs_per_s": total / wall,
+            "cpu_s_per_run": sum(t["cpu_s_per_run"] * t["runs"] for t in timings) / total,
+            "sides": timings}
+
+
 def _dask_worker_rss(client) -> float:
     import psutil
 
@@ -109,7 +162,11 @@ def main(argv=None) -> int:
                         help="runs with 1 worker, half before and half after the 2 workers "
                              "(default: a tenth of --runs, at least 16)")
     parser.add_argument("--out", default=str(HERE / "sweep_results.json"))
+    parser.add_argument("--single-worker-side", nargs=2, metavar=("SWEEP", "OUT"),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.single_worker_side:
+        return _single_worker_side(*args.single_worker_side)
     single = args.single_runs or max(16, args.runs // 10)
     runs = math.ceil(args.runs / 8) * 8
     half = math.ceil(single / 16) * 8  # runs in each half of the one-worker timing
@@ -140,6 +197,7 @@ def main(argv=None) -> int:
             now = _children_cpu_s()
             halves[-1]["cpu_s_per_run"], cpu = (now - cpu) / half, now
         results["processes_1"] = _combined(halves)
+        results["paired_single_workers"] = _paired_single_workers(spec_single, half, tmp)
         with local_cluster(2) as executor:
             results["dask_2"] = _timed(spec, executor, runs, tmp / "dask")
             results["dask_2"]["dask_worker_rss_MiB"] = _dask_worker_rss(executor.client)
@@ -153,6 +211,11 @@ def main(argv=None) -> int:
         "within_8_minutes": minutes_per_1000 <= 8.0,
         "speedup_2_over_1": p2["runs_per_s"] / p1["runs_per_s"],
         "speedup_at_least_1.8": p2["runs_per_s"] / p1["runs_per_s"] >= 1.8,
+        # What the machine allows two workers: two independent ones side by side.
+        "paired_single_workers_over_1": results["paired_single_workers"]["runs_per_s"]
+        / p1["runs_per_s"],
+        "processes_2_over_paired_single_workers": p2["runs_per_s"]
+        / results["paired_single_workers"]["runs_per_s"],
         "dask_over_processes": dk["runs_per_s"] / p2["runs_per_s"],
         "dask_within_10_percent": dk["runs_per_s"] >= 0.9 * p2["runs_per_s"],
         "dask_cpu_per_run_over_processes": dk["cpu_s_per_run"] / p2["cpu_s_per_run"],
