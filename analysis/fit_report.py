@@ -28,7 +28,6 @@ REPORT_FILES = ("fitted.yaml", "report.md", "fit.json", "bars.png", "parameters.
 FIT_FILES = REPORT_FILES + ("checkpoint.pkl", "evaluations.jsonl")
 
 
-
 def _shown(source: str) -> str:
     """A shipped file as its path in the project (``targets/...``), others as given."""
     from .targets import TARGETS_DIR
@@ -37,6 +36,7 @@ def _shown(source: str) -> str:
         return Path(source).resolve().relative_to(TARGETS_DIR.parent).as_posix()
     except ValueError:
         return source
+
 
 def _g(x, digits: int = 4) -> str:
     return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \

@@ -53,18 +53,30 @@ SWEEP = {
 }
 
 
-def _spec(runs: int, folder: Path):
-    from hpm.analysis.sweep_spec import load_sweep
-
-    path = folder / "bench.yaml"
+def _sweep_file(folder: Path, name: str, runs: int) -> Path:
+    """The benchmark's sweep with ``runs`` runs (eight a sample), as a file."""
+    path = folder / f"{name}.yaml"
     path.write_text(yaml.safe_dump({**SWEEP, "samples": math.ceil(runs / 8)}))
-    return load_sweep(path)
+    return path
 
 
 def _children_cpu_s() -> float:
     """CPU time of every child process ended and waited for so far [s]."""
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
+
+
+def _phase(open_executor, spec, runs: int, out: Path, during=None) -> dict:
+    """:func:`_timed` on the executor ``open_executor()`` opens, with the CPU
+    per run of every process it started (start-up included);
+    ``during(executor)`` adds figures read before it closes."""
+    cpu = _children_cpu_s()
+    with open_executor() as executor:
+        timing = _timed(spec, executor, runs, out)
+        if during is not None:
+            timing.update(during(executor))
+    timing["cpu_s_per_run"] = (_children_cpu_s() - cpu) / runs
+    return timing
 
 
 def _timed(spec, executor, runs: int, out: Path) -> dict:
@@ -111,22 +123,17 @@ def _single_worker_side(spec_path: str, out: str) -> int:
     runs = spec.samples * len(spec.controllers) * len(spec.trajectories)
     print("ready", flush=True)
     sys.stdin.readline()
-    cpu = _children_cpu_s()
-    with ProcessExecutor(1) as executor:
-        timing = _timed(spec, executor, runs, Path(out))
-    timing["cpu_s_per_run"] = (_children_cpu_s() - cpu) / runs
-    print(json.dumps(timing))
+    print(json.dumps(_phase(lambda: ProcessExecutor(1), spec, runs, Path(out))))
     return 0
 
 
-def _paired_single_workers(spec, runs: int, folder: Path) -> dict:
-    """Two independent one-worker sweeps of the same runs side by side, each in
-    its own process (no shared pool, parent or scheduler): what the machine
-    gives two such workers at once, the ceiling for a two-worker engine."""
+def _paired_single_workers(path: Path, folder: Path) -> dict:
+    """Two independent one-worker sweeps of the sweep file ``path`` side by
+    side, each in its own process (no shared pool, parent or scheduler): what
+    the machine gives two such workers at once, the ceiling for a two-worker
+    engine."""
     import subprocess
 
-    path = folder / "paired.yaml"
-    path.write_text(yaml.safe_dump({**SWEEP, "samples": spec.samples}))
     command = [sys.executable, "-m", "hpm.analysis.launch", str(Path(__file__).resolve()),
                "--single-worker-side", str(path)]
     sides = [subprocess.Popen(command + [str(folder / f"paired_{i}")], stdin=subprocess.PIPE,
@@ -172,36 +179,28 @@ def main(argv=None) -> int:
     half = math.ceil(single / 16) * 8  # runs in each half of the one-worker timing
 
     from hpm.analysis.sweep_engines import ProcessExecutor, local_cluster
+    from hpm.analysis.sweep_spec import load_sweep
 
     results = {"machine": {"cores": len(os.sched_getaffinity(0)), "python": platform.python_version(),
                            "load_average_at_start": os.getloadavg()}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        spec = _spec(runs, tmp)
+        spec = load_sweep(_sweep_file(tmp, "bench", runs))
         spec_single = spec.with_options(samples=half // 8)
         # CPU per run (all processes, start-up included) is what a loaded
         # machine changes least: wall times on a shared one are not figures.
         # One worker is timed in two halves, before and after the two
         # workers (A B A): a machine that drifts over the benchmark moves
         # both sides of the 2-over-1 ratio alike.
-        halves = []
-        for which in (0, 1):
-            if which == 1:
-                with ProcessExecutor(2) as executor:
-                    results["processes_2"] = _timed(spec, executor, runs, tmp / "p2")
-                now = _children_cpu_s()
-                results["processes_2"]["cpu_s_per_run"], cpu = (now - cpu) / runs, now
-            cpu = _children_cpu_s()
-            with ProcessExecutor(1) as executor:
-                halves.append(_timed(spec_single, executor, half, tmp / f"p1_{which}"))
-            now = _children_cpu_s()
-            halves[-1]["cpu_s_per_run"], cpu = (now - cpu) / half, now
-        results["processes_1"] = _combined(halves)
-        results["paired_single_workers"] = _paired_single_workers(spec_single, half, tmp)
-        with local_cluster(2) as executor:
-            results["dask_2"] = _timed(spec, executor, runs, tmp / "dask")
-            results["dask_2"]["dask_worker_rss_MiB"] = _dask_worker_rss(executor.client)
-        results["dask_2"]["cpu_s_per_run"] = (_children_cpu_s() - cpu) / runs
+        first = _phase(lambda: ProcessExecutor(1), spec_single, half, tmp / "p1_0")
+        results["processes_2"] = _phase(lambda: ProcessExecutor(2), spec, runs, tmp / "p2")
+        second = _phase(lambda: ProcessExecutor(1), spec_single, half, tmp / "p1_1")
+        results["processes_1"] = _combined([first, second])
+        results["paired_single_workers"] = _paired_single_workers(
+            _sweep_file(tmp, "paired", half), tmp)
+        results["dask_2"] = _phase(
+            lambda: local_cluster(2), spec, runs, tmp / "dask",
+            during=lambda executor: {"dask_worker_rss_MiB": _dask_worker_rss(executor.client)})
     p1, p2, dk = results["processes_1"], results["processes_2"], results["dask_2"]
     minutes_per_1000 = p2["wall_s"] / p2["runs"] * 1000 / 60
     results["load_average_at_end"] = os.getloadavg()
