@@ -113,6 +113,15 @@ def _signals_ignored():
             signal.signal(s, handler)
 
 
+def prepare_workers() -> None:
+    """What every forked worker should inherit rather than redo: the
+    simulation's imports and the contour search's compiled kernels."""
+    import hpm.analysis.simulate  # noqa: F401
+    from hpm.systems import path_search
+
+    path_search.warm()
+
+
 def default_jobs() -> int:
     return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                       else os.cpu_count() or 1, 8))
@@ -141,6 +150,7 @@ def run_cases(cases, *, jobs: int | None = None, progress: bool = False, on_resu
             # Drake 1.51 never frees a diagram holding Python systems (about
             # 5 MiB a run, drake#23930), so a worker is replaced after
             # WORKER_RUNS runs: a sweep's memory stays bounded.
+            prepare_workers()
             pool = multiprocessing.get_context("fork").Pool(processes=min(jobs, len(cases)),
                                                             maxtasksperchild=WORKER_RUNS,
                                                             initializer=_worker_init)

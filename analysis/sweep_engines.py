@@ -55,8 +55,9 @@ class ProcessExecutor(cf.Executor):
     raises :class:`WorkerDied` and the other tasks go on."""
 
     def __init__(self, jobs: int | None = None, *, runs_per_task: int = RUNS_PER_TASK):
-        from .experiments import default_jobs
-        import hpm.analysis.simulate  # noqa: F401  (imported once, inherited by every fork)
+        from .experiments import default_jobs, prepare_workers
+
+        prepare_workers()  # once, inherited by every fork
 
         self.workers = default_jobs() if jobs is None else int(jobs)
         self.runs_per_task = runs_per_task

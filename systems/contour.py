@@ -40,6 +40,7 @@ from pydrake.systems.framework import LeafSystem
 from hpm.plant.kinematics import link_motion
 from hpm.plant.parameters import Geometry
 
+from . import path_search
 from .tables import QuinticPath
 
 __all__ = ["link_space_path", "nearest_point", "nearest_points", "contour_errors", "ContourError"]
@@ -155,33 +156,14 @@ def _is_nearest_by_bounds(curve, point, s: float, value, d_s: float, s_low: floa
       has a second derivative of at most ``2 (V^2 + D M)`` there, ``D`` the
       distance at an end), and each end must exceed ``d^2``.
 
-    A handful of numpy operations on the window's nodes; False means: search
-    the window (:func:`_nearest_in_window`)."""
+    Compiled (:func:`hpm.systems.path_search.nearest_by_bounds`); False
+    means: search the window (:func:`_nearest_in_window`)."""
     bounds = getattr(curve, "local_bounds", None)
     if bounds is None or s_low < 0.0 or s_high > curve.horizon:
         return False
-    h = curve.step
-    segments = len(bounds)
-    j = int(s / h)
-    if j >= segments:
-        j = segments - 1
-    low2, speed, acceleration, jerk = bounds[j]
-    f0, f1, f2 = curve.second_derivative(s)
-    curving = (value[0] - point[0]) * f0 + (value[1] - point[1]) * f1 + (value[2] - point[2]) * f2
-    if low2 + curving - 2.0 * h * (math.sqrt(d_s) * jerk + speed * acceleration) <= 0.0:
-        return False
-    first = int(s_low / h)
-    last = min(math.ceil(s_high / h), segments)
-    offsets = curve.nodes[first:last + 1] - point
-    squared = np.einsum("ij,ij->i", offsets, offsets)
-    bound = (squared - curve.node_margin[first:last + 1]
-             - curve.node_margin_per_m[first:last + 1] * np.sqrt(squared))
-    # The nodes of the segments outside j - 1 .. j + 1, with a margin so
-    # that rounding never decides.
-    limit = d_s * (1.0 + 1e-9) + 1e-20
-    left, right = bound[:max(j - first, 0)], bound[j + 2 - first:]
-    return bool((left.size == 0 or left.min() > limit)
-                and (right.size == 0 or right.min() > limit))
+    return path_search.nearest_by_bounds(
+        curve.rows, curve.step, bounds, curve.nodes, curve.node_margin, curve.node_margin_per_m,
+        *point, s, *value, d_s, s_low, s_high)
 
 
 def _rises_into_window(curve, point, s, value, s_low, s_high) -> bool:
@@ -275,24 +257,21 @@ def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64,
     other basins and ends (:func:`_nearest_in_window`). ``reach`` [s], at
     least the window's width, keys the certificate's bounds; ``bound`` is
     that certificate when the caller holds it."""
-    fast = curve.newton(point, s_guess, s_low, s_high, tol) if hasattr(curve, "newton") else None
+    fast = None
+    if hasattr(curve, "certified_newton"):
+        if bound is None:
+            bound = curve.nearest_certificate(s_high - s_low if reach is None else reach)
+        fast = curve.certified_newton(point, s_guess, s_low, s_high, tol, bound)
     if fast is None:
         s, converged = _newton_one(curve, point, s_guess, s_low, s_high, tol)
         value = None
     else:
-        s, converged, value = fast
-        if converged and (s_low < s < s_high or _rises_into_window(curve, point, s, value,
-                                                                   s_low, s_high)):
-            # The common case, no other basin near: one look-up
-            # (_is_nearest_by_certificate), else a few numpy operations.
-            r0, r1, r2 = value[0] - point[0], value[1] - point[1], value[2] - point[2]
-            d_s = r0 * r0 + r1 * r1 + r2 * r2
-            if bound is None:
-                bound = curve.nearest_certificate(s_high - s_low if reach is None else reach)
-            k = int(s / curve.step)
-            if (d_s < bound[k if k < len(bound) else -1]
-                    or _is_nearest_by_bounds(curve, point, s, value, d_s, s_low, s_high)):
-                return s, value
+        # The common case, no other basin near: proved by one look-up
+        # (_is_nearest_by_certificate), else by the bounds between nodes
+        # (_is_nearest_by_bounds), inside the same compiled call.
+        s, converged, value, proved = fast
+        if proved:
+            return s, value
     best, _ = _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan)
     if best != s or value is None:
         s, value = best, _point_query(curve)(best)[0]

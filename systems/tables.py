@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 
+from . import path_search
+
 __all__ = ["QuinticPath", "SampledMotion", "sample_index", "sample_time", "chunked"]
 
 
@@ -152,22 +154,20 @@ class QuinticPath:
         # The same coefficients as Python floats, per segment and axis, for
         # one-point queries (numpy's per-call cost dominates at size 3).
         self._rows = np.swapaxes(self._coeffs, 1, 2).tolist()  # [n][3][6]
-        # Flat per segment, axes in turn, for `value`; for `newton` with the
-        # derivatives' multiples 2 c2, 3 c3, 4 c4, 6 c3, 12 c4 after each
-        # axis's c0..c5, each the float the expression gives at run time, so
-        # the results are the same to the bit.
-        self._flat = [tuple(c for axis in row for c in axis) for row in self._rows]
-        self._newton_rows = [tuple(x for c0, c1, c2, c3, c4, c5 in row
-                                   for x in (c0, c1, c2, c3, c4, c5,
-                                             2 * c2, 3 * c3, 4 * c4, 6 * c3, 12 * c4))
-                             for row in self._rows]
+        # Per segment, each axis's c0..c5 then the multiples 2 c2, 3 c3, 4 c4,
+        # 6 c3, 12 c4 its derivatives use (hpm.systems.path_search): the
+        # floats the expressions give at run time, so results match to the bit.
+        c = np.swapaxes(self._coeffs, 1, 2)  # (n, 3, 6)
+        self.rows = np.ascontiguousarray(np.concatenate(
+            [c, 2 * c[..., 2:3], 3 * c[..., 3:4], 4 * c[..., 4:5], 6 * c[..., 3:4],
+             12 * c[..., 4:5]], axis=2).reshape(len(c), 33))
         bounds = _segment_bounds(self._coeffs, h)
         self.low_speed, self.high_speed, self.high_acceleration, self.high_jerk = bounds
         # Per segment j, over segments j - 1 .. j + 1: the lowest |P'| squared,
         # the highest |P'|, |P''| and |P'''| (for `_is_nearest_by_bounds`).
         low = np.maximum(_window_min(self.low_speed, 1), 0.0)
-        self.local_bounds = list(zip((low * low).tolist(),
-                                     *(_window_max(b, 1).tolist() for b in bounds[1:])))
+        self.local_bounds = np.ascontiguousarray(np.stack(
+            [low * low, *(_window_max(b, 1) for b in bounds[1:])], axis=1))
         # Per node, the two terms of the bound between nodes: on a segment
         # |P - a|^2 >= (the least at its ends) - (V^2 + (D + V h) M) h^2 / 4,
         # V, M the segment's highest |P'|, |P''| and D the distance at an end.
@@ -175,7 +175,7 @@ class QuinticPath:
                                      * (self.high_speed + h * self.high_acceleration))
         self.node_margin_per_m = _per_node(0.25 * h * h * self.high_acceleration)
 
-    def nearest_certificate(self, reach: float, basins=(0.05, 0.1, 0.2)) -> list:
+    def nearest_certificate(self, reach: float, basins=(0.05, 0.1, 0.2)) -> np.ndarray:
         """Per segment ``j``, a squared distance ``d2_max[j]`` [m^2]: a point at
         a squared distance below it from ``P(s)``, ``s`` in segment ``j`` a
         stationary point of the distance, has no nearer point of the path
@@ -221,8 +221,7 @@ class QuinticPath:
                 chord = np.minimum(chords[b][:-1], chords[b][1:])
                 best = np.maximum(best, np.minimum(convex, 0.5 * chord))
             # Squared, 1e-9 below: rounding never decides.
-            self._certificates[key] = np.where(best > 0.0, best * best * (1.0 - 1e-9),
-                                               -1.0).tolist()
+            self._certificates[key] = np.where(best > 0.0, best * best * (1.0 - 1e-9), -1.0)
         return self._certificates[key]
 
     def _locate(self, s: float):
@@ -247,76 +246,44 @@ class QuinticPath:
     def newton(self, point, s: float, s_low: float, s_high: float, tol: float,
                iterations: int = 30):
         """Safeguarded Newton on ``g'(s) = (P(s) - point) . P'(s) = 0`` within
-        ``[s_low, s_high]``, all on Python floats: ``(s, converged, P(s))``,
-        or None when the interval leaves ``[0, horizon]``.
-
-        The arithmetic is that of :meth:`at` and :func:`hpm.systems.contour._newton_one`,
-        operation for operation (the same result to the bit), written out in
-        one function: this runs once per controller sample, right after a
-        plant step has left the caches cold, where each call and tuple costs."""
+        ``[s_low, s_high]`` (:func:`hpm.systems.path_search.newton`, the
+        arithmetic of :meth:`at` and :func:`hpm.systems.contour._newton_one`
+        operation for operation): ``(s, converged, P(s))``, or None when the
+        interval leaves ``[0, horizon]``."""
         if s_low < 0.0 or s_high > self.horizon:
             return None
         a0, a1, a2 = point
-        step, rows, last = self.step, self._newton_rows, len(self._newton_rows) - 1
-        h1, h2 = 1.0 / step, 1.0 / (step * step)
-        # min(max(s, s_low), s_high) without the calls.
-        if s < s_low:
-            s = s_low
-        if s > s_high:
-            s = s_high
-        converged = False
-        for _ in range(iterations):
-            x = s / step
-            k = int(x)
-            if k > last:
-                k = last
-            u = x - k
-            u5, u20 = u * 5, u * 20
-            (b0, b1, b2, b3, b4, b5, b2x2, b3x3, b4x4, b3x6, b4x12,
-             c0, c1, c2, c3, c4, c5, c2x2, c3x3, c4x4, c3x6, c4x12,
-             e0, e1, e2, e3, e4, e5, e2x2, e3x3, e4x4, e3x6, e4x12) = rows[k]
-            r0 = b0 + u * (b1 + u * (b2 + u * (b3 + u * (b4 + u * b5)))) - a0
-            r1 = c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5)))) - a1
-            r2 = e0 + u * (e1 + u * (e2 + u * (e3 + u * (e4 + u * e5)))) - a2
-            d0 = (b1 + u * (b2x2 + u * (b3x3 + u * (b4x4 + u5 * b5)))) * h1
-            d1 = (c1 + u * (c2x2 + u * (c3x3 + u * (c4x4 + u5 * c5)))) * h1
-            d2 = (e1 + u * (e2x2 + u * (e3x3 + u * (e4x4 + u5 * e5)))) * h1
-            g2 = (d0 * d0 + d1 * d1 + d2 * d2
-                  + r0 * ((b2x2 + u * (b3x6 + u * (b4x12 + u20 * b5))) * h2)
-                  + r1 * ((c2x2 + u * (c3x6 + u * (c4x12 + u20 * c5))) * h2)
-                  + r2 * ((e2x2 + u * (e3x6 + u * (e4x12 + u20 * e5))) * h2))
-            if g2 <= 0.0:
-                break
-            s_new = s - (r0 * d0 + r1 * d1 + r2 * d2) / g2
-            if s_new < s_low:
-                s_new = s_low
-            if s_new > s_high:
-                s_new = s_high
-            # tol * max(1.0, abs(s)), s >= 0 here.
-            if abs(s_new - s) <= tol * (s if s > 1.0 else 1.0):
-                s, converged = s_new, True
-                break
-            s = s_new
-        return s, converged, self.value(s)
+        s, converged = path_search.newton(self.rows, self.step, a0, a1, a2, s, s_low, s_high,
+                                          tol, iterations)
+        return s, converged, path_search.value(self.rows, self.step, s)
+
+    def certified_newton(self, point, s: float, s_low: float, s_high: float, tol: float,
+                         certificate: np.ndarray, iterations: int = 30):
+        """:meth:`newton`, then whether a certificate proves its point the
+        nearest within ``[s_low, s_high]`` (the ``certificate`` of
+        :meth:`nearest_certificate`, else the bounds between nodes):
+        ``(s, converged, P(s), proved)`` in one compiled call
+        (:func:`hpm.systems.path_search.certified_newton`), or None when the
+        interval leaves ``[0, horizon]``."""
+        if s_low < 0.0 or s_high > self.horizon:
+            return None
+        a0, a1, a2 = point
+        s, converged, v0, v1, v2, proved = path_search.certified_newton(
+            self.rows, self.step, certificate, self.local_bounds, self.nodes, self.node_margin,
+            self.node_margin_per_m, a0, a1, a2, s, s_low, s_high, tol, iterations)
+        return s, converged, (v0, v1, v2), proved
 
     def value(self, s: float):
         """``P(s)`` alone as a 3-tuple of floats (as :meth:`at`, to the bit)."""
         if not 0.0 <= s <= self.horizon:
             return self.at(s)[0]
-        k, u = self._locate(s)
-        (b0, b1, b2, b3, b4, b5, c0, c1, c2, c3, c4, c5, e0, e1, e2, e3, e4, e5) = self._flat[k]
-        return (b0 + u * (b1 + u * (b2 + u * (b3 + u * (b4 + u * b5)))),
-                c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5)))),
-                e0 + u * (e1 + u * (e2 + u * (e3 + u * (e4 + u * e5)))))
+        return path_search.value(self.rows, self.step, s)
 
     def second_derivative(self, s: float):
         """``P''(s)`` alone as a 3-tuple of floats (as :meth:`at`, to the bit)."""
         if not 0.0 <= s <= self.horizon:
             return self.at(s)[2]
-        k, u = self._locate(s)
-        h2 = 1.0 / (self.step * self.step)
-        return tuple((2 * c2 + u * (6 * c3 + u * (12 * c4 + u * 20 * c5))) * h2
-                     for _, _, c2, c3, c4, c5 in self._rows[k])
+        return path_search.second_derivative(self.rows, self.step, s)
 
     def __call__(self, s):
         s = np.asarray(s, float)

@@ -117,6 +117,47 @@ def test_quintic_path_point_queries_match_the_vectorised_ones():
             np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-13)
 
 
+def test_compiled_search_matches_the_python_arithmetic_to_the_bit(geometry):
+    """The compiled kernels (hpm.systems.path_search) against the same
+    interpolant evaluated in Python: Newton by ``_newton_one`` on
+    ``QuinticPath.at``, ``P`` and ``P''`` by ``at``, and the bounds between
+    nodes by numpy on the node table, over 300 points off trajectory 2's
+    link path (some lagging past the window)."""
+    import math
+
+    from hpm.systems.contour import _is_nearest_by_bounds, _newton_one
+    from hpm.systems.tables import QuinticPath
+
+    path = QuinticPath(link_space_path(PaperTrajectory(2), geometry), 6.0, 0.01)
+    rng = np.random.default_rng(11)
+    window = 0.5
+    proved = 0
+    for _ in range(300):
+        t = float(np.round(rng.uniform(0.6, 5.0) / 0.01) * 0.01)
+        point = (path.at(t + rng.uniform(-0.6, 0.6))[0] + rng.normal(0.0, 3e-3, 3)).tolist()
+        s, ok, value = path.newton(point, t, t - window, t + window, 1e-10)
+        assert (s, ok) == _newton_one(path, point, t, t - window, t + window, 1e-10)
+        p, _, second = path.at(s)
+        assert value == p and path.second_derivative(s) == second
+        d_s = sum((v - x) * (v - x) for v, x in zip(value, point))
+        # The bounds of _is_nearest_by_bounds, in numpy.
+        h, segments = path.step, len(path.local_bounds)
+        j = min(int(s / h), segments - 1)
+        low2, speed, acceleration, jerk = path.local_bounds[j]
+        curving = sum((v - x) * f for v, x, f in zip(value, point, second))
+        first, last = int((t - window) / h), min(math.ceil((t + window) / h), segments)
+        squared = np.sum((path.nodes[first:last + 1] - point) ** 2, axis=1)
+        bound = (squared - path.node_margin[first:last + 1]
+                 - path.node_margin_per_m[first:last + 1] * np.sqrt(squared))
+        outside = np.r_[bound[:max(j - first, 0)], bound[j + 2 - first:]]
+        expected = bool(low2 + curving - 2 * h * (math.sqrt(d_s) * jerk + speed * acceleration) > 0
+                        and np.all(outside > d_s * (1 + 1e-9) + 1e-20))
+        got = _is_nearest_by_bounds(path, point, s, value, d_s, t - window, t + window)
+        assert got == expected
+        proved += got
+    assert 100 < proved < 290  # both outcomes are exercised
+
+
 def test_contour_error_holds_the_first_reading_before_its_first_event(geometry):
     # With noisy sensors the first reading is off the path; the first command
     # must see its contour error, not the zero a default state would hold.

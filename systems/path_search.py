@@ -1,0 +1,193 @@
+"""The per-sample contour search on a tabulated path, compiled.
+
+The contour error block runs this once per controller sample, right after a
+plant step, where each Python operation costs several times its cost in a
+warm loop; compiled (numba), Newton's iterations and the certificates cost
+about what one call into Drake does. The arithmetic is that of the Python
+expressions it replaced operation for operation (no fused or reordered
+floating point), so a run gives the same numbers to the bit.
+
+A path is the arrays of :class:`hpm.systems.tables.QuinticPath`: ``rows``
+(n, 33), per segment and axis the quintic's ``c0 .. c5`` on ``u`` in [0, 1]
+and the multiples ``2 c2, 3 c3, 4 c4, 6 c3, 12 c4`` its derivatives use;
+``local_bounds`` (n, 4), ``nodes`` (n + 1, 3) and the node margins, as
+described there.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["newton", "value", "first_derivative", "second_derivative", "nearest_by_bounds",
+           "certified_newton", "warm"]
+
+_CACHE = True  # compiled once per machine, then loaded from __pycache__
+
+
+@njit(cache=_CACHE)
+def _locate(step, n, s):
+    x = s / step
+    k = int(x)
+    if k > n - 1:
+        k = n - 1
+    return k, x - k
+
+
+@njit(cache=_CACHE)
+def value(rows, step, s):
+    """``P(s)`` for ``s`` in ``[0, horizon]``."""
+    k, u = _locate(step, rows.shape[0], s)
+    r = rows[k]
+    out = np.empty(3)
+    for axis in range(3):
+        b = 11 * axis
+        out[axis] = r[b] + u * (r[b + 1] + u * (r[b + 2] + u * (r[b + 3] + u * (
+            r[b + 4] + u * r[b + 5]))))
+    return out[0], out[1], out[2]
+
+
+@njit(cache=_CACHE)
+def first_derivative(rows, step, s):
+    """``P'(s)`` for ``s`` in ``[0, horizon]``."""
+    k, u = _locate(step, rows.shape[0], s)
+    r = rows[k]
+    h1, u5 = 1.0 / step, u * 5
+    out = np.empty(3)
+    for axis in range(3):
+        b = 11 * axis
+        out[axis] = (r[b + 1] + u * (r[b + 6] + u * (r[b + 7] + u * (
+            r[b + 8] + u5 * r[b + 5])))) * h1
+    return out[0], out[1], out[2]
+
+
+@njit(cache=_CACHE)
+def second_derivative(rows, step, s):
+    """``P''(s)`` for ``s`` in ``[0, horizon]``."""
+    k, u = _locate(step, rows.shape[0], s)
+    r = rows[k]
+    h2, u20 = 1.0 / (step * step), u * 20
+    out = np.empty(3)
+    for axis in range(3):
+        b = 11 * axis
+        out[axis] = (r[b + 6] + u * (r[b + 9] + u * (r[b + 10] + u20 * r[b + 5]))) * h2
+    return out[0], out[1], out[2]
+
+
+@njit(cache=_CACHE)
+def newton(rows, step, a0, a1, a2, s, s_low, s_high, tol, iterations):
+    """Safeguarded Newton on ``g'(s) = (P(s) - a) . P'(s) = 0`` within
+    ``[s_low, s_high]`` (inside ``[0, horizon]``): ``(s, converged)``. Stops
+    without convergence where ``g''`` is not positive."""
+    n = rows.shape[0]
+    h1, h2 = 1.0 / step, 1.0 / (step * step)
+    if s < s_low:
+        s = s_low
+    if s > s_high:
+        s = s_high
+    for _ in range(iterations):
+        k, u = _locate(step, n, s)
+        r = rows[k]
+        u5, u20 = u * 5, u * 20
+        r0 = r[0] + u * (r[1] + u * (r[2] + u * (r[3] + u * (r[4] + u * r[5])))) - a0
+        r1 = r[11] + u * (r[12] + u * (r[13] + u * (r[14] + u * (r[15] + u * r[16])))) - a1
+        r2 = r[22] + u * (r[23] + u * (r[24] + u * (r[25] + u * (r[26] + u * r[27])))) - a2
+        d0 = (r[1] + u * (r[6] + u * (r[7] + u * (r[8] + u5 * r[5])))) * h1
+        d1 = (r[12] + u * (r[17] + u * (r[18] + u * (r[19] + u5 * r[16])))) * h1
+        d2 = (r[23] + u * (r[28] + u * (r[29] + u * (r[30] + u5 * r[27])))) * h1
+        # |P'|^2 + (P - a) . P'', summed left to right as written.
+        g2 = (d0 * d0 + d1 * d1 + d2 * d2
+              + r0 * ((r[6] + u * (r[9] + u * (r[10] + u20 * r[5]))) * h2)
+              + r1 * ((r[17] + u * (r[20] + u * (r[21] + u20 * r[16]))) * h2)
+              + r2 * ((r[28] + u * (r[31] + u * (r[32] + u20 * r[27]))) * h2))
+        if g2 <= 0.0:
+            return s, False
+        s_new = s - (r0 * d0 + r1 * d1 + r2 * d2) / g2
+        if s_new < s_low:
+            s_new = s_low
+        if s_new > s_high:
+            s_new = s_high
+        # tol * max(1.0, abs(s)), s >= 0 here.
+        if abs(s_new - s) <= tol * (s if s > 1.0 else 1.0):
+            return s_new, True
+        s = s_new
+    return s, False
+
+
+@njit(cache=_CACHE)
+def nearest_by_bounds(rows, step, local_bounds, nodes, node_margin, node_margin_per_m,
+                      a0, a1, a2, s, v0, v1, v2, d_s, s_low, s_high):
+    """:func:`hpm.systems.contour._is_nearest_by_bounds` for a window inside
+    ``[0, horizon]``."""
+    segments = local_bounds.shape[0]
+    h = step
+    j = int(s / h)
+    if j >= segments:
+        j = segments - 1
+    low2, speed, acceleration, jerk = (local_bounds[j, 0], local_bounds[j, 1],
+                                       local_bounds[j, 2], local_bounds[j, 3])
+    f0, f1, f2 = second_derivative(rows, step, s)
+    curving = (v0 - a0) * f0 + (v1 - a1) * f1 + (v2 - a2) * f2
+    if low2 + curving - 2.0 * h * (math.sqrt(d_s) * jerk + speed * acceleration) <= 0.0:
+        return False
+    first = int(s_low / h)
+    last = min(math.ceil(s_high / h), segments)
+    # The nodes of the segments outside j - 1 .. j + 1, with a margin so
+    # that rounding never decides.
+    limit = d_s * (1.0 + 1e-9) + 1e-20
+    for i in range(first, last + 1):
+        if j <= i <= j + 1:
+            continue
+        o0, o1, o2 = nodes[i, 0] - a0, nodes[i, 1] - a1, nodes[i, 2] - a2
+        squared = o0 * o0 + o1 * o1 + o2 * o2
+        bound = squared - node_margin[i] - node_margin_per_m[i] * math.sqrt(squared)
+        if not bound > limit:
+            return False
+    return True
+
+
+@njit(cache=_CACHE)
+def certified_newton(rows, step, certificate, local_bounds, nodes, node_margin,
+                     node_margin_per_m, a0, a1, a2, s, s_low, s_high, tol, iterations):
+    """Newton from ``s``, then whether its point is proved the nearest in
+    ``[s_low, s_high]`` (inside ``[0, horizon]``): ``(s, converged, P(s),
+    proved)``. Proved: converged inside the window, or at an end where the
+    distance rises into it, and either below the ``certificate``'s squared
+    distance for its segment or by :func:`nearest_by_bounds`."""
+    s, converged = newton(rows, step, a0, a1, a2, s, s_low, s_high, tol, iterations)
+    v0, v1, v2 = value(rows, step, s)
+    if not converged:
+        return s, False, v0, v1, v2, False
+    if not s_low < s < s_high:
+        if s != s_low and s != s_high:
+            return s, True, v0, v1, v2, False
+        d0, d1, d2 = first_derivative(rows, step, s)
+        slope = (v0 - a0) * d0 + (v1 - a1) * d1 + (v2 - a2) * d2
+        if not ((s != s_low or slope >= 0.0) and (s != s_high or slope <= 0.0)):
+            return s, True, v0, v1, v2, False
+    r0, r1, r2 = v0 - a0, v1 - a1, v2 - a2
+    d_s = r0 * r0 + r1 * r1 + r2 * r2
+    k = int(s / step)
+    if k >= certificate.shape[0]:
+        k = certificate.shape[0] - 1
+    proved = d_s < certificate[k] or nearest_by_bounds(
+        rows, step, local_bounds, nodes, node_margin, node_margin_per_m,
+        a0, a1, a2, s, v0, v1, v2, d_s, s_low, s_high)
+    return s, True, v0, v1, v2, proved
+
+
+def warm() -> None:
+    """Compile every kernel now, or load it from the cache: a process that
+    forks workers calls this first, so that they inherit the machine code
+    instead of each paying numba's start (about 0.3 s)."""
+    rows, certificate = np.zeros((2, 33)), np.zeros(2)
+    local_bounds, nodes, margin = np.zeros((2, 4)), np.zeros((3, 3)), np.zeros(3)
+    newton(rows, 0.01, 0.0, 0.0, 0.0, 0.005, 0.0, 0.02, 1e-10, 30)
+    value(rows, 0.01, 0.005)
+    second_derivative(rows, 0.01, 0.005)
+    nearest_by_bounds(rows, 0.01, local_bounds, nodes, margin, margin, 0.0, 0.0, 0.0, 0.005,
+                      0.0, 0.0, 0.0, 0.0, 0.0, 0.02)
+    certified_newton(rows, 0.01, certificate, local_bounds, nodes, margin, margin, 0.0, 0.0, 0.0,
+                     0.005, 0.0, 0.02, 1e-10, 30)
