@@ -2,16 +2,14 @@
 
 A block downstream of the trajectory source sees, at sample ``k``, the source's
 row ``k`` of a :class:`~hpm.systems.tables.SampledMotion`. Such a block
-evaluates its function for all rows before the run; at each sample it checks
-that its input is that row, to the bit, and returns the precomputed output,
-or evaluates the function on the input when it is not (another source wired
-in, or a time past the horizon). Its output is always its function of its
-input; the precomputation only moves the work out of the loop.
+evaluates its function for all rows before the run; at each sample it looks
+its input up among the rows, to the bit, and returns the precomputed output
+of the row it is, or evaluates the function on the input when it is none
+(another source wired in). Its output is always its function of its input,
+whatever the time; the precomputation only moves the work out of the loop.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -40,22 +38,19 @@ class PrecomputedMotionBlock(LeafSystem):
                 prerequisites_of_calc={self._input.ticket()})
 
     def _make_calc(self, name):
-        function, expected = self._functions[name], self._motion.rows
-        period, count = self._motion.period, len(expected)
+        function, index = self._functions[name], self._motion.index
         # One contiguous array per row: SetFromVector takes it without
         # converting, as it would a list.
         rows = list(np.ascontiguousarray(self._tables[name]))
-        evaluate, floor = self._input.Eval, math.floor
+        evaluate = self._input.Eval
 
         def calc(context, output):
             m = evaluate(context)
-            # SampledMotion.row_at, without the calls.
-            k = floor(context.get_time() / period + 1e-9)
-            if 0 <= k < count and m.tolist() == expected[k]:
-                output.SetFromVector(rows[k])
-            else:
+            k = index.get(tuple(m.tolist()))
+            if k is None:
                 output.SetFromVector(function(m[None, :])[0])
-
+            else:
+                output.SetFromVector(rows[k])
         return calc
 
     @property

@@ -50,18 +50,14 @@ class SampledMotion:
         n = int(math.ceil(horizon / period - 1e-9))
         self.times = np.arange(n + 1) * self.period
         self.motions = np.ascontiguousarray(np.hstack(trajectory.evaluate(self.times)))
-        # Per-row Python lists: a block compares its input to the row it
-        # expects with one list comparison, no numpy call per sample.
+        # Per-row Python lists, and each row's index by its values: a block
+        # finds the row its input is with one dictionary look-up, no numpy
+        # call and no clock per sample.
         self.rows = self.motions.tolist()
+        self.index = {tuple(row): k for k, row in enumerate(self.rows)}
 
     def __len__(self) -> int:
         return len(self.times)
-
-    def row_at(self, time: float) -> int | None:
-        """The row of the latest sample instant at or before ``time``, or
-        None past the horizon."""
-        k = sample_index(time, self.period)
-        return k if 0 <= k < len(self.rows) else None
 
 
 def _segment_bounds(coeffs: np.ndarray, step: float):

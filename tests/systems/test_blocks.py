@@ -67,14 +67,14 @@ def test_callable_trajectory_differentiates_numerically():
         np.testing.assert_allclose(mine, exact, atol=2e-6)
 
 
-@pytest.mark.parametrize("from_the_samples", [True, False])
-def test_inverse_kinematics_block(geometry, from_the_samples):
-    """Its output is eqs. 7-9 of its input, whether the input is the sample
-    it precomputed (looked up) or another (evaluated)."""
+@pytest.mark.parametrize("from_the_samples, sample", [(True, 42), (True, 7), (False, 42)])
+def test_inverse_kinematics_block(geometry, from_the_samples, sample):
+    """Its output is eqs. 7-9 of its input, whether the input is a sample it
+    precomputed (looked up, at its own time or another's) or not (evaluated)."""
     motion = SampledMotion(PaperTrajectory(2), 0.01, 1.0)
     block = InverseKinematics(geometry, motion)
     context = block.CreateDefaultContext()
-    context.SetTime(motion.times[42] + 0.0015)
+    context.SetTime(motion.times[sample] + 0.0015)
     m = motion.motions[42] if from_the_samples else np.r_[0.66, 0.1, -0.05, 0.01, 0.3, -0.2,
                                                           0, 0, 0]
     block.get_input_port_desired_motion().FixValue(context, m)
