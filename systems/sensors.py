@@ -122,9 +122,11 @@ class StrokeSensors(LeafSystem):
 
 class IdealStrokeSensors(Diagram):
     """:class:`StrokeSensors` without quantisation or noise, from Drake's
-    primitive systems (``length_selector``, ``length_filter`` when
-    ``sensors.filter_hz > 0``, ``sample_and_hold``), so the sampling costs no
-    Python. Same ports and the same readings.
+    primitive systems, so the sampling costs no Python: with
+    ``sensors.filter_hz > 0`` ``length_selector`` -> ``length_filter`` ->
+    ``sample_and_hold`` (a zero-order hold), else ``sample_and_hold`` alone,
+    a discrete linear system that selects the lengths and holds them. Same
+    ports and the same readings.
 
     With ``selector`` (3 or 6, n), the matrix taking the input to the three
     lengths (and then their rates, which the filter needs), the input is that
@@ -152,14 +154,18 @@ class IdealStrokeSensors(Diagram):
                 decay * eye, np.hstack([(1.0 - decay) * eye, rate_gain * eye]), eye,
                 np.zeros((3, 6)), time_step))
             builder.Connect(select.get_output_port(), self._filter.get_input_port())
-            signal = self._filter.get_output_port()
+            self._hold = builder.AddNamedSystem("sample_and_hold",
+                                                ZeroOrderHold(sensors.sample_period_s, 3))
+            builder.Connect(self._filter.get_output_port(), self._hold.get_input_port())
+            source = select
         else:
-            select = builder.AddNamedSystem("length_selector", MatrixGain(matrix[:3]))
-            signal = select.get_output_port()
-        self._hold = builder.AddNamedSystem("sample_and_hold",
-                                            ZeroOrderHold(sensors.sample_period_s, 3))
-        builder.Connect(signal, self._hold.get_input_port())
-        builder.ExportInput(select.get_input_port(), "piston_state" if selector is None else "state")
+            # Selection and hold in one system, x[k+1] = S u(t_k), y = x: the
+            # ZeroOrderHold's samples, one block fewer at every plant step.
+            self._hold = builder.AddNamedSystem("sample_and_hold", LinearSystem(
+                np.zeros((3, 3)), matrix[:3], np.eye(3), np.zeros((3, matrix.shape[1])),
+                sensors.sample_period_s))
+            source = self._hold
+        builder.ExportInput(source.get_input_port(), "piston_state" if selector is None else "state")
         builder.ExportOutput(self._hold.get_output_port(), "measured_lengths")
         builder.BuildInto(self)
         self.set_name("stroke_sensors")
