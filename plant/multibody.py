@@ -71,22 +71,27 @@ class RigModel:
     # counterbalance and the start-of-step damping (None with neither).
     applied_force: AffineSystem | None = None
 
+    # The selectors, built once (each build is some twenty calls into the plant).
+    _selectors: dict = dc.field(default_factory=dict, init=False, repr=False, compare=False)
+
     def stroke_selector(self) -> np.ndarray:
-        """``(6, nx)`` matrix taking the plant state to ``[l (3), l_dot (3)]``."""
-        nq = self.plant.num_positions()
-        sel = np.zeros((6, nq + self.plant.num_velocities()))
-        for i, joint in enumerate(self.stroke_joints):
-            sel[i, joint.position_start()] = 1.0
-            sel[3 + i, nq + joint.velocity_start()] = 1.0
-        return sel
+        """``(6, nx)`` matrix taking the plant state to ``[l (3), l_dot (3)]`` (read-only)."""
+        return self._selector("stroke", self.stroke_joints)
 
     def platform_selector(self) -> np.ndarray:
-        """``(6, nx)`` matrix taking the plant state to ``[q (3), q_dot (3)]``."""
-        nq = self.plant.num_positions()
-        sel = np.zeros((6, nq + self.plant.num_velocities()))
-        for i, joint in enumerate((self.z_joint, self.alpha_joint, self.beta_joint)):
-            sel[i, joint.position_start()] = 1.0
-            sel[3 + i, nq + joint.velocity_start()] = 1.0
+        """``(6, nx)`` matrix taking the plant state to ``[q (3), q_dot (3)]`` (read-only)."""
+        return self._selector("platform", (self.z_joint, self.alpha_joint, self.beta_joint))
+
+    def _selector(self, key: str, joints) -> np.ndarray:
+        sel = self._selectors.get(key)
+        if sel is None:
+            nq = self.plant.num_positions()
+            sel = np.zeros((6, nq + self.plant.num_velocities()))
+            for i, joint in enumerate(joints):
+                sel[i, joint.position_start()] = 1.0
+                sel[3 + i, nq + joint.velocity_start()] = 1.0
+            sel.setflags(write=False)
+            self._selectors[key] = sel
         return sel
 
     def counterbalance_generalized_force(self) -> np.ndarray:
@@ -271,10 +276,8 @@ def static_equilibrium_forces(model: RigModel, q, context=None) -> np.ndarray:
 def constraint_gaps(model: RigModel, context) -> np.ndarray:
     """Distance [m] between each piston tip and its platform joint point."""
     plant = model.plant
-    p_platform = platform_points(model.rig.geometry)
-    x_platform = plant.EvalBodyPoseInWorld(context, model.platform)
-    gaps = []
-    for i, piston in enumerate(model.pistons):
-        tip = plant.EvalBodyPoseInWorld(context, piston).translation()
-        gaps.append(np.linalg.norm(tip - x_platform.multiply(p_platform[i])))
-    return np.array(gaps)
+    x_platform = plant.EvalBodyPoseInWorld(context, model.platform).GetAsMatrix34()
+    joints = platform_points(model.rig.geometry) @ x_platform[:, :3].T + x_platform[:, 3]
+    tips = np.array([plant.EvalBodyPoseInWorld(context, piston).translation()
+                     for piston in model.pistons])
+    return np.linalg.norm(tips - joints, axis=1)
