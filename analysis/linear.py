@@ -393,7 +393,7 @@ def controller_model(scenario: Scenario, *, ccpm: bool, tangent=None, kp=None, k
     ``u = k1 (K_p e + K_v E_r + K_iv int E_r)`` (eqs. 25, 29) with
     ``E_r = N N^T e``, ``N`` an orthonormal basis of the plane normal to the
     path's unit ``tangent`` (``I - t t^T = N N^T``). The integral runs over
-    the samples before this one (forward Euler, as the contour block holds
+    the samples before this one (forward Euler, as the CCPM block holds
     it) and only in that plane: the component along ``t`` never moves.
     Gains default to the scenario's: ``kp`` [1/s], ``kv`` [1/s], ``kiv``
     [1/s^2].

@@ -146,9 +146,6 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     lengths0 = inverse_kinematics(q0, scenario.rig.geometry)
     loop.rig.sensors.set_initial_reading(loop.rig.sensors.GetMyMutableContextFromRoot(context),
                                          lengths0)
-    if "contour_error" in loop.blocks:
-        contour = loop.blocks["contour_error"]
-        contour.set_initial_state(contour.GetMyMutableContextFromRoot(context))
     command = loop.valve_law.set_initial_command(loop.valve_law.GetMyMutableContextFromRoot(context))
     loop.rig.actuator.set_steady_state(loop.rig.actuator.GetMyMutableContextFromRoot(context),
                                        command, np.concatenate([lengths0, np.zeros(3)]))

@@ -163,13 +163,10 @@ def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_fo
         builder.Connect(force.get_output_port_computed_force(),
                         law.get_input_port_computed_force())
     if with_ccpm:
-        # Worked out one plant step after each reading (the reading is held),
-        # so it is ready when the command is formed half a step before it is
-        # due; on the step grid the event needs no stop of its own.
-        contour_offset = dt if 1.5 * dt < c.computation_delay_s else 0.5 * dt
+        # Of the held reading, worked out when the CCPM forms the command.
         contour = blocks["contour_error"] = builder.AddNamedSystem("contour_error", ContourError(
             trajectory, geometry, window=c.ccpm.contour_window_s, period=period,
-            horizon=horizon, offset=contour_offset, hold=True))
+            horizon=horizon, hold=True))
         builder.Connect(measured, contour.get_input_port_measured_lengths())
         ccpm = blocks["ccpm"] = builder.AddNamedSystem("ccpm", CCPM(
             c.ccpm.kv_per_s, c.ccpm.kiv_per_s2, c.ccpm.integral_limit_m_s, period,

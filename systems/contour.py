@@ -243,26 +243,33 @@ def nearest_points(curve: Callable, points, s_guess, s_low, s_high, *, tol: floa
     return s
 
 
-def nearest_point(curve: Callable, point, s_guess: float, s_low: float, s_high: float, *,
+def nearest_point(curve: Callable, point, s_guess: float | None, s_low: float, s_high: float, *,
                   tol: float = 1e-12, scan: int = 64) -> float:
-    """Path parameter of the point of ``curve`` nearest ``point`` on ``[s_low, s_high]``."""
+    """Path parameter of the point of ``curve`` nearest ``point`` on ``[s_low, s_high]``,
+    Newton started from ``s_guess`` (None: the window's grid point nearest ``point``)."""
     return _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan)[0]
 
 
 def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64, reach=None,
                              bound=None):
-    """:func:`nearest_point` and the curve's point there, ``(s, P(s))``: one
-    Newton loop on floats for a tabulated path (:meth:`QuinticPath.newton`),
-    accepted where a certificate proves it the nearest, else the window's
-    other basins and ends (:func:`_nearest_in_window`). ``reach`` [s], at
-    least the window's width, keys the certificate's bounds; ``bound`` is
-    that certificate when the caller holds it."""
+    """:func:`nearest_point` and the curve's point there, ``(s, P(s))``. Newton
+    starts from ``s_guess``, or with None from the window's grid point
+    nearest ``point``; on a tabulated path (:class:`QuinticPath`) it runs
+    compiled, accepted where a certificate proves its point the nearest,
+    else the window's other basins and ends are searched
+    (:func:`_nearest_in_window`). ``reach`` [s], at least the window's width,
+    keys the certificate's bounds; ``bound`` is that certificate when the
+    caller holds it."""
     fast = None
     if hasattr(curve, "certified_newton"):
         if bound is None:
             bound = curve.nearest_certificate(s_high - s_low if reach is None else reach)
         fast = curve.certified_newton(point, s_guess, s_low, s_high, tol, bound)
     if fast is None:
+        if s_guess is None:
+            grid, values = _window_grid(curve, s_low, s_high, scan)
+            offsets = values - np.asarray(point, float)
+            s_guess = float(grid[np.argmin(np.einsum("ij,ij->i", offsets, offsets))])
         s, converged = _newton_one(curve, point, s_guess, s_low, s_high, tol)
         value = None
     else:
@@ -293,19 +300,20 @@ class ContourError(LeafSystem):
     """Contour error of the measured lengths against the desired link path.
 
     Input ``measured_lengths`` (3) [m]; output ``contour_error`` (3) [m],
-    computed every ``period`` [s] at ``offset`` [s] after each sample instant
-    over the window ``[t - w, t + w]`` (``w = window`` [s]) and held until
-    the next: the rig computer works it out once per reading. Discrete
-    state: the path parameter of the nearest point, which warm-starts the
-    next search, and the error. The path is tabulated up to ``horizon`` [s]
+    direct feedthrough of the input and the time: the nearest point of the
+    path within the window ``[t - w, t + w]`` (``w = window`` [s]), Newton
+    started from the window's node nearest the input (no state, so no warm
+    start to carry). The rig computer reads the held reading once per
+    sample, when the CCPM forms its command; the output is cached until the
+    time or the reading moves. The path is tabulated up to ``horizon`` [s]
     (:class:`hpm.systems.tables.QuinticPath`, within 1e-13 m of the exact
     path; the exact path beyond) so each search costs a few interpolations.
-    With ``hold`` the window is centred on the latest sample instant,
-    matching a held setpoint.
+    With ``hold`` the window is centred on the latest sample instant
+    ``k period``, matching a held setpoint.
     """
 
     def __init__(self, trajectory, geometry: Geometry, *, window: float, period: float,
-                 horizon: float, offset: float = 0.0, hold: bool = False):
+                 horizon: float, hold: bool = False):
         super().__init__()
         self._curve = QuinticPath(link_space_path(trajectory, geometry), horizon + window, period)
         # The certificate's bounds now, not inside the first step of a run.
@@ -317,12 +325,14 @@ class ContourError(LeafSystem):
         self._hold = hold
         self._measured = self.DeclareVectorInputPort("measured_lengths", 3)
         self._evaluate_measured = self._measured.Eval
-        # Two groups, each read or written with one call per event: the
-        # search's own state (s), and what the output holds (E_r).
-        self._s = self.DeclareDiscreteState(1)
-        self._held = self.DeclareDiscreteState(3)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
-        self._output = self.DeclareStateOutputPort("contour_error", self._held)
+        self._output = self.DeclareVectorOutputPort(
+            "contour_error", 3, self._calc,
+            prerequisites_of_calc={self._measured.ticket(), self.time_ticket()})
+
+    @property
+    def path(self) -> QuinticPath:
+        """The tabulated link-space path the block searches."""
+        return self._curve
 
     def get_input_port_measured_lengths(self):
         return self._measured
@@ -330,41 +340,24 @@ class ContourError(LeafSystem):
     def get_output_port_contour_error(self):
         return self._output
 
-    def _solve(self, context, previous: float) -> tuple[float, list]:
-        """``(s*, E_r)`` for the input and time in ``context``, as floats,
-        warm-started from the ``previous`` solution advanced by one sample."""
+    def _solve(self, context) -> tuple[float, list]:
+        """``(s*, E_r)`` for the input and time in ``context``, as floats."""
         m = self._evaluate_measured(context).tolist()
         t = context.get_time()
-        period, window = self._period, self._window
         if self._hold:
-            t = math.floor(t / period + 1e-9) * period  # sample_time, without the calls
-        # max(previous + T, t - w) and max(t - w, 0) as comparisons.
-        start, guess = t - window, previous + period
-        if start > guess:
-            guess = start
-        s, p = _nearest_point_and_value(self._curve, m, guess, 0.0 if 0.0 > start else start,
-                                        t + window, self._tol, bound=self._bound)
+            t = math.floor(t / self._period + 1e-9) * self._period  # sample_time, without the calls
+        start = t - self._window
+        s, p = _nearest_point_and_value(self._curve, m, None, 0.0 if 0.0 > start else start,
+                                        t + self._window, self._tol, bound=self._bound)
         return s, [p[0] - m[0], p[1] - m[1], p[2] - m[2]]
 
     def compute(self, context) -> tuple[float, np.ndarray]:
-        """``(s*, E_r)`` for the input and time in ``context``."""
-        s, error = self._solve(context, context.get_discrete_state(self._s).GetAtIndex(0))
+        """``(s*, E_r)`` for the input and time in ``context`` (this block's)."""
+        s, error = self._solve(context)
         return s, np.array(error)
 
-    def set_initial_state(self, context) -> np.ndarray:
-        """Hold the error of the current input before the first event (the
-        rig computer's first reading); ``context`` is this block's."""
-        s, error = self.compute(context)
-        context.SetDiscreteState(self._s, [s])
-        context.SetDiscreteState(self._held, error)
-        return error
-
-    def _update(self, context, discrete_state):
-        # Floats and one call per group: after a plant step every call into
-        # Drake and every numpy call costs several microseconds. Drake hands
-        # the update the current state in ``discrete_state``: read it there.
-        # The groups are written through their numpy views: set_value would
-        # convert a list to a new array first.
-        s, error = self._solve(context, float(discrete_state.get_value(self._s)[0]))
-        discrete_state.get_mutable_value(self._s)[0] = s
-        discrete_state.get_mutable_value(self._held)[:] = error
+    def _calc(self, context, output):
+        # Floats, and the output written through its numpy view: after a
+        # plant step every call into Drake and every numpy call costs
+        # several microseconds.
+        output.get_mutable_value()[:] = self._solve(context)[1]

@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["newton", "value", "first_derivative", "second_derivative", "nearest_by_bounds",
-           "certified_newton", "warm"]
+           "certified_newton", "nearest_node", "certified_search", "warm"]
 
 _CACHE = True  # compiled once per machine, then loaded from __pycache__
 
@@ -178,6 +178,31 @@ def certified_newton(rows, step, certificate, local_bounds, nodes, node_margin,
     return s, True, v0, v1, v2, proved
 
 
+@njit(cache=_CACHE)
+def nearest_node(nodes, step, a0, a1, a2, s_low, s_high):
+    """The parameter of the node nearest ``a`` among the nodes in
+    ``[s_low, s_high]`` (``s_low`` when the window holds none): where Newton
+    starts, in the basin of the window's nearest point but for a rare tie."""
+    first = int(math.ceil(s_low / step))
+    last = min(int(math.floor(s_high / step)), nodes.shape[0] - 1)
+    best, s = math.inf, s_low
+    for i in range(first, last + 1):
+        o0, o1, o2 = nodes[i, 0] - a0, nodes[i, 1] - a1, nodes[i, 2] - a2
+        squared = o0 * o0 + o1 * o1 + o2 * o2
+        if squared < best:
+            best, s = squared, i * step
+    return min(max(s, s_low), s_high)
+
+
+@njit(cache=_CACHE)
+def certified_search(rows, step, certificate, local_bounds, nodes, node_margin,
+                     node_margin_per_m, a0, a1, a2, s_low, s_high, tol, iterations):
+    """:func:`certified_newton` started from :func:`nearest_node`."""
+    s = nearest_node(nodes, step, a0, a1, a2, s_low, s_high)
+    return certified_newton(rows, step, certificate, local_bounds, nodes, node_margin,
+                            node_margin_per_m, a0, a1, a2, s, s_low, s_high, tol, iterations)
+
+
 def warm() -> None:
     """Compile every kernel now, or load it from the cache: a process that
     forks workers calls this first, so that they inherit the machine code
@@ -189,5 +214,5 @@ def warm() -> None:
     second_derivative(rows, 0.01, 0.005)
     nearest_by_bounds(rows, 0.01, local_bounds, nodes, margin, margin, 0.0, 0.0, 0.0, 0.005,
                       0.0, 0.0, 0.0, 0.0, 0.0, 0.02)
-    certified_newton(rows, 0.01, certificate, local_bounds, nodes, margin, margin, 0.0, 0.0, 0.0,
-                     0.005, 0.0, 0.02, 1e-10, 30)
+    certified_search(rows, 0.01, certificate, local_bounds, nodes, margin, margin, 0.0, 0.0, 0.0,
+                     0.0, 0.02, 1e-10, 30)

@@ -253,20 +253,26 @@ class QuinticPath:
                                           tol, iterations)
         return s, converged, path_search.value(self.rows, self.step, s)
 
-    def certified_newton(self, point, s: float, s_low: float, s_high: float, tol: float,
+    def certified_newton(self, point, s, s_low: float, s_high: float, tol: float,
                          certificate: np.ndarray, iterations: int = 30):
-        """:meth:`newton`, then whether a certificate proves its point the
-        nearest within ``[s_low, s_high]`` (the ``certificate`` of
+        """:meth:`newton` from ``s`` (None: from the window's node nearest
+        ``point``), then whether a certificate proves its point the nearest
+        within ``[s_low, s_high]`` (the ``certificate`` of
         :meth:`nearest_certificate`, else the bounds between nodes):
         ``(s, converged, P(s), proved)`` in one compiled call
-        (:func:`hpm.systems.path_search.certified_newton`), or None when the
+        (:func:`hpm.systems.path_search.certified_newton`,
+        :func:`~hpm.systems.path_search.certified_search`), or None when the
         interval leaves ``[0, horizon]``."""
         if s_low < 0.0 or s_high > self.horizon:
             return None
         a0, a1, a2 = point
-        s, converged, v0, v1, v2, proved = path_search.certified_newton(
-            self.rows, self.step, certificate, self.local_bounds, self.nodes, self.node_margin,
-            self.node_margin_per_m, a0, a1, a2, s, s_low, s_high, tol, iterations)
+        arrays = (self.rows, self.step, certificate, self.local_bounds, self.nodes,
+                  self.node_margin, self.node_margin_per_m, a0, a1, a2)
+        if s is None:
+            found = path_search.certified_search(*arrays, s_low, s_high, tol, iterations)
+        else:
+            found = path_search.certified_newton(*arrays, s, s_low, s_high, tol, iterations)
+        s, converged, v0, v1, v2, proved = found
         return s, converged, (v0, v1, v2), proved
 
     def value(self, s: float):

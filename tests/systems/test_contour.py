@@ -88,14 +88,11 @@ def test_contour_error_block_returns_vector_to_nearest_point(geometry):
     context = block.CreateDefaultContext()
     t = 3.21
     context.SetTime(t)
-    context.SetDiscreteState(0, [t])
     actual = inverse_kinematics(traj.evaluate(t + 0.02)[0], geometry) + np.array([0.003, -0.002, 0.001])
     block.get_input_port_measured_lengths().FixValue(context, actual)
     _, err = block.compute(context)
-    # The periodic event stores the same error for the output to hold.
-    values = block.EvalUniquePeriodicDiscreteUpdate(context)
-    for i in range(values.num_groups()):
-        context.SetDiscreteState(i, values.get_vector(i).get_value())
+    # A direct feedthrough of the reading and the time: no state, no event.
+    assert context.num_total_states() == 0 and block.HasDirectFeedthrough(0, 0)
     np.testing.assert_array_equal(block.get_output_port_contour_error().Eval(context), err)
     curve = link_space_path(traj, geometry)
     s = nearest_point(curve, actual, t, t - 0.5, t + 0.5)
@@ -158,21 +155,27 @@ def test_compiled_search_matches_the_python_arithmetic_to_the_bit(geometry):
     assert 100 < proved < 290  # both outcomes are exercised
 
 
-def test_contour_error_holds_the_first_reading_before_its_first_event(geometry):
+def test_contour_error_of_the_first_reading_needs_no_event(geometry):
     # With noisy sensors the first reading is off the path; the first command
-    # must see its contour error, not the zero a default state would hold.
+    # must see its contour error, and it does with no event or state to set.
     traj = PaperTrajectory(1)
     block = ContourError(traj, geometry, window=0.5, period=0.01, horizon=1.0, hold=True)
     context = block.CreateDefaultContext()
     reading = inverse_kinematics(traj.evaluate(0.0)[0], geometry) + np.array([1e-4, -5e-5, 0.0])
     block.get_input_port_measured_lengths().FixValue(context, reading)
-    assert np.all(block.get_output_port_contour_error().Eval(context) == 0.0)
-    held = block.set_initial_state(context)
     curve = link_space_path(traj, geometry)
     s = nearest_point(curve, reading, 0.0, 0.0, 0.5)
-    np.testing.assert_allclose(held, curve(s)[0] - reading, atol=1e-12)
-    np.testing.assert_array_equal(block.get_output_port_contour_error().Eval(context), held)
-    assert np.linalg.norm(held) > 1e-5
+    error = block.get_output_port_contour_error().Eval(context)
+    np.testing.assert_allclose(error, curve(s)[0] - reading, atol=1e-12)
+    assert np.linalg.norm(error) > 1e-5
+    # Held: the same window until the next sample instant, a new one at it.
+    context.SetTime(0.0099)
+    np.testing.assert_array_equal(block.get_output_port_contour_error().Eval(context), error)
+    context.SetTime(0.6049)  # sample 60: the window is [0.1, 1.1], the start left behind
+    s = nearest_point(curve, reading, None, 0.1, 1.1)
+    moved = block.get_output_port_contour_error().Eval(context)
+    np.testing.assert_allclose(moved, curve(s)[0] - reading, atol=1e-12)
+    assert np.linalg.norm(moved) > 2 * np.linalg.norm(error)
 
 
 def _dense_nearest(curve, points, lows, highs, step=2e-3):
@@ -236,7 +239,6 @@ def test_contour_search_finds_the_nearest_point_in_its_window(geometry, which):
     for k in range(n):
         t = times[k]
         context.SetTime(t)
-        context.SetDiscreteState(0, [t - period])  # warm start: the current time
         block.get_input_port_measured_lengths().FixValue(context, points[k])
         worst_block = max(worst_block, np.linalg.norm(block.compute(context)[1]) - reference[k])
     assert worst_vectorised < 1e-9
