@@ -170,7 +170,9 @@ def main(argv=None) -> int:
     variants = {}
     for key in keys:
         advance, total = min(walls[key]), min(totals[key])
-        best = {**best_floor, "moving": moving[int(key.split("/")[1])]}
+        # Best over best of equally many runs: the variant's and the floors
+        # timed just before each of them (a least of more runs is lower).
+        best = {name: min(floor_walls[key][name]) for name in floor_names}
         v = {"advance_s": advance, "total_s": total, "real_time_factor": duration / advance,
              "advance_each_s": walls[key], "floor_each_s": floor_walls[key]}
         for name in floor_names:
@@ -269,10 +271,10 @@ def _worst(variants: dict, field: str) -> dict:
 
 
 # The speed targets: every variant within 1.3x the bare plant, the eight
-# default runs in 8 s and 2 GiB, no IAE changed by more than 1 % by halving
+# default runs in 3.5 s and 2 GiB, no IAE changed by more than 1 % by halving
 # the step. A ratio target is met when the worst variant's median over the
 # paired repeats is within it; the worst best-over-best is reported beside it.
-RATIO_LIMIT, EIGHT_RUNS_S, PEAK_MIB, STEP_CHANGE = 1.3, 8.0, 2048.0, 0.01
+RATIO_LIMIT, EIGHT_RUNS_S, PEAK_MIB, STEP_CHANGE = 1.3, 3.5, 2048.0, 0.01
 
 
 def _targets(variants: dict, convergence: dict, grid_seconds: float, peak_mib: float) -> dict:
@@ -293,7 +295,7 @@ def _targets(variants: dict, convergence: dict, grid_seconds: float, peak_mib: f
     targets["step halved changes IAE <= 1 %"] = {
         "limit": STEP_CHANGE, "worst": {"value": change, "variant": step},
         "met": change <= STEP_CHANGE, "measured": f"worst {change:.3%} ({step})"}
-    targets["eight runs <= 8 s, < 2 GiB"] = {
+    targets["eight runs <= 3.5 s, < 2 GiB"] = {
         "limit_s": EIGHT_RUNS_S, "limit_MiB": PEAK_MIB, "wall_s": grid_seconds,
         "peak_MiB": peak_mib, "met": grid_seconds <= EIGHT_RUNS_S and peak_mib < PEAK_MIB,
         "measured": f"{grid_seconds:.2f} s, {peak_mib:.0f} MiB"}

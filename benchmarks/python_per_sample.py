@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 
 import hpm.analysis.simulate as simulate_module  # noqa: E402
 import hpm.systems.contour as contour  # noqa: E402
+from hpm.systems.tables import QuinticPath  # noqa: E402
 from hpm.analysis.io import atomic_write_text  # noqa: E402
 from hpm.diagrams.variants import CONTROLLERS  # noqa: E402
 from hpm.plant.scenario import load_scenario  # noqa: E402
@@ -63,26 +64,34 @@ def profile_run(controller: str, trajectory: int, scenario, duration: float) -> 
     # contour errors are computed after it): by the look-up, by the bounds
     # on the window's nodes, or in the window search.
     searches = {"searches": 0, "by_bounds": 0, "window_search": 0}
-    counted = {"_nearest_point_and_value": "searches", "_is_nearest_by_bounds": "by_bounds",
-               "_nearest_in_window": "window_search"}
-    originals = {name: getattr(contour, name) for name in counted if hasattr(contour, name)}
+    counted = {"_nearest_point_and_value": "searches", "_nearest_in_window": "window_search"}
+    originals = {name: getattr(contour, name) for name in counted}
+    certified = QuinticPath.certified_newton
 
     def counting(name, function):
         def call(*args, **kw):
             result = function(*args, **kw)
-            if running[0] and (name != "_is_nearest_by_bounds" or result):
+            if running[0]:
                 searches[counted[name]] += 1
             return result
         return call
 
+    def certified_counting(*args, **kw):
+        result = certified(*args, **kw)
+        if running[0] and result is not None and result[3] == 2:  # proved by the bounds
+            searches["by_bounds"] += 1
+        return result
+
     original = simulate_module.Simulator
     simulate_module.Simulator = ProfiledSimulator
+    QuinticPath.certified_newton = certified_counting
     for name, function in originals.items():
         setattr(contour, name, counting(name, function))
     try:
         log = simulate_module.simulate(controller, trajectory, scenario, duration)
     finally:
         simulate_module.Simulator = original
+        QuinticPath.certified_newton = certified
         for name, function in originals.items():
             setattr(contour, name, function)
     samples = duration / scenario.controller.sample_period_s

@@ -276,8 +276,8 @@ def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64,
         # The common case, no other basin near: proved by one look-up
         # (_is_nearest_by_certificate), else by the bounds between nodes
         # (_is_nearest_by_bounds), inside the same compiled call.
-        s, converged, value, proved = fast
-        if proved:
+        s, converged, value, proof = fast
+        if proof:
             return s, value
     best, _ = _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan)
     if best != s or value is None:

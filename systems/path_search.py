@@ -153,29 +153,32 @@ def certified_newton(rows, step, certificate, local_bounds, nodes, node_margin,
                      node_margin_per_m, a0, a1, a2, s, s_low, s_high, tol, iterations):
     """Newton from ``s``, then whether its point is proved the nearest in
     ``[s_low, s_high]`` (inside ``[0, horizon]``): ``(s, converged, P(s),
-    proved)``. Proved: converged inside the window, or at an end where the
-    distance rises into it, and either below the ``certificate``'s squared
-    distance for its segment or by :func:`nearest_by_bounds`."""
+    proof)``. Proved when converged inside the window, or at an end where
+    the distance rises into it, and then ``proof`` is 1 below the
+    ``certificate``'s squared distance for its segment, 2 by
+    :func:`nearest_by_bounds`; 0 when not proved."""
     s, converged = newton(rows, step, a0, a1, a2, s, s_low, s_high, tol, iterations)
     v0, v1, v2 = value(rows, step, s)
     if not converged:
-        return s, False, v0, v1, v2, False
+        return s, False, v0, v1, v2, 0
     if not s_low < s < s_high:
         if s != s_low and s != s_high:
-            return s, True, v0, v1, v2, False
+            return s, True, v0, v1, v2, 0
         d0, d1, d2 = first_derivative(rows, step, s)
         slope = (v0 - a0) * d0 + (v1 - a1) * d1 + (v2 - a2) * d2
         if not ((s != s_low or slope >= 0.0) and (s != s_high or slope <= 0.0)):
-            return s, True, v0, v1, v2, False
+            return s, True, v0, v1, v2, 0
     r0, r1, r2 = v0 - a0, v1 - a1, v2 - a2
     d_s = r0 * r0 + r1 * r1 + r2 * r2
     k = int(s / step)
     if k >= certificate.shape[0]:
         k = certificate.shape[0] - 1
-    proved = d_s < certificate[k] or nearest_by_bounds(
-        rows, step, local_bounds, nodes, node_margin, node_margin_per_m,
-        a0, a1, a2, s, v0, v1, v2, d_s, s_low, s_high)
-    return s, True, v0, v1, v2, proved
+    if d_s < certificate[k]:
+        return s, True, v0, v1, v2, 1
+    if nearest_by_bounds(rows, step, local_bounds, nodes, node_margin, node_margin_per_m,
+                         a0, a1, a2, s, v0, v1, v2, d_s, s_low, s_high):
+        return s, True, v0, v1, v2, 2
+    return s, True, v0, v1, v2, 0
 
 
 @njit(cache=_CACHE)

@@ -259,7 +259,8 @@ class QuinticPath:
         ``point``), then whether a certificate proves its point the nearest
         within ``[s_low, s_high]`` (the ``certificate`` of
         :meth:`nearest_certificate`, else the bounds between nodes):
-        ``(s, converged, P(s), proved)`` in one compiled call
+        ``(s, converged, P(s), proof)`` in one compiled call, ``proof`` 0
+        when not proved, 1 by the certificate, 2 by the bounds
         (:func:`hpm.systems.path_search.certified_newton`,
         :func:`~hpm.systems.path_search.certified_search`), or None when the
         interval leaves ``[0, horizon]``."""
@@ -272,8 +273,8 @@ class QuinticPath:
             found = path_search.certified_search(*arrays, s_low, s_high, tol, iterations)
         else:
             found = path_search.certified_newton(*arrays, s, s_low, s_high, tol, iterations)
-        s, converged, v0, v1, v2, proved = found
-        return s, converged, (v0, v1, v2), proved
+        s, converged, v0, v1, v2, proof = found
+        return s, converged, (v0, v1, v2), proof
 
     def value(self, s: float):
         """``P(s)`` alone as a 3-tuple of floats (as :meth:`at`, to the bit)."""

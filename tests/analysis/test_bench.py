@@ -29,7 +29,8 @@ def test_benchmark_writes_its_figures(tmp_path):
         assert v["advance_s"] == min(v["advance_each_s"])
         assert min(v["floor_each_s"]["moving"]) >= results["moving_plant_s"][key.split("/")[1]]
         assert min(v["floor_each_s"]["rest"]) >= results["bare_plant_s"]
-        assert v["ratio_of_best_to_rest"] == v["advance_s"] / results["bare_plant_s"]
+        for floor in ("rest", "drifting", "moving"):  # best over best of as many runs
+            assert v[f"ratio_of_best_to_{floor}"] == v["advance_s"] / min(v["floor_each_s"][floor])
     # Under the same constant forces plus the damping force of a steady rise
     # the drifting floor rises by about its share of the stroke above the start
     # (0.3 s: the speed is reached within a few tenths of a second).
@@ -54,13 +55,13 @@ def test_benchmark_writes_its_figures(tmp_path):
         assert targets[name]["met"] == (worst <= 1.3)
     worst_step = max(v["max_relative_change"] for v in results["step_convergence"].values())
     assert targets["step halved changes IAE <= 1 %"]["met"] == (worst_step <= 0.01)
-    assert targets["eight runs <= 8 s, < 2 GiB"]["met"] == (
-        results["eight_runs_wall_s"] <= 8.0 and results["peak_memory_MiB"] < 2048)
+    assert targets["eight runs <= 3.5 s, < 2 GiB"]["met"] == (
+        results["eight_runs_wall_s"] <= 3.5 and results["peak_memory_MiB"] < 2048)
 
 
 def test_python_per_sample_counts_each_blocks_callbacks(tmp_path):
     """Per 10 ms sample of a CCPM run with computed force: one contour
-    update, the CCPM's command and integral step, and the three precomputed
+    error, the CCPM's command and integral step, and the three precomputed
     outputs (inverse kinematics' two, inverse dynamics' one); one contour
     search per sample, each ended by the look-up, the nodes' bounds or the
     window search."""
