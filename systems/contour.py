@@ -329,11 +329,6 @@ class ContourError(LeafSystem):
             "contour_error", 3, self._calc,
             prerequisites_of_calc={self._measured.ticket(), self.time_ticket()})
 
-    @property
-    def path(self) -> QuinticPath:
-        """The tabulated link-space path the block searches."""
-        return self._curve
-
     def get_input_port_measured_lengths(self):
         return self._measured
 
