@@ -51,6 +51,7 @@ class PrecomputedMotionBlock(LeafSystem):
                 output.SetFromVector(function(m[None, :])[0])
             else:
                 output.SetFromVector(rows[k])
+
         return calc
 
     @property

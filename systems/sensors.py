@@ -157,15 +157,15 @@ class IdealStrokeSensors(Diagram):
             self._hold = builder.AddNamedSystem("sample_and_hold",
                                                 ZeroOrderHold(sensors.sample_period_s, 3))
             builder.Connect(self._filter.get_output_port(), self._hold.get_input_port())
-            source = select
+            entry = select
         else:
             # Selection and hold in one system, x[k+1] = S u(t_k), y = x: the
             # ZeroOrderHold's samples, one block fewer at every plant step.
             self._hold = builder.AddNamedSystem("sample_and_hold", LinearSystem(
                 np.zeros((3, 3)), matrix[:3], np.eye(3), np.zeros((3, matrix.shape[1])),
                 sensors.sample_period_s))
-            source = self._hold
-        builder.ExportInput(source.get_input_port(), "piston_state" if selector is None else "state")
+            entry = self._hold
+        builder.ExportInput(entry.get_input_port(), "piston_state" if selector is None else "state")
         builder.ExportOutput(self._hold.get_output_port(), "measured_lengths")
         builder.BuildInto(self)
         self.set_name("stroke_sensors")
