@@ -122,21 +122,6 @@ def _window_grid(curve, s_low: float, s_high: float, scan: int):
     return grid, curve(grid)[0]
 
 
-def _is_nearest_by_certificate(curve, s: float, d_s: float, reach: float) -> bool:
-    """Whether Newton's stationary point ``s`` (squared distance ``d_s``) is
-    the nearest point of a tabulated path within ``reach`` [s] of it, shown
-    by one look-up in bounds precomputed along the path
-    (:meth:`~hpm.systems.tables.QuinticPath.nearest_certificate`: a convex
-    basin around ``s``, chords beyond it). False means: try
-    :func:`_is_nearest_by_bounds`."""
-    certificate = getattr(curve, "nearest_certificate", None)
-    if certificate is None or not 0.0 <= s <= curve.horizon:
-        return False
-    bound = certificate(reach)
-    k = int(s / curve.step)
-    return d_s < bound[k if k < len(bound) else -1]
-
-
 def _is_nearest_by_bounds(curve, point, s: float, value, d_s: float, s_low: float,
                           s_high: float) -> bool:
     """Whether Newton's stationary point ``s`` (``P(s) = value``, squared
@@ -164,18 +149,6 @@ def _is_nearest_by_bounds(curve, point, s: float, value, d_s: float, s_low: floa
     return path_search.nearest_by_bounds(
         curve.rows, curve.step, bounds, curve.nodes, curve.node_margin, curve.node_margin_per_m,
         *point, s, *value, d_s, s_low, s_high)
-
-
-def _rises_into_window(curve, point, s, value, s_low, s_high) -> bool:
-    """Whether ``s``, an end of the window, is where the distance to
-    ``point`` (``P(s) = value``) rises into the window: there the
-    certificates' convex basin makes it the least within the basin, as a
-    stationary point inside would be."""
-    if s != s_low and s != s_high:
-        return False
-    d = curve.at(s)[1]
-    slope = sum((v - x) * dv for v, x, dv in zip(value, point, d))
-    return (s != s_low or slope >= 0.0) and (s != s_high or slope <= 0.0)
 
 
 def _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan):
@@ -215,9 +188,9 @@ def nearest_points(curve: Callable, points, s_guess, s_low, s_high, *, tol: floa
     """Path parameters of the points of ``curve`` nearest each of ``points (N, 3)``,
     each searched on its own ``[s_low, s_high]``: Newton for all at once,
     then each checked against the other basins of its window: on a
-    tabulated path by the certificates where they hold
-    (:func:`_is_nearest_by_certificate`, all at once, then
-    :func:`_is_nearest_by_bounds`), else by :func:`_nearest_in_window`."""
+    tabulated path by the certificates where they hold (the look-up in
+    :meth:`~hpm.systems.tables.QuinticPath.nearest_certificate`, all at once,
+    then :func:`_is_nearest_by_bounds`), else by :func:`_nearest_in_window`."""
     points = np.atleast_2d(np.asarray(points, float))
     n = len(points)
     s_low = np.broadcast_to(np.asarray(s_low, float), (n,)).copy()
@@ -273,9 +246,9 @@ def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64,
         s, converged = _newton_one(curve, point, s_guess, s_low, s_high, tol)
         value = None
     else:
-        # The common case, no other basin near: proved by one look-up
-        # (_is_nearest_by_certificate), else by the bounds between nodes
-        # (_is_nearest_by_bounds), inside the same compiled call.
+        # The common case, no other basin near: proved by one look-up in the
+        # certificate, else by the bounds between nodes (_is_nearest_by_bounds),
+        # inside the same compiled call.
         s, converged, value, proof = fast
         if proof:
             return s, value

@@ -28,52 +28,54 @@ _CACHE = True  # compiled once per machine, then loaded from __pycache__
 
 
 @njit(cache=_CACHE)
-def _locate(step, n, s):
+def _segment(rows, step, s):
+    """The row of the segment holding ``s`` and the local parameter ``u``."""
     x = s / step
     k = int(x)
-    if k > n - 1:
-        k = n - 1
-    return k, x - k
+    if k > rows.shape[0] - 1:
+        k = rows.shape[0] - 1
+    return rows[k], x - k
+
+
+# One axis of a row, its coefficients from ``b`` (0, 11 or 22) on: the
+# quintic, and its first and second derivatives in ``u`` (times 1 / step and
+# 1 / step^2 they are P' and P'').
+@njit(cache=_CACHE)
+def _p(r, b, u):
+    return r[b] + u * (r[b + 1] + u * (r[b + 2] + u * (r[b + 3] + u * (r[b + 4] + u * r[b + 5]))))
+
+
+@njit(cache=_CACHE)
+def _dp(r, b, u):
+    return r[b + 1] + u * (r[b + 6] + u * (r[b + 7] + u * (r[b + 8] + (u * 5) * r[b + 5])))
+
+
+@njit(cache=_CACHE)
+def _ddp(r, b, u):
+    return r[b + 6] + u * (r[b + 9] + u * (r[b + 10] + (u * 20) * r[b + 5]))
 
 
 @njit(cache=_CACHE)
 def value(rows, step, s):
     """``P(s)`` for ``s`` in ``[0, horizon]``."""
-    k, u = _locate(step, rows.shape[0], s)
-    r = rows[k]
-    out = np.empty(3)
-    for axis in range(3):
-        b = 11 * axis
-        out[axis] = r[b] + u * (r[b + 1] + u * (r[b + 2] + u * (r[b + 3] + u * (
-            r[b + 4] + u * r[b + 5]))))
-    return out[0], out[1], out[2]
+    r, u = _segment(rows, step, s)
+    return _p(r, 0, u), _p(r, 11, u), _p(r, 22, u)
 
 
 @njit(cache=_CACHE)
 def first_derivative(rows, step, s):
     """``P'(s)`` for ``s`` in ``[0, horizon]``."""
-    k, u = _locate(step, rows.shape[0], s)
-    r = rows[k]
-    h1, u5 = 1.0 / step, u * 5
-    out = np.empty(3)
-    for axis in range(3):
-        b = 11 * axis
-        out[axis] = (r[b + 1] + u * (r[b + 6] + u * (r[b + 7] + u * (
-            r[b + 8] + u5 * r[b + 5])))) * h1
-    return out[0], out[1], out[2]
+    r, u = _segment(rows, step, s)
+    h1 = 1.0 / step
+    return _dp(r, 0, u) * h1, _dp(r, 11, u) * h1, _dp(r, 22, u) * h1
 
 
 @njit(cache=_CACHE)
 def second_derivative(rows, step, s):
     """``P''(s)`` for ``s`` in ``[0, horizon]``."""
-    k, u = _locate(step, rows.shape[0], s)
-    r = rows[k]
-    h2, u20 = 1.0 / (step * step), u * 20
-    out = np.empty(3)
-    for axis in range(3):
-        b = 11 * axis
-        out[axis] = (r[b + 6] + u * (r[b + 9] + u * (r[b + 10] + u20 * r[b + 5]))) * h2
-    return out[0], out[1], out[2]
+    r, u = _segment(rows, step, s)
+    h2 = 1.0 / (step * step)
+    return _ddp(r, 0, u) * h2, _ddp(r, 11, u) * h2, _ddp(r, 22, u) * h2
 
 
 @njit(cache=_CACHE)
@@ -81,27 +83,18 @@ def newton(rows, step, a0, a1, a2, s, s_low, s_high, tol, iterations):
     """Safeguarded Newton on ``g'(s) = (P(s) - a) . P'(s) = 0`` within
     ``[s_low, s_high]`` (inside ``[0, horizon]``): ``(s, converged)``. Stops
     without convergence where ``g''`` is not positive."""
-    n = rows.shape[0]
     h1, h2 = 1.0 / step, 1.0 / (step * step)
     if s < s_low:
         s = s_low
     if s > s_high:
         s = s_high
     for _ in range(iterations):
-        k, u = _locate(step, n, s)
-        r = rows[k]
-        u5, u20 = u * 5, u * 20
-        r0 = r[0] + u * (r[1] + u * (r[2] + u * (r[3] + u * (r[4] + u * r[5])))) - a0
-        r1 = r[11] + u * (r[12] + u * (r[13] + u * (r[14] + u * (r[15] + u * r[16])))) - a1
-        r2 = r[22] + u * (r[23] + u * (r[24] + u * (r[25] + u * (r[26] + u * r[27])))) - a2
-        d0 = (r[1] + u * (r[6] + u * (r[7] + u * (r[8] + u5 * r[5])))) * h1
-        d1 = (r[12] + u * (r[17] + u * (r[18] + u * (r[19] + u5 * r[16])))) * h1
-        d2 = (r[23] + u * (r[28] + u * (r[29] + u * (r[30] + u5 * r[27])))) * h1
+        r, u = _segment(rows, step, s)
+        r0, r1, r2 = _p(r, 0, u) - a0, _p(r, 11, u) - a1, _p(r, 22, u) - a2
+        d0, d1, d2 = _dp(r, 0, u) * h1, _dp(r, 11, u) * h1, _dp(r, 22, u) * h1
         # |P'|^2 + (P - a) . P'', summed left to right as written.
-        g2 = (d0 * d0 + d1 * d1 + d2 * d2
-              + r0 * ((r[6] + u * (r[9] + u * (r[10] + u20 * r[5]))) * h2)
-              + r1 * ((r[17] + u * (r[20] + u * (r[21] + u20 * r[16]))) * h2)
-              + r2 * ((r[28] + u * (r[31] + u * (r[32] + u20 * r[27]))) * h2))
+        g2 = (d0 * d0 + d1 * d1 + d2 * d2 + r0 * (_ddp(r, 0, u) * h2)
+              + r1 * (_ddp(r, 11, u) * h2) + r2 * (_ddp(r, 22, u) * h2))
         if g2 <= 0.0:
             return s, False
         s_new = s - (r0 * d0 + r1 * d1 + r2 * d2) / g2
@@ -207,15 +200,13 @@ def certified_search(rows, step, certificate, local_bounds, nodes, node_margin,
 
 
 def warm() -> None:
-    """Compile every kernel now, or load it from the cache: a process that
-    forks workers calls this first, so that they inherit the machine code
-    instead of each paying numba's start (about 0.3 s)."""
+    """Compile the kernels Python calls, or load them from the cache: a
+    process that forks workers calls this first, so that they inherit the
+    machine code instead of each paying numba's start (about 0.3 s)."""
     rows, certificate = np.zeros((2, 33)), np.zeros(2)
     local_bounds, nodes, margin = np.zeros((2, 4)), np.zeros((3, 3)), np.zeros(3)
-    newton(rows, 0.01, 0.0, 0.0, 0.0, 0.005, 0.0, 0.02, 1e-10, 30)
-    value(rows, 0.01, 0.005)
-    second_derivative(rows, 0.01, 0.005)
+    arrays = (rows, 0.01, certificate, local_bounds, nodes, margin, margin, 0.0, 0.0, 0.0)
+    certified_search(*arrays, 0.0, 0.02, 1e-10, 30)
+    certified_newton(*arrays, 0.005, 0.0, 0.02, 1e-10, 30)
     nearest_by_bounds(rows, 0.01, local_bounds, nodes, margin, margin, 0.0, 0.0, 0.0, 0.005,
                       0.0, 0.0, 0.0, 0.0, 0.0, 0.02)
-    certified_search(rows, 0.01, certificate, local_bounds, nodes, margin, margin, 0.0, 0.0, 0.0,
-                     0.0, 0.02, 1e-10, 30)

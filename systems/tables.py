@@ -176,7 +176,7 @@ class QuinticPath:
         a squared distance below it from ``P(s)``, ``s`` in segment ``j`` a
         stationary point of the distance, has no nearer point of the path
         within ``reach`` [s] of ``s``; -1 where no basin gives one. Cached
-        per ``reach``; see :func:`hpm.systems.contour._is_nearest_by_certificate`.
+        per ``reach``; see :func:`hpm.systems.path_search.certified_newton`.
 
         For a basin of ``B`` segments each side (one per entry of ``basins``
         [s]) with ``v``, ``V`` its lowest and highest ``|P'|``, ``M`` its
@@ -239,24 +239,12 @@ class QuinticPath:
             d2.append((2 * c2 + u * (6 * c3 + u * (12 * c4 + u * 20 * c5))) * h2)
         return tuple(value), tuple(d1), tuple(d2)
 
-    def newton(self, point, s: float, s_low: float, s_high: float, tol: float,
-               iterations: int = 30):
-        """Safeguarded Newton on ``g'(s) = (P(s) - point) . P'(s) = 0`` within
-        ``[s_low, s_high]`` (:func:`hpm.systems.path_search.newton`, the
-        arithmetic of :meth:`at` and :func:`hpm.systems.contour._newton_one`
-        operation for operation): ``(s, converged, P(s))``, or None when the
-        interval leaves ``[0, horizon]``."""
-        if s_low < 0.0 or s_high > self.horizon:
-            return None
-        a0, a1, a2 = point
-        s, converged = path_search.newton(self.rows, self.step, a0, a1, a2, s, s_low, s_high,
-                                          tol, iterations)
-        return s, converged, path_search.value(self.rows, self.step, s)
-
     def certified_newton(self, point, s, s_low: float, s_high: float, tol: float,
                          certificate: np.ndarray, iterations: int = 30):
-        """:meth:`newton` from ``s`` (None: from the window's node nearest
-        ``point``), then whether a certificate proves its point the nearest
+        """Safeguarded Newton on ``g'(s) = (P(s) - point) . P'(s) = 0`` from
+        ``s`` (None: from the window's node nearest ``point``), the arithmetic
+        of :meth:`at` and :func:`hpm.systems.contour._newton_one` operation for
+        operation, then whether a certificate proves its point the nearest
         within ``[s_low, s_high]`` (the ``certificate`` of
         :meth:`nearest_certificate`, else the bounds between nodes):
         ``(s, converged, P(s), proof)`` in one compiled call, ``proof`` 0
@@ -275,18 +263,6 @@ class QuinticPath:
             found = path_search.certified_newton(*arrays, s, s_low, s_high, tol, iterations)
         s, converged, v0, v1, v2, proof = found
         return s, converged, (v0, v1, v2), proof
-
-    def value(self, s: float):
-        """``P(s)`` alone as a 3-tuple of floats (as :meth:`at`, to the bit)."""
-        if not 0.0 <= s <= self.horizon:
-            return self.at(s)[0]
-        return path_search.value(self.rows, self.step, s)
-
-    def second_derivative(self, s: float):
-        """``P''(s)`` alone as a 3-tuple of floats (as :meth:`at`, to the bit)."""
-        if not 0.0 <= s <= self.horizon:
-            return self.at(s)[2]
-        return path_search.second_derivative(self.rows, self.step, s)
 
     def __call__(self, s):
         s = np.asarray(s, float)

@@ -122,20 +122,23 @@ def test_compiled_search_matches_the_python_arithmetic_to_the_bit(geometry):
     link path (some lagging past the window)."""
     import math
 
+    from hpm.systems import path_search
     from hpm.systems.contour import _is_nearest_by_bounds, _newton_one
     from hpm.systems.tables import QuinticPath
 
     path = QuinticPath(link_space_path(PaperTrajectory(2), geometry), 6.0, 0.01)
     rng = np.random.default_rng(11)
     window = 0.5
+    certificate = path.nearest_certificate(2 * window)
     proved = 0
     for _ in range(300):
         t = float(np.round(rng.uniform(0.6, 5.0) / 0.01) * 0.01)
         point = (path.at(t + rng.uniform(-0.6, 0.6))[0] + rng.normal(0.0, 3e-3, 3)).tolist()
-        s, ok, value = path.newton(point, t, t - window, t + window, 1e-10)
+        s, ok, value, _ = path.certified_newton(point, t, t - window, t + window, 1e-10,
+                                                certificate)
         assert (s, ok) == _newton_one(path, point, t, t - window, t + window, 1e-10)
         p, _, second = path.at(s)
-        assert value == p and path.second_derivative(s) == second
+        assert value == p and path_search.second_derivative(path.rows, path.step, s) == second
         d_s = sum((v - x) * (v - x) for v, x in zip(value, point))
         # The bounds of _is_nearest_by_bounds, in numpy.
         h, segments = path.step, len(path.local_bounds)
@@ -273,9 +276,14 @@ def test_certificates_accept_only_the_nearest_point(geometry, which):
     the window finds none nearer (to 1e-12 m). On trajectory 1 (slow turns) they accept nearly every
     sample; on a coil whose turns lie 6 mm apart some points are nearer the
     next turn, and neither accepts those."""
-    from hpm.systems.contour import (_is_nearest_by_bounds, _is_nearest_by_certificate,
-                                     _rises_into_window)
     from hpm.systems.tables import QuinticPath
+
+    def rises_into_window(s, value, point, low, high):
+        """At an end of the window, the distance rising into it (P' by ``at``)."""
+        if s != low and s != high:
+            return False
+        slope = sum((v - x) * d for v, x, d in zip(value, point, path.at(s)[1]))
+        return (s != low or slope >= 0.0) and (s != high or slope <= 0.0)
 
     window = 0.5
     if which == "1":
@@ -296,17 +304,19 @@ def test_certificates_accept_only_the_nearest_point(geometry, which):
     offsets *= (rng.uniform(0.0, 0.01, n) / np.linalg.norm(offsets, axis=1))[:, None]
     points = path(times + rng.uniform(-0.7, 0.7, n))[0] + offsets
     reference = _dense_nearest(path, points, times - window, times + window, step=1e-3)
+    certificate = path.nearest_certificate(2 * window)
     accepted = converged = wrong = 0
     for t, point, best in zip(times, points.tolist(), reference):
-        s, ok, value = path.newton(point, t, t - window, t + window, 1e-10)
+        s, ok, value, proof = path.certified_newton(point, t, t - window, t + window, 1e-10,
+                                                    certificate)
         if not (ok and (t - window < s < t + window
-                        or _rises_into_window(path, point, s, value, t - window, t + window))):
+                        or rises_into_window(s, value, point, t - window, t + window))):
+            assert not proof  # the kernel proves only such points
             continue
         converged += 1
-        d_s = sum((v - x) ** 2 for v, x in zip(value, point))
-        if (_is_nearest_by_certificate(path, s, d_s, 2 * window)
-                or _is_nearest_by_bounds(path, point, s, value, d_s, t - window, t + window)):
+        if proof:
             accepted += 1
+            d_s = sum((v - x) ** 2 for v, x in zip(value, point))
             wrong += np.sqrt(d_s) > best + 1e-12
     assert wrong == 0
     if which == "1":
