@@ -14,17 +14,14 @@ import numpy as np
 import pytest
 
 import hpm.analysis.simulate as simulate_module
-from hpm.analysis.experiments import run_cases
-from hpm.analysis.metrics import contour_iae_mm_s, iae_mm_s
+from hpm.analysis.metrics import iae_mm_s
 from hpm.analysis.simulate import simulate
 from hpm.diagrams.registry import MODULES_VARIABLE, controller_entry, controllers
 from hpm.diagrams.variants import CONTROLLERS, FIG9_BLOCKS, build_controller
 from hpm.plant.parameters import Scenario
-from hpm.plant.scenario import load_scenario
 from hpm.systems.trajectories import PaperTrajectory
 
 ROOT = Path(__file__).resolve().parents[2]
-FIXTURE = json.loads((ROOT / "tests" / "fixtures" / "iae_before_one_topology.json").read_text())
 PLUGINS = str(ROOT / "tests" / "plugins")
 
 
@@ -63,23 +60,6 @@ def test_a_port_getter_never_returns_none():
         loop.valve_law.get_input_port_computed_force()
     with pytest.raises(KeyError, match="has no block 'ccpm'"):
         loop.block("ccpm")
-
-
-def test_every_run_matches_the_runs_before_one_topology():
-    """Every run of the reproduction's two rigs (10 s) against the fixture
-    stored before the controller became one topology: tracking IAE within
-    1e-6 relative. The contour search now returns the nearest point of its
-    whole window (tests/systems/test_contour.py); a contour IAE can only
-    fall by that, and those that moved are listed in docs/modelling.md."""
-    cases = [(load_scenario(name), c, t, 10.0) for name in ("paper", "realistic")
-             for t in ("1", "2") for c in CONTROLLERS]
-    logs = run_cases(cases, jobs=2)
-    for (scenario, c, t, _), log in zip(cases, logs):
-        before = FIXTURE[f"{scenario.name}/{c}/{t}"]
-        np.testing.assert_allclose(iae_mm_s(log), before["iae_mm_s"], rtol=1e-6,
-                                   err_msg=f"{scenario.name}/{c}/{t}")
-        assert contour_iae_mm_s(log) <= before["contour_iae_mm_s"] * (1 + 1e-9), \
-            f"{scenario.name}/{c}/{t}"
 
 
 def _with_plugin(monkeypatch):

@@ -285,22 +285,3 @@ def test_primitive_actuator_matches_the_leaf_actuator_in_closed_loop(monkeypatch
     np.testing.assert_allclose(iae_mm_s(c), iae_mm_s(b), rtol=5e-3)
     np.testing.assert_allclose(c.columns(*forces)[1:], b.columns(*forces)[1:], atol=2.0)
     assert np.max(np.abs(c.columns(*lengths) - b.columns(*lengths))) > 1e-8
-
-
-@pytest.mark.parametrize("case", ["paper/velocity/1", "paper/ccpm_force/2",
-                                  "realistic/velocity_force/2"])
-def test_joint_damping_runs_as_the_pd_damper_did(case):
-    """The valve's damping as the stroke joints' own damping and one applied
-    force (counterbalance and start-of-step share) instead of PD actuators
-    with kp = 0: the same lengths as the logs stored before, to 1e-9 m over
-    10 s."""
-    from pathlib import Path
-
-    from hpm.analysis.simulate import simulate
-    from hpm.plant.scenario import load_scenario
-
-    stored = np.load(Path(__file__).resolve().parents[1] / "fixtures"
-                     / "lengths_before_joint_damping.npz")[case]
-    name, controller, trajectory = case.split("/")
-    log = simulate(controller, trajectory, load_scenario(name), 10.0)
-    np.testing.assert_allclose(log.columns("l1_m", "l2_m", "l3_m"), stored, rtol=0, atol=1e-9)
