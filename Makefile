@@ -4,8 +4,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 # The suite and the benchmarks run on the heap allocator the hpm command
-# starts on (hpm.analysis.launch; HPM_ALLOCATOR=system opts out).
-LAUNCH := $(BIN)/python -m hpm.analysis.launch
+# starts on (hpm.analysis.cli.launch; HPM_ALLOCATOR=system opts out).
+LAUNCH := $(BIN)/python -m hpm.analysis.cli.launch
 
 .PHONY: install reproduce test bench bench-allocator bench-instructions clean browser
 

@@ -30,8 +30,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from hpm.analysis.io import atomic_write_text  # noqa: E402
-from hpm.analysis.launch import CHOICE_VARIABLE, MARKER_VARIABLE, environment  # noqa: E402
+from hpm.analysis.output.files import atomic_write_text  # noqa: E402
+from hpm.analysis.execution.allocator import CHOICE_VARIABLE, MARKER_VARIABLE, environment  # noqa: E402
 
 ALLOCATORS = ("mimalloc", "tcache", "system")
 CLOSED_LOOP = "ccpm_force"
@@ -48,8 +48,8 @@ def child_environment(choice: str) -> dict:
 def _child(duration: float, inner: int) -> None:
     """One process's figures, as JSON on stdout: best of ``inner`` each."""
     import bench
-    from hpm.analysis.launch import describe
-    from hpm.analysis.simulate import simulate
+    from hpm.analysis.execution.allocator import describe
+    from hpm.analysis.run.simulation import simulate
     from hpm.plant.scenario import load_scenario
 
     scenario = load_scenario("paper")
@@ -64,7 +64,7 @@ def _child(duration: float, inner: int) -> None:
 def timed(choice: str, duration: float, inner: int) -> dict:
     """Start a process on ``choice`` (through the launcher) and return its figures."""
     done = subprocess.run(
-        [sys.executable, "-m", "hpm.analysis.launch", str(Path(__file__)), "--child",
+        [sys.executable, "-m", "hpm.analysis.cli.launch", str(Path(__file__)), "--child",
          "--duration", str(duration), "--inner", str(inner)],
         env=child_environment(choice), capture_output=True, text=True, check=False)
     if done.returncode != 0:

@@ -19,14 +19,13 @@ sys.path.insert(0, str(ROOT))
 
 from pydrake.systems.analysis import Simulator  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
-from pydrake.multibody.tree import default_model_instance  # noqa: E402
 from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource  # noqa: E402
 
-from hpm.analysis.experiments import run_grid  # noqa: E402
-from hpm.analysis.io import atomic_write_text  # noqa: E402
-from hpm.analysis.metrics import iae_mm_s  # noqa: E402
-from hpm.analysis.simulate import simulate  # noqa: E402
+from hpm.analysis.paper.experiments import run_grid  # noqa: E402
+from hpm.analysis.output.files import atomic_write_text  # noqa: E402
+from hpm.analysis.run.metrics import iae_mm_s  # noqa: E402
+from hpm.analysis.run.simulation import simulate  # noqa: E402
 from hpm.diagrams.rig import implicit_damping  # noqa: E402
 from hpm.diagrams.variants import CONTROLLERS  # noqa: E402
 from hpm.plant.dynamics import RigDynamicsModel, inverse_dynamics  # noqa: E402

@@ -1,9 +1,9 @@
 """The fit of the model to the paper's Table 3 on velocity control (a), and
 what the eq. 30 calibration costs in it.
 
-    python -m hpm.analysis.launch benchmarks/fit.py                    # the benchmark: budget 300
-    python -m hpm.analysis.launch benchmarks/fit.py --budget 80        # a short fit
-    python -m hpm.analysis.launch benchmarks/fit.py --calibration 8    # short calibration runs
+    python -m hpm.analysis.cli.launch benchmarks/fit.py                    # the benchmark: budget 300
+    python -m hpm.analysis.cli.launch benchmarks/fit.py --budget 80        # a short fit
+    python -m hpm.analysis.cli.launch benchmarks/fit.py --calibration 8    # short calibration runs
                                                                        # against full ones
 
 The fit is ``hpm fit --targets paper_table3 --fit-on a`` (the six IAE values
@@ -45,10 +45,12 @@ def _cpu_s() -> float:
 
 
 def bench_fit(budget: int, jobs: int, seed: int, out: Path) -> dict:
-    from hpm.analysis.fit import EVALUATIONS, FitProblem, FitSettings, fit
-    from hpm.analysis.fit_report import write_fit
-    from hpm.analysis.sweep_engines import open_executor
-    from hpm.analysis.targets import load_candidates, load_targets
+    from hpm.analysis.fit.search import EVALUATIONS, fit
+    from hpm.analysis.fit.problem import FitProblem, FitSettings
+    from hpm.analysis.fit.report import write_fit
+    from hpm.analysis.execution.executors import open_executor
+    from hpm.analysis.fit.candidates import load_candidates
+    from hpm.analysis.fit.targets import load_targets
 
     problem = FitProblem(load_targets("paper_table3"), load_candidates("candidates"), "a")
     problem.check_trajectories()
@@ -93,10 +95,11 @@ def bench_fit(budget: int, jobs: int, seed: int, out: Path) -> dict:
 
 def _calibrate_pair(job):
     """One rig: both calibrations and (a) on both trajectories with each."""
-    from hpm.analysis.calibration import run_calibration
-    from hpm.analysis.metrics import iae_mm_s
-    from hpm.analysis.simulate import SimulationError, simulate
-    from hpm.plant.overrides import apply_overrides
+    from hpm.analysis.run.calibration import run_calibration
+    from hpm.analysis.run.metrics import iae_mm_s
+    from hpm.analysis.errors import SimulationError
+    from hpm.analysis.run.simulation import simulate
+    from hpm.plant.scenario import apply_overrides
     from hpm.plant.scenario import scenario_from_document
 
     document, values, name, (short, window) = job
@@ -120,8 +123,8 @@ def _calibrate_pair(job):
 
 
 def bench_calibration(count: int, jobs: int, seed: int) -> dict:
-    from hpm.analysis.sweep_engines import open_executor
-    from hpm.analysis.targets import load_candidates
+    from hpm.analysis.execution.executors import open_executor
+    from hpm.analysis.fit.candidates import load_candidates
 
     candidates = load_candidates("candidates")
     rng = np.random.default_rng(seed)
@@ -188,7 +191,7 @@ def main(argv=None) -> int:
         key = "fit" if args.budget >= 300 else "short_fit"
     phase["machine"] = {**machine, "load_average_end": os.getloadavg()}
     results[key] = phase
-    from hpm.analysis.io import atomic_write_text, strict_json
+    from hpm.analysis.output.files import atomic_write_text, strict_json
 
     atomic_write_text(results_path, strict_json(results))
     shown = {k: v for k, v in phase.items() if k not in ("targets", "results", "rig_values")}

@@ -26,8 +26,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from hpm.analysis.io import atomic_write_text  # noqa: E402
-from hpm.analysis.launch import environment  # noqa: E402
+from hpm.analysis.output.files import atomic_write_text  # noqa: E402
+from hpm.analysis.execution.allocator import environment  # noqa: E402
 from hpm.diagrams.variants import CONTROLLERS  # noqa: E402
 
 # Counts only inside AdvanceTo: building, the guard's checks between
@@ -47,7 +47,7 @@ elif what == "drifting":
 elif what == "moving":
     import bench; bench.moving_plant_seconds(scenario, duration, 1, trajectory)
 else:
-    from hpm.analysis.simulate import simulate; simulate(what, trajectory, scenario, duration)
+    from hpm.analysis.run.simulation import simulate; simulate(what, trajectory, scenario, duration)
 """
 
 

@@ -26,10 +26,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-import hpm.analysis.simulate as simulate_module  # noqa: E402
+import hpm.analysis.run.simulation as simulate_module  # noqa: E402
 import hpm.systems.contour as contour  # noqa: E402
 from hpm.systems.tables import QuinticPath  # noqa: E402
-from hpm.analysis.io import atomic_write_text  # noqa: E402
+from hpm.analysis.output.files import atomic_write_text  # noqa: E402
 from hpm.diagrams.variants import CONTROLLERS  # noqa: E402
 from hpm.plant.scenario import load_scenario  # noqa: E402
 

@@ -80,7 +80,7 @@ def _phase(open_executor, spec, runs: int, out: Path, during=None) -> dict:
 
 
 def _timed(spec, executor, runs: int, out: Path) -> dict:
-    from hpm.analysis.sweep import sweep
+    from hpm.analysis.sweep.engine import sweep
 
     start = time.perf_counter()
     table = sweep(spec, executor, out=out, progress=True, summary=False)
@@ -114,10 +114,10 @@ def _combined(halves: list) -> dict:
 def _single_worker_side(spec_path: str, out: str) -> int:
     """One side of the paired single workers: load the sweep, wait for the
     parent's go on stdin, run it on one worker, print the timing as JSON."""
-    from hpm.analysis.sweep_engines import ProcessExecutor
-    from hpm.analysis.sweep_spec import load_sweep
+    from hpm.analysis.execution.executors import ProcessExecutor
+    from hpm.analysis.sweep.spec import load_sweep
 
-    import hpm.analysis.sweep  # noqa: F401  (imported before the go, as in the parent)
+    import hpm.analysis.sweep.engine  # noqa: F401  (imported before the go, as in the parent)
 
     spec = load_sweep(spec_path)
     runs = spec.samples * len(spec.controllers) * len(spec.trajectories)
@@ -134,7 +134,7 @@ def _paired_single_workers(path: Path, folder: Path) -> dict:
     engine."""
     import subprocess
 
-    command = [sys.executable, "-m", "hpm.analysis.launch", str(Path(__file__).resolve()),
+    command = [sys.executable, "-m", "hpm.analysis.cli.launch", str(Path(__file__).resolve()),
                "--single-worker-side", str(path)]
     sides = [subprocess.Popen(command + [str(folder / f"paired_{i}")], stdin=subprocess.PIPE,
                               stdout=subprocess.PIPE, text=True) for i in (0, 1)]
@@ -178,8 +178,8 @@ def main(argv=None) -> int:
     runs = math.ceil(args.runs / 8) * 8
     half = math.ceil(single / 16) * 8  # runs in each half of the one-worker timing
 
-    from hpm.analysis.sweep_engines import ProcessExecutor, local_cluster
-    from hpm.analysis.sweep_spec import load_sweep
+    from hpm.analysis.execution.executors import ProcessExecutor, local_cluster
+    from hpm.analysis.sweep.spec import load_sweep
 
     results = {"machine": {"cores": len(os.sched_getaffinity(0)), "python": platform.python_version(),
                            "load_average_at_start": os.getloadavg()}}

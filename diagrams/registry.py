@@ -50,6 +50,11 @@ class ControllerEntry:
     build: Callable
     alias: str | None = None
 
+    def has(self, block: str) -> bool:
+        """Whether the controller's diagram holds the Fig. 9 block ``block``
+        (``"ccpm"``, ``"inverse_dynamics"``)."""
+        return block in self.blocks
+
 
 _REGISTRY: dict[str, ControllerEntry] = {}
 _loaded_modules: set[str] = set()

@@ -154,48 +154,14 @@ def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_fo
     measured = rig.sensors.get_output_port_measured_lengths()
     builder.Connect(measured, law.get_input_port_measured_lengths())
     if with_force:
-        model = RigDynamicsModel.from_rig(scenario.rig, c.mass_estimate_factor,
-                                          c.counterbalance_error_N)
-        force = blocks["inverse_dynamics"] = builder.AddNamedSystem(
-            "inverse_dynamics", InverseDynamics(model, motion))
-        builder.Connect(source.get_output_port_desired_motion(),
-                        force.get_input_port_desired_motion())
-        builder.Connect(force.get_output_port_computed_force(),
-                        law.get_input_port_computed_force())
+        _add_computed_force(builder, blocks, scenario, motion)
     if with_ccpm:
-        # Of the held reading, worked out when the CCPM forms the command.
-        contour = blocks["contour_error"] = builder.AddNamedSystem("contour_error", ContourError(
-            trajectory, geometry, window=c.ccpm.contour_window_s, period=period,
-            horizon=horizon, hold=True))
-        builder.Connect(measured, contour.get_input_port_measured_lengths())
-        ccpm = blocks["ccpm"] = builder.AddNamedSystem("ccpm", CCPM(
-            c.ccpm.kv_per_s, c.ccpm.kiv_per_s2, c.ccpm.integral_limit_m_s, period,
-            offset=offset))
-        builder.Connect(ik.get_output_port_desired_length_rates(),
-                        ccpm.get_input_port_desired_length_rates())
-        builder.Connect(contour.get_output_port_contour_error(),
-                        ccpm.get_input_port_contour_error())
-        builder.Connect(ccpm.get_output_port_velocity_command(),
-                        law.get_input_port_velocity_command())
+        _add_ccpm(builder, blocks, trajectory, scenario, horizon, offset)
     else:
         builder.Connect(ik.get_output_port_desired_length_rates(),
                         law.get_input_port_velocity_command())
     builder.Connect(law.get_output_port_valve_command(), rig.valve_command_input())
-
-    log, sizes = None, ()
-    if with_logs:
-        outputs = {"plant_state": rig.plant.get_state_output_port(),
-                   "measured_lengths": measured,
-                   "valve_command": law.get_output_port_valve_command(),
-                   "actuator_force": rig.actuator_force_output()}
-        ports = [outputs[signal] for signal in LOG_SIGNALS]
-        sizes = tuple(p.size() for p in ports)
-        mux = builder.AddNamedSystem("log_signals", Multiplexer(list(sizes)))
-        for i, port in enumerate(ports):
-            builder.Connect(port, mux.get_input_port(i))
-        log = builder.AddNamedSystem("run_log", VectorLogSink(mux.get_output_port().size(),
-                                                            period))
-        builder.Connect(mux.get_output_port(), log.get_input_port())
+    log, sizes = _add_log(builder, rig, law, period) if with_logs else (None, ())
     visualizer = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(
@@ -205,6 +171,56 @@ def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_fo
     diagram.set_name(name)
     return ClosedLoop(name, diagram, rig, blocks, motion, log=log, log_sizes=sizes,
                       visualizer=visualizer)
+
+
+def _add_computed_force(builder, blocks: dict, scenario: Scenario, motion) -> None:
+    """``inverse_dynamics`` on the desired motion, feeding the valve law (eq. 24)."""
+    c = scenario.controller
+    model = RigDynamicsModel.from_rig(scenario.rig, c.mass_estimate_factor,
+                                      c.counterbalance_error_N)
+    force = blocks["inverse_dynamics"] = builder.AddNamedSystem(
+        "inverse_dynamics", InverseDynamics(model, motion))
+    builder.Connect(blocks["trajectory_source"].get_output_port_desired_motion(),
+                    force.get_input_port_desired_motion())
+    builder.Connect(force.get_output_port_computed_force(),
+                    blocks["valve_law"].get_input_port_computed_force())
+
+
+def _add_ccpm(builder, blocks: dict, trajectory, scenario: Scenario, horizon: float,
+              offset: float) -> None:
+    """``contour_error`` of the measured lengths and ``ccpm`` (eq. 29) between
+    the inverse kinematics and the valve law."""
+    c = scenario.controller
+    period = c.sample_period_s
+    # Of the held reading, worked out when the CCPM forms the command.
+    contour = blocks["contour_error"] = builder.AddNamedSystem("contour_error", ContourError(
+        trajectory, scenario.rig.geometry, window=c.ccpm.contour_window_s, period=period,
+        horizon=horizon, hold=True))
+    builder.Connect(blocks["stroke_sensors"].get_output_port_measured_lengths(),
+                    contour.get_input_port_measured_lengths())
+    ccpm = blocks["ccpm"] = builder.AddNamedSystem("ccpm", CCPM(
+        c.ccpm.kv_per_s, c.ccpm.kiv_per_s2, c.ccpm.integral_limit_m_s, period, offset=offset))
+    builder.Connect(blocks["inverse_kinematics"].get_output_port_desired_length_rates(),
+                    ccpm.get_input_port_desired_length_rates())
+    builder.Connect(contour.get_output_port_contour_error(), ccpm.get_input_port_contour_error())
+    builder.Connect(ccpm.get_output_port_velocity_command(),
+                    blocks["valve_law"].get_input_port_velocity_command())
+
+
+def _add_log(builder, rig: RigBlocks, law: ValveLaw, period: float):
+    """The run log (``log_signals`` -> ``run_log``) and the sizes of its signals."""
+    outputs = {"plant_state": rig.plant.get_state_output_port(),
+               "measured_lengths": rig.sensors.get_output_port_measured_lengths(),
+               "valve_command": law.get_output_port_valve_command(),
+               "actuator_force": rig.actuator_force_output()}
+    ports = [outputs[signal] for signal in LOG_SIGNALS]
+    sizes = tuple(p.size() for p in ports)
+    mux = builder.AddNamedSystem("log_signals", Multiplexer(list(sizes)))
+    for i, port in enumerate(ports):
+        builder.Connect(port, mux.get_input_port(i))
+    log = builder.AddNamedSystem("run_log", VectorLogSink(mux.get_output_port().size(), period))
+    builder.Connect(mux.get_output_port(), log.get_input_port())
+    return log, sizes
 
 
 def build_velocity(trajectory: Trajectory, scenario: Scenario, **kw) -> ClosedLoop:

@@ -8,11 +8,9 @@ import dataclasses as dc
 import sys
 from pathlib import Path
 
-from hpm.analysis.metrics import run_metrics
-from hpm.analysis.outputs import write_run
-from hpm.analysis.simulate import simulate
-from hpm.plant.scenario import load_scenario
-from hpm.systems.trajectories import WaypointTrajectory
+from hpm.analysis.run import run_metrics, simulate, write_run
+from hpm.plant import load_scenario
+from hpm.systems import WaypointTrajectory
 
 
 def main(out: Path) -> dict:

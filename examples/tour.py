@@ -26,12 +26,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import HTML, SVG, display
 
-from hpm.analysis.metrics import contour_iae_mm_s, iae_mm_s, run_metrics
-from hpm.analysis.simulate import simulate
-from hpm.diagrams.registry import controller_entry, controllers
-from hpm.diagrams.variants import build_controller
-from hpm.plant.scenario import load_scenario
-from hpm.systems.trajectories import PaperTrajectory
+from hpm.analysis.run import contour_iae_mm_s, iae_mm_s, run_metrics, simulate
+from hpm.diagrams import build_controller, controller_entry, controllers
+from hpm.plant import load_scenario
+from hpm.systems import PaperTrajectory
 
 scenario = load_scenario("paper")
 print("controllers:", controllers())
@@ -42,8 +40,7 @@ print("controllers:", controllers())
 # `Diagram`'s own connections.
 
 # %%
-from hpm.analysis.figure_diagram import figure_dot
-from hpm.analysis.render import render_graphviz
+from hpm.analysis.output import figure_dot, render_graphviz
 
 loop = build_controller("ccpm_force", PaperTrajectory(2), scenario, duration=4.0)
 print(sorted(loop.blocks))
@@ -91,7 +88,7 @@ for name, run in runs.items():
 # A Meshcat recording of the run, replayed inline (drag to rotate).
 
 # %%
-from hpm.analysis.animate import animate
+from hpm.analysis.run import animate
 
 path, _ = animate("ccpm_force", "2", scenario, "tour_animation.html", 2.0)
 page = path.read_text()
@@ -104,9 +101,8 @@ display(HTML(f'<iframe srcdoc="{page.replace(chr(34), "&quot;")}" width="100%" '
 # modulus), 3 samples of 1 s on two worker processes: one Parquet-ready row per run.
 
 # %%
-from hpm.analysis.sweep import sweep
-from hpm.analysis.sweep_engines import ProcessExecutor
-from hpm.analysis.sweep_spec import load_sweep
+from hpm.analysis.execution import ProcessExecutor
+from hpm.analysis.sweep import load_sweep, sweep
 
 spec = load_sweep("monte_carlo").with_options(samples=3, duration_s=1.0)
 with ProcessExecutor(2) as executor:

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from .errors import KinematicsError
 from .parameters import Geometry
 
 __all__ = [
@@ -30,10 +31,6 @@ __all__ = [
     "forward_kinematics",
     "workspace_margins",
 ]
-
-
-class KinematicsError(RuntimeError):
-    """Forward kinematics did not converge, or a pose lies outside the workspace."""
 
 
 _POINTS: dict = {}

@@ -170,19 +170,27 @@ def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
     model = RigModel(rig, plant, scene_graph, z_joint, beta_joint, alpha_joint, universals,
                      strokes, platform, cylinders, pistons)
     if counterbalance or start_of_step_damping is not None:
-        nx, nv = plant.num_multibody_states(), plant.num_velocities()
-        tau = model.counterbalance_generalized_force() if counterbalance else np.zeros(nv)
-        gain = np.zeros((nv, nx))
-        if start_of_step_damping is not None:
-            selector = model.stroke_selector()
-            for i, joint in enumerate(strokes):
-                gain[joint.velocity_start()] = -start_of_step_damping[i] * selector[3 + i]
-        forces = builder.AddNamedSystem("applied_forces", AffineSystem(
-            np.zeros((0, 0)), np.zeros((0, nx)), np.zeros(0), np.zeros((nv, 0)), gain, tau))
-        builder.Connect(plant.get_state_output_port(), forces.get_input_port())
-        builder.Connect(forces.get_output_port(), plant.get_applied_generalized_force_input_port())
-        model.applied_force = forces
+        model.applied_force = _add_applied_forces(builder, model, counterbalance,
+                                                  start_of_step_damping)
     return model
+
+
+def _add_applied_forces(builder, model: RigModel, counterbalance: bool, start_of_step_damping):
+    """The one system feeding the plant's applied-generalized-force input:
+    the counterbalance and ``-e * l_dot`` of the state the step starts from."""
+    plant = model.plant
+    nx, nv = plant.num_multibody_states(), plant.num_velocities()
+    tau = model.counterbalance_generalized_force() if counterbalance else np.zeros(nv)
+    gain = np.zeros((nv, nx))
+    if start_of_step_damping is not None:
+        selector = model.stroke_selector()
+        for i, joint in enumerate(model.stroke_joints):
+            gain[joint.velocity_start()] = -start_of_step_damping[i] * selector[3 + i]
+    forces = builder.AddNamedSystem("applied_forces", AffineSystem(
+        np.zeros((0, 0)), np.zeros((0, nx)), np.zeros(0), np.zeros((nv, 0)), gain, tau))
+    builder.Connect(plant.get_state_output_port(), forces.get_input_port())
+    builder.Connect(forces.get_output_port(), plant.get_applied_generalized_force_input_port())
+    return forces
 
 
 def _fixed_frame(name, body, position):

@@ -3,7 +3,7 @@
 Paper values are the defaults and name their source (table or equation of
 *Force computation and continuous path tracking for hydraulic parallel
 manipulators*, Control Eng. Practice 2008). Every value the paper does not
-report is marked ``ASSUMPTION`` with its reason. All fields are SI unless the
+report declares the assumption it rests on (``param(..., assumed=...)``). All fields are SI unless the
 name carries another unit (``k1_V_per_mm_s``).
 
 Scenario files are read by :mod:`hpm.plant.scenario`; Drake's
@@ -79,10 +79,11 @@ class Geometry:
     max_length_m: float = param(0.900, unit="m", low="rig.geometry.min_length_m", high=10.0,
                                 low_open=True,
                                 doc="joint-to-joint length of an extended cylinder (Section 5)")
-    # ASSUMPTION: |det J| below this is treated as too close to a singularity.
-    # det J = 0.416 at the home pose; both paper trajectories stay above 0.399.
-    min_abs_det_jacobian: float = param(0.1, unit="1", low=0.0, high=100.0,
-                                        doc="smallest |det J| a desired path may reach (assumed)")
+    min_abs_det_jacobian: float = param(
+        0.1, unit="1", low=0.0, high=100.0,
+        doc="smallest |det J| a desired path may reach (assumed)",
+        assumed="|det J| below this is treated as too close to a singularity; det J = 0.416 "
+                "at the home pose and both paper trajectories stay above 0.399")
 
 
 @dc.dataclass
@@ -90,18 +91,18 @@ class Platform:
     """The moving platform alone (Table 1, estimated by CAD)."""
 
     mass_kg: float = param(8.5, unit="kg", doc="platform mass (Table 1)", low=0.01, high=1.0e4)
-    # Table 1 inertia about the platform centre [kg m^2]. ASSUMPTION: the
-    # centre of mass is at the platform centre, where the support's revolute
-    # axes cross (the paper gives no offset).
+    # Table 1 inertia about the platform centre [kg m^2].
     ixx_kg_m2: float = param(0.4538, unit="kg m^2", low=1.0e-6, high=1.0e4,
-                             doc="platform inertia about x through its centre (Table 1)")
+                             doc="platform inertia about x through its centre (Table 1)",
+                             assumed="the platform's centre of mass is at its centre, where the "
+                                     "support's revolute axes cross (the paper gives no offset)")
     iyy_kg_m2: float = param(0.7938, unit="kg m^2", low=1.0e-6, high=1.0e4,
                              doc="platform inertia about y through its centre (Table 1)")
     izz_kg_m2: float = param(1.2467, unit="kg m^2", low=1.0e-6, high=1.0e4,
                              doc="platform inertia about z through its centre (Table 1)")
-    # ASSUMPTION: visual only.
     thickness_m: float = param(0.02, unit="m", low=1.0e-4, high=1.0,
-                               doc="platform thickness, for drawing only (assumed)")
+                               doc="platform thickness, for drawing only (assumed)",
+                               assumed="visual only")
 
 
 @dc.dataclass
@@ -110,14 +111,15 @@ class Payload:
 
     mass_kg: float = param(38.5, unit="kg", low=0.0, high=1.0e4,
                            doc="static payload on the platform (Section 5)")
-    # ASSUMPTION: a uniform block centred on the platform axis, its centre of
-    # mass this far above the platform centre (a 0.1 m thick block resting on
-    # the platform top). The paper says only that the payload is static.
-    com_height_m: float = param(0.06, unit="m", low=-10.0, high=10.0,
-                                doc="payload centre of mass above the platform centre (assumed)")
-    # ASSUMPTION: block size [m] (x, y, z), for its inertia about its centre.
+    com_height_m: float = param(
+        0.06, unit="m", low=-10.0, high=10.0,
+        doc="payload centre of mass above the platform centre (assumed)",
+        assumed="a uniform block centred on the platform axis, its centre of mass this far "
+                "above the platform centre (a 0.1 m thick block resting on the platform top); "
+                "the paper says only that the payload is static")
     size_m: list[float] = param([0.30, 0.30, 0.10], unit="m", length=3, low=1.0e-4, high=10.0,
-                                doc="payload block size x, y, z (assumed)")
+                                doc="payload block size x, y, z (assumed)",
+                                assumed="block size (x, y, z), for its inertia about its centre")
 
 
 @dc.dataclass
@@ -127,44 +129,51 @@ class Leg:
     platform by a ball joint at the rod tip.
 
     Masses are Table 1. Centre-of-mass positions and inertias are not in the
-    paper. ASSUMPTION: each part is a uniform solid cylinder of the stated
-    length and radius, barrel centred half-way up its 500 mm retracted length,
-    piston-plus-rod centred half-way down its 500 mm length from the tip.
+    paper: each part is assumed a uniform solid cylinder of the stated length
+    and radius, centred half-way along it.
     """
 
     cylinder_mass_kg: float = param(7.3, unit="kg", low=1.0e-3, high=1.0e3,
                                     doc="cylinder barrel mass (Table 1)")
     piston_mass_kg: float = param(6.5, unit="kg", low=1.0e-3, high=1.0e3,
                                   doc="piston and rod mass (Table 1)")
-    # ASSUMPTION: barrel COM distance from the base joint along the leg [m].
-    cylinder_com_m: float = param(0.25, unit="m", low=1.0e-3, high=10.0,
-                                  doc="barrel centre of mass from the base joint (assumed)")
-    cylinder_length_m: float = param(0.50, unit="m", low=1.0e-3, high=10.0,
-                                     doc="barrel length, for its inertia (assumed)")
+    cylinder_com_m: float = param(
+        0.25, unit="m", low=1.0e-3, high=10.0,
+        doc="barrel centre of mass from the base joint (assumed)",
+        assumed="the barrel's centre of mass half-way up its 500 mm retracted length")
+    cylinder_length_m: float = param(
+        0.50, unit="m", low=1.0e-3, high=10.0, doc="barrel length, for its inertia (assumed)",
+        assumed="the barrel a uniform solid cylinder as long as the retracted cylinder")
     cylinder_radius_m: float = param(0.035, unit="m", low=1.0e-4, high=1.0,
-                                     doc="barrel radius, for its inertia (assumed)")
-    # ASSUMPTION: piston-and-rod COM distance from the rod tip along the leg [m].
-    piston_com_from_tip_m: float = param(0.25, unit="m", low=1.0e-3, high=10.0,
-                                         doc="piston-and-rod COM from the rod tip (assumed)")
-    piston_length_m: float = param(0.50, unit="m", low=1.0e-3, high=10.0,
-                                   doc="piston-and-rod length, for its inertia (assumed)")
+                                     doc="barrel radius, for its inertia (assumed)",
+                                     assumed="the barrel's radius, for its inertia")
+    piston_com_from_tip_m: float = param(
+        0.25, unit="m", low=1.0e-3, high=10.0,
+        doc="piston-and-rod COM from the rod tip (assumed)",
+        assumed="the piston-and-rod's centre of mass half-way down its 500 mm length from "
+                "the tip")
+    piston_length_m: float = param(
+        0.50, unit="m", low=1.0e-3, high=10.0,
+        doc="piston-and-rod length, for its inertia (assumed)",
+        assumed="piston and rod a uniform solid cylinder as long as the retracted cylinder")
     piston_radius_m: float = param(0.015, unit="m", low=1.0e-4, high=1.0,
-                                   doc="piston-and-rod radius, for its inertia (assumed)")
+                                   doc="piston-and-rod radius, for its inertia (assumed)",
+                                   assumed="the rod's radius, for its inertia")
 
 
 @dc.dataclass
 class Support:
     """The passive triangular support joining the platform centre to the base."""
 
-    # ASSUMPTION: with the paper's k2 the static load alone
-    # would need more than 10 V on cylinder 1, while the paper reports about
-    # 100 N per cylinder. A constant upward force on the support (a
-    # counterbalance) resolves this. Each cylinder carries a third of
-    # platform plus payload and its own piston, (8.5 + 38.5) g / 3 + 6.5 g =
-    # 217.5 N at the home pose; 3 * (217.5 N - 100 N) = 352.5 N leaves about
-    # 100 N each. 0 gives the literal rig (scenarios/paper_literal.yaml).
-    counterbalance_force_N: float = param(352.5, unit="N", low=-1.0e6, high=1.0e6,
-                                          doc="upward force on the support (assumed: the paper's k2 needs it)")
+    counterbalance_force_N: float = param(
+        352.5, unit="N", low=-1.0e6, high=1.0e6,
+        doc="upward force on the support (assumed: the paper's k2 needs it)",
+        assumed="with the paper's k2 the static load alone would need more than 10 V on "
+                "cylinder 1, while the paper reports about 100 N per cylinder. A constant "
+                "upward force on the support (a counterbalance) resolves this. Each cylinder "
+                "carries a third of platform plus payload and its own piston, (8.5 + 38.5) g / "
+                "3 + 6.5 g = 217.5 N at the home pose; 3 * (217.5 N - 100 N) = 352.5 N leaves "
+                "about 100 N each. 0 gives the literal rig (scenarios/paper_literal.yaml).")
 
 
 @dc.dataclass
@@ -205,15 +214,14 @@ class Valve:
 class Cylinder:
     """The cylinders' hydraulic hardware, whatever actuator model drives them."""
 
-    # ASSUMPTION: 25 mm bore, equal-area (double-rod) piston, as eqs. 21-22
-    # use a single area A_p. The rod's area is not modelled: the paper gives
-    # no rod size, and its k1, k2 are one number per cylinder for both
-    # directions, which an area ratio would split. With 10 bar supply it
-    # stalls at 491 N, above the 213-318 N that +-10 V gives at rest through
-    # the steady law, so the supply limit binds only when the load drives the
-    # piston against the valve.
-    bore_m: float = param(0.025, unit="m", low=1.0e-3, high=1.0,
-                          doc="piston bore, equal-area piston (assumed)")
+    bore_m: float = param(
+        0.025, unit="m", low=1.0e-3, high=1.0, doc="piston bore, equal-area piston (assumed)",
+        assumed="25 mm bore, equal-area (double-rod) piston, as eqs. 21-22 use a single area "
+                "A_p. The rod's area is not modelled: the paper gives no rod size, and its k1, "
+                "k2 are one number per cylinder for both directions, which an area ratio would "
+                "split. With 10 bar supply it stalls at 491 N, above the 213-318 N that +-10 V "
+                "gives at rest through the steady law, so the supply limit binds only when the "
+                "load drives the piston against the valve.")
     # Section 5: supply pressure 10 bar.
     supply_pressure_Pa: float = param(1.0e6, unit="Pa", low=1.0e4, high=1.0e8,
                                       doc="supply pressure (Section 5: 10 bar)")
@@ -240,16 +248,15 @@ class CompressibleActuator:
     pressure as a state, from the flow balance with the oil's compressibility
     in both chambers and the hoses; its steady limit is :class:`SteadyActuator`."""
 
-    # ASSUMPTION: oil with some entrained air and hose compliance [Pa].
     bulk_modulus_Pa: float = param(7.0e8, unit="Pa", low=1.0e6, high=1.0e10,
-                                   doc="effective bulk modulus of oil, air and hoses (assumed)")
-    # ASSUMPTION: 2 m of 8 mm hose plus valve ports per chamber [m^3].
+                                   doc="effective bulk modulus of oil, air and hoses (assumed)",
+                                   assumed="oil with some entrained air and hose compliance")
     hose_volume_m3: float = param(1.2e-4, unit="m^3", low=1.0e-8, high=1.0,
-                                  doc="oil volume between valve and piston per chamber (assumed)")
-    # ASSUMPTION: share of (C_l + K_p) that is internal leakage C_l; the
-    # steady law fixes only the sum (eq. 23).
+                                  doc="oil volume between valve and piston per chamber (assumed)",
+                                  assumed="2 m of 8 mm hose plus valve ports per chamber")
     leakage_share: float = param(0.05, unit="1", low=0.0, high=1.0, high_open=True,
-                                 doc="share of (C_l + K_p) that is internal leakage (assumed)")
+                                 doc="share of (C_l + K_p) that is internal leakage (assumed)",
+                                 assumed="the steady law fixes only the sum C_l + K_p (eq. 23)")
 
 
 @dc.dataclass
@@ -269,23 +276,21 @@ class OrificeActuator:
     # (0.5: the trapezoidal rule); the law's own slope is at most this.
     implicit_damping_share: float = param(0.5, unit="1", low=0.0, high=1.0,
                                           doc="share of the valve damping SAP applies implicitly")
-    # ASSUMPTION: the paper's k1, k2 come from calibration runs at the level
-    # pose with and without this payload (its text: "the load 38.5 kg appears
-    # no apparent influence on the linearity"), as hpm calibrate runs them;
-    # the valve's constants are those for which that calibration returns k1, k2.
-    calibration_payload_kg: float = param(38.5, unit="kg", low=0.0, high=1.0e4,
-                                          doc="payload of the loaded calibration runs "
-                                              "(Section 5.2, assumed)")
-    # ASSUMPTION: the calibration holds constant commands k1 v + k2 F aimed at
-    # speeds of this root mean square, about 0 at each load (hpm calibrate:
-    # +-20 and +-40 mm/s on a cylinder, half of that on the others: 25 mm/s).
-    # Where the law's flow per volt differs from 1 / k1 the speeds reached
-    # are offset from the aims, and how much that weighs in eq. 30's fit
-    # depends on how far the aims spread.
-    calibration_speed_m_per_s: float = param(0.025, unit="m/s", low=0.0, high=1.0,
-                                             low_open=True,
-                                             doc="rms of the calibration runs' aimed speeds "
-                                                 "(assumed)")
+    calibration_payload_kg: float = param(
+        38.5, unit="kg", low=0.0, high=1.0e4,
+        doc="payload of the loaded calibration runs (Section 5.2, assumed)",
+        assumed="the paper's k1, k2 come from calibration runs at the level pose with and "
+                "without this payload (its text: \"the load 38.5 kg appears no apparent "
+                "influence on the linearity\"), as hpm calibrate runs them; the valve's "
+                "constants are those for which that calibration returns k1, k2.")
+    calibration_speed_m_per_s: float = param(
+        0.025, unit="m/s", low=0.0, high=1.0, low_open=True,
+        doc="rms of the calibration runs' aimed speeds (assumed)",
+        assumed="the calibration holds constant commands k1 v + k2 F aimed at speeds of this "
+                "root mean square, about 0 at each load (hpm calibrate: +-20 and +-40 mm/s on "
+                "a cylinder, half of that on the others: 25 mm/s). Where the law's flow per "
+                "volt differs from 1 / k1 the speeds reached are offset from the aims, and how "
+                "much that weighs in eq. 30's fit depends on how far the aims spread.")
 
 
 # The actuator model: one tag in a scenario file (``actuator: !CompressibleActuator
@@ -307,9 +312,10 @@ class Friction:
                                            broadcast_length=3,
                                            doc="viscous seal friction, all or per cylinder "
                                                "(the paper has none)")
-    # ASSUMPTION: speed over which Coulomb friction is smoothed (tanh) [m/s].
-    stiction_speed_m_per_s: float = param(0.002, unit="m/s", low=1.0e-6, high=1.0,
-                                          doc="smoothing speed of Coulomb friction (assumed)")
+    stiction_speed_m_per_s: float = param(
+        0.002, unit="m/s", low=1.0e-6, high=1.0,
+        doc="smoothing speed of Coulomb friction (assumed)",
+        assumed="the speed over which Coulomb friction is smoothed (tanh)")
 
 
 @dc.dataclass
@@ -353,14 +359,16 @@ class Rig:
 class CCPMGains:
     """Cross-coupled pre-compensation, eq. 29 (gains not in the paper)."""
 
-    # ASSUMPTION: chosen by a 4 x 4 sweep on the default rig (kv in 5, 10,
-    # 20, 40 1/s; kiv in 0, 20, 50, 100 1/s^2): the lowest contour IAE on both
-    # trajectories (5.3 and 14.2 mm s against 143 and 172 mm s for velocity
-    # control), with the loop gain per sample (K_p + K_v) T = 0.6 well below 2.
-    kv_per_s: float = param(40.0, unit="1/s", low=0.0, high=1.0e4,
-                            doc="CCPM proportional gain on the contour error, eq. 29 (assumed)")
+    kv_per_s: float = param(
+        40.0, unit="1/s", low=0.0, high=1.0e4,
+        doc="CCPM proportional gain on the contour error, eq. 29 (assumed)",
+        assumed="K_v and K_iv chosen by a 4 x 4 sweep on the default rig (kv in 5, 10, 20, 40 "
+                "1/s; kiv in 0, 20, 50, 100 1/s^2): the lowest contour IAE on both trajectories "
+                "(5.3 and 14.2 mm s against 143 and 172 mm s for velocity control), with the "
+                "loop gain per sample (K_p + K_v) T = 0.6 well below 2.")
     kiv_per_s2: float = param(100.0, unit="1/s^2", low=0.0, high=1.0e6,
-                              doc="CCPM integral gain, eq. 29 (assumed)")
+                              doc="CCPM integral gain, eq. 29 (assumed)",
+                              assumed="chosen with K_v (controller.ccpm.kv_per_s)")
     # Anti-windup clamp on each component of the integral of E_r [m s]: the
     # integral can add at most K_iv * 0.005 = 0.5 m/s to the velocity command.
     integral_limit_m_s: float = param(0.005, unit="m s", low=1.0e-9, high=10.0,
@@ -384,11 +392,11 @@ class Controller:
     # Section 5: 10 ms
     sample_period_s: float = param(0.01, unit="s", low="simulation.time_step_s", high=1.0,
                                    doc="controller sampling period (Section 5)")
-    # ASSUMPTION: A/D conversion, computation and D/A output take 2 ms: a
-    # command computed from the samples at t_k drives the valve from t_k + 2 ms.
-    computation_delay_s: float = param(0.002, unit="s", low="simulation.time_step_s",
-                                       high="controller.sample_period_s", high_open=True,
-                                       doc="sample-to-command delay of the rig computer (assumed)")
+    computation_delay_s: float = param(
+        0.002, unit="s", low="simulation.time_step_s", high="controller.sample_period_s",
+        high_open=True, doc="sample-to-command delay of the rig computer (assumed)",
+        assumed="A/D conversion, computation and D/A output take 2 ms: a command computed from "
+                "the samples at t_k drives the valve from t_k + 2 ms")
     # eq. 25
     kp_per_s: float = param(20.0, unit="1/s", low=0.0, high=1.0e4, low_open=True,
                             doc="proportional gain of the velocity controller, eq. 25")
@@ -413,13 +421,13 @@ class Controller:
 
 @dc.dataclass
 class Simulation:
-    # ASSUMPTION: plant step. Halving it changes no IAE by more than 0.4 %
-    # (benchmarks/bench.py measures it).
     time_step_s: float = param(0.001, unit="s", low=1.0e-6, high=0.01,
-                               doc="plant time step (assumed; benchmarks/bench.py)")
-    # ASSUMPTION: the paper does not give the trajectories' duration.
+                               doc="plant time step (assumed; benchmarks/bench.py)",
+                               assumed="halving it changes no IAE by more than 0.4 % "
+                                       "(benchmarks/bench.py measures it)")
     duration_s: float = param(10.0, unit="s", low="controller.sample_period_s", high=3600.0,
-                              doc="simulated time of a run (the paper gives none)")
+                              doc="simulated time of a run (the paper gives none)",
+                              assumed="the paper does not give the trajectories' duration")
     # A run stops when a ball constraint opens wider than this [m]; the paper's
     # runs keep the chains closed to about 1e-8 m.
     max_constraint_gap_m: float = param(1e-4, unit="m", low=0.0, high=1.0, low_open=True,

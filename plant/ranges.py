@@ -1,9 +1,9 @@
 """Allowed ranges of scenario fields, declared beside each field.
 
 A field of a parameter dataclass is declared with :func:`param`, which keeps
-its unit, a one-line description and its :class:`Range` in the field's
-metadata; the scenario checks and the scenario reference both read them from
-there.
+its unit, a one-line description, its :class:`Range` and any assumption its
+default rests on in the field's metadata; the scenario checks, the scenario
+reference and the reproduction's report read them from there.
 """
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import dataclasses as dc
 import math
 import re
 
-__all__ = ["Range", "param", "field_range", "field_unit", "field_doc"]
+__all__ = ["Range", "param", "field_range", "field_unit", "field_doc", "field_assumption",
+           "assumptions"]
 
 
 @dc.dataclass(frozen=True)
@@ -98,8 +99,10 @@ class Range:
                 and all(self.admits(v, resolve) for v in value))
 
 
-def param(default=None, *, unit: str, doc: str, factory=None, **range_args):
-    """A dataclass field with its unit, description and :class:`Range`.
+def param(default=None, *, unit: str, doc: str, factory=None, assumed: str = "",
+          **range_args):
+    """A dataclass field with its unit, description, :class:`Range` and, for a
+    value the paper does not give, the assumption it rests on.
 
     Parameters
     ----------
@@ -112,10 +115,13 @@ def param(default=None, *, unit: str, doc: str, factory=None, **range_args):
         One line: what the field is and where its default comes from.
     factory
         Makes the default instead of ``default``.
+    assumed
+        Why the default is what it is, where the paper does not say: the
+        reproduction's report and the scenario reference list these.
     **range_args
         The fields of :class:`Range`.
     """
-    metadata = {"unit": unit, "doc": doc, "range": Range(**range_args)}
+    metadata = {"unit": unit, "doc": doc, "range": Range(**range_args), "assumed": assumed}
     if factory is None and isinstance(default, list):
         factory = default.copy
     if factory is not None:
@@ -133,3 +139,34 @@ def field_unit(f: dc.Field) -> str:
 
 def field_doc(f: dc.Field) -> str:
     return f.metadata.get("doc", "")
+
+
+def field_assumption(f: dc.Field) -> str:
+    """The assumption a field's default rests on, or ``""``."""
+    return f.metadata.get("assumed", "")
+
+
+def assumptions(schema) -> list[tuple[str, str]]:
+    """``(Class.field, reason)`` of every assumed field of dataclass
+    ``schema`` and of the dataclasses it holds (each choice of a union too),
+    each once, in declaration order."""
+    import typing
+
+    seen, out = set(), []
+
+    def walk(cls):
+        if cls in seen:
+            return
+        seen.add(cls)
+        hints = typing.get_type_hints(cls)
+        for f in dc.fields(cls):
+            if field_assumption(f):
+                out.append((f"{cls.__name__}.{f.name}", field_assumption(f)))
+            tp = hints[f.name]
+            for member in (typing.get_args(tp) if typing.get_origin(tp) is typing.Union
+                           else (tp,)):
+                if dc.is_dataclass(member):
+                    walk(member)
+
+    walk(schema)
+    return out

@@ -1,313 +1,65 @@
-"""Scenario files: YAML loaded into :class:`hpm.plant.parameters.Scenario` and checked.
+"""Scenarios: YAML loaded into :class:`hpm.plant.parameters.Scenario` and checked.
 
 A scenario is checked before anything is built from it; each problem raises
-:class:`ScenarioError` naming the file, the field, the value given and what is
-allowed. Files are read as a careful user would expect and a careless or
-hostile one cannot abuse: regular files of at most :data:`MAX_FILE_BYTES`,
-UTF-8, YAML 1.2 scalars (``7e8`` is a number, ``1:30`` a string), no
-duplicate keys, bounded nesting and alias expansion. Each field's allowed
-range is declared beside it in :mod:`hpm.plant.parameters`.
+:class:`~hpm.plant.errors.ScenarioError` naming the file, the field, the
+value given and what is allowed. Files are read by :mod:`hpm.plant.files`.
+Each field's allowed range is declared beside it in
+:mod:`hpm.plant.parameters`.
+
+Overrides by dotted key (``rig.friction.coulomb_N=15``,
+``controller.k1_V_per_mm_s[0]=0.021``) are another document laid on the
+file's before it is checked (:func:`apply_overrides`), so a value set from
+the command line or by a sweep gets the same checks and messages as one
+written in the file.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses as dc
-import math
-import os
 import re
-import stat
 import types
 import typing
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from hpm import data_path
 
-from .parameters import Scenario
+from .errors import ScenarioError, excerpt
+from .files import Tagged, load_yaml_text, read_yaml_file, resolve_data_file
+from .loads import calibration_loads, stall_force
+from .parameters import OrificeActuator, Scenario, per_cylinder
 from .ranges import field_range, field_unit
 
 __all__ = [
-    "ScenarioError",
     "SCENARIO_DIR",
     "DEFAULT_SCENARIO",
-    "MAX_FILE_BYTES",
     "load_scenario",
+    "load_scenario_document",
     "resolve_scenario_path",
-    "read_text_file",
-    "load_yaml_text",
     "scenario_from_document",
     "validate_scenario",
     "validate_duration",
     "check_document",
-    "excerpt",
+    "parse_key",
+    "parse_assignment",
+    "apply_overrides",
+    "base_value",
+    "field_type",
 ]
 
 SCENARIO_DIR = data_path("scenarios")
 DEFAULT_SCENARIO = SCENARIO_DIR / "paper.yaml"
-# A full scenario is about 2 KiB; 256 KiB parses in well under a second.
-MAX_FILE_BYTES = 256 * 1024
-MAX_DEPTH = 32  # nesting of collections, aliases expanded
-MAX_NODES = 20_000  # nodes of a document, aliases expanded
-EXCERPT_CHARS = 60
 
 
-def excerpt(value, limit: int = EXCERPT_CHARS) -> str:
-    """``repr(value)`` cut to ``limit`` characters; large or deep values are
-    summarised without being printed whole."""
-    if isinstance(value, (dict, list)) and len(value) > limit:
-        return f"<{type(value).__name__} of {len(value)} items>"
-    try:
-        text = _short_repr(value)
-    except RecursionError:
-        return f"<deeply nested {type(value).__name__}>"
-    return text if len(text) <= limit else text[:limit - 3] + "..."
-
-
-def _short_repr(value) -> str:
-    import reprlib
-
-    short = reprlib.Repr()
-    short.maxlevel, short.maxdict, short.maxlist, short.maxstring = 3, 6, 6, EXCERPT_CHARS
-    short.maxother = EXCERPT_CHARS
-    return short.repr(value)
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be used: names the source, field, value and allowed range."""
-
-    def __init__(self, source: str, field: str, value, allowed: str):
-        self.source = source
-        self.field = field
-        self.value = value
-        self.allowed = allowed
-        super().__init__(f"{source}: field '{field}' = {excerpt(value)}: {allowed}")
-
-
-def resolve_scenario_path(name_or_path: str | Path | None) -> Path:
-    """A path as given, or a bare name looked up in ``scenarios/`` (``paper``)."""
+def resolve_scenario_path(name_or_path: str | Path | None, *, here: Path | None = None) -> Path:
+    """A path as given (or relative to ``here``), or a bare name looked up in
+    ``scenarios/`` (``paper``); None is the default scenario."""
     if name_or_path is None:
         return DEFAULT_SCENARIO
-    path = Path(name_or_path)
-    if path.exists() or path.is_symlink():
-        return path
-    if re.fullmatch(r"[A-Za-z0-9_.-]+", str(name_or_path)):
-        candidate = SCENARIO_DIR / f"{name_or_path}.yaml"
-        if candidate.exists():
-            return candidate
-    raise ScenarioError(str(name_or_path), "scenario", str(name_or_path),
-                        f"no such file; give a path or one of "
-                        f"{sorted(p.stem for p in SCENARIO_DIR.glob('*.yaml'))}")
-
-
-def read_text_file(path: str | Path, field: str = "file",
-                   max_bytes: int = MAX_FILE_BYTES) -> str:
-    """The UTF-8 text of a regular file of at most ``max_bytes``.
-
-    Parameters
-    ----------
-    path
-        The file.
-    field
-        What messages call it (``file``, ``--trajectory``).
-    max_bytes
-        The largest size accepted [bytes].
-
-    Returns
-    -------
-    str
-        The text, without a UTF-8 byte-order mark.
-
-    Raises
-    ------
-    ScenarioError
-        For anything else: a folder, a device, a FIFO (opened without
-        blocking), a larger file, bytes that are not UTF-8 (UTF-16 included).
-    """
-    source = str(path)
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except OSError as err:
-        raise ScenarioError(source, field, source, f"cannot be read ({err.strerror})") from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            raise ScenarioError(source, field, source, "is not a regular file")
-        if info.st_size > max_bytes:
-            raise ScenarioError(source, field, f"{info.st_size} bytes",
-                                f"is larger than the {max_bytes} bytes a scenario may have")
-        chunks, size = [], 0
-        while size <= max_bytes:
-            chunk = os.read(fd, max_bytes + 1 - size)
-            if not chunk:
-                break
-            chunks.append(chunk)
-            size += len(chunk)
-    except OSError as err:
-        raise ScenarioError(source, field, source, f"cannot be read ({err.strerror})") from None
-    finally:
-        os.close(fd)
-    data = b"".join(chunks)
-    if len(data) > max_bytes:
-        raise ScenarioError(source, field, f"more than {max_bytes} bytes",
-                            f"is larger than the {max_bytes} bytes a scenario may have")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ScenarioError(source, field, f"byte 0x{data[err.start]:02x} at offset {err.start}",
-                            "is not UTF-8 text; save the file as UTF-8") from None
-    return text.removeprefix("\ufeff")
-
-
-class _Refused(Exception):
-    """A document the loader will not expand: ``field`` and what is wrong."""
-
-    def __init__(self, field: str, value, allowed: str):
-        super().__init__(allowed)
-        self.field, self.value, self.allowed = field, value, allowed
-
-
-def _mark(node_or_mark) -> str:
-    mark = getattr(node_or_mark, "start_mark", node_or_mark)
-    return f"line {mark.line + 1}, column {mark.column + 1}" if mark else "the document"
-
-
-class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader with the YAML 1.2 core schema's scalars (``7e8``
-    and ``1.0e10`` are numbers; no sexagesimal ``1:30``, no ``yes``/``on``
-    booleans, no octal ``010``, no timestamps, no merge keys) and bounded
-    nesting and size."""
-
-    def __init__(self, stream):
-        super().__init__(stream)
-        self._depth = 0
-        self._nodes = 0
-
-    def compose_node(self, parent, index):
-        self._depth += 1
-        self._nodes += 1
-        try:
-            if self._depth > MAX_DEPTH:
-                raise _Refused("document", _mark(self.peek_event()),
-                               f"nests deeper than {MAX_DEPTH} levels")
-            if self._nodes > MAX_NODES:
-                raise _Refused("document", _mark(self.peek_event()),
-                               f"has more than {MAX_NODES} values")
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-
-    def construct_yaml_int(self, node):
-        text = self.construct_scalar(node)
-        try:
-            if re.fullmatch(r"0o[0-7]+", text):
-                return int(text[2:], 8)
-            if re.fullmatch(r"0x[0-9a-fA-F]+", text):
-                return int(text[2:], 16)
-            return int(text, 10)
-        except ValueError:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"{excerpt(text)} is not an integer", node.start_mark) from None
-
-    def construct_yaml_float(self, node):
-        text = self.construct_scalar(node)
-        special = {".inf": math.inf, "+.inf": math.inf, "-.inf": -math.inf, ".nan": math.nan}
-        if text.lower() in special:
-            return special[text.lower()]
-        try:
-            return float(text)
-        except ValueError:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"{excerpt(text)} is not a number", node.start_mark) from None
-
-    def construct_yaml_bool(self, node):
-        return self.construct_scalar(node).lower() == "true"
-
-
-_Loader.yaml_implicit_resolvers = {}
-for _tag, _pattern, _first in (
-        ("bool", r"true|True|TRUE|false|False|FALSE", "tTfF"),
-        ("int", r"[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+", "-+0123456789"),
-        ("float", r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?"
-                  r"|[-+]?\.(inf|Inf|INF)|\.(nan|NaN|NAN)", "-+.0123456789"),
-        ("null", r"~|null|Null|NULL|", ["~", "n", "N", ""])):
-    _Loader.add_implicit_resolver(f"tag:yaml.org,2002:{_tag}", re.compile(rf"^(?:{_pattern})$"),
-                                  list(_first))
-_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
-_Loader.add_constructor("tag:yaml.org,2002:float", _Loader.construct_yaml_float)
-_Loader.add_constructor("tag:yaml.org,2002:bool", _Loader.construct_yaml_bool)
-
-
-def _inspect(root) -> None:
-    """Refuse duplicate keys, self-reference and aliases that expand past
-    :data:`MAX_DEPTH` or :data:`MAX_NODES` (a few hundred bytes of nested
-    aliases can stand for gigabytes)."""
-    memo, active = {}, set()
-
-    def walk(node, depth, path):
-        if depth > MAX_DEPTH:
-            raise _Refused(path or "document", _mark(node),
-                           f"nests deeper than {MAX_DEPTH} levels (aliases expanded)")
-        key = id(node)
-        if key in active:
-            raise _Refused(path or "document", _mark(node), "an alias refers to its own node")
-        if key in memo:
-            size, height = memo[key]
-            if depth + height > MAX_DEPTH:
-                raise _Refused(path or "document", _mark(node),
-                               f"nests deeper than {MAX_DEPTH} levels (aliases expanded)")
-            return size, height
-        active.add(key)
-        size, height = 1, 0
-        if isinstance(node, yaml.MappingNode):
-            seen = set()
-            for key_node, value_node in node.value:
-                name = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
-                child = f"{path}.{name}" if path and name is not None else (name or path)
-                if name is not None:
-                    if name in seen:
-                        raise _Refused(child, _mark(key_node), "duplicate key; give each key once")
-                    seen.add(name)
-                for part in (key_node, value_node):
-                    s, h = walk(part, depth + 1, child)
-                    size, height = size + s, max(height, h + 1)
-                    if size > MAX_NODES:
-                        raise _Refused(path or "document", _mark(node),
-                                       f"expands to more than {MAX_NODES} values (aliases)")
-        elif isinstance(node, yaml.SequenceNode):
-            for k, item in enumerate(node.value):
-                s, h = walk(item, depth + 1, f"{path}[{k}]")
-                size, height = size + s, max(height, h + 1)
-                if size > MAX_NODES:
-                    raise _Refused(path or "document", _mark(node),
-                                   f"expands to more than {MAX_NODES} values (aliases)")
-        active.discard(key)
-        memo[key] = (size, height)
-        return size, height
-
-    walk(root, 0, "")
-
-
-class Tagged(dict):
-    """A mapping under a YAML tag (``!CompressibleActuator {...}``): the
-    choice of a field that is a union of dataclasses, as Drake's YAML reads
-    one (``yaml_dump_typed`` writes it so)."""
-
-    def __init__(self, tag: str, mapping=()):
-        super().__init__(mapping)
-        self.tag = tag
-
-
-def _construct_tagged(loader, suffix, node):
-    if isinstance(node, yaml.MappingNode):
-        return Tagged(suffix, loader.construct_mapping(node, deep=True))
-    if isinstance(node, yaml.ScalarNode) and node.value == "":
-        return Tagged(suffix)
-    raise _Refused("document", _mark(node), f"!{excerpt(suffix, 40)} must tag a mapping")
-
-
-_Loader.add_multi_constructor("!", _construct_tagged)
+    return resolve_data_file(name_or_path, SCENARIO_DIR, "scenario", error=ScenarioError,
+                             here=here)
 
 
 def _union_choice(tp, value, source: str, path: str):
@@ -334,51 +86,6 @@ def _is_number_or_list(tp) -> bool:
         list[float], float}
 
 
-def load_yaml_text(text: str, source: str = "<text>"):
-    """Plain Python data (dicts, lists, numbers, strings) from YAML ``text``.
-
-    Parameters
-    ----------
-    text
-        One YAML document: YAML 1.2 core scalars, no duplicate keys, nesting
-        and alias expansion within :data:`MAX_DEPTH` and :data:`MAX_NODES`.
-    source
-        What messages call the text (a file name, ``--set``).
-
-    Returns
-    -------
-    object
-        The data; ``None`` for an empty document (or only comments).
-
-    Raises
-    ------
-    ScenarioError
-        Naming ``source``, the field or position, and what is wrong.
-    """
-    try:
-        loader = _Loader(text)
-    except yaml.YAMLError as err:  # a character YAML does not allow
-        raise ScenarioError(source, "document", _mark(getattr(err, "problem_mark", None)),
-                            f"is not valid YAML ({excerpt(str(err), 120)})") from None
-    try:
-        node = loader.get_single_node()
-        if node is None:
-            return None
-        _inspect(node)
-        return loader.construct_document(node)
-    except _Refused as err:
-        raise ScenarioError(source, err.field, err.value, err.allowed) from None
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
-        raise ScenarioError(source, "document", _mark(mark) if mark else "the document",
-                            f"is not valid YAML ({excerpt(problem, 120)})") from None
-    except (ValueError, TypeError, OverflowError) as err:  # an explicit tag's value
-        raise ScenarioError(source, "document", "a tagged value",
-                            f"cannot be read ({excerpt(str(err), 120)})") from None
-    finally:
-        loader.dispose()
-
 
 def load_scenario(name_or_path: str | Path | None = None, overrides=()) -> Scenario:
     """Load and check a scenario file (default ``scenarios/paper.yaml``).
@@ -389,21 +96,28 @@ def load_scenario(name_or_path: str | Path | None = None, overrides=()) -> Scena
         A path, or the stem of a file in ``scenarios/`` (``"realistic"``).
     overrides
         ``{"rig.friction.coulomb_N": 15.0}`` or pairs, set in the file's
-        document before it is checked (:mod:`hpm.plant.overrides`).
+        document before it is checked (:func:`apply_overrides`).
 
     Returns
     -------
     Scenario
         Checked; its ``name`` is the file's stem when the file gives none.
     """
-    path = resolve_scenario_path(name_or_path)
-    source = str(path)
-    document = load_yaml_text(read_text_file(path), source)
-    if overrides:
-        from .overrides import apply_overrides
+    document, path = load_scenario_document(name_or_path, overrides)
+    return scenario_from_document(document, str(path), default_name=path.stem)
 
-        document = apply_overrides(document, overrides, f"{source} --set")
-    return scenario_from_document(document, source, default_name=path.stem)
+
+def load_scenario_document(name_or_path: str | Path | None = None, overrides=(), *,
+                           here: Path | None = None, source: str = "--set"):
+    """A scenario file's plain document with ``overrides`` laid on it, not yet
+    checked, and the file's path: ``(document, path)``. ``here`` is the
+    folder of a file that names this one; ``source`` what the overrides'
+    messages call them."""
+    path = resolve_scenario_path(name_or_path, here=here)
+    document = read_yaml_file(path, error=ScenarioError)
+    if overrides:
+        document = apply_overrides(document, overrides, f"{path} {source}")
+    return document, path
 
 
 def scenario_from_document(document, source: str, default_name: str = "") -> Scenario:
@@ -421,6 +135,7 @@ def scenario_from_document(document, source: str, default_name: str = "") -> Sce
                                 "letters, digits, '_', '.', '-'")
         scenario = dc.replace(scenario, name=default_name)
     return validate_scenario(scenario, source)
+
 
 
 def _field(schema, name: str) -> dc.Field:
@@ -566,14 +281,10 @@ def _checks(s: Scenario):
 def _orifice_checks(s: Scenario):
     """The orifice law's constants come from calibration loads that must lie
     inside the valve's stall force ``A_p P_s``."""
-    from .parameters import OrificeActuator
-
     rig = s.rig
     if not isinstance(rig.actuator, OrificeActuator):
         return
     # The loads are those the actuator's constants are derived from.
-    from hpm.systems.hydraulics import calibration_loads, stall_force
-
     loads, stall = calibration_loads(rig), stall_force(rig.cylinder)
     worst = float(np.max(np.abs(loads)))
     yield ("rig.actuator.calibration_payload_kg", rig.actuator.calibration_payload_kg,
@@ -609,3 +320,183 @@ def validate_duration(duration: float, scenario: Scenario, source: str = "--dura
                             rng.describe(field_unit(f), resolve)
                             + f" (scenario '{scenario.name}')")
     return float(duration)
+
+
+# --- overrides by dotted key -------------------------------------------------------
+
+_SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
+
+
+def parse_key(key: str, source: str = "--set") -> list[tuple[str, list[int]]]:
+    """``"a.b[0]"`` -> ``[("a", []), ("b", [0])]``."""
+    if not isinstance(key, str) or not key:
+        raise ScenarioError(source, "key", key, "must be a dotted scenario key such as "
+                     "rig.friction.coulomb_N or controller.k1_V_per_mm_s[0]")
+    parts = []
+    for segment in key.split("."):
+        match = _SEGMENT.match(segment)
+        if not match:
+            raise ScenarioError(source, key, segment, "each part of a key must be a field name, "
+                         "optionally followed by [index]")
+        parts.append((match.group(1), [int(i) for i in re.findall(r"\d+", match.group(2))]))
+    return parts
+
+
+def parse_assignment(text: str, source: str = "--set") -> tuple[str, object]:
+    """``"KEY=VALUE"`` -> ``(key, value)``; the value is read as YAML
+    (``15``, ``compressible``, ``[0.02, 0.019, 0.02]``), and ``1e-3`` as a number."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise ScenarioError(source, "--set", text, "must be KEY=VALUE, e.g. rig.friction.coulomb_N=15")
+    key = key.strip()
+    try:
+        value = load_yaml_text(raw, source, error=ScenarioError) if raw.strip() else None
+    except ScenarioError as err:
+        raise ScenarioError(source, key, raw, err.allowed) from None
+    if isinstance(value, str):
+        try:  # a number however it is spelt
+            value = float(value)
+        except ValueError:
+            pass
+    parse_key(key, source)
+    return key, value
+
+
+def _walk(parts, key, value, source):
+    """Yield (name, indices, field type, default, union member) for each part
+    of ``key``; a field that is a union of dataclasses (``rig.actuator``) is
+    entered as the member that has the next part's field. A per-cylinder
+    field's default is given as its three values (one number stands for all)."""
+    schema, default = Scenario, Scenario()
+    for depth, (name, indices) in enumerate(parts):
+        if schema is None:
+            prefix = ".".join(n for n, _ in parts[:depth])
+            raise ScenarioError(source, key, value, f"'{prefix}' has no fields")
+        fields = {f.name for f in dc.fields(schema)}
+        where = ".".join(n for n, _ in parts[:depth + 1])
+        if name not in fields:
+            raise ScenarioError(source, where, value, f"unknown key; {schema.__name__} has "
+                         f"{sorted(fields)}")
+        tp = typing.get_type_hints(schema)[name]
+        field_default = getattr(default, name)
+        if _is_number_or_list(tp) and indices:
+            field_default = per_cylinder(field_default)
+        member = None
+        if _is_dataclass_union(tp) and not indices and depth + 1 < len(parts):
+            following = parts[depth + 1][0]
+            member = next((m for m in typing.get_args(tp)
+                           if following in {f.name for f in dc.fields(m)}), None)
+            if member is None:
+                raise ScenarioError(source, key, value, f"no choice of '{where}' has a field "
+                             f"'{following}'")
+            if not isinstance(field_default, member):
+                field_default = member()
+        yield name, indices, tp, field_default, member
+        if indices:
+            schema = None
+        elif member is not None:
+            schema, default = member, field_default
+        elif dc.is_dataclass(tp):
+            schema, default = tp, field_default
+        else:
+            schema = None
+
+
+def base_value(document: dict, key: str, source: str = "<scenario>"):
+    """The value ``key`` has in ``document``, or the schema's default where
+    the document leaves it out."""
+    parts = parse_key(key, source)
+    node, value = document, None
+    for name, indices, tp, field_default, _ in _walk(parts, key, "(read)", source):
+        value = node.get(name, field_default) if isinstance(node, dict) else field_default
+        if indices and _is_number_or_list(tp) and not isinstance(value, list):
+            value = per_cylinder(value) if _is_float(value) else value
+        for i in indices:
+            value = _index(value, i, key, "(read)", source)
+        node = value
+    if dc.is_dataclass(value):
+        value = dc.asdict(value)
+    return copy.deepcopy(value)
+
+
+def field_type(key: str, source: str = "<scenario>"):
+    """The type a value set at ``key`` must have: ``float`` for
+    ``rig.friction.coulomb_N`` (one number for the three cylinders, or
+    ``[1]`` for one) and for ``controller.k1_V_per_mm_s[0]``."""
+    *_, (name, indices, tp, _, _) = _walk(parse_key(key, source), key, "(type)", source)
+    if _is_number_or_list(tp):
+        return float
+    for _ in indices:
+        args = typing.get_args(tp)
+        tp = args[0] if args else object
+    return tp
+
+
+def _is_float(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _index(sequence, i, key, value, source):
+    if not isinstance(sequence, list):
+        raise ScenarioError(source, key, value, "an index needs a list field")
+    if not 0 <= i < len(sequence):
+        raise ScenarioError(source, key, value, f"index {i} out of range; the list has "
+                     f"{len(sequence)} items")
+    return sequence[i]
+
+
+def apply_overrides(document: dict | None, overrides, source: str = "--set") -> dict:
+    """A copy of a scenario's YAML document with overrides set.
+
+    Parameters
+    ----------
+    document : dict or None
+        The parsed scenario file (left unchanged); keys it leaves out take the
+        defaults of :class:`~hpm.plant.parameters.Scenario`, so an index into
+        a list the file omits starts from the default list.
+    overrides : mapping or iterable of (key, value)
+        ``"rig.friction.coulomb_N"`` -> 15.0, ``"controller.k1_V_per_mm_s[0]"``
+        -> 0.021 (values in the units the key names).
+    source : str
+        Named in errors.
+
+    Returns
+    -------
+    dict
+        The new document. Its values are checked when it is loaded
+        (:func:`~hpm.plant.scenario.scenario_from_document`), with the file's
+        messages; a key or index that is not in the schema raises
+        :class:`~hpm.plant.scenario.ScenarioError` here.
+    """
+    document = copy.deepcopy(document) if document is not None else {}
+    items = overrides.items() if isinstance(overrides, dict) else overrides
+    for key, value in items:
+        parts = parse_key(key, source)
+        walked = list(_walk(parts, key, value, source))
+        node = document
+        for depth, (name, indices, tp, field_default, member) in enumerate(walked):
+            last = depth == len(walked) - 1
+            if not isinstance(node, dict):
+                raise ScenarioError(source, key, value, "the document does not have a mapping here")
+            if not indices:
+                if last:
+                    node[name] = copy.deepcopy(value)
+                elif member is not None and node.get(name) is None:
+                    node = node.setdefault(name, Tagged(member.__name__, {}))
+                else:
+                    node = node.setdefault(name, {})
+                continue
+            sequence = node.get(name)
+            if sequence is None:
+                sequence = list(copy.deepcopy(field_default))
+                node[name] = sequence
+            elif _is_number_or_list(tp) and _is_float(sequence):
+                # One number for the three cylinders: set one of them.
+                sequence = per_cylinder(sequence)
+                node[name] = sequence
+            for i in indices[:-1]:
+                sequence = _index(sequence, i, key, value, source)
+            _index(sequence, indices[-1], key, value, source)
+            sequence[indices[-1]] = copy.deepcopy(value)
+    return document
+

@@ -17,8 +17,9 @@ __all__ = [
     "PaperTrajectory",
     "CallableTrajectory",
     "WaypointTrajectory",
-    "paper_trajectory",
     "load_waypoints",
+    "resolve_trajectory",
+    "as_plain_data",
     "TrajectoryError",
 ]
 
@@ -73,10 +74,6 @@ class PaperTrajectory(Trajectory):
             qd.append(amp * w * c)
             qdd.append(-amp * w * w * s)
         return tuple(np.stack(x, axis=-1) for x in (q, qd, qdd))
-
-
-def paper_trajectory(number: int) -> PaperTrajectory:
-    return PaperTrajectory(int(number))
 
 
 class CallableTrajectory(Trajectory):
@@ -134,17 +131,18 @@ class WaypointTrajectory(Trajectory):
         return self._spline(t), self._spline(t, 1), self._spline(t, 2)
 
 
-def load_waypoints(path: str | Path) -> WaypointTrajectory:
+def load_waypoints(path: str | Path, field: str = "waypoints file") -> WaypointTrajectory:
     """YAML: ``waypoints: [{t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}, ...]``,
-    read as scenarios are (YAML 1.2: ``no`` is a string, not false)."""
-    from hpm.plant.scenario import ScenarioError, load_yaml_text
+    read by the one input reader (:mod:`hpm.plant.files`: a regular UTF-8
+    file of bounded size, YAML 1.2: ``no`` is a string, not false);
+    ``field`` is what messages call the file."""
+    from hpm.plant.errors import InputError
+    from hpm.plant.files import read_yaml_file
 
     path = Path(path)
     try:
-        doc = load_yaml_text(path.read_text(), str(path))
-    except OSError as err:
-        raise TrajectoryError(f"{path}: cannot be read ({err.strerror})") from None
-    except ScenarioError as err:
+        doc = read_yaml_file(path, field)
+    except InputError as err:
         raise TrajectoryError(str(err)) from None
     rows = doc.get("waypoints") if isinstance(doc, dict) else None
     if not isinstance(rows, list) or not rows:
@@ -158,8 +156,35 @@ def load_waypoints(path: str | Path) -> WaypointTrajectory:
                                   f"exactly the keys {list(keys)}")
         try:
             table.append([float(row[key]) for key in keys])
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise TrajectoryError(f"{path}: field 'waypoints[{k}]' = {row!r}: values must be "
                                   "numbers") from None
     table = np.array(table)
     return WaypointTrajectory(table[:, 0], table[:, 1:], name=path.stem)
+
+
+def resolve_trajectory(value, *, here: str | Path | None = None,
+                       field: str = "trajectory") -> Trajectory:
+    """The trajectory ``value`` names: a :class:`Trajectory` as it is, the
+    paper's ``1`` or ``2`` (number or text), or a waypoint file ``*.yaml``
+    (relative to ``here``, the folder of the file that names it, when it is
+    there). Raises :class:`TrajectoryError` naming ``field``."""
+    if isinstance(value, Trajectory):
+        return value
+    if not isinstance(value, bool) and value in (1, 2, "1", "2"):
+        return PaperTrajectory(int(value))
+    if isinstance(value, (str, Path)) and str(value).endswith((".yaml", ".yml")):
+        path = Path(here) / value if here is not None and (Path(here) / value).exists() \
+            else Path(value)
+        if not (path.exists() or path.is_symlink()):
+            raise TrajectoryError(f"{field} = {str(value)!r}: no such waypoint file"
+                                  + (f" (paths are relative to {here})" if here else ""))
+        return load_waypoints(path, field)
+    raise TrajectoryError(f"{field} = {value!r}: must be 1, 2 or a waypoint file *.yaml")
+
+
+def as_plain_data(trajectory: Trajectory):
+    """What a worker process is handed for ``trajectory``: the paper's as its
+    number (a worker unpickles it without importing anything), any other as
+    itself; :func:`resolve_trajectory` turns either back into a trajectory."""
+    return trajectory.number if isinstance(trajectory, PaperTrajectory) else trajectory

@@ -25,8 +25,8 @@ def test_the_notebook_is_its_script():
 def test_the_tour_notebook_executes_and_reports_the_library_numbers(tmp_path):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
-    from hpm.analysis.metrics import iae_mm_s
-    from hpm.analysis.simulate import simulate
+    from hpm.analysis.run.metrics import iae_mm_s
+    from hpm.analysis.run.simulation import simulate
     from hpm.plant.scenario import load_scenario
 
     notebook = nbformat.read(EXAMPLES / "tour.ipynb", as_version=4)

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpm.analysis.simulate import LOG_COLUMNS, simulate
+from hpm.analysis.run.log import LOG_COLUMNS
+from hpm.analysis.run.simulation import simulate
 from hpm.plant.scenario import load_scenario
 
 STORED = np.load(Path(__file__).resolve().parent / "fixtures" / "run_logs_16.npz")

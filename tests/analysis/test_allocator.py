@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from hpm import __version__
-from hpm.analysis.launch import (CHOICE_VARIABLE, MARKER_VARIABLE, TCACHE_TUNABLE,
-                                 AllocatorError, mimalloc_library, plan)
+from hpm.analysis.execution.allocator import CHOICE_VARIABLE, MARKER_VARIABLE, TCACHE_TUNABLE, mimalloc_library, plan
+from hpm.analysis.errors import AllocatorError
 
 LINUX = sys.platform.startswith("linux")
 HPM = Path(sys.executable).parent / "hpm"
@@ -126,33 +126,33 @@ def test_a_bad_choice_stops_before_anything_runs(tmp_path):
 
 
 def test_the_runner_refuses_a_bad_choice_and_what_it_cannot_run():
-    launch = [sys.executable, "-m", "hpm.analysis.launch"]
+    launch = [sys.executable, "-m", "hpm.analysis.cli.launch"]
     done = _run([*launch, "-c", "print(1)"], HPM_ALLOCATOR="fast")
     assert (done.returncode, done.stdout) == (2, "")
-    assert done.stderr.strip() == ("hpm.analysis.launch: error: HPM_ALLOCATOR = 'fast': must be "
+    assert done.stderr.strip() == ("hpm.analysis.cli.launch: error: HPM_ALLOCATOR = 'fast': must be "
                                    "one of auto, mimalloc, tcache, system")
     for args in ([], ["-X", "dev", "-c", "print(1)"], ["-m"]):
         done = _run([*launch, *args])
         assert (done.returncode, done.stdout) == (2, ""), args
-        assert done.stderr.startswith("usage: python -m hpm.analysis.launch"), args
+        assert done.stderr.startswith("usage: python -m hpm.analysis.cli.launch"), args
 
 
 # One closed loop, its log's raw bytes hashed, in the launched process and in a
 # worker the process pool forks from it.
 RUN = """
 import hashlib
-from hpm.analysis.experiments import run_cases
-from hpm.analysis.launch import describe, malloc_library
+from hpm.analysis.execution.pool import run_cases, simulate_case
+from hpm.analysis.execution.allocator import describe, malloc_library
 from hpm.plant.scenario import load_scenario
 
 def worker(case):
     return describe()
 
 scenario = load_scenario("paper")
-(log,) = run_cases([(scenario, "ccpm_force", "2", 1.0)], jobs=1)
+(log,) = run_cases([(scenario, "ccpm_force", "2", 1.0)], simulate_case, jobs=1)
 print(hashlib.sha256(log.data.tobytes()).hexdigest(), log.data.shape)
 print(describe())
-print(run_cases([None, None], jobs=2, worker=worker)[0])
+print(run_cases([None, None], worker, jobs=2)[0])
 """
 
 
@@ -164,7 +164,7 @@ def test_runs_are_bit_identical_on_mimalloc_and_glibc(tmp_path):
         done = _run([str(HPM), "simulate", "--controller", "d", "--trajectory", "2",
                      "--duration", "1", "--out", str(out)], HPM_ALLOCATOR=choice)
         assert done.returncode == 0, done.stderr
-        raw = _run([sys.executable, "-m", "hpm.analysis.launch", "-c", RUN], HPM_ALLOCATOR=choice)
+        raw = _run([sys.executable, "-m", "hpm.analysis.cli.launch", "-c", RUN], HPM_ALLOCATOR=choice)
         assert raw.returncode == 0, raw.stderr
         digest, here, worker = raw.stdout.strip().splitlines()
         runs[choice] = ((out / "log.csv").read_bytes(), (out / "metrics.json").read_bytes(), digest)
@@ -180,7 +180,7 @@ def test_runs_are_bit_identical_on_mimalloc_and_glibc(tmp_path):
 # before the launch (so a program it starts, such as a browser, gets no preload).
 PROBE = """
 import json, os, sys
-from hpm.analysis.launch import describe
+from hpm.analysis.execution.allocator import describe
 print(json.dumps({"allocator": describe(), "argv": sys.argv, "name": __name__,
                   "LD_PRELOAD": os.environ.get("LD_PRELOAD"),
                   "GLIBC_TUNABLES": os.environ.get("GLIBC_TUNABLES"),
@@ -201,7 +201,7 @@ def test_the_launched_process_runs_args_with_its_environment_restored(tmp_path, 
     script = tmp_path / "probe.py"
     script.write_text(PROBE)
     for args in (["-c", PROBE, "x", "y"], [str(script), "x", "y"]):
-        done = _run([sys.executable, "-m", "hpm.analysis.launch", *args], HPM_ALLOCATOR=choice,
+        done = _run([sys.executable, "-m", "hpm.analysis.cli.launch", *args], HPM_ALLOCATOR=choice,
                     **variables)
         assert done.returncode == 0, done.stderr
         seen = json.loads(done.stdout)
@@ -220,8 +220,8 @@ def test_the_launched_process_runs_args_with_its_environment_restored(tmp_path, 
 def test_a_fresh_task_process_starts_on_the_chosen_allocator(monkeypatch, choice, allocator):
     """What a Dask worker runs each task in (run_isolated): a new interpreter,
     started on the allocator whatever the worker itself runs on."""
-    from hpm.analysis.launch import describe
-    from hpm.analysis.sweep_engines import run_isolated
+    from hpm.analysis.execution.allocator import describe
+    from hpm.analysis.execution.executors import run_isolated
 
     monkeypatch.setenv(CHOICE_VARIABLE, choice)
     monkeypatch.delenv(MARKER_VARIABLE, raising=False)

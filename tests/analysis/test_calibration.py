@@ -2,7 +2,7 @@ import dataclasses as dc
 
 import numpy as np
 
-from hpm.analysis.calibration import fit_constants, run_calibration
+from hpm.analysis.run.calibration import fit_constants, run_calibration
 from hpm.plant.parameters import Scenario
 
 
@@ -34,7 +34,7 @@ def test_calibration_recovers_the_rigs_true_constants():
 def test_a_large_deviation_is_explained_by_what_the_rig_has():
     """Deviations above 10 % get a note naming the rig's departures from the
     steady law; an exact rig's fit gets none."""
-    from hpm.analysis.calibration import CalibrationResult, deviation_notes
+    from hpm.analysis.run.calibration import CalibrationResult, deviation_notes
 
     base = Scenario(name="paper")
     k1, k2 = np.array(base.rig.valve.k1_V_per_mm_s), np.array(base.rig.valve.k2_V_per_N)

@@ -3,9 +3,9 @@ import json
 import numpy as np
 import pytest
 
-from hpm.analysis.cli import main
-from hpm.analysis.outputs import read_log_csv
-from hpm.analysis.simulate import LOG_COLUMNS
+from hpm.analysis.cli.main import main
+from hpm.analysis.run.folder import read_log_csv
+from hpm.analysis.run.log import LOG_COLUMNS
 from hpm.diagrams.variants import CONTROLLERS
 
 
@@ -125,7 +125,7 @@ def test_quiet_and_verbose(tmp_path, capsys):
 def test_every_option_has_help():
     import argparse
 
-    from hpm.analysis.cli import build_parser
+    from hpm.analysis.cli.main import build_parser
 
     parser = build_parser()
     commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
@@ -136,10 +136,9 @@ def test_every_option_has_help():
 
 def test_simulate_and_calibration_report_their_progress():
     """The progress callbacks see the simulated time and the runs as they end."""
-    import dataclasses as dc
 
-    from hpm.analysis.calibration import calibration_runs, run_calibration
-    from hpm.analysis.simulate import simulate
+    from hpm.analysis.run.calibration import calibration_runs, run_calibration
+    from hpm.analysis.run.simulation import simulate
     from hpm.plant.parameters import Scenario
 
     scenario = Scenario(name="paper")

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from hpm.analysis.cli import main
-from hpm.analysis.outputs import FORMAT_VERSION, read_run
+from hpm.analysis.cli.main import main
+from hpm.analysis.run.folder import FORMAT_VERSION, read_run
 
 
 @pytest.fixture(scope="module")
@@ -59,3 +59,31 @@ def test_an_older_run_folder_is_read_and_a_newer_one_refused(runs, tmp_path, cap
     message = capsys.readouterr().err.strip().splitlines()
     assert len(message) == 1 and "run format 99" in message[0] and str(newer) in message[0]
     assert main(["compare", str(runs / "a"), "--out", str(tmp_path / "e")]) == 2
+
+
+def test_compare_judges_each_run_against_its_own_rigs_limits(tmp_path):
+    """A rig with a 5 V valve and a 0.55-0.85 m stroke: its folder records
+    those limits and compare counts the clipped commands and the end-stop
+    contact against them, not against the paper rig's 10 V and 0.5-0.9 m."""
+    narrow = ["--set", "rig.valve.command_limit_V=5", "--set", "rig.geometry.min_length_m=0.55",
+              "--set", "rig.geometry.max_length_m=0.85"]
+    for controller in ("a", "b"):
+        assert main(["simulate", "--controller", controller, "--trajectory", "2", "--duration",
+                     "1", "--out", str(tmp_path / controller), *narrow]) == 0
+    stored = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    assert stored["command_limit_V"] == 5.0 and stored["stroke_limits_m"] == [0.55, 0.85]
+    # One folder's stroke limits moved so that its lowest length touches the lower stop.
+    lengths = np.loadtxt(tmp_path / "b" / "log.csv", delimiter=",", skiprows=1)[:, 10:13]
+    moved = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    moved["stroke_limits_m"] = [float(lengths.min()) - 5e-5, 0.85]
+    (tmp_path / "b" / "metrics.json").write_text(json.dumps(moved))
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b"), "--out",
+                 str(tmp_path / "c")]) == 0
+    rows = list(csv.DictReader((tmp_path / "c" / "metrics.csv").open()))
+    for row, name in zip(rows, ("a", "b")):
+        commands = np.loadtxt(tmp_path / name / "log.csv", delimiter=",", skiprows=1)[:, 19:22]
+        at_5 = np.max(np.mean(np.abs(commands) > 5.0, axis=0))
+        assert float(row["saturated_share_max"]) == pytest.approx(at_5, abs=1e-12)
+        assert at_5 > np.max(np.mean(np.abs(commands) > 10.0, axis=0))
+    assert [r["end_stop_contact"] for r in rows] == ["False", "True"]
+    assert read_run(tmp_path / "b").stroke_limits_m == tuple(moved["stroke_limits_m"])

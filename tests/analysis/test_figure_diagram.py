@@ -9,8 +9,8 @@ import re
 import pytest
 
 from browser import browser
-from hpm.analysis.figure_diagram import figure_dot
-from hpm.analysis.render import render_graphviz
+from hpm.analysis.output.drawing import figure_dot
+from hpm.analysis.output.drawing import render_graphviz
 from hpm.diagrams.registry import controller_entry
 from hpm.diagrams.variants import CONTROLLERS, build_controller
 from hpm.plant.parameters import Scenario

@@ -12,22 +12,17 @@ import numpy as np
 import pytest
 import yaml
 
-from hpm.analysis.calibration import run_calibration
-from hpm.analysis.cli import main
-from hpm.analysis.fit import (
-    CHECKPOINT,
-    EVALUATIONS,
-    EvaluationCache,
-    Evaluator,
-    FitProblem,
-    FitSettings,
-    fit,
-)
-from hpm.analysis.fit_report import fitted_yaml, write_fit
-from hpm.analysis.metrics import iae_mm_s
-from hpm.analysis.simulate import simulate
-from hpm.analysis.sweep_engines import ProcessExecutor
-from hpm.analysis.targets import load_candidates, load_targets
+from hpm.analysis.run.calibration import run_calibration
+from hpm.analysis.cli.main import main
+from hpm.analysis.fit.search import CHECKPOINT, EVALUATIONS, fit
+from hpm.analysis.fit.evaluation import EvaluationCache, Evaluator
+from hpm.analysis.fit.problem import FitProblem, FitSettings
+from hpm.analysis.fit.report import fitted_yaml, write_fit
+from hpm.analysis.run.metrics import iae_mm_s
+from hpm.analysis.run.simulation import simulate
+from hpm.analysis.execution.executors import ProcessExecutor
+from hpm.analysis.fit.candidates import load_candidates
+from hpm.analysis.fit.targets import load_targets
 from hpm.diagrams.variants import build_controller
 from hpm.plant.scenario import load_scenario
 from hpm.systems.trajectories import PaperTrajectory
@@ -238,7 +233,7 @@ def test_a_fit_killed_in_its_polish_resumes_to_the_same_optimum(run_length, exec
 
 
 def test_resume_refuses_another_fits_checkpoint(run_length, executor, tmp_path):
-    from hpm.analysis.fit import FitError
+    from hpm.analysis.errors import FitError
 
     candidates_path, targets_path = run_length
     problem = FitProblem(load_targets(targets_path), load_candidates(candidates_path), "a:1")

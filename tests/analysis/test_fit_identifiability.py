@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from hpm.analysis.fit import identifiability, jacobian, linearised_profile
-from hpm.analysis.targets import Candidate
+from hpm.analysis.fit.identifiability import identifiability, jacobian, linearised_profile
+from hpm.analysis.fit.candidates import Candidate
 
 # x1 and x2 enter only as the product x1 x2; x3 alone. Log scales with
 # different ranges, so the null direction in unit coordinates is not (1, -1).

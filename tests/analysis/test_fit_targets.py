@@ -6,13 +6,10 @@ import textwrap
 
 import pytest
 
-from hpm.analysis.cli import main
-from hpm.analysis.targets import (
-    TargetsError,
-    load_candidates,
-    load_targets,
-    select_targets,
-)
+from hpm.analysis.cli.main import main
+from hpm.analysis.errors import TargetsError
+from hpm.analysis.fit.candidates import load_candidates
+from hpm.analysis.fit.targets import load_targets, select_targets
 
 # NOTES.md section 7, Table 3 [mm s]: (trajectory, controller) -> cylinders 1-3.
 TABLE3 = {("1", "velocity"): (41.0597, 46.7235, 47.2582),

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpm.analysis.metrics import iae_mm_s
-from hpm.analysis.simulate import simulate
-from hpm.analysis.targets import load_targets
+from hpm.analysis.run.metrics import iae_mm_s
+from hpm.analysis.run.simulation import simulate
+from hpm.analysis.fit.targets import load_targets
 from hpm.plant.scenario import load_scenario
 
 FIT = Path(__file__).resolve().parents[2] / "docs" / "fit" / "ab" / "fit.json"

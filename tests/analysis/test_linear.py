@@ -7,8 +7,13 @@ import control
 import numpy as np
 import pytest
 
-from hpm.analysis import linear
-from hpm.analysis.simulate import simulate
+from hpm.analysis.design.linear import variant_analysis
+from hpm.analysis.design.margins import continuous_poles
+from hpm.analysis.design.plant_model import PlantLinearisation, RigLinearModel, controller_model, holding_command, linearize_plant, path_tangent, rig_linear_model, sample_with_delay, valve_to_stroke
+from hpm.analysis.errors import LinearisationError
+from hpm.systems.hydraulics import rig_actuator_constants
+from sine import open_loop_sine_run, sine_fit
+from hpm.analysis.run.simulation import simulate
 from hpm.plant.inertia import platform_mass
 from hpm.plant.kinematics import inverse_kinematics, jacobian, leg_vectors, rotation
 from hpm.plant.parameters import GRAVITY, CompressibleActuator, Scenario, SteadyActuator
@@ -25,20 +30,20 @@ def paper():
 
 @pytest.fixture(scope="module")
 def model(paper):
-    return linear.rig_linear_model(paper, POSE)
+    return rig_linear_model(paper, POSE)
 
 
 @pytest.mark.parametrize("frequency, duration", [(0.5, 5.0), (2.0, 1.5), (10.0, 0.5)])
 def test_sine_response_matches_the_nonlinear_rig(paper, model, frequency, duration):
     amplitude = 0.05  # [V] on the ~4 V holding command
-    t, lengths = linear.open_loop_sine_run(paper, POSE, 0, frequency, amplitude, duration)
-    poles = linear.continuous_poles(model.valve.poles(), model.plant.time_step)
+    t, lengths = open_loop_sine_run(paper, POSE, 0, frequency, amplitude, duration)
+    poles = continuous_poles(model.valve.poles(), model.plant.time_step)
     # The slow drift: the z integrator and the unstable tilt, fitted beside the sine.
     drift = [p.real for p in poles if abs(p.imag) < 1e-9 and p.real > 1e-3]
     start = duration - 2.0 / frequency
     expected = np.asarray(model.valve(np.exp(2j * math.pi * frequency * model.plant.time_step)))
     for i in range(3):
-        measured = linear.sine_fit(t, lengths[:, i], frequency, start, drift) / amplitude
+        measured = sine_fit(t, lengths[:, i], frequency, start, drift) / amplitude
         predicted = complex(expected[i, 0])
         assert abs(measured) == pytest.approx(abs(predicted), rel=0.03), (frequency, i)
         phase = math.degrees(np.angle(measured / predicted))
@@ -80,7 +85,7 @@ def test_open_loop_has_the_unstable_tilt_of_the_hand_model(paper, model):
     damping = np.asarray(rig.valve.k1_V_per_mm_s) * 1e3 / np.asarray(rig.valve.k2_V_per_N)
     j = jacobian(POSE, rig.geometry)
     hand = np.sort(np.linalg.eigvals(-np.linalg.solve(j.T @ np.diag(damping) @ j, hessian)).real)
-    poles = linear.continuous_poles(model.valve.poles(), model.plant.time_step)
+    poles = continuous_poles(model.valve.poles(), model.plant.time_step)
     unstable = np.sort([p.real for p in poles if p.real > 1e-6])
     assert len(unstable) == 2 and np.all(hand[1:] > 0.05)
     np.testing.assert_allclose(unstable, hand[1:], rtol=0.03)
@@ -89,9 +94,9 @@ def test_open_loop_has_the_unstable_tilt_of_the_hand_model(paper, model):
 
 
 def test_every_variant_closes_stable(paper, model):
-    tangent = linear.path_tangent(PaperTrajectory(1), paper.rig.geometry, 1.0)
+    tangent = path_tangent(PaperTrajectory(1), paper.rig.geometry, 1.0)
     for ccpm in (False, True):
-        result = linear.variant_analysis(model, linear.controller_model(paper, ccpm=ccpm,
+        result = variant_analysis(model, controller_model(paper, ccpm=ccpm,
                                                                        tangent=tangent))
         assert result["stable"]
         assert max(p[0] for p in result["closed_loop_poles_rad_s"]) < 0.0
@@ -103,8 +108,8 @@ def test_finite_differences_agree_with_drake_linearize(paper, share):
     central differences of the same step give the same plant."""
     scenario = dc.replace(paper, rig=dc.replace(paper.rig, actuator=SteadyActuator(
         implicit_damping_share=share)))
-    automatic = linear.linearize_plant(scenario, POSE, method="autodiff")
-    differenced = linear.linearize_plant(scenario, POSE, method="finite_difference")
+    automatic = linearize_plant(scenario, POSE, method="autodiff")
+    differenced = linearize_plant(scenario, POSE, method="finite_difference")
     assert automatic.method == "autodiff" and differenced.method == "finite_difference"
     for frequency in (0.5, 2.0, 10.0):
         z = np.exp(2j * math.pi * frequency * automatic.time_step)
@@ -155,13 +160,13 @@ def test_margins_match_a_hand_assembled_loop(kp):
     eye = np.eye(3)
     plant = control.ss(eye, h * np.diag(1.0 / damping), np.vstack([np.zeros((3, 3)), eye]),
                        np.vstack([np.diag(1.0 / damping), np.zeros((3, 3))]), h)
-    fake = linear.PlantLinearisation(POSE, h, plant, np.zeros(3), np.zeros(3), "hand", 0.0,
+    fake = PlantLinearisation(POSE, h, plant, np.zeros(3), np.zeros(3), "hand", 0.0,
                                      np.zeros(0), damping)
-    valve = linear.valve_to_stroke(scenario, fake)
+    valve = valve_to_stroke(scenario, fake)
     period, delay = scenario.controller.sample_period_s, scenario.controller.computation_delay_s
-    model = linear.RigLinearModel(fake, valve, linear.sample_with_delay(valve, period, delay),
+    model = RigLinearModel(fake, valve, sample_with_delay(valve, period, delay),
                                   period, delay)
-    result = linear.variant_analysis(model, linear.controller_model(scenario, ccpm=False))
+    result = variant_analysis(model, controller_model(scenario, ccpm=False))
     tau = 1.0 / (2.0 * math.pi * c.bandwidth_hz)
     for i in range(3):
         hand = _hand_sampled_cylinder(k1[i], k2[i], tau, h, 10, 2)
@@ -191,8 +196,8 @@ def _oscillation(log, start, stop):
 def test_kp_past_the_gain_margin_oscillates_and_below_it_settles(paper):
     """All three loops' K_p scaled together: the joint gain margin."""
     pose = POSE
-    model = linear.rig_linear_model(paper, pose)
-    result = linear.variant_analysis(model, linear.controller_model(paper, ccpm=False))
+    model = rig_linear_model(paper, pose)
+    result = variant_analysis(model, controller_model(paper, ccpm=False))
     critical = paper.controller.kp_per_s * 10 ** (result["joint_gain_margin_db"] / 20.0)
     trajectory = _hold_with_a_nudge(pose)
     envelopes = {}
@@ -208,15 +213,15 @@ def test_kp_past_the_gain_margin_oscillates_and_below_it_settles(paper):
 
 
 def test_bad_inputs_are_named(paper):
-    with pytest.raises(linear.LinearisationError, match="pose"):
-        linear.linearize_plant(paper, [0.95, 0.0, 0.0])
+    with pytest.raises(LinearisationError, match="pose"):
+        linearize_plant(paper, [0.95, 0.0, 0.0])
     compressible = dc.replace(paper, rig=dc.replace(paper.rig, actuator=CompressibleActuator()))
-    with pytest.raises(linear.LinearisationError, match="rig.actuator"):
-        linear.linearize_plant(compressible, POSE)
-    with pytest.raises(linear.LinearisationError, match="command_limit_V"):
-        linear.linearize_plant(load_scenario("paper_literal"), [0.6, 0.0, 0.0])
-    with pytest.raises(linear.LinearisationError, match="method"):
-        linear.linearize_plant(paper, POSE, method="symbolic")
+    with pytest.raises(LinearisationError, match="rig.actuator"):
+        linearize_plant(compressible, POSE)
+    with pytest.raises(LinearisationError, match="command_limit_V"):
+        linearize_plant(load_scenario("paper_literal"), [0.6, 0.0, 0.0])
+    with pytest.raises(LinearisationError, match="method"):
+        linearize_plant(paper, POSE, method="symbolic")
     assert np.all(inverse_kinematics(POSE, paper.rig.geometry) < 0.9)
 
 
@@ -227,12 +232,12 @@ def test_the_holding_command_holds_a_rig_with_a_null_offset_and_a_dead_zone(pape
     rig = dc.replace(paper.rig, valve=dc.replace(paper.rig.valve, null_offset_V=[0.1, -0.05, 0.0],
                                                  dead_zone_V=0.05))
     scenario = dc.replace(paper, rig=rig)
-    constants = linear.rig_actuator_constants(rig)
+    constants = rig_actuator_constants(rig)
     force = np.array([400.0, -300.0, 250.0])
-    np.testing.assert_allclose(linear.holding_command(constants, force),
+    np.testing.assert_allclose(holding_command(constants, force),
                                constants.k2 * force + [0.05, -0.05, 0.05] - [0.1, -0.05, 0.0],
                                rtol=0, atol=1e-15)
-    t, lengths = linear.open_loop_sine_run(scenario, POSE, 0, 1.0, 0.0, 1.0)
+    t, lengths = open_loop_sine_run(scenario, POSE, 0, 1.0, 0.0, 1.0)
     start = inverse_kinematics(POSE, rig.geometry)
     # The tilt is unstable (+0.15, +0.19 rad/s), but from rest at the
     # equilibrium only rounding moves it.

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from browser import browser
-from hpm.analysis.cli import main
+from hpm.analysis.cli.main import main
 from hpm.diagrams.variants import CONTROLLERS
 
 DURATION = "1.5"

@@ -5,7 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from hpm.analysis.scenario_reference import ReferenceError, reference_markdown, reference_rows
+from hpm.analysis.errors import ScenarioReferenceError as ReferenceError
+from hpm.analysis.output.reference import reference_markdown, reference_rows
 from hpm.plant.ranges import param
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -14,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_the_committed_reference_is_what_the_dataclasses_say():
     committed = (ROOT / "docs" / "scenario.md").read_text()
     assert committed == reference_markdown(), (
-        "docs/scenario.md is stale: run python -m hpm.analysis.scenario_reference")
+        "docs/scenario.md is stale: run python -m hpm.analysis.output.reference")
 
 
 def test_every_key_is_documented_with_unit_default_and_range():

@@ -13,11 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpm.analysis.metrics import run_metrics
-from hpm.analysis.simulate import simulate
-from hpm.analysis.sweep import PARTIAL, RESULTS, read_results, results_equal, sweep
-from hpm.analysis.sweep_engines import DaskExecutor, ProcessExecutor
-from hpm.analysis.sweep_spec import load_sweep
+from hpm.analysis.run.metrics import run_metrics
+from hpm.analysis.run.simulation import simulate
+from hpm.analysis.sweep.results import PARTIAL, RESULTS, read_results, results_equal
+from hpm.analysis.sweep.engine import sweep
+from hpm.analysis.execution.executors import DaskExecutor, ProcessExecutor
+from hpm.analysis.sweep.spec import load_sweep
 from hpm.plant.scenario import load_scenario
 
 SWEEP = """\
@@ -88,7 +89,7 @@ def test_two_processes_and_dask_give_the_same_rows(reference, sweep_file, tmp_pa
         client.wait_for_workers(2, timeout=60)
         sweep(spec, DaskExecutor(client), out=tmp_path / "dask", timeout_s=120, summary=False)
         # the command line on the same cluster, by its scheduler's address
-        from hpm.analysis.cli import main
+        from hpm.analysis.cli.main import main
 
         assert main(["sweep", str(sweep_file), "--scheduler", cluster.scheduler_address,
                      "--out", str(tmp_path / "scheduler")]) == 0
@@ -139,7 +140,7 @@ def _rows_done(path: Path) -> int:
 
 def test_kill_then_resume_equals_an_uninterrupted_sweep(reference, sweep_file, tmp_path):
     out = tmp_path / "killed"
-    command = [sys.executable, "-m", "hpm.analysis.cli", "sweep", str(sweep_file), "--jobs", "1",
+    command = [sys.executable, "-m", "hpm.analysis.cli.main", "sweep", str(sweep_file), "--jobs", "1",
                "--runs-per-task", "1", "--out", str(out)]
     proc = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
@@ -156,7 +157,7 @@ def test_kill_then_resume_equals_an_uninterrupted_sweep(reference, sweep_file, t
     assert 2 <= partial.num_rows < 8
     assert not (out / RESULTS).exists()
 
-    from hpm.analysis.cli import main
+    from hpm.analysis.cli.main import main
 
     # resumed on the other engine, through the command line's --dask-local
     assert main(["sweep", str(sweep_file), "--dask-local", "2", "--resume", "--out",
@@ -171,7 +172,7 @@ def test_kill_then_resume_equals_an_uninterrupted_sweep(reference, sweep_file, t
 
 
 def test_resume_refuses_results_of_another_sweep(sweep_file, tmp_path, capsys):
-    from hpm.analysis.cli import main
+    from hpm.analysis.cli.main import main
 
     out = tmp_path / "other"
     assert main(["sweep", str(sweep_file), "--samples", "1", "--out", str(out)]) == 0
@@ -183,7 +184,7 @@ def test_resume_refuses_results_of_another_sweep(sweep_file, tmp_path, capsys):
 
 def test_a_worker_killed_mid_batch_fails_its_runs_only(reference, sweep_file, tmp_path,
                                                        monkeypatch):
-    from hpm.analysis import sweep as sweep_module
+    from hpm.analysis.sweep import engine as sweep_module
 
     original = sweep_module.run_batch
 

@@ -8,8 +8,8 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from hpm.analysis.sweep_report import sensitivity, write_summary
-from hpm.analysis.sweep_spec import Parameter, SweepSpec
+from hpm.analysis.sweep.summary import sensitivity, write_summary
+from hpm.analysis.sweep.spec import Parameter, SweepSpec
 
 
 def _spec(keys):

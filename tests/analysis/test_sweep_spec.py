@@ -8,10 +8,11 @@ import yaml
 from scipy import stats
 
 from hpm import data_path
-from hpm.analysis.cli import main
-from hpm.analysis.sweep_spec import load_sweep
-from hpm.plant.overrides import apply_overrides, parse_assignment
-from hpm.plant.scenario import ScenarioError, load_scenario
+from hpm.analysis.cli.main import main
+from hpm.analysis.sweep.spec import load_sweep
+from hpm.plant.scenario import apply_overrides, parse_assignment
+from hpm.plant.errors import InputError, ScenarioError
+from hpm.plant.scenario import load_scenario
 
 GOOD = {
     "scenario": "paper",
@@ -91,7 +92,7 @@ BAD = [
 def test_bad_sweep_files_are_refused_naming_the_field(tmp_path, document, field):
     path = tmp_path / "bad.yaml"
     path.write_text(document if isinstance(document, str) else yaml.safe_dump(document))
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         load_sweep(path)
     assert err.value.field == field, str(err.value)
     assert f"'{field}'" in str(err.value)

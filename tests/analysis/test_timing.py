@@ -4,8 +4,8 @@ import dataclasses as dc
 
 import numpy as np
 
-from hpm.analysis.metrics import iae_mm_s
-from hpm.analysis.simulate import simulate
+from hpm.analysis.run.metrics import iae_mm_s
+from hpm.analysis.run.simulation import simulate
 from hpm.plant.parameters import Scenario
 
 LENGTHS = ("l1_m", "l2_m", "l3_m")

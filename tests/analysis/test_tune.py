@@ -6,10 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from hpm.analysis import tune
-from hpm.analysis.cli import main
-from hpm.analysis.metrics import run_metrics
-from hpm.analysis.simulate import simulate
+from hpm.analysis.design import tuning
+from hpm.analysis.design.tuning_report import write_tuning
+from hpm.analysis.cli.main import main
+from hpm.analysis.run.metrics import run_metrics
+from hpm.analysis.run.simulation import simulate
 from hpm.plant.scenario import load_scenario
 
 SMALL = dict(population=2, generations=0, margin_poses=2, check_poses=2, seed=7)
@@ -22,12 +23,12 @@ def paper():
 
 @pytest.fixture(scope="module")
 def tuned(paper):
-    return tune.tune("ccpm", 1, paper, duration=1.0, settings=tune.TuneSettings(**SMALL),
+    return tuning.tune("ccpm", 1, paper, duration=1.0, settings=tuning.TuneSettings(**SMALL),
                      held_out=[])
 
 
 def test_tuning_is_reproducible_from_its_seed(paper, tuned):
-    again = tune.tune("ccpm", 1, paper, duration=1.0, settings=tune.TuneSettings(**SMALL),
+    again = tuning.tune("ccpm", 1, paper, duration=1.0, settings=tuning.TuneSettings(**SMALL),
                       held_out=[])
     assert [ev.gains for ev in again.history] == [ev.gains for ev in tuned.history]
     assert again.best.gains == tuned.best.gains
@@ -36,12 +37,12 @@ def test_tuning_is_reproducible_from_its_seed(paper, tuned):
 
 @pytest.fixture(scope="module")
 def tuned_velocity(paper):
-    return tune.tune("velocity", 1, paper, duration=1.0,
-                     settings=tune.TuneSettings(**{**SMALL, "population": 4}), held_out=[])
+    return tuning.tune("velocity", 1, paper, duration=1.0,
+                     settings=tuning.TuneSettings(**{**SMALL, "population": 4}), held_out=[])
 
 
 def test_candidates_keep_the_bounds_and_report_plain_runs(paper, tuned, tuned_velocity):
-    assert tuned.default.gains == tune.gains_of(paper, "ccpm") and tuned.default.simulated
+    assert tuned.default.gains == tuning.gains_of(paper, "ccpm") and tuned.default.simulated
     for result in (tuned, tuned_velocity):
         s, b = result.settings, result.bounds
         for ev in result.history:
@@ -56,7 +57,7 @@ def test_candidates_keep_the_bounds_and_report_plain_runs(paper, tuned, tuned_ve
     best = tuned.best
     assert best.feasible and best.objective <= min(ev.objective for ev in tuned.history
                                                    if ev.feasible)
-    log = simulate("velocity", 1, tune.with_gains(paper, best.gains), 1.0)
+    log = simulate("velocity", 1, tuning.with_gains(paper, best.gains), 1.0)
     metrics = run_metrics(log)
     expected = np.mean(metrics["iae_mm_s"]) + metrics["contour_iae_mm_s"]
     assert best.objective == pytest.approx(expected, rel=1e-12)
@@ -64,16 +65,16 @@ def test_candidates_keep_the_bounds_and_report_plain_runs(paper, tuned, tuned_ve
 
 def test_pareto_front_keeps_the_undominated():
     def ev(t, c, e):
-        return tune.Evaluation({}, 10.0, 50.0, True, True, t, c, e, 0.0, t + c, True)
+        return tuning.GainEvaluation({}, 10.0, 50.0, True, True, t, c, e, 0.0, t + c, True)
 
     points = [ev(1, 5, 1), ev(2, 2, 2), ev(5, 1, 1), ev(3, 3, 3), ev(2, 2, 1.5)]
-    front = tune.pareto_front(points)
+    front = tuning.pareto_front(points)
     assert [(p.tracking_iae_mm_s, p.contour_iae_mm_s, p.valve_effort_V) for p in front] == [
         (1, 5, 1), (5, 1, 1), (2, 2, 1.5)]
 
 
 def test_write_tuning_gives_a_loadable_scenario(paper, tuned, tmp_path):
-    content = tune.write_tuning(tuned, tmp_path)
+    content = write_tuning(tuned, tmp_path)
     scenario = load_scenario(tmp_path / "tuned.yaml")
     assert scenario.controller.ccpm.kv_per_s == pytest.approx(tuned.best.gains["kv_per_s"])
     assert scenario.controller.kp_per_s == pytest.approx(tuned.best.gains["kp_per_s"])
@@ -102,11 +103,11 @@ def test_cli_linearize_writes_the_analysis(tmp_path, capsys):
 
 
 def test_ccpm_search_coordinates_map_back_to_the_gains(paper):
-    gains = tune.gains_of(paper, "ccpm")
-    x = tune._to_search(gains, True)
+    gains = tuning.gains_of(paper, "ccpm")
+    x = tuning._to_search(gains, True)
     # K_p + K_v = 60, K_v / g = 2/3, K_iv = rho g^2 / 4 = 100.
     np.testing.assert_allclose(x[:3], [60.0, 2.0 / 3.0, 100.0 / 900.0], rtol=1e-12)
-    back = tune._to_gains(x, True)
+    back = tuning._to_gains(x, True)
     assert back.keys() == gains.keys()
     np.testing.assert_allclose(list(back.values()), list(gains.values()), rtol=1e-12)
 
@@ -116,7 +117,8 @@ def test_bounds_the_defaults_miss_fall_to_their_own_worst_margin(paper, tuned):
     margin over the check's poses, recomputed here: the mid-points and each
     cylinder's full-gain point, found from finite differences of the
     inverse kinematics along the path."""
-    from hpm.analysis import linear
+    from hpm.analysis.design.linear import loop_summary
+    from hpm.analysis.design.plant_model import controller_model, rig_linear_model
     from hpm.plant.kinematics import inverse_kinematics
     from hpm.systems.trajectories import PaperTrajectory
 
@@ -132,8 +134,8 @@ def test_bounds_the_defaults_miss_fall_to_their_own_worst_margin(paper, tuned):
     margins = []
     for t in sorted(times):
         tangent = rates(t) / np.linalg.norm(rates(t))
-        model = linear.rig_linear_model(paper, path.evaluate(np.array([t]))[0][0])
-        summary = linear.loop_summary(model, linear.controller_model(paper, ccpm=True,
+        model = rig_linear_model(paper, path.evaluate(np.array([t]))[0][0])
+        summary = loop_summary(model, controller_model(paper, ccpm=True,
                                                                      tangent=tangent))
         margins.append((min(summary["gain_margin_db"]), min(summary["phase_margin_deg"])))
     worst_gm, worst_pm = np.min(margins, axis=0)
@@ -143,10 +145,10 @@ def test_bounds_the_defaults_miss_fall_to_their_own_worst_margin(paper, tuned):
     assert "defaults' own worst" in tuned.bounds.reason
     assert tuned.best.feasible and tuned.default.feasible
     # Asked for absolute bounds, or with an unstable default, the asked ones stand.
-    asked = tune.TuneSettings(relative_margins=False)
-    assert tune.margin_bounds(asked, (3.0, 20.0, True)) == tune.MarginBounds(6.0, 40.0)
-    assert tune.margin_bounds(tune.TuneSettings(), (3.0, 20.0, False)) == tune.MarginBounds(6.0, 40.0)
-    assert tune.margin_bounds(tune.TuneSettings(), (8.0, 45.0, True)) == tune.MarginBounds(6.0, 40.0)
+    asked = tuning.TuneSettings(relative_margins=False)
+    assert tuning.margin_bounds(asked, (3.0, 20.0, True)) == tuning.MarginBounds(6.0, 40.0)
+    assert tuning.margin_bounds(tuning.TuneSettings(), (3.0, 20.0, False)) == tuning.MarginBounds(6.0, 40.0)
+    assert tuning.margin_bounds(tuning.TuneSettings(), (8.0, 45.0, True)) == tuning.MarginBounds(6.0, 40.0)
 
 
 class _Additive:
@@ -154,7 +156,7 @@ class _Additive:
     saving of each gain that differs from the defaults; with kp set back
     while kv is not, the candidate is infeasible (as a saturated run is)."""
 
-    names = list(tune.GAINS)
+    names = list(tuning.GAINS)
     saving = {"kp_per_s": 0.03, "kv_per_s": 0.06, "kiv_per_s2": 4.0, "integral_limit_m_s": 0.0}
 
     def __init__(self, default):
@@ -163,7 +165,7 @@ class _Additive:
     def evaluate(self, gains):
         self.evaluated.append(dict(gains))
         changed = [n for n in self.names if gains[n] != self.default[n]]
-        ev = tune.Evaluation(dict(gains), 10.0, 50.0, True, simulated=True)
+        ev = tuning.GainEvaluation(dict(gains), 10.0, 50.0, True, simulated=True)
         ev.objective = 10.0 + sum(self.saving.values()) - sum(self.saving[n] for n in changed)
         ev.feasible = not ("kv_per_s" in changed and "kp_per_s" not in changed)
         return ev
@@ -175,16 +177,16 @@ def test_gain_changes_the_objective_does_not_pay_for_go_back():
     objective = _Additive(default)
     best = objective.evaluate(searched)
     assert best.objective == pytest.approx(10.0)
-    default_ev = tune.Evaluation(dict(default), 10.0, 50.0, True, simulated=True)
+    default_ev = tuning.GainEvaluation(dict(default), 10.0, 50.0, True, simulated=True)
     # 1 % of 10 allows 0.1: the limit (free) goes back first; kp alone is
     # infeasible, so kv (0.06) follows, then kp (0.03 more, 0.09 in all);
     # kiv (4.0) stays.
-    tuned, steps = tune.revert_unsupported(objective, default_ev, best, None, 0.01)
+    tuned, steps = tuning.revert_unsupported(objective, default_ev, best, None, 0.01)
     assert [name for name, _ in steps] == ["integral_limit_m_s", "kv_per_s", "kp_per_s"]
     np.testing.assert_allclose([v for _, v in steps], [10.0, 10.06, 10.09], rtol=1e-12)
     assert tuned.gains == {**default, "kiv_per_s2": 0.5}
     # Half a per cent allows 0.05: only the limit goes back (kv costs 0.06).
-    tuned, steps = tune.revert_unsupported(_Additive(default), default_ev, best, None, 0.005)
+    tuned, steps = tuning.revert_unsupported(_Additive(default), default_ev, best, None, 0.005)
     assert steps == [("integral_limit_m_s", pytest.approx(10.0))]
     assert tuned.gains == {**searched, "integral_limit_m_s": 0.005}
 
@@ -194,11 +196,11 @@ def test_a_tuning_reverts_what_its_plain_runs_do_not_pay_for(paper):
     every step's objective is that of a plain run of its gains, each step
     stays within the tolerance of the lowest met so far, and setting back
     the gain left costs more than the tolerance in a plain run too."""
-    settings = tune.TuneSettings(**SMALL)
-    result = tune.tune("ccpm_force", 2, paper, duration=1.0, settings=settings, held_out=[])
+    settings = tuning.TuneSettings(**SMALL)
+    result = tuning.tune("ccpm_force", 2, paper, duration=1.0, settings=settings, held_out=[])
 
     def plain(gains):
-        metrics = run_metrics(simulate("ccpm_force", 2, tune.with_gains(paper, gains), 1.0))
+        metrics = run_metrics(simulate("ccpm_force", 2, tuning.with_gains(paper, gains), 1.0))
         return np.mean(metrics["iae_mm_s"]) + metrics["contour_iae_mm_s"]
 
     default = result.default.gains
@@ -217,6 +219,6 @@ def test_a_tuning_reverts_what_its_plain_runs_do_not_pay_for(paper):
         assert plain({**gains, name: default[name]}) > lowest * (1.0 + settings.revert_tolerance)
     assert result.checked["tuned"]["phase_margin_deg"] >= result.bounds.phase_margin_deg
     # Asked not to, the tuning keeps the search's best.
-    kept = tune.tune("ccpm_force", 2, paper, duration=1.0, held_out=[],
-                     settings=tune.TuneSettings(**SMALL, revert_tolerance=0.0))
+    kept = tuning.tune("ccpm_force", 2, paper, duration=1.0, held_out=[],
+                     settings=tuning.TuneSettings(**SMALL, revert_tolerance=0.0))
     assert kept.best.gains == result.searched.gains and kept.reverted == []

@@ -6,13 +6,15 @@ import json
 import numpy as np
 import pytest
 
-from hpm.analysis import tune
-from hpm.analysis.cli import main
-from hpm.analysis.metrics import run_metrics
-from hpm.analysis.simulate import simulate
-from hpm.analysis.sweep_engines import ProcessExecutor
-from hpm.analysis.sweep_spec import Parameter, SweepError, load_sweep
-from hpm.plant.overrides import apply_overrides
+from hpm.analysis.design import tuning
+from hpm.analysis.design.tuning_report import write_tuning
+from hpm.analysis.cli.main import main
+from hpm.analysis.run.metrics import run_metrics
+from hpm.analysis.run.simulation import simulate
+from hpm.analysis.execution.executors import ProcessExecutor
+from hpm.analysis.sweep.spec import Parameter, load_sweep
+from hpm.analysis.errors import SweepError
+from hpm.plant.scenario import apply_overrides
 from hpm.plant.scenario import load_scenario, scenario_from_document
 
 SETTINGS = dict(population=2, generations=0, margin_poses=1, check_poses=1, seed=5)
@@ -34,10 +36,10 @@ def tunings(paper, spec, tmp_path_factory):
     out = []
     with ProcessExecutor(2) as executor:
         for k in range(2):
-            result = tune.tune("velocity", 1, paper, settings=tune.TuneSettings(**SETTINGS),
+            result = tuning.tune("velocity", 1, paper, settings=tuning.TuneSettings(**SETTINGS),
                                robust=spec, executor=executor, held_out=[])
             folder = tmp_path_factory.mktemp(f"robust{k}")
-            tune.write_tuning(result, folder)
+            write_tuning(result, folder)
             out.append((result, folder))
     return out
 
@@ -78,9 +80,9 @@ def test_a_sweep_that_varies_a_tuned_gain_is_refused(spec):
     varied = dc.replace(spec, parameters=spec.parameters + (
         Parameter("controller.kp_per_s", "uniform", 20.0, low=10.0, high=30.0),))
     with pytest.raises(SweepError, match="controller.kp_per_s"):
-        tune.robust_spec(varied, "velocity", 1)
+        tuning.robust_spec(varied, "velocity", 1)
     # CCPM gains are the velocity tuning's business only when it tunes them.
-    tune.robust_spec(dc.replace(spec, parameters=spec.parameters + (
+    tuning.robust_spec(dc.replace(spec, parameters=spec.parameters + (
         Parameter("controller.ccpm.kv_per_s", "uniform", 40.0, low=10.0, high=60.0),)),
         "velocity", 1)
 

@@ -2,7 +2,7 @@ import json
 
 import numpy as np
 
-from hpm.analysis.cli import main
+from hpm.analysis.cli.main import main
 from hpm.plant.parameters import GRAVITY, Rig
 
 

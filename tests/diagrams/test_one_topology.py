@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import hpm.analysis.simulate as simulate_module
-from hpm.analysis.metrics import iae_mm_s
-from hpm.analysis.simulate import simulate
+import hpm.analysis.run.simulation as simulate_module
+from hpm.analysis.run.metrics import iae_mm_s
+from hpm.analysis.run.simulation import simulate
 from hpm.diagrams.registry import MODULES_VARIABLE, controller_entry, controllers
 from hpm.diagrams.variants import CONTROLLERS, FIG9_BLOCKS, build_controller
 from hpm.plant.parameters import Scenario
@@ -88,11 +88,11 @@ def test_a_fifth_controller_from_outside_runs_like_its_definition(monkeypatch):
 
 
 def test_a_fifth_controller_through_the_command_line_and_the_reproduction(monkeypatch, tmp_path):
-    from hpm.analysis.reproduce import reproduce
+    from hpm.analysis.paper.reproduction import reproduce
 
     env = {**os.environ, MODULES_VARIABLE: "extra_controller",
            "PYTHONPATH": os.pathsep.join([PLUGINS, os.environ.get("PYTHONPATH", "")])}
-    done = subprocess.run([sys.executable, "-m", "hpm.analysis.cli", "simulate", "--controller",
+    done = subprocess.run([sys.executable, "-m", "hpm.analysis.cli.main", "simulate", "--controller",
                            "velocity_kp30", "--trajectory", "1", "--duration", "0.3", "--out",
                            str(tmp_path / "run")], env=env, capture_output=True, text=True,
                           timeout=300)
@@ -114,7 +114,7 @@ def test_a_fifth_controller_through_the_command_line_and_the_reproduction(monkey
 def test_the_path_check_reports_the_first_violation_in_time():
     """Above the upper stroke limit at 1.2 s, below the lower one at 3.6 s:
     the check names the first, whichever limit it is."""
-    from hpm.analysis.simulate import check_trajectory
+    from hpm.analysis.run.simulation import check_trajectory
     from hpm.systems.trajectories import TrajectoryError, WaypointTrajectory
 
     # z through 0.95 m near 1.2 s, then down through 0.45 m near 3.6 s.

@@ -1,17 +1,8 @@
 import numpy as np
 import pytest
 
-from hpm.plant.kinematics import (
-    KinematicsError,
-    angular_velocity,
-    forward_kinematics,
-    inverse_kinematics,
-    jacobian,
-    length_accelerations,
-    length_rates,
-    rotation,
-    workspace_margins,
-)
+from hpm.plant.errors import KinematicsError
+from hpm.plant.kinematics import angular_velocity, forward_kinematics, inverse_kinematics, jacobian, length_accelerations, length_rates, rotation, workspace_margins
 from hpm.systems.trajectories import PaperTrajectory
 
 

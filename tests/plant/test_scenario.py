@@ -5,13 +5,9 @@ import pytest
 
 from hpm.plant.parameters import Scenario, Simulation
 from hpm.plant.ranges import Range, field_doc, field_range
-from hpm.plant.scenario import (
-    ScenarioError,
-    load_scenario,
-    load_yaml_text,
-    validate_duration,
-    validate_scenario,
-)
+from hpm.plant.errors import InputError, ScenarioError
+from hpm.plant.scenario import load_scenario, validate_duration, validate_scenario
+from hpm.plant.files import load_yaml_text
 
 
 def test_paper_yaml_is_the_defaults():
@@ -61,7 +57,7 @@ def test_yaml_12_scalars():
 
 
 def test_duplicate_keys_are_named():
-    with pytest.raises(ScenarioError, match=r"field 'rig\.valve\.bandwidth_hz'.*line 4.*duplicate"):
+    with pytest.raises(InputError, match=r"field 'rig\.valve\.bandwidth_hz'.*line 4.*duplicate"):
         load_yaml_text("rig:\n  valve:\n    bandwidth_hz: 100\n    bandwidth_hz: 1\n", "t")
 
 
@@ -69,7 +65,7 @@ def test_alias_expansion_is_bounded_and_messages_short():
     bomb = "a: &a [" + ", ".join(["1"] * 10) + "]\n" + "".join(
         f"{chr(98 + k)}: &{chr(98 + k)} [" + ", ".join([f"*{chr(97 + k)}"] * 10) + "]\n"
         for k in range(6))  # 10 ** 7 values from about 300 bytes
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         load_yaml_text(bomb, "t")
     assert "expands to more than" in str(err.value) and len(str(err.value)) < 200
 

@@ -34,7 +34,7 @@ def group_alive(pgid: int) -> list[int]:
 
 
 # main() once imported: a signal during Python's own start-up is not the CLI's.
-LAUNCH = ("import sys; from hpm.analysis.cli import main; print('ready', flush=True); "
+LAUNCH = ("import sys; from hpm.analysis.cli.main import main; print('ready', flush=True); "
           "sys.exit(main(sys.argv[1:]))")
 
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from hpm.analysis.cli import main
-from hpm.analysis.io import locked_folder
+from hpm.analysis.cli.main import main
+from hpm.analysis.output.files import locked_folder
 from hpm.plant.parameters import Scenario
 from hpm.plant.ranges import field_range
 from hpm.plant.scenario import _ranged_fields, _resolver
@@ -473,7 +473,7 @@ def test_second_writer_is_refused_at_once(tmp_path, capsys):
 def test_real_exit_status_and_no_traceback(tmp_path):
     path = tmp_path / "rig.yaml"
     path.write_text("rig:\n  cylinder:\n    bore_m: -0.02\n")
-    done = subprocess.run([sys.executable, "-m", "hpm.analysis.cli", "simulate", "--controller", "a",
+    done = subprocess.run([sys.executable, "-m", "hpm.analysis.cli.main", "simulate", "--controller", "a",
                            "--trajectory", "1", "--scenario", str(path), "--out",
                            str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
     assert done.returncode == 2
@@ -522,8 +522,8 @@ def test_signal(tmp_path, case, argv, signum, code, message):
 
 
 def test_a_scenario_made_in_code_cannot_name_a_path(tmp_path):
-    from hpm.analysis.reproduce import reproduce
-    from hpm.plant.scenario import ScenarioError
+    from hpm.analysis.paper.reproduction import reproduce
+    from hpm.plant.errors import ScenarioError
 
     with pytest.raises(ScenarioError, match="field 'name' = '../escaped_dir'"):
         reproduce([Scenario(name="../escaped_dir")], tmp_path / "out", duration=0.5)

@@ -15,10 +15,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hpm.analysis.cli import main
-from hpm.analysis.outputs import RUN_FILES
+from hpm.analysis.cli.main import main
+from hpm.analysis.run.folder import RUN_FILES
 from hpm.plant.parameters import Scenario
-from hpm.plant.scenario import ScenarioError, load_scenario
+from hpm.plant.errors import ScenarioError
+from hpm.plant.scenario import load_scenario
 
 from cli_processes import group_alive, start_cli, stop_group, wait_for
 
@@ -69,7 +70,7 @@ def test_two_reproductions_into_one_folder(tmp_path):
     try:
         # The first holds the lock once its scenario folder is claimed.
         assert wait_for(lambda: (out / "paper" / "scenario.yaml").exists(), 60)
-        second = subprocess.run([sys.executable, "-m", "hpm.analysis.cli", *args],
+        second = subprocess.run([sys.executable, "-m", "hpm.analysis.cli.main", *args],
                                 capture_output=True, text=True, timeout=120)
         _, first_err = first.communicate(timeout=240)
     finally:
@@ -87,7 +88,7 @@ def test_two_reproductions_into_one_folder(tmp_path):
 
 
 def test_resume_trusts_only_a_run_with_all_its_files(tmp_path):
-    from hpm.analysis.reproduce import _finished, scenario_digest
+    from hpm.analysis.paper.reproduction import _finished, scenario_digest
 
     scenario = load_scenario("paper")
     digest = scenario_digest(scenario)
@@ -134,7 +135,7 @@ def test_a_signal_a_binding_mangles_still_stops_the_command(monkeypatch, capsys,
                                                              binding):
     """A C++ binding converting its arguments when the signal's exception is
     raised turns it into a TypeError (pybind11), or loses it."""
-    import hpm.analysis.cli as cli
+    import hpm.analysis.cli.run_commands as cli
 
     def run(args):
         try:
@@ -145,7 +146,7 @@ def test_a_signal_a_binding_mangles_still_stops_the_command(monkeypatch, capsys,
                 raise TypeError("set_value(): incompatible function arguments") from None
         return 0
 
-    monkeypatch.setattr(cli, "_cmd_diagram", run)
+    monkeypatch.setattr(cli, "diagram_command", run)
     assert main(["diagram", "--controller", "a", "--out", "d.svg"]) == code
     err = capsys.readouterr().err.strip().splitlines()
     stopped = "interrupted by SIGINT" if code == 130 else "terminated by SIGTERM"

@@ -8,7 +8,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hpm.plant.parameters import Scenario
-from hpm.plant.scenario import ScenarioError, load_scenario, validate_scenario
+from hpm.plant.errors import ScenarioError
+from hpm.plant.scenario import load_scenario, validate_scenario
 
 scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
                     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8))

@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from hpm.analysis.cli import main
-from hpm.analysis.feasibility import desired_command_share, run_warnings, trajectory_warnings
-from hpm.analysis.io import strict_json
-from hpm.analysis.simulate import LOG_COLUMNS, RunLog
+from hpm.analysis.cli.main import main
+from hpm.analysis.run.feasibility import desired_command_share, run_warnings, trajectory_warnings
+from hpm.analysis.output.files import strict_json
+from hpm.analysis.run.log import LOG_COLUMNS, RunLog
 from hpm.plant.kinematics import inverse_kinematics
 from hpm.plant.parameters import Scenario
 from hpm.plant.scenario import scenario_from_document

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hpm.analysis.cli import main
-from hpm.analysis.simulate import RunGuard, simulate
+from hpm.analysis.cli.main import main
+from hpm.analysis.run.simulation import RunGuard, simulate
 from hpm.plant.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -32,7 +32,7 @@ def test_interrupted_reproduction_resumes_to_the_same_tables(tmp_path):
     cut = tmp_path / "cut"
     cut.mkdir()
     (cut / "report.html").write_text("<html>an earlier reproduction</html>")
-    proc = subprocess.Popen([sys.executable, "-m", "hpm.analysis.cli", *ARGS, "--out", str(cut)],
+    proc = subprocess.Popen([sys.executable, "-m", "hpm.analysis.cli.main", *ARGS, "--out", str(cut)],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     deadline = time.time() + 120

@@ -189,7 +189,7 @@ def test_quantisation_and_seeded_noise():
 def test_logged_setpoints_are_what_the_blocks_output(controller):
     """The run log's reference columns equal the source, inverse kinematics
     and inverse dynamics blocks of the diagram, evaluated between samples."""
-    from hpm.analysis.simulate import simulate
+    from hpm.analysis.run.simulation import simulate
     from hpm.diagrams.variants import build_controller
     from hpm.plant.parameters import Scenario
 

@@ -261,8 +261,8 @@ def test_end_stops_hold_the_stroke_limits(sign):
 
 
 def test_primitive_actuator_matches_the_leaf_actuator_in_closed_loop(monkeypatch):
-    from hpm.analysis.metrics import iae_mm_s
-    from hpm.analysis.simulate import simulate
+    from hpm.analysis.run.metrics import iae_mm_s
+    from hpm.analysis.run.simulation import simulate
 
     base = Scenario(name="paper")
     explicit = dc.replace(base, rig=dc.replace(base.rig, actuator=SteadyActuator(

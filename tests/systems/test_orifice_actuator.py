@@ -10,19 +10,14 @@ import pytest
 from scipy.optimize import brentq
 from pydrake.systems.framework import DiagramBuilder
 
-from hpm.analysis.calibration import calibration_runs, fit_constants, run_calibration
+from hpm.analysis.run.calibration import calibration_runs, fit_constants, run_calibration
 from hpm.diagrams.rig import add_rig
 from hpm.plant.multibody import static_equilibrium_forces
 from hpm.plant.parameters import OrificeActuator, Scenario, SteadyActuator
-from hpm.plant.scenario import ScenarioError, load_scenario, validate_scenario
-from hpm.systems.hydraulics import (
-    HydraulicActuator,
-    calibration_loads,
-    level_holding_forces,
-    orifice_force,
-    orifice_speed,
-    rig_actuator_constants,
-)
+from hpm.plant.errors import ScenarioError
+from hpm.plant.scenario import load_scenario, validate_scenario
+from hpm.systems.hydraulics import HydraulicActuator, orifice_force, orifice_speed, rig_actuator_constants
+from hpm.plant.loads import calibration_loads, level_holding_forces
 
 DT = 1e-3
 PAPER = Scenario(name="paper")
@@ -209,7 +204,7 @@ def test_plant_damping_split_changes_only_the_step_error():
     law's to 2.5 N either way (the split is removed from the log; the
     largest differences are the start-up's accelerations, 2.1 N in the first
     0.1 s, 1.2 N after)."""
-    from hpm.analysis.simulate import simulate
+    from hpm.analysis.run.simulation import simulate
 
     explicit = simulate("velocity", 2, _orifice(implicit_damping_share=0.0), 1.5)
     split = simulate("velocity", 2, _orifice(), 1.5)

@@ -15,13 +15,14 @@ from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
 from hpm.diagrams.rig import add_rig
 from hpm.plant.multibody import set_platform_state
-from hpm.plant.overrides import apply_overrides, base_value, field_type, parse_assignment
+from hpm.plant.scenario import apply_overrides, base_value, field_type, parse_assignment
 from hpm.plant.parameters import (CompressibleActuator, Friction, OrificeActuator, Scenario,
                                   Sensors, SteadyActuator, per_cylinder)
-from hpm.plant.scenario import (ScenarioError, load_scenario, load_yaml_text,
-                                scenario_from_document, validate_scenario)
-from hpm.systems.hydraulics import (HydraulicActuator, SteadyValveActuator,
-                                    level_holding_forces, rig_actuator_constants)
+from hpm.plant.errors import ScenarioError
+from hpm.plant.scenario import load_scenario, scenario_from_document
+from hpm.plant.files import load_yaml_text
+from hpm.systems.hydraulics import HydraulicActuator, SteadyValveActuator, rig_actuator_constants
+from hpm.plant.loads import level_holding_forces
 from hpm.systems.sensors import IdealStrokeSensors, StrokeSensors
 
 DT = 1e-3
@@ -254,7 +255,7 @@ def test_commands_by_hand_move_the_rig_level_with_per_cylinder_imperfections(cou
 
 
 def test_a_scalar_and_three_equal_values_run_the_same_to_the_bit():
-    from hpm.analysis.simulate import simulate
+    from hpm.analysis.run.simulation import simulate
 
     runs = [simulate("velocity", 1, _rig(friction={"coulomb_N": c, "viscous_N_s_per_m": b},
                                          valve={"dead_zone_V": d}), 0.5)
@@ -263,7 +264,7 @@ def test_a_scalar_and_three_equal_values_run_the_same_to_the_bit():
 
 
 def test_calibration_notes_name_per_cylinder_values():
-    from hpm.analysis.calibration import CalibrationResult, deviation_notes
+    from hpm.analysis.run.calibration import CalibrationResult, deviation_notes
 
     k1, k2 = np.array(PAPER.rig.valve.k1_V_per_mm_s), np.array(PAPER.rig.valve.k2_V_per_N)
     off = CalibrationResult(k1 * 1.5, k2, k1, k2, *(np.zeros((1, 3)),) * 3)

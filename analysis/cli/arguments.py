@@ -1,0 +1,173 @@
+"""The command line's argument types and shared options: each turns a bad
+value into one line naming the option, the value and what is allowed. Light
+to import: nothing here loads Drake or numpy."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import sys
+from pathlib import Path
+
+from ..errors import UsageError
+
+__all__ = ["duration", "controller", "jobs", "trajectory_label", "assignment", "count",
+           "bounded", "pose", "add_engine", "add_controller", "add_trajectory", "add_set",
+           "add_scenario", "check_scheduler", "open_engine", "progress", "load_trajectory",
+           "warn"]
+
+
+def duration(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--duration = {text!r}: must be a number of seconds") from None
+    if not (math.isfinite(value) and 0 < value <= 3600):
+        raise argparse.ArgumentTypeError(f"--duration = {text!r}: must be in (0, 3600] s")
+    return value
+
+
+def controller(text: str) -> str:
+    from hpm.diagrams.registry import controller_name
+
+    try:
+        return controller_name(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--jobs = {text!r}: must be a whole number") from None
+    if not 1 <= value <= 64:
+        raise argparse.ArgumentTypeError(f"--jobs = {text!r}: must be in [1, 64]")
+    return value
+
+
+def trajectory_label(text: str) -> str:
+    if text in ("1", "2") or text.endswith((".yaml", ".yml")):
+        return text
+    raise argparse.ArgumentTypeError(
+        f"--trajectory = {text!r}: must be 1, 2 or a waypoint file *.yaml")
+
+
+def assignment(text: str):
+    from hpm.plant.errors import ScenarioError
+    from hpm.plant.scenario import parse_assignment
+
+    try:
+        return parse_assignment(text)
+    except ScenarioError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def count(flag: str, high: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} = {text!r}: must be a whole number") from None
+        if not 1 <= value <= high:
+            raise argparse.ArgumentTypeError(f"{flag} = {text!r}: must be in [1, {high}]")
+        return value
+    return parse
+
+
+def bounded(name: str, kind, low, high):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a number") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be in [{low}, {high}]")
+        return value
+    return parse
+
+
+def pose(text: str):
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"--pose = {text!r}: must be z,alpha,beta (m, rad, rad)")
+    return values
+
+
+def add_engine(p) -> None:
+    """Where the runs execute: ``--jobs``, ``--dask-local`` or ``--scheduler``."""
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument("--jobs", type=jobs, default=None,
+                        help="local worker processes (the default engine; default: cores)")
+    engine.add_argument("--dask-local", type=count("--dask-local", 64), default=None,
+                        metavar="N", help="a Dask LocalCluster of N worker processes")
+    engine.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="an existing Dask cluster, tcp://HOST:PORT")
+
+
+def add_controller(p, help="a registered controller or its alias (a-d)") -> None:
+    p.add_argument("--controller", required=True, type=controller, help=help)
+
+
+def add_trajectory(p, help="1, 2, or a waypoint YAML file") -> None:
+    p.add_argument("--trajectory", required=True, type=trajectory_label, help=help)
+
+
+def add_set(p) -> None:
+    p.add_argument("--set", dest="overrides", action="append", type=assignment, default=[],
+                   metavar="KEY=VALUE", help="override a scenario field, e.g. "
+                   "rig.friction.coulomb_N=15 or controller.k1_V_per_mm_s[0]=0.021; "
+                   "may be repeated")
+
+
+def add_scenario(p) -> None:
+    p.add_argument("--scenario", default=None,
+                   help="scenario YAML or a name in scenarios/ (default: paper)")
+
+
+def check_scheduler(args) -> None:
+    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
+        raise UsageError(f"--scheduler = {args.scheduler!r}: must be tcp://HOST:PORT")
+
+
+def open_engine(args, **options):
+    """The executor :func:`add_engine`'s options ask for, as a context manager."""
+    from ..execution.executors import open_executor
+
+    check_scheduler(args)
+    return open_executor(jobs=args.jobs, dask_local=args.dask_local, scheduler=args.scheduler,
+                         **options)
+
+
+@contextlib.contextmanager
+def progress(args, total: float, unit: str, desc: str):
+    """A progress bar on a terminal (not with -q): yields ``update(done,
+    total)``; elsewhere a no-op."""
+    if args.quiet or not sys.stderr.isatty():
+        yield lambda done, total: None
+        return
+    from tqdm import tqdm
+
+    with tqdm(total=total, unit=unit, desc=desc, file=sys.stderr, leave=False) as bar:
+        def update(done, total):
+            bar.update(done - bar.n)
+
+        yield update
+
+
+def load_trajectory(text: str):
+    """The trajectory ``--trajectory`` names, its file read as every input is."""
+    from hpm.systems.trajectories import TrajectoryError, resolve_trajectory
+
+    if text not in ("1", "2") and not (Path(text).exists() or Path(text).is_symlink()):
+        raise TrajectoryError(f"--trajectory = {text!r}: no such file")
+    return resolve_trajectory(text, field="--trajectory")
+
+
+def warn(command: str, lines) -> None:
+    for line in lines:
+        print(f"{command}: warning: {line}", file=sys.stderr)

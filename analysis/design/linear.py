@@ -1,0 +1,147 @@
+"""The control loop linearised at a pose (``hpm linearize``): the rig's
+linear model (:mod:`hpm.analysis.design.plant_model`) closed per variant
+with its linear part, margins per cylinder (:mod:`hpm.analysis.design.margins`),
+the closed loop's poles and bandwidth, written as ``linear.json`` and Bode
+figures. Computed force is a feedforward: variants (b) and (d) share the
+loops of (a) and (c).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import control
+import numpy as np
+
+from hpm.diagrams.registry import controller_entry
+from hpm.diagrams.variants import CONTROLLERS
+from hpm.plant.parameters import Scenario
+
+from ..output.files import atomic_write_json
+from ..output.plots import pyplot, save_figure
+from .margins import (bandwidth_hz, continuous_poles, joint_gain_margin_db,
+                      loop_at_input, loop_margins)
+from .plant_model import RigLinearModel, controller_model, rig_linear_model
+
+__all__ = ["loop_summary", "variant_analysis", "linear_analysis", "write_linear"]
+
+
+def _pairs(values) -> list:
+    return [[float(v.real), float(v.imag)] for v in sorted(np.asarray(values, complex),
+                                                           key=lambda v: (v.real, v.imag))]
+
+
+def loop_summary(model: RigLinearModel, controller: control.StateSpace) -> dict:
+    """Margins per cylinder (the loop broken at its valve command, the
+    others closed) and whether the closed loop is stable."""
+    loop = control.series(model.sampled, controller)  # at the valve command: K G
+    closed = control.feedback(control.series(controller, model.sampled), np.eye(3))
+    poles = closed.poles()
+    cylinders = [loop_margins(loop_at_input(loop, i)) for i in range(3)]
+    return {
+        "stable": bool(np.all(np.abs(poles) < 1.0)),
+        "gain_margin_db": [c["gain_margin_db"] for c in cylinders],
+        "phase_margin_deg": [c["phase_margin_deg"] for c in cylinders],
+        "cylinders": cylinders,
+        "closed_loop": closed,
+        "poles": poles,
+    }
+
+
+def variant_analysis(model: RigLinearModel, controller: control.StateSpace) -> dict:
+    """:func:`loop_summary` with the closed loop's poles [rad/s, as
+    ``ln(z) / T``], its bandwidth per cylinder [Hz] and the joint gain
+    margin [dB] (:func:`joint_gain_margin_db`)."""
+    summary = loop_summary(model, controller)
+    closed = summary.pop("closed_loop")
+    poles = summary.pop("poles")
+    bandwidths = [bandwidth_hz(closed[i, i]) for i in range(3)]
+    for cylinder, bandwidth in zip(summary["cylinders"], bandwidths):
+        cylinder["bandwidth_hz"] = bandwidth
+    return {
+        "closed_loop_poles_rad_s": _pairs(continuous_poles(poles, model.period)),
+        **summary,
+        "bandwidth_hz": bandwidths,
+        "joint_gain_margin_db": joint_gain_margin_db(control.series(controller, model.sampled)),
+    }
+
+
+def linear_analysis(scenario: Scenario, pose, tangent, *, method: str = "auto") -> dict:
+    """The rig's linear model at ``pose`` and each variant's loop; ``tangent``
+    (3) is the link-space path direction the CCPM's contour error is
+    linearised about. Returns the content of ``linear.json`` plus the models
+    (``"model"``, ``"controllers"``), which :func:`write_linear` drops."""
+    model = rig_linear_model(scenario, pose, method=method)
+    plant = model.plant
+    result = {
+        "scenario": scenario.name,
+        "pose": plant.pose.tolist(),
+        "tangent": np.asarray(tangent, float).tolist(),
+        "linearisation": plant.method,
+        "time_step_s": plant.time_step,
+        "sample_period_s": model.period,
+        "computation_delay_s": model.delay,
+        "equilibrium_force_N": plant.equilibrium_force.tolist(),
+        "equilibrium_command_V": plant.equilibrium_command.tolist(),
+        "equilibrium_residual": plant.equilibrium_residual,
+        "open_loop_poles_rad_s": _pairs(continuous_poles(model.valve.poles(), plant.time_step)),
+        "variants": {},
+    }
+    controllers, analyses = {}, {}
+    for name in CONTROLLERS:
+        ccpm = controller_entry(name).has("ccpm")
+        controllers[name] = controller_model(scenario, ccpm=ccpm, tangent=tangent)
+        if ccpm not in analyses:  # computed force is feedforward: same loop
+            analyses[ccpm] = variant_analysis(model, controllers[name])
+        result["variants"][name] = analyses[ccpm]
+    result["model"] = model
+    result["controllers"] = controllers
+    return result
+
+
+def _bode_figure(model: RigLinearModel, controllers: dict, path: Path, *, closed: bool):
+    plt = pyplot()
+    frequencies = np.logspace(-1, math.log10(0.5 / model.period), 400)
+    z = np.exp(2j * math.pi * frequencies * model.period)
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+    for name in ("velocity", "ccpm"):
+        controller = controllers[name]
+        if closed:
+            system = control.feedback(control.series(controller, model.sampled), np.eye(3))
+            responses = [system[i, i](z) for i in range(3)]
+        else:
+            loop = control.series(model.sampled, controller)
+            responses = [loop_at_input(loop, i)(z) for i in range(3)]
+        for i, response in enumerate(responses):
+            response = np.asarray(response).reshape(-1)
+            axes[0, i].semilogx(frequencies, 20 * np.log10(np.abs(response)), label=name)
+            axes[1, i].semilogx(frequencies, np.degrees(np.unwrap(np.angle(response))), label=name)
+    for i in range(3):
+        axes[0, i].set_title(f"cylinder {i + 1}")
+        axes[1, i].set_xlabel("frequency [Hz]")
+        for ax in axes[:, i]:
+            ax.grid(True, which="both", alpha=0.3)
+        axes[0, i].axhline(0.0 if not closed else -3.0, color="grey", lw=0.5)
+    axes[0, 0].set_ylabel("gain [dB]")
+    axes[1, 0].set_ylabel("phase [deg]")
+    axes[0, 0].legend()
+    what = "closed loop (stroke setpoint to stroke)" if closed else "loop at the valve command"
+    fig.suptitle(f"{what}, pose {np.round(model.plant.pose, 3).tolist()}; (b), (d) as (a), (c)")
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+    plt.close(fig)
+
+
+def write_linear(scenario: Scenario, pose, tangent, out) -> dict:
+    """Run :func:`linear_analysis` and write ``out/linear.json`` (an
+    infinite margin as null), ``out/bode_loop.png`` and
+    ``out/bode_closed_loop.png``; returns the analysis."""
+    result = linear_analysis(scenario, pose, tangent)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    model, controllers = result.pop("model"), result.pop("controllers")
+    _bode_figure(model, controllers, out / "bode_loop.png", closed=False)
+    _bode_figure(model, controllers, out / "bode_closed_loop.png", closed=True)
+    atomic_write_json(out / "linear.json", result)
+    return result

@@ -1,0 +1,15 @@
+"""Fitting the model's rig to measurements (``hpm fit``): targets files (what
+was measured), candidates files (what may vary), the evaluation of candidate
+rigs, the search, the identifiability at the optimum, and the report."""
+
+from hpm import public_api
+
+__all__, __getattr__, __dir__ = public_api(__name__, {
+    ".targets": ["load_targets", "select_targets", "Target", "Relation", "Targets"],
+    ".candidates": ["load_candidates", "Candidate", "Candidates"],
+    ".problem": ["FitProblem", "FitSettings"],
+    ".evaluation": ["CandidateEvaluation", "Evaluator", "EvaluationCache"],
+    ".identifiability": ["identifiability", "jacobian", "linearised_profile", "Identifiability"],
+    ".search": ["fit", "FitResult", "search_reach", "CHECKPOINT", "EVALUATIONS"],
+    ".report": ["write_fit", "fitted_yaml", "fit_summary", "FIT_FILES", "REPORT_FILES"],
+})

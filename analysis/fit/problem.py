@@ -1,0 +1,166 @@
+"""A fit's problem: the targets, the candidates and the ``--fit-on``
+selection, the residual of each fitted value, and the search's settings."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import hashlib
+import json
+import math
+import pickle
+
+import numpy as np
+
+from hpm.plant.scenario import scenario_from_document
+
+from ..errors import FitError, TargetsError
+from .candidates import Candidates
+from .targets import Targets, select_targets
+
+__all__ = ["FitSettings", "FitProblem", "PENALTY", "canonical", "digest"]
+
+# Residual of a value that a candidate could not give (a run or the
+# calibration failed): a model a thousand times off.
+PENALTY = math.log(1e3)
+
+
+@dc.dataclass
+class FitSettings:
+    """How the search runs.
+
+    ``budget`` counts the optimiser's evaluations: CMA-ES runs the whole
+    generations that fit in ``1 - polish_share`` of it (at least one), the
+    polish the rest. The analysis at the optimum adds at most ``2 n + profile_points
+    + 2`` evaluations for ``n`` parameters.
+    """
+
+    budget: int = 300
+    seed: int = 0
+    # CMA-ES: candidates per generation (default 4 + 3 ln n) and the
+    # initial step in the unit cube.
+    popsize: int | None = None
+    sigma0: float = 0.25
+    # Share of the budget kept for the least-squares polish.
+    polish_share: float = 0.5
+    # Finite-difference steps in the unit cube: polish (forward) and the
+    # identifiability Jacobian (central).
+    polish_step: float = 0.01
+    jacobian_step: float = 0.02
+    profile_points: int = 7
+    analysis: bool = True
+
+    def check(self) -> None:
+        checks = [("budget", isinstance(self.budget, int) and self.budget >= 2, ">= 2"),
+                  ("seed", isinstance(self.seed, int) and 0 <= self.seed < 2**32,
+                   "in [0, 2**32)"),
+                  ("popsize", self.popsize is None or self.popsize >= 2, ">= 2"),
+                  ("sigma0", 0 < self.sigma0 <= 1, "in (0, 1]"),
+                  ("polish_share", 0 <= self.polish_share < 1, "in [0, 1)"),
+                  ("polish_step", 0 < self.polish_step < 0.5, "in (0, 0.5)"),
+                  ("jacobian_step", 0 < self.jacobian_step < 0.5, "in (0, 0.5)"),
+                  ("profile_points", self.profile_points >= 2, ">= 2")]
+        for name, ok, allowed in checks:
+            if not ok:
+                raise FitError(f"fit setting {name} = {getattr(self, name)!r}: must be {allowed}")
+
+
+def canonical(data) -> str:
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), default=repr)
+
+
+def digest(data) -> str:
+    return hashlib.sha256(canonical(data).encode()).hexdigest()
+
+
+def _residual(model: float, measured: float) -> float:
+    if not (math.isfinite(model) and model > 0):
+        return PENALTY
+    return math.log(model / measured)
+
+
+class FitProblem:
+    """The targets, the candidates and the ``--fit-on`` selection."""
+
+    def __init__(self, targets: Targets, candidates: Candidates, fit_on: str):
+        self.targets = targets
+        self.candidates = candidates
+        self.fit_on = fit_on
+        (self.fitted, self.held_out, self.fitted_relations,
+         self.held_out_relations) = select_targets(targets, fit_on)
+        runs = {t.run for t in self.fitted if t.run is not None}
+        for relation in self.fitted_relations:
+            runs |= relation.runs
+        self.fit_runs = sorted(runs)
+        self.all_runs = sorted(targets.runs)
+        self.parameters = candidates.parameters
+        self.names = [p.key for p in self.parameters]
+        self.trajectories = dict(targets.trajectories)
+
+    @property
+    def size(self) -> int:
+        return len(self.parameters)
+
+    @property
+    def residual_labels(self) -> list[str]:
+        return [t.label for t in self.fitted] + [r.name for r in self.fitted_relations]
+
+    def values(self, u) -> dict:
+        """Candidate key -> value at unit-cube point ``u``."""
+        return {p.key: p.from_unit(x) for p, x in zip(self.parameters, u)}
+
+    def unit(self, values: dict) -> np.ndarray:
+        return np.array([p.to_unit(values[p.key]) for p in self.parameters])
+
+    def start(self) -> np.ndarray:
+        return np.array([p.to_unit(p.start) for p in self.parameters])
+
+    def residuals(self, ev) -> np.ndarray:
+        """Log residuals of the fitted values and relations."""
+        r = [_residual(ev.model_value(t), t.value) for t in self.fitted]
+        for relation in self.fitted_relations:
+            ratio = ev.ratio(relation)
+            r.append(relation.residual(ratio) if math.isfinite(ratio) and ratio > 0
+                     else PENALTY)
+        return np.array(r)
+
+    def objective(self, ev) -> float:
+        return float(np.sum(self.residuals(ev) ** 2))
+
+    def check_trajectories(self) -> None:
+        """Every target trajectory must stay in the workspace for the
+        longest run a candidate can ask for."""
+        from hpm.systems.trajectories import TrajectoryError, resolve_trajectory
+
+        from ..run.simulation import check_trajectory
+
+        scenario = scenario_from_document(self.candidates.document, self.candidates.source,
+                                          self.candidates.scenario_name)
+        duration = scenario.simulation.duration_s
+        for p in self.parameters:
+            if p.key == "simulation.duration_s":
+                duration = p.high
+        for label, data in self.trajectories.items():
+            trajectory = resolve_trajectory(data)
+            try:
+                check_trajectory(trajectory, scenario, duration)
+            except TrajectoryError as err:
+                raise TargetsError(self.candidates.source, "simulation.duration_s", duration,
+                                   f"trajectory {label} cannot be run that long: {err}") from None
+
+    def digest(self, settings: FitSettings) -> str:
+        """What the search computes: targets, candidates, selection, seed and
+        search settings (a larger budget resumes the same search)."""
+        c = self.candidates
+        return digest({
+            "targets": [dc.asdict(t) for t in self.targets.values],
+            "relations": [dc.asdict(r) for r in self.targets.relations],
+            "fit_on": sorted(self.residual_labels),
+            "document": c.document, "scenario_name": c.scenario_name,
+            "parameters": [dc.asdict(p) for p in self.parameters],
+            "controller": [c.calibration_duration_s, c.calibration_window_start_s,
+                           c.controller_counterbalance_N, c.mass_estimate_factor],
+            "trajectories": {k: (v if isinstance(v, int) else digest(pickle.dumps(v).hex()))
+                             for k, v in self.trajectories.items()},
+            "seed": settings.seed, "popsize": settings.popsize, "sigma0": settings.sigma0,
+            "polish": [settings.polish_share, settings.polish_step],
+        })

@@ -1,0 +1,121 @@
+"""The folder of one run: ``log.csv``, ``metrics.json``, ``tracking.png`` and
+the drawings of the Diagram that ran, ``diagram.svg`` (the Fig. 9 blocks) and
+``diagram_drake.svg`` (Drake's own graph).
+
+A run's folder is written whole into a temporary folder and renamed into
+place (:func:`hpm.analysis.output.files.atomic_folder`): it holds all its
+files or is absent. Its ``metrics.json`` keeps the limits the run was judged
+against (the valve's command range and the end stops), so that a run read
+back is judged against its own rig's.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RunFormatError
+from ..output.drawing import render_graphviz
+from ..output.files import atomic_folder, atomic_write_json, atomic_write_text
+from .figures import plot_tracking
+from .log import LOG_COLUMNS, RunLog
+from .metrics import run_metrics
+
+__all__ = ["FORMAT_VERSION", "RUN_FILES", "PARTIAL_LOG", "write_log_csv", "read_log_csv",
+           "write_run", "write_partial_run", "run_is_whole", "read_run"]
+
+# Version of a run folder's layout, in its metrics.json. 1: before the log
+# had u{i}_cmd_V (no version field); 2: with them; 3: with the limits the
+# run was judged against (command_limit_V, stroke_limits_m).
+FORMAT_VERSION = 3
+# What runs before format 3 were judged against: the paper rig's limits.
+_PAPER_LIMITS = {"command_limit_V": 10.0, "stroke_limits_m": (0.5, 0.9)}
+_CMD = ("u1_cmd_V", "u2_cmd_V", "u3_cmd_V")
+RUN_FILES = ("log.csv", "metrics.json", "tracking.png", "diagram.svg", "diagram_drake.svg")
+# What a run stopped by a guard leaves instead.
+PARTIAL_LOG = "log.partial.csv"
+
+
+def write_log_csv(log: RunLog, path) -> Path:
+    lines = [",".join(LOG_COLUMNS)]
+    lines += [",".join(f"{v:.10g}" for v in row) for row in log.data]
+    return atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def read_log_csv(path) -> tuple[list[str], np.ndarray]:
+    path = Path(path)
+    header = path.read_text().splitlines()[0].split(",")
+    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
+    """Write the run's files as folder ``out_dir``, replacing an earlier one
+    whole; returns the metrics (with ``extra`` entries added)."""
+    metrics = {"format_version": FORMAT_VERSION, **run_metrics(log),
+               "command_limit_V": log.command_limit_V,
+               "stroke_limits_m": list(log.stroke_limits_m), **(extra or {})}
+    with atomic_folder(out_dir) as tmp:
+        write_log_csv(log, tmp / "log.csv")
+        plot_tracking(log, tmp / "tracking.png")
+        for source, name in ((log.figure_dot, "diagram.svg"),
+                             (log.diagram_dot, "diagram_drake.svg")):
+            if source:
+                render_graphviz(source, tmp / name)
+        atomic_write_json(tmp / "metrics.json", metrics)
+    return metrics
+
+
+def write_partial_run(log: RunLog, out_dir) -> Path:
+    """A stopped run: folder ``out_dir`` with only ``log.partial.csv``."""
+    with atomic_folder(out_dir) as tmp:
+        write_log_csv(log, tmp / PARTIAL_LOG)
+    return Path(out_dir) / PARTIAL_LOG
+
+
+def run_is_whole(folder) -> bool:
+    """True when ``folder`` holds every file of a run, each non-empty, and
+    its metrics.json reads."""
+    folder = Path(folder)
+    try:
+        if not all((folder / name).stat().st_size > 0 for name in RUN_FILES):
+            return False
+        return isinstance(json.loads((folder / "metrics.json").read_text()), dict)
+    except (OSError, ValueError):
+        return False
+
+
+def read_run(folder) -> RunLog:
+    """A run written by :func:`write_run`, read back with the limits it was
+    judged against. Folders of format 1 (no ``u_cmd`` columns) are read with
+    those columns NaN, folders before format 3 with the paper rig's limits
+    (those they were judged against); a folder of a newer format, or
+    incomplete, raises :class:`~hpm.analysis.errors.RunFormatError`."""
+    folder = Path(folder)
+    try:
+        metrics = json.loads((folder / "metrics.json").read_text())
+        header, data = read_log_csv(folder / "log.csv")
+    except (OSError, ValueError) as err:
+        raise RunFormatError(f"{folder}: not a complete run folder (metrics.json and log.csv "
+                             f"readable): {err}") from None
+    version = metrics.get("format_version", 1)
+    if not isinstance(version, int) or not 1 <= version <= FORMAT_VERSION:
+        raise RunFormatError(f"{folder}: run format {version!r} is not one this hpm reads "
+                             f"(1 to {FORMAT_VERSION}); read it with the hpm that wrote it")
+    if version == 1:
+        old = [c for c in LOG_COLUMNS if c not in _CMD]
+        if header != old:
+            raise RunFormatError(f"{folder / 'log.csv'}: columns {header} are not those of "
+                                 f"run format 1")
+        full = np.full((len(data), len(LOG_COLUMNS)), np.nan)
+        full[:, [LOG_COLUMNS.index(c) for c in old]] = data
+        header, data = list(LOG_COLUMNS), full
+    if header != list(LOG_COLUMNS):
+        raise RunFormatError(f"{folder / 'log.csv'}: columns {header} are not "
+                             f"{list(LOG_COLUMNS)}")
+    limits = _PAPER_LIMITS if version < 3 else {
+        "command_limit_V": float(metrics["command_limit_V"]),
+        "stroke_limits_m": tuple(float(v) for v in metrics["stroke_limits_m"])}
+    return RunLog(metrics["controller"], metrics["trajectory"], metrics["scenario"],
+                  metrics["duration_s"], data, **limits)

@@ -1,0 +1,50 @@
+"""The log of one run: a table with named columns, one row every controller
+sample, and what it was judged against."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+
+__all__ = ["LOG_COLUMNS", "RunLog"]
+
+LOG_COLUMNS = (
+    "t_s", "z_ref_m", "alpha_ref_rad", "beta_ref_rad", "z_m", "alpha_rad", "beta_rad",
+    "l1_ref_m", "l2_ref_m", "l3_ref_m", "l1_m", "l2_m", "l3_m",
+    "l1_meas_m", "l2_meas_m", "l3_meas_m", "u1_V", "u2_V", "u3_V",
+    "u1_cmd_V", "u2_cmd_V", "u3_cmd_V",
+    "f1_ref_N", "f2_ref_N", "f3_ref_N", "f1_N", "f2_N", "f3_N", "er1_m", "er2_m", "er3_m",
+)
+
+
+@dc.dataclass
+class RunLog:
+    """One run: a table with :data:`LOG_COLUMNS`, one row every controller sample."""
+
+    controller: str
+    trajectory: str
+    scenario: str
+    duration_s: float
+    data: np.ndarray
+    # Wall time [s] of each phase: build, advance (the simulation), total.
+    timings: dict = dc.field(default_factory=dict)
+    # True when a runtime guard stopped the run before its duration.
+    partial: bool = False
+    # The valve's command range [V] and the end stops [m], for the metrics.
+    command_limit_V: float = 10.0
+    stroke_limits_m: tuple = (0.5, 0.9)
+    # Graphviz sources of the Diagram that ran, Drake's own graph and the
+    # Fig. 9 drawing (empty for a log read back).
+    diagram_dot: str = ""
+    figure_dot: str = ""
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[:, LOG_COLUMNS.index(name)]
+
+    def columns(self, *names: str) -> np.ndarray:
+        return self.data[:, [LOG_COLUMNS.index(n) for n in names]]
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.column("t_s")

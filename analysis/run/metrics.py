@@ -1,0 +1,87 @@
+"""Error indices of a run, as pure functions of its log."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .log import RunLog
+
+__all__ = ["tracking_errors", "iae_mm_s", "max_abs_error_mm", "contour_iae_mm_s",
+           "max_contour_error_mm", "rms_command_V", "saturated_share", "end_stop_contact", "run_metrics"]
+
+# A length within this of a stroke limit [m] counts as touching the end stop:
+# SAP's limit constraint is stiff but compliant, a contact settles within
+# micrometres of the limit, and no tracked path comes this close.
+END_STOP_TOLERANCE_M = 1e-4
+
+REF = ("l1_ref_m", "l2_ref_m", "l3_ref_m")
+ACT = ("l1_m", "l2_m", "l3_m")
+CONTOUR = ("er1_m", "er2_m", "er3_m")
+
+
+def tracking_errors(log: RunLog) -> np.ndarray:
+    """``e = l_ref - l`` [m] per cylinder at every logged row."""
+    return log.columns(*REF) - log.columns(*ACT)
+
+
+def _sample_period(log: RunLog) -> float:
+    return float(np.median(np.diff(log.t)))
+
+
+def iae_mm_s(log: RunLog) -> np.ndarray:
+    """eq. 31: ``sum_{k=1..N} |e(t_k)| T_s`` per cylinder [mm s], rows after t = 0."""
+    return np.abs(tracking_errors(log)[1:]).sum(axis=0) * _sample_period(log) * 1e3
+
+
+def max_abs_error_mm(log: RunLog) -> np.ndarray:
+    return np.abs(tracking_errors(log)).max(axis=0) * 1e3
+
+
+def contour_iae_mm_s(log: RunLog) -> float:
+    """``sum_{k=1..N} |E_r(t_k)| T_s`` [mm s]: the IAE of the contour error's length."""
+    return float(np.linalg.norm(log.columns(*CONTOUR)[1:], axis=1).sum() * _sample_period(log) * 1e3)
+
+
+def max_contour_error_mm(log: RunLog) -> float:
+    return float(np.linalg.norm(log.columns(*CONTOUR), axis=1).max() * 1e3)
+
+
+def rms_command_V(log: RunLog) -> np.ndarray:
+    """Per cylinder, the RMS valve command [V] over the rows after t = 0
+    (those eq. 31 sums): the valve effort."""
+    u = log.columns("u1_V", "u2_V", "u3_V")[1:]
+    return np.sqrt(np.mean(u ** 2, axis=0))
+
+
+def saturated_share(log: RunLog) -> np.ndarray:
+    """Per cylinder, the share of logged samples whose controller command
+    lay beyond the valve's range, so the valve got the clipped one."""
+    command = log.columns("u1_cmd_V", "u2_cmd_V", "u3_cmd_V")
+    return np.mean(np.abs(command) > log.command_limit_V, axis=0)
+
+
+def end_stop_contact(log: RunLog) -> np.ndarray:
+    """Per cylinder, whether its length reached an end stop (within
+    ``END_STOP_TOLERANCE_M``) at any logged sample."""
+    lengths = log.columns(*ACT)
+    low, high = log.stroke_limits_m
+    return np.any((lengths <= low + END_STOP_TOLERANCE_M)
+                  | (lengths >= high - END_STOP_TOLERANCE_M), axis=0)
+
+
+def run_metrics(log: RunLog) -> dict:
+    u = log.columns("u1_V", "u2_V", "u3_V")
+    return {
+        "controller": log.controller,
+        "trajectory": log.trajectory,
+        "scenario": log.scenario,
+        "duration_s": log.duration_s,
+        "iae_mm_s": iae_mm_s(log).tolist(),
+        "max_abs_error_mm": max_abs_error_mm(log).tolist(),
+        "contour_iae_mm_s": contour_iae_mm_s(log),
+        "max_contour_error_mm": max_contour_error_mm(log),
+        "max_abs_command_V": np.abs(u).max(axis=0).tolist(),
+        "rms_command_V": rms_command_V(log).tolist(),
+        "saturated_share": saturated_share(log).tolist(),
+        "end_stop_contact": end_stop_contact(log).tolist(),
+    }

@@ -1,0 +1,197 @@
+"""Closed-loop simulation of one controller on one trajectory: returns its log."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from hpm.diagrams.variants import build_controller, controller_name
+from hpm.plant.errors import KinematicsError
+from hpm.plant.kinematics import forward_kinematics, inverse_kinematics, workspace_margins
+from hpm.plant.multibody import constraint_gaps, platform_state, set_platform_state
+from hpm.plant.parameters import Scenario
+from hpm.systems.contour import contour_errors
+from hpm.systems.hydraulics import saturate
+from hpm.systems.trajectories import Trajectory, TrajectoryError, resolve_trajectory
+
+from ..errors import SimulationError
+from ..output.drawing import figure_dot
+from .log import RunLog
+
+__all__ = ["simulate", "check_trajectory", "RunGuard"]
+
+def check_trajectory(trajectory: Trajectory, scenario: Scenario, duration: float,
+                     samples_per_second: int = 200) -> None:
+    """Sample the whole desired path against the stroke limits, forward
+    kinematics and the distance from singularity; raise naming the first
+    violation (cylinder, time, length or margin)."""
+    geometry = scenario.rig.geometry
+    t = np.linspace(0.0, duration, int(duration * samples_per_second) + 1)
+    q, _, _ = trajectory.evaluate(t)
+    if not np.all(np.isfinite(q)):
+        k = int(np.argmax(~np.all(np.isfinite(q), axis=-1)))
+        raise TrajectoryError(f"trajectory '{trajectory.name}': non-finite pose at t = {t[k]:.3f} s")
+    m = workspace_margins(q, geometry)
+    # The first violation in time, whichever limit it is.
+    outside = (m["stroke_low"] < 0.0) | (m["stroke_high"] < 0.0)
+    det = np.abs(m["det_jacobian"])
+    singular = det < geometry.min_abs_det_jacobian
+    bad_time = np.any(outside, axis=-1) | singular
+    if np.any(bad_time):
+        k = int(np.argmax(bad_time))
+        if np.any(outside[k]):
+            i = int(np.argmax(outside[k]))
+            bound = geometry.min_length_m if m["stroke_low"][k, i] < 0.0 else geometry.max_length_m
+            raise TrajectoryError(
+                f"trajectory '{trajectory.name}': cylinder {i + 1} length {m['lengths'][k, i]:.4f} m "
+                f"at t = {t[k]:.3f} s is outside the stroke [{geometry.min_length_m}, "
+                f"{geometry.max_length_m}] m (limit {bound} m)")
+        raise TrajectoryError(
+            f"trajectory '{trajectory.name}': |det J| = {det[k]:.4f} at t = {t[k]:.3f} s is below "
+            f"the singularity margin rig.geometry.min_abs_det_jacobian = "
+            f"{geometry.min_abs_det_jacobian}")
+    # Forward kinematics must follow the path continuously, every 0.1 s.
+    q_prev = q[0]
+    for k in range(0, len(t), max(1, samples_per_second // 10)):
+        q_fk = forward_kinematics(m["lengths"][k], geometry, q_guess=q_prev)
+        if np.max(np.abs(q_fk - q[k])) > 1e-6:
+            raise TrajectoryError(f"trajectory '{trajectory.name}': forward kinematics at "
+                                  f"t = {t[k]:.3f} s jumps to another assembly mode")
+        q_prev = q_fk
+
+
+def simulate(controller: str, trajectory, scenario: Scenario, duration: float | None = None, *,
+             time_step: float | None = None, meshcat=None, progress=None) -> RunLog:
+    """Run ``controller`` (a registered name or alias: ``velocity``,
+    ``velocity_force``, ``ccpm``, ``ccpm_force`` or ``a``-``d``) on
+    ``trajectory`` (1, 2 or a :class:`Trajectory`) for ``duration`` [s]
+    (default the scenario's). The platform starts at rest at the
+    trajectory's first pose; the actuators start balanced for the first
+    command. The log keeps the drawings of the diagram that ran
+    (``RunLog.figure_dot``, ``RunLog.diagram_dot``). ``progress(t, duration)``,
+    when given, is called after each stretch of simulated time [s]."""
+    name = controller_name(controller)
+    traj = resolve_trajectory(trajectory)
+    duration = scenario.simulation.duration_s if duration is None else float(duration)
+    if not (np.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration = {duration!r}: must be a finite number of seconds > 0")
+    start = time.perf_counter()
+    check_trajectory(traj, scenario, duration)
+    loop = build_controller(name, traj, scenario, time_step=time_step, duration=duration,
+                            meshcat=meshcat)
+    diagram = loop.diagram
+    drawings = {"diagram_dot": diagram.GetGraphvizString(max_depth=1),
+                "figure_dot": figure_dot(diagram)}
+    context = diagram.CreateDefaultContext()
+    model = loop.rig.model
+    plant_context = model.plant.GetMyContextFromRoot(context)
+    q0 = traj.evaluate(0.0)[0]
+    set_platform_state(model, plant_context, q0)
+    lengths0 = inverse_kinematics(q0, scenario.rig.geometry)
+    loop.rig.sensors.set_initial_reading(loop.rig.sensors.GetMyMutableContextFromRoot(context),
+                                         lengths0)
+    command = loop.valve_law.set_initial_command(loop.valve_law.GetMyMutableContextFromRoot(context))
+    loop.rig.actuator.set_steady_state(loop.rig.actuator.GetMyMutableContextFromRoot(context),
+                                       command, np.concatenate([lengths0, np.zeros(3)]))
+    simulator = Simulator(diagram, context)
+    simulator.Initialize()
+    built = time.perf_counter()
+    if loop.visualizer is not None:
+        loop.visualizer.StartRecording()
+    failure = _advance(simulator, loop, RunGuard(model, scenario), duration, progress)
+    advanced = time.perf_counter()
+    if loop.visualizer is not None:
+        loop.visualizer.StopRecording()
+        loop.visualizer.PublishRecording()
+    reached = context.get_time()
+    data = _collect(loop, context, traj, scenario, reached)
+    done = time.perf_counter()
+    timings = {"build_s": built - start, "advance_s": advanced - built, "total_s": done - start}
+    geometry = scenario.rig.geometry
+    limits = {"command_limit_V": scenario.rig.valve.command_limit_V,
+              "stroke_limits_m": (geometry.min_length_m, geometry.max_length_m), **drawings}
+    if failure is not None:
+        partial = RunLog(name, traj.name, scenario.name, reached, data, timings, partial=True,
+                         **limits)
+        raise SimulationError(reached, failure, partial)
+    return RunLog(name, traj.name, scenario.name, duration, data, timings, **limits)
+
+
+def _advance(simulator, loop, guard: "RunGuard", duration: float, progress) -> str | None:
+    """Advance to ``duration`` in stretches of the guard's interval, checking
+    after each; what stopped the run, or None."""
+    context = simulator.get_context()
+    plant_context = loop.rig.model.plant.GetMyContextFromRoot(context)
+    sensors = loop.rig.sensors
+    # Check times k * interval, not a running sum: a sum of 0.1 s steps
+    # falls short of 10 s and adds a check.
+    n_checks = max(1, int(np.ceil(duration / guard.interval - 1e-9)))
+    for k in range(1, n_checks + 1):
+        t_check = duration if k == n_checks else k * guard.interval
+        try:
+            simulator.AdvanceTo(t_check)
+        except RuntimeError as err:
+            return f"the simulator stopped: {str(err).splitlines()[0]}"
+        failure = guard.check(plant_context, sensors.get_output_port_measured_lengths()
+                              .Eval(sensors.GetMyContextFromRoot(context)))
+        if progress is not None:
+            progress(t_check, duration)
+        if failure is not None:
+            return failure
+    return None
+
+
+def _collect(loop, context, traj, scenario, reached: float) -> np.ndarray:
+    """The run log table up to time ``reached``."""
+    period = scenario.controller.sample_period_s
+    n_rows = int(np.floor(reached / period + 1e-9)) + 1
+    sink = loop.log.FindLog(context)
+    times, values = sink.sample_times(), sink.data().T
+    # One row per sample instant (a sink may record t = 0 twice: keep the first).
+    _, keep = np.unique(np.round(times / period).astype(int), return_index=True)
+    keep = keep[:n_rows]
+    t, values = times[keep], values[keep]
+    state, l_meas, u_cmd, f = np.split(values, np.cumsum(loop.log_sizes)[:-1], axis=1)
+    u = saturate(u_cmd, scenario.rig.valve.command_limit_V)
+    model = loop.rig.model
+    platform, piston = state @ model.platform_selector().T, state @ model.stroke_selector().T
+    lengths = piston[:, :3]
+    f = loop.rig.cylinder_force(f, piston[:, 3:])
+    motion, l_ref, f_ref = loop.setpoints_at(np.round(t / period).astype(int))
+    er = contour_errors(traj, scenario.rig.geometry, t, lengths,
+                        scenario.controller.ccpm.contour_window_s)
+    return np.column_stack([t, motion[:, :3], platform[:, :3], l_ref, lengths, l_meas, u, u_cmd,
+                            f_ref, f, er])
+
+
+class RunGuard:
+    """Checks made every ``simulation.guard_interval_s`` of simulated time:
+    a finite plant state, ball constraints closed within
+    ``simulation.max_constraint_gap_m``, and forward kinematics of the
+    measured lengths solvable."""
+
+    def __init__(self, model, scenario: Scenario):
+        self.model = model
+        self.geometry = scenario.rig.geometry
+        self.max_gap = scenario.simulation.max_constraint_gap_m
+        self.interval = scenario.simulation.guard_interval_s
+
+    def check(self, plant_context, measured_lengths) -> str | None:
+        state = self.model.plant.GetPositionsAndVelocities(plant_context)
+        if not np.all(np.isfinite(state)):
+            return "the plant state is not finite"
+        gaps = constraint_gaps(self.model, plant_context)
+        if np.max(gaps) > self.max_gap:
+            i = int(np.argmax(gaps))
+            return (f"ball constraint of cylinder {i + 1} open by {gaps[i]:.3e} m "
+                    f"(bound simulation.max_constraint_gap_m = {self.max_gap:g} m)")
+        # Started from the plant's own pose, Newton needs a step or two; a
+        # nanometre is solvable enough for a guard.
+        guess, _ = platform_state(self.model, plant_context)
+        try:
+            forward_kinematics(measured_lengths, self.geometry, q_guess=guess, tol=1e-9)
+        except KinematicsError as err:
+            return f"forward kinematics of the measured lengths failed: {err}"
+        return None

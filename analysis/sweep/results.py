@@ -1,0 +1,88 @@
+"""A sweep's results table: its columns, its Parquet files and how two
+tables compare.
+
+One row per run: the run's identity (:data:`ID_COLUMNS`), the sampled
+parameters (columns named by their dotted keys), ``status`` (one of
+:data:`STATUSES`) and ``message``, every metric of metrics.json (lists as
+``name_1``, ``name_2``, ...), and the timing columns (:data:`TIMING_COLUMNS`),
+which two runs of the same sweep never share.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import ResultsError
+from ..output.files import atomic_path
+
+__all__ = ["STATUSES", "TIMING_COLUMNS", "ID_COLUMNS", "RESULTS", "PARTIAL", "results_table",
+           "write_results", "read_results", "results_equal", "resumed_rows"]
+
+STATUSES = ("ok", "invalid", "guard", "error")
+TIMING_COLUMNS = ("wall_time_s", "worker_peak_rss_MiB")
+ID_COLUMNS = ("run", "sample", "grid", "controller", "trajectory")
+RESULTS = "results.parquet"
+PARTIAL = "results.partial.parquet"
+
+
+def results_table(rows: list[dict], spec, runs_total: int):
+    import pyarrow as pa
+
+    rows = sorted(rows, key=lambda r: r["run"])
+    head = list(ID_COLUMNS) + [p.key for p in spec.parameters] + ["status", "message"]
+    metrics = {}
+    for row in rows:
+        for key in row:
+            if key not in head and key not in TIMING_COLUMNS:
+                metrics.setdefault(key, None)
+    columns = head + list(metrics) + list(TIMING_COLUMNS)
+    table = pa.table({c: pa.array([row.get(c) for row in rows]) for c in columns})
+    return table.replace_schema_metadata({
+        "hpm.sweep.name": spec.name,
+        "hpm.sweep.digest": spec.digest(),
+        "hpm.sweep.runs_total": str(runs_total),
+        "hpm.sweep.runs_done": str(len(rows)),
+    })
+
+
+def write_results(table, path: Path) -> None:
+    """``table`` as Parquet at ``path``, whole or absent."""
+    import pyarrow.parquet as pq
+
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp)
+
+
+def read_results(path):
+    """A results table (``results.parquet`` or ``results.partial.parquet``)."""
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path)
+
+
+def results_equal(a, b, *, ignore=TIMING_COLUMNS) -> bool:
+    """Whether two results tables hold the same rows, bit for bit, timing aside."""
+    drop_a = [c for c in ignore if c in a.column_names]
+    drop_b = [c for c in ignore if c in b.column_names]
+    return a.drop_columns(drop_a).equals(b.drop_columns(drop_b))
+
+
+def resumed_rows(out: Path, spec, runs) -> list[dict]:
+    for name in (RESULTS, PARTIAL):
+        path = out / name
+        if path.exists():
+            break
+    else:
+        return []
+    try:
+        table = read_results(path)
+    except Exception as err:  # pyarrow raises several kinds for a damaged file
+        raise ResultsError(f"{path}: cannot be read to resume ({err}); remove it or run "
+                           "without --resume") from None
+    meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
+    if meta.get("hpm.sweep.digest") != spec.digest():
+        raise ResultsError(f"{path}: made by another sweep (its scenario, parameters, "
+                           "controllers, trajectories, duration or seed differ); use another "
+                           "--out or run without --resume")
+    keep = {run.index for run in runs}
+    return [row for row in table.to_pylist() if row["run"] in keep]
