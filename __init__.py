@@ -11,21 +11,19 @@ scenarios are package data (:func:`data_path`).
 """
 
 from importlib import import_module as _import_module
-from importlib import metadata as _metadata
-from importlib import resources as _resources
 from pathlib import Path as _Path
 
-try:
-    __version__ = _metadata.version("hpm-drake")
-except _metadata.PackageNotFoundError:  # imported from a source tree, not installed
-    __version__ = "0+unknown"
+# The one place the version is written: pyproject.toml reads it from here.
+__version__ = "0.1.0"
 
 __all__ = ["__version__", "data_path", "public_api"]
 
 
 def data_path(*parts: str) -> _Path:
     """A file or folder shipped with the package, e.g. ``data_path("scenarios")``."""
-    return _Path(str(_resources.files(__name__).joinpath(*parts)))
+    from importlib import resources
+
+    return _Path(str(resources.files(__name__).joinpath(*parts)))
 
 
 def public_api(package: str, modules: dict):

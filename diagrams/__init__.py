@@ -6,6 +6,7 @@ from hpm import public_api
 __all__, __getattr__, __dir__ = public_api(__name__, {
     ".registry": ["ControllerEntry", "register_controller", "controllers", "controller_entry",
                   "controller_name"],
-    ".variants": ["ClosedLoop", "build_controller", "build_loop", "CONTROLLERS", "FIG9_BLOCKS"],
+    ".variants": ["ClosedLoop", "LoopSignals", "build_controller", "build_loop", "CONTROLLERS",
+                  "FIG9_BLOCKS"],
     ".rig": ["RigBlocks", "add_rig"],
 })

@@ -9,7 +9,8 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
-from hpm.plant.multibody import RigModel, add_rig_plant
+from hpm.plant.kinematics import inverse_kinematics
+from hpm.plant.multibody import RigModel, add_rig_plant, set_default_pose
 from hpm.plant.parameters import Scenario
 from hpm.systems.hydraulics import (
     HydraulicActuator,
@@ -62,11 +63,13 @@ def implicit_damping(scenario: Scenario):
     return float(np.mean(damping / damping_coefficient(constants))), damping
 
 
-def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
-            time_step: float | None = None) -> RigBlocks:
+def add_rig(builder: DiagramBuilder, scenario: Scenario, *, time_step: float | None = None,
+            initial_pose=None) -> RigBlocks:
     """Add the rig (plant with counterbalance, ``hydraulic_actuator``,
     ``stroke_sensors``) to ``builder``. The actuator's ``valve_command`` input
-    is left for the controller.
+    is left for the controller. With ``initial_pose`` (the platform's
+    coordinates), the default state is the rig at rest there: every joint
+    and the sensors' reading.
 
     The actuator model (``rig.actuator``) decides the damping the plant
     applies and its block (:func:`hpm.systems.hydraulics.plant_damping`,
@@ -76,6 +79,10 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
     dt = scenario.simulation.time_step_s if time_step is None else time_step
     constants = rig_actuator_constants(rig)
     model = add_rig_plant(builder, rig, dt, **plant_damping(rig.actuator, constants))
+    initial_lengths = None
+    if initial_pose is not None:
+        set_default_pose(model, initial_pose)
+        initial_lengths = inverse_kinematics(initial_pose, rig.geometry)
     plant = model.plant
     pistons = []
 
@@ -94,7 +101,7 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *,
     sensors = builder.AddNamedSystem("stroke_sensors", make_stroke_sensors(
         rig.sensors, state_selector=(model.stroke_selector()
                                      if actuator.get_input_port_piston_state() is None else None),
-        time_step=dt))
+        time_step=dt, initial_lengths=initial_lengths))
     if sensors.get_input_port_piston_state() is None:
         builder.Connect(plant.get_state_output_port(), sensors.get_input_port())
     else:

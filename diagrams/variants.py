@@ -17,13 +17,17 @@ import dataclasses as dc
 
 import numpy as np
 from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from hpm.plant.dynamics import RigDynamicsModel
+from hpm.plant.errors import excerpt
 from hpm.plant.parameters import Scenario
+from hpm.plant.scenario import validate_scenario
 from hpm.systems.ccpm import CCPM
-from hpm.systems.contour import ContourError
+from hpm.systems.contour import ContourError, contour_errors
+from hpm.systems.hydraulics import saturate
 from hpm.systems.inverse_dynamics import InverseDynamics
 from hpm.systems.inverse_kinematics import InverseKinematics
 from hpm.systems.tables import SampledMotion
@@ -35,6 +39,7 @@ from .registry import ControllerEntry, controller_entry, controller_name, regist
 from .rig import RigBlocks, add_rig
 
 __all__ = [
+    "LoopSignals",
     "CONTROLLERS",
     "FIG9_BLOCKS",
     "LOG_SIGNALS",
@@ -60,18 +65,91 @@ LOG_SIGNALS = ("plant_state", "measured_lengths", "valve_command", "actuator_for
 
 
 @dc.dataclass
+class LoopSignals:
+    """What a closed loop logged, one row per controller sample from t = 0,
+    by name and unit: the run log's columns."""
+
+    time_s: np.ndarray              # (n,)
+    desired_pose: np.ndarray        # (n, 3) q_d [m, rad, rad]
+    pose: np.ndarray                # (n, 3) q [m, rad, rad]
+    desired_lengths_m: np.ndarray   # (n, legs)
+    lengths_m: np.ndarray           # (n, legs)
+    measured_lengths_m: np.ndarray  # (n, legs), as the sensors held them
+    valve_command_V: np.ndarray     # (n, legs), saturated at the valve's range
+    commanded_V: np.ndarray         # (n, legs), as the controller computed them
+    computed_force_N: np.ndarray    # (n, legs), zero where the variant has none
+    cylinder_force_N: np.ndarray    # (n, legs)
+    contour_error_m: np.ndarray     # (n, legs), of the actual lengths
+
+
+@dc.dataclass
 class ClosedLoop:
-    """A built closed loop: its diagram, its Fig. 9 blocks by name, its log."""
+    """A built closed loop: its diagram, its Fig. 9 blocks by name, its log.
+
+    The diagram's default context is the loop's consistent initial state:
+    the rig at rest at the trajectory's first pose, the sensors holding its
+    reading, and (at Simulator initialization) the computer's first command
+    held and the actuators in its steady state. ``Simulator(loop.diagram)``
+    runs it as it is; :meth:`signals` reads the log of a context it ran."""
 
     name: str
     diagram: Diagram
     rig: RigBlocks
     blocks: dict
     motion: SampledMotion
+    scenario: Scenario
     log: VectorLogSink | None = None
     # Sizes of the logged signals (LOG_SIGNALS), in the log's columns.
     log_sizes: tuple = ()
     visualizer: MeshcatVisualizer | None = None
+
+    @property
+    def trajectory(self) -> Trajectory:
+        return self.motion.trajectory
+
+    @property
+    def initial_pose(self) -> np.ndarray:
+        """The platform's coordinates at rest where the run starts: the
+        trajectory's first pose."""
+        return self.motion.trajectory.evaluate(0.0)[0]
+
+    def make_simulator(self, context=None) -> Simulator:
+        """A Simulator of the loop (from its default context unless one is
+        given), initialized."""
+        simulator = Simulator(self.diagram, context)
+        simulator.Initialize()
+        return simulator
+
+    def signals(self, context, until: float | None = None) -> LoopSignals:
+        """The logged signals in ``context`` (the diagram's, after a run) up
+        to ``until`` [s] (default the context's time)."""
+        if self.log is None:
+            raise RuntimeError(f"controller '{self.name}' was built without its log "
+                               "(with_logs=False)")
+        c = self.scenario.controller
+        period = c.sample_period_s
+        reached = context.get_time() if until is None else until
+        sink = self.log.FindLog(context)
+        times, values = sink.sample_times(), sink.data().T
+        # One row per sample instant (a sink may record t = 0 twice: keep the first).
+        _, keep = np.unique(np.round(times / period).astype(int), return_index=True)
+        keep = keep[:int(np.floor(reached / period + 1e-9)) + 1]
+        t, values = times[keep], values[keep]
+        state, measured, commanded, force = np.split(values, np.cumsum(self.log_sizes)[:-1],
+                                                     axis=1)
+        model = self.rig.model
+        pose, piston = state @ model.platform_selector().T, state @ model.stroke_selector().T
+        legs = piston.shape[1] // 2
+        lengths = piston[:, :legs]
+        motion, desired, computed = self.setpoints_at(np.round(t / period).astype(int))
+        return LoopSignals(
+            time_s=t, desired_pose=motion[:, :3], pose=pose[:, :3], desired_lengths_m=desired,
+            lengths_m=lengths, measured_lengths_m=measured,
+            valve_command_V=saturate(commanded, self.scenario.rig.valve.command_limit_V),
+            commanded_V=commanded, computed_force_N=computed,
+            cylinder_force_N=self.rig.cylinder_force(force, piston[:, legs:]),
+            contour_error_m=contour_errors(self.trajectory, self.scenario.rig.geometry, t,
+                                           lengths, c.ccpm.contour_window_s))
 
     def block(self, name: str):
         """The Fig. 9 block ``name``; a KeyError lists the blocks this loop has."""
@@ -126,6 +204,7 @@ def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_fo
     meshcat : Meshcat, optional
         Add a visualizer publishing every sample.
     """
+    validate_scenario(scenario, f"scenario '{excerpt(scenario.name)}'")
     c = scenario.controller
     period = c.sample_period_s
     dt = scenario.simulation.time_step_s if time_step is None else time_step
@@ -135,9 +214,8 @@ def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_fo
     # that step. Off the step grid on purpose: an event one rounding error
     # before a step instead of on it would pick the command up a step early.
     offset = c.computation_delay_s - 0.5 * dt
-    k1 = np.asarray(c.k1_V_per_mm_s) * 1e3  # V/(mm/s) -> V/(m/s)
     builder = DiagramBuilder()
-    rig = add_rig(builder, scenario, time_step=dt)
+    rig = add_rig(builder, scenario, time_step=dt, initial_pose=trajectory.evaluate(0.0)[0])
     motion = SampledMotion(trajectory, period, horizon)
     geometry = scenario.rig.geometry
     blocks = {"plant": rig.plant, "hydraulic_actuator": rig.actuator,
@@ -149,7 +227,7 @@ def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_fo
         "inverse_kinematics", InverseKinematics(geometry, motion))
     builder.Connect(source.get_output_port_desired_motion(), ik.get_input_port_desired_motion())
     law = blocks["valve_law"] = builder.AddNamedSystem("valve_law", ValveLaw(
-        k1, c.k2_V_per_N, c.kp_per_s, period, with_force=with_force, offset=offset))
+        c, with_force=with_force, offset=offset))
     builder.Connect(ik.get_output_port_desired_lengths(), law.get_input_port_desired_lengths())
     measured = rig.sensors.get_output_port_measured_lengths()
     builder.Connect(measured, law.get_input_port_measured_lengths())
@@ -169,7 +247,11 @@ def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_fo
             MeshcatVisualizerParams(publish_period=period))
     diagram = builder.Build()
     diagram.set_name(name)
-    return ClosedLoop(name, diagram, rig, blocks, motion, log=log, log_sizes=sizes,
+    # The computer's first command, for the actuator's default state; the
+    # valve law's hold takes it at Simulator initialization.
+    context = diagram.CreateDefaultContext()
+    rig.actuator.configure_initial_command(law.compute(law.GetMyContextFromRoot(context)))
+    return ClosedLoop(name, diagram, rig, blocks, motion, scenario, log=log, log_sizes=sizes,
                       visualizer=visualizer)
 
 
@@ -198,8 +280,7 @@ def _add_ccpm(builder, blocks: dict, trajectory, scenario: Scenario, horizon: fl
         horizon=horizon, hold=True))
     builder.Connect(blocks["stroke_sensors"].get_output_port_measured_lengths(),
                     contour.get_input_port_measured_lengths())
-    ccpm = blocks["ccpm"] = builder.AddNamedSystem("ccpm", CCPM(
-        c.ccpm.kv_per_s, c.ccpm.kiv_per_s2, c.ccpm.integral_limit_m_s, period, offset=offset))
+    ccpm = blocks["ccpm"] = builder.AddNamedSystem("ccpm", CCPM(c.ccpm, period, offset=offset))
     builder.Connect(blocks["inverse_kinematics"].get_output_port_desired_length_rates(),
                     ccpm.get_input_port_desired_length_rates())
     builder.Connect(contour.get_output_port_contour_error(), ccpm.get_input_port_contour_error())

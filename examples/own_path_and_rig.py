@@ -4,12 +4,11 @@ a slower valve, both controllers with computed force, the results in a folder.
 Run: ``python examples/own_path_and_rig.py OUT_DIR`` (about 10 s).
 """
 
-import dataclasses as dc
 import sys
 from pathlib import Path
 
 from hpm.analysis.run import run_metrics, simulate, write_run
-from hpm.plant import load_scenario
+from hpm.plant import load_scenario, with_changes
 from hpm.systems import WaypointTrajectory
 
 
@@ -18,11 +17,10 @@ def main(out: Path) -> dict:
     path = WaypointTrajectory([0.0, 1.5, 3.0], [[0.60, 0.00, 0.00], [0.66, 0.06, -0.04],
                                                [0.62, 0.00, 0.00]], name="lift_and_tilt")
     paper = load_scenario("paper")
-    rig = dc.replace(paper.rig,
-                     friction=dc.replace(paper.rig.friction, coulomb_N=10.0,
-                                         viscous_N_s_per_m=40.0),
-                     valve=dc.replace(paper.rig.valve, bandwidth_hz=40.0))
-    mine = dc.replace(paper, name="my_rig", rig=rig)
+    # Checked as a scenario file is: a value out of range stops here, naming it.
+    mine = with_changes(paper, {"name": "my_rig", "rig.friction.coulomb_N": 10.0,
+                                "rig.friction.viscous_N_s_per_m": 40.0,
+                                "rig.valve.bandwidth_hz": 40.0})
     results = {}
     for controller in ("velocity_force", "ccpm_force"):
         log = simulate(controller, path, mine, 3.0)

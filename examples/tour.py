@@ -20,7 +20,6 @@
 # and run a small sweep. Every number below is computed here.
 
 # %%
-import dataclasses as dc
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -28,7 +27,7 @@ from IPython.display import HTML, SVG, display
 
 from hpm.analysis.run import contour_iae_mm_s, iae_mm_s, run_metrics, simulate
 from hpm.diagrams import build_controller, controller_entry, controllers
-from hpm.plant import load_scenario
+from hpm.plant import load_scenario, with_changes
 from hpm.systems import PaperTrajectory
 
 scenario = load_scenario("paper")
@@ -46,6 +45,22 @@ loop = build_controller("ccpm_force", PaperTrajectory(2), scenario, duration=4.0
 print(sorted(loop.blocks))
 svg = render_graphviz(figure_dot(loop.diagram), "tour_ccpm_force.svg")
 display(SVG(filename=str(svg)))
+
+# %% [markdown]
+# ## Drake's own Simulator
+# The Diagram's default context is the loop's initial state (the rig at rest on the path's
+# first pose, the sensors holding its reading, the first command held), so Drake's
+# `Simulator` runs it as it is; `loop.signals` names what its logger recorded. This is the
+# path `simulate()` takes, and gives its log to the bit.
+
+# %%
+from pydrake.systems.analysis import Simulator
+
+simulator = Simulator(loop.diagram)
+simulator.AdvanceTo(1.0)
+signals = loop.signals(simulator.get_context())
+print("samples:", signals.time_s.size, " last lengths [m]:", np.round(signals.lengths_m[-1], 4),
+      " last valve commands [V]:", np.round(signals.valve_command_V[-1], 3))
 
 # %% [markdown]
 # ## Simulate and plot
@@ -113,11 +128,17 @@ print("IAE cylinder 1 [mm s]:", np.round(table.column("iae_mm_s_1").to_pylist(),
 
 # %% [markdown]
 # ## Your own rig
-# Scenarios are dataclasses: vary one with `dataclasses.replace`. Here the payload is 20 %
-# heavier than the controller's model assumes.
+# Scenarios are frozen values: change one with `with_changes`, which takes the dotted keys
+# of `--set` and checks them as a scenario file is (a value out of range is refused, naming
+# the field and the range). Here the payload is 20 % heavier than the controller's model
+# assumes.
 
 # %%
-heavier = dc.replace(scenario, rig=dc.replace(scenario.rig, payload=dc.replace(
-    scenario.rig.payload, mass_kg=1.2 * scenario.rig.payload.mass_kg)))
+heavier = with_changes(scenario, {"rig.payload.mass_kg": 1.2 * scenario.rig.payload.mass_kg})
+print(heavier.changes)
+try:
+    with_changes(scenario, {"rig.cylinder.bore_m": 25.0})  # metres meant as millimetres
+except ValueError as err:
+    print(err)
 for rig, name in ((scenario, "paper"), (heavier, "payload +20 %")):
     print(f"{name:14s} IAE (b) {np.round(iae_mm_s(simulate('b', 2, rig, 4.0)), 2)}")

@@ -5,12 +5,13 @@ reader of input files, kinematics, inverse dynamics and the closed-chain
 from hpm import public_api
 
 __all__, __getattr__, __dir__ = public_api(__name__, {
-    ".errors": ["InputError", "ScenarioError", "KinematicsError"],
+    ".errors": ["InputError", "ScenarioError", "KinematicsError", "TrajectoryError"],
     ".parameters": ["Scenario", "Rig", "Controller", "Simulation", "GRAVITY"],
-    ".scenario": ["load_scenario", "scenario_from_document", "validate_scenario",
+    ".scenario": ["load_scenario", "with_changes", "scenario_document", "scenario_from_document",
+                  "validate_scenario",
                   "apply_overrides", "parse_assignment", "SCENARIO_DIR"],
     ".files": ["read_text_file", "load_yaml_text", "read_yaml_file", "resolve_data_file"],
     ".kinematics": ["inverse_kinematics", "forward_kinematics", "jacobian", "length_rates"],
     ".dynamics": ["RigDynamicsModel", "inverse_dynamics"],
-    ".multibody": ["RigModel", "add_rig_plant", "set_platform_state"],
+    ".multibody": ["RigModel", "add_rig_plant", "set_platform_state", "set_default_pose"],
 })

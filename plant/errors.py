@@ -6,7 +6,7 @@ allowed. The layers above subclass it for their own files (sweeps, targets)."""
 
 from __future__ import annotations
 
-__all__ = ["InputError", "ScenarioError", "KinematicsError"]
+__all__ = ["InputError", "ScenarioError", "KinematicsError", "TrajectoryError"]
 
 # An excerpt of a value in a message is at most this long.
 EXCERPT_CHARS = 60
@@ -50,3 +50,9 @@ class ScenarioError(InputError):
 
 class KinematicsError(RuntimeError):
     """Forward kinematics did not converge, or a pose lies outside the workspace."""
+
+
+class TrajectoryError(ValueError):
+    """A trajectory that cannot be built or followed (here, not beside the
+    trajectories, so that the command line can report one without importing
+    numpy)."""

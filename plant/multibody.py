@@ -39,6 +39,7 @@ __all__ = [
     "RigModel",
     "add_rig_plant",
     "set_platform_state",
+    "set_default_pose",
     "platform_state",
     "stroke_state",
     "velocity_map",
@@ -218,6 +219,20 @@ def _add_visuals(plant, rig, platform, cylinders, pistons):
         plant.RegisterVisualGeometry(
             piston, RigidTransform([0.0, 0.0, -0.5 * leg.piston_length_m]),
             CylinderShape(leg.piston_radius_m, leg.piston_length_m), f"rod_{k}", _STEEL)
+
+
+def set_default_pose(model: RigModel, q) -> None:
+    """Make platform pose ``q`` at rest the plant's default state: every joint
+    set consistently (legs from exact kinematics), so that a default context
+    starts with the ball constraints closed."""
+    q = np.asarray(q, float).reshape(3)
+    motion = leg_motion(q, None, None, model.rig.geometry)
+    model.z_joint.set_default_translation(q[0])
+    model.alpha_joint.set_default_angle(q[1])
+    model.beta_joint.set_default_angle(q[2])
+    for i in range(3):
+        model.universal_joints[i].set_default_angles(motion.angles[i])
+        model.stroke_joints[i].set_default_translation(motion.lengths[i])
 
 
 def set_platform_state(model: RigModel, context, q, q_dot=None) -> None:

@@ -8,9 +8,10 @@ name carries another unit (``k1_V_per_mm_s``).
 
 Scenario files are read by :mod:`hpm.plant.scenario`; Drake's
 ``yaml_dump_typed`` writes them back (a union field as a tag,
-``!CompressibleActuator``). The dataclasses are not frozen, as Drake's YAML
-assigns fields one at a time; treat them as values all the same and vary
-them with ``dataclasses.replace``.
+``!CompressibleActuator``). The dataclasses are frozen values: a rig is
+changed through :func:`hpm.plant.scenario.with_changes`, which takes dotted
+keys as ``--set`` does and checks the result as the YAML loader does, and
+whatever reaches a simulation is checked there too.
 """
 
 
@@ -61,7 +62,7 @@ def _paper_joint_angles() -> list[float]:
     return [math.pi + 2.0 * math.pi / 3.0 * i for i in range(3)]
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Geometry:
     """Joint layout and stroke of the three legs."""
 
@@ -86,7 +87,7 @@ class Geometry:
                 "at the home pose and both paper trajectories stay above 0.399")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Platform:
     """The moving platform alone (Table 1, estimated by CAD)."""
 
@@ -105,7 +106,7 @@ class Platform:
                                assumed="visual only")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Payload:
     """Static payload fixed to the platform (Section 5: 38.5 kg)."""
 
@@ -122,7 +123,7 @@ class Payload:
                                 assumed="block size (x, y, z), for its inertia about its centre")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Leg:
     """One leg: a cylinder barrel on a universal joint at the base and a
     piston (with its rod) sliding along the barrel axis, joined to the
@@ -161,7 +162,7 @@ class Leg:
                                    assumed="the rod's radius, for its inertia")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Support:
     """The passive triangular support joining the platform centre to the base."""
 
@@ -176,7 +177,7 @@ class Support:
                 "about 100 N each. 0 gives the literal rig (scenarios/paper_literal.yaml).")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Valve:
     """Proportional valve with its true calibration constants (eq. 23)."""
 
@@ -210,7 +211,7 @@ class Valve:
                                            "command (the paper has none)")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Cylinder:
     """The cylinders' hydraulic hardware, whatever actuator model drives them."""
 
@@ -227,7 +228,7 @@ class Cylinder:
                                       doc="supply pressure (Section 5: 10 bar)")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class SteadyActuator:
     """The paper's actuator (eqs. 20-23 read as a plant): the cylinder force
     follows the spool at once, ``F = (x_v - k1 x_p_dot) / k2``."""
@@ -242,7 +243,7 @@ class SteadyActuator:
                                           doc="share of the valve damping SAP applies implicitly")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class CompressibleActuator:
     """Merritt's actuator (Hydraulic Control Systems, 1967, ch. 5): the load
     pressure as a state, from the flow balance with the oil's compressibility
@@ -259,7 +260,7 @@ class CompressibleActuator:
                                  assumed="the steady law fixes only the sum C_l + K_p (eq. 23)")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class OrificeActuator:
     """The valve's square-root orifice law (Merritt, Hydraulic Control
     Systems, 1967, chs. 3 and 5), steady: a critically centred symmetric four-way
@@ -298,7 +299,7 @@ class OrificeActuator:
 ActuatorModel = typing.Union[SteadyActuator, CompressibleActuator, OrificeActuator]
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Friction:
     """Seal friction per cylinder; the paper's model has none."""
 
@@ -318,7 +319,7 @@ class Friction:
         assumed="the speed over which Coulomb friction is smoothed (tanh)")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Sensors:
     """Stroke potentiometers (Section 5: sampled every 10 ms)."""
 
@@ -339,7 +340,7 @@ class Sensors:
                              doc="cut-off of the stroke signal's first-order filter; 0 disables")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Rig:
     """The physical machine: everything the simulated plant is made of."""
 
@@ -355,7 +356,7 @@ class Rig:
     sensors: Sensors = dc.field(default_factory=Sensors)
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class CCPMGains:
     """Cross-coupled pre-compensation, eq. 29 (gains not in the paper)."""
 
@@ -385,7 +386,7 @@ class CCPMGains:
                                     doc="nearest-point search window (assumed)")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Controller:
     """The rig computer: what the controller believes and its gains."""
 
@@ -419,7 +420,7 @@ class Controller:
     ccpm: CCPMGains = dc.field(default_factory=CCPMGains)
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Simulation:
     time_step_s: float = param(0.001, unit="s", low=1.0e-6, high=0.01,
                                doc="plant time step (assumed; benchmarks/bench.py)",
@@ -440,7 +441,7 @@ class Simulation:
                                     doc="simulated time between the run guard's checks")
 
 
-@dc.dataclass
+@dc.dataclass(frozen=True)
 class Scenario:
     # Empty: the file's stem ("paper" for scenarios/paper.yaml).
     name: str = param("", unit="", pattern=r"([A-Za-z0-9_][A-Za-z0-9_.-]{0,63})?",
@@ -450,3 +451,11 @@ class Scenario:
     rig: Rig = dc.field(default_factory=Rig)
     controller: Controller = dc.field(default_factory=Controller)
     simulation: Simulation = dc.field(default_factory=Simulation)
+    # Informative, not applied: what titles and legends name ("paper + 1
+    # change"), kept with the scenario so that a run folder's scenario.yaml
+    # says what it changed from the scenario it was loaded from.
+    changes: list[str] = param(
+        factory=list, unit="", pattern=r"[A-Za-z_][A-Za-z0-9_.\[\]]{0,199}=[^\n]{0,400}",
+        pattern_text="dotted KEY=VALUE assignments (up to 200 and 400 characters)",
+        doc="the changes made to the scenario this one was loaded from, as KEY=VALUE "
+            "(informative: the values above already hold them)")

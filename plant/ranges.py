@@ -93,6 +93,8 @@ class Range:
         """True when a field's whole ``value`` is allowed: a scalar, or a list
         of ``length`` allowed items, or either of these with ``broadcast_length``."""
         length = self.length or self.broadcast_length
+        if self.pattern is not None and isinstance(value, (list, tuple)):
+            return all(self.admits(v, resolve) for v in value)
         if length is None or self.broadcast_length and not isinstance(value, (list, tuple)):
             return self.admits(value, resolve)
         return (isinstance(value, (list, tuple)) and len(value) == length

@@ -42,6 +42,9 @@ __all__ = [
     "validate_scenario",
     "validate_duration",
     "check_document",
+    "check_section",
+    "with_changes",
+    "scenario_document",
     "parse_key",
     "parse_assignment",
     "apply_overrides",
@@ -104,7 +107,75 @@ def load_scenario(name_or_path: str | Path | None = None, overrides=()) -> Scena
         Checked; its ``name`` is the file's stem when the file gives none.
     """
     document, path = load_scenario_document(name_or_path, overrides)
+    if overrides:
+        document = _noted(document, overrides)
     return scenario_from_document(document, str(path), default_name=path.stem)
+
+
+def with_changes(scenario: Scenario, changes, source: str = "with_changes") -> Scenario:
+    """``scenario`` with ``changes`` set, checked as a scenario file is: the
+    one way to change a rig in Python (scenarios are frozen values).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    changes : mapping or iterable of (key, value)
+        Dotted keys as ``--set`` takes them (``{"rig.cylinder.bore_m": 0.03}``,
+        ``{"controller.k1_V_per_mm_s[0]": 0.021}``), values in the units the
+        key names.
+    source : str
+        What messages call the changes.
+
+    Returns
+    -------
+    Scenario
+        A new scenario; its ``changes`` list the assignments after any it had.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``source``, the field, the value and what is allowed, exactly
+        as the same value in a scenario file is refused.
+    """
+    document = apply_overrides(scenario_document(scenario), changes, source)
+    return scenario_from_document(_noted(document, changes), source,
+                                  default_name=scenario.name)
+
+
+def scenario_document(obj) -> dict:
+    """The plain document of a parameter dataclass (a :class:`Scenario` or
+    any part of it): every field, a union's choice under its tag, lists and
+    numbers as they are, so that :func:`scenario_from_document` gives it back
+    equal. A field holding something else is kept as it is, for the checks
+    to name."""
+    document = {}
+    for f in dc.fields(obj):
+        value = getattr(obj, f.name)
+        if dc.is_dataclass(value) and not isinstance(value, type):
+            inner = scenario_document(value)
+            document[f.name] = (Tagged(type(value).__name__, inner)
+                                if _is_dataclass_union(typing.get_type_hints(type(obj))[f.name])
+                                else inner)
+        else:
+            document[f.name] = copy.deepcopy(value)
+    return document
+
+
+def _noted(document: dict, changes) -> dict:
+    """``document`` with ``changes`` appended to its ``changes`` list."""
+    items = changes.items() if isinstance(changes, dict) else changes
+    noted = [f"{key}={_brief(value)}" for key, value in items]
+    document = dict(document or {})
+    before = document.get("changes", [])
+    document["changes"] = (list(before) if isinstance(before, list) else before) + noted
+    return document
+
+
+def _brief(value) -> str:
+    """A value as an assignment shows it: ``40``, ``[0.02, 0.019]``, ``!OrificeActuator``."""
+    if isinstance(value, Tagged):
+        return f"!{value.tag}" + (f" {dict(value)}" if value else "")
+    return excerpt(value, 400) if not isinstance(value, (int, float, str)) else str(value)
 
 
 def load_scenario_document(name_or_path: str | Path | None = None, overrides=(), *,
@@ -302,11 +373,35 @@ def _on_step_grid(period: float, time_step: float, ratio: int, samples: int = 10
 
 
 def validate_scenario(scenario: Scenario, source: str = "<scenario>") -> Scenario:
-    """Raise :class:`ScenarioError` on the first field that is not usable."""
+    """Raise :class:`ScenarioError` on the first field that is not usable:
+    the same checks, and messages, as a scenario file gets, for a scenario
+    however it was made (in Python with ``dataclasses.replace`` included)."""
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(source, "scenario", scenario, "must be a Scenario")
+    check_document(scenario_document(scenario), Scenario, source)
     for field, value, ok, allowed in _checks(scenario):
         if not ok:
             raise ScenarioError(source, field, value, allowed)
     return scenario
+
+
+def check_section(section, prefix: str, source: str = "<block>"):
+    """A part of a scenario handed to a block on its own (``controller``,
+    ``rig.sensors``): each field of its type and within the bounds that do
+    not name another part of the scenario; raises :class:`ScenarioError`
+    naming ``prefix.field``. Returns ``section``."""
+    schema = type(section)
+    check_document(scenario_document(section), schema, source, f"{prefix}.")
+    for path, value, f in _ranged_fields(section, f"{prefix}."):
+        rng = field_range(f)
+        if isinstance(rng.low, str) or isinstance(rng.high, str):
+            continue
+        ok = rng.admits_value(value)
+        if f.type in ("int", int) and ok:
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        if not ok:
+            raise ScenarioError(source, path, value, rng.describe(field_unit(f)))
+    return section
 
 
 def validate_duration(duration: float, scenario: Scenario, source: str = "--duration") -> float:

@@ -15,6 +15,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from hpm.plant.parameters import CCPMGains
+from hpm.plant.scenario import check_section
+
 __all__ = ["ccpm_velocity", "integrate_contour_error", "CCPM"]
 
 
@@ -33,7 +36,9 @@ def integrate_contour_error(integral, contour_error, dt: float, limit: float) ->
 class CCPM(LeafSystem):
     """Inputs ``desired_length_rates`` (3) [m/s] (``V_a``) and ``contour_error``
     (3) [m] (``E_r``); output ``velocity_command`` (3) [m/s] (eq. 29), direct
-    feedthrough. Discrete state: the clamped integral of ``E_r`` (3) [m s],
+    feedthrough. ``gains`` is the scenario's ``controller.ccpm`` section, in
+    its units (``K_v`` [1/s], ``K_iv`` [1/s^2], the integral's clamp [m s]),
+    checked against each field's range. Discrete state: the clamped integral of ``E_r`` (3) [m s],
     held between samples and stepped every ``period`` [s] at ``offset`` (with
     the valve law, which reads the integral over the samples before this one).
 
@@ -44,11 +49,11 @@ class CCPM(LeafSystem):
     clamp and a hold) cost more than the two callbacks (benchmarks/README.md).
     """
 
-    def __init__(self, kv: float, kiv: float, integral_limit: float, period: float, *,
-                 offset: float = 0.0):
+    def __init__(self, gains: CCPMGains, period: float, *, offset: float = 0.0):
         super().__init__()
-        self._kv, self._kiv = float(kv), float(kiv)
-        self._limit, self._period = float(integral_limit), float(period)
+        check_section(gains, "controller.ccpm", "CCPM")
+        self._kv, self._kiv = float(gains.kv_per_s), float(gains.kiv_per_s2)
+        self._limit, self._period = float(gains.integral_limit_m_s), float(period)
         self._rates = self.DeclareVectorInputPort("desired_length_rates", 3)
         self._error = self.DeclareVectorInputPort("contour_error", 3)
         self._evaluate_rates, self._evaluate_error = self._rates.Eval, self._error.Eval

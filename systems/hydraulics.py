@@ -331,6 +331,9 @@ class HydraulicActuator(LeafSystem):
         size = 6 if self._compressible else 3
         self._state = self.DeclareDiscreteState(size)
         self.DeclarePeriodicDiscreteUpdateEvent(dt, 0.0, self._update)
+        # At Simulator initialization: the steady state of the first command
+        # (the valve law's hold is initialized before, as an unrestricted update).
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self._force = self.DeclareVectorOutputPort(
             "actuator_force", BasicVector(3), self._calc_force,
             prerequisites_of_calc={self.xd_ticket(), self._piston_state.ticket()})
@@ -387,18 +390,29 @@ class HydraulicActuator(LeafSystem):
             force = force + self._implicit * velocity
         output.SetFromVector(force)
 
-    def set_steady_state(self, context, command, piston_state) -> None:
+    def _steady_state(self, command, piston_state) -> np.ndarray:
         """Spool at the saturated ``command`` and pressures balanced for the
-        piston motion: no start-up transient."""
+        piston motion ``piston_state``."""
         c = self._c
         spool = saturate(np.asarray(command, float), c.command_limit)
-        x = spool
-        if self._compressible:
-            pressure = np.clip(steady_pressure(valve_opening(spool, c),
-                                               np.asarray(piston_state)[3:], c),
-                               -c.supply_pressure, c.supply_pressure)
-            x = np.concatenate([spool, pressure])
-        context.SetDiscreteState(self._state, x)
+        if not self._compressible:
+            return spool
+        pressure = np.clip(steady_pressure(valve_opening(spool, c), np.asarray(piston_state)[3:],
+                                           c), -c.supply_pressure, c.supply_pressure)
+        return np.concatenate([spool, pressure])
+
+    def _initialize(self, context, discrete_state):
+        discrete_state.get_mutable_vector(self._state).SetFromVector(self._steady_state(
+            self._valve_command.Eval(context), self._piston_state.Eval(context)))
+
+    def set_steady_state(self, context, command, piston_state) -> None:
+        """Spool at the saturated ``command`` and pressures balanced for the
+        piston motion: no start-up transient (``context`` is this block's)."""
+        context.SetDiscreteState(self._state, self._steady_state(command, piston_state))
+
+    def configure_initial_command(self, command) -> None:
+        """Nothing to configure: at Simulator initialization this block takes
+        the steady state of the command and piston motion at its inputs."""
 
 
 def damping_coefficient(c: ActuatorConstants) -> np.ndarray:
@@ -529,6 +543,12 @@ class SteadyValveActuator(Diagram):
         """Spool at the saturated ``command`` (``context`` is this diagram's)."""
         spool_context = self.GetMutableSubsystemContext(self._spool, context)
         spool_context.SetDiscreteState(saturate(np.asarray(command, float), self._c.command_limit))
+
+    def configure_initial_command(self, command) -> None:
+        """The default state: the spool at the saturated first ``command`` [V]
+        (primitive systems have no initialization events)."""
+        self._spool.configure_default_state(saturate(np.asarray(command, float),
+                                                     self._c.command_limit))
 
 
 def _spool_system(a, b, c, d, offset, dt):

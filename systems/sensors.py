@@ -16,9 +16,10 @@ import math
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import LinearSystem, MatrixGain, ZeroOrderHold
+from pydrake.systems.primitives import LinearSystem, MatrixGain
 
 from hpm.plant.parameters import Sensors
+from hpm.plant.scenario import check_section
 
 __all__ = ["measure", "filter_coefficients", "filter_step", "StrokeSensors",
            "IdealStrokeSensors", "make_stroke_sensors"]
@@ -70,19 +71,25 @@ class StrokeSensors(LeafSystem):
     held until the next. With ``sensors.filter_hz > 0`` the lengths pass a
     first-order filter first, a discrete state advanced every ``time_step``
     [s] (:func:`filter_step`); quantisation and noise act on its output.
+
+    ``initial_lengths`` (3) [m]: the lengths at rest before the run; the
+    default state holds their reading (sample index 0) and the filter at
+    rest there (zeros when not given).
     """
 
-    def __init__(self, sensors: Sensors, *, time_step: float | None = None):
+    def __init__(self, sensors: Sensors, *, time_step: float | None = None,
+                 initial_lengths=None):
         super().__init__()
-        self._sensors = sensors
+        self._sensors = check_section(sensors, "rig.sensors", "StrokeSensors")
         self._period = sensors.sample_period_s
+        initial = np.zeros(3) if initial_lengths is None else np.asarray(initial_lengths, float)
         self._piston_state = self.DeclareVectorInputPort("piston_state", 6)
-        self._reading = self.DeclareDiscreteState(3)
+        self._reading = self.DeclareDiscreteState(measure(initial, 0, sensors))
         self._count = self.DeclareDiscreteState(1)
         self._filter = None
         if _filtered(sensors, time_step):
             self._time_step = time_step
-            self._filter = self.DeclareDiscreteState(3)
+            self._filter = self.DeclareDiscreteState(initial)
             self.DeclarePeriodicDiscreteUpdateEvent(time_step, 0.0, self._advance_filter)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._sample)
         self._measured = self.DeclareStateOutputPort("measured_lengths", self._reading)
@@ -130,10 +137,13 @@ class IdealStrokeSensors(Diagram):
 
     With ``selector`` (3 or 6, n), the matrix taking the input to the three
     lengths (and then their rates, which the filter needs), the input is that
-    n-vector (``state``, e.g. the plant's state) instead of ``piston_state``."""
+    n-vector (``state``, e.g. the plant's state) instead of ``piston_state``.
+    ``initial_lengths`` (3) [m]: the default reading and filter state."""
 
-    def __init__(self, sensors: Sensors, *, selector=None, time_step: float | None = None):
+    def __init__(self, sensors: Sensors, *, selector=None, time_step: float | None = None,
+                 initial_lengths=None):
         super().__init__()
+        check_section(sensors, "rig.sensors", "IdealStrokeSensors")
         if sensors.quantization_m > 0.0 or sensors.noise_std_m > 0.0:
             raise ValueError("IdealStrokeSensors has neither quantisation nor noise")
         filtered = _filtered(sensors, time_step)
@@ -154,8 +164,10 @@ class IdealStrokeSensors(Diagram):
                 decay * eye, np.hstack([(1.0 - decay) * eye, rate_gain * eye]), eye,
                 np.zeros((3, 6)), time_step))
             builder.Connect(select.get_output_port(), self._filter.get_input_port())
-            self._hold = builder.AddNamedSystem("sample_and_hold",
-                                                ZeroOrderHold(sensors.sample_period_s, 3))
+            # A zero-order hold as a linear system, x[k+1] = u(t_k), y = x,
+            # so that its default state can be the initial reading.
+            self._hold = builder.AddNamedSystem("sample_and_hold", LinearSystem(
+                np.zeros((3, 3)), eye, eye, np.zeros((3, 3)), sensors.sample_period_s))
             builder.Connect(self._filter.get_output_port(), self._hold.get_input_port())
             entry = select
         else:
@@ -169,6 +181,11 @@ class IdealStrokeSensors(Diagram):
         builder.ExportOutput(self._hold.get_output_port(), "measured_lengths")
         builder.BuildInto(self)
         self.set_name("stroke_sensors")
+        if initial_lengths is not None:
+            initial = np.asarray(initial_lengths, float)
+            self._hold.configure_default_state(initial)
+            if self._filter is not None:
+                self._filter.configure_default_state(initial)
 
     def get_input_port_piston_state(self):
         """None when built with a ``selector`` (the input is ``state``)."""
@@ -186,7 +203,7 @@ class IdealStrokeSensors(Diagram):
 
 
 def make_stroke_sensors(sensors: Sensors, *, state_selector=None,
-                        time_step: float | None = None):
+                        time_step: float | None = None, initial_lengths=None):
     """The sensors block for ``sensors``: primitives when ideal, else the
     LeafSystem. Ideal ones given ``state_selector`` (3 or 6, n) read the
     lengths (and rates) from that longer state (see
@@ -194,5 +211,6 @@ def make_stroke_sensors(sensors: Sensors, *, state_selector=None,
     state. ``time_step`` [s], the plant step, is the filter's step (needed
     when ``sensors.filter_hz > 0``)."""
     if sensors.quantization_m > 0.0 or sensors.noise_std_m > 0.0:
-        return StrokeSensors(sensors, time_step=time_step)
-    return IdealStrokeSensors(sensors, selector=state_selector, time_step=time_step)
+        return StrokeSensors(sensors, time_step=time_step, initial_lengths=initial_lengths)
+    return IdealStrokeSensors(sensors, selector=state_selector, time_step=time_step,
+                              initial_lengths=initial_lengths)

@@ -12,6 +12,8 @@ from typing import Callable
 
 import numpy as np
 
+from hpm.plant.errors import TrajectoryError
+
 __all__ = [
     "Trajectory",
     "PaperTrajectory",
@@ -24,10 +26,6 @@ __all__ = [
 ]
 
 
-class TrajectoryError(ValueError):
-    """A trajectory that cannot be built or followed."""
-
-
 class Trajectory:
     """Base class: subclasses implement :meth:`evaluate`."""
 
@@ -35,6 +33,12 @@ class Trajectory:
 
     def evaluate(self, t):
         raise NotImplementedError
+
+    def document(self) -> dict | None:
+        """The trajectory as a file's plain data that :func:`resolve_trajectory`
+        reads back to the same path, or None where it has no file form (a
+        Python function)."""
+        return None
 
     def __call__(self, t):
         return self.evaluate(t)
@@ -123,8 +127,13 @@ class WaypointTrajectory(Trajectory):
         if np.any(np.diff(times) <= 0):
             raise TrajectoryError(f"waypoints: times must increase strictly, got {times.tolist()}")
         self.name = name
+        self.times, self.poses = times, poses
         self.t_start, self.t_end = times[0], times[-1]
         self._spline = CubicSpline(times, poses, axis=0, bc_type="clamped")
+
+    def document(self) -> dict:
+        return {"waypoints": [{"t_s": float(t), "z_m": float(q[0]), "alpha_rad": float(q[1]),
+                               "beta_rad": float(q[2])} for t, q in zip(self.times, self.poses)]}
 
     def evaluate(self, t):
         t = np.clip(np.asarray(t, dtype=float), self.t_start, self.t_end)

@@ -15,11 +15,13 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import MatrixGain, Multiplexer, ZeroOrderHold
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain, Multiplexer
 
-__all__ = ["valve_command", "valve_law_gain", "ValveLaw"]
+from hpm.plant.parameters import Controller
+from hpm.plant.scenario import check_section
 
+__all__ = ["valve_command", "valve_law_gain", "CommandHold", "ValveLaw"]
 
 def valve_command(desired_lengths, velocity_command, measured_lengths, k1, k2, kp,
                   computed_force=None):
@@ -37,40 +39,71 @@ def valve_command(desired_lengths, velocity_command, measured_lengths, k1, k2, k
 
 def valve_law_gain(k1, k2, kp: float, *, with_force: bool) -> np.ndarray:
     """:func:`valve_command` as one matrix on ``[l_d, V, l_a (, F_L)]``:
-    ``[k1 K_p, k1, -k1 K_p (, k2)]``, each block diagonal (3 x 9 or 3 x 12)."""
-    k1 = np.diag(np.broadcast_to(np.asarray(k1, float), (3,)))
+    ``[k1 K_p, k1, -k1 K_p (, k2)]``, each block diagonal. ``k1`` [V s/m],
+    ``k2`` [V/N], ``kp`` [1/s]; one value per leg."""
+    k1 = np.diag(np.asarray(k1, float))
     blocks = [kp * k1, k1, -kp * k1]
     if with_force:
-        blocks.append(np.diag(np.broadcast_to(np.asarray(k2, float), (3,))))
+        blocks.append(np.diag(np.asarray(k2, float)))
     return np.hstack(blocks)
 
 
-class ValveLaw(Diagram):
-    """Inputs (each 3): ``desired_lengths`` [m], ``velocity_command`` [m/s],
-    ``measured_lengths`` [m] and, if ``with_force``, ``computed_force`` [N].
-    Output ``valve_command`` (3) [V]: the command computed every ``period``
-    [s] at ``offset`` [s] after each sample instant and held (the D/A
-    converter); the valve saturates it.
-
-    ``k1`` [V s/m] and ``k2`` [V/N] are the controller's calibrated
-    constants. Built from Drake's primitives so no Python runs per sample:
-    ``valve_inputs`` (a multiplexer) -> ``valve_gain`` (:func:`valve_law_gain`)
-    -> ``d_a_hold`` (a zero-order hold).
+class CommandHold(LeafSystem):
+    """The D/A converter: input ``command`` (n) [V] sampled every ``period``
+    [s] at ``offset`` [s] and held on output ``held_command`` (n) [V].
+    Simulator initialization holds the command of the inputs at that time
+    (the computer's first command, before its first sample), so that a
+    simulation started from the diagram's default context starts consistent.
     """
 
-    def __init__(self, k1, k2, kp: float, period: float, *, with_force: bool,
-                 offset: float = 0.0):
+    def __init__(self, size: int, period: float, offset: float):
         super().__init__()
-        self.period = period
+        self._input = self.DeclareVectorInputPort("command", size)
+        self._held = self.DeclareDiscreteState(size)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._latch)
+        # Unrestricted: initialization handles these before the discrete
+        # ones, so the actuator's initialization sees the held command.
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+        self.DeclareStateOutputPort("held_command", self._held)
+
+    def _latch(self, context, discrete_state):
+        discrete_state.get_mutable_vector(self._held).SetFromVector(self._input.Eval(context))
+
+    def _initialize(self, context, state):
+        state.get_mutable_discrete_state(self._held).SetFromVector(self._input.Eval(context))
+
+
+class ValveLaw(Diagram):
+    """Inputs (each n, the number of legs): ``desired_lengths`` [m],
+    ``velocity_command`` [m/s], ``measured_lengths`` [m] and, if
+    ``with_force``, ``computed_force`` [N]. Output ``valve_command`` (n) [V]:
+    the command computed every ``controller.sample_period_s`` [s] at
+    ``offset`` [s] after each sample instant and held (the D/A converter);
+    the valve saturates it.
+
+    ``controller`` is the scenario's controller section, in its units: the
+    calibrated ``k1_V_per_mm_s`` [V/(mm/s)] and ``k2_V_per_N`` [V/N], the
+    gain ``kp_per_s`` [1/s]; checked against each field's range. Built from
+    Drake's primitives and a hold: ``valve_inputs`` (a multiplexer) ->
+    ``valve_gain`` (:func:`valve_law_gain`) -> ``d_a_hold``
+    (:class:`CommandHold`).
+    """
+
+    def __init__(self, controller: Controller, *, with_force: bool, offset: float = 0.0):
+        super().__init__()
+        check_section(controller, "controller", "ValveLaw")
+        self.period = controller.sample_period_s
         self.with_force = with_force
+        k1 = np.asarray(controller.k1_V_per_mm_s, float) * 1e3  # V/(mm/s) -> V/(m/s)
+        size = len(k1)
         names = ["desired_lengths", "velocity_command", "measured_lengths"]
         if with_force:
             names.append("computed_force")
         builder = DiagramBuilder()
-        inputs = builder.AddNamedSystem("valve_inputs", Multiplexer([3] * len(names)))
-        self._gain = builder.AddNamedSystem("valve_gain", MatrixGain(
-            valve_law_gain(k1, k2, kp, with_force=with_force)))
-        self._hold = builder.AddNamedSystem("d_a_hold", ZeroOrderHold(period, 3, offset))
+        inputs = builder.AddNamedSystem("valve_inputs", Multiplexer([size] * len(names)))
+        self._gain = builder.AddNamedSystem("valve_gain", MatrixGain(valve_law_gain(
+            k1, controller.k2_V_per_N, controller.kp_per_s, with_force=with_force)))
+        self._hold = builder.AddNamedSystem("d_a_hold", CommandHold(size, self.period, offset))
         for i, name in enumerate(names):
             builder.ExportInput(inputs.get_input_port(i), name)
         builder.Connect(inputs.get_output_port(), self._gain.get_input_port())
@@ -101,10 +134,3 @@ class ValveLaw(Diagram):
         ``context`` (this diagram's)."""
         return np.array(self._gain.get_output_port().Eval(
             self.GetSubsystemContext(self._gain, context)))
-
-    def set_initial_command(self, context) -> np.ndarray:
-        """Hold the command computed from the current inputs before the first
-        sample (``context`` is this diagram's)."""
-        command = self.compute(context)
-        self.GetMutableSubsystemContext(self._hold, context).SetDiscreteState(command)
-        return command

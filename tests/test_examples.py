@@ -37,6 +37,11 @@ def test_the_tour_notebook_executes_and_reports_the_library_numbers(tmp_path):
     printed = re.search(r"IAE per cylinder \[mm s\]: \[([^\]]+)\]", text).group(1)
     expected = iae_mm_s(simulate("velocity_force", 2, load_scenario("paper"), 4.0))
     np.testing.assert_allclose([float(v) for v in printed.split()], expected, atol=0.006)
+    # Drake's Simulator on the drawn Diagram: the lengths simulate() ends with.
+    printed = re.search(r"last lengths \[m\]: \[([^\]]+)\]", text).group(1)
+    run = simulate("ccpm_force", 2, load_scenario("paper"), 1.0)
+    ends = [run.column(f"l{i + 1}_m")[-1] for i in range(3)]
+    np.testing.assert_allclose([float(v) for v in printed.split()], ends, atol=0.00006)
     assert (tmp_path / "tour_animation.html").stat().st_size > 10_000
     assert "<svg" in (tmp_path / "tour_ccpm_force.svg").read_text()
 

@@ -107,6 +107,23 @@ def add_engine(p) -> None:
                         metavar="N", help="a Dask LocalCluster of N worker processes")
     engine.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="an existing Dask cluster, tcp://HOST:PORT")
+    p.add_argument("--dashboard", nargs="?", const=DASHBOARD, default=None, metavar="ADDR",
+                   type=dashboard_address,
+                   help=f"with --dask-local: serve Dask's dashboard at ADDR (default {DASHBOARD}; "
+                        "HOST:PORT, port 0 for any free one); with --scheduler: print the "
+                        "cluster's own")
+
+
+# Loopback unless an address is given: the dashboard shows (and can stop) the work.
+DASHBOARD = "127.0.0.1:8787"
+
+
+def dashboard_address(text: str) -> str:
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or int(port) > 65535:
+        raise argparse.ArgumentTypeError(f"--dashboard = {text!r}: must be HOST:PORT, the "
+                                         "port in [0, 65535]")
+    return text
 
 
 def add_controller(p, help="a registered controller or its alias (a-d)") -> None:
@@ -130,8 +147,13 @@ def add_scenario(p) -> None:
 
 
 def check_scheduler(args) -> None:
+    """The engine options of :func:`add_engine`, checked before anything runs."""
     if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
         raise UsageError(f"--scheduler = {args.scheduler!r}: must be tcp://HOST:PORT")
+    if getattr(args, "dashboard", None) is not None and args.dask_local is None \
+            and args.scheduler is None:
+        raise UsageError("--dashboard: needs --dask-local N or --scheduler ADDRESS (Dask's "
+                         "dashboard; local worker processes have none)")
 
 
 def open_engine(args, **options):
@@ -140,7 +162,7 @@ def open_engine(args, **options):
 
     check_scheduler(args)
     return open_executor(jobs=args.jobs, dask_local=args.dask_local, scheduler=args.scheduler,
-                         **options)
+                         dashboard=getattr(args, "dashboard", None), **options)
 
 
 @contextlib.contextmanager

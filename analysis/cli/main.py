@@ -16,7 +16,7 @@ import io
 import logging
 import sys
 
-from hpm.plant.errors import InputError, KinematicsError
+from hpm.plant.errors import InputError, KinematicsError, TrajectoryError
 
 from ..errors import (FitError, LinearisationError, OutputError, ReproductionError,
                       SimulationError, UsageError)
@@ -78,6 +78,7 @@ def main(argv=None) -> int:
             try:
                 args = parser.parse_args(argv)
                 command = args.prog = f"hpm {args.command}"
+                args.command_line = ["hpm", *(sys.argv[1:] if argv is None else argv)]
                 args.quiet = getattr(args, "quiet", False)
                 args.verbose = getattr(args, "verbose", False)
                 # Drake's messages (Meshcat's "listening at ...") only when asked for.
@@ -99,8 +100,6 @@ def main(argv=None) -> int:
 
 def _report(command: str, err: BaseException) -> int:
     """The one line on stderr and the exit status for ``err``."""
-    from hpm.systems.trajectories import TrajectoryError
-
     if isinstance(err, (InputError, KinematicsError, TrajectoryError, UsageError,
                         ReproductionError, OutputError, FitError, LinearisationError)):
         print(f"{command}: error: {_one_line(err)}", file=sys.stderr)

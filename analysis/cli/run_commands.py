@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import RunFormatError, SimulationError, UsageError
+from ..errors import OutputError, RunFormatError, SimulationError, UsageError
 from . import arguments as a
 
 __all__ = ["add_parsers"]
@@ -16,6 +16,8 @@ def add_parsers(sub) -> None:
     p = sub.add_parser("simulate", help="one closed-loop run: log.csv, metrics.json, tracking.png")
     _add_run(p, "output folder")
     a.add_set(p)
+    p.add_argument("--force", action="store_true",
+                   help="replace the run already in --out (otherwise refused)")
     p.set_defaults(run=simulate_command)
 
     p = sub.add_parser("diagram", help="render a controller variant's Diagram")
@@ -63,13 +65,16 @@ def simulate_command(args) -> int:
 
     from ..output.files import check_output_dir
     from ..run.feasibility import run_warnings, trajectory_warnings
-    from ..run.folder import PARTIAL_LOG, RUN_FILES, write_partial_run, write_run
+    from ..run.folder import PARTIAL_LOG, RUN_FILES, TRAJECTORY_FILE, write_partial_run, write_run
     from ..run.simulation import check_trajectory, simulate
 
     scenario = load_scenario(args.scenario, args.overrides)
     trajectory = a.load_trajectory(args.trajectory)
     duration = validate_duration(args.duration or scenario.simulation.duration_s, scenario)
-    check_output_dir(args.out, replaceable=RUN_FILES + (PARTIAL_LOG,))
+    check_output_dir(args.out, replaceable=RUN_FILES + (TRAJECTORY_FILE, PARTIAL_LOG))
+    if not args.force and Path(args.out).is_dir() and any(Path(args.out).iterdir()):
+        raise OutputError(f"--out = {args.out!r}: holds a run already; give --force to replace "
+                          "it, or another folder")
     check_trajectory(trajectory, scenario, duration)  # a refusal before any warning
     a.warn(args.prog, trajectory_warnings(trajectory, scenario, duration))
     try:  # simulate() checks the whole path before it builds anything
@@ -79,9 +84,10 @@ def simulate_command(args) -> int:
         partial = write_partial_run(err.partial_log, args.out)
         raise SimulationError(err.time, f"{err.what} (log up to then in {partial})",
                               err.partial_log) from None
-    metrics = write_run(log, args.out)
+    metrics = write_run(log, args.out, extra={"command": args.command_line})
     iae = ", ".join(f"{v:.2f}" for v in metrics["iae_mm_s"])
-    print(f"{args.controller} on trajectory {trajectory.name} ({scenario.name}, {duration:g} s): "
+    print(f"{args.controller} on trajectory {trajectory.name} ({log.scenario_label}, "
+          f"{duration:g} s): "
           f"IAE [{iae}] mm s, contour IAE {metrics['contour_iae_mm_s']:.2f} mm s -> {args.out}")
     a.warn(args.prog, run_warnings(metrics, log))
     return 0

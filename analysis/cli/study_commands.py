@@ -59,6 +59,9 @@ def _add_linearize(sub) -> None:
                         "linearised about (default 1)")
     p.add_argument("--path-time", type=a.bounded("--path-time", float, 0.0, 3600.0), default=0.0,
                    help="where on that path, s (default 0)")
+    p.add_argument("--format", action="append", default=[], choices=("mat", "npz"),
+                   help="also write the matrices as linear.mat (MATLAB) or linear.npz; "
+                        "may be repeated")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(run=linearize_command)
 
@@ -173,7 +176,7 @@ def linearize_command(args) -> int:
     trajectory = a.load_trajectory(args.trajectory)
     try:
         tangent = path_tangent(trajectory, scenario.rig.geometry, args.path_time)
-        result = write_linear(scenario, args.pose, tangent, args.out)
+        result = write_linear(scenario, args.pose, tangent, args.out, formats=args.format)
     except LinearisationError as err:
         raise UsageError(str(err)) from None
     unstable = [p for p in result["open_loop_poles_rad_s"] if p[0] > 1e-6]
@@ -205,7 +208,7 @@ def tune_command(args) -> int:
                             relative_margins=not args.absolute_margins,
                             check_poses=args.check_poses,
                             revert_tolerance=args.revert_tolerance)
-    engine = [f for f in ("jobs", "dask_local", "scheduler", "samples")
+    engine = [f for f in ("jobs", "dask_local", "scheduler", "dashboard", "samples")
               if getattr(args, f) is not None]
     robust = None
     if args.robust is not None:
@@ -235,6 +238,7 @@ def tune_command(args) -> int:
 def fit_command(args) -> int:
     from ..fit.candidates import load_candidates
     from ..fit.problem import FitProblem, FitSettings
+    from ..fit.progress import FitProgress
     from ..fit.report import FIT_FILES, REPORT_FILES, write_fit
     from ..fit.search import fit
     from ..fit.targets import load_targets
@@ -250,22 +254,26 @@ def fit_command(args) -> int:
     settings.check()
     out = Path(args.out)
 
-    def report(phase, generation, evaluations, best):
-        if not args.quiet:
-            print(f"{phase} {generation}: {evaluations} evaluations, best sum of squared log "
-                  f"residuals {best:.4g}", file=sys.stderr, flush=True)
-
+    # The objective the lines call "best": the sum of squared log residuals.
+    progress = FitProgress() if _fit_progress(args) else None
     with locked_folder(out):
         for name in REPORT_FILES:  # an interrupted fit leaves no result that looks whole
             (out / name).unlink(missing_ok=True)
-        with a.open_engine(args) as executor:
+        with a.open_engine(args) as executor, progress or contextlib.nullcontext():
             result = fit(problem, executor, settings, out=out, resume=args.resume,
-                         on_generation=report)
+                         progress=progress)
         summary = write_fit(result, out)
+    total = result.evaluations + result.analysis_evaluations
     print(f"fit of '{targets.name}' on {args.fit_on}: sum of squared log residuals "
-          f"{result.objective:.4g} after {result.evaluations} evaluations "
-          f"({summary['wall_time_per_evaluation_s']:.2f} s each); wrote {out / 'fitted.yaml'} "
+          f"{result.objective:.4g}; {total} evaluations ({result.evaluations} in the search, "
+          f"{result.analysis_evaluations} at the optimum), "
+          f"{summary['wall_time_per_evaluation_s']:.2f} s each; wrote {out / 'fitted.yaml'} "
           f"and {out / 'report.md'}")
     return 0
+
+
+def _fit_progress(args) -> bool:
+    """Progress lines on a terminal, never with ``-q``."""
+    return not args.quiet and sys.stderr.isatty()
 
 

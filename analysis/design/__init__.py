@@ -10,7 +10,8 @@ __all__, __getattr__, __dir__ = public_api(__name__, {
                      "valve_to_stroke", "sample_with_delay", "RigLinearModel",
                      "PlantLinearisation"],
     ".margins": ["loop_at_input", "loop_margins", "continuous_poles", "joint_gain_margin_db"],
-    ".linear": ["linear_analysis", "write_linear", "loop_summary", "variant_analysis"],
+    ".linear": ["linear_models", "LinearModels", "linear_analysis", "write_linear",
+                "loop_summary", "variant_analysis", "FORMATS"],
     ".tuning": ["tune", "TuneSettings", "TuneResult", "GainEvaluation", "held_out_path"],
     ".tuning_report": ["write_tuning"],
 })

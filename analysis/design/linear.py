@@ -8,6 +8,7 @@ loops of (a) and (c).
 
 from __future__ import annotations
 
+import dataclasses as dc
 import math
 from pathlib import Path
 
@@ -18,13 +19,66 @@ from hpm.diagrams.registry import controller_entry
 from hpm.diagrams.variants import CONTROLLERS
 from hpm.plant.parameters import Scenario
 
-from ..output.files import atomic_write_json
+from ..output.files import atomic_path, atomic_write_json
 from ..output.plots import pyplot, save_figure
 from .margins import (bandwidth_hz, continuous_poles, joint_gain_margin_db,
                       loop_at_input, loop_margins)
 from .plant_model import RigLinearModel, controller_model, rig_linear_model
 
-__all__ = ["loop_summary", "variant_analysis", "linear_analysis", "write_linear"]
+__all__ = ["LinearModels", "linear_models", "loop_summary", "variant_analysis",
+           "linear_analysis", "write_linear", "FORMATS"]
+
+# Files of the matrices beside linear.json: MATLAB's, numpy's.
+FORMATS = ("mat", "npz")
+
+
+@dc.dataclass
+class LinearModels:
+    """The rig's loops at a pose as python-control objects.
+
+    ``rig``: the :class:`RigLinearModel` (its ``sampled`` system: valve
+    command [V] -> measured stroke [m] at the controller's period, delay and
+    holds included; ``valve``: the same at the plant step). Per variant:
+    ``controllers[name]`` (tracking error [m] -> valve command [V]),
+    ``loops[name][i]`` (the SISO loop broken at valve ``i``'s command, the
+    others closed: ``K G`` seen there, for margins) and
+    ``closed_loops[name]`` (stroke setpoint -> stroke, unity feedback)."""
+
+    rig: RigLinearModel
+    controllers: dict
+    loops: dict
+    closed_loops: dict
+
+    @property
+    def plant(self) -> control.StateSpace:
+        return self.rig.sampled
+
+
+def linear_models(scenario: Scenario, pose, tangent, *, method: str = "auto") -> LinearModels:
+    """The loops of every variant at ``pose`` (the rig's coordinates) as
+    python-control objects; ``tangent`` (one per leg) is the link-space path
+    direction the CCPM's contour error is linearised about. Computed force is
+    a feedforward: (b) and (d) have the loops of (a) and (c)."""
+    rig = rig_linear_model(scenario, pose, method=method)
+    controllers, loops, closed = {}, {}, {}
+    for name in CONTROLLERS:
+        controllers[name] = controller_model(scenario, ccpm=controller_entry(name).has("ccpm"),
+                                             tangent=tangent)
+        loops[name], closed[name] = _loops(rig, controllers[name])
+    return LinearModels(rig, controllers, loops, closed)
+
+
+def _loops(model: RigLinearModel, controller: control.StateSpace):
+    """Each cylinder's loop broken at its valve command (``K G`` seen there,
+    the others closed) and the closed loop (stroke setpoint -> stroke)."""
+    loop = control.series(model.sampled, controller)
+    closed = control.feedback(control.series(controller, model.sampled),
+                              np.eye(model.sampled.noutputs))
+    return [loop_at_input(loop, i) for i in range(loop.ninputs)], closed
+
+
+def _matrices(system: control.StateSpace) -> dict:
+    return {"A": system.A, "B": system.B, "C": system.C, "D": system.D, "dt": system.dt}
 
 
 def _pairs(values) -> list:
@@ -35,10 +89,9 @@ def _pairs(values) -> list:
 def loop_summary(model: RigLinearModel, controller: control.StateSpace) -> dict:
     """Margins per cylinder (the loop broken at its valve command, the
     others closed) and whether the closed loop is stable."""
-    loop = control.series(model.sampled, controller)  # at the valve command: K G
-    closed = control.feedback(control.series(controller, model.sampled), np.eye(3))
+    loops, closed = _loops(model, controller)
     poles = closed.poles()
-    cylinders = [loop_margins(loop_at_input(loop, i)) for i in range(3)]
+    cylinders = [loop_margins(loop) for loop in loops]
     return {
         "stable": bool(np.all(np.abs(poles) < 1.0)),
         "gain_margin_db": [c["gain_margin_db"] for c in cylinders],
@@ -56,7 +109,7 @@ def variant_analysis(model: RigLinearModel, controller: control.StateSpace) -> d
     summary = loop_summary(model, controller)
     closed = summary.pop("closed_loop")
     poles = summary.pop("poles")
-    bandwidths = [bandwidth_hz(closed[i, i]) for i in range(3)]
+    bandwidths = [bandwidth_hz(closed[i, i]) for i in range(closed.noutputs)]
     for cylinder, bandwidth in zip(summary["cylinders"], bandwidths):
         cylinder["bandwidth_hz"] = bandwidth
     return {
@@ -70,9 +123,11 @@ def variant_analysis(model: RigLinearModel, controller: control.StateSpace) -> d
 def linear_analysis(scenario: Scenario, pose, tangent, *, method: str = "auto") -> dict:
     """The rig's linear model at ``pose`` and each variant's loop; ``tangent``
     (3) is the link-space path direction the CCPM's contour error is
-    linearised about. Returns the content of ``linear.json`` plus the models
-    (``"model"``, ``"controllers"``), which :func:`write_linear` drops."""
-    model = rig_linear_model(scenario, pose, method=method)
+    linearised about. Returns the content of ``linear.json`` (with each
+    model's matrices) plus the python-control objects (``"models"``, a
+    :class:`LinearModels`), which :func:`write_linear` drops."""
+    models = linear_models(scenario, pose, tangent, method=method)
+    model = models.rig
     plant = model.plant
     result = {
         "scenario": scenario.name,
@@ -88,15 +143,17 @@ def linear_analysis(scenario: Scenario, pose, tangent, *, method: str = "auto") 
         "open_loop_poles_rad_s": _pairs(continuous_poles(model.valve.poles(), plant.time_step)),
         "variants": {},
     }
-    controllers, analyses = {}, {}
+    analyses = {}
     for name in CONTROLLERS:
         ccpm = controller_entry(name).has("ccpm")
-        controllers[name] = controller_model(scenario, ccpm=ccpm, tangent=tangent)
         if ccpm not in analyses:  # computed force is feedforward: same loop
-            analyses[ccpm] = variant_analysis(model, controllers[name])
+            analyses[ccpm] = variant_analysis(model, models.controllers[name])
         result["variants"][name] = analyses[ccpm]
-    result["model"] = model
-    result["controllers"] = controllers
+    result["matrices"] = {
+        "plant": _matrices(model.sampled), "valve_to_stroke": _matrices(model.valve),
+        "controllers": {n: _matrices(k) for n, k in models.controllers.items()},
+        "loops": {n: [_matrices(loop) for loop in loops] for n, loops in models.loops.items()}}
+    result["models"] = models
     return result
 
 
@@ -133,15 +190,46 @@ def _bode_figure(model: RigLinearModel, controllers: dict, path: Path, *, closed
     plt.close(fig)
 
 
-def write_linear(scenario: Scenario, pose, tangent, out) -> dict:
+def write_linear(scenario: Scenario, pose, tangent, out, formats=()) -> dict:
     """Run :func:`linear_analysis` and write ``out/linear.json`` (an
-    infinite margin as null), ``out/bode_loop.png`` and
-    ``out/bode_closed_loop.png``; returns the analysis."""
+    infinite margin as null; the models' matrices under ``matrices``),
+    ``out/bode_loop.png``, ``out/bode_closed_loop.png`` and, for each of
+    ``formats`` (:data:`FORMATS`), the matrices as ``linear.mat`` (MATLAB)
+    or ``linear.npz``; returns the analysis (with the python-control
+    objects under ``"models"``, as :func:`linear_analysis`)."""
     result = linear_analysis(scenario, pose, tangent)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    model, controllers = result.pop("model"), result.pop("controllers")
-    _bode_figure(model, controllers, out / "bode_loop.png", closed=False)
-    _bode_figure(model, controllers, out / "bode_closed_loop.png", closed=True)
+    models = result.pop("models")
+    _bode_figure(models.rig, models.controllers, out / "bode_loop.png", closed=False)
+    _bode_figure(models.rig, models.controllers, out / "bode_closed_loop.png", closed=True)
+    arrays = _flat_matrices(result["matrices"])
+    for fmt in formats:
+        _write_arrays(out / f"linear.{fmt}", arrays)
     atomic_write_json(out / "linear.json", result)
-    return result
+    return {**result, "models": models}
+
+
+def _flat_matrices(matrices: dict, prefix: str = "") -> dict:
+    """``{"plant_A": ..., "loops_velocity_1_B": ...}``: one array per name."""
+    flat = {}
+    for key, value in matrices.items():
+        if isinstance(value, dict):
+            flat.update(_flat_matrices(value, f"{prefix}{key}_"))
+        elif isinstance(value, list):
+            for i, item in enumerate(value, start=1):
+                flat.update(_flat_matrices(item, f"{prefix}{key}_{i}_"))
+        else:
+            flat[f"{prefix}{key}"] = np.atleast_2d(np.asarray(value, float))
+    return flat
+
+
+def _write_arrays(path: Path, arrays: dict) -> None:
+    with atomic_path(path) as tmp:
+        if path.suffix == ".mat":
+            import scipy.io
+
+            scipy.io.savemat(tmp, arrays)
+        else:
+            with open(tmp, "wb") as f:  # savez adds .npz to a name, not to a file
+                np.savez(f, **arrays)

@@ -31,7 +31,6 @@ import platform
 import re
 import sys
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 
 from ..errors import AllocatorError
@@ -70,15 +69,16 @@ class Plan:
 
 def mimalloc_library() -> Path | None:
     """The mimalloc shared library that the cmeel-mimalloc wheel installed
-    (``site-packages/cmeel.prefix/lib/libmimalloc.so.N``), or None."""
-    try:
-        dist = metadata.distribution(MIMALLOC_DISTRIBUTION)
-    except metadata.PackageNotFoundError:
-        return None
-    for file in dist.files or ():
-        if re.fullmatch(r"cmeel\.prefix/lib/libmimalloc\.so\.\d+", file.as_posix()):
-            path = Path(dist.locate_file(file))
-            if path.is_file():
+    (``site-packages/cmeel.prefix/lib/libmimalloc.so.N``, beside the wheel's
+    ``cmeel_mimalloc-*.dist-info``), or None. Found by looking in the folders
+    on ``sys.path`` rather than through ``importlib.metadata``, whose import
+    alone would double the time ``hpm --version`` takes."""
+    for entry in sys.path:
+        site = Path(entry or ".")
+        if not any(site.glob("cmeel_mimalloc-*.dist-info")):
+            continue
+        for path in sorted((site / "cmeel.prefix" / "lib").glob("libmimalloc.so.*")):
+            if re.fullmatch(r"libmimalloc\.so\.\d+", path.name) and path.is_file():
                 return path
     return None
 

@@ -189,9 +189,10 @@ def _serve_one() -> int:
 
 @contextlib.contextmanager
 def local_cluster(workers: int, *, timeout_s: float = 120.0,
-                  runs_per_task: int = DASK_RUNS_PER_TASK):
+                  runs_per_task: int = DASK_RUNS_PER_TASK, dashboard: str | None = None):
     """A Dask ``LocalCluster`` of ``workers`` single-threaded worker processes
-    on 127.0.0.1, as a :class:`DaskExecutor`; closed on exit."""
+    on 127.0.0.1, as a :class:`DaskExecutor`; closed on exit. ``dashboard``
+    (``HOST:PORT``): serve Dask's dashboard there and say where on stderr."""
     import logging
 
     import dask
@@ -201,10 +202,12 @@ def local_cluster(workers: int, *, timeout_s: float = 120.0,
     try:
         with dask.config.set(QUIET_CLUSTER):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   host="127.0.0.1", dashboard_address=None,
+                                   host="127.0.0.1", dashboard_address=dashboard,
                                    silence_logs=logging.ERROR, timeout=timeout_s)
         client = Client(cluster, timeout=timeout_s)
         client.wait_for_workers(workers, timeout=timeout_s)
+        if dashboard is not None:
+            _say_dashboard(client)
         yield DaskExecutor(client, runs_per_task=runs_per_task)
     finally:
         if client is not None:
@@ -213,11 +216,21 @@ def local_cluster(workers: int, *, timeout_s: float = 120.0,
             cluster.close(timeout=timeout_s)
 
 
+def _say_dashboard(client) -> None:
+    link = client.dashboard_link if "dashboard" in client.scheduler_info().get(
+        "services", {}) else None
+    print(f"Dask dashboard: {link}" if link else "Dask dashboard: the scheduler serves none "
+          "(install bokeh where it runs)", file=sys.stderr, flush=True)
+
+
 @contextlib.contextmanager
-def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PER_TASK):
+def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PER_TASK,
+               dashboard: str | None = None):
     from distributed import Client
 
     client = Client(address, timeout=timeout_s)
+    if dashboard is not None:
+        _say_dashboard(client)
     try:
         yield DaskExecutor(client, runs_per_task=runs_per_task)
     finally:
@@ -227,18 +240,20 @@ def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PE
 @contextlib.contextmanager
 def open_executor(*, jobs: int | None = None, dask_local: int | None = None,
                   scheduler: str | None = None, timeout_s: float = 120.0,
-                  runs_per_task: int | None = None):
+                  runs_per_task: int | None = None, dashboard: str | None = None):
     """The executor a command line asks for: local processes (``jobs``, the
     default), a Dask ``LocalCluster`` of ``dask_local`` workers, or the Dask
     cluster whose scheduler is at ``scheduler`` (``tcp://HOST:PORT``); runs
     per task by default each engine's own (:data:`RUNS_PER_TASK` locally,
-    :data:`DASK_RUNS_PER_TASK` on Dask)."""
+    :data:`DASK_RUNS_PER_TASK` on Dask). ``dashboard``: Dask's dashboard at
+    that ``HOST:PORT`` (a local cluster), or the scheduler's own, its address
+    printed."""
     size = {} if runs_per_task is None else {"runs_per_task": runs_per_task}
     if dask_local is not None:
-        with local_cluster(dask_local, timeout_s=timeout_s, **size) as ex:
+        with local_cluster(dask_local, timeout_s=timeout_s, dashboard=dashboard, **size) as ex:
             yield ex
     elif scheduler is not None:
-        with _scheduler(scheduler, timeout_s, **size) as ex:
+        with _scheduler(scheduler, timeout_s, dashboard=dashboard, **size) as ex:
             yield ex
     else:
         executor = ProcessExecutor(jobs, **size)

@@ -11,5 +11,6 @@ __all__, __getattr__, __dir__ = public_api(__name__, {
     ".evaluation": ["CandidateEvaluation", "Evaluator", "EvaluationCache"],
     ".identifiability": ["identifiability", "jacobian", "linearised_profile", "Identifiability"],
     ".search": ["fit", "FitResult", "search_reach", "CHECKPOINT", "EVALUATIONS"],
+    ".progress": ["FitProgress"],
     ".report": ["write_fit", "fitted_yaml", "fit_summary", "FIT_FILES", "REPORT_FILES"],
 })

@@ -163,6 +163,8 @@ class Evaluator:
         self.count = 0
         self.wall_s = 0.0
         self.computed = 0
+        # on_progress(done): evaluations done, each time one of a batch ends.
+        self.on_progress = None
 
     def _calibration_key(self, scenario) -> str:
         c = self.problem.candidates
@@ -183,6 +185,7 @@ class Evaluator:
         problem = self.problem
         c = problem.candidates
         runs = problem.fit_runs if runs is None else sorted(runs)
+        before = self.count
         self.count += len(candidates)
         evaluations, keys = [], []
         for values in candidates:
@@ -197,15 +200,27 @@ class Evaluator:
                 continue
             keys.append((self._calibration_key(scenario), ev.values))
         # Waves: candidates of a rig not yet calibrated wait for the one that calibrates it.
+        finished = 0
+
+        def one_done():
+            nonlocal finished
+            finished += 1
+            self._progress(min(before + finished, self.count - 1))
+
         while True:
             jobs = self._jobs(keys, runs)
             if not jobs:
                 break
-            self._run(jobs)
+            self._run(jobs, one_done)
         for ev in evaluations:
             if "scenario" not in ev.failures:
                 self._fill(ev, runs)
+        self._progress(self.count)
         return evaluations
+
+    def _progress(self, done: int) -> None:
+        if self.on_progress is not None:
+            self.on_progress(done)
 
     def _jobs(self, keys, runs) -> dict:
         c = self.problem.candidates
@@ -234,7 +249,7 @@ class Evaluator:
             })
         return jobs
 
-    def _run(self, jobs: dict) -> None:
+    def _run(self, jobs: dict, one_done) -> None:
         import concurrent.futures as cf
 
         start = time.perf_counter()
@@ -249,6 +264,7 @@ class Evaluator:
                     out = _worker_failure(err, cal_key in self.cache.calibrations, pending)
                 self._keep(cal_key, values, out)
                 self.computed += 1
+                one_done()
         except BaseException:
             for future in futures:
                 future.cancel()

@@ -30,8 +30,8 @@ class FitSettings:
 
     ``budget`` counts the optimiser's evaluations: CMA-ES runs the whole
     generations that fit in ``1 - polish_share`` of it (at least one), the
-    polish the rest. The analysis at the optimum adds at most ``2 n + profile_points
-    + 2`` evaluations for ``n`` parameters.
+    polish the rest. The analysis at the optimum adds at most
+    :meth:`analysis_evaluations` more.
     """
 
     budget: int = 300
@@ -48,6 +48,14 @@ class FitSettings:
     jacobian_step: float = 0.02
     profile_points: int = 7
     analysis: bool = True
+
+    def analysis_evaluations(self, parameters: int) -> int:
+        """Evaluations of the analysis at the optimum for ``parameters``
+        fitted: the optimum and the start on every run (2), then, with
+        ``analysis``, the identifiability Jacobian's centre and two points per
+        parameter and the profile's points."""
+        return 2 + (2 * parameters + 1 + self.profile_points if self.analysis and parameters
+                    else 0)
 
     def check(self) -> None:
         checks = [("budget", isinstance(self.budget, int) and self.budget >= 2, ">= 2"),

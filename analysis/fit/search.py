@@ -95,7 +95,7 @@ def _read_checkpoint(path: Path, digest: str):
 
 
 def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, out=None,
-        resume: bool = False, on_generation=None) -> FitResult:
+        resume: bool = False, on_generation=None, progress=None) -> FitResult:
     """Fit the candidates to the selected targets.
 
     Parameters
@@ -112,6 +112,9 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
     on_generation : callable, optional
         ``on_generation(phase, generation, evaluations, best_objective)``
         after each generation's checkpoint (and each polish step).
+    progress : FitProgress, optional
+        Told the phase, the evaluations done and the best objective as the
+        fit goes (:class:`hpm.analysis.fit.progress.FitProgress`).
 
     Returns
     -------
@@ -120,7 +123,7 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
     settings = settings or FitSettings()
     settings.check()
     search = _Search(problem, executor, settings, None if out is None else Path(out), resume,
-                     on_generation)
+                     on_generation, progress)
     search.cma_phase()
     search.polish_phase()
     return search.finish()
@@ -131,9 +134,10 @@ class _Search:
     candidate so far and every evaluation's place in its history."""
 
     def __init__(self, problem: FitProblem, executor, settings: FitSettings, out: Path | None,
-                 resume: bool, on_generation):
+                 resume: bool, on_generation, progress=None):
         self.problem, self.settings, self.out = problem, settings, out
         self.on_generation = on_generation
+        self.progress = progress
         digest = problem.digest(settings)
         state = self._prepare_out(digest, resume) if out is not None else None
         self.evaluator = Evaluator(problem, executor, EvaluationCache(
@@ -155,6 +159,12 @@ class _Search:
         self.best = {"objective": math.inf, "unit": None, "evaluation": None}
         self.searched = None
         self._replay_best()
+        if progress is not None:
+            # At most the budget (or one generation), then the analysis at the optimum.
+            progress.update(planned=max(settings.budget, self.es.popsize)
+                            + settings.analysis_evaluations(problem.size))
+            self.evaluator.on_progress = lambda done: progress.update(done=done)
+        self.tell("resuming" if self.history else "starting", done=self.evaluator.count)
 
     def _prepare_out(self, digest: str, resume: bool):
         self.out.mkdir(parents=True, exist_ok=True)
@@ -171,6 +181,11 @@ class _Search:
             self.best.update(objective=f, unit=np.asarray(u),
                              evaluation=self.evaluator([self.problem.values(u)])[0])
             self.evaluator.count = self.state["count"]
+
+    def tell(self, phase: str | None = None, done: int | None = None) -> None:
+        """Progress: the phase beginning (or None), the evaluations done, the best so far."""
+        if self.progress is not None:
+            self.progress.update(phase=phase, done=done, best=self.best["objective"])
 
     def elapsed(self) -> float:
         return self.earlier_wall + time.perf_counter() - self.start_time
@@ -190,6 +205,7 @@ class _Search:
             self.history.append((phase, generation, np.asarray(u, float).tolist(), f))
             if f < self.best["objective"]:
                 self.best.update(objective=f, unit=np.asarray(u, float), evaluation=ev)
+        self.tell()
 
     def report(self, phase: str, generation: int) -> None:
         if self.on_generation is not None:
@@ -199,6 +215,7 @@ class _Search:
         """Whole generations within the CMA-ES share of the budget."""
         es, problem, state = self.es, self.problem, self.state
         while not es.stop() and es.countevals + es.popsize <= self.cma_budget:
+            self.tell(f"CMA-ES generation {state['generation'] + 1}")
             points = es.ask()
             evaluations = self.evaluator([problem.values(u) for u in points])
             es.tell(points, [problem.objective(ev) for ev in evaluations])
@@ -233,13 +250,15 @@ class _Search:
             pass
 
     def finish(self) -> FitResult:
+        self.tell("the optimum and the start on every run")
         result = FitResult(self.problem, self.settings, self.best["evaluation"],
                            self.best["unit"], self.best["objective"], self.history,
                            self.generations, self.evaluator.count, self.evaluator.computed,
                            self.elapsed(), stopped=self.stopped)
-        _finish(result, self.evaluator)
+        _finish(result, self.evaluator, self.tell)
         result.wall_s = self.elapsed()
         self.checkpoint()
+        self.tell("done")
         return result
 
 
@@ -261,6 +280,7 @@ class _Polish:
             u = self.base.copy()
             u[self.free] = x
             us.append(u)
+        search.tell(f"polish step {self.step + 1}")
         evs = search.evaluator([problem.values(u) for u in us])
         self.step += 1
         search.consider("polish", self.step, us, evs)
@@ -309,8 +329,9 @@ def search_reach(problem: FitProblem, history, cached, band: float = REACH_BAND)
     return reach
 
 
-def _finish(result: FitResult, evaluator: Evaluator) -> None:
-    """The optimum on every run, the derived scenario, identifiability."""
+def _finish(result: FitResult, evaluator: Evaluator, tell=lambda phase: None) -> None:
+    """The optimum on every run, the derived scenario, identifiability;
+    ``tell(phase)`` as each part begins."""
     problem, settings = result.problem, result.settings
     count = evaluator.count
     values = problem.values(result.best_unit)
@@ -325,11 +346,13 @@ def _finish(result: FitResult, evaluator: Evaluator) -> None:
 
         steps = np.array([p.difference_step(settings.jacobian_step)
                           for p in problem.parameters])
+        tell("identifiability: the Jacobian at the optimum")
         J, r0 = jacobian(residual_batch, result.best_unit, steps)
         ident = identifiability(J, problem.names)
         result.identifiability = ident
         grid = np.linspace(0.0, 1.0, settings.profile_points)
         points, predicted = linearised_profile(J, r0, result.best_unit, ident.worst, grid)
+        tell(f"identifiability: the profile of {problem.names[ident.worst]}")
         evs = evaluator([problem.values(u) for u in points])
         result.profile = {
             "parameter": problem.names[ident.worst],

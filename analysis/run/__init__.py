@@ -5,7 +5,7 @@ folder (written whole, read back with its own limits), comparisons, the
 from hpm import public_api
 
 __all__, __getattr__, __dir__ = public_api(__name__, {
-    ".simulation": ["simulate", "check_trajectory", "RunGuard"],
+    ".simulation": ["simulate", "run_log", "check_trajectory", "RunGuard"],
     ".log": ["RunLog", "LOG_COLUMNS"],
     ".metrics": ["run_metrics", "tracking_errors", "iae_mm_s", "contour_iae_mm_s",
                  "max_abs_error_mm", "rms_command_V", "saturated_share", "end_stop_contact"],

@@ -104,8 +104,9 @@ def plot_tracking(log: RunLog, path, title: str | None = None) -> Path:
     axes[0, 0].legend(loc="upper left")
     axes[-1, 0].set_xlabel("t [s]")
     axes[-1, 1].set_xlabel("t [s]")
-    fig.suptitle(title or f"{log.controller}, trajectory {log.trajectory}, {log.scenario}")
+    title = title or f"{log.controller}, trajectory {log.trajectory}, {log.scenario_label}"
+    fig.suptitle(title)
     fig.tight_layout()
-    out = save_figure(fig, path, dpi=110)
+    out = save_figure(fig, path, dpi=110, metadata={"Title": title})
     plt.close(fig)
     return out

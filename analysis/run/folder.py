@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from ..errors import RunFormatError
 from ..output.drawing import render_graphviz
@@ -23,7 +24,8 @@ from .figures import plot_tracking
 from .log import LOG_COLUMNS, RunLog
 from .metrics import run_metrics
 
-__all__ = ["FORMAT_VERSION", "RUN_FILES", "PARTIAL_LOG", "write_log_csv", "read_log_csv",
+__all__ = ["FORMAT_VERSION", "RUN_FILES", "TRAJECTORY_FILE", "PARTIAL_LOG", "write_log_csv",
+           "read_log_csv",
            "write_run", "write_partial_run", "run_is_whole", "read_run"]
 
 # Version of a run folder's layout, in its metrics.json. 1: before the log
@@ -33,7 +35,10 @@ FORMAT_VERSION = 3
 # What runs before format 3 were judged against: the paper rig's limits.
 _PAPER_LIMITS = {"command_limit_V": 10.0, "stroke_limits_m": (0.5, 0.9)}
 _CMD = ("u1_cmd_V", "u2_cmd_V", "u3_cmd_V")
-RUN_FILES = ("log.csv", "metrics.json", "tracking.png", "diagram.svg", "diagram_drake.svg")
+RUN_FILES = ("log.csv", "metrics.json", "tracking.png", "diagram.svg", "diagram_drake.svg",
+             "scenario.yaml")
+# A waypoint path's file, beside the run that followed it.
+TRAJECTORY_FILE = "trajectory.yaml"
 # What a run stopped by a guard leaves instead.
 PARTIAL_LOG = "log.partial.csv"
 
@@ -52,19 +57,45 @@ def read_log_csv(path) -> tuple[list[str], np.ndarray]:
 
 def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
     """Write the run's files as folder ``out_dir``, replacing an earlier one
-    whole; returns the metrics (with ``extra`` entries added)."""
+    whole; returns the metrics (with ``extra`` entries added: the command
+    line names ``command``).
+
+    Beside the log, metrics and drawings the folder holds what runs it
+    again: ``scenario.yaml`` (the scenario the run used, every value, and
+    what it changed), the trajectory (its label, and for a waypoint path its
+    file ``trajectory.yaml``) and the ``hpm`` version, in ``metrics.json``."""
+    from hpm import __version__
+
+    document = None if log.path is None else log.path.document()
     metrics = {"format_version": FORMAT_VERSION, **run_metrics(log),
                "command_limit_V": log.command_limit_V,
-               "stroke_limits_m": list(log.stroke_limits_m), **(extra or {})}
+               "stroke_limits_m": list(log.stroke_limits_m), "changes": list(log.changes),
+               "trajectory_file": TRAJECTORY_FILE if document else None,
+               "hpm_version": __version__, **(extra or {})}
     with atomic_folder(out_dir) as tmp:
         write_log_csv(log, tmp / "log.csv")
-        plot_tracking(log, tmp / "tracking.png")
+        plot_tracking(log, tmp / "tracking.png", f"{log.controller}, trajectory "
+                      f"{log.trajectory}, {log.scenario_label}")
         for source, name in ((log.figure_dot, "diagram.svg"),
                              (log.diagram_dot, "diagram_drake.svg")):
             if source:
                 render_graphviz(source, tmp / name)
+        if log.resolved_scenario is not None:
+            atomic_write_text(tmp / "scenario.yaml", _scenario_text(log))
+        if document:
+            atomic_write_text(tmp / TRAJECTORY_FILE, yaml.safe_dump(document, sort_keys=False))
         atomic_write_json(tmp / "metrics.json", metrics)
     return metrics
+
+
+def _scenario_text(log: RunLog) -> str:
+    from pydrake.common.yaml import yaml_dump_typed
+
+    trajectory = TRAJECTORY_FILE if log.path is not None and log.path.document() else \
+        log.trajectory
+    return (f"# The scenario this run used, every value. `hpm simulate --controller "
+            f"{log.controller} --trajectory {trajectory} --scenario scenario.yaml` (in this "
+            f"folder) runs it again.\n" + yaml_dump_typed(log.resolved_scenario))
 
 
 def write_partial_run(log: RunLog, out_dir) -> Path:
@@ -118,4 +149,5 @@ def read_run(folder) -> RunLog:
         "command_limit_V": float(metrics["command_limit_V"]),
         "stroke_limits_m": tuple(float(v) for v in metrics["stroke_limits_m"])}
     return RunLog(metrics["controller"], metrics["trajectory"], metrics["scenario"],
-                  metrics["duration_s"], data, **limits)
+                  metrics["duration_s"], data, changes=tuple(metrics.get("changes", ())),
+                  **limits)

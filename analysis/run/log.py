@@ -38,6 +38,31 @@ class RunLog:
     # Fig. 9 drawing (empty for a log read back).
     diagram_dot: str = ""
     figure_dot: str = ""
+    # What the scenario changed from the one it was loaded from (KEY=VALUE).
+    changes: tuple = ()
+    # The scenario (every value) and the trajectory the run used, so that
+    # its folder can hold what re-runs it (None for a log read back).
+    resolved_scenario: object = None
+    path: object = None
+
+    @property
+    def scenario_label(self) -> str:
+        """The scenario's name and what it changed: ``paper``, ``paper +
+        controller.kp_per_s=40``, ``paper + 3 changes``."""
+        changes = list(self.changes)
+        if not changes:
+            return self.scenario
+        if len(changes) <= 2:
+            return f"{self.scenario} + {', '.join(changes)}"
+        return f"{self.scenario} + {len(changes)} changes"
+
+    def to_pandas(self):
+        """The log as a :class:`pandas.DataFrame`: the :data:`LOG_COLUMNS`
+        (units in the names: ``_m``, ``_rad``, ``_V``, ``_N``, ``_s``), one
+        row per controller sample."""
+        import pandas as pd
+
+        return pd.DataFrame(self.data, columns=list(LOG_COLUMNS))
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, LOG_COLUMNS.index(name)]

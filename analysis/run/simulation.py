@@ -2,25 +2,24 @@
 
 from __future__ import annotations
 
+import dataclasses as dc
 import time
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 
 from hpm.diagrams.variants import build_controller, controller_name
-from hpm.plant.errors import KinematicsError
-from hpm.plant.kinematics import forward_kinematics, inverse_kinematics, workspace_margins
-from hpm.plant.multibody import constraint_gaps, platform_state, set_platform_state
+from hpm.plant.errors import KinematicsError, excerpt
+from hpm.plant.kinematics import forward_kinematics, workspace_margins
+from hpm.plant.multibody import constraint_gaps, platform_state
 from hpm.plant.parameters import Scenario
-from hpm.systems.contour import contour_errors
-from hpm.systems.hydraulics import saturate
+from hpm.plant.scenario import validate_scenario
 from hpm.systems.trajectories import Trajectory, TrajectoryError, resolve_trajectory
 
 from ..errors import SimulationError
 from ..output.drawing import figure_dot
 from .log import RunLog
 
-__all__ = ["simulate", "check_trajectory", "RunGuard"]
+__all__ = ["simulate", "run_log", "check_trajectory", "RunGuard"]
 
 def check_trajectory(trajectory: Trajectory, scenario: Scenario, duration: float,
                      samples_per_second: int = 200) -> None:
@@ -67,11 +66,15 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     """Run ``controller`` (a registered name or alias: ``velocity``,
     ``velocity_force``, ``ccpm``, ``ccpm_force`` or ``a``-``d``) on
     ``trajectory`` (1, 2 or a :class:`Trajectory`) for ``duration`` [s]
-    (default the scenario's). The platform starts at rest at the
-    trajectory's first pose; the actuators start balanced for the first
-    command. The log keeps the drawings of the diagram that ran
-    (``RunLog.figure_dot``, ``RunLog.diagram_dot``). ``progress(t, duration)``,
-    when given, is called after each stretch of simulated time [s]."""
+    (default the scenario's), in Drake's Simulator from the loop's default
+    context: the platform at rest at the trajectory's first pose, the
+    actuators balanced for the first command
+    (:class:`hpm.diagrams.variants.ClosedLoop`). The scenario is checked
+    first, as a scenario file is. The log keeps the drawings of the diagram
+    that ran (``RunLog.figure_dot``, ``RunLog.diagram_dot``).
+    ``progress(t, duration)``, when given, is called after each stretch of
+    simulated time [s]."""
+    validate_scenario(scenario, f"scenario '{excerpt(scenario.name)}'")
     name = controller_name(controller)
     traj = resolve_trajectory(trajectory)
     duration = scenario.simulation.duration_s if duration is None else float(duration)
@@ -81,42 +84,42 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
     check_trajectory(traj, scenario, duration)
     loop = build_controller(name, traj, scenario, time_step=time_step, duration=duration,
                             meshcat=meshcat)
-    diagram = loop.diagram
-    drawings = {"diagram_dot": diagram.GetGraphvizString(max_depth=1),
-                "figure_dot": figure_dot(diagram)}
-    context = diagram.CreateDefaultContext()
-    model = loop.rig.model
-    plant_context = model.plant.GetMyContextFromRoot(context)
-    q0 = traj.evaluate(0.0)[0]
-    set_platform_state(model, plant_context, q0)
-    lengths0 = inverse_kinematics(q0, scenario.rig.geometry)
-    loop.rig.sensors.set_initial_reading(loop.rig.sensors.GetMyMutableContextFromRoot(context),
-                                         lengths0)
-    command = loop.valve_law.set_initial_command(loop.valve_law.GetMyMutableContextFromRoot(context))
-    loop.rig.actuator.set_steady_state(loop.rig.actuator.GetMyMutableContextFromRoot(context),
-                                       command, np.concatenate([lengths0, np.zeros(3)]))
-    simulator = Simulator(diagram, context)
-    simulator.Initialize()
+    drawings = {"diagram_dot": loop.diagram.GetGraphvizString(max_depth=1),
+                "figure_dot": figure_dot(loop.diagram)}
+    simulator = loop.make_simulator()
     built = time.perf_counter()
     if loop.visualizer is not None:
         loop.visualizer.StartRecording()
-    failure = _advance(simulator, loop, RunGuard(model, scenario), duration, progress)
+    failure = _advance(simulator, loop, RunGuard(loop.rig.model, scenario), duration, progress)
     advanced = time.perf_counter()
     if loop.visualizer is not None:
         loop.visualizer.StopRecording()
         loop.visualizer.PublishRecording()
-    reached = context.get_time()
-    data = _collect(loop, context, traj, scenario, reached)
-    done = time.perf_counter()
-    timings = {"build_s": built - start, "advance_s": advanced - built, "total_s": done - start}
-    geometry = scenario.rig.geometry
-    limits = {"command_limit_V": scenario.rig.valve.command_limit_V,
-              "stroke_limits_m": (geometry.min_length_m, geometry.max_length_m), **drawings}
+    log = dc.replace(run_log(loop, simulator.get_context()), **drawings)
+    log.timings = {"build_s": built - start, "advance_s": advanced - built,
+                   "total_s": time.perf_counter() - start}
     if failure is not None:
-        partial = RunLog(name, traj.name, scenario.name, reached, data, timings, partial=True,
-                         **limits)
-        raise SimulationError(reached, failure, partial)
-    return RunLog(name, traj.name, scenario.name, duration, data, timings, **limits)
+        log.partial = True
+        raise SimulationError(log.duration_s, failure, log)
+    log.duration_s = duration
+    return log
+
+
+def run_log(loop, context) -> RunLog:
+    """The run log of ``loop`` (a :class:`~hpm.diagrams.variants.ClosedLoop`)
+    from ``context`` (its diagram's, after Drake's Simulator ran it): the
+    :data:`LOG_COLUMNS` table up to the context's time, with the limits its
+    metrics are judged against."""
+    s = loop.signals(context)
+    geometry = loop.scenario.rig.geometry
+    data = np.column_stack([s.time_s, s.desired_pose, s.pose, s.desired_lengths_m, s.lengths_m,
+                            s.measured_lengths_m, s.valve_command_V, s.commanded_V,
+                            s.computed_force_N, s.cylinder_force_N, s.contour_error_m])
+    return RunLog(loop.name, loop.trajectory.name, loop.scenario.name, context.get_time(), data,
+                  command_limit_V=loop.scenario.rig.valve.command_limit_V,
+                  stroke_limits_m=(geometry.min_length_m, geometry.max_length_m),
+                  changes=tuple(loop.scenario.changes), resolved_scenario=loop.scenario,
+                  path=loop.trajectory)
 
 
 def _advance(simulator, loop, guard: "RunGuard", duration: float, progress) -> str | None:
@@ -141,29 +144,6 @@ def _advance(simulator, loop, guard: "RunGuard", duration: float, progress) -> s
         if failure is not None:
             return failure
     return None
-
-
-def _collect(loop, context, traj, scenario, reached: float) -> np.ndarray:
-    """The run log table up to time ``reached``."""
-    period = scenario.controller.sample_period_s
-    n_rows = int(np.floor(reached / period + 1e-9)) + 1
-    sink = loop.log.FindLog(context)
-    times, values = sink.sample_times(), sink.data().T
-    # One row per sample instant (a sink may record t = 0 twice: keep the first).
-    _, keep = np.unique(np.round(times / period).astype(int), return_index=True)
-    keep = keep[:n_rows]
-    t, values = times[keep], values[keep]
-    state, l_meas, u_cmd, f = np.split(values, np.cumsum(loop.log_sizes)[:-1], axis=1)
-    u = saturate(u_cmd, scenario.rig.valve.command_limit_V)
-    model = loop.rig.model
-    platform, piston = state @ model.platform_selector().T, state @ model.stroke_selector().T
-    lengths = piston[:, :3]
-    f = loop.rig.cylinder_force(f, piston[:, 3:])
-    motion, l_ref, f_ref = loop.setpoints_at(np.round(t / period).astype(int))
-    er = contour_errors(traj, scenario.rig.geometry, t, lengths,
-                        scenario.controller.ccpm.contour_window_s)
-    return np.column_stack([t, motion[:, :3], platform[:, :3], l_ref, lengths, l_meas, u, u_cmd,
-                            f_ref, f, er])
 
 
 class RunGuard:

@@ -7,7 +7,7 @@ from hpm import public_api
 __all__, __getattr__, __dir__ = public_api(__name__, {
     ".spec": ["load_sweep", "SweepSpec", "Parameter", "Run", "DISTRIBUTIONS"],
     ".engine": ["sweep", "run_batch"],
-    ".results": ["read_results", "results_equal", "RESULTS", "PARTIAL", "STATUSES",
+    ".results": ["read_results", "read_table", "results_equal", "RESULTS", "PARTIAL", "STATUSES",
                  "TIMING_COLUMNS", "ID_COLUMNS"],
     ".summary": ["write_summary", "sensitivity", "quantiles"],
 })

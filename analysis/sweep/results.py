@@ -16,7 +16,7 @@ from ..errors import ResultsError
 from ..output.files import atomic_path
 
 __all__ = ["STATUSES", "TIMING_COLUMNS", "ID_COLUMNS", "RESULTS", "PARTIAL", "results_table",
-           "write_results", "read_results", "results_equal", "resumed_rows"]
+           "write_results", "read_table", "read_results", "results_equal", "resumed_rows"]
 
 STATUSES = ("ok", "invalid", "guard", "error")
 TIMING_COLUMNS = ("wall_time_s", "worker_peak_rss_MiB")
@@ -53,11 +53,20 @@ def write_results(table, path: Path) -> None:
         pq.write_table(table, tmp)
 
 
-def read_results(path):
-    """A results table (``results.parquet`` or ``results.partial.parquet``)."""
+def read_table(path):
+    """A results table as pyarrow holds it (``results.parquet`` or
+    ``results.partial.parquet``)."""
     import pyarrow.parquet as pq
 
     return pq.read_table(path)
+
+
+def read_results(folder_or_file):
+    """A sweep's results as a :class:`pandas.DataFrame`, one row per run with
+    the columns of this module's docstring: a sweep's folder (its
+    ``results.parquet``) or a results file."""
+    path = Path(folder_or_file)
+    return read_table(path / RESULTS if path.is_dir() else path).to_pandas()
 
 
 def results_equal(a, b, *, ignore=TIMING_COLUMNS) -> bool:
@@ -75,7 +84,7 @@ def resumed_rows(out: Path, spec, runs) -> list[dict]:
     else:
         return []
     try:
-        table = read_results(path)
+        table = read_table(path)
     except Exception as err:  # pyarrow raises several kinds for a damaged file
         raise ResultsError(f"{path}: cannot be read to resume ({err}); remove it or run "
                            "without --resume") from None

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -167,7 +168,9 @@ def test_runs_are_bit_identical_on_mimalloc_and_glibc(tmp_path):
         raw = _run([sys.executable, "-m", "hpm.analysis.cli.launch", "-c", RUN], HPM_ALLOCATOR=choice)
         assert raw.returncode == 0, raw.stderr
         digest, here, worker = raw.stdout.strip().splitlines()
-        runs[choice] = ((out / "log.csv").read_bytes(), (out / "metrics.json").read_bytes(), digest)
+        metrics = json.loads((out / "metrics.json").read_text())
+        metrics.pop("command")  # names its own --out
+        runs[choice] = ((out / "log.csv").read_bytes(), metrics, digest)
         assert here == worker  # the forked worker runs on its parent's allocator
         assert here.startswith("mimalloc " if choice == "mimalloc" else "glibc "), here
     assert "(101, " in runs["system"][2]  # 1 s at the 10 ms log interval, from t = 0

@@ -252,11 +252,17 @@ def test_the_command_line_fit_writes_a_report_and_a_runnable_scenario(run_length
     assert main(["fit", "--targets", str(targets_path), "--candidates", str(one), "--fit-on",
                  "a:1", "--budget", "8", "--jobs", "2", "--out", str(out)]) == 0
     captured = capsys.readouterr()
-    assert "cma 1: 4 evaluations" in captured.err and "wrote" in captured.out
+    assert captured.err == ""  # progress is for a terminal
+    summary = json.loads((out / "fit.json").read_text())
+    total = summary["evaluations"] + summary["analysis_evaluations"]
+    # 8 in the search; at the optimum: the optimum and the start on all runs, the
+    # Jacobian's centre and two points for the one parameter, the 7 profile points
+    assert (summary["evaluations"], summary["analysis_evaluations"]) == (8, 2 + 3 + 7)
+    assert (f"; {total} evaluations (8 in the search, 12 at the optimum)" in captured.out
+            and "wrote" in captured.out)
     for name in ("fitted.yaml", "report.md", "fit.json", "bars.png", "parameters.png",
                  "singular_values.png", "profile.png"):
         assert (out / name).stat().st_size > 0, name
-    summary = json.loads((out / "fit.json").read_text())
     # one parameter, three residuals: one singular value, nothing left undetermined
     ident = summary["identifiability"]
     assert len(ident["singular_values"]) == 1 and ident["null"] == []
@@ -281,3 +287,60 @@ def test_the_controllers_support_model_shifts_the_computed_force():
     forces = [build_controller("velocity_force", PaperTrajectory(1), s, duration=0.1)
               .block("inverse_dynamics").table("computed_force")[0] for s in (base, off)]
     np.testing.assert_allclose(forces[0] - forces[1], [20.0, 20.0, 20.0], atol=1e-9)
+
+
+def test_fit_progress_on_a_terminal_every_30_s_through_every_phase(run_length, tmp_path):
+    """``hpm fit --budget 2`` on a pseudo-terminal: a line at least every 30 s
+    from start to end (the first within 30 s of the command starting, Drake's
+    import included), the phases named, the count reaching the whole plan."""
+    import os
+    import pty
+    import re
+    import select
+    import subprocess
+    import sys
+    import time
+
+    one, targets_path = run_length
+    master, slave = pty.openpty()
+    start = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "hpm.analysis.cli.main", "fit", "--targets",
+                             str(targets_path), "--candidates", str(one), "--fit-on", "a:1",
+                             "--budget", "2", "--jobs", "1", "--out", str(tmp_path / "fit")],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=slave,
+                            start_new_session=True)
+    os.close(slave)
+    lines, buffer = [], b""
+    try:
+        while True:
+            ready, _, _ = select.select([master], [], [], 1.0)
+            if ready:
+                try:
+                    chunk = os.read(master, 4096)
+                except OSError:  # the terminal's other side closed: the command ended
+                    break
+                if not chunk:
+                    break
+                buffer += chunk
+                *done, buffer = buffer.split(b"\n")
+                lines += [(time.monotonic() - start, d.decode().strip()) for d in done]
+            elif proc.poll() is not None:
+                break
+            assert time.monotonic() - start < 400, lines
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, 9)
+        os.close(master)
+    end = time.monotonic() - start
+    assert proc.returncode == 0, lines
+    progress = [(t, text) for t, text in lines if text.startswith("fit: ")]
+    times = [0.0] + [t for t, _ in progress] + [end]
+    assert max(np.diff(times)) <= 30.0, (np.diff(times), progress)
+    phases = " ".join(text for _, text in progress)
+    for phase in ("CMA-ES generation 1", "the optimum and the start on every run",
+                  "identifiability: the Jacobian", "identifiability: the profile", "done"):
+        assert phase in phases, (phase, progress)
+    # budget 2 runs one generation of 4; the analysis at the optimum adds 12
+    assert re.search(r"fit: done, 16/16 evaluations", progress[-1][1]), progress
+    assert any("left" in text for _, text in progress)

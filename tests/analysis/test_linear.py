@@ -1,13 +1,14 @@
 """The linear model against the nonlinear rig, hand equations and simulation."""
 
 import dataclasses as dc
+import json
 import math
 
 import control
 import numpy as np
 import pytest
 
-from hpm.analysis.design.linear import variant_analysis
+from hpm.analysis.design.linear import variant_analysis, write_linear
 from hpm.analysis.design.margins import continuous_poles
 from hpm.analysis.design.plant_model import PlantLinearisation, RigLinearModel, controller_model, holding_command, linearize_plant, path_tangent, rig_linear_model, sample_with_delay, valve_to_stroke
 from hpm.analysis.errors import LinearisationError
@@ -17,7 +18,8 @@ from hpm.analysis.run.simulation import simulate
 from hpm.plant.inertia import platform_mass
 from hpm.plant.kinematics import inverse_kinematics, jacobian, leg_vectors, rotation
 from hpm.plant.parameters import GRAVITY, CompressibleActuator, Scenario, SteadyActuator
-from hpm.plant.scenario import load_scenario
+from hpm.plant.files import Tagged
+from hpm.plant.scenario import load_scenario, with_changes
 from hpm.systems.trajectories import CallableTrajectory, PaperTrajectory
 
 POSE = np.array([0.70, 0.05, -0.04])
@@ -149,9 +151,9 @@ def test_margins_match_a_hand_assembled_loop(kp):
     """The module's assembly (spool, steady law, delay, holds) on a massless
     plant whose own step carries the whole damping, against the same loop
     written out by hand; margins by python-control's polynomial method."""
-    scenario = Scenario(name="hand")
-    scenario.rig.actuator = SteadyActuator(implicit_damping_share=1.0)
-    scenario.controller = dc.replace(scenario.controller, kp_per_s=kp)
+    scenario = with_changes(Scenario(name="hand"), {
+        "rig.actuator": Tagged("SteadyActuator", {"implicit_damping_share": 1.0}),
+        "controller.kp_per_s": kp})
     c = scenario.rig.valve
     k1 = np.asarray(c.k1_V_per_mm_s) * 1e3
     k2 = np.asarray(c.k2_V_per_N)
@@ -242,3 +244,78 @@ def test_the_holding_command_holds_a_rig_with_a_null_offset_and_a_dead_zone(pape
     # The tilt is unstable (+0.15, +0.19 rad/s), but from rest at the
     # equilibrium only rounding moves it.
     assert np.max(np.abs(lengths - start)) < 1e-6
+
+
+@pytest.fixture(scope="module")
+def written(paper, tmp_path_factory):
+    """``hpm linearize``'s files at POSE on path 1, and the objects behind them."""
+    tangent = path_tangent(PaperTrajectory(1), paper.rig.geometry, 0.0)
+    out = tmp_path_factory.mktemp("linear")
+    result = write_linear(paper, POSE, tangent, out, formats=("npz", "mat"))
+    return result["models"], out
+
+
+def test_each_returned_loop_has_the_margins_of_linear_json(written):
+    """python-control on the returned objects, two ways, against linear.json.
+
+    ``control.stability_margins`` with its default method roots a polynomial
+    built from the realisation and, on loops holding near pole-zero
+    cancellations, reports crossings where ``Im L != 0``; on the frequency
+    response (``method="frd"``) it agrees. The exact check: at the crossovers
+    in linear.json the returned loop has ``|L| = 10^(-GM/20)`` and ``angle
+    L = -180 deg``, and ``|L| = 1`` with ``angle L = PM - 180 deg``."""
+    linear_models_, out = written
+    stored = json.loads((out / "linear.json").read_text())
+    for name, loops in linear_models_.loops.items():
+        for i, loop in enumerate(loops):
+            cylinder = stored["variants"][name]["cylinders"][i]
+            gm, pm = cylinder["gain_margin_db"], cylinder["phase_margin_deg"]
+            f_pc, f_gc = cylinder["phase_crossover_hz"], cylinder["gain_crossover_hz"]
+            response = complex(np.asarray(loop(np.exp(2j * math.pi * f_pc * loop.dt))).item())
+            assert abs(response) == pytest.approx(10.0 ** (-gm / 20.0), rel=1e-9)
+            assert abs(abs(math.degrees(np.angle(response))) - 180.0) < 1e-7
+            response = complex(np.asarray(loop(np.exp(2j * math.pi * f_gc * loop.dt))).item())
+            assert abs(response) == pytest.approx(1.0, rel=1e-9)
+            assert math.degrees(np.angle(response)) + 180.0 == pytest.approx(pm, abs=1e-7)
+            frd_gm, frd_pm, *_ = control.stability_margins(loop, method="frd")
+            assert 20.0 * math.log10(frd_gm) == pytest.approx(gm, abs=1e-5), (name, i)
+            assert frd_pm == pytest.approx(pm, abs=1e-5), (name, i)
+
+
+def test_linear_json_matrices_rebuild_the_returned_objects(written):
+    linear_models_, tmp_path = written
+    stored = json.loads((tmp_path / "linear.json").read_text())["matrices"]
+    arrays = np.load(tmp_path / "linear.npz")
+    import scipy.io
+
+    mat = scipy.io.loadmat(tmp_path / "linear.mat")
+    checks = [("plant", linear_models_.plant, stored["plant"])]
+    checks += [(f"controllers_{n}", k, stored["controllers"][n])
+               for n, k in linear_models_.controllers.items()]
+    checks += [(f"loops_{n}_{i + 1}", loop, stored["loops"][n][i])
+               for n, loops in linear_models_.loops.items() for i, loop in enumerate(loops)]
+    for prefix, system, document in checks:
+        rebuilt = control.ss(*(np.asarray(document[k], float).reshape(np.shape(getattr(system, k)))
+                               for k in "ABCD"), document["dt"])
+        z = np.exp(2j * math.pi * 3.0 * system.dt)
+        np.testing.assert_allclose(np.asarray(rebuilt(z)), np.asarray(system(z)), rtol=1e-12,
+                                   atol=1e-15)
+        for key in "ABCD":
+            np.testing.assert_array_equal(arrays[f"{prefix}_{key}"],
+                                          np.atleast_2d(getattr(system, key)))
+            np.testing.assert_array_equal(mat[f"{prefix}_{key}"],
+                                          np.atleast_2d(getattr(system, key)))
+    # The closed loop from linear.json's matrices alone has linear.json's poles.
+    document = json.loads((tmp_path / "linear.json").read_text())
+
+    def system(doc):
+        return control.ss(*(np.asarray(doc[k], float) for k in "ABCD"), doc["dt"])
+
+    for name in ("velocity", "ccpm"):
+        closed = control.feedback(control.series(system(stored["controllers"][name]),
+                                                 system(stored["plant"])), np.eye(3))
+        poles = continuous_poles(closed.poles(), document["sample_period_s"])
+        expected = np.array([complex(*p) for p in
+                             document["variants"][name]["closed_loop_poles_rad_s"]])
+        np.testing.assert_allclose(np.sort_complex(poles), np.sort_complex(expected), rtol=1e-7,
+                                   atol=1e-6)

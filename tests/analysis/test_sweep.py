@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from documented import documented_columns
 
 from hpm.analysis.run.metrics import run_metrics
 from hpm.analysis.run.simulation import simulate
-from hpm.analysis.sweep.results import PARTIAL, RESULTS, read_results, results_equal
+from hpm.analysis.sweep.results import PARTIAL, RESULTS, read_results, read_table, results_equal
 from hpm.analysis.sweep.engine import sweep
 from hpm.analysis.execution.executors import DaskExecutor, ProcessExecutor
 from hpm.analysis.sweep.spec import load_sweep
@@ -45,12 +46,31 @@ def sweep_file(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def reference(sweep_file, tmp_path_factory):
+def reference_folder(sweep_file, tmp_path_factory) -> Path:
     """The sweep on one local worker process, uninterrupted."""
     out = tmp_path_factory.mktemp("jobs1")
     with ProcessExecutor(1) as executor:
         sweep(load_sweep(sweep_file), executor, out=out, timeout_s=120, summary=False)
-    return read_results(out / RESULTS)
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(reference_folder):
+    return read_table(reference_folder / RESULTS)
+
+
+def test_read_results_is_the_parquet_file_with_the_documented_columns(reference_folder,
+                                                                      sweep_file):
+    import pandas as pd
+
+    frame = read_results(reference_folder)
+    pd.testing.assert_frame_equal(frame, pd.read_parquet(reference_folder / RESULTS))
+    pd.testing.assert_frame_equal(read_results(reference_folder / RESULTS), frame)
+    documented = documented_columns("A sweep's table")
+    keys = [p.key for p in load_sweep(sweep_file).parameters]
+    star = documented.index("*")
+    assert list(frame.columns) == documented[:star] + keys + documented[star + 1:]
+    assert frame["iae_mm_s_1"].dtype == np.float64 and len(frame) == 8
 
 
 def test_eight_runs_are_one_row_each_and_match_a_direct_run(reference, sweep_file):
@@ -75,7 +95,7 @@ def test_two_processes_and_dask_give_the_same_rows(reference, sweep_file, tmp_pa
     spec = load_sweep(sweep_file)
     with ProcessExecutor(2) as executor:
         two = sweep(spec, executor, out=tmp_path / "jobs2", timeout_s=120, summary=False)
-    assert results_equal(read_results(tmp_path / "jobs2" / RESULTS), reference)
+    assert results_equal(read_table(tmp_path / "jobs2" / RESULTS), reference)
     assert results_equal(two, reference)
 
     from distributed import Client, LocalCluster
@@ -98,8 +118,8 @@ def test_two_processes_and_dask_give_the_same_rows(reference, sweep_file, tmp_pa
             client.close(timeout=30)
         if cluster is not None:
             cluster.close(timeout=30)
-    assert results_equal(read_results(tmp_path / "dask" / RESULTS), reference)
-    assert results_equal(read_results(tmp_path / "scheduler" / RESULTS), reference)
+    assert results_equal(read_table(tmp_path / "dask" / RESULTS), reference)
+    assert results_equal(read_table(tmp_path / "scheduler" / RESULTS), reference)
 
 
 def test_a_failing_sample_is_a_row_and_the_rest_run(tmp_path):
@@ -153,7 +173,7 @@ def test_kill_then_resume_equals_an_uninterrupted_sweep(reference, sweep_file, t
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
-    partial = read_results(out / PARTIAL)
+    partial = read_table(out / PARTIAL)
     assert 2 <= partial.num_rows < 8
     assert not (out / RESULTS).exists()
 
@@ -162,7 +182,7 @@ def test_kill_then_resume_equals_an_uninterrupted_sweep(reference, sweep_file, t
     # resumed on the other engine, through the command line's --dask-local
     assert main(["sweep", str(sweep_file), "--dask-local", "2", "--resume", "--out",
                  str(out)]) == 0
-    resumed = read_results(out / RESULTS)
+    resumed = read_table(out / RESULTS)
     assert results_equal(resumed, reference)
     # the rows that were done were kept, not run again
     kept = resumed.filter(np.isin(resumed.column("run").to_numpy(),

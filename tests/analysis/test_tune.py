@@ -90,8 +90,14 @@ def test_write_tuning_gives_a_loadable_scenario(paper, tuned, tmp_path):
 
 
 def test_cli_linearize_writes_the_analysis(tmp_path, capsys):
-    assert main(["linearize", "--pose", "0.65,0.0,0.05", "--out", str(tmp_path)]) == 0
+    assert main(["linearize", "--pose", "0.65,0.0,0.05", "--format", "mat", "--out",
+                 str(tmp_path)]) == 0
     result = json.loads((tmp_path / "linear.json").read_text())
+    import scipy.io
+
+    matrices = scipy.io.loadmat(tmp_path / "linear.mat")
+    np.testing.assert_array_equal(matrices["plant_A"], np.asarray(result["matrices"]["plant"]["A"]))
+    assert not (tmp_path / "linear.npz").exists()
     assert sum(p[0] > 1e-6 for p in result["open_loop_poles_rad_s"]) == 2
     for variant in ("velocity", "velocity_force", "ccpm", "ccpm_force"):
         v = result["variants"][variant]

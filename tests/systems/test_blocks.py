@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from hpm.plant.kinematics import inverse_kinematics, length_rates
-from hpm.plant.parameters import Sensors
+from hpm.plant.errors import ScenarioError
+from hpm.plant.parameters import CCPMGains, Controller, Sensors
 from hpm.systems.ccpm import CCPM
 from hpm.systems.inverse_kinematics import InverseKinematics
 from hpm.systems.sensors import StrokeSensors, measure
@@ -104,9 +105,13 @@ def test_inverse_dynamics_block(from_the_samples):
 
 @pytest.mark.parametrize("with_force", [False, True])
 def test_valve_law_is_eq24_25(with_force):
-    k1 = np.array([20.6, 19.1, 20.2])
+    """Built from the scenario's controller section, in its units: k1 in
+    V/(mm/s), so the command is k1 [V/(mm/s)] x 1000 x (V + K_p e) [m/s]."""
+    controller = Controller(k1_V_per_mm_s=[0.0206, 0.0191, 0.0202],
+                            k2_V_per_N=[0.047, 0.0314, 0.0314], kp_per_s=20.0)
+    law = ValveLaw(controller, with_force=with_force)
+    k1 = np.array([0.0206, 0.0191, 0.0202]) * 1e3   # V per m/s, by hand
     k2 = np.array([0.047, 0.0314, 0.0314])
-    law = ValveLaw(k1, k2, 20.0, 0.01, with_force=with_force)
     context = law.CreateDefaultContext()
     l_d, v, l_m, f = [0.61, 0.62, 0.63], [0.01, -0.02, 0.03], [0.60, 0.625, 0.64], [100, 90, 80]
     law.get_input_port_desired_lengths().FixValue(context, l_d)
@@ -120,10 +125,30 @@ def test_valve_law_is_eq24_25(with_force):
     if with_force:
         hand = hand + k2 * np.array(f)
     np.testing.assert_allclose(law.get_output_port_valve_command().Eval(context), hand, rtol=1e-14)
+    # 1 mm/s of error on cylinder 1 alone: 20.6 mV per mm/s, x K_p = 20/s.
+    law.get_input_port_velocity_command().FixValue(context, [0.0, 0.0, 0.0])
+    law.get_input_port_measured_lengths().FixValue(context, l_d)
+    law.get_input_port_desired_lengths().FixValue(context, [l_d[0] + 1e-3, l_d[1], l_d[2]])
+    if with_force:
+        law.get_input_port_computed_force().FixValue(context, [0.0, 0.0, 0.0])
+    _advance(law, context, 2)
+    np.testing.assert_allclose(law.get_output_port_valve_command().Eval(context),
+                               [0.0206 * 20.0, 0.0, 0.0], rtol=1e-13, atol=1e-15)
+
+
+def test_blocks_refuse_values_outside_the_fields_ranges():
+    """The units slip the scenario's ranges catch: k1 given in V s/m where
+    V/(mm/s) is meant, a negative gain."""
+    with pytest.raises(ScenarioError, match=r"controller\.k1_V_per_mm_s.*\[1e-06, 10\]"):
+        ValveLaw(Controller(k1_V_per_mm_s=[20.6, 19.1, 20.2]), with_force=False)
+    with pytest.raises(ScenarioError, match=r"controller\.ccpm\.kiv_per_s2"):
+        CCPM(CCPMGains(kiv_per_s2=-1.0), 0.01)
+    with pytest.raises(ScenarioError, match=r"rig\.sensors\.noise_std_m"):
+        StrokeSensors(Sensors(noise_std_m=-1e-3))
 
 
 def test_ccpm_is_eq29_with_clamped_integral():
-    ccpm = CCPM(kv=20.0, kiv=40.0, integral_limit=0.001, period=0.01)
+    ccpm = CCPM(CCPMGains(kv_per_s=20.0, kiv_per_s2=40.0, integral_limit_m_s=0.001), 0.01)
     context = ccpm.CreateDefaultContext()
     rates, err = np.array([0.1, -0.1, 0.0]), np.array([0.002, -0.001, 0.05])
     ccpm.get_input_port_desired_length_rates().FixValue(context, rates)
@@ -144,7 +169,7 @@ def test_ccpm_block_is_its_equation_functions_to_the_bit():
 
     rng = np.random.default_rng(9)
     kv, kiv, limit, period = 23.7, 41.3, 0.0004, 0.01
-    ccpm = CCPM(kv, kiv, limit, period)
+    ccpm = CCPM(CCPMGains(kv_per_s=kv, kiv_per_s2=kiv, integral_limit_m_s=limit), period)
     context = ccpm.CreateDefaultContext()
     integral = np.zeros(3)
     for _ in range(40):
@@ -280,10 +305,13 @@ def test_ccpm_into_the_valve_law_is_eqs_25_29_sample_by_sample():
     desired, rates, measured = (rng.normal(size=(n, 3)) for _ in range(3))
     errors = rng.normal(size=(n, 3)) * 0.004
     errors[:, 1] = 0.03  # this axis runs into the integral clamp
-    k1, k2, kp, kv, kiv, limit = np.array([290.0, 300.0, 310.0]), 0.05, 5.0, 20.0, 40.0, 0.001
+    k1, k2, kp, kv, kiv, limit = np.array([0.29, 0.30, 0.31]), 0.05, 5.0, 20.0, 40.0, 0.001
     builder = DiagramBuilder()
-    ccpm = builder.AddSystem(CCPM(kv, kiv, limit, period, offset=offset))
-    law = builder.AddSystem(ValveLaw(k1, k2, kp, period, with_force=False, offset=offset))
+    ccpm = builder.AddSystem(CCPM(CCPMGains(kv_per_s=kv, kiv_per_s2=kiv, integral_limit_m_s=limit),
+                                  period, offset=offset))
+    law = builder.AddSystem(ValveLaw(Controller(sample_period_s=period, kp_per_s=kp,
+                                                k1_V_per_mm_s=list(k1), k2_V_per_N=[k2] * 3),
+                                     with_force=False, offset=offset))
     builder.Connect(ccpm.get_output_port_velocity_command(), law.get_input_port_velocity_command())
     builder.ExportInput(ccpm.get_input_port_desired_length_rates(), "rates")
     builder.ExportInput(ccpm.get_input_port_contour_error(), "errors")
@@ -297,8 +325,8 @@ def test_ccpm_into_the_valve_law_is_eqs_25_29_sample_by_sample():
     for e in errors[:-1]:
         integral.append(integrate_contour_error(integral[-1], e, period, limit))
     hand = np.array([valve_command(desired[i], ccpm_velocity(rates[i], errors[i], integral[i],
-                                                             kv, kiv), measured[i], k1, k2, kp)
-                     for i in range(n)])
+                                                             kv, kiv), measured[i], k1 * 1e3, k2,
+                                   kp) for i in range(n)])
     np.testing.assert_allclose(held, hand, rtol=1e-13, atol=1e-12)
     assert np.max(np.abs(integral[-1][1])) == limit
     assert len(np.unique(held[:, 0])) == n  # a new command every sample
