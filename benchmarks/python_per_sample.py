@@ -27,6 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import hpm.analysis.run.simulation as simulate_module  # noqa: E402
+import hpm.diagrams.variants as variants  # noqa: E402
 import hpm.systems.contour as contour  # noqa: E402
 from hpm.systems.tables import QuinticPath  # noqa: E402
 from hpm.analysis.output.files import atomic_write_text  # noqa: E402
@@ -50,7 +51,7 @@ def profile_run(controller: str, trajectory: int, scenario, duration: float) -> 
 
     running = [False]
 
-    class ProfiledSimulator(simulate_module.Simulator):
+    class ProfiledSimulator(variants.Simulator):
         def AdvanceTo(self, t):
             running[0] = True
             profiler.enable()
@@ -82,15 +83,15 @@ def profile_run(controller: str, trajectory: int, scenario, duration: float) -> 
             searches["by_bounds"] += 1
         return result
 
-    original = simulate_module.Simulator
-    simulate_module.Simulator = ProfiledSimulator
+    original = variants.Simulator  # what loop.make_simulator() builds
+    variants.Simulator = ProfiledSimulator
     QuinticPath.certified_newton = certified_counting
     for name, function in originals.items():
         setattr(contour, name, counting(name, function))
     try:
         log = simulate_module.simulate(controller, trajectory, scenario, duration)
     finally:
-        simulate_module.Simulator = original
+        variants.Simulator = original
         QuinticPath.certified_newton = certified
         for name, function in originals.items():
             setattr(contour, name, function)

@@ -457,5 +457,4 @@ class Scenario:
     changes: list[str] = param(
         factory=list, unit="", pattern=r"[A-Za-z_][A-Za-z0-9_.\[\]]{0,199}=[^\n]{0,400}",
         pattern_text="dotted KEY=VALUE assignments (up to 200 and 400 characters)",
-        doc="the changes made to the scenario this one was loaded from, as KEY=VALUE "
-            "(informative: the values above already hold them)")
+        doc="changes from the scenario it was loaded from, KEY=VALUE (already applied)")

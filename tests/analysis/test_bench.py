@@ -61,8 +61,10 @@ def test_benchmark_writes_its_figures(tmp_path):
 
 def test_python_per_sample_counts_each_blocks_callbacks(tmp_path):
     """Per 10 ms sample of a CCPM run with computed force: one contour
-    error, the CCPM's command and integral step, and the three precomputed
-    outputs (inverse kinematics' two, inverse dynamics' one); one contour
+    error, the CCPM's command and integral step, the D/A hold's latch (a
+    Python hold, so that Simulator initialization can latch the first
+    command), and the three precomputed outputs (inverse kinematics' two,
+    inverse dynamics' one); one contour
     search per sample, each ended by the look-up, the nodes' bounds or the
     window search."""
     import python_per_sample
@@ -74,9 +76,11 @@ def test_python_per_sample_counts_each_blocks_callbacks(tmp_path):
     assert set(runs) == {"ccpm_force/1", "ccpm_force/2"}
     for blocks in runs.values():
         calls = {block: entry["calls_per_sample"] for block, entry in blocks.items()}
-        assert calls == {"contour_error": 1.0, "ccpm": 2.0,
+        assert calls == {"contour_error": 1.0, "ccpm": 2.0, "valve_law": 1.0,
                          "inverse_kinematics, inverse_dynamics": 3.0}
-        assert all(entry["us_per_sample"] > 0.0 for entry in blocks.values())
+        # The latch copies a vector: under the profiler's resolution it may show 0 us.
+        assert all(entry["us_per_sample"] > 0.0 for block, entry in blocks.items()
+                   if block != "valve_law")
         searches = blocks["contour_error"]["searches"]
         assert searches["searches"] == 50
         assert searches["by_bounds"] + searches["window_search"] <= 50

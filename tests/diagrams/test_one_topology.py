@@ -34,13 +34,15 @@ def test_the_simulated_diagram_is_the_drawn_one_and_holds_its_blocks(controller,
         built.append(original_build(*args, **kw))
         return built[-1]
 
-    class RecordingSimulator(simulate_module.Simulator):
-        def __init__(self, system, context):
+    import hpm.diagrams.variants as variants
+
+    class RecordingSimulator(variants.Simulator):
+        def __init__(self, system, context=None):
             simulated.append(system)
             super().__init__(system, context)
 
     monkeypatch.setattr(simulate_module, "build_controller", recording_build)
-    monkeypatch.setattr(simulate_module, "Simulator", RecordingSimulator)
+    monkeypatch.setattr(variants, "Simulator", RecordingSimulator)  # loop.make_simulator()
     log = simulate(controller, 1, Scenario(name="paper"), 0.05)
     (loop,) = built
     assert simulated == [loop.diagram]

@@ -53,7 +53,7 @@ def test_full_disk_keeps_the_earlier_result_whole(small_disk, capsys):
     filler.write_bytes(b"\0" * max(0, free - 40_000))  # room for part of a log, no more
     capsys.readouterr()
     assert main(["simulate", "--controller", "b", "--trajectory", "1", "--duration", "0.5",
-                 "--out", str(out)]) == 1
+                 "--force", "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "No space left on device" in err, err
     assert "Traceback" not in err and len(err) <= 300
