@@ -66,15 +66,14 @@ def bare_plant_seconds(scenario, duration: float, repeats: int = 3, *,
     run), so it moves at a nearly steady speed under constant forces.
     Returns (best wall time, stroke lengths at the end [m])."""
     _, damping = implicit_damping(scenario)
-    geometry = scenario.rig.geometry
     q0 = FLOOR_POSE
     if drift:
         if damping is None:
             raise ValueError("the drifting floor needs the damping the plant applies "
                              "(the steady actuator without Coulomb friction, "
                              "rig.actuator.implicit_damping_share > 0)")
-        rate = DRIFT_SHARE * (geometry.max_length_m
-                              - np.max(inverse_kinematics(q0, geometry))) / duration
+        rate = DRIFT_SHARE * (scenario.rig.geometry.max_length_m
+                              - np.max(inverse_kinematics(q0, scenario.rig))) / duration
     best = np.inf
     for _ in range(repeats):
         builder = DiagramBuilder()
@@ -104,9 +103,9 @@ def moving_plant_seconds(scenario, duration: float, repeats: int = 3,
     times = np.arange(int(round(duration / dt)) + 1) * dt
     q, q_dot, q_ddot = PaperTrajectory(trajectory).evaluate(times)
     forces = inverse_dynamics(RigDynamicsModel.from_rig(rig), q, q_dot, q_ddot)
-    lengths = inverse_kinematics(q, rig.geometry)
+    lengths = inverse_kinematics(q, rig)
     if damping is not None:
-        forces = forces + damping * length_rates(q, q_dot, rig.geometry)
+        forces = forces + damping * length_rates(q, q_dot, rig)
     best, error = np.inf, 0.0
     for _ in range(repeats):
         builder = DiagramBuilder()
@@ -219,7 +218,7 @@ def main(argv=None) -> int:
         "repeats": args.repeats, "bare_plant_s": best_floor["rest"],
         "bare_real_time_factor": duration / best_floor["rest"],
         "drifting_plant_s": best_floor["drifting"], "drift_share_of_stroke": DRIFT_SHARE,
-        "drifting_start_lengths_m": inverse_kinematics(FLOOR_POSE, scenario.rig.geometry).tolist(),
+        "drifting_start_lengths_m": inverse_kinematics(FLOOR_POSE, scenario.rig).tolist(),
         "drifting_end_lengths_m": drift_lengths.tolist(),
         "moving_plant_s": {str(t): v for t, v in moving.items()},
         "floor_ratios_median": floor_ratios,

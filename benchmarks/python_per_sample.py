@@ -131,7 +131,7 @@ def profile_run(controller: str, trajectory: int, scenario, duration: float) -> 
         blocks["contour_error"]["searches"] = searches
     # After the run: the log's contour errors of every row, as simulate() forms them.
     start = time.thread_time()
-    contour.contour_errors(simulate_module.resolve_trajectory(trajectory), scenario.rig.geometry,
+    contour.contour_errors(simulate_module.resolve_trajectory(trajectory), scenario.rig,
                            log.t, log.columns("l1_m", "l2_m", "l3_m"),
                            scenario.controller.ccpm.contour_window_s)
     blocks["logged_contour_errors"] = {"ms_per_run": 1e3 * (time.thread_time() - start)}

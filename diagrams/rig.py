@@ -82,7 +82,7 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *, time_step: float | N
     initial_lengths = None
     if initial_pose is not None:
         set_default_pose(model, initial_pose)
-        initial_lengths = inverse_kinematics(initial_pose, rig.geometry)
+        initial_lengths = inverse_kinematics(initial_pose, rig)
     plant = model.plant
     pistons = []
 

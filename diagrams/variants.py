@@ -22,7 +22,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from hpm.plant.dynamics import RigDynamicsModel
-from hpm.plant.errors import excerpt
+from hpm.plant.errors import ScenarioError, TrajectoryError, excerpt
 from hpm.plant.parameters import Scenario
 from hpm.plant.scenario import validate_scenario
 from hpm.systems.ccpm import CCPM
@@ -39,6 +39,7 @@ from .registry import ControllerEntry, controller_entry, controller_name, regist
 from .rig import RigBlocks, add_rig
 
 __all__ = [
+    "check_rig_and_path",
     "LoopSignals",
     "CONTROLLERS",
     "FIG9_BLOCKS",
@@ -148,7 +149,7 @@ class ClosedLoop:
             valve_command_V=saturate(commanded, self.scenario.rig.valve.command_limit_V),
             commanded_V=commanded, computed_force_N=computed,
             cylinder_force_N=self.rig.cylinder_force(force, piston[:, legs:]),
-            contour_error_m=contour_errors(self.trajectory, self.scenario.rig.geometry, t,
+            contour_error_m=contour_errors(self.trajectory, self.scenario.rig, t,
                                            lengths, c.ccpm.contour_window_s))
 
     def block(self, name: str):
@@ -172,6 +173,23 @@ class ClosedLoop:
         force = (self.blocks["inverse_dynamics"].table("computed_force")[k]
                  if "inverse_dynamics" in self.blocks else np.zeros((len(k), 3)))
         return self.motion.motions[k], lengths, force
+
+
+def check_rig_and_path(scenario: Scenario, trajectory: Trajectory) -> None:
+    """The path gives the rig's coordinates; the Fig. 9 blocks are built for
+    the paper's three legs on its support."""
+    rig = scenario.rig
+    q0 = np.asarray(trajectory.evaluate(0.0)[0], float).reshape(-1)
+    names = ", ".join(rig.coordinates)
+    if q0.size != len(rig.coordinates):
+        raise TrajectoryError(f"trajectory {excerpt(trajectory.name)} gives {q0.size} "
+                              f"coordinates; scenario {excerpt(scenario.name)} has "
+                              f"{len(rig.coordinates)} ({names})")
+    if rig.legs != 3 or rig.coordinates != ("z", "alpha", "beta"):
+        raise ScenarioError(f"scenario {excerpt(scenario.name)}", "rig", f"{rig.legs} legs",
+                            "the closed loops are built for three legs on the paper's support "
+                            "(z, alpha, beta); this rig's kinematics, dynamics and plant are "
+                            "in hpm.plant")
 
 
 def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,
@@ -205,6 +223,7 @@ def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_fo
         Add a visualizer publishing every sample.
     """
     validate_scenario(scenario, f"scenario '{excerpt(scenario.name)}'")
+    check_rig_and_path(scenario, trajectory)
     c = scenario.controller
     period = c.sample_period_s
     dt = scenario.simulation.time_step_s if time_step is None else time_step
@@ -217,14 +236,13 @@ def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_fo
     builder = DiagramBuilder()
     rig = add_rig(builder, scenario, time_step=dt, initial_pose=trajectory.evaluate(0.0)[0])
     motion = SampledMotion(trajectory, period, horizon)
-    geometry = scenario.rig.geometry
     blocks = {"plant": rig.plant, "hydraulic_actuator": rig.actuator,
               "stroke_sensors": rig.sensors}
 
     source = blocks["trajectory_source"] = builder.AddNamedSystem(
         "trajectory_source", TrajectorySource(motion))
     ik = blocks["inverse_kinematics"] = builder.AddNamedSystem(
-        "inverse_kinematics", InverseKinematics(geometry, motion))
+        "inverse_kinematics", InverseKinematics(scenario.rig, motion))
     builder.Connect(source.get_output_port_desired_motion(), ik.get_input_port_desired_motion())
     law = blocks["valve_law"] = builder.AddNamedSystem("valve_law", ValveLaw(
         c, with_force=with_force, offset=offset))
@@ -276,7 +294,7 @@ def _add_ccpm(builder, blocks: dict, trajectory, scenario: Scenario, horizon: fl
     period = c.sample_period_s
     # Of the held reading, worked out when the CCPM forms the command.
     contour = blocks["contour_error"] = builder.AddNamedSystem("contour_error", ContourError(
-        trajectory, scenario.rig.geometry, window=c.ccpm.contour_window_s, period=period,
+        trajectory, scenario.rig, window=c.ccpm.contour_window_s, period=period,
         horizon=horizon, hold=True))
     builder.Connect(blocks["stroke_sensors"].get_output_port_measured_lengths(),
                     contour.get_input_port_measured_lengths())

@@ -28,7 +28,7 @@ def level_holding_forces(rig: Rig, payload_mass_kg: float) -> np.ndarray:
     the counterbalance is shared so that the moments about the support's
     axes vanish (both centres of mass lie on the axis).
     """
-    points = base_points(rig.geometry)
+    points = base_points(rig)
     shared = (rig.platform.mass_kg + payload_mass_kg) * GRAVITY - \
         rig.support.counterbalance_force_N
     balance = np.vstack([np.ones(3), points[:, 0], points[:, 1]])

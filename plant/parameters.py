@@ -22,18 +22,26 @@ import math
 from .ranges import param
 
 __all__ = [
+    "LEGS",
     "Geometry",
+    "CircleGeometry",
+    "PointGeometry",
+    "GeometryModel",
     "Platform",
     "Payload",
     "Leg",
     "Support",
+    "NoSupport",
+    "SupportModel",
     "Valve",
     "Cylinder",
     "Friction",
     "Sensors",
     "OrificeActuator",
-    "PerCylinder",
-    "per_cylinder",
+    "PerLeg",
+    "Points",
+    "per_leg",
+    "COORDINATES",
     "Rig",
     "CCPMGains",
     "Controller",
@@ -44,17 +52,25 @@ __all__ = [
 
 GRAVITY = 9.81  # [m/s^2]
 
-# A per-cylinder value: one number for all three cylinders, or three. The list
-# comes first so that Drake's ``yaml_dump_typed`` writes a list as a list (it
-# cannot write a union's later member that is not a plain scalar).
-PerCylinder = list[float] | float
+# The number of the rig's legs, as a length in a field's Range: a per-leg list
+# has as many items as the rig has legs (resolved on the scenario: rig.legs).
+LEGS = "rig.legs"
+
+# A per-leg value: one number for every leg, or one each. The list comes
+# first so that Drake's ``yaml_dump_typed`` writes a list as a list (it cannot
+# write a union's later member that is not a plain scalar).
+PerLeg = list[float] | float
+
+# Points, one row [x, y, z] [m] per leg.
+Points = list[list[float]]
 
 
-def per_cylinder(value) -> list[float]:
-    """The three values of a :data:`PerCylinder` field (a number stands for all three)."""
+def per_leg(value, legs: int = 3) -> list[float]:
+    """The ``legs`` values of a :data:`PerLeg` field (a number stands for all)."""
     if isinstance(value, (list, tuple)):
         return [float(v) for v in value]
-    return [float(value)] * 3
+    return [float(value)] * legs
+
 
 
 def _paper_joint_angles() -> list[float]:
@@ -62,29 +78,158 @@ def _paper_joint_angles() -> list[float]:
     return [math.pi + 2.0 * math.pi / 3.0 * i for i in range(3)]
 
 
+def _circle(radius: float, angles_deg) -> list[list[float]]:
+    return [[radius * math.cos(math.radians(a)), radius * math.sin(math.radians(a)), 0.0]
+            for a in angles_deg]
+
+
+# The reference hexapod (scenarios/hexapod.yaml): legs 1-6 by base angle, each
+# base joint joined to the nearest platform joint.
+_HEXAPOD_BASE_DEG = [-15.0, 15.0, 105.0, 135.0, 225.0, 255.0]
+_HEXAPOD_PLATFORM_DEG = [310.0, 50.0, 70.0, 170.0, 190.0, 290.0]
+
+
 @dc.dataclass(frozen=True)
-class Geometry:
-    """Joint layout and stroke of the three legs."""
+class LegLayout:
+    """What every layout of N legs states besides where its joints are: the
+    stroke and, optionally, each universal joint's first axis."""
+
+    # Section 5: cylinder 500 mm retracted, stroke 400 mm.
+    # At least 0.2 m: the support column drawn from the base is 0.1 m shorter.
+    min_length_m: PerLeg = param(0.500, unit="m", low=0.2, high=10.0, broadcast_length=LEGS,
+                                 doc="joint-to-joint length of a retracted cylinder, all or per "
+                                     "leg (Section 5)")
+    max_length_m: PerLeg = param(0.900, unit="m", low="rig.geometry.min_length_m", high=10.0,
+                                 low_open=True, broadcast_length=LEGS,
+                                 doc="joint-to-joint length of an extended cylinder, all or "
+                                     "per leg (Section 5)")
+    universal_axes: Points = param(
+        factory=list, unit="1", length=LEGS, row_length=3, low=-1.0, high=1.0,
+        empty_ok=True,
+        doc="each universal joint's first axis in world; empty: unit(e_z x n_home)")
+
+    @property
+    def legs(self) -> int:
+        return len(self.base_points())
+
+    def base_points(self) -> list[list[float]]:
+        """The base joints in world, one row per leg [m]."""
+        raise NotImplementedError
+
+    def platform_points(self) -> list[list[float]]:
+        """The platform joints in the platform frame, one row per leg [m]."""
+        raise NotImplementedError
+
+
+@dc.dataclass(frozen=True)
+class Geometry(LegLayout):
+    """The paper's layout: base and platform joints on circles of one radius
+    at the same angles, so every leg is vertical when the platform is level."""
 
     # Table 1: platform and base diameters are both 800 mm.
     radius_m: float = param(0.400, unit="m", low=0.01, high=10.0,
                             doc="radius of the joint circles on platform and base (Table 1)")
     # eq. 5a/5b: angular positions of the joints, same on platform and base [rad].
-    joint_angles_rad: list[float] = param(factory=_paper_joint_angles, unit="rad", length=3,
-                                          low=-4 * math.pi, high=4 * math.pi,
-                                          doc="angular positions of the joints, eqs. 5a/5b")
-    # Section 5: cylinder 500 mm retracted, stroke 400 mm.
-    # At least 0.2 m: the support column drawn from the base is 0.1 m shorter.
-    min_length_m: float = param(0.500, unit="m", low=0.2, high=10.0,
-                                doc="joint-to-joint length of a retracted cylinder (Section 5)")
-    max_length_m: float = param(0.900, unit="m", low="rig.geometry.min_length_m", high=10.0,
-                                low_open=True,
-                                doc="joint-to-joint length of an extended cylinder (Section 5)")
+    joint_angles_rad: list[float] = param(factory=_paper_joint_angles, unit="rad",
+                                          length=LEGS, low=-4 * math.pi, high=4 * math.pi,
+                                          doc="angular positions of the joints, one per leg, "
+                                              "eqs. 5a/5b")
     min_abs_det_jacobian: float = param(
         0.1, unit="1", low=0.0, high=100.0,
         doc="smallest |det J| a desired path may reach (assumed)",
         assumed="|det J| below this is treated as too close to a singularity; det J = 0.416 "
                 "at the home pose and both paper trajectories stay above 0.399")
+
+    @property
+    def legs(self) -> int:
+        return len(self.joint_angles_rad)
+
+    def base_points(self) -> list[list[float]]:
+        r = self.radius_m
+        return [[r * math.cos(t), r * math.sin(t), 0.0] for t in self.joint_angles_rad]
+
+    def platform_points(self) -> list[list[float]]:
+        return self.base_points()
+
+
+@dc.dataclass(frozen=True)
+class _Conditioned(LegLayout):
+    max_condition_number: float = param(
+        100.0, unit="1", low=1.0, high=1.0e12,
+        doc="largest condition number of the scaled Jacobian a pose may have (assumed)",
+        assumed="the Jacobian dl/dq with its angular columns divided by the platform joints' "
+                "mean radius (so that every column is in metres per metre); the reference "
+                "hexapod has 3.13 at home. Past 100 a leg force of 1 N can ask for 100 N of "
+                "another to hold a load: treated as too close to a singularity")
+
+
+@dc.dataclass(frozen=True)
+class CircleGeometry(_Conditioned):
+    """Base joints on a circle in the base plane, platform joints on another
+    in the platform frame's z = 0 plane, each leg at its own angles. The
+    defaults are the reference hexapod (scenarios/hexapod.yaml)."""
+
+    base_radius_m: float = param(0.80, unit="m", low=0.01, high=100.0,
+                                 doc="radius of the base joints' circle")
+    base_angles_deg: list[float] = param(factory=_HEXAPOD_BASE_DEG.copy, unit="deg",
+                                         length=LEGS, low=-720.0, high=720.0,
+                                         doc="angle of each leg's base joint, from world x")
+    platform_radius_m: float = param(0.50, unit="m", low=0.01, high=100.0,
+                                     doc="radius of the platform joints' circle")
+    platform_angles_deg: list[float] = param(factory=_HEXAPOD_PLATFORM_DEG.copy, unit="deg",
+                                             length=LEGS, low=-720.0, high=720.0,
+                                             doc="angle of each leg's platform joint, from "
+                                                 "the platform's x")
+    min_length_m: PerLeg = param(0.80, unit="m", low=0.01, high=100.0, broadcast_length=LEGS,
+                                 doc="joint-to-joint length of a retracted leg, all or per leg")
+    max_length_m: PerLeg = param(1.30, unit="m", low="rig.geometry.min_length_m", high=100.0,
+                                 low_open=True, broadcast_length=LEGS,
+                                 doc="joint-to-joint length of an extended leg, all or per leg")
+
+    @property
+    def legs(self) -> int:
+        return len(self.base_angles_deg)
+
+    def base_points(self) -> list[list[float]]:
+        return _circle(self.base_radius_m, self.base_angles_deg)
+
+    def platform_points(self) -> list[list[float]]:
+        return _circle(self.platform_radius_m, self.platform_angles_deg)
+
+
+@dc.dataclass(frozen=True)
+class PointGeometry(_Conditioned):
+    """Any layout: each leg's base joint in world and platform joint in the
+    platform frame, as points. The defaults are the reference hexapod's."""
+
+    base_points_m: Points = param(factory=lambda: _circle(0.80, _HEXAPOD_BASE_DEG), unit="m",
+                                  length=LEGS, row_length=3, low=-100.0, high=100.0,
+                                  doc="each leg's base joint [x, y, z] in world")
+    platform_points_m: Points = param(factory=lambda: _circle(0.50, _HEXAPOD_PLATFORM_DEG),
+                                      unit="m", length=LEGS, row_length=3, low=-100.0,
+                                      high=100.0,
+                                      doc="each leg's platform joint [x, y, z] in the platform "
+                                          "frame")
+    min_length_m: PerLeg = param(0.80, unit="m", low=0.01, high=100.0, broadcast_length=LEGS,
+                                 doc="joint-to-joint length of a retracted leg, all or per leg")
+    max_length_m: PerLeg = param(1.30, unit="m", low="rig.geometry.min_length_m", high=100.0,
+                                 low_open=True, broadcast_length=LEGS,
+                                 doc="joint-to-joint length of an extended leg, all or per leg")
+
+    @property
+    def legs(self) -> int:
+        return len(self.base_points_m)
+
+    def base_points(self) -> list[list[float]]:
+        return [list(map(float, p)) for p in self.base_points_m]
+
+    def platform_points(self) -> list[list[float]]:
+        return [list(map(float, p)) for p in self.platform_points_m]
+
+
+# The layout: untagged, the paper's (``geometry: {radius_m: ...}``); tagged,
+# ``geometry: !CircleGeometry {...}`` or ``!PointGeometry {...}``.
+GeometryModel = typing.Union[Geometry, CircleGeometry, PointGeometry]
 
 
 @dc.dataclass(frozen=True)
@@ -101,6 +246,18 @@ class Platform:
                              doc="platform inertia about y through its centre (Table 1)")
     izz_kg_m2: float = param(1.2467, unit="kg m^2", low=1.0e-6, high=1.0e4,
                              doc="platform inertia about z through its centre (Table 1)")
+    # A platform whose centre of mass is off its joint plane (a motion
+    # simulator's cabin) states where, and its inertia is about that point.
+    com_m: list[float] = param([0.0, 0.0, 0.0], unit="m", length=3, low=-10.0, high=10.0,
+                               doc="platform centre of mass in the platform frame; the inertia "
+                                   "is about it")
+    ixy_kg_m2: float = param(0.0, unit="kg m^2", low=-1.0e4, high=1.0e4,
+                             doc="product of inertia xy (platform axes, about its centre of "
+                                 "mass)")
+    ixz_kg_m2: float = param(0.0, unit="kg m^2", low=-1.0e4, high=1.0e4,
+                             doc="product of inertia xz")
+    iyz_kg_m2: float = param(0.0, unit="kg m^2", low=-1.0e4, high=1.0e4,
+                             doc="product of inertia yz")
     thickness_m: float = param(0.02, unit="m", low=1.0e-4, high=1.0,
                                doc="platform thickness, for drawing only (assumed)",
                                assumed="visual only")
@@ -131,40 +288,47 @@ class Leg:
 
     Masses are Table 1. Centre-of-mass positions and inertias are not in the
     paper: each part is assumed a uniform solid cylinder of the stated length
-    and radius, centred half-way along it.
+    and radius, centred half-way along it. Every field is one number for all
+    legs or one per leg.
     """
 
-    cylinder_mass_kg: float = param(7.3, unit="kg", low=1.0e-3, high=1.0e3,
+    cylinder_mass_kg: PerLeg = param(7.3, unit="kg", low=1.0e-3, high=1.0e3, broadcast_length=LEGS,
                                     doc="cylinder barrel mass (Table 1)")
-    piston_mass_kg: float = param(6.5, unit="kg", low=1.0e-3, high=1.0e3,
+    piston_mass_kg: PerLeg = param(6.5, unit="kg", low=1.0e-3, high=1.0e3, broadcast_length=LEGS,
                                   doc="piston and rod mass (Table 1)")
-    cylinder_com_m: float = param(
-        0.25, unit="m", low=1.0e-3, high=10.0,
+    cylinder_com_m: PerLeg = param(
+        0.25, unit="m", low=1.0e-3, high=10.0, broadcast_length=LEGS,
         doc="barrel centre of mass from the base joint (assumed)",
         assumed="the barrel's centre of mass half-way up its 500 mm retracted length")
-    cylinder_length_m: float = param(
-        0.50, unit="m", low=1.0e-3, high=10.0, doc="barrel length, for its inertia (assumed)",
+    cylinder_length_m: PerLeg = param(
+        0.50, unit="m", low=1.0e-3, high=10.0, broadcast_length=LEGS, doc="barrel length, for its inertia (assumed)",
         assumed="the barrel a uniform solid cylinder as long as the retracted cylinder")
-    cylinder_radius_m: float = param(0.035, unit="m", low=1.0e-4, high=1.0,
+    cylinder_radius_m: PerLeg = param(0.035, unit="m", low=1.0e-4, high=1.0, broadcast_length=LEGS,
                                      doc="barrel radius, for its inertia (assumed)",
                                      assumed="the barrel's radius, for its inertia")
-    piston_com_from_tip_m: float = param(
-        0.25, unit="m", low=1.0e-3, high=10.0,
+    piston_com_from_tip_m: PerLeg = param(
+        0.25, unit="m", low=1.0e-3, high=10.0, broadcast_length=LEGS,
         doc="piston-and-rod COM from the rod tip (assumed)",
         assumed="the piston-and-rod's centre of mass half-way down its 500 mm length from "
                 "the tip")
-    piston_length_m: float = param(
-        0.50, unit="m", low=1.0e-3, high=10.0,
+    piston_length_m: PerLeg = param(
+        0.50, unit="m", low=1.0e-3, high=10.0, broadcast_length=LEGS,
         doc="piston-and-rod length, for its inertia (assumed)",
         assumed="piston and rod a uniform solid cylinder as long as the retracted cylinder")
-    piston_radius_m: float = param(0.015, unit="m", low=1.0e-4, high=1.0,
+    piston_radius_m: PerLeg = param(0.015, unit="m", low=1.0e-4, high=1.0, broadcast_length=LEGS,
                                    doc="piston-and-rod radius, for its inertia (assumed)",
                                    assumed="the rod's radius, for its inertia")
 
 
 @dc.dataclass(frozen=True)
 class Support:
-    """The passive triangular support joining the platform centre to the base."""
+    """The paper's passive support: a vertical slider and a gimbal joining the
+    platform centre to the base, leaving the platform ``z, alpha, beta``
+    (``R = R_y(beta) R_x(alpha)``, eq. 5), with a constant upward force."""
+
+    home_pose: list[float] = param(
+        [0.6, 0.0, 0.0], unit="m, rad, rad", length=3, low=-100.0, high=100.0,
+        doc="home pose z, alpha, beta: where the calibration runs, the joints' axes' pose")
 
     counterbalance_force_N: float = param(
         352.5, unit="N", low=-1.0e6, high=1.0e6,
@@ -178,14 +342,34 @@ class Support:
 
 
 @dc.dataclass(frozen=True)
+class NoSupport:
+    """No support: the legs alone carry a free platform, whose pose is
+    ``x, y, z, roll, pitch, yaw`` (``R = R_z(yaw) R_y(pitch) R_x(roll)``); six
+    legs for its six coordinates."""
+
+    home_pose: list[float] = param(
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0], unit="m, m, m, rad, rad, rad", length=6, low=-100.0,
+        high=100.0, doc="home pose x, y, z, roll, pitch, yaw: the universal joints' axes' pose")
+
+
+# The support: untagged, the paper's; ``support: !NoSupport {...}`` for none.
+SupportModel = typing.Union[Support, NoSupport]
+
+# The coordinates each support leaves the platform, with their units.
+COORDINATES = {Support: (("z", "m"), ("alpha", "rad"), ("beta", "rad")),
+               NoSupport: (("x", "m"), ("y", "m"), ("z", "m"), ("roll", "rad"),
+                           ("pitch", "rad"), ("yaw", "rad"))}
+
+
+@dc.dataclass(frozen=True)
 class Valve:
     """Proportional valve with its true calibration constants (eq. 23)."""
 
     # Section 5.2 calibration, cylinders 1/2/3.
-    k1_V_per_mm_s: list[float] = param([0.0206, 0.0191, 0.0202], unit="V/(mm/s)", length=3,
+    k1_V_per_mm_s: list[float] = param([0.0206, 0.0191, 0.0202], unit="V/(mm/s)", length=LEGS,
                                        low=1.0e-6, high=10.0,
                                        doc="valve velocity constants, eq. 23 (Section 5.2)")
-    k2_V_per_N: list[float] = param([0.0470, 0.0314, 0.0314], unit="V/N", length=3, low=1.0e-6,
+    k2_V_per_N: list[float] = param([0.0470, 0.0314, 0.0314], unit="V/N", length=LEGS, low=1.0e-6,
                                     high=10.0,
                                     doc="valve force constant per cylinder, eq. 23 (Section 5.2)")
     # Section 5: +-10 V command, 100 Hz bandwidth.
@@ -196,8 +380,8 @@ class Valve:
     # Section 5 mentions a small dead zone around zero spool without a value;
     # the paper's model has none, so the default is 0. One number for all
     # three valves or one each: spools are lapped to a tolerance, not alike.
-    dead_zone_V: PerCylinder = param(0.0, unit="V", low=0.0, high="rig.valve.command_limit_V",
-                                     high_open=True, broadcast_length=3,
+    dead_zone_V: PerLeg = param(0.0, unit="V", low=0.0, high="rig.valve.command_limit_V",
+                                     high_open=True, broadcast_length=LEGS,
                                      doc="dead zone around zero spool, all or per cylinder "
                                          "(Section 5 gives no value)")
     # The command at which each spool passes no flow is not 0 V: the spool's
@@ -206,9 +390,9 @@ class Valve:
     # cylinder drifts at null_offset_V / k1 with no command. The paper's
     # model has none. Beyond 1 V (10 % of the command range) a valve would be
     # re-nulled, not used.
-    null_offset_V: list[float] = param([0.0, 0.0, 0.0], unit="V", length=3, low=-1.0, high=1.0,
-                                       doc="opening at zero command per valve, in volts of "
-                                           "command (the paper has none)")
+    null_offset_V: PerLeg = param(0.0, unit="V", broadcast_length=LEGS, low=-1.0, high=1.0,
+                                  doc="opening at zero command, all or per valve, in V of "
+                                      "command (paper: none)")
 
 
 @dc.dataclass(frozen=True)
@@ -305,12 +489,12 @@ class Friction:
 
     # One number for all three cylinders or one each: seals and rods wear
     # and are fitted differently, so a real rig's cylinders differ.
-    coulomb_N: PerCylinder = param(0.0, unit="N", low=0.0, high=1.0e5,
-                                   broadcast_length=3,
+    coulomb_N: PerLeg = param(0.0, unit="N", low=0.0, high=1.0e5,
+                                   broadcast_length=LEGS,
                                    doc="Coulomb seal friction, all or per cylinder "
                                        "(the paper has none)")
-    viscous_N_s_per_m: PerCylinder = param(0.0, unit="N s/m", low=0.0, high=1.0e6,
-                                           broadcast_length=3,
+    viscous_N_s_per_m: PerLeg = param(0.0, unit="N s/m", low=0.0, high=1.0e6,
+                                           broadcast_length=LEGS,
                                            doc="viscous seal friction, all or per cylinder "
                                                "(the paper has none)")
     stiction_speed_m_per_s: float = param(
@@ -344,16 +528,30 @@ class Sensors:
 class Rig:
     """The physical machine: everything the simulated plant is made of."""
 
-    geometry: Geometry = dc.field(default_factory=Geometry)
+    geometry: GeometryModel = dc.field(default_factory=Geometry)
     platform: Platform = dc.field(default_factory=Platform)
     payload: Payload = dc.field(default_factory=Payload)
     leg: Leg = dc.field(default_factory=Leg)
-    support: Support = dc.field(default_factory=Support)
+    support: SupportModel = dc.field(default_factory=Support)
     valve: Valve = dc.field(default_factory=Valve)
     cylinder: Cylinder = dc.field(default_factory=Cylinder)
     actuator: ActuatorModel = dc.field(default_factory=SteadyActuator)
     friction: Friction = dc.field(default_factory=Friction)
     sensors: Sensors = dc.field(default_factory=Sensors)
+
+    @property
+    def legs(self) -> int:
+        """The number of legs (of the geometry's layout)."""
+        return self.geometry.legs
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """The platform's coordinates the support leaves, ``("z", "alpha", "beta")``."""
+        return tuple(name for name, _ in COORDINATES[type(self.support)])
+
+    @property
+    def coordinate_units(self) -> tuple[str, ...]:
+        return tuple(unit for _, unit in COORDINATES[type(self.support)])
 
 
 @dc.dataclass(frozen=True)
@@ -402,10 +600,10 @@ class Controller:
     kp_per_s: float = param(20.0, unit="1/s", low=0.0, high=1.0e4, low_open=True,
                             doc="proportional gain of the velocity controller, eq. 25")
     # The controller's calibrated constants; default equal to the rig's.
-    k1_V_per_mm_s: list[float] = param([0.0206, 0.0191, 0.0202], unit="V/(mm/s)", length=3,
+    k1_V_per_mm_s: list[float] = param([0.0206, 0.0191, 0.0202], unit="V/(mm/s)", length=LEGS,
                                        low=1.0e-6, high=10.0,
                                        doc="the controller's valve velocity constants, eq. 25")
-    k2_V_per_N: list[float] = param([0.0470, 0.0314, 0.0314], unit="V/N", length=3, low=1.0e-6,
+    k2_V_per_N: list[float] = param([0.0470, 0.0314, 0.0314], unit="V/N", length=LEGS, low=1.0e-6,
                                     high=10.0,
                                     doc="the controller's valve force constants, eq. 25")
     # Scale of the controller's mass and inertia estimates against the rig's

@@ -26,8 +26,11 @@ class Range:
     ``pattern`` is a regular expression a string must match in full, and
     ``length`` is the number of items of a list field (each item then meets
     the bounds); ``broadcast_length`` allows one number or a list of that many
-    (a per-cylinder value, given once for all three or one each), each
-    meeting the bounds. ``pattern_text`` says in words what ``pattern`` allows.
+    (a per-leg value, given once for all legs or one each), each meeting the
+    bounds. Either length may be the dotted path of a number of the scenario
+    (``"rig.legs"``: one per leg). ``row_length`` makes each item a row of
+    that many numbers (points), and ``empty_ok`` allows an empty list beside
+    the full one. ``pattern_text`` says in words what ``pattern`` allows.
     """
 
     low: float | str | None = None
@@ -36,8 +39,10 @@ class Range:
     high_open: bool = False
     choices: tuple = ()
     pattern: str | None = None
-    length: int | None = None
-    broadcast_length: int | None = None
+    length: int | str | None = None
+    broadcast_length: int | str | None = None
+    row_length: int | None = None
+    empty_ok: bool = False
     # What ``pattern`` means, in words, for messages.
     pattern_text: str = ""
 
@@ -48,8 +53,9 @@ class Range:
         return (resolve(low) if isinstance(low, str) else low,
                 resolve(high) if isinstance(high, str) else high)
 
-    def admits(self, value, resolve=None) -> bool:
-        """True when one scalar ``value`` is allowed."""
+    def admits(self, value, resolve=None, item: int | None = None) -> bool:
+        """True when one scalar ``value`` is allowed (``item``: its place in a
+        list, for a bound that is another field's per-leg list)."""
         if self.choices:
             return value in self.choices
         if self.pattern is not None:
@@ -59,9 +65,19 @@ class Range:
         if not math.isfinite(value):
             return False
         low, high = self.bounds(resolve)
+        low, high = _item(low, item, max), _item(high, item, min)
         above = value > low if self.low_open else value >= low
         below = value < high if self.high_open else value <= high
         return above and below
+
+    def lengths(self, resolve=None) -> tuple:
+        """``(length, broadcast_length)`` as numbers (None where not set or
+        not known without the scenario)."""
+        def known(n):
+            if isinstance(n, str):
+                return None if resolve is None else int(resolve(n))
+            return n
+        return known(self.length), known(self.broadcast_length)
 
     def describe(self, unit: str = "", resolve=None) -> str:
         """``must be in (0, 10] m``; other fields' bounds with their value when
@@ -76,29 +92,69 @@ class Range:
             if b is None:
                 return default
             if isinstance(b, str):
-                return f"{b} = {resolve(b):g}" if resolve else b
+                if not resolve:
+                    return b
+                value = resolve(b)
+                shown = (f"[{', '.join(f'{v:g}' for v in value)}]"
+                         if isinstance(value, (list, tuple)) else f"{value:g}")
+                return f"{b} = {shown}"
             return f"{b:g}"
 
         text = (f"{'(' if self.low_open or self.low is None else '['}"
                 f"{bound(self.low, '-inf')}, {bound(self.high, 'inf')}"
                 f"{')' if self.high_open or self.high is None else ']'}")
         unit_text = f" {unit}" if unit and unit != "1" else ""
+        length, broadcast = self.lengths(resolve)
+        per_leg = " (one per leg)" if "legs" in str(self.length or self.broadcast_length) else ""
         if self.broadcast_length:
-            return (f"must be a finite number in {text}{unit_text}, or {self.broadcast_length} "
-                    f"such numbers (one per cylinder)")
-        each = f"{self.length} finite numbers, each in " if self.length else "a finite number in "
+            many = (f"{broadcast} such numbers{per_leg}" if broadcast is not None
+                    else "one such number per leg")
+            return f"must be a finite number in {text}{unit_text}, or {many}"
+        if self.row_length:
+            rows = (f"{length} rows" if length is not None else "one row per leg") + \
+                f" of {self.row_length} finite numbers"
+            empty = "empty, or " if self.empty_ok else ""
+            return f"must be {empty}{rows}, each in {text}{unit_text}"
+        if self.length:
+            many = (f"{length} finite numbers{per_leg}" if length is not None
+                    else "one finite number per leg")
+            each = f"{many}, each in "
+        else:
+            each = "a finite number in "
         return f"must be {each}{text}{unit_text}"
 
     def admits_value(self, value, resolve=None) -> bool:
         """True when a field's whole ``value`` is allowed: a scalar, or a list
-        of ``length`` allowed items, or either of these with ``broadcast_length``."""
-        length = self.length or self.broadcast_length
+        of ``length`` allowed items (rows of ``row_length``), or either of
+        these with ``broadcast_length``. A length that names another field is
+        checked only where ``resolve`` is given."""
+        length, broadcast = self.lengths(resolve)
         if self.pattern is not None and isinstance(value, (list, tuple)):
             return all(self.admits(v, resolve) for v in value)
-        if length is None or self.broadcast_length and not isinstance(value, (list, tuple)):
+        if self.length is None and self.broadcast_length is None:
             return self.admits(value, resolve)
-        return (isinstance(value, (list, tuple)) and len(value) == length
-                and all(self.admits(v, resolve) for v in value))
+        if self.broadcast_length is not None and not isinstance(value, (list, tuple)):
+            return self.admits(value, resolve)
+        if not isinstance(value, (list, tuple)):
+            return False
+        if self.empty_ok and len(value) == 0:
+            return True
+        wanted = length if self.length is not None else broadcast
+        if wanted is not None and len(value) != wanted:
+            return False
+        if self.row_length:
+            return all(isinstance(row, (list, tuple)) and len(row) == self.row_length
+                       and all(self.admits(v, resolve) for v in row) for row in value)
+        return all(self.admits(v, resolve, k) for k, v in enumerate(value))
+
+
+def _item(bound, item, strictest):
+    """A bound that is another field's per-leg list: its ``item``-th value,
+    or for one number standing for every leg the ``strictest`` of them."""
+    if isinstance(bound, (list, tuple)):
+        return float(bound[item]) if item is not None and item < len(bound) else \
+            float(strictest(bound))
+    return bound
 
 
 def param(default=None, *, unit: str, doc: str, factory=None, assumed: str = "",

@@ -29,7 +29,8 @@ from hpm import data_path
 from .errors import ScenarioError, excerpt
 from .files import Tagged, load_yaml_text, read_yaml_file, resolve_data_file
 from .loads import calibration_loads, stall_force
-from .parameters import OrificeActuator, Scenario, per_cylinder
+from .parameters import (CircleGeometry, Geometry, GeometryModel, OrificeActuator, PointGeometry,
+                         Scenario, per_leg)
 from .ranges import field_range, field_unit
 
 __all__ = [
@@ -84,9 +85,30 @@ def _is_dataclass_union(tp) -> bool:
 
 
 def _is_number_or_list(tp) -> bool:
-    """A :data:`~hpm.plant.parameters.PerCylinder` field: a list of numbers or one number."""
+    """A :data:`~hpm.plant.parameters.PerLeg` field: a list of numbers or one number."""
     return typing.get_origin(tp) is types.UnionType and set(typing.get_args(tp)) == {
         list[float], float}
+
+
+def _is_points(tp) -> bool:
+    """A :data:`~hpm.plant.parameters.Points` field: rows of numbers."""
+    return tp == list[list[float]]
+
+
+def _document_legs(document) -> int:
+    """The number of legs a (maybe unchecked) scenario document's geometry
+    has: the length of the list that lays its legs out, or the default's."""
+    rig = document.get("rig") if isinstance(document, dict) else None
+    geometry = rig.get("geometry") if isinstance(rig, dict) else None
+    schema = Geometry
+    if isinstance(geometry, Tagged):
+        schema = next((g for g in typing.get_args(GeometryModel) if g.__name__ == geometry.tag),
+                      Geometry)
+    default = schema()
+    name = {Geometry: "joint_angles_rad", CircleGeometry: "base_angles_deg",
+            PointGeometry: "base_points_m"}[schema]
+    given = geometry.get(name) if isinstance(geometry, dict) else None
+    return len(given) if isinstance(given, list) and given else default.legs
 
 
 
@@ -174,7 +196,7 @@ def _noted(document: dict, changes) -> dict:
 def _brief(value) -> str:
     """A value as an assignment shows it: ``40``, ``[0.02, 0.019]``, ``!OrificeActuator``."""
     if isinstance(value, Tagged):
-        return f"!{value.tag}" + (f" {dict(value)}" if value else "")
+        return f"!{value.tag}" + (f" {excerpt(dict(value), 300)}" if value else "")
     return excerpt(value, 400) if not isinstance(value, (int, float, str)) else str(value)
 
 
@@ -225,6 +247,8 @@ def _build(schema, document: dict):
             values[key] = _build(tp, value)
         elif _is_number_or_list(tp):
             values[key] = [float(v) for v in value] if isinstance(value, list) else float(value)
+        elif _is_points(tp):
+            values[key] = [[float(v) for v in row] for row in value]
         elif typing.get_origin(tp) is list:
             (item,) = typing.get_args(tp)
             values[key] = [item(v) for v in value]
@@ -261,6 +285,11 @@ def check_document(document, schema, source: str, prefix: str = "") -> None:
             if not (_is(value, float) or isinstance(value, list)
                     and all(_is(v, float) for v in value)):
                 raise ScenarioError(source, path, value, "must be a number or a list of numbers")
+        elif _is_points(tp):
+            if not (isinstance(value, list) and all(
+                    isinstance(row, list) and all(_is(v, float) for v in row) for row in value)):
+                raise ScenarioError(source, path, value, "must be a list of points, each a list "
+                                    "of numbers [x, y, z]")
         elif typing.get_origin(tp) is list:
             (item,) = typing.get_args(tp)
             if not isinstance(value, list) or not all(_is(v, item) for v in value):
@@ -323,12 +352,17 @@ def _range_checks(scenario: Scenario):
 def _checks(s: Scenario):
     """(field, value, ok, allowed) for every constraint a usable scenario
     meets: the declared ranges, then the relations between fields."""
+    yield from _leg_count_checks(s.rig)
     yield from _range_checks(s)
     p, c, sim = s.rig.platform, s.controller, s.simulation
-    tri = (p.ixx_kg_m2 + p.iyy_kg_m2 >= p.izz_kg_m2 and p.iyy_kg_m2 + p.izz_kg_m2 >= p.ixx_kg_m2
-           and p.izz_kg_m2 + p.ixx_kg_m2 >= p.iyy_kg_m2)
+    inertia = np.array([[p.ixx_kg_m2, p.ixy_kg_m2, p.ixz_kg_m2],
+                        [p.ixy_kg_m2, p.iyy_kg_m2, p.iyz_kg_m2],
+                        [p.ixz_kg_m2, p.iyz_kg_m2, p.izz_kg_m2]])
+    moments = np.linalg.eigvalsh(inertia)
+    tri = bool(moments[0] > 0 and moments[0] + moments[1] >= moments[2] * (1 - 1e-12))
     yield ("rig.platform.izz_kg_m2", p.izz_kg_m2, tri,
            "principal moments must satisfy the triangle inequality")
+    yield from _layout_checks(s.rig)
     yield from _orifice_checks(s)
     delay = c.computation_delay_s
     ratio = delay / sim.time_step_s
@@ -347,6 +381,63 @@ def _checks(s: Scenario):
                    f"must put every sample instant k * {period} on the plant step grid "
                    f"(k * {round(ratio)}) * {sim.time_step_s} exactly in floating point, "
                    f"as 0.01 s does with steps of 2, 1, 0.5 or 0.25 ms")
+
+
+def _layout_field(rig) -> str:
+    """The field that lays the legs out (where a wrong count is named)."""
+    return "rig.geometry." + {Geometry: "joint_angles_rad", CircleGeometry: "base_angles_deg",
+                              PointGeometry: "base_points_m"}[type(rig.geometry)]
+
+
+def _leg_count_checks(rig):
+    """At least three legs, as many as the support leaves coordinates."""
+    legs, field = rig.legs, _layout_field(rig)
+    yield field, legs, legs >= 3, "must lay out at least 3 legs"
+    names = ", ".join(rig.coordinates)
+    support = ("the paper's support (a vertical slider and a gimbal)"
+               if type(rig.support).__name__ == "Support" else "a free platform (!NoSupport)")
+    yield (field, legs, len(rig.coordinates) == legs,
+           f"lays out {legs} legs, where rig.support, {support}, leaves {len(rig.coordinates)} "
+           f"coordinates ({names}): one leg each")
+
+
+# Two joints nearer than this are one joint: legs must not share one.
+_JOINT_SPACING_M = 1e-3
+
+
+def _layout_checks(rig):
+    """Joints apart, universal axes usable, every leg within its stroke at
+    home, the home pose away from a singularity."""
+    from .kinematics import Mechanism, inverse_kinematics, leg_vectors, singularity
+
+    m = Mechanism(rig)
+    field = _layout_field(rig)
+    for name, points in (("base", m.base), ("platform", m.platform)):
+        gaps = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
+        gaps[np.diag_indices(len(points))] = np.inf
+        i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
+        yield (field if name == "base" or isinstance(rig.geometry, Geometry) else
+               field.replace("base", "platform"), excerpt(np.round(points, 4).tolist(), 60),
+               bool(gaps[i, j] >= _JOINT_SPACING_M),
+               f"legs {min(i, j) + 1} and {max(i, j) + 1} share a {name} joint "
+               f"({gaps[i, j] * 1e3:.3g} mm apart; joints must be at least "
+               f"{_JOINT_SPACING_M * 1e3:g} mm apart)")
+    _, legs = leg_vectors(m.home, m)
+    given = np.array(rig.geometry.universal_axes, float).reshape(-1, 3)
+    for i, axis in enumerate(given):
+        norm = np.linalg.norm(axis)
+        across = np.linalg.norm(np.cross(axis, legs[i])) / (norm * np.linalg.norm(legs[i])) \
+            if norm > 0 else 0.0
+        yield (f"rig.geometry.universal_axes[{i}]", axis.tolist(), bool(across > 0.05),
+               "must be a direction at least 3 degrees away from the leg at home")
+    lengths = inverse_kinematics(m.home, m)
+    outside = np.flatnonzero((lengths < m.min_lengths) | (lengths > m.max_lengths))
+    k = int(outside[0]) if outside.size else 0
+    yield ("rig.support.home_pose", rig.support.home_pose, outside.size == 0,
+           f"puts leg {k + 1} at {lengths[k]:.4f} m, outside its stroke "
+           f"[{m.min_lengths[k]:g}, {m.max_lengths[k]:g}] m")
+    bad, value, text = singularity(m.home, m)
+    yield "rig.support.home_pose", rig.support.home_pose, not bool(bad), f"is singular: {text(value)}"
 
 
 def _orifice_checks(s: Scenario):
@@ -457,12 +548,15 @@ def parse_assignment(text: str, source: str = "--set") -> tuple[str, object]:
     return key, value
 
 
-def _walk(parts, key, value, source):
+def _walk(parts, key, value, source, document=None):
     """Yield (name, indices, field type, default, union member) for each part
     of ``key``; a field that is a union of dataclasses (``rig.actuator``) is
-    entered as the member that has the next part's field. A per-cylinder
-    field's default is given as its three values (one number stands for all)."""
+    entered as the member ``document`` holds there (by its tag), else the
+    first that has the next part's field. A per-leg field's default is given
+    as one value per leg of the document's rig (one number stands for all)."""
     schema, default = Scenario, Scenario()
+    node = document if isinstance(document, dict) else {}
+    legs = _document_legs(document)
     for depth, (name, indices) in enumerate(parts):
         if schema is None:
             prefix = ".".join(n for n, _ in parts[:depth])
@@ -474,19 +568,19 @@ def _walk(parts, key, value, source):
                          f"{sorted(fields)}")
         tp = typing.get_type_hints(schema)[name]
         field_default = getattr(default, name)
+        here = node.get(name) if isinstance(node, dict) else None
         if _is_number_or_list(tp) and indices:
-            field_default = per_cylinder(field_default)
+            field_default = per_leg(field_default, legs)
         member = None
         if _is_dataclass_union(tp) and not indices and depth + 1 < len(parts):
-            following = parts[depth + 1][0]
-            member = next((m for m in typing.get_args(tp)
-                           if following in {f.name for f in dc.fields(m)}), None)
+            member = _member(tp, here, parts[depth + 1][0])
             if member is None:
-                raise ScenarioError(source, key, value, f"no choice of '{where}' has a field "
-                             f"'{following}'")
+                raise ScenarioError(source, key, value, f"unknown key; no choice of '{where}' "
+                                    f"has a field '{parts[depth + 1][0]}'")
             if not isinstance(field_default, member):
                 field_default = member()
         yield name, indices, tp, field_default, member
+        node = here
         if indices:
             schema = None
         elif member is not None:
@@ -497,15 +591,26 @@ def _walk(parts, key, value, source):
             schema = None
 
 
+def _member(tp, node, following: str):
+    """The choice of union ``tp`` a key enters: the one ``node`` is tagged
+    with when that has the field ``following``, else the first that has it."""
+    options = [m for m in typing.get_args(tp) if following in {f.name for f in dc.fields(m)}]
+    if isinstance(node, Tagged):
+        tagged = next((m for m in options if m.__name__ == node.tag), None)
+        if tagged is not None:
+            return tagged
+    return options[0] if options else None
+
+
 def base_value(document: dict, key: str, source: str = "<scenario>"):
     """The value ``key`` has in ``document``, or the schema's default where
     the document leaves it out."""
     parts = parse_key(key, source)
     node, value = document, None
-    for name, indices, tp, field_default, _ in _walk(parts, key, "(read)", source):
+    for name, indices, tp, field_default, _ in _walk(parts, key, "(read)", source, document):
         value = node.get(name, field_default) if isinstance(node, dict) else field_default
         if indices and _is_number_or_list(tp) and not isinstance(value, list):
-            value = per_cylinder(value) if _is_float(value) else value
+            value = per_leg(value, _document_legs(document)) if _is_float(value) else value
         for i in indices:
             value = _index(value, i, key, "(read)", source)
         node = value
@@ -567,7 +672,7 @@ def apply_overrides(document: dict | None, overrides, source: str = "--set") -> 
     items = overrides.items() if isinstance(overrides, dict) else overrides
     for key, value in items:
         parts = parse_key(key, source)
-        walked = list(_walk(parts, key, value, source))
+        walked = list(_walk(parts, key, value, source, document))
         node = document
         for depth, (name, indices, tp, field_default, member) in enumerate(walked):
             last = depth == len(walked) - 1
@@ -586,8 +691,8 @@ def apply_overrides(document: dict | None, overrides, source: str = "--set") -> 
                 sequence = list(copy.deepcopy(field_default))
                 node[name] = sequence
             elif _is_number_or_list(tp) and _is_float(sequence):
-                # One number for the three cylinders: set one of them.
-                sequence = per_cylinder(sequence)
+                # One number for every leg: set one of them.
+                sequence = per_leg(sequence, _document_legs(document))
                 node[name] = sequence
             for i in indices[:-1]:
                 sequence = _index(sequence, i, key, value, source)

@@ -38,7 +38,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from hpm.plant.kinematics import link_motion
-from hpm.plant.parameters import Geometry
+from hpm.plant.parameters import Rig
 
 from . import path_search
 from .tables import QuinticPath
@@ -46,12 +46,13 @@ from .tables import QuinticPath
 __all__ = ["link_space_path", "nearest_point", "nearest_points", "contour_errors", "ContourError"]
 
 
-def link_space_path(trajectory, geometry: Geometry) -> Callable:
-    """``s -> (P_d, P_d', P_d'')``: desired lengths and their path derivatives."""
+def link_space_path(trajectory, rig: Rig) -> Callable:
+    """``s -> (P_d, P_d', P_d'')``: desired lengths and their path derivatives
+    (``rig``: a Rig or its Mechanism)."""
 
     def curve(s):
         q, qd, qdd = trajectory.evaluate(s)
-        return link_motion(q, qd, qdd, geometry)
+        return link_motion(q, qd, qdd, rig)
 
     return curve
 
@@ -258,13 +259,13 @@ def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64,
     return s, value
 
 
-def contour_errors(trajectory, geometry: Geometry, times, lengths, window: float) -> np.ndarray:
+def contour_errors(trajectory, rig: Rig, times, lengths, window: float) -> np.ndarray:
     """``E_r`` [m] for actual ``lengths (N, 3)`` at ``times (N,)``, all rows at once."""
     times = np.asarray(times, float)
     lengths = np.asarray(lengths, float)
     if len(times) == 0:
         return np.empty((0, 3))
-    curve = QuinticPath(link_space_path(trajectory, geometry), times.max() + window, 0.01)
+    curve = QuinticPath(link_space_path(trajectory, rig), times.max() + window, 0.01)
     s = nearest_points(curve, lengths, times, np.maximum(times - window, 0.0), times + window)
     return curve(s)[0] - lengths
 
@@ -285,10 +286,10 @@ class ContourError(LeafSystem):
     ``k period``, matching a held setpoint.
     """
 
-    def __init__(self, trajectory, geometry: Geometry, *, window: float, period: float,
+    def __init__(self, trajectory, rig: Rig, *, window: float, period: float,
                  horizon: float, hold: bool = False):
         super().__init__()
-        self._curve = QuinticPath(link_space_path(trajectory, geometry), horizon + window, period)
+        self._curve = QuinticPath(link_space_path(trajectory, rig), horizon + window, period)
         # The certificate's bounds now, not inside the first step of a run.
         self._bound = self._curve.nearest_certificate(2.0 * window)
         self._window = window

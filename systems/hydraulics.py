@@ -55,12 +55,12 @@ from hpm.plant.parameters import (
     CompressibleActuator,
     Cylinder,
     Friction,
-    Geometry,
+    LegLayout,
     OrificeActuator,
     Rig,
     SteadyActuator,
     Valve,
-    per_cylinder,
+    per_leg,
 )
 
 __all__ = [
@@ -110,8 +110,8 @@ class ActuatorConstants:
     bulk_modulus: float       # [Pa]
     hose_volume: float        # [m^3]
     supply_pressure: float    # [Pa]
-    stroke: float             # [m]
-    min_length: float         # [m]
+    stroke: np.ndarray        # [m] per leg
+    min_length: np.ndarray    # [m] per leg
     coulomb: np.ndarray       # [N] per cylinder
     viscous: np.ndarray       # [N s/m] per cylinder
     stiction_speed: float     # [m/s]
@@ -120,7 +120,7 @@ class ActuatorConstants:
 
 
 def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
-                       geometry: Geometry, actuator=None, *,
+                       geometry: LegLayout, actuator=None, *,
                        calibration_loads=None) -> ActuatorConstants:
     """The constants in SI of ``actuator`` (a :class:`SteadyActuator`, the
     default, a :class:`CompressibleActuator` or an :class:`OrificeActuator`)
@@ -128,7 +128,7 @@ def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
     their compressibility constants are those a :class:`CompressibleActuator`
     would have by default, unused.
 
-    ``calibration_loads`` (2, 3) [N], needed by the orifice law only: the
+    ``calibration_loads`` (2, N) [N], needed by the orifice law only: the
     loads per cylinder of the loaded and unloaded calibration runs
     (:func:`calibration_loads`, which :func:`rig_actuator_constants` passes).
     """
@@ -149,18 +149,20 @@ def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
         flow_gain, leakage = orifice_constants(k1, k2, area, cylinder.supply_pressure_Pa,
                                                calibration_loads,
                                                actuator.calibration_speed_m_per_s)
-        pressure_coeff = np.zeros(3)
+        pressure_coeff = np.zeros(len(k1))
+    legs = geometry.legs
+    low = np.array(per_leg(geometry.min_length_m, legs))
     return ActuatorConstants(
         k1=k1, k2=k2, command_limit=valve.command_limit_V,
-        dead_zone=np.array(per_cylinder(valve.dead_zone_V)),
+        dead_zone=np.array(per_leg(valve.dead_zone_V, legs)),
         spool_tau=1.0 / (2.0 * math.pi * valve.bandwidth_hz), area=area, flow_gain=flow_gain,
         pressure_coeff=pressure_coeff, leakage=leakage, bulk_modulus=hydraulics.bulk_modulus_Pa,
         hose_volume=hydraulics.hose_volume_m3, supply_pressure=cylinder.supply_pressure_Pa,
-        stroke=geometry.max_length_m - geometry.min_length_m, min_length=geometry.min_length_m,
-        coulomb=np.array(per_cylinder(friction.coulomb_N)),
-        viscous=np.array(per_cylinder(friction.viscous_N_s_per_m)),
+        stroke=np.array(per_leg(geometry.max_length_m, legs)) - low, min_length=low,
+        coulomb=np.array(per_leg(friction.coulomb_N, legs)),
+        viscous=np.array(per_leg(friction.viscous_N_s_per_m, legs)),
         stiction_speed=friction.stiction_speed_m_per_s, model=model,
-        null_offset=np.asarray(valve.null_offset_V, float))
+        null_offset=np.array(per_leg(valve.null_offset_V, legs)))
 
 
 def rig_actuator_constants(rig: Rig) -> ActuatorConstants:

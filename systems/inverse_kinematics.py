@@ -13,7 +13,7 @@
 from __future__ import annotations
 
 from hpm.plant.kinematics import inverse_kinematics, length_rates
-from hpm.plant.parameters import Geometry
+from hpm.plant.parameters import Rig
 
 from .precomputed import PrecomputedMotionBlock
 from .tables import SampledMotion
@@ -29,11 +29,11 @@ class InverseKinematics(PrecomputedMotionBlock):
     the samples of ``motion`` (:mod:`hpm.systems.precomputed`).
     """
 
-    def __init__(self, geometry: Geometry, motion: SampledMotion):
-        self.geometry = geometry
+    def __init__(self, rig: Rig, motion: SampledMotion):
+        self.rig = rig
         super().__init__(motion, {
-            "desired_lengths": (3, lambda m: inverse_kinematics(m[:, :3], geometry)),
-            "desired_length_rates": (3, lambda m: length_rates(m[:, :3], m[:, 3:6], geometry)),
+            "desired_lengths": (3, lambda m: inverse_kinematics(m[:, :3], rig)),
+            "desired_length_rates": (3, lambda m: length_rates(m[:, :3], m[:, 3:6], rig)),
         })
 
     def get_input_port_desired_motion(self):

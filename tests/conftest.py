@@ -1,18 +1,13 @@
 import numpy as np
 import pytest
 
-from hpm.plant.parameters import Geometry, Rig, Scenario
+from hpm.plant.parameters import Rig, Scenario
 from hpm.systems.trajectories import PaperTrajectory
 
 
 @pytest.fixture(scope="session")
 def rig():
     return Rig()
-
-
-@pytest.fixture(scope="session")
-def geometry():
-    return Geometry()
 
 
 @pytest.fixture(scope="session")

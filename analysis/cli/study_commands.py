@@ -175,7 +175,7 @@ def linearize_command(args) -> int:
     scenario = load_scenario(args.scenario)
     trajectory = a.load_trajectory(args.trajectory)
     try:
-        tangent = path_tangent(trajectory, scenario.rig.geometry, args.path_time)
+        tangent = path_tangent(trajectory, scenario.rig, args.path_time)
         result = write_linear(scenario, args.pose, tangent, args.out, formats=args.format)
     except LinearisationError as err:
         raise UsageError(str(err)) from None

@@ -36,7 +36,7 @@ import scipy.linalg
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Linearize
 
-from hpm.plant.kinematics import inverse_kinematics, jacobian
+from hpm.plant.kinematics import inverse_kinematics, mechanism, singularity
 from hpm.plant.multibody import add_rig_plant, set_platform_state, static_equilibrium_forces
 from hpm.plant.parameters import Scenario, SteadyActuator
 from hpm.systems.contour import link_space_path
@@ -133,22 +133,26 @@ def check_supported(scenario: Scenario):
 
 
 def check_pose(pose, scenario: Scenario) -> np.ndarray:
-    geometry = scenario.rig.geometry
+    rig = mechanism(scenario.rig)
     pose = np.asarray(pose, float).reshape(-1)
-    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
-        raise LinearisationError(f"pose = {pose.tolist()!r}: must be three finite numbers "
-                                 "z [m], alpha [rad], beta [rad]")
-    lengths = inverse_kinematics(pose, geometry)
-    if np.any(lengths <= geometry.min_length_m) or np.any(lengths >= geometry.max_length_m):
+    if pose.shape != (rig.dof,) or not np.all(np.isfinite(pose)):
+        names = ", ".join(f"{n} [{u}]" for n, u in zip(rig.coordinates, rig.units))
+        raise LinearisationError(f"pose = {pose.tolist()!r}: must be {rig.dof} finite numbers "
+                                 f"{names}")
+    lengths = inverse_kinematics(pose, rig)
+    if np.any(lengths <= rig.min_lengths) or np.any(lengths >= rig.max_lengths):
         raise LinearisationError(
             f"pose = {pose.tolist()!r}: cylinder lengths {np.round(lengths, 4).tolist()} m must "
-            f"lie inside the stroke ({geometry.min_length_m}, {geometry.max_length_m}) m")
-    det = abs(np.linalg.det(jacobian(pose, geometry)))
-    if det < geometry.min_abs_det_jacobian:
-        raise LinearisationError(
-            f"pose = {pose.tolist()!r}: |det J| = {det:.4f} is below "
-            f"rig.geometry.min_abs_det_jacobian = {geometry.min_abs_det_jacobian}")
+            f"lie inside the stroke ({_shown(rig.min_lengths)}, {_shown(rig.max_lengths)}) m")
+    singular, margin, says = singularity(pose, rig)
+    if singular:
+        raise LinearisationError(f"pose = {pose.tolist()!r}: {says(margin)}")
     return pose
+
+
+def _shown(values):
+    """One number where every leg has it, else the list."""
+    return f"{values[0]:g}" if np.all(values == values[0]) else np.round(values, 4).tolist()
 
 
 def _damping_split(scenario: Scenario):
@@ -345,9 +349,9 @@ def rig_linear_model(scenario: Scenario, pose, *, method: str = "auto") -> RigLi
     return RigLinearModel(plant, valve, sampled, c.sample_period_s, c.computation_delay_s)
 
 
-def path_tangent(trajectory, geometry, s: float) -> np.ndarray:
+def path_tangent(trajectory, rig, s: float) -> np.ndarray:
     """Unit tangent of the link-space path ``P_d(s)`` at path time ``s`` [s]."""
-    _, derivative, _ = link_space_path(trajectory, geometry)(np.array([float(s)]))
+    _, derivative, _ = link_space_path(trajectory, rig)(np.array([float(s)]))
     derivative = np.asarray(derivative, float).reshape(3)
     norm = np.linalg.norm(derivative)
     if not norm > 0.0:

@@ -243,7 +243,7 @@ def with_gains(scenario: Scenario, gains: dict) -> Scenario:
         c, kp_per_s=gains.get("kp_per_s", c.kp_per_s), ccpm=ccpm))
 
 
-def full_gain_times(trajectory: Trajectory, geometry, duration: float,
+def full_gain_times(trajectory: Trajectory, rig, duration: float,
                     period: float) -> list:
     """Per cylinder, the path time in ``(0, duration)`` [s] (on a grid of
     ``period``) where its share of the link-space path's unit tangent is
@@ -253,7 +253,7 @@ def full_gain_times(trajectory: Trajectory, geometry, duration: float,
     from hpm.systems.contour import link_space_path
 
     times = np.arange(1, int(round(duration / period))) * period
-    _, derivative, _ = link_space_path(trajectory, geometry)(times)
+    _, derivative, _ = link_space_path(trajectory, rig)(times)
     derivative = np.asarray(derivative, float).reshape(len(times), 3)
     speed = np.linalg.norm(derivative, axis=1)
     moving = speed > 1e-3 * speed.max()  # a waypoint path stands still at its ends
@@ -270,13 +270,13 @@ class MarginScreen:
         # Mid-points of equal stretches: a waypoint path stands still at its ends.
         times = set(((np.arange(count) + 0.5) * duration / count).tolist()) | set(extra_times)
         if ccpm:
-            times |= set(full_gain_times(trajectory, scenario.rig.geometry, duration,
+            times |= set(full_gain_times(trajectory, scenario.rig, duration,
                                          scenario.controller.sample_period_s))
         times = sorted(times)
         self.times = times
         q = trajectory.evaluate(np.array(times))[0]
         self.models = [rig_linear_model(scenario, pose) for pose in q]
-        self.tangents = ([path_tangent(trajectory, scenario.rig.geometry, t) for t in times]
+        self.tangents = ([path_tangent(trajectory, scenario.rig, t) for t in times]
                          if ccpm else [None] * len(times))
 
     def profile(self, scenario: Scenario, ccpm: bool) -> list:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hpm.plant.kinematics import leg_vectors
+from hpm.plant.kinematics import leg_vectors, mechanism
 from hpm.plant.parameters import Scenario
 
 from ..output.files import atomic_write_text
@@ -18,14 +18,12 @@ __all__ = ["animate", "joint_point_paths"]
 
 def joint_point_paths(log: RunLog, scenario: Scenario):
     """Desired and actual world paths of the three platform joint points, ``(3, N, 3)`` each."""
-    geometry = scenario.rig.geometry
+    rig = mechanism(scenario.rig)
     out = []
     for names in (("z_ref_m", "alpha_ref_rad", "beta_ref_rad"), ("z_m", "alpha_rad", "beta_rad")):
         q = log.columns(*names)
-        p, _ = leg_vectors(q, geometry)
-        centre = np.zeros_like(q)
-        centre[:, 2] = q[:, 0]
-        out.append(np.swapaxes(centre[:, None, :] + p, 0, 1))
+        p, _ = leg_vectors(q, rig)
+        out.append(np.swapaxes(rig.translation_columns(q)[:, None, :] + p, 0, 1))
     return out[0], out[1]
 
 

@@ -28,7 +28,9 @@ from hpm.plant.parameters import Scenario
 __all__ = ["CalibrationResult", "calibration_runs", "run_calibration", "fit_constants",
            "deviation_notes"]
 
-HOME = np.array([0.6, 0.0, 0.0])
+def _home(scenario: Scenario) -> np.ndarray:
+    """Where the calibration runs from: the rig's home pose."""
+    return np.array(scenario.rig.support.home_pose, float)
 
 
 @dc.dataclass
@@ -133,8 +135,9 @@ def _one_run(scenario: Scenario, command, duration: float, window_start: float):
     builder.Connect(state, plant_state.get_input_port())
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    set_platform_state(rig.model, rig.model.plant.GetMyContextFromRoot(context), HOME)
-    lengths = inverse_kinematics(HOME, scenario.rig.geometry)
+    home = _home(scenario)
+    set_platform_state(rig.model, rig.model.plant.GetMyContextFromRoot(context), home)
+    lengths = inverse_kinematics(home, scenario.rig)
     rig.sensors.set_initial_reading(rig.sensors.GetMyMutableContextFromRoot(context), lengths)
     simulator = Simulator(diagram, context)
     simulator.AdvanceTo(duration)
@@ -172,7 +175,8 @@ def run_calibration(scenario: Scenario, *, duration: float = 1.0,
                                                                           mass_kg=payload)))
         if payload not in holding:
             builder = DiagramBuilder()
-            holding[payload] = static_equilibrium_forces(add_rig(builder, loaded).model, HOME)
+            holding[payload] = static_equilibrium_forces(add_rig(builder, loaded).model,
+                                                         _home(loaded))
         command = nominal_k1 * speeds + nominal_k2 * holding[payload]
         v, f = _one_run(loaded, command, duration, window_start)
         commands.append(command)

@@ -39,7 +39,7 @@ def desired_command_share(trajectory, scenario: Scenario, duration: float,
     over = np.zeros(3)
     for start in range(0, len(t), chunk):
         q, q_dot, q_ddot = trajectory.evaluate(t[start:start + chunk])
-        rates = length_rates(q, q_dot, scenario.rig.geometry)
+        rates = length_rates(q, q_dot, scenario.rig)
         force = inverse_dynamics(model, q, q_dot, q_ddot)
         over += (np.abs(k1 * rates + k2 * force) > valve.command_limit_V).sum(axis=0)
     return over / len(t)

@@ -7,9 +7,9 @@ import time
 
 import numpy as np
 
-from hpm.diagrams.variants import build_controller, controller_name
+from hpm.diagrams.variants import build_controller, check_rig_and_path, controller_name
 from hpm.plant.errors import KinematicsError, excerpt
-from hpm.plant.kinematics import forward_kinematics, workspace_margins
+from hpm.plant.kinematics import forward_kinematics, mechanism, singularity, workspace_margins
 from hpm.plant.multibody import constraint_gaps, platform_state
 from hpm.plant.parameters import Scenario
 from hpm.plant.scenario import validate_scenario
@@ -26,35 +26,34 @@ def check_trajectory(trajectory: Trajectory, scenario: Scenario, duration: float
     """Sample the whole desired path against the stroke limits, forward
     kinematics and the distance from singularity; raise naming the first
     violation (cylinder, time, length or margin)."""
-    geometry = scenario.rig.geometry
+    check_rig_and_path(scenario, trajectory)
+    rig = mechanism(scenario.rig)
     t = np.linspace(0.0, duration, int(duration * samples_per_second) + 1)
     q, _, _ = trajectory.evaluate(t)
     if not np.all(np.isfinite(q)):
         k = int(np.argmax(~np.all(np.isfinite(q), axis=-1)))
         raise TrajectoryError(f"trajectory '{trajectory.name}': non-finite pose at t = {t[k]:.3f} s")
-    m = workspace_margins(q, geometry)
+    m = workspace_margins(q, rig)
     # The first violation in time, whichever limit it is.
     outside = (m["stroke_low"] < 0.0) | (m["stroke_high"] < 0.0)
-    det = np.abs(m["det_jacobian"])
-    singular = det < geometry.min_abs_det_jacobian
+    singular, margin, says = singularity(q, rig)
     bad_time = np.any(outside, axis=-1) | singular
     if np.any(bad_time):
         k = int(np.argmax(bad_time))
         if np.any(outside[k]):
             i = int(np.argmax(outside[k]))
-            bound = geometry.min_length_m if m["stroke_low"][k, i] < 0.0 else geometry.max_length_m
+            low, high = rig.min_lengths[i], rig.max_lengths[i]
+            bound = low if m["stroke_low"][k, i] < 0.0 else high
             raise TrajectoryError(
                 f"trajectory '{trajectory.name}': cylinder {i + 1} length {m['lengths'][k, i]:.4f} m "
-                f"at t = {t[k]:.3f} s is outside the stroke [{geometry.min_length_m}, "
-                f"{geometry.max_length_m}] m (limit {bound} m)")
-        raise TrajectoryError(
-            f"trajectory '{trajectory.name}': |det J| = {det[k]:.4f} at t = {t[k]:.3f} s is below "
-            f"the singularity margin rig.geometry.min_abs_det_jacobian = "
-            f"{geometry.min_abs_det_jacobian}")
+                f"at t = {t[k]:.3f} s is outside the stroke [{low:g}, {high:g}] m "
+                f"(limit {bound:g} m)")
+        raise TrajectoryError(f"trajectory '{trajectory.name}': at t = {t[k]:.3f} s "
+                              f"{says(margin[k])} (too near a singularity)")
     # Forward kinematics must follow the path continuously, every 0.1 s.
     q_prev = q[0]
     for k in range(0, len(t), max(1, samples_per_second // 10)):
-        q_fk = forward_kinematics(m["lengths"][k], geometry, q_guess=q_prev)
+        q_fk = forward_kinematics(m["lengths"][k], rig, q_guess=q_prev)
         if np.max(np.abs(q_fk - q[k])) > 1e-6:
             raise TrajectoryError(f"trajectory '{trajectory.name}': forward kinematics at "
                                   f"t = {t[k]:.3f} s jumps to another assembly mode")
@@ -154,7 +153,7 @@ class RunGuard:
 
     def __init__(self, model, scenario: Scenario):
         self.model = model
-        self.geometry = scenario.rig.geometry
+        self.rig = mechanism(scenario.rig)
         self.max_gap = scenario.simulation.max_constraint_gap_m
         self.interval = scenario.simulation.guard_interval_s
 
@@ -171,7 +170,7 @@ class RunGuard:
         # nanometre is solvable enough for a guard.
         guess, _ = platform_state(self.model, plant_context)
         try:
-            forward_kinematics(measured_lengths, self.geometry, q_guess=guess, tol=1e-9)
+            forward_kinematics(measured_lengths, self.rig, q_guess=guess, tol=1e-9)
         except KinematicsError as err:
             return f"forward kinematics of the measured lengths failed: {err}"
         return None

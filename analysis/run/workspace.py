@@ -22,18 +22,17 @@ def workspace_summary(scenario, duration: float | None = None, samples: int = 10
 
     from hpm.plant.multibody import add_rig_plant, static_equilibrium_forces
 
-    geometry = scenario.rig.geometry
     duration = scenario.simulation.duration_s if duration is None else duration
     t = np.linspace(0.0, duration, samples)
     model = add_rig_plant(DiagramBuilder(), scenario.rig, scenario.simulation.time_step_s)
     context = model.plant.CreateDefaultContext()
-    home = np.array([0.6, 0.0, 0.0])
+    home = np.array(scenario.rig.support.home_pose, float)
     out = {"scenario": scenario.name, "duration_s": duration,
            "home_holding_force_N": static_equilibrium_forces(model, home, context).tolist(),
            "trajectories": {}}
     for number in (1, 2):
         q, _, _ = PaperTrajectory(number).evaluate(t)
-        margins = workspace_margins(q, geometry)
+        margins = workspace_margins(q, scenario.rig)
         forces = np.array([static_equilibrium_forces(model, qi, context) for qi in q[::50]])
         out["trajectories"][str(number)] = {
             "t_s": t.tolist(),

@@ -52,7 +52,7 @@ def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: fl
     context = diagram.CreateDefaultContext()
     set_platform_state(model, model.plant.GetMyMutableContextFromRoot(context), pose)
     actuator.set_steady_state(actuator.GetMyMutableContextFromRoot(context), held,
-                              np.concatenate([inverse_kinematics(pose, rig.geometry), np.zeros(3)]))
+                              np.concatenate([inverse_kinematics(pose, rig), np.zeros(3)]))
     simulator = Simulator(diagram, context)
     simulator.AdvanceTo(duration)
     data = log.FindLog(context)

@@ -54,7 +54,7 @@ def test_sine_response_matches_the_nonlinear_rig(paper, model, frequency, durati
 
 def _potential(q, rig, force, counterbalance):
     """Gravity of every body less the work of constant cylinder forces [J]."""
-    p, legs = leg_vectors(q, rig.geometry)
+    p, legs = leg_vectors(q, rig)
     lengths = np.linalg.norm(legs, axis=-1)
     n = legs / lengths[:, None]
     platform = platform_mass(rig)
@@ -85,7 +85,7 @@ def test_open_loop_has_the_unstable_tilt_of_the_hand_model(paper, model):
                              + _potential(POSE - da - db, rig, force, rig.support.counterbalance_force_N)
                              ) / (4 * h * h)
     damping = np.asarray(rig.valve.k1_V_per_mm_s) * 1e3 / np.asarray(rig.valve.k2_V_per_N)
-    j = jacobian(POSE, rig.geometry)
+    j = jacobian(POSE, rig)
     hand = np.sort(np.linalg.eigvals(-np.linalg.solve(j.T @ np.diag(damping) @ j, hessian)).real)
     poles = continuous_poles(model.valve.poles(), model.plant.time_step)
     unstable = np.sort([p.real for p in poles if p.real > 1e-6])
@@ -96,7 +96,7 @@ def test_open_loop_has_the_unstable_tilt_of_the_hand_model(paper, model):
 
 
 def test_every_variant_closes_stable(paper, model):
-    tangent = path_tangent(PaperTrajectory(1), paper.rig.geometry, 1.0)
+    tangent = path_tangent(PaperTrajectory(1), paper.rig, 1.0)
     for ccpm in (False, True):
         result = variant_analysis(model, controller_model(paper, ccpm=ccpm,
                                                                        tangent=tangent))
@@ -224,7 +224,7 @@ def test_bad_inputs_are_named(paper):
         linearize_plant(load_scenario("paper_literal"), [0.6, 0.0, 0.0])
     with pytest.raises(LinearisationError, match="method"):
         linearize_plant(paper, POSE, method="symbolic")
-    assert np.all(inverse_kinematics(POSE, paper.rig.geometry) < 0.9)
+    assert np.all(inverse_kinematics(POSE, paper.rig) < 0.9)
 
 
 def test_the_holding_command_holds_a_rig_with_a_null_offset_and_a_dead_zone(paper):
@@ -240,7 +240,7 @@ def test_the_holding_command_holds_a_rig_with_a_null_offset_and_a_dead_zone(pape
                                constants.k2 * force + [0.05, -0.05, 0.05] - [0.1, -0.05, 0.0],
                                rtol=0, atol=1e-15)
     t, lengths = open_loop_sine_run(scenario, POSE, 0, 1.0, 0.0, 1.0)
-    start = inverse_kinematics(POSE, rig.geometry)
+    start = inverse_kinematics(POSE, rig)
     # The tilt is unstable (+0.15, +0.19 rad/s), but from rest at the
     # equilibrium only rounding moves it.
     assert np.max(np.abs(lengths - start)) < 1e-6
@@ -249,7 +249,7 @@ def test_the_holding_command_holds_a_rig_with_a_null_offset_and_a_dead_zone(pape
 @pytest.fixture(scope="module")
 def written(paper, tmp_path_factory):
     """``hpm linearize``'s files at POSE on path 1, and the objects behind them."""
-    tangent = path_tangent(PaperTrajectory(1), paper.rig.geometry, 0.0)
+    tangent = path_tangent(PaperTrajectory(1), paper.rig, 0.0)
     out = tmp_path_factory.mktemp("linear")
     result = write_linear(paper, POSE, tangent, out, formats=("npz", "mat"))
     return result["models"], out

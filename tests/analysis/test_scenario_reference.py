@@ -26,7 +26,7 @@ def test_every_key_is_documented_with_unit_default_and_range():
         assert key in rows, key
     key, unit, default, allowed, doc = rows["rig.valve.k1_V_per_mm_s"]
     assert unit == "V/(mm/s)" and default == "[0.0206, 0.0191, 0.0202]"
-    assert allowed.startswith("3 finite numbers") and "eq. 23" in doc
+    assert allowed.startswith("one finite number per leg") and "eq. 23" in doc
 
 
 def test_a_field_added_without_its_documentation_fails():

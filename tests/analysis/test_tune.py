@@ -128,7 +128,7 @@ def test_bounds_the_defaults_miss_fall_to_their_own_worst_margin(paper, tuned):
     from hpm.plant.kinematics import inverse_kinematics
     from hpm.systems.trajectories import PaperTrajectory
 
-    path, geometry = PaperTrajectory(1), paper.rig.geometry
+    path, geometry = PaperTrajectory(1), paper.rig
 
     def rates(t, h=1e-6):
         ahead, behind = path.evaluate(np.array([t + h, t - h]))[0]

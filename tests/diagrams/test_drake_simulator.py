@@ -51,7 +51,7 @@ def test_the_default_context_is_the_rig_at_rest_at_the_first_pose():
     reading = sensors.get_output_port_measured_lengths().Eval(
         sensors.GetMyContextFromRoot(context))
     # realistic: 0.1 mm quantisation and seeded noise on the reading.
-    np.testing.assert_allclose(reading, inverse_kinematics(q0, scenario.rig.geometry),
+    np.testing.assert_allclose(reading, inverse_kinematics(q0, scenario.rig),
                                atol=0.05e-3 + 4 * 0.05e-3)
     simulator = loop.make_simulator()
     context = simulator.get_context()

@@ -63,7 +63,7 @@ def test_equals_drake_tree_inverse_dynamics_by_virtual_work(model_and_plant):
         set_platform_state(model, context, q, qd)
         plant.CalcForceElementsContribution(context, forces)
         tau = plant.CalcInverseDynamics(context, v_dot, forces) - model.counterbalance_generalized_force()
-        drake = np.linalg.solve(jacobian(q, dyn.rig.geometry).T, phi.T @ tau)
+        drake = np.linalg.solve(jacobian(q, dyn.rig).T, phi.T @ tau)
         np.testing.assert_allclose(inverse_dynamics(dyn, q, qd, qdd), drake, rtol=1e-6)
 
 
@@ -80,7 +80,7 @@ def test_power_balance_along_trajectory(model_and_plant, number):
         return kinetic_energy(dyn, q, qd) + potential_energy(dyn, q)
 
     q, qd, qdd = traj.evaluate(t)
-    power = np.sum(inverse_dynamics(dyn, q, qd, qdd) * length_rates(q, qd, dyn.rig.geometry), axis=-1)
+    power = np.sum(inverse_dynamics(dyn, q, qd, qdd) * length_rates(q, qd, dyn.rig), axis=-1)
     d_energy = (energy(t + h) - energy(t - h)) / (2 * h)
     np.testing.assert_allclose(power, d_energy, rtol=1e-6, atol=1e-6 * np.max(np.abs(power)))
 
@@ -111,7 +111,10 @@ def _open_loop_deviation(rig, number, time_step, duration=0.5):
     set_platform_state(model, plant_context, q0, qd0)
     simulator = Simulator(diagram, context)
     dz = dang = 0.0
-    for t in np.arange(0.01, duration + 1e-9, 0.01):
+    # Steps counted, not summed: 15 * 0.01 s would be past the 150th step.
+    every = round(0.01 / time_step)
+    for n in range(every, round(duration / time_step) + 1, every):
+        t = n * time_step
         simulator.AdvanceTo(t)
         q, _ = platform_state(model, plant_context)
         err = np.abs(q - traj.evaluate(t)[0])
@@ -124,6 +127,11 @@ def test_computed_forces_drive_plant_along_path(rig, number):
     dz, dang = _open_loop_deviation(rig, number, 1e-3)
     assert dz < 1e-3 and np.degrees(dang) < 0.2
     dz2, dang2 = _open_loop_deviation(rig, number, 5e-4)
-    # First order in the plant step: halving it halves the deviation.
-    assert 1.8 < dz / dz2 < 2.2
-    assert 1.8 < dang / dang2 < 2.2
+    if number == 1:
+        # The slow path: 5e-8 m and 3e-8 rad, near SAP's constraint compliance.
+        assert max(dz, dang) < 1e-6 and dz2 < dz and dang2 < dang
+    else:
+        # The fast path: first order in the plant step (the forces are held over
+        # each step), halving it halves the deviation (7e-6 m, 1.1e-3 rad at 1 ms).
+        assert 1.8 < dz / dz2 < 2.2
+        assert 1.8 < dang / dang2 < 2.2

@@ -72,7 +72,7 @@ def test_set_state_closes_constraints_and_matches_leg_velocities(rig):
         np.testing.assert_allclose(v_tip, v_point, atol=1e-12)
     del p_plat
     # Barrel angular velocity from Drake equals the leg kinematics' omega.
-    motion = leg_motion(q, q_dot, None, rig.geometry)
+    motion = leg_motion(q, q_dot, None, rig)
     for i, cylinder in enumerate(model.cylinders):
         w = plant.EvalBodySpatialVelocityInWorld(context, cylinder).rotational()
         np.testing.assert_allclose(w, motion.omega[i], atol=1e-12)
@@ -112,7 +112,7 @@ def test_plant_lengths_follow_inverse_kinematics_in_motion(rig):
     q0 = np.array([0.65, 0.0, 0.0])
     forces = static_equilibrium_forces(probe, q0)
     wobble = (np.array([60.0, -40.0, 30.0]), np.array([1.0, 1.5, 2.5]), 4000.0, 300.0,
-              inverse_kinematics(q0, rig.geometry))
+              inverse_kinematics(q0, rig))
     model, diagram = _open_loop(rig, forces, wobble=wobble)
     context = diagram.CreateDefaultContext()
     plant_context = model.plant.GetMyContextFromRoot(context)
@@ -123,7 +123,7 @@ def test_plant_lengths_follow_inverse_kinematics_in_motion(rig):
         simulator.AdvanceTo(t)
         q, _ = platform_state(model, plant_context)
         lengths, _ = stroke_state(model, plant_context)
-        worst_length = max(worst_length, np.max(np.abs(lengths - inverse_kinematics(q, rig.geometry))))
+        worst_length = max(worst_length, np.max(np.abs(lengths - inverse_kinematics(q, rig))))
         worst_gap = max(worst_gap, np.max(constraint_gaps(model, plant_context)))
         motion = max(motion, np.max(np.abs(q - q0)))
     assert 0.005 < motion < 0.1  # it really moved, and stayed in the workspace

@@ -257,9 +257,16 @@ def _out_of_range():
                                                            low - 1 if low == 0 else low * 2)))
         if high != float("inf"):
             bad.append(("above", high if rng.high_open else high * 2))
+        if isinstance(value, list) and not value:
+            continue  # an empty list (no universal axes given) has no item to push out
         for side, x in bad:
             x = int(x) if isinstance(value, int) else x
-            shown = f"[{x!r}, {value[1]!r}, {value[2]!r}]" if rng.length else repr(x)
+            if isinstance(value, list) and isinstance(value[0], list):  # points: the first one
+                shown = repr([[x, *value[0][1:]], *value[1:]])
+            elif isinstance(value, list):
+                shown = repr([x, *value[1:]])
+            else:
+                shown = repr(x)
             cases.append((f"{path} {side} its range", path, shown))
     return cases
 

@@ -37,6 +37,8 @@ def _leaves(document, schema=Scenario, prefix=""):
                 yield from _leaves(value, member, f"{path}.")
         elif isinstance(value, dict) and dc.is_dataclass(tp):
             yield from _leaves(value, tp, f"{path}.")
+        elif isinstance(value, dict) and members and all(map(dc.is_dataclass, members)):
+            yield from _leaves(value, members[0], f"{path}.")  # untagged: the first choice
         else:
             yield path, value
 

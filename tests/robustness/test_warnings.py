@@ -49,8 +49,8 @@ def test_desired_command_share_against_finite_differences():
     trajectory = PaperTrajectory(2)
     t = np.arange(1001) * 0.01
     h = 1e-6
-    plus = inverse_kinematics(trajectory.evaluate(t + h)[0], scenario.rig.geometry)
-    minus = inverse_kinematics(trajectory.evaluate(t - h)[0], scenario.rig.geometry)
+    plus = inverse_kinematics(trajectory.evaluate(t + h)[0], scenario.rig)
+    minus = inverse_kinematics(trajectory.evaluate(t - h)[0], scenario.rig)
     command = np.abs((plus - minus) / (2 * h) * 1e3 * np.array(scenario.rig.valve.k1_V_per_mm_s))
     expected = (command > 5.0).mean(axis=0)
     share = desired_command_share(trajectory, scenario, 10.0)

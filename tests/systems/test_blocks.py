@@ -69,11 +69,11 @@ def test_callable_trajectory_differentiates_numerically():
 
 
 @pytest.mark.parametrize("from_the_samples, sample", [(True, 42), (True, 7), (False, 42)])
-def test_inverse_kinematics_block(geometry, from_the_samples, sample):
+def test_inverse_kinematics_block(rig, from_the_samples, sample):
     """Its output is eqs. 7-9 of its input, whether the input is a sample it
     precomputed (looked up, at its own time or another's) or not (evaluated)."""
     motion = SampledMotion(PaperTrajectory(2), 0.01, 1.0)
-    block = InverseKinematics(geometry, motion)
+    block = InverseKinematics(rig, motion)
     context = block.CreateDefaultContext()
     context.SetTime(motion.times[sample] + 0.0015)
     m = motion.motions[42] if from_the_samples else np.r_[0.66, 0.1, -0.05, 0.01, 0.3, -0.2,
@@ -81,9 +81,9 @@ def test_inverse_kinematics_block(geometry, from_the_samples, sample):
     block.get_input_port_desired_motion().FixValue(context, m)
     q, qd = m[:3], m[3:6]
     np.testing.assert_allclose(block.get_output_port_desired_lengths().Eval(context),
-                               inverse_kinematics(q, geometry), rtol=1e-15)
+                               inverse_kinematics(q, rig), rtol=1e-15)
     np.testing.assert_allclose(block.get_output_port_desired_length_rates().Eval(context),
-                               length_rates(q, qd, geometry), rtol=1e-15)
+                               length_rates(q, qd, rig), rtol=1e-15)
 
 
 @pytest.mark.parametrize("from_the_samples", [True, False])

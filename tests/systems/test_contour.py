@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from hpm.plant.kinematics import inverse_kinematics
-from hpm.plant.parameters import Geometry
+from hpm.plant.parameters import Rig
 from hpm.systems.contour import ContourError, link_space_path, nearest_point
 from hpm.systems.trajectories import PaperTrajectory
 
@@ -65,9 +65,9 @@ def test_straight_line_distance():
     np.testing.assert_allclose(line(a, b)(s)[0], foot, atol=1e-12)
 
 
-def test_trajectory2_link_path_against_dense_search(geometry):
+def test_trajectory2_link_path_against_dense_search(rig):
     traj = PaperTrajectory(2)
-    curve = link_space_path(traj, geometry)
+    curve = link_space_path(traj, rig)
     rng = np.random.default_rng(5)
     window = 0.5
     worst = 0.0
@@ -82,24 +82,24 @@ def test_trajectory2_link_path_against_dense_search(geometry):
     assert worst < 1e-9
 
 
-def test_contour_error_block_returns_vector_to_nearest_point(geometry):
+def test_contour_error_block_returns_vector_to_nearest_point(rig):
     traj = PaperTrajectory(2)
-    block = ContourError(traj, geometry, window=0.5, period=0.01, horizon=4.0)
+    block = ContourError(traj, rig, window=0.5, period=0.01, horizon=4.0)
     context = block.CreateDefaultContext()
     t = 3.21
     context.SetTime(t)
-    actual = inverse_kinematics(traj.evaluate(t + 0.02)[0], geometry) + np.array([0.003, -0.002, 0.001])
+    actual = inverse_kinematics(traj.evaluate(t + 0.02)[0], rig) + np.array([0.003, -0.002, 0.001])
     block.get_input_port_measured_lengths().FixValue(context, actual)
     _, err = block.compute(context)
     # A direct feedthrough of the reading and the time: no state, no event.
     assert context.num_total_states() == 0 and block.HasDirectFeedthrough(0, 0)
     np.testing.assert_array_equal(block.get_output_port_contour_error().Eval(context), err)
-    curve = link_space_path(traj, geometry)
+    curve = link_space_path(traj, rig)
     s = nearest_point(curve, actual, t, t - 0.5, t + 0.5)
     np.testing.assert_allclose(err, curve(s)[0] - actual, atol=1e-12)
     # Perpendicular to the path at the nearest point, and shorter than the tracking error.
     assert abs(err @ curve(s)[1]) < 1e-9 * np.linalg.norm(curve(s)[1])
-    assert np.linalg.norm(err) < np.linalg.norm(inverse_kinematics(traj.evaluate(t)[0], geometry) - actual)
+    assert np.linalg.norm(err) < np.linalg.norm(inverse_kinematics(traj.evaluate(t)[0], rig) - actual)
 
 
 def test_quintic_path_point_queries_match_the_vectorised_ones():
@@ -114,7 +114,7 @@ def test_quintic_path_point_queries_match_the_vectorised_ones():
             np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-13)
 
 
-def test_compiled_search_matches_the_python_arithmetic_to_the_bit(geometry):
+def test_compiled_search_matches_the_python_arithmetic_to_the_bit(rig):
     """The compiled kernels (hpm.systems.path_search) against the same
     interpolant evaluated in Python: Newton by ``_newton_one`` on
     ``QuinticPath.at``, ``P`` and ``P''`` by ``at``, and the bounds between
@@ -126,7 +126,7 @@ def test_compiled_search_matches_the_python_arithmetic_to_the_bit(geometry):
     from hpm.systems.contour import _is_nearest_by_bounds, _newton_one
     from hpm.systems.tables import QuinticPath
 
-    path = QuinticPath(link_space_path(PaperTrajectory(2), geometry), 6.0, 0.01)
+    path = QuinticPath(link_space_path(PaperTrajectory(2), rig), 6.0, 0.01)
     rng = np.random.default_rng(11)
     window = 0.5
     certificate = path.nearest_certificate(2 * window)
@@ -158,15 +158,15 @@ def test_compiled_search_matches_the_python_arithmetic_to_the_bit(geometry):
     assert 100 < proved < 290  # both outcomes are exercised
 
 
-def test_contour_error_of_the_first_reading_needs_no_event(geometry):
+def test_contour_error_of_the_first_reading_needs_no_event(rig):
     # With noisy sensors the first reading is off the path; the first command
     # must see its contour error, and it does with no event or state to set.
     traj = PaperTrajectory(1)
-    block = ContourError(traj, geometry, window=0.5, period=0.01, horizon=1.0, hold=True)
+    block = ContourError(traj, rig, window=0.5, period=0.01, horizon=1.0, hold=True)
     context = block.CreateDefaultContext()
-    reading = inverse_kinematics(traj.evaluate(0.0)[0], geometry) + np.array([1e-4, -5e-5, 0.0])
+    reading = inverse_kinematics(traj.evaluate(0.0)[0], rig) + np.array([1e-4, -5e-5, 0.0])
     block.get_input_port_measured_lengths().FixValue(context, reading)
-    curve = link_space_path(traj, geometry)
+    curve = link_space_path(traj, rig)
     s = nearest_point(curve, reading, 0.0, 0.0, 0.5)
     error = block.get_output_port_contour_error().Eval(context)
     np.testing.assert_allclose(error, curve(s)[0] - reading, atol=1e-12)
@@ -215,7 +215,7 @@ def _waypoint_path():
 
 
 @pytest.mark.parametrize("which", ["1", "2", "waypoints"])
-def test_contour_search_finds_the_nearest_point_in_its_window(geometry, which):
+def test_contour_search_finds_the_nearest_point_in_its_window(rig, which):
     """3000 points up to 20 mm off the path and lagging or leading it by up to
     0.6 s: the block and contour_errors give the in-window distance of a
     dense scan refined by local minimisation, to 1e-9 m."""
@@ -223,7 +223,7 @@ def test_contour_search_finds_the_nearest_point_in_its_window(geometry, which):
 
     traj = _waypoint_path() if which == "waypoints" else PaperTrajectory(int(which))
     duration, window, period = (6.0 if which == "waypoints" else 10.0), 0.5, 0.01
-    curve = link_space_path(traj, geometry)
+    curve = link_space_path(traj, rig)
     rng = np.random.default_rng(11)
     n = 3000
     times = np.round(rng.uniform(0.0, duration, n) / period) * period
@@ -231,8 +231,8 @@ def test_contour_search_finds_the_nearest_point_in_its_window(geometry, which):
     offsets = rng.normal(size=(n, 3))
     offsets *= (rng.uniform(0.0, 0.02, n) / np.linalg.norm(offsets, axis=1))[:, None]
     points = curve(np.clip(times + lag, 0.0, duration))[0] + offsets
-    errors = contour_errors(traj, geometry, times, points, window)
-    block = ContourError(traj, geometry, window=window, period=period, horizon=duration, hold=True)
+    errors = contour_errors(traj, rig, times, points, window)
+    block = ContourError(traj, rig, window=window, period=period, horizon=duration, hold=True)
     context = block.CreateDefaultContext()
     reference = np.concatenate([
         _dense_nearest(curve, points[i:i + 500], np.maximum(times[i:i + 500] - window, 0.0),
@@ -253,7 +253,7 @@ def test_segment_bounds_hold_between_the_nodes():
     at 200 points inside every segment, and are within 10 % of what they see."""
     from hpm.systems.tables import QuinticPath
 
-    path = QuinticPath(link_space_path(PaperTrajectory(1), Geometry()), 3.0, 0.01)
+    path = QuinticPath(link_space_path(PaperTrajectory(1), Rig()), 3.0, 0.01)
     h, c = path.step, path._coeffs
     u = np.linspace(0.0, 1.0, 201)[:, None, None]
     c1, c2, c3, c4, c5 = (c[None, :, k] for k in range(1, 6))
@@ -269,7 +269,7 @@ def test_segment_bounds_hold_between_the_nodes():
 
 
 @pytest.mark.parametrize("which", ["1", "coil"])
-def test_certificates_accept_only_the_nearest_point(geometry, which):
+def test_certificates_accept_only_the_nearest_point(rig, which):
     """Points up to 10 mm off a path, lagging or leading it, some beyond the
     window: wherever either certificate accepts Newton's point (inside the
     window, or at an end where the distance rises into it), a dense scan of
@@ -287,7 +287,7 @@ def test_certificates_accept_only_the_nearest_point(geometry, which):
 
     window = 0.5
     if which == "1":
-        exact = link_space_path(PaperTrajectory(1), geometry)
+        exact = link_space_path(PaperTrajectory(1), rig)
     else:
         # 0.1 m radius, one turn per 0.5 s, 6 mm pitch: the next turn is in the window.
         w, pitch = 4 * np.pi, 0.006 / (4 * np.pi)

@@ -17,7 +17,7 @@ from hpm.diagrams.rig import add_rig
 from hpm.plant.multibody import set_platform_state
 from hpm.plant.scenario import apply_overrides, base_value, field_type, parse_assignment
 from hpm.plant.parameters import (CompressibleActuator, Friction, OrificeActuator, Scenario,
-                                  Sensors, SteadyActuator, per_cylinder)
+                                  Sensors, SteadyActuator, per_leg)
 from hpm.plant.errors import ScenarioError
 from hpm.plant.scenario import load_scenario, scenario_from_document
 from hpm.plant.files import load_yaml_text
@@ -57,7 +57,7 @@ def test_a_scalar_stands_for_three_and_a_list_gives_one_each(tmp_path):
     np.testing.assert_array_equal(c.viscous, [10.0, 20.0, 30.0])
     np.testing.assert_array_equal(c.dead_zone, [0.1, 0.0, 0.2])
     np.testing.assert_array_equal(c.null_offset, [0.05, -0.1, 0.0])
-    assert per_cylinder(7) == [7.0] * 3 and per_cylinder([1, 2, 3]) == [1.0, 2.0, 3.0]
+    assert per_leg(7) == [7.0] * 3 and per_leg([1, 2, 3]) == [1.0, 2.0, 3.0]
 
 
 def test_dotted_keys_address_one_cylinder_of_a_scalar_field():
@@ -94,11 +94,11 @@ def test_drakes_yaml_writes_both_forms_back():
 
 @pytest.mark.parametrize("text, field, value, allowed", [
     ("rig:\n  valve:\n    null_offset_V: [0.0, 1.5, 0.0]\n", "rig.valve.null_offset_V",
-     "[0.0, 1.5, 0.0]", "must be 3 finite numbers, each in [-1, 1] V"),
-    ("rig:\n  valve:\n    null_offset_V: 0.1\n", "rig.valve.null_offset_V", "0.1",
-     "must be a list of numbers"),
+     "[0.0, 1.5, 0.0]", "must be a finite number in [-1, 1] V, or 3 such numbers (one per leg)"),
+    ("rig:\n  valve:\n    null_offset_V: [0.1, 0.1]\n", "rig.valve.null_offset_V", "[0.1, 0.1]",
+     "or 3 such numbers (one per leg)"),
     ("rig:\n  friction:\n    coulomb_N: [5, -1, 5]\n", "rig.friction.coulomb_N", "[5.0, -1.0, 5.0]",
-     "must be a finite number in [0, 100000] N, or 3 such numbers (one per cylinder)"),
+     "must be a finite number in [0, 100000] N, or 3 such numbers (one per leg)"),
     ("rig:\n  friction:\n    viscous_N_s_per_m: [5, 5]\n", "rig.friction.viscous_N_s_per_m",
      "[5.0, 5.0]", "or 3 such numbers"),
     ("rig:\n  friction:\n    coulomb_N: [5, fast, 5]\n", "rig.friction.coulomb_N",
@@ -205,7 +205,7 @@ def test_an_unloaded_cylinder_drifts_at_offset_over_k1():
 
 # Per-cylinder friction and dead zone
 
-def test_per_cylinder_friction_gives_each_cylinder_its_own_steady_speed():
+def test_per_leg_friction_gives_each_cylinder_its_own_steady_speed():
     """One command and one load, the steady law with friction per cylinder:
     each cylinder settles where ``(x - k1 v) / k2 - F_c tanh(v / v_s) - b v``
     equals the load; by hand (v_s small against v, the tanh is 1):
@@ -231,7 +231,7 @@ def test_per_cylinder_friction_gives_each_cylinder_its_own_steady_speed():
 
 
 @pytest.mark.parametrize("coulomb", [0.0, [5.0, 15.0, 30.0]])
-def test_commands_by_hand_move_the_rig_level_with_per_cylinder_imperfections(coulomb):
+def test_commands_by_hand_move_the_rig_level_with_per_leg_imperfections(coulomb):
     """Dead zone, null offset and viscous friction per cylinder (and Coulomb
     friction per cylinder, which takes the LeafSystem actuator; without it
     the primitive one): commands worked out by hand for one speed, 30 mm/s,
@@ -241,7 +241,7 @@ def test_commands_by_hand_move_the_rig_level_with_per_cylinder_imperfections(cou
     speed = 0.03
     dead, offset, viscous = np.array([0.05, 0.2, 0.1]), np.array([0.1, -0.15, 0.0]), \
         np.array([20.0, 120.0, 60.0])
-    coulomb_n = np.array(per_cylinder(coulomb))
+    coulomb_n = np.array(per_leg(coulomb))
     scenario = _rig(valve={"dead_zone_V": dead.tolist(), "null_offset_V": offset.tolist()},
                     friction={"coulomb_N": coulomb, "viscous_N_s_per_m": viscous.tolist()})
     load = level_holding_forces(scenario.rig, scenario.rig.payload.mass_kg)
@@ -263,7 +263,7 @@ def test_a_scalar_and_three_equal_values_run_the_same_to_the_bit():
     np.testing.assert_array_equal(runs[0].data, runs[1].data)
 
 
-def test_calibration_notes_name_per_cylinder_values():
+def test_calibration_notes_name_per_leg_values():
     from hpm.analysis.run.calibration import CalibrationResult, deviation_notes
 
     k1, k2 = np.array(PAPER.rig.valve.k1_V_per_mm_s), np.array(PAPER.rig.valve.k2_V_per_N)
