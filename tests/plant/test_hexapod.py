@@ -188,7 +188,7 @@ def test_in_motion_against_newton_euler_per_body_and_drake_open_tree(hexapod_pla
     context = plant.CreateDefaultContext()
     forces = MultibodyForces(plant)
     h = 1e-5
-    for qi, qdi, qddi, fi in list(zip(q, qd, qdd, mine))[:40]:
+    for qi, qdi, qddi, fi in zip(q, qd, qdd, mine):
         def v_full(t):
             set_platform_state(model, context, qi + qdi * t + 0.5 * qddi * t * t, qdi + qddi * t)
             return plant.GetVelocities(context).copy()
