@@ -26,8 +26,18 @@ def loop_at_input(loop: control.StateSpace, channel: int) -> control.StateSpace:
 
 
 def frequency_response(loop: control.StateSpace, frequencies_hz):
+    """``loop`` at ``exp(2 pi j f T)``, flattened: python-control's own sum
+    ``C (zI - A)^-1 B + D``, its per-frequency solves done as one stacked
+    solve (the same LAPACK call on the same matrices, so the same bits,
+    several times faster); at a pole, python-control's own values."""
     z = np.exp(2j * math.pi * np.asarray(frequencies_hz, float) * loop.dt)
-    return np.asarray(loop(z)).reshape(-1)
+    if loop.nstates < 2:
+        return np.asarray(loop(z)).reshape(-1)
+    try:
+        states = np.linalg.solve(z[:, None, None] * np.eye(loop.nstates) - loop.A, loop.B)
+    except np.linalg.LinAlgError:
+        return np.asarray(loop(z)).reshape(-1)
+    return np.moveaxis(loop.C @ states + loop.D, 0, -1).reshape(-1)
 
 
 def _crossings(function, grid, values):
