@@ -26,8 +26,10 @@ browser:
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
 	  || echo "chromium not installed: the browser test will be skipped"; }
 
+# One xdist worker per core; tests marked xdist_group(name=...) run on one
+# worker in turn (those that start processes of their own: both_cores).
 test: $(STAMP) browser
-	$(LAUNCH) -m pytest -q
+	$(LAUNCH) -m pytest -q -n auto --dist loadgroup
 
 bench: $(STAMP)
 	$(LAUNCH) benchmarks/bench.py

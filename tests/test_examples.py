@@ -22,6 +22,7 @@ def test_the_notebook_is_its_script():
     assert [c.source for c in notebook.cells] == [c.source for c in script.cells]
 
 
+@pytest.mark.xdist_group(name="both_cores")  # the tour's sweep: two workers
 def test_the_tour_notebook_executes_and_reports_the_library_numbers(tmp_path):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")

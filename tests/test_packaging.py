@@ -13,6 +13,9 @@ from pathlib import Path
 
 import pytest
 
+# Starts worker processes on both cores: never beside another test that does.
+pytestmark = pytest.mark.xdist_group(name="both_cores")
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

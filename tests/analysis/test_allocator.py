@@ -156,6 +156,7 @@ print(run_cases([None, None], worker, jobs=2)[0])
 """
 
 
+@pytest.mark.xdist_group(name="both_cores")  # a pool of two workers
 @needs_linux
 def test_runs_are_bit_identical_on_mimalloc_and_glibc(tmp_path):
     runs = {}

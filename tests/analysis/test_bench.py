@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -12,6 +13,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import bench  # noqa: E402
 
 
+@pytest.mark.xdist_group(name="both_cores")  # its eight runs on two workers
 def test_benchmark_writes_its_figures(tmp_path):
     out = tmp_path / "results.json"
     assert bench.main(["--duration", "0.3", "--repeats", "1", "--out", str(out)]) == 0

@@ -9,6 +9,10 @@ from hpm.analysis.run.log import LOG_COLUMNS
 from hpm.diagrams.variants import CONTROLLERS
 
 
+# The module's tests share the eight 10 s runs: one worker makes them once.
+pytestmark = pytest.mark.xdist_group(name="cli_runs")
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """All four variants on both trajectories, 10 s, from the command line."""

@@ -10,6 +10,10 @@ from hpm.analysis.cli.main import main
 from hpm.analysis.run.folder import FORMAT_VERSION, read_run
 
 
+# The module's tests share two runs: one worker makes them once.
+pytestmark = pytest.mark.xdist_group(name="compare_runs")
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("runs")

@@ -16,6 +16,9 @@ from hpm.diagrams.variants import CONTROLLERS, build_controller
 from hpm.plant.parameters import Scenario
 from hpm.systems.trajectories import PaperTrajectory
 
+# Starts a browser, several busy processes: never beside a test that starts more.
+pytestmark = pytest.mark.xdist_group(name="both_cores")
+
 # Measures every text and lists every edge of the inlined drawing, into #result.
 PAGE = """<!doctype html><html><body style="margin:0">
 <div id="drawing" style="width:1000px">{svg}</div><pre id="result"></pre>

@@ -27,6 +27,9 @@ from hpm.diagrams.variants import build_controller
 from hpm.plant.scenario import load_scenario
 from hpm.systems.trajectories import PaperTrajectory
 
+# Starts worker processes on both cores: never beside another test that does.
+pytestmark = pytest.mark.xdist_group(name="both_cores")
+
 CANDIDATES = """\
     name: synthetic
     scenario: paper

@@ -9,6 +9,9 @@ from browser import browser
 from hpm.analysis.cli.main import main
 from hpm.diagrams.variants import CONTROLLERS
 
+# Starts worker processes on both cores: never beside another test that does.
+pytestmark = pytest.mark.xdist_group(name="both_cores")
+
 DURATION = "1.5"
 
 

@@ -21,6 +21,9 @@ from hpm.analysis.execution.executors import DaskExecutor, ProcessExecutor
 from hpm.analysis.sweep.spec import load_sweep
 from hpm.plant.scenario import load_scenario
 
+# Starts worker processes on both cores: never beside another test that does.
+pytestmark = pytest.mark.xdist_group(name="both_cores")
+
 SWEEP = """\
 name: eight
 scenario: paper

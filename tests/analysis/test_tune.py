@@ -13,6 +13,9 @@ from hpm.analysis.run.metrics import run_metrics
 from hpm.analysis.run.simulation import simulate
 from hpm.plant.scenario import load_scenario
 
+# The module's tests share its tunings: one worker makes them once.
+pytestmark = pytest.mark.xdist_group(name="tune")
+
 SMALL = dict(population=2, generations=0, margin_poses=2, check_poses=2, seed=7)
 
 

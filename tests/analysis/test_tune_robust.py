@@ -17,6 +17,9 @@ from hpm.analysis.errors import SweepError
 from hpm.plant.scenario import apply_overrides
 from hpm.plant.scenario import load_scenario, scenario_from_document
 
+# Starts worker processes on both cores: never beside another test that does.
+pytestmark = pytest.mark.xdist_group(name="both_cores")
+
 SETTINGS = dict(population=2, generations=0, margin_poses=1, check_poses=1, seed=5)
 
 

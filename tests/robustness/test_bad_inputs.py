@@ -497,9 +497,12 @@ SIGNALS = [
                                                       "--no-animation"],
      signal.SIGTERM, 143, "terminated"),
 ]
+# The two-worker cases never beside another test that starts workers.
+SIGNAL_CASES = [pytest.param(*c, id=c[0], marks=[pytest.mark.xdist_group(name="both_cores")]
+                             if "--jobs" in c[1] else []) for c in SIGNALS]
 
-@pytest.mark.parametrize("case, argv, signum, code, message", SIGNALS,
-                         ids=[c[0] for c in SIGNALS])
+
+@pytest.mark.parametrize("case, argv, signum, code, message", SIGNAL_CASES)
 def test_signal(tmp_path, case, argv, signum, code, message):
     out = tmp_path / "out"
     proc = start_cli([*argv, "--out", str(out)])

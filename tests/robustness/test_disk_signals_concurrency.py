@@ -110,6 +110,7 @@ def test_resume_trusts_only_a_run_with_all_its_files(tmp_path):
     assert not _finished(run, digest, 0.5)
 
 
+@pytest.mark.xdist_group(name="both_cores")  # two workers
 def test_sigterm_to_a_two_worker_reproduction_leaves_no_process(tmp_path):
     out = tmp_path / "results"
     proc = start_cli(["reproduce", "--scenario", "paper", "--jobs", "2", "--duration", "20",
