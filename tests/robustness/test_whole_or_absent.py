@@ -4,6 +4,7 @@ same tables; runs are deterministic; runtime guards keep a partial log."""
 import dataclasses as dc
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -11,6 +12,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from hpm.analysis.cli.main import main
 from hpm.analysis.run.simulation import RunGuard, simulate
@@ -18,6 +20,16 @@ from hpm.plant.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 ARGS = ["reproduce", "--scenario", "paper", "--duration", "1", "--jobs", "1", "--no-animation"]
+# The module's tests share the uninterrupted reproduction on one worker.
+pytestmark = pytest.mark.xdist_group(name="whole_or_absent")
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory):
+    """The reproduction of ARGS, uninterrupted."""
+    out = tmp_path_factory.mktemp("whole")
+    assert main(ARGS + ["--out", str(out)]) == 0
+    return out
 
 
 def _finished_runs(out: Path):
@@ -25,10 +37,7 @@ def _finished_runs(out: Path):
                   if not p.parent.name.startswith("."))
 
 
-def test_interrupted_reproduction_resumes_to_the_same_tables(tmp_path):
-    whole = tmp_path / "whole"
-    assert main(ARGS + ["--out", str(whole)]) == 0
-
+def test_interrupted_reproduction_resumes_to_the_same_tables(whole, tmp_path):
     cut = tmp_path / "cut"
     cut.mkdir()
     (cut / "report.html").write_text("<html>an earlier reproduction</html>")
@@ -58,9 +67,9 @@ def test_interrupted_reproduction_resumes_to_the_same_tables(tmp_path):
     assert not list(cut.rglob(".*partial"))
 
 
-def test_another_scenario_of_the_same_name_is_not_overwritten(tmp_path, capsys):
+def test_another_scenario_of_the_same_name_is_not_overwritten(whole, tmp_path, capsys):
     out = tmp_path / "out"
-    assert main(ARGS + ["--out", str(out)]) == 0
+    shutil.copytree(whole, out)  # the shared one stays as it was made
     before = (out / "tables.json").read_text()
     other = tmp_path / "paper.yaml"
     other.write_text("name: paper\ncontroller:\n  kp_per_s: 25.0\n")
