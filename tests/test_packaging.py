@@ -44,7 +44,8 @@ def test_wheel_has_one_top_level_name_and_its_data(wheel):
 
 def test_wheel_runs_outside_the_checkout(wheel, tmp_path):
     env_dir = tmp_path / "env"
-    venv.create(env_dir, with_pip=True)
+    # No pip of its own (ensurepip was most of the set-up): this one installs into it.
+    venv.create(env_dir, with_pip=False)
     python = env_dir / "bin" / "python"
     # Reuse the test environment's dependencies without its editable hpm:
     # a plain path line, whose own .pth files are not processed.
@@ -52,8 +53,8 @@ def test_wheel_runs_outside_the_checkout(wheel, tmp_path):
                                    "sysconfig.get_paths()['purelib'])"], check=True,
                                   capture_output=True, text=True).stdout.strip())
     (purelib / "test_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    subprocess.run([str(python), "-m", "pip", "install", "--no-deps", "--quiet", str(wheel)],
-                   check=True, timeout=300, capture_output=True)
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps",
+                    "--quiet", str(wheel)], check=True, timeout=300, capture_output=True)
     work = tmp_path / "elsewhere"
     work.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
