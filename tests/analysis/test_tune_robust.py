@@ -17,9 +17,6 @@ from hpm.analysis.errors import SweepError
 from hpm.plant.scenario import apply_overrides
 from hpm.plant.scenario import load_scenario, scenario_from_document
 
-# Starts worker processes on both cores: never beside another test that does.
-pytestmark = pytest.mark.xdist_group(name="both_cores")
-
 SETTINGS = dict(population=2, generations=0, margin_poses=1, check_poses=1, seed=5)
 
 
@@ -31,6 +28,10 @@ def paper():
 @pytest.fixture(scope="module")
 def spec():
     return load_sweep("monte_carlo").with_options(samples=4, duration_s=1.0)
+
+
+# Its tunings run on two worker processes: never beside another test that starts some.
+TWO_WORKERS = pytest.mark.xdist_group(name="both_cores")
 
 
 @pytest.fixture(scope="module")
@@ -59,6 +60,7 @@ def _plain_objectives(spec, gains):
     return np.array(objectives)
 
 
+@TWO_WORKERS
 def test_robust_objective_is_mean_plus_std_of_plain_runs(spec, tunings):
     result, _ = tunings[0]
     best = result.best
@@ -71,6 +73,7 @@ def test_robust_objective_is_mean_plus_std_of_plain_runs(spec, tunings):
     assert best.objective <= min(ev.objective for ev in result.history if ev.feasible)
 
 
+@TWO_WORKERS
 def test_robust_tuning_is_reproducible_from_its_seed(tunings):
     (a, folder_a), (b, folder_b) = tunings
     assert (folder_a / "tuned.yaml").read_bytes() == (folder_b / "tuned.yaml").read_bytes()
