@@ -1,8 +1,24 @@
+import os
+
 import numpy as np
 import pytest
 
+from hpm.analysis.execution.allocator import environment, settle
 from hpm.plant.parameters import Geometry, Rig, Scenario
 from hpm.systems.trajectories import PaperTrajectory
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_setupnodes(config, specs):
+    """xdist's workers start on the heap allocator the launcher would choose
+    (``make test`` runs the suite on it): popen workers inherit this
+    environment, which the launched controller had given back."""
+    os.environ.update(environment()[0])
+
+
+def pytest_configure(config):
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        settle(dict(os.environ))  # as the launcher does: programs tests start choose their own
 
 
 @pytest.fixture(scope="session")

@@ -215,6 +215,37 @@ def test_the_launched_process_runs_args_with_its_environment_restored(tmp_path, 
         assert "tcache_count=65535" in seen["allocator"]
 
 
+# A test that keeps what PROBE prints where it ran, beside its own file.
+WORKER_TEST = f"""
+import contextlib, io, pathlib
+
+def test_where_it_runs():
+    seen = io.StringIO()
+    with contextlib.redirect_stdout(seen):
+        exec({PROBE!r}, {{"__name__": "probe"}})
+    pathlib.Path(__file__).with_suffix(".json").write_text(seen.getvalue())
+"""
+
+
+@needs_linux
+def test_the_suites_xdist_workers_run_on_the_launched_allocator(tmp_path):
+    """make test runs pytest -n auto through the launcher: the workers xdist
+    starts run on mimalloc too (tests/conftest.py), their environment given
+    back as the launcher gives back its own."""
+    import json
+
+    probe = tmp_path / "test_probe.py"
+    probe.write_text(WORKER_TEST)
+    done = _run([sys.executable, "-m", "hpm.analysis.cli.launch", "-m", "pytest", "-q", "-n", "1",
+                 "-p", "conftest", "-p", "no:cacheprovider", str(probe)], cwd=tmp_path,
+                HPM_ALLOCATOR="mimalloc", PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    assert done.returncode == 0, done.stdout + done.stderr
+    seen = json.loads(probe.with_suffix(".json").read_text())
+    assert seen["allocator"].startswith("mimalloc "), seen
+    assert seen["LD_PRELOAD"] is None and seen["GLIBC_TUNABLES"] is None
+    assert seen["marker"] is None
+
+
 @needs_linux
 @pytest.mark.parametrize("choice, allocator", [
     ("auto", "mimalloc"), ("system", "malloc; HPM_ALLOCATOR=system")])
