@@ -12,6 +12,7 @@ from hpm.analysis.cli.main import main
 from hpm.analysis.execution.executors import open_executor
 
 
+@pytest.mark.xdist_group(name="both_cores")  # a Dask cluster
 def test_a_local_cluster_serves_its_dashboard_where_it_says(capsys):
     pytest.importorskip("bokeh")
     with open_executor(dask_local=1, dashboard="127.0.0.1:0", timeout_s=60) as executor:
