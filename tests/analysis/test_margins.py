@@ -21,7 +21,7 @@ def _control(loop, frequencies_hz):
 def loops():
     paper = load_scenario("paper")
     model = rig_linear_model(paper, np.array([0.70, 0.05, -0.04]))
-    tangent = path_tangent(PaperTrajectory(1), paper.rig.geometry, 1.0)
+    tangent = path_tangent(PaperTrajectory(1), paper.rig, 1.0)
     return [control.series(model.sampled, controller_model(paper, ccpm=ccpm, tangent=tangent))
             for ccpm in (False, True)]
 
