@@ -30,7 +30,7 @@ class RigBlocks:
     model: RigModel
     actuator: HydraulicActuator | SteadyValveActuator
     sensors: StrokeSensors | IdealStrokeSensors
-    # Lengths and rates of the pistons, (6); None when no block needs them.
+    # Lengths and rates of the pistons, (2 legs); None when no block needs them.
     piston_state: MatrixGain | None
 
     @property
@@ -99,7 +99,7 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *, time_step: float | N
     # lengths (and the rates, for a filter) from the plant's state
     # themselves: one block fewer at every step.
     sensors = builder.AddNamedSystem("stroke_sensors", make_stroke_sensors(
-        rig.sensors, state_selector=(model.stroke_selector()
+        rig.sensors, legs=rig.legs, state_selector=(model.stroke_selector()
                                      if actuator.get_input_port_piston_state() is None else None),
         time_step=dt, initial_lengths=initial_lengths))
     if sensors.get_input_port_piston_state() is None:

@@ -22,7 +22,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from hpm.plant.dynamics import RigDynamicsModel
-from hpm.plant.errors import ScenarioError, TrajectoryError, excerpt
+from hpm.plant.errors import TrajectoryError, excerpt
 from hpm.plant.parameters import Scenario
 from hpm.plant.scenario import validate_scenario
 from hpm.systems.ccpm import CCPM
@@ -71,8 +71,8 @@ class LoopSignals:
     by name and unit: the run log's columns."""
 
     time_s: np.ndarray              # (n,)
-    desired_pose: np.ndarray        # (n, 3) q_d [m, rad, rad]
-    pose: np.ndarray                # (n, 3) q [m, rad, rad]
+    desired_pose: np.ndarray        # (n, k) q_d in the rig's coordinates [m, rad]
+    pose: np.ndarray                # (n, k) q
     desired_lengths_m: np.ndarray   # (n, legs)
     lengths_m: np.ndarray           # (n, legs)
     measured_lengths_m: np.ndarray  # (n, legs), as the sensors held them
@@ -140,11 +140,11 @@ class ClosedLoop:
                                                      axis=1)
         model = self.rig.model
         pose, piston = state @ model.platform_selector().T, state @ model.stroke_selector().T
-        legs = piston.shape[1] // 2
+        legs, k = piston.shape[1] // 2, pose.shape[1] // 2
         lengths = piston[:, :legs]
         motion, desired, computed = self.setpoints_at(np.round(t / period).astype(int))
         return LoopSignals(
-            time_s=t, desired_pose=motion[:, :3], pose=pose[:, :3], desired_lengths_m=desired,
+            time_s=t, desired_pose=motion[:, :k], pose=pose[:, :k], desired_lengths_m=desired,
             lengths_m=lengths, measured_lengths_m=measured,
             valve_command_V=saturate(commanded, self.scenario.rig.valve.command_limit_V),
             commanded_V=commanded, computed_force_N=computed,
@@ -166,18 +166,17 @@ class ClosedLoop:
 
     def setpoints_at(self, sample_index: np.ndarray):
         """What the source, inverse kinematics and inverse dynamics output for
-        samples ``k``: ``(motion (n, 9), lengths (n, 3), force (n, 3))`` (zero
-        force where the variant has none)."""
+        samples ``k``: ``(motion (n, 3 k), lengths (n, legs), force (n, legs))``
+        (zero force where the variant has none)."""
         k = np.asarray(sample_index, int)
         lengths = self.blocks["inverse_kinematics"].table("desired_lengths")[k]
         force = (self.blocks["inverse_dynamics"].table("computed_force")[k]
-                 if "inverse_dynamics" in self.blocks else np.zeros((len(k), 3)))
+                 if "inverse_dynamics" in self.blocks else np.zeros(lengths.shape))
         return self.motion.motions[k], lengths, force
 
 
 def check_rig_and_path(scenario: Scenario, trajectory: Trajectory) -> None:
-    """The path gives the rig's coordinates; the Fig. 9 blocks are built for
-    the paper's three legs on its support."""
+    """The path gives the rig's coordinates."""
     rig = scenario.rig
     q0 = np.asarray(trajectory.evaluate(0.0)[0], float).reshape(-1)
     names = ", ".join(rig.coordinates)
@@ -185,11 +184,6 @@ def check_rig_and_path(scenario: Scenario, trajectory: Trajectory) -> None:
         raise TrajectoryError(f"trajectory {excerpt(trajectory.name)} gives {q0.size} "
                               f"coordinates; scenario {excerpt(scenario.name)} has "
                               f"{len(rig.coordinates)} ({names})")
-    if rig.legs != 3 or rig.coordinates != ("z", "alpha", "beta"):
-        raise ScenarioError(f"scenario {excerpt(scenario.name)}", "rig", f"{rig.legs} legs",
-                            "the closed loops are built for three legs on the paper's support "
-                            "(z, alpha, beta); this rig's kinematics, dynamics and plant are "
-                            "in hpm.plant")
 
 
 def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,
@@ -298,7 +292,9 @@ def _add_ccpm(builder, blocks: dict, trajectory, scenario: Scenario, horizon: fl
         horizon=horizon, hold=True))
     builder.Connect(blocks["stroke_sensors"].get_output_port_measured_lengths(),
                     contour.get_input_port_measured_lengths())
-    ccpm = blocks["ccpm"] = builder.AddNamedSystem("ccpm", CCPM(c.ccpm, period, offset=offset))
+    ccpm = blocks["ccpm"] = builder.AddNamedSystem("ccpm", CCPM(c.ccpm, period,
+                                                                legs=scenario.rig.legs,
+                                                                offset=offset))
     builder.Connect(blocks["inverse_kinematics"].get_output_port_desired_length_rates(),
                     ccpm.get_input_port_desired_length_rates())
     builder.Connect(contour.get_output_port_contour_error(), ccpm.get_input_port_contour_error())

@@ -30,7 +30,7 @@ from .errors import ScenarioError, excerpt
 from .files import Tagged, load_yaml_text, read_yaml_file, resolve_data_file
 from .loads import calibration_loads, stall_force
 from .parameters import (CircleGeometry, Geometry, GeometryModel, OrificeActuator, PointGeometry,
-                         Scenario, per_leg)
+                         Scenario, SteadyActuator, per_leg)
 from .ranges import field_range, field_unit
 
 __all__ = [
@@ -364,6 +364,7 @@ def _checks(s: Scenario):
            "principal moments must satisfy the triangle inequality")
     yield from _layout_checks(s.rig)
     yield from _orifice_checks(s)
+    yield from _explicit_damping_checks(s)
     delay = c.computation_delay_s
     ratio = delay / sim.time_step_s
     yield ("controller.computation_delay_s", delay,
@@ -438,6 +439,38 @@ def _layout_checks(rig):
            f"[{m.min_lengths[k]:g}, {m.max_lengths[k]:g}] m")
     bad, value, text = singularity(m.home, m)
     yield "rig.support.home_pose", rig.support.home_pose, not bool(bad), f"is singular: {text(value)}"
+
+
+def _explicit_damping_checks(s: Scenario):
+    """The steady law's damping ``k1 / k2 + b`` the plant does not take
+    implicitly acts on the speed the step starts from: on a leg's rod (the
+    lightest body on its stroke) that explicit step is stable only while
+    ``share x damping x step / rod mass`` stays below 2; at most 1 is
+    allowed, the rest must be implicit."""
+    rig = s.rig
+    if not isinstance(rig.actuator, SteadyActuator):
+        return
+    legs = rig.legs
+    if len(rig.valve.k1_V_per_mm_s) != legs or len(rig.valve.k2_V_per_N) != legs:
+        return  # refused already, by the lists' lengths
+    coulomb = np.any(np.asarray(per_leg(rig.friction.coulomb_N, legs)) > 0.0)
+    # With Coulomb friction the law is not linear in the speed: all of it is explicit.
+    explicit = 1.0 if coulomb else 1.0 - rig.actuator.implicit_damping_share
+    damping = (np.asarray(rig.valve.k1_V_per_mm_s) * 1e3 / np.asarray(rig.valve.k2_V_per_N)
+               + np.asarray(per_leg(rig.friction.viscous_N_s_per_m, legs)))
+    rods = np.asarray(per_leg(rig.leg.piston_mass_kg, legs))
+    ratio = explicit * damping * s.simulation.time_step_s / rods
+    k = int(np.argmax(ratio))
+    needed = 1.0 - rods[k] / (damping[k] * s.simulation.time_step_s)
+    yield ("rig.actuator.implicit_damping_share", rig.actuator.implicit_damping_share,
+           bool(ratio[k] <= 1.0),
+           f"leaves {explicit * damping[k]:.4g} N s/m of the valve law's damping (k1/k2 + "
+           f"viscous) explicit on leg {k + 1}, whose {rods[k]:g} kg rod it drives unstable at "
+           f"the {s.simulation.time_step_s:g} s step (share x damping x step / rod mass = "
+           f"{ratio[k]:.3g}, at most 1 allowed): "
+           + ("with rig.friction.coulomb_N > 0 none of it is implicit; the compressible or "
+              "orifice model takes such a valve" if coulomb else
+              f"it must be at least {needed:.3f}"))
 
 
 def _orifice_checks(s: Scenario):

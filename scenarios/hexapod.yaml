@@ -47,6 +47,11 @@ rig:
   cylinder:
     bore_m: 0.032
     supply_pressure_Pa: 1.0e7
+  # The valve law's damping k1/k2 is 27 kN s/m per leg, against a 6 kg rod:
+  # taken explicitly at the 1 ms step any share above 0.22 would drive the rod
+  # unstable, so the plant takes all of it implicitly.
+  actuator: !SteadyActuator
+    implicit_damping_share: 1.0
   valve:
     k1_V_per_mm_s: [0.0333, 0.0333, 0.0333, 0.0333, 0.0333, 0.0333]
     k2_V_per_N: [0.00124, 0.00124, 0.00124, 0.00124, 0.00124, 0.00124]

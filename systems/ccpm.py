@@ -34,11 +34,11 @@ def integrate_contour_error(integral, contour_error, dt: float, limit: float) ->
 
 
 class CCPM(LeafSystem):
-    """Inputs ``desired_length_rates`` (3) [m/s] (``V_a``) and ``contour_error``
-    (3) [m] (``E_r``); output ``velocity_command`` (3) [m/s] (eq. 29), direct
+    """Inputs ``desired_length_rates`` (legs) [m/s] (``V_a``) and ``contour_error``
+    (legs) [m] (``E_r``); output ``velocity_command`` (legs) [m/s] (eq. 29), direct
     feedthrough. ``gains`` is the scenario's ``controller.ccpm`` section, in
     its units (``K_v`` [1/s], ``K_iv`` [1/s^2], the integral's clamp [m s]),
-    checked against each field's range. Discrete state: the clamped integral of ``E_r`` (3) [m s],
+    checked against each field's range. Discrete state: the clamped integral of ``E_r`` (legs) [m s],
     held between samples and stepped every ``period`` [s] at ``offset`` (with
     the valve law, which reads the integral over the samples before this one).
 
@@ -49,18 +49,18 @@ class CCPM(LeafSystem):
     clamp and a hold) cost more than the two callbacks (benchmarks/README.md).
     """
 
-    def __init__(self, gains: CCPMGains, period: float, *, offset: float = 0.0):
+    def __init__(self, gains: CCPMGains, period: float, *, legs: int = 3, offset: float = 0.0):
         super().__init__()
         check_section(gains, "controller.ccpm", "CCPM")
         self._kv, self._kiv = float(gains.kv_per_s), float(gains.kiv_per_s2)
         self._limit, self._period = float(gains.integral_limit_m_s), float(period)
-        self._rates = self.DeclareVectorInputPort("desired_length_rates", 3)
-        self._error = self.DeclareVectorInputPort("contour_error", 3)
+        self._rates = self.DeclareVectorInputPort("desired_length_rates", legs)
+        self._error = self.DeclareVectorInputPort("contour_error", legs)
         self._evaluate_rates, self._evaluate_error = self._rates.Eval, self._error.Eval
-        self._integral = self.DeclareDiscreteState(3)
+        self._integral = self.DeclareDiscreteState(legs)
         self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._step)
         self._command = self.DeclareVectorOutputPort(
-            "velocity_command", 3, self._calc,
+            "velocity_command", legs, self._calc,
             prerequisites_of_calc={self._rates.ticket(), self._error.ticket(),
                                    self.discrete_state_ticket(self._integral)})
 
@@ -82,15 +82,14 @@ class CCPM(LeafSystem):
         context.SetDiscreteState(self._integral, np.asarray(integral, float))
 
     # Both callbacks read and write through numpy views and lists of floats:
-    # each numpy operation on a 3-vector costs more than the arithmetic.
+    # each numpy operation on a vector of a rig's size costs more than the arithmetic.
     def _calc(self, context, output):
         rates = self._evaluate_rates(context).tolist()
         error = self._evaluate_error(context).tolist()
         integral = context.get_discrete_state(self._integral).get_value().tolist()
         kv, kiv = self._kv, self._kiv
-        output.get_mutable_value()[:] = [rates[0] + kv * error[0] + kiv * integral[0],
-                                         rates[1] + kv * error[1] + kiv * integral[1],
-                                         rates[2] + kv * error[2] + kiv * integral[2]]
+        output.get_mutable_value()[:] = [v + kv * e + kiv * i
+                                         for v, e, i in zip(rates, error, integral)]
 
     def _step(self, context, discrete_state):
         error = self._evaluate_error(context).tolist()

@@ -37,7 +37,7 @@ from typing import Callable
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from hpm.plant.kinematics import link_motion
+from hpm.plant.kinematics import link_motion, mechanism
 from hpm.plant.parameters import Rig
 
 from . import path_search
@@ -64,17 +64,25 @@ def _point_query(curve):
 
 
 def _newton_one(curve, point, s, s_low, s_high, tol, iterations=30):
-    """:func:`_newton` for one point, in Python floats (the per-sample case)."""
+    """:func:`_newton` for one point, in Python floats (the per-sample case);
+    the sums run over the axes in order."""
     s = min(max(float(s), s_low), s_high)
     at = _point_query(curve)
-    a0, a1, a2 = (float(x) for x in point)
+    a = [float(x) for x in point]
     for _ in range(iterations):
-        (p0, p1, p2), (d0, d1, d2), (e0, e1, e2) = at(s)
-        r0, r1, r2 = p0 - a0, p1 - a1, p2 - a2
-        g2 = d0 * d0 + d1 * d1 + d2 * d2 + r0 * e0 + r1 * e1 + r2 * e2
+        p, d, e = at(s)
+        r = [pi - ai for pi, ai in zip(p, a)]
+        g2 = d[0] * d[0]
+        for di in d[1:]:
+            g2 += di * di
+        for ri, ei in zip(r, e):
+            g2 += ri * ei
         if g2 <= 0.0:
             return s, False
-        s_new = min(max(s - (r0 * d0 + r1 * d1 + r2 * d2) / g2, s_low), s_high)
+        g1 = r[0] * d[0]
+        for ri, di in zip(r[1:], d[1:]):
+            g1 += ri * di
+        s_new = min(max(s - g1 / g2, s_low), s_high)
         if abs(s_new - s) <= tol * max(1.0, abs(s)):
             return s_new, True
         s = s_new
@@ -149,7 +157,7 @@ def _is_nearest_by_bounds(curve, point, s: float, value, d_s: float, s_low: floa
         return False
     return path_search.nearest_by_bounds(
         curve.rows, curve.step, bounds, curve.nodes, curve.node_margin, curve.node_margin_per_m,
-        *point, s, *value, d_s, s_low, s_high)
+        np.asarray(point, float), s, np.asarray(value, float), d_s, s_low, s_high)
 
 
 def _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan):
@@ -186,7 +194,7 @@ def _nearest_in_window(curve, point, s, converged, s_low, s_high, tol, scan):
 
 def nearest_points(curve: Callable, points, s_guess, s_low, s_high, *, tol: float = 1e-12,
                    scan: int = 64) -> np.ndarray:
-    """Path parameters of the points of ``curve`` nearest each of ``points (N, 3)``,
+    """Path parameters of the points of ``curve`` nearest each of ``points (N, m)``,
     each searched on its own ``[s_low, s_high]``: Newton for all at once,
     then each checked against the other basins of its window: on a
     tabulated path by the certificates where they hold (the look-up in
@@ -260,11 +268,11 @@ def _nearest_point_and_value(curve, point, s_guess, s_low, s_high, tol, scan=64,
 
 
 def contour_errors(trajectory, rig: Rig, times, lengths, window: float) -> np.ndarray:
-    """``E_r`` [m] for actual ``lengths (N, 3)`` at ``times (N,)``, all rows at once."""
+    """``E_r`` [m] for actual ``lengths (N, legs)`` at ``times (N,)``, all rows at once."""
     times = np.asarray(times, float)
     lengths = np.asarray(lengths, float)
     if len(times) == 0:
-        return np.empty((0, 3))
+        return np.empty((0, mechanism(rig).legs))
     curve = QuinticPath(link_space_path(trajectory, rig), times.max() + window, 0.01)
     s = nearest_points(curve, lengths, times, np.maximum(times - window, 0.0), times + window)
     return curve(s)[0] - lengths
@@ -273,7 +281,7 @@ def contour_errors(trajectory, rig: Rig, times, lengths, window: float) -> np.nd
 class ContourError(LeafSystem):
     """Contour error of the measured lengths against the desired link path.
 
-    Input ``measured_lengths`` (3) [m]; output ``contour_error`` (3) [m],
+    Input ``measured_lengths`` (legs) [m]; output ``contour_error`` (legs) [m],
     direct feedthrough of the input and the time: the nearest point of the
     path within the window ``[t - w, t + w]`` (``w = window`` [s]), Newton
     started from the window's node nearest the input (no state, so no warm
@@ -297,10 +305,11 @@ class ContourError(LeafSystem):
         # 1e-10 s on the path parameter is below 1e-10 m on the paper's paths.
         self._tol = 1e-10
         self._hold = hold
-        self._measured = self.DeclareVectorInputPort("measured_lengths", 3)
+        legs = mechanism(rig).legs
+        self._measured = self.DeclareVectorInputPort("measured_lengths", legs)
         self._evaluate_measured = self._measured.Eval
         self._output = self.DeclareVectorOutputPort(
-            "contour_error", 3, self._calc,
+            "contour_error", legs, self._calc,
             prerequisites_of_calc={self._measured.ticket(), self.time_ticket()})
 
     def get_input_port_measured_lengths(self):
@@ -318,7 +327,7 @@ class ContourError(LeafSystem):
         start = t - self._window
         s, p = _nearest_point_and_value(self._curve, m, None, 0.0 if 0.0 > start else start,
                                         t + self._window, self._tol, bound=self._bound)
-        return s, [p[0] - m[0], p[1] - m[1], p[2] - m[2]]
+        return s, [pi - mi for pi, mi in zip(p, m)]
 
     def compute(self, context) -> tuple[float, np.ndarray]:
         """``(s*, E_r)`` for the input and time in ``context`` (this block's)."""

@@ -116,7 +116,11 @@ class ActuatorConstants:
     viscous: np.ndarray       # [N s/m] per cylinder
     stiction_speed: float     # [m/s]
     model: str
-    null_offset: np.ndarray = dc.field(default_factory=lambda: np.zeros(3))  # [V]
+    null_offset: np.ndarray = None  # [V] per leg; zeros when not given
+
+    def __post_init__(self):
+        if self.null_offset is None:
+            self.null_offset = np.zeros(len(self.k1))
 
 
 def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
@@ -144,7 +148,7 @@ def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
     leakage = hydraulics.leakage_share * total
     if model == "orifice":
         if calibration_loads is None:
-            raise ValueError("the orifice law needs calibration_loads (2, 3) [N]; "
+            raise ValueError("the orifice law needs calibration_loads (2, legs) [N]; "
                              "rig_actuator_constants(rig) gives them")
         flow_gain, leakage = orifice_constants(k1, k2, area, cylinder.supply_pressure_Pa,
                                                calibration_loads,
@@ -180,7 +184,7 @@ def orifice_constants(k1, k2, area: float, supply_pressure: float, loads,
     ``k1`` [V s/m] and ``k2`` [V/N].
 
     The calibration (as hpm calibrate runs it) holds constant commands
-    ``u = k1 v_t + k2 F_g`` at each load ``F_g`` of ``loads`` (n, 3) [N],
+    ``u = k1 v_t + k2 F_g`` at each load ``F_g`` of ``loads`` (n, legs) [N],
     aimed at speeds ``v_t`` of mean 0 and root mean square ``speed_rms``
     [m/s], and fits ``u = k1 v + k2 F`` to the speeds reached. Write the
     law's steady command as ``u = (a v + b F) w``, ``a = A / K_q``,
@@ -310,13 +314,13 @@ def friction_force(velocity, c: ActuatorConstants):
 class HydraulicActuator(LeafSystem):
     """Valve command [V] and piston motion to cylinder force [N] for the plant.
 
-    Input ports: ``valve_command`` (3) [V]; ``piston_state`` (6): cylinder
-    lengths [m] then rates [m/s]. Output: ``actuator_force`` (3) [N], along
-    each leg, extending positive. Discrete state, updated every plant step
-    ``dt``: spool positions (3) [V] and, for ``compressible``, load
-    pressures (3) [Pa].
+    Input ports: ``valve_command`` (n) [V]; ``piston_state`` (2 n): cylinder
+    lengths [m] then rates [m/s], n the legs (the constants' ``k1``). Output:
+    ``actuator_force`` (n) [N], along each leg, extending positive. Discrete
+    state, updated every plant step ``dt``: spool positions (n) [V] and, for
+    ``compressible``, load pressures (n) [Pa].
 
-    ``implicit_damping`` (3) [N s/m], when given, is damping the plant applies
+    ``implicit_damping`` (n) [N s/m], when given, is damping the plant applies
     on the end-of-step speed (its stroke joints' own); the output adds it back
     on the start-of-step speed, so that the net force is the model's own up to
     that split (:func:`plant_damping`).
@@ -328,16 +332,16 @@ class HydraulicActuator(LeafSystem):
         self._dt = dt
         self._compressible = constants.model == "compressible"
         self._implicit = None if implicit_damping is None else np.asarray(implicit_damping, float)
-        self._valve_command = self.DeclareVectorInputPort("valve_command", 3)
-        self._piston_state = self.DeclareVectorInputPort("piston_state", 6)
-        size = 6 if self._compressible else 3
-        self._state = self.DeclareDiscreteState(size)
+        n = self._n = len(constants.k1)
+        self._valve_command = self.DeclareVectorInputPort("valve_command", n)
+        self._piston_state = self.DeclareVectorInputPort("piston_state", 2 * n)
+        self._state = self.DeclareDiscreteState(2 * n if self._compressible else n)
         self.DeclarePeriodicDiscreteUpdateEvent(dt, 0.0, self._update)
         # At Simulator initialization: the steady state of the first command
         # (the valve law's hold is initialized before, as an unrestricted update).
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self._force = self.DeclareVectorOutputPort(
-            "actuator_force", BasicVector(3), self._calc_force,
+            "actuator_force", BasicVector(n), self._calc_force,
             prerequisites_of_calc={self.xd_ticket(), self._piston_state.ticket()})
 
     @property
@@ -362,31 +366,31 @@ class HydraulicActuator(LeafSystem):
         return np.asarray(actuator_force) - self._implicit * np.asarray(velocity)
 
     def spool_and_pressure(self, context):
-        x = context.get_discrete_state(self._state).get_value()
-        return x[:3], (x[3:] if self._compressible else None)
+        x, n = context.get_discrete_state(self._state).get_value(), self._n
+        return x[:n], (x[n:] if self._compressible else None)
 
     def _update(self, context, discrete_state):
         c = self._c
         x = context.get_discrete_state(self._state).get_value()
         command = saturate(self._valve_command.Eval(context), c.command_limit)
-        new = np.empty_like(x)
-        new[:3] = spool_step(x[:3], command, c.spool_tau, self._dt)
+        new, n = np.empty_like(x), self._n
+        new[:n] = spool_step(x[:n], command, c.spool_tau, self._dt)
         if self._compressible:
             piston = self._piston_state.Eval(context)
-            new[3:] = pressure_step(x[3:], valve_opening(x[:3], c), piston[3:], piston[:3],
+            new[n:] = pressure_step(x[n:], valve_opening(x[:n], c), piston[n:], piston[:n],
                                     c, self._dt)
         discrete_state.get_mutable_vector(self._state).SetFromVector(new)
 
     def _calc_force(self, context, output):
         c = self._c
-        x = context.get_discrete_state(self._state).get_value()
-        velocity = self._piston_state.Eval(context)[3:]
+        x, n = context.get_discrete_state(self._state).get_value(), self._n
+        velocity = self._piston_state.Eval(context)[n:]
         if self._compressible:
-            force = c.area * x[3:]
+            force = c.area * x[n:]
         elif c.model == "orifice":
-            force = orifice_force(valve_opening(x[:3], c), velocity, c)
+            force = orifice_force(valve_opening(x[:n], c), velocity, c)
         else:
-            force = steady_force(valve_opening(x[:3], c), velocity, c.k1, c.k2)
+            force = steady_force(valve_opening(x[:n], c), velocity, c.k1, c.k2)
         force = force + friction_force(velocity, c)
         if self._implicit is not None:
             force = force + self._implicit * velocity
@@ -399,8 +403,9 @@ class HydraulicActuator(LeafSystem):
         spool = saturate(np.asarray(command, float), c.command_limit)
         if not self._compressible:
             return spool
-        pressure = np.clip(steady_pressure(valve_opening(spool, c), np.asarray(piston_state)[3:],
-                                           c), -c.supply_pressure, c.supply_pressure)
+        pressure = np.clip(steady_pressure(valve_opening(spool, c),
+                                           np.asarray(piston_state)[self._n:], c),
+                           -c.supply_pressure, c.supply_pressure)
         return np.concatenate([spool, pressure])
 
     def _initialize(self, context, discrete_state):
@@ -444,11 +449,11 @@ class SteadyValveActuator(Diagram):
 
     The law's damping ``-(k1 / k2 + b) v`` (:func:`damping_coefficient`):
     ``explicit_share`` of it acts here, on the start-of-step speed of the
-    ``piston_state`` input (6), through the spool's feedthrough; the plant
+    ``piston_state`` input (2 n), through the spool's feedthrough; the plant
     applies the rest (``add_rig_plant(stroke_damping=...)``). With
     ``explicit_share = 0`` the block has no ``piston_state`` input at all.
 
-    Input port ``valve_command`` (3) [V]; output ``actuator_force`` (3) [N]:
+    Input port ``valve_command`` (n) [V]; output ``actuator_force`` (n) [N], n the legs:
     the law less the damping the plant applies (:meth:`cylinder_force`).
     """
 
@@ -459,13 +464,14 @@ class SteadyValveActuator(Diagram):
             raise ValueError("SteadyValveActuator needs the steady model without Coulomb friction")
         self._c = c
         self.explicit_share = float(explicit_share)
-        eye = np.eye(3)
+        n = len(c.k1)
+        eye = np.eye(n)
         builder = DiagramBuilder()
-        limit = np.full(3, c.command_limit)
+        limit = np.full(n, c.command_limit)
         saturation = builder.AddNamedSystem("command_saturation", Saturation(-limit, limit))
         builder.ExportInput(saturation.get_input_port(), "valve_command")
         decay = math.exp(-dt / c.spool_tau)
-        speed = np.hstack([np.zeros((3, 3)), -np.diag(damping_coefficient(c))])
+        speed = np.hstack([np.zeros((n, n)), -np.diag(damping_coefficient(c))])
         explicit = self.explicit_share > 0.0
         if np.any(c.dead_zone > 0.0):
             flow = self._spool_with_overlap(builder, saturation, decay, dt)
@@ -474,7 +480,7 @@ class SteadyValveActuator(Diagram):
             force = gain.get_output_port()
             if explicit:
                 damping = builder.AddNamedSystem("damping", MatrixGain(explicit_share * speed))
-                total = builder.AddNamedSystem("actuator_force", Adder(2, 3))
+                total = builder.AddNamedSystem("actuator_force", Adder(2, n))
                 builder.Connect(force, total.get_input_port(0))
                 builder.Connect(damping.get_output_port(), total.get_input_port(1))
                 builder.ExportInput(damping.get_input_port(), "piston_state")
@@ -483,10 +489,10 @@ class SteadyValveActuator(Diagram):
             # Linear throughout: one system, spool state x_v, inputs
             # [command, piston state], output x_v / k2 - share * (k1/k2 + b) v.
             # Each block crossed per plant step costs; this is the fewest.
-            inputs = builder.AddNamedSystem("valve_inputs", Multiplexer([3, 6]))
+            inputs = builder.AddNamedSystem("valve_inputs", Multiplexer([n, 2 * n]))
             self._spool = builder.AddNamedSystem("valve_spool", _spool_system(
-                decay * eye, np.hstack([(1.0 - decay) * eye, np.zeros((3, 6))]),
-                np.diag(1.0 / c.k2), np.hstack([np.zeros((3, 3)), explicit_share * speed]),
+                decay * eye, np.hstack([(1.0 - decay) * eye, np.zeros((n, 2 * n))]),
+                np.diag(1.0 / c.k2), np.hstack([np.zeros((n, n)), explicit_share * speed]),
                 c.null_offset / c.k2, dt))
             builder.Connect(saturation.get_output_port(), inputs.get_input_port(0))
             builder.Connect(inputs.get_output_port(), self._spool.get_input_port())
@@ -494,7 +500,7 @@ class SteadyValveActuator(Diagram):
             force = self._spool.get_output_port()
         else:
             self._spool = builder.AddNamedSystem("valve_spool", _spool_system(
-                decay * eye, (1.0 - decay) * eye, np.diag(1.0 / c.k2), np.zeros((3, 3)),
+                decay * eye, (1.0 - decay) * eye, np.diag(1.0 / c.k2), np.zeros((n, n)),
                 c.null_offset / c.k2, dt))
             builder.Connect(saturation.get_output_port(), self._spool.get_input_port())
             force = self._spool.get_output_port()
@@ -512,13 +518,14 @@ class SteadyValveActuator(Diagram):
 
     def _spool_with_overlap(self, builder, saturation, decay, dt):
         """The spool, then the dead zone ``x - clip(x, +-d)``: its output port."""
-        eye = np.eye(3)
+        n = len(self._c.k1)
+        eye = np.eye(n)
         self._spool = builder.AddNamedSystem("valve_spool", _spool_system(
-            decay * eye, (1.0 - decay) * eye, eye, np.zeros((3, 3)), self._c.null_offset, dt))
+            decay * eye, (1.0 - decay) * eye, eye, np.zeros((n, n)), self._c.null_offset, dt))
         builder.Connect(saturation.get_output_port(), self._spool.get_input_port())
-        band = np.array(np.broadcast_to(self._c.dead_zone, 3), float)
+        band = np.array(np.broadcast_to(self._c.dead_zone, n), float)
         clip = builder.AddNamedSystem("spool_clip", Saturation(-band, band))
-        overlap = builder.AddNamedSystem("spool_overlap", Adder(2, 3))
+        overlap = builder.AddNamedSystem("spool_overlap", Adder(2, n))
         negate = builder.AddNamedSystem("spool_clip_negated", MatrixGain(-eye))
         spool = self._spool.get_output_port()
         builder.Connect(spool, clip.get_input_port())
@@ -596,8 +603,8 @@ def add_actuator(builder: DiagramBuilder, actuator, constants: ActuatorConstants
     actuation and, where the model needs the piston motion, ``piston_state()``
     (a callable giving the output port of the lengths and rates) to it.
 
-    The interface of an actuator model: input ``valve_command`` (3) [V],
-    output ``actuator_force`` (3) [N], optional input ``piston_state`` (6),
+    The interface of an actuator model: input ``valve_command`` (legs) [V],
+    output ``actuator_force`` (legs) [N], optional input ``piston_state`` (2 legs),
     ``cylinder_force(actuator_force, velocity)`` (the whole cylinder force,
     the plant's share of the damping added back) and ``set_steady_state``.
     The steady law without Coulomb friction is linear in the piston speed

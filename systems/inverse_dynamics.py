@@ -22,8 +22,8 @@ __all__ = ["InverseDynamics", "inverse_dynamics"]
 class InverseDynamics(PrecomputedMotionBlock):
     """Cylinder forces along the desired path (eqs. 13-16).
 
-    Input ``desired_motion`` (9): ``q`` [m, rad, rad], ``q_dot``, ``q_ddot``.
-    Output ``computed_force`` (3) [N], from
+    Input ``desired_motion`` (3 k): ``q`` in the rig's k coordinates, ``q_dot``,
+    ``q_ddot``. Output ``computed_force`` (legs) [N], from
     :func:`hpm.plant.dynamics.inverse_dynamics` with the controller's model of
     the rig (``model``), direct feedthrough, precomputed for the samples of
     ``motion`` (:mod:`hpm.systems.precomputed`).
@@ -31,8 +31,9 @@ class InverseDynamics(PrecomputedMotionBlock):
 
     def __init__(self, model: RigDynamicsModel, motion: SampledMotion):
         self._model = model
+        k, legs = model.mechanism.dof, model.mechanism.legs
         super().__init__(motion, {"computed_force": (
-            3, lambda m: inverse_dynamics(model, m[:, :3], m[:, 3:6], m[:, 6:9]))})
+            legs, lambda m: inverse_dynamics(model, m[:, :k], m[:, k:2 * k], m[:, 2 * k:]))})
 
     @property
     def model(self) -> RigDynamicsModel:

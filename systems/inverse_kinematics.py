@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from hpm.plant.kinematics import inverse_kinematics, length_rates
+from hpm.plant.kinematics import inverse_kinematics, length_rates, mechanism
 from hpm.plant.parameters import Rig
 
 from .precomputed import PrecomputedMotionBlock
@@ -24,16 +24,19 @@ __all__ = ["InverseKinematics"]
 class InverseKinematics(PrecomputedMotionBlock):
     """``l_d = |W_a - W_b|`` (eq. 7) and ``l_dot_d = J q_dot_d`` (eqs. 8-9).
 
-    Input ``desired_motion`` (9); outputs ``desired_lengths`` (3) [m] and
-    ``desired_length_rates`` (3) [m/s], direct feedthrough, precomputed for
+    Input ``desired_motion`` (3 k, k the rig's coordinates); outputs
+    ``desired_lengths`` (legs) [m] and ``desired_length_rates`` (legs) [m/s],
+    direct feedthrough, precomputed for
     the samples of ``motion`` (:mod:`hpm.systems.precomputed`).
     """
 
     def __init__(self, rig: Rig, motion: SampledMotion):
         self.rig = rig
+        m_ = mechanism(rig)
+        k, legs = m_.dof, m_.legs
         super().__init__(motion, {
-            "desired_lengths": (3, lambda m: inverse_kinematics(m[:, :3], rig)),
-            "desired_length_rates": (3, lambda m: length_rates(m[:, :3], m[:, 3:6], rig)),
+            "desired_lengths": (legs, lambda m: inverse_kinematics(m[:, :k], m_)),
+            "desired_length_rates": (legs, lambda m: length_rates(m[:, :k], m[:, k:2 * k], m_)),
         })
 
     def get_input_port_desired_motion(self):

@@ -8,10 +8,10 @@ expressions it replaced operation for operation (no fused or reordered
 floating point), so a run gives the same numbers to the bit.
 
 A path is the arrays of :class:`hpm.systems.tables.QuinticPath`: ``rows``
-(n, 33), per segment and axis the quintic's ``c0 .. c5`` on ``u`` in [0, 1]
-and the multiples ``2 c2, 3 c3, 4 c4, 6 c3, 12 c4`` its derivatives use;
-``local_bounds`` (n, 4), ``nodes`` (n + 1, 3) and the node margins, as
-described there.
+(n, 11 m) for a path in m dimensions (a rig's legs), per segment and axis the
+quintic's ``c0 .. c5`` on ``u`` in [0, 1] and the multiples ``2 c2, 3 c3,
+4 c4, 6 c3, 12 c4`` its derivatives use; ``local_bounds`` (n, 4), ``nodes``
+(n + 1, m) and the node margins, as described there.
 """
 
 from __future__ import annotations
@@ -55,11 +55,18 @@ def _ddp(r, b, u):
     return r[b + 6] + u * (r[b + 9] + u * (r[b + 10] + (u * 20) * r[b + 5]))
 
 
+# A row holds each axis's 11 numbers one after the other: axis ``i``'s from
+# ``11 i``. ``a`` is the point (one number per axis); the sums run over the
+# axes in order, each from its first term, as the unrolled expressions of
+# three axes did, so the floats are the same.
 @njit(cache=_CACHE)
 def value(rows, step, s):
     """``P(s)`` for ``s`` in ``[0, horizon]``."""
     r, u = _segment(rows, step, s)
-    return _p(r, 0, u), _p(r, 11, u), _p(r, 22, u)
+    out = np.empty(rows.shape[1] // 11)
+    for i in range(out.shape[0]):
+        out[i] = _p(r, 11 * i, u)
+    return out
 
 
 @njit(cache=_CACHE)
@@ -67,7 +74,10 @@ def first_derivative(rows, step, s):
     """``P'(s)`` for ``s`` in ``[0, horizon]``."""
     r, u = _segment(rows, step, s)
     h1 = 1.0 / step
-    return _dp(r, 0, u) * h1, _dp(r, 11, u) * h1, _dp(r, 22, u) * h1
+    out = np.empty(rows.shape[1] // 11)
+    for i in range(out.shape[0]):
+        out[i] = _dp(r, 11 * i, u) * h1
+    return out
 
 
 @njit(cache=_CACHE)
@@ -75,29 +85,59 @@ def second_derivative(rows, step, s):
     """``P''(s)`` for ``s`` in ``[0, horizon]``."""
     r, u = _segment(rows, step, s)
     h2 = 1.0 / (step * step)
-    return _ddp(r, 0, u) * h2, _ddp(r, 11, u) * h2, _ddp(r, 22, u) * h2
+    out = np.empty(rows.shape[1] // 11)
+    for i in range(out.shape[0]):
+        out[i] = _ddp(r, 11 * i, u) * h2
+    return out
 
 
 @njit(cache=_CACHE)
-def newton(rows, step, a0, a1, a2, s, s_low, s_high, tol, iterations):
+def _offset_dot(v, a, w):
+    """``(v - a) . w``, summed over the axes in order."""
+    total = (v[0] - a[0]) * w[0]
+    for i in range(1, v.shape[0]):
+        total += (v[i] - a[i]) * w[i]
+    return total
+
+
+@njit(cache=_CACHE)
+def _squared_offset(v, a):
+    """``|v - a|^2``, summed over the axes in order."""
+    o = v[0] - a[0]
+    total = o * o
+    for i in range(1, v.shape[0]):
+        o = v[i] - a[i]
+        total += o * o
+    return total
+
+
+@njit(cache=_CACHE)
+def newton(rows, step, a, s, s_low, s_high, tol, iterations):
     """Safeguarded Newton on ``g'(s) = (P(s) - a) . P'(s) = 0`` within
     ``[s_low, s_high]`` (inside ``[0, horizon]``): ``(s, converged)``. Stops
     without convergence where ``g''`` is not positive."""
     h1, h2 = 1.0 / step, 1.0 / (step * step)
+    n = a.shape[0]
     if s < s_low:
         s = s_low
     if s > s_high:
         s = s_high
     for _ in range(iterations):
         r, u = _segment(rows, step, s)
-        r0, r1, r2 = _p(r, 0, u) - a0, _p(r, 11, u) - a1, _p(r, 22, u) - a2
-        d0, d1, d2 = _dp(r, 0, u) * h1, _dp(r, 11, u) * h1, _dp(r, 22, u) * h1
-        # |P'|^2 + (P - a) . P'', summed left to right as written.
-        g2 = (d0 * d0 + d1 * d1 + d2 * d2 + r0 * (_ddp(r, 0, u) * h2)
-              + r1 * (_ddp(r, 11, u) * h2) + r2 * (_ddp(r, 22, u) * h2))
+        # |P'|^2 + (P - a) . P'', summed left to right as written, then (P - a) . P'.
+        d = _dp(r, 0, u) * h1
+        g2 = d * d
+        for i in range(1, n):
+            d = _dp(r, 11 * i, u) * h1
+            g2 += d * d
+        for i in range(n):
+            g2 += (_p(r, 11 * i, u) - a[i]) * (_ddp(r, 11 * i, u) * h2)
         if g2 <= 0.0:
             return s, False
-        s_new = s - (r0 * d0 + r1 * d1 + r2 * d2) / g2
+        g1 = (_p(r, 0, u) - a[0]) * (_dp(r, 0, u) * h1)
+        for i in range(1, n):
+            g1 += (_p(r, 11 * i, u) - a[i]) * (_dp(r, 11 * i, u) * h1)
+        s_new = s - g1 / g2
         if s_new < s_low:
             s_new = s_low
         if s_new > s_high:
@@ -111,7 +151,7 @@ def newton(rows, step, a0, a1, a2, s, s_low, s_high, tol, iterations):
 
 @njit(cache=_CACHE)
 def nearest_by_bounds(rows, step, local_bounds, nodes, node_margin, node_margin_per_m,
-                      a0, a1, a2, s, v0, v1, v2, d_s, s_low, s_high):
+                      a, s, v, d_s, s_low, s_high):
     """:func:`hpm.systems.contour._is_nearest_by_bounds` for a window inside
     ``[0, horizon]``."""
     segments = local_bounds.shape[0]
@@ -121,8 +161,7 @@ def nearest_by_bounds(rows, step, local_bounds, nodes, node_margin, node_margin_
         j = segments - 1
     low2, speed, acceleration, jerk = (local_bounds[j, 0], local_bounds[j, 1],
                                        local_bounds[j, 2], local_bounds[j, 3])
-    f0, f1, f2 = second_derivative(rows, step, s)
-    curving = (v0 - a0) * f0 + (v1 - a1) * f1 + (v2 - a2) * f2
+    curving = _offset_dot(v, a, second_derivative(rows, step, s))
     if low2 + curving - 2.0 * h * (math.sqrt(d_s) * jerk + speed * acceleration) <= 0.0:
         return False
     first = int(s_low / h)
@@ -133,8 +172,7 @@ def nearest_by_bounds(rows, step, local_bounds, nodes, node_margin, node_margin_
     for i in range(first, last + 1):
         if j <= i <= j + 1:
             continue
-        o0, o1, o2 = nodes[i, 0] - a0, nodes[i, 1] - a1, nodes[i, 2] - a2
-        squared = o0 * o0 + o1 * o1 + o2 * o2
+        squared = _squared_offset(nodes[i], a)
         bound = squared - node_margin[i] - node_margin_per_m[i] * math.sqrt(squared)
         if not bound > limit:
             return False
@@ -143,39 +181,37 @@ def nearest_by_bounds(rows, step, local_bounds, nodes, node_margin, node_margin_
 
 @njit(cache=_CACHE)
 def certified_newton(rows, step, certificate, local_bounds, nodes, node_margin,
-                     node_margin_per_m, a0, a1, a2, s, s_low, s_high, tol, iterations):
+                     node_margin_per_m, a, s, s_low, s_high, tol, iterations):
     """Newton from ``s``, then whether its point is proved the nearest in
     ``[s_low, s_high]`` (inside ``[0, horizon]``): ``(s, converged, P(s),
     proof)``. Proved when converged inside the window, or at an end where
     the distance rises into it, and then ``proof`` is 1 below the
     ``certificate``'s squared distance for its segment, 2 by
     :func:`nearest_by_bounds`; 0 when not proved."""
-    s, converged = newton(rows, step, a0, a1, a2, s, s_low, s_high, tol, iterations)
-    v0, v1, v2 = value(rows, step, s)
+    s, converged = newton(rows, step, a, s, s_low, s_high, tol, iterations)
+    v = value(rows, step, s)
     if not converged:
-        return s, False, v0, v1, v2, 0
+        return s, False, v, 0
     if not s_low < s < s_high:
         if s != s_low and s != s_high:
-            return s, True, v0, v1, v2, 0
-        d0, d1, d2 = first_derivative(rows, step, s)
-        slope = (v0 - a0) * d0 + (v1 - a1) * d1 + (v2 - a2) * d2
+            return s, True, v, 0
+        slope = _offset_dot(v, a, first_derivative(rows, step, s))
         if not ((s != s_low or slope >= 0.0) and (s != s_high or slope <= 0.0)):
-            return s, True, v0, v1, v2, 0
-    r0, r1, r2 = v0 - a0, v1 - a1, v2 - a2
-    d_s = r0 * r0 + r1 * r1 + r2 * r2
+            return s, True, v, 0
+    d_s = _squared_offset(v, a)
     k = int(s / step)
     if k >= certificate.shape[0]:
         k = certificate.shape[0] - 1
     if d_s < certificate[k]:
-        return s, True, v0, v1, v2, 1
+        return s, True, v, 1
     if nearest_by_bounds(rows, step, local_bounds, nodes, node_margin, node_margin_per_m,
-                         a0, a1, a2, s, v0, v1, v2, d_s, s_low, s_high):
-        return s, True, v0, v1, v2, 2
-    return s, True, v0, v1, v2, 0
+                         a, s, v, d_s, s_low, s_high):
+        return s, True, v, 2
+    return s, True, v, 0
 
 
 @njit(cache=_CACHE)
-def nearest_node(nodes, step, a0, a1, a2, s_low, s_high):
+def nearest_node(nodes, step, a, s_low, s_high):
     """The parameter of the node nearest ``a`` among the nodes in
     ``[s_low, s_high]`` (``s_low`` when the window holds none): where Newton
     starts, in the basin of the window's nearest point but for a rare tie."""
@@ -183,8 +219,7 @@ def nearest_node(nodes, step, a0, a1, a2, s_low, s_high):
     last = min(int(math.floor(s_high / step)), nodes.shape[0] - 1)
     best, s = math.inf, s_low
     for i in range(first, last + 1):
-        o0, o1, o2 = nodes[i, 0] - a0, nodes[i, 1] - a1, nodes[i, 2] - a2
-        squared = o0 * o0 + o1 * o1 + o2 * o2
+        squared = _squared_offset(nodes[i], a)
         if squared < best:
             best, s = squared, i * step
     return min(max(s, s_low), s_high)
@@ -192,11 +227,11 @@ def nearest_node(nodes, step, a0, a1, a2, s_low, s_high):
 
 @njit(cache=_CACHE)
 def certified_search(rows, step, certificate, local_bounds, nodes, node_margin,
-                     node_margin_per_m, a0, a1, a2, s_low, s_high, tol, iterations):
+                     node_margin_per_m, a, s_low, s_high, tol, iterations):
     """:func:`certified_newton` started from :func:`nearest_node`."""
-    s = nearest_node(nodes, step, a0, a1, a2, s_low, s_high)
+    s = nearest_node(nodes, step, a, s_low, s_high)
     return certified_newton(rows, step, certificate, local_bounds, nodes, node_margin,
-                            node_margin_per_m, a0, a1, a2, s, s_low, s_high, tol, iterations)
+                            node_margin_per_m, a, s, s_low, s_high, tol, iterations)
 
 
 def warm() -> None:
@@ -205,8 +240,9 @@ def warm() -> None:
     machine code instead of each paying numba's start (about 0.3 s)."""
     rows, certificate = np.zeros((2, 33)), np.zeros(2)
     local_bounds, nodes, margin = np.zeros((2, 4)), np.zeros((3, 3)), np.zeros(3)
-    arrays = (rows, 0.01, certificate, local_bounds, nodes, margin, margin, 0.0, 0.0, 0.0)
+    point = np.zeros(3)
+    arrays = (rows, 0.01, certificate, local_bounds, nodes, margin, margin, point)
     certified_search(*arrays, 0.0, 0.02, 1e-10, 30)
     certified_newton(*arrays, 0.005, 0.0, 0.02, 1e-10, 30)
-    nearest_by_bounds(rows, 0.01, local_bounds, nodes, margin, margin, 0.0, 0.0, 0.0, 0.005,
-                      0.0, 0.0, 0.0, 0.0, 0.0, 0.02)
+    nearest_by_bounds(rows, 0.01, local_bounds, nodes, margin, margin, point, 0.005,
+                      np.zeros(3), 0.0, 0.0, 0.02)

@@ -20,9 +20,10 @@ __all__ = ["PrecomputedMotionBlock"]
 
 
 class PrecomputedMotionBlock(LeafSystem):
-    """Input ``desired_motion`` (9); one output per entry of ``outputs``:
-    ``name -> (size, function)``, ``function(motions (n, 9)) -> (n, size)``
-    vectorised. Direct feedthrough: evaluated when the rig computer samples it."""
+    """Input ``desired_motion`` (3 k, k the rig's coordinates: ``q``, ``q_dot``,
+    ``q_ddot``); one output per entry of ``outputs``: ``name -> (size,
+    function)``, ``function(motions (n, 3 k)) -> (n, size)`` vectorised.
+    Direct feedthrough: evaluated when the rig computer samples it."""
 
     def __init__(self, motion: SampledMotion, outputs: dict):
         super().__init__()
@@ -30,7 +31,7 @@ class PrecomputedMotionBlock(LeafSystem):
         self._functions = {name: function for name, (_, function) in outputs.items()}
         self._tables = {name: chunked(function, motion.motions)
                         for name, (_, function) in outputs.items()}
-        self._input = self.DeclareVectorInputPort("desired_motion", 9)
+        self._input = self.DeclareVectorInputPort("desired_motion", motion.motions.shape[1])
         self._ports = {}
         for name, (size, _) in outputs.items():
             self._ports[name] = self.DeclareVectorOutputPort(

@@ -31,7 +31,7 @@ def measure(lengths, sample_index: int, sensors: Sensors) -> np.ndarray:
     reading = np.array(lengths, dtype=float)
     if sensors.noise_std_m > 0.0:
         rng = np.random.default_rng([sensors.seed, sample_index])
-        reading = reading + rng.normal(0.0, sensors.noise_std_m, 3)
+        reading = reading + rng.normal(0.0, sensors.noise_std_m, reading.shape)
     if sensors.quantization_m > 0.0:
         reading = np.round(reading / sensors.quantization_m) * sensors.quantization_m
     return reading
@@ -66,24 +66,26 @@ def _filtered(sensors: Sensors, time_step) -> bool:
 class StrokeSensors(LeafSystem):
     """Cylinder lengths as the rig computer reads them.
 
-    Input ``piston_state`` (6): lengths [m] then rates [m/s]. Output
-    ``measured_lengths`` (3) [m], sampled at each multiple of the period and
+    Input ``piston_state`` (2 legs): lengths [m] then rates [m/s]. Output
+    ``measured_lengths`` (legs) [m], sampled at each multiple of the period and
     held until the next. With ``sensors.filter_hz > 0`` the lengths pass a
     first-order filter first, a discrete state advanced every ``time_step``
     [s] (:func:`filter_step`); quantisation and noise act on its output.
 
-    ``initial_lengths`` (3) [m]: the lengths at rest before the run; the
+    ``initial_lengths`` (legs) [m]: the lengths at rest before the run; the
     default state holds their reading (sample index 0) and the filter at
     rest there (zeros when not given).
     """
 
-    def __init__(self, sensors: Sensors, *, time_step: float | None = None,
+    def __init__(self, sensors: Sensors, *, legs: int = 3, time_step: float | None = None,
                  initial_lengths=None):
         super().__init__()
         self._sensors = check_section(sensors, "rig.sensors", "StrokeSensors")
         self._period = sensors.sample_period_s
-        initial = np.zeros(3) if initial_lengths is None else np.asarray(initial_lengths, float)
-        self._piston_state = self.DeclareVectorInputPort("piston_state", 6)
+        self._legs = legs
+        initial = np.zeros(legs) if initial_lengths is None else \
+            np.asarray(initial_lengths, float).reshape(legs)
+        self._piston_state = self.DeclareVectorInputPort("piston_state", 2 * legs)
         self._reading = self.DeclareDiscreteState(measure(initial, 0, sensors))
         self._count = self.DeclareDiscreteState(1)
         self._filter = None
@@ -103,14 +105,15 @@ class StrokeSensors(LeafSystem):
     def _signal(self, context):
         """The lengths [m] the A/D converter sees now."""
         if self._filter is None:
-            return self._piston_state.Eval(context)[:3]
+            return self._piston_state.Eval(context)[:self._legs]
         return context.get_discrete_state(self._filter).get_value()
 
     def _advance_filter(self, context, discrete_state):
         piston = self._piston_state.Eval(context)
         filtered = context.get_discrete_state(self._filter).get_value()
+        n = self._legs
         discrete_state.get_mutable_vector(self._filter).SetFromVector(filter_step(
-            filtered, piston[:3], piston[3:], self._sensors.filter_hz, self._time_step))
+            filtered, piston[:n], piston[n:], self._sensors.filter_hz, self._time_step))
 
     def _sample(self, context, discrete_state):
         index = int(context.get_discrete_state(self._count).GetAtIndex(0)) + 1
@@ -135,46 +138,47 @@ class IdealStrokeSensors(Diagram):
     a discrete linear system that selects the lengths and holds them. Same
     ports and the same readings.
 
-    With ``selector`` (3 or 6, n), the matrix taking the input to the three
+    With ``selector`` (legs or 2 legs, n), the matrix taking the input to the
     lengths (and then their rates, which the filter needs), the input is that
     n-vector (``state``, e.g. the plant's state) instead of ``piston_state``.
-    ``initial_lengths`` (3) [m]: the default reading and filter state."""
+    ``initial_lengths`` (legs) [m]: the default reading and filter state."""
 
-    def __init__(self, sensors: Sensors, *, selector=None, time_step: float | None = None,
-                 initial_lengths=None):
+    def __init__(self, sensors: Sensors, *, legs: int = 3, selector=None,
+                 time_step: float | None = None, initial_lengths=None):
         super().__init__()
         check_section(sensors, "rig.sensors", "IdealStrokeSensors")
         if sensors.quantization_m > 0.0 or sensors.noise_std_m > 0.0:
             raise ValueError("IdealStrokeSensors has neither quantisation nor noise")
         filtered = _filtered(sensors, time_step)
         builder = DiagramBuilder()
-        matrix = np.hstack([np.eye(3), np.zeros((3, 3))]) if selector is None else selector
+        n = legs
+        matrix = np.hstack([np.eye(n), np.zeros((n, n))]) if selector is None else selector
         matrix = np.asarray(matrix, float)
         self._filter = None
         if filtered:
             if selector is None:
-                matrix = np.eye(6)
-            if matrix.shape[0] != 6:
+                matrix = np.eye(2 * n)
+            if matrix.shape[0] != 2 * n:
                 raise ValueError("the stroke signal filter needs the lengths and their rates: "
-                                 "a (6, n) selector")
+                                 f"a ({2 * n}, n) selector")
             decay, rate_gain = filter_coefficients(sensors.filter_hz, time_step)
-            eye = np.eye(3)
+            eye = np.eye(n)
             select = builder.AddNamedSystem("length_selector", MatrixGain(matrix))
             self._filter = builder.AddNamedSystem("length_filter", LinearSystem(
                 decay * eye, np.hstack([(1.0 - decay) * eye, rate_gain * eye]), eye,
-                np.zeros((3, 6)), time_step))
+                np.zeros((n, 2 * n)), time_step))
             builder.Connect(select.get_output_port(), self._filter.get_input_port())
             # A zero-order hold as a linear system, x[k+1] = u(t_k), y = x,
             # so that its default state can be the initial reading.
             self._hold = builder.AddNamedSystem("sample_and_hold", LinearSystem(
-                np.zeros((3, 3)), eye, eye, np.zeros((3, 3)), sensors.sample_period_s))
+                np.zeros((n, n)), eye, eye, np.zeros((n, n)), sensors.sample_period_s))
             builder.Connect(self._filter.get_output_port(), self._hold.get_input_port())
             entry = select
         else:
             # Selection and hold in one system, x[k+1] = S u(t_k), y = x: the
             # ZeroOrderHold's samples, one block fewer at every plant step.
             self._hold = builder.AddNamedSystem("sample_and_hold", LinearSystem(
-                np.zeros((3, 3)), matrix[:3], np.eye(3), np.zeros((3, matrix.shape[1])),
+                np.zeros((n, n)), matrix[:n], np.eye(n), np.zeros((n, matrix.shape[1])),
                 sensors.sample_period_s))
             entry = self._hold
         builder.ExportInput(entry.get_input_port(), "piston_state" if selector is None else "state")
@@ -202,15 +206,17 @@ class IdealStrokeSensors(Diagram):
             self.GetMutableSubsystemContext(self._filter, context).SetDiscreteState(lengths)
 
 
-def make_stroke_sensors(sensors: Sensors, *, state_selector=None,
+def make_stroke_sensors(sensors: Sensors, *, legs: int = 3, state_selector=None,
                         time_step: float | None = None, initial_lengths=None):
-    """The sensors block for ``sensors``: primitives when ideal, else the
-    LeafSystem. Ideal ones given ``state_selector`` (3 or 6, n) read the
+    """The sensors block of ``legs`` legs for ``sensors``: primitives when
+    ideal, else the LeafSystem. Ideal ones given ``state_selector`` (legs or
+    2 legs, n) read the
     lengths (and rates) from that longer state (see
     :class:`IdealStrokeSensors`); the LeafSystem always reads the piston
     state. ``time_step`` [s], the plant step, is the filter's step (needed
     when ``sensors.filter_hz > 0``)."""
     if sensors.quantization_m > 0.0 or sensors.noise_std_m > 0.0:
-        return StrokeSensors(sensors, time_step=time_step, initial_lengths=initial_lengths)
-    return IdealStrokeSensors(sensors, selector=state_selector, time_step=time_step,
+        return StrokeSensors(sensors, legs=legs, time_step=time_step,
+                             initial_lengths=initial_lengths)
+    return IdealStrokeSensors(sensors, legs=legs, selector=state_selector, time_step=time_step,
                               initial_lengths=initial_lengths)

@@ -37,7 +37,7 @@ def chunked(function, rows: np.ndarray, chunk: int = 4096) -> np.ndarray:
 
 
 class SampledMotion:
-    """The desired motion ``(q, q_dot, q_ddot)`` (9 columns) of ``trajectory``
+    """The desired motion ``(q, q_dot, q_ddot)`` (3 k columns, k coordinates) of ``trajectory``
     at the sample instants ``k * period``, ``k = 0 .. n``, covering
     ``horizon`` [s]. One object is shared by the blocks that precompute from
     it, so they see the same floats as the source outputs."""
@@ -114,7 +114,7 @@ class QuinticPath:
 
     Attributes
     ----------
-    nodes : ndarray (n + 1, 3)
+    nodes : ndarray (n + 1, m)
         The path at ``k * step`` [m], exact.
     low_speed, high_speed, high_acceleration, high_jerk : ndarray (n,)
         Per segment, bounds on ``|P'|`` [m/s] from below and above, on
@@ -146,17 +146,17 @@ class QuinticPath:
         c3 = 10 * (p1 - p0) - 6 * d0 - 4 * d1 - 1.5 * a0 + 0.5 * a1
         c4 = -15 * (p1 - p0) + 8 * d0 + 7 * d1 + 1.5 * a0 - a1
         c5 = 6 * (p1 - p0) - 3 * d0 - 3 * d1 - 0.5 * a0 + 0.5 * a1
-        self._coeffs = np.stack([c0, c1, c2, c3, c4, c5], axis=1)  # (n, 6, 3)
+        self._coeffs = np.stack([c0, c1, c2, c3, c4, c5], axis=1)  # (n, 6, m)
         # The same coefficients as Python floats, per segment and axis, for
-        # one-point queries (numpy's per-call cost dominates at size 3).
-        self._rows = np.swapaxes(self._coeffs, 1, 2).tolist()  # [n][3][6]
+        # one-point queries (numpy's per-call cost dominates at a rig's size).
+        self._rows = np.swapaxes(self._coeffs, 1, 2).tolist()  # [n][m][6]
         # Per segment, each axis's c0..c5 then the multiples 2 c2, 3 c3, 4 c4,
         # 6 c3, 12 c4 its derivatives use (hpm.systems.path_search): the
         # floats the expressions give at run time, so results match to the bit.
-        c = np.swapaxes(self._coeffs, 1, 2)  # (n, 3, 6)
+        c = np.swapaxes(self._coeffs, 1, 2)  # (n, m, 6)
         self.rows = np.ascontiguousarray(np.concatenate(
             [c, 2 * c[..., 2:3], 3 * c[..., 3:4], 4 * c[..., 4:5], 6 * c[..., 3:4],
-             12 * c[..., 4:5]], axis=2).reshape(len(c), 33))
+             12 * c[..., 4:5]], axis=2).reshape(len(c), 11 * c.shape[1]))
         bounds = _segment_bounds(self._coeffs, h)
         self.low_speed, self.high_speed, self.high_acceleration, self.high_jerk = bounds
         # Per segment j, over segments j - 1 .. j + 1: the lowest |P'| squared,
@@ -227,7 +227,7 @@ class QuinticPath:
         return k, x - k
 
     def at(self, s: float):
-        """``(P, P', P'')`` at one parameter ``s``, as three 3-tuples of floats."""
+        """``(P, P', P'')`` at one parameter ``s``, as three tuples of floats."""
         if not 0.0 <= s <= self.horizon:
             return tuple(tuple(float(x) for x in v) for v in self._curve(s))
         k, u = self._locate(s)
@@ -254,15 +254,14 @@ class QuinticPath:
         interval leaves ``[0, horizon]``."""
         if s_low < 0.0 or s_high > self.horizon:
             return None
-        a0, a1, a2 = point
         arrays = (self.rows, self.step, certificate, self.local_bounds, self.nodes,
-                  self.node_margin, self.node_margin_per_m, a0, a1, a2)
+                  self.node_margin, self.node_margin_per_m, np.asarray(point, float))
         if s is None:
             found = path_search.certified_search(*arrays, s_low, s_high, tol, iterations)
         else:
             found = path_search.certified_newton(*arrays, s, s_low, s_high, tol, iterations)
-        s, converged, v0, v1, v2, proof = found
-        return s, converged, (v0, v1, v2), proof
+        s, converged, value, proof = found
+        return s, converged, tuple(value.tolist()), proof
 
     def __call__(self, s):
         s = np.asarray(s, float)
@@ -270,7 +269,7 @@ class QuinticPath:
         if not np.all(inside):
             if s.ndim == 0:
                 return self._curve(s)
-            out = [np.empty(s.shape + (3,)) for _ in range(3)]
+            out = [np.empty(s.shape + (self.nodes.shape[1],)) for _ in range(3)]
             for target, exact in zip(out, self._curve(s[~inside])):
                 target[~inside] = exact
             for target, approx in zip(out, self(s[inside])):

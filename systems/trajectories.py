@@ -81,7 +81,8 @@ class PaperTrajectory(Trajectory):
 
 
 class CallableTrajectory(Trajectory):
-    """A user's ``f(t) -> q (3,)``; derivatives by central differences.
+    """A user's ``f(t) -> q (k,)`` in the rig's k coordinates; derivatives by
+    central differences.
 
     ``f`` may also return ``(q, q_dot, q_ddot)`` to give exact derivatives.
     """
@@ -104,7 +105,7 @@ class CallableTrajectory(Trajectory):
             q_minus = np.array([self.function(float(ti) - h) for ti in flat], float)
             qd = (q_plus - q_minus) / (2 * h)
             qdd = (q_plus - 2 * q + q_minus) / (h * h)
-        shape = t.shape + (3,)
+        shape = t.shape + q.shape[-1:]
         return q.reshape(shape), qd.reshape(shape), qdd.reshape(shape)
 
 

@@ -20,8 +20,8 @@ __all__ = ["TrajectorySource"]
 
 
 class TrajectorySource(Diagram):
-    """Output ``desired_motion`` (9): ``q_d`` [m, rad, rad], ``q_dot_d``,
-    ``q_ddot_d`` of the latest sample instant ``k T``, held between samples as
+    """Output ``desired_motion`` (3 k): ``q_d`` in the rig's k coordinates,
+    ``q_dot_d``, ``q_ddot_d`` of the latest sample instant ``k T``, held between samples as
     the rig computer's trajectory generator holds it, and held at the last
     sample after the horizon.
 

@@ -17,25 +17,37 @@ __all__ = ["animate", "joint_point_paths"]
 
 
 def joint_point_paths(log: RunLog, scenario: Scenario):
-    """Desired and actual world paths of the three platform joint points, ``(3, N, 3)`` each."""
+    """Desired and actual world paths of the platform joint points, ``(legs, N, 3)`` each."""
     rig = mechanism(scenario.rig)
     out = []
-    for names in (("z_ref_m", "alpha_ref_rad", "beta_ref_rad"), ("z_m", "alpha_rad", "beta_rad")):
+    for names in (log.desired_pose_columns, log.pose_columns):
         q = log.columns(*names)
         p, _ = leg_vectors(q, rig)
         out.append(np.swapaxes(rig.translation_columns(q)[:, None, :] + p, 0, 1))
     return out[0], out[1]
 
 
+def _camera(scenario: Scenario):
+    """Camera position and target for the rig: the paper's view, scaled to
+    the rig's size and height."""
+    m = mechanism(scenario.rig)
+    size = float(max(np.max(np.linalg.norm(m.base[:, :2], axis=-1)), 0.4))
+    height = float(np.mean(m.max_lengths))
+    target = [0.0, 0.0, 0.55 * height / 0.9]
+    return [3.75 * size, -4.25 * size, 1.25 * height / 0.9], target
+
+
 def animate(controller: str, trajectory, scenario: Scenario, path, duration: float | None = None):
-    """Simulate with a Meshcat recording and write ``StaticHtml()`` to ``path``."""
+    """Simulate with a Meshcat recording and write ``StaticHtml()`` to ``path``:
+    the rig (legs, platform, the support where there is one) and each
+    platform joint's desired and actual path."""
     from pydrake.geometry import Meshcat, MeshcatParams, Rgba
 
     meshcat = Meshcat(MeshcatParams(host="localhost"))
-    meshcat.SetCameraPose([1.5, -1.7, 1.25], [0.0, 0.0, 0.55])
+    meshcat.SetCameraPose(*_camera(scenario))
     log = simulate(controller, trajectory, scenario, duration, meshcat=meshcat)
     desired, actual = joint_point_paths(log, scenario)
-    for i in range(3):
+    for i in range(log.legs):
         meshcat.SetLine(f"paths/desired_{i + 1}", np.asfortranarray(desired[i].T), 2.0,
                         Rgba(0.1, 0.1, 0.1, 1.0))
         meshcat.SetLine(f"paths/actual_{i + 1}", np.asfortranarray(actual[i].T), 2.0,

@@ -14,14 +14,22 @@ from ..output.plots import pyplot, save_figure
 from .folder import read_run
 from .metrics import run_metrics, tracking_errors
 
-__all__ = ["compare_runs", "METRIC_COLUMNS"]
+__all__ = ["compare_runs", "metric_columns", "METRIC_COLUMNS"]
 
-# (column, metric key, cylinder index or None)
-METRIC_COLUMNS = [("iae_1_mm_s", "iae_mm_s", 0), ("iae_2_mm_s", "iae_mm_s", 1),
-                  ("iae_3_mm_s", "iae_mm_s", 2), ("contour_iae_mm_s", "contour_iae_mm_s", None),
-                  ("max_abs_error_mm", "max_abs_error_mm", "max"),
-                  ("saturated_share_max", "saturated_share", "max"),
-                  ("end_stop_contact", "end_stop_contact", "any")]
+
+def metric_columns(legs: int = 3) -> list:
+    """The table's ``(column, metric key, leg index or None)``: each leg's IAE,
+    then the contour IAE, the largest error, the largest clipped share and
+    any end-stop contact."""
+    return ([(f"iae_{i + 1}_mm_s", "iae_mm_s", i) for i in range(legs)]
+            + [("contour_iae_mm_s", "contour_iae_mm_s", None),
+               ("max_abs_error_mm", "max_abs_error_mm", "max"),
+               ("saturated_share_max", "saturated_share", "max"),
+               ("end_stop_contact", "end_stop_contact", "any")])
+
+
+# The paper rig's three cylinders.
+METRIC_COLUMNS = metric_columns()
 
 
 def _label(folder: Path, log) -> str:
@@ -45,6 +53,10 @@ def compare_runs(folders, out) -> dict:
     if len(folders) < 2:
         raise ValueError(f"compare needs at least 2 run folders, got {len(folders)}")
     logs = [read_run(folder) for folder in folders]
+    legs = {log.legs for log in logs}
+    if len(legs) > 1:
+        raise ValueError(f"compare needs runs of rigs with as many legs; these have "
+                         f"{sorted(legs)}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     figure = _overlay(folders, logs, out / "compare.png")
@@ -71,8 +83,10 @@ def compare_runs(folders, out) -> dict:
 def _overlay(folders, logs, path) -> Path:
     """Strokes, errors and valve commands of every run, one row per cylinder."""
     plt = pyplot()
-    fig, axes = plt.subplots(3, 3, figsize=(15, 8.5), sharex=True)
-    for row in range(3):
+    legs = logs[0].legs
+    fig, axes = plt.subplots(legs, 3, figsize=(15, 2.5 + 2.0 * legs), sharex=True,
+                             squeeze=False)
+    for row in range(legs):
         reference = logs[0].columns(f"l{row + 1}_ref_m")[:, 0] * 1e3
         axes[row, 0].plot(logs[0].t, reference, "k--", lw=1.0, label="desired (first run)")
         axes[row, 1].axhline(0.0, color="0.6", lw=0.6)
@@ -99,7 +113,7 @@ def _metric_row(folder: Path, log) -> dict:
     metrics = run_metrics(log)
     row = {"run": str(folder), "controller": log.controller, "trajectory": log.trajectory,
            "scenario": log.scenario_label}
-    for column, key, index in METRIC_COLUMNS:
+    for column, key, index in metric_columns(log.legs):
         if index == "any":
             row[column] = bool(np.any(metrics[key]))
             continue

@@ -38,16 +38,18 @@ def _finish(plt, fig, axes_with_legend, bottom_axes, title, path) -> Path:
 
 
 def plot_strokes(logs: dict, path, title: str) -> Path:
-    """Desired and actual strokes and their errors per cylinder, one line per controller."""
+    """Desired and actual strokes and their errors per leg, one line per controller."""
     plt = pyplot()
-    fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex=True)
     first = next(iter(logs.values()))
-    ref = first.columns("l1_ref_m", "l2_ref_m", "l3_ref_m") * 1e3
-    for i in range(3):
+    legs = first.legs
+    fig, axes = plt.subplots(legs, 2, figsize=(12, 2.2 + 1.9 * legs), sharex=True,
+                             squeeze=False)
+    ref = first.per_leg("l{i}_ref_m") * 1e3
+    for i in range(legs):
         axes[i, 0].plot(first.t, ref[:, i], "k--", lw=1.2, label="desired")
         axes[i, 1].axhline(0.0, color="0.6", lw=0.6)
         for name, log in logs.items():
-            act = log.columns("l1_m", "l2_m", "l3_m")[:, i] * 1e3
+            act = log.per_leg("l{i}_m")[:, i] * 1e3
             axes[i, 0].plot(log.t, act, lw=1.0, **_style(name))
             axes[i, 1].plot(log.t, tracking_errors(log)[:, i] * 1e3, lw=1.0,
                             color=_style(name)["color"])
@@ -56,15 +58,23 @@ def plot_strokes(logs: dict, path, title: str) -> Path:
     return _finish(plt, fig, axes[0, 0], axes[-1], title, path)
 
 
+def _shown(column: str):
+    """A pose column's axis label and scale: metres as mm, radians as degrees."""
+    name, unit = column.rsplit("_", 1)
+    return (f"{name} [mm]", 1e3) if unit == "m" else (f"{name} [deg]", float(np.degrees(1.0)))
+
+
 def plot_task_space(logs: dict, path, title: str) -> Path:
-    """z, alpha, beta: desired and actual for each controller."""
+    """The rig's coordinates (z, alpha, beta on the paper's): desired and
+    actual for each controller."""
     plt = pyplot()
-    fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
     first = next(iter(logs.values()))
-    names = (("z_ref_m", "z_m", "z [mm]", 1e3), ("alpha_ref_rad", "alpha_rad", "alpha [deg]",
-                                                    np.degrees(1.0)),
-             ("beta_ref_rad", "beta_rad", "beta [deg]", np.degrees(1.0)))
-    for ax, (ref, act, label, scale) in zip(axes, names):
+    columns = list(zip(first.desired_pose_columns, first.pose_columns))
+    fig, axes = plt.subplots(len(columns), 1, figsize=(10, 1.5 + 2.0 * len(columns)),
+                             sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    for ax, (ref, act) in zip(axes, columns):
+        label, scale = _shown(act)
         ax.plot(first.t, first.column(ref) * scale, "k--", lw=1.2, label="desired")
         for name, log in logs.items():
             ax.plot(log.t, log.column(act) * scale, lw=1.0, **_style(name))
@@ -77,7 +87,7 @@ def plot_contour(logs: dict, path, title: str) -> Path:
     plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     for name, log in logs.items():
-        er = np.linalg.norm(log.columns("er1_m", "er2_m", "er3_m"), axis=1) * 1e3
+        er = np.linalg.norm(log.per_leg("er{i}_m"), axis=1) * 1e3
         e = np.linalg.norm(tracking_errors(log), axis=1) * 1e3
         axes[0].plot(log.t, er, lw=1.0, **_style(name))
         axes[1].plot(log.t, e, lw=1.0, color=_style(name)["color"])
@@ -87,26 +97,55 @@ def plot_contour(logs: dict, path, title: str) -> Path:
 
 
 def plot_tracking(log: RunLog, path, title: str | None = None) -> Path:
+    """One run's strokes and errors: a row per leg up to three legs; for more,
+    every leg's stroke, error and valve command on three shared plots, a
+    colour per leg."""
     plt = pyplot()
     t = log.t
-    ref = log.columns("l1_ref_m", "l2_ref_m", "l3_ref_m") * 1e3
-    act = log.columns("l1_m", "l2_m", "l3_m") * 1e3
+    ref, act = log.per_leg("l{i}_ref_m") * 1e3, log.per_leg("l{i}_m") * 1e3
     err = tracking_errors(log) * 1e3
-    fig, axes = plt.subplots(3, 2, figsize=(11, 7.5), sharex=True)
-    for i in range(3):
-        ax = axes[i, 0]
-        ax.plot(t, ref[:, i], "k--", lw=1, label="desired")
-        ax.plot(t, act[:, i], lw=1.2, label="actual")
-        ax.set_ylabel(f"cylinder {i + 1} [mm]")
-        axes[i, 1].plot(t, err[:, i], lw=1)
-        axes[i, 1].set_ylabel(f"error {i + 1} [mm]")
-        axes[i, 1].axhline(0, color="0.6", lw=0.5)
-    axes[0, 0].legend(loc="upper left")
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[-1, 1].set_xlabel("t [s]")
+    if log.legs <= 3:
+        fig, axes = plt.subplots(log.legs, 2, figsize=(11, 7.5), sharex=True, squeeze=False)
+        for i in range(log.legs):
+            ax = axes[i, 0]
+            ax.plot(t, ref[:, i], "k--", lw=1, label="desired")
+            ax.plot(t, act[:, i], lw=1.2, label="actual")
+            ax.set_ylabel(f"cylinder {i + 1} [mm]")
+            axes[i, 1].plot(t, err[:, i], lw=1)
+            axes[i, 1].set_ylabel(f"error {i + 1} [mm]")
+            axes[i, 1].axhline(0, color="0.6", lw=0.5)
+        axes[0, 0].legend(loc="upper left")
+        bottom = axes[-1]
+    else:
+        bottom = _tracking_of_many_legs(plt, log, t, ref, act, err)
+        fig = bottom[0].figure
+    for ax in bottom:
+        ax.set_xlabel("t [s]")
     title = title or f"{log.controller}, trajectory {log.trajectory}, {log.scenario_label}"
     fig.suptitle(title)
     fig.tight_layout()
     out = save_figure(fig, path, dpi=110, metadata={"Title": title})
     plt.close(fig)
     return out
+
+
+def _tracking_of_many_legs(plt, log: RunLog, t, ref, act, err):
+    """Strokes (desired dashed), errors and valve commands of every leg: the
+    bottom axes."""
+    fig, axes = plt.subplots(3, 1, figsize=(11, 9), sharex=True)
+    colours = plt.get_cmap("tab10")
+    command = log.per_leg("u{i}_V")
+    for i in range(log.legs):
+        colour = colours(i % 10)
+        axes[0].plot(t, ref[:, i], "--", color=colour, lw=0.9)
+        axes[0].plot(t, act[:, i], color=colour, lw=1.1, label=f"leg {i + 1}")
+        axes[1].plot(t, err[:, i], color=colour, lw=1.0)
+        axes[2].plot(t, command[:, i], color=colour, lw=1.0)
+    axes[1].axhline(0, color="0.6", lw=0.5)
+    for limit in (-log.command_limit_V, log.command_limit_V):
+        axes[2].axhline(limit, color="0.4", lw=0.6, ls=":")
+    axes[0].set_ylabel("length [mm] (desired dashed)")
+    axes[1].set_ylabel("error l_ref - l [mm]")
+    axes[2].set_ylabel("valve command [V]")
+    axes[0].legend(loc="upper left", ncol=min(log.legs, 6), fontsize=8)
+    return axes[-1:]

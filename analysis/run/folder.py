@@ -21,7 +21,7 @@ from ..errors import RunFormatError
 from ..output.drawing import render_graphviz
 from ..output.files import atomic_folder, atomic_write_json, atomic_write_text
 from .figures import plot_tracking
-from .log import LOG_COLUMNS, RunLog
+from .log import LEG_COLUMNS, LOG_COLUMNS, RunLog, log_columns
 from .metrics import run_metrics
 
 __all__ = ["FORMAT_VERSION", "RUN_FILES", "TRAJECTORY_FILE", "PARTIAL_LOG", "write_log_csv",
@@ -44,7 +44,7 @@ PARTIAL_LOG = "log.partial.csv"
 
 
 def write_log_csv(log: RunLog, path) -> Path:
-    lines = [",".join(LOG_COLUMNS)]
+    lines = [",".join(log.names)]
     lines += [",".join(f"{v:.10g}" for v in row) for row in log.data]
     return atomic_write_text(path, "\n".join(lines) + "\n")
 
@@ -142,12 +142,33 @@ def read_run(folder) -> RunLog:
         full = np.full((len(data), len(LOG_COLUMNS)), np.nan)
         full[:, [LOG_COLUMNS.index(c) for c in old]] = data
         header, data = list(LOG_COLUMNS), full
-    if header != list(LOG_COLUMNS):
-        raise RunFormatError(f"{folder / 'log.csv'}: columns {header} are not "
-                             f"{list(LOG_COLUMNS)}")
+    names = _known_columns(header)
+    if names is None:
+        raise RunFormatError(f"{folder / 'log.csv'}: columns {header[:12]}... are not a run "
+                             f"log's (t_s, the pose of a rig's coordinates, then "
+                             f"{', '.join(LEG_COLUMNS)} per leg)")
     limits = _PAPER_LIMITS if version < 3 else {
         "command_limit_V": float(metrics["command_limit_V"]),
-        "stroke_limits_m": tuple(float(v) for v in metrics["stroke_limits_m"])}
+        "stroke_limits_m": tuple(_limit(v) for v in metrics["stroke_limits_m"])}
     return RunLog(metrics["controller"], metrics["trajectory"], metrics["scenario"],
                   metrics["duration_s"], data, changes=tuple(metrics.get("changes", ())),
-                  **limits)
+                  names=names, **limits)
+
+
+def _limit(value):
+    """An end stop [m]: one for all legs, or a list per leg."""
+    return [float(v) for v in value] if isinstance(value, list) else float(value)
+
+
+def _known_columns(header: list) -> tuple | None:
+    """``header`` as :func:`log_columns` of one of the supports' coordinates
+    and its legs, or None when it is none of those."""
+    from hpm.plant.parameters import COORDINATES
+
+    for coordinates in COORDINATES.values():
+        names, units = zip(*coordinates)
+        k = len(names)
+        legs = (len(header) - 1 - 2 * k) // len(LEG_COLUMNS)
+        if legs >= 1 and list(log_columns(names, units, legs)) == header:
+            return tuple(header)
+    return None

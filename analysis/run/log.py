@@ -7,20 +7,33 @@ import dataclasses as dc
 
 import numpy as np
 
-__all__ = ["LOG_COLUMNS", "RunLog"]
+__all__ = ["LOG_COLUMNS", "LEG_COLUMNS", "log_columns", "RunLog"]
 
-LOG_COLUMNS = (
-    "t_s", "z_ref_m", "alpha_ref_rad", "beta_ref_rad", "z_m", "alpha_rad", "beta_rad",
-    "l1_ref_m", "l2_ref_m", "l3_ref_m", "l1_m", "l2_m", "l3_m",
-    "l1_meas_m", "l2_meas_m", "l3_meas_m", "u1_V", "u2_V", "u3_V",
-    "u1_cmd_V", "u2_cmd_V", "u3_cmd_V",
-    "f1_ref_N", "f2_ref_N", "f3_ref_N", "f1_N", "f2_N", "f3_N", "er1_m", "er2_m", "er3_m",
-)
+# Per leg i (from 1): desired, actual and measured length, valve command
+# after and before its saturation, computed and cylinder force, contour error.
+LEG_COLUMNS = ("l{i}_ref_m", "l{i}_m", "l{i}_meas_m", "u{i}_V", "u{i}_cmd_V", "f{i}_ref_N",
+               "f{i}_N", "er{i}_m")
+
+
+def log_columns(coordinates=("z", "alpha", "beta"), units=("m", "rad", "rad"),
+                legs: int = 3) -> tuple:
+    """The run log's columns for a rig with these ``coordinates`` (their
+    ``units``) and ``legs``: ``t_s``, the desired pose (``z_ref_m``, ...),
+    the pose, then each of :data:`LEG_COLUMNS` for legs 1..``legs``."""
+    desired = [f"{c}_ref_{u}" for c, u in zip(coordinates, units)]
+    pose = [f"{c}_{u}" for c, u in zip(coordinates, units)]
+    return ("t_s", *desired, *pose,
+            *(template.format(i=i) for template in LEG_COLUMNS for i in range(1, legs + 1)))
+
+
+# The paper rig's: z, alpha, beta and three cylinders.
+LOG_COLUMNS = log_columns()
 
 
 @dc.dataclass
 class RunLog:
-    """One run: a table with :data:`LOG_COLUMNS`, one row every controller sample."""
+    """One run: a table with the columns :attr:`names` (:func:`log_columns`;
+    the paper rig's are :data:`LOG_COLUMNS`), one row every controller sample."""
 
     controller: str
     trajectory: str
@@ -44,6 +57,28 @@ class RunLog:
     # its folder can hold what re-runs it (None for a log read back).
     resolved_scenario: object = None
     path: object = None
+    # The columns of ``data`` (:func:`log_columns` of the rig that ran).
+    names: tuple = LOG_COLUMNS
+
+    @property
+    def legs(self) -> int:
+        return sum(1 for n in self.names if n.startswith("l") and n.endswith("_ref_m"))
+
+    @property
+    def pose_columns(self) -> tuple:
+        """The pose's columns, ``("z_m", "alpha_rad", "beta_rad")`` on the paper's rig."""
+        k = (self.names.index("l1_ref_m") - 1) // 2
+        return self.names[1 + k:1 + 2 * k]
+
+    @property
+    def desired_pose_columns(self) -> tuple:
+        k = (self.names.index("l1_ref_m") - 1) // 2
+        return self.names[1:1 + k]
+
+    def per_leg(self, template: str) -> np.ndarray:
+        """The columns of ``template`` (one of :data:`LEG_COLUMNS`, e.g.
+        ``"l{i}_m"``) for every leg, ``(rows, legs)``."""
+        return self.columns(*(template.format(i=i) for i in range(1, self.legs + 1)))
 
     @property
     def scenario_label(self) -> str:
@@ -57,18 +92,18 @@ class RunLog:
         return f"{self.scenario} + {len(changes)} changes"
 
     def to_pandas(self):
-        """The log as a :class:`pandas.DataFrame`: the :data:`LOG_COLUMNS`
-        (units in the names: ``_m``, ``_rad``, ``_V``, ``_N``, ``_s``), one
-        row per controller sample."""
+        """The log as a :class:`pandas.DataFrame`: its :attr:`names`
+        (:func:`log_columns`; units in the names: ``_m``, ``_rad``, ``_V``,
+        ``_N``, ``_s``), one row per controller sample."""
         import pandas as pd
 
-        return pd.DataFrame(self.data, columns=list(LOG_COLUMNS))
+        return pd.DataFrame(self.data, columns=list(self.names))
 
     def column(self, name: str) -> np.ndarray:
-        return self.data[:, LOG_COLUMNS.index(name)]
+        return self.data[:, self.names.index(name)]
 
     def columns(self, *names: str) -> np.ndarray:
-        return self.data[:, [LOG_COLUMNS.index(n) for n in names]]
+        return self.data[:, [self.names.index(n) for n in names]]
 
     @property
     def t(self) -> np.ndarray:

@@ -14,14 +14,9 @@ __all__ = ["tracking_errors", "iae_mm_s", "max_abs_error_mm", "contour_iae_mm_s"
 # micrometres of the limit, and no tracked path comes this close.
 END_STOP_TOLERANCE_M = 1e-4
 
-REF = ("l1_ref_m", "l2_ref_m", "l3_ref_m")
-ACT = ("l1_m", "l2_m", "l3_m")
-CONTOUR = ("er1_m", "er2_m", "er3_m")
-
-
 def tracking_errors(log: RunLog) -> np.ndarray:
-    """``e = l_ref - l`` [m] per cylinder at every logged row."""
-    return log.columns(*REF) - log.columns(*ACT)
+    """``e = l_ref - l`` [m] per leg at every logged row."""
+    return log.per_leg("l{i}_ref_m") - log.per_leg("l{i}_m")
 
 
 def _sample_period(log: RunLog) -> float:
@@ -39,38 +34,39 @@ def max_abs_error_mm(log: RunLog) -> np.ndarray:
 
 def contour_iae_mm_s(log: RunLog) -> float:
     """``sum_{k=1..N} |E_r(t_k)| T_s`` [mm s]: the IAE of the contour error's length."""
-    return float(np.linalg.norm(log.columns(*CONTOUR)[1:], axis=1).sum() * _sample_period(log) * 1e3)
+    return float(np.linalg.norm(log.per_leg("er{i}_m")[1:], axis=1).sum() * _sample_period(log)
+                 * 1e3)
 
 
 def max_contour_error_mm(log: RunLog) -> float:
-    return float(np.linalg.norm(log.columns(*CONTOUR), axis=1).max() * 1e3)
+    return float(np.linalg.norm(log.per_leg("er{i}_m"), axis=1).max() * 1e3)
 
 
 def rms_command_V(log: RunLog) -> np.ndarray:
     """Per cylinder, the RMS valve command [V] over the rows after t = 0
     (those eq. 31 sums): the valve effort."""
-    u = log.columns("u1_V", "u2_V", "u3_V")[1:]
+    u = log.per_leg("u{i}_V")[1:]
     return np.sqrt(np.mean(u ** 2, axis=0))
 
 
 def saturated_share(log: RunLog) -> np.ndarray:
     """Per cylinder, the share of logged samples whose controller command
     lay beyond the valve's range, so the valve got the clipped one."""
-    command = log.columns("u1_cmd_V", "u2_cmd_V", "u3_cmd_V")
+    command = log.per_leg("u{i}_cmd_V")
     return np.mean(np.abs(command) > log.command_limit_V, axis=0)
 
 
 def end_stop_contact(log: RunLog) -> np.ndarray:
     """Per cylinder, whether its length reached an end stop (within
     ``END_STOP_TOLERANCE_M``) at any logged sample."""
-    lengths = log.columns(*ACT)
-    low, high = log.stroke_limits_m
+    lengths = log.per_leg("l{i}_m")
+    low, high = (np.asarray(limit, float) for limit in log.stroke_limits_m)
     return np.any((lengths <= low + END_STOP_TOLERANCE_M)
                   | (lengths >= high - END_STOP_TOLERANCE_M), axis=0)
 
 
 def run_metrics(log: RunLog) -> dict:
-    u = log.columns("u1_V", "u2_V", "u3_V")
+    u = log.per_leg("u{i}_V")
     return {
         "controller": log.controller,
         "trajectory": log.trajectory,

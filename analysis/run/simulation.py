@@ -17,7 +17,7 @@ from hpm.systems.trajectories import Trajectory, TrajectoryError, resolve_trajec
 
 from ..errors import SimulationError
 from ..output.drawing import figure_dot
-from .log import RunLog
+from .log import RunLog, log_columns
 
 __all__ = ["simulate", "run_log", "check_trajectory", "RunGuard"]
 
@@ -107,18 +107,20 @@ def simulate(controller: str, trajectory, scenario: Scenario, duration: float | 
 def run_log(loop, context) -> RunLog:
     """The run log of ``loop`` (a :class:`~hpm.diagrams.variants.ClosedLoop`)
     from ``context`` (its diagram's, after Drake's Simulator ran it): the
-    :data:`LOG_COLUMNS` table up to the context's time, with the limits its
-    metrics are judged against."""
+    :func:`~hpm.analysis.run.log.log_columns` table of its rig up to the
+    context's time, with the limits its metrics are judged against (the end
+    stops as the geometry gives them: one pair for all legs, or per leg)."""
     s = loop.signals(context)
-    geometry = loop.scenario.rig.geometry
+    rig = loop.scenario.rig
+    geometry, m = rig.geometry, mechanism(rig)
     data = np.column_stack([s.time_s, s.desired_pose, s.pose, s.desired_lengths_m, s.lengths_m,
                             s.measured_lengths_m, s.valve_command_V, s.commanded_V,
                             s.computed_force_N, s.cylinder_force_N, s.contour_error_m])
     return RunLog(loop.name, loop.trajectory.name, loop.scenario.name, context.get_time(), data,
-                  command_limit_V=loop.scenario.rig.valve.command_limit_V,
+                  command_limit_V=rig.valve.command_limit_V,
                   stroke_limits_m=(geometry.min_length_m, geometry.max_length_m),
                   changes=tuple(loop.scenario.changes), resolved_scenario=loop.scenario,
-                  path=loop.trajectory)
+                  path=loop.trajectory, names=log_columns(m.coordinates, m.units, m.legs))
 
 
 def _advance(simulator, loop, guard: "RunGuard", duration: float, progress) -> str | None:

@@ -138,7 +138,7 @@ def test_compiled_search_matches_the_python_arithmetic_to_the_bit(rig):
                                                 certificate)
         assert (s, ok) == _newton_one(path, point, t, t - window, t + window, 1e-10)
         p, _, second = path.at(s)
-        assert value == p and path_search.second_derivative(path.rows, path.step, s) == second
+        assert value == p and tuple(path_search.second_derivative(path.rows, path.step, s)) == second
         d_s = sum((v - x) * (v - x) for v, x in zip(value, point))
         # The bounds of _is_nearest_by_bounds, in numpy.
         h, segments = path.step, len(path.local_bounds)
