@@ -2,7 +2,8 @@
 own Diagram, and Graphviz sources rendered to files (through pygraphviz).
 
 Only the figure's blocks and the connections between them are drawn, each
-edge labelled with its signal and unit; the rig's blocks (actuator, plant,
+edge labelled with its signal, unit and size (a vector per leg: 3 on the
+paper's rig, 6 on a hexapod); the rig's blocks (actuator, plant,
 sensors) sit in one ``rig`` cluster, whose plumbing (scene graph, applied
 forces) is folded into it, and the logs are left out. Forward path left to
 right, the measurement fed back beneath it.
@@ -42,15 +43,17 @@ RIG = ("stroke_sensors", "plant", "hydraulic_actuator")
 FEEDBACK_SOURCES = ("stroke_sensors",)
 
 
-def figure_edges(diagram) -> list[tuple[str, str, str, str]]:
+def figure_edges(diagram, *, sizes: bool = False) -> list[tuple]:
     """``(source block, output port, target block, input port)`` of every
-    connection of ``diagram`` between two of the Fig. 9 blocks."""
+    connection of ``diagram`` between two of the Fig. 9 blocks, with the
+    vector's size last when ``sizes``."""
     edges = []
     for (target, in_index), (source, out_index) in diagram.connection_map().items():
         src, dst = source.get_name(), target.get_name()
         if src in FIG9_BLOCKS and dst in FIG9_BLOCKS:
-            edges.append((src, source.get_output_port(out_index).get_name(), dst,
-                          target.get_input_port(in_index).get_name()))
+            port = source.get_output_port(out_index)
+            edge = (src, port.get_name(), dst, target.get_input_port(in_index).get_name())
+            edges.append(edge + (port.size(),) if sizes else edge)
     return sorted(edges)
 
 
@@ -70,8 +73,9 @@ def figure_dot(diagram) -> str:
     order = ("trajectory_source", "inverse_dynamics", "inverse_kinematics", "valve_law", "ccpm",
              "contour_error")
     lines += [f'  "{name}";' for name in order if name in present]
-    for src, out_port, dst, in_port in figure_edges(diagram):
-        attributes = f'id="{src}.{out_port}->{dst}.{in_port}", label="{SIGNALS.get(out_port, out_port)}"'
+    for src, out_port, dst, in_port, size in figure_edges(diagram, sizes=True):
+        label = f"{SIGNALS.get(out_port, out_port)} ({size})"
+        attributes = f'id="{src}.{out_port}->{dst}.{in_port}", label="{label}"'
         if src in FEEDBACK_SOURCES:
             # Laid out as a forward edge from its target, drawn back to it:
             # the measurement returns beneath the forward path.

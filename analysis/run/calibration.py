@@ -25,8 +25,8 @@ from hpm.plant.kinematics import inverse_kinematics
 from hpm.plant.multibody import set_platform_state, static_equilibrium_forces
 from hpm.plant.parameters import Scenario
 
-__all__ = ["CalibrationResult", "calibration_runs", "run_calibration", "fit_constants",
-           "deviation_notes"]
+__all__ = ["CalibrationResult", "calibration_runs", "calibration_payloads", "run_calibration",
+           "fit_constants", "deviation_notes", "TEST_MASS_SHARE"]
 
 def _home(scenario: Scenario) -> np.ndarray:
     """Where the calibration runs from: the rig's home pose."""
@@ -39,24 +39,28 @@ class CalibrationResult:
     k2_V_per_N: np.ndarray
     true_k1_V_per_mm_s: np.ndarray
     true_k2_V_per_N: np.ndarray
-    commands_V: np.ndarray      # (runs, 3)
-    velocities_m_s: np.ndarray  # (runs, 3)
-    forces_N: np.ndarray        # (runs, 3)
+    commands_V: np.ndarray      # (runs, legs)
+    velocities_m_s: np.ndarray  # (runs, legs)
+    forces_N: np.ndarray        # (runs, legs)
 
     def relative_errors(self) -> tuple[np.ndarray, np.ndarray]:
         return (self.k1_V_per_mm_s / self.true_k1_V_per_mm_s - 1.0,
                 self.k2_V_per_N / self.true_k2_V_per_N - 1.0)
 
-    def table(self, paper_k1, paper_k2) -> str:
+    def table(self, paper_k1=None, paper_k2=None) -> str:
+        """A Markdown table per leg: fitted, the rig's own, and the paper's
+        constants where given (the paper's rig)."""
         e1, e2 = self.relative_errors()
-        lines = ["cylinder | k1 fitted [V/(mm/s)] | k1 rig | k1 paper | k2 fitted [V/N] | k2 rig | "
-                 "k2 paper", "---|---|---|---|---|---|---"]
-        for i in range(3):
-            lines.append(
-                f"{i + 1} | {self.k1_V_per_mm_s[i]:.5f} ({e1[i]:+.2%}) | "
-                f"{self.true_k1_V_per_mm_s[i]:.4f} | {paper_k1[i]:.4f} | "
-                f"{self.k2_V_per_N[i]:.5f} ({e2[i]:+.2%}) | {self.true_k2_V_per_N[i]:.4f} | "
-                f"{paper_k2[i]:.4f}")
+        paper = paper_k1 is not None and len(paper_k1) == len(self.k1_V_per_mm_s)
+        lines = ["cylinder | k1 fitted [V/(mm/s)] | k1 rig | " + ("k1 paper | " if paper else "")
+                 + "k2 fitted [V/N] | k2 rig" + (" | k2 paper" if paper else ""),
+                 "|".join(["---"] * (7 if paper else 5))]
+        for i in range(len(self.k1_V_per_mm_s)):
+            k1 = [f"{self.k1_V_per_mm_s[i]:.5f} ({e1[i]:+.2%})",
+                  f"{self.true_k1_V_per_mm_s[i]:.4f}"] + ([f"{paper_k1[i]:.4f}"] if paper else [])
+            k2 = [f"{self.k2_V_per_N[i]:.5f} ({e2[i]:+.2%})",
+                  f"{self.true_k2_V_per_N[i]:.4f}"] + ([f"{paper_k2[i]:.4f}"] if paper else [])
+            lines.append(" | ".join([str(i + 1), *k1, *k2]))
         return "\n".join(lines)
 
 
@@ -106,15 +110,33 @@ def _values(value) -> str:
     return f"{value:g}"
 
 
+# A rig without a payload is loaded for the calibration with a test mass of
+# this share of its platform's (the paper's 38.5 kg is 4.5 times its platform):
+# the loaded and unloaded runs then differ in force as the paper's do.
+TEST_MASS_SHARE = 0.2
+
+
+def calibration_payloads(scenario: Scenario) -> tuple[float, float]:
+    """The payloads [kg] of the loaded and the unloaded runs: the rig's own
+    and none, or for a rig without one a test mass (:data:`TEST_MASS_SHARE`
+    of its platform's) and none."""
+    rig = scenario.rig
+    loaded = rig.payload.mass_kg if rig.payload.mass_kg > 0.0 else \
+        TEST_MASS_SHARE * rig.platform.mass_kg
+    return loaded, 0.0
+
+
 def calibration_runs(scenario: Scenario):
-    """(payload mass [kg], target speeds [m/s] per cylinder) of each run."""
+    """(payload mass [kg], target speeds [m/s] per leg) of each run: every leg
+    at each speed, and each leg at it with the others at minus half of it."""
     speeds = (-0.04, -0.02, 0.02, 0.04)
+    legs = scenario.rig.legs
     runs = []
-    for payload in (scenario.rig.payload.mass_kg, 0.0):
+    for payload in calibration_payloads(scenario):
         for v in speeds:
-            runs.append((payload, np.full(3, v)))
-            for i in range(3):
-                pattern = np.full(3, -0.5 * v)
+            runs.append((payload, np.full(legs, v)))
+            for i in range(legs):
+                pattern = np.full(legs, -0.5 * v)
                 pattern[i] = v
                 runs.append((payload, pattern))
     return runs
@@ -126,8 +148,9 @@ def _one_run(scenario: Scenario, command, duration: float, window_start: float):
     source = builder.AddNamedSystem("valve_command", ConstantVectorSource(command))
     builder.Connect(source.get_output_port(), rig.valve_command_input())
     period = scenario.rig.sensors.sample_period_s
-    meas = builder.AddSystem(VectorLogSink(3, period))
-    force = builder.AddSystem(VectorLogSink(3, period))
+    legs = scenario.rig.legs
+    meas = builder.AddSystem(VectorLogSink(legs, period))
+    force = builder.AddSystem(VectorLogSink(legs, period))
     state = rig.plant.get_state_output_port()
     plant_state = builder.AddSystem(VectorLogSink(state.size(), period))
     builder.Connect(rig.sensors.get_output_port_measured_lengths(), meas.get_input_port())
@@ -146,15 +169,16 @@ def _one_run(scenario: Scenario, command, duration: float, window_start: float):
     window = t >= window_start
     slope = np.polyfit(t[window], readings[window], 1)[0]
     tf = f_log.sample_times()
-    rates = (plant_state.FindLog(context).data().T @ rig.model.stroke_selector().T)[:, 3:]
+    rates = (plant_state.FindLog(context).data().T @ rig.model.stroke_selector().T)[:, legs:]
     forces = rig.cylinder_force(f_log.data().T, rates)
     return slope, forces[tf >= window_start].mean(axis=0)
 
 
 def fit_constants(commands, velocities, forces):
-    """Least squares ``u_i = k1_i v_i + k2_i F_i`` per cylinder; ``k1`` [V s/m], ``k2`` [V/N]."""
-    k1, k2 = np.empty(3), np.empty(3)
-    for i in range(3):
+    """Least squares ``u_i = k1_i v_i + k2_i F_i`` per leg; ``k1`` [V s/m], ``k2`` [V/N]."""
+    legs = np.shape(commands)[1]
+    k1, k2 = np.empty(legs), np.empty(legs)
+    for i in range(legs):
         a = np.column_stack([velocities[:, i], forces[:, i]])
         (k1[i], k2[i]), *_ = np.linalg.lstsq(a, commands[:, i], rcond=None)
     return k1, k2

@@ -214,21 +214,36 @@ def _waypoint_path():
                                [0.70, 0.05, 0.05], [0.64, 0.0, 0.0]])
 
 
-@pytest.mark.parametrize("which", ["1", "2", "waypoints"])
+def _path_of(which, rig):
+    """(trajectory, rig, duration): the paper's paths, a waypoint path, and the
+    hexapod's roll-and-yaw motion on its six-dimensional length path."""
+    if which == "hexapod":
+        from hexapod_motions import motion
+
+        from hpm.plant.scenario import load_scenario
+
+        hexapod = load_scenario("hexapod").rig
+        return motion("roll_yaw", hexapod.support.home_pose), hexapod, 6.0
+    if which == "waypoints":
+        return _waypoint_path(), rig, 6.0
+    return PaperTrajectory(int(which)), rig, 10.0
+
+
+@pytest.mark.parametrize("which", ["1", "2", "waypoints", "hexapod"])
 def test_contour_search_finds_the_nearest_point_in_its_window(rig, which):
     """3000 points up to 20 mm off the path and lagging or leading it by up to
     0.6 s: the block and contour_errors give the in-window distance of a
     dense scan refined by local minimisation, to 1e-9 m."""
     from hpm.systems.contour import contour_errors
 
-    traj = _waypoint_path() if which == "waypoints" else PaperTrajectory(int(which))
-    duration, window, period = (6.0 if which == "waypoints" else 10.0), 0.5, 0.01
+    traj, rig, duration = _path_of(which, rig)
+    window, period = 0.5, 0.01
     curve = link_space_path(traj, rig)
     rng = np.random.default_rng(11)
     n = 3000
     times = np.round(rng.uniform(0.0, duration, n) / period) * period
     lag = rng.uniform(-0.6, 0.6, n)
-    offsets = rng.normal(size=(n, 3))
+    offsets = rng.normal(size=(n, len(curve(np.zeros(1))[0][0])))
     offsets *= (rng.uniform(0.0, 0.02, n) / np.linalg.norm(offsets, axis=1))[:, None]
     points = curve(np.clip(times + lag, 0.0, duration))[0] + offsets
     errors = contour_errors(traj, rig, times, points, window)
@@ -323,3 +338,4 @@ def test_certificates_accept_only_the_nearest_point(rig, which):
         assert accepted >= 0.95 * converged
     else:
         assert 0.1 * converged < accepted < converged
+
