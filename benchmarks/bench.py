@@ -33,7 +33,7 @@ from hpm.plant.kinematics import inverse_kinematics, length_rates  # noqa: E402
 from hpm.plant.multibody import (  # noqa: E402
     add_rig_plant, set_platform_state, static_equilibrium_forces, stroke_state)
 from hpm.plant.scenario import load_scenario  # noqa: E402
-from hpm.systems.trajectories import PaperTrajectory  # noqa: E402
+from hpm.systems.trajectories import PaperTrajectory, resolve_trajectory  # noqa: E402
 
 
 def _advance_seconds(builder, model, duration: float, q0, q_dot0=None):
@@ -90,8 +90,9 @@ def bare_plant_seconds(scenario, duration: float, repeats: int = 3, *,
 
 
 def moving_plant_seconds(scenario, duration: float, repeats: int = 3,
-                         trajectory: int = 1) -> tuple[float, float]:
-    """The same MultibodyPlant moving along ``trajectory``, open loop: the
+                         trajectory=1) -> tuple[float, float]:
+    """The same MultibodyPlant moving along ``trajectory`` (1, 2 or any
+    :class:`~hpm.systems.trajectories.Trajectory` of the rig), open loop: the
     exact computed forces plus, against the damping the plant applies, that
     damping at the desired stroke rates, from Drake's own TrajectorySource
     (C++, first-order hold at the plant step). No controller or actuator systems. The solve costs more
@@ -101,7 +102,7 @@ def moving_plant_seconds(scenario, duration: float, repeats: int = 3,
     dt = scenario.simulation.time_step_s
     _, damping = implicit_damping(scenario)
     times = np.arange(int(round(duration / dt)) + 1) * dt
-    q, q_dot, q_ddot = PaperTrajectory(trajectory).evaluate(times)
+    q, q_dot, q_ddot = resolve_trajectory(trajectory).evaluate(times)
     forces = inverse_dynamics(RigDynamicsModel.from_rig(rig), q, q_dot, q_ddot)
     lengths = inverse_kinematics(q, rig)
     if damping is not None:

@@ -29,6 +29,7 @@ sys.path.insert(0, str(ROOT))
 from hpm.analysis.output.files import atomic_write_text  # noqa: E402
 from hpm.analysis.execution.allocator import environment  # noqa: E402
 from hpm.diagrams.variants import CONTROLLERS  # noqa: E402
+from hpm.plant.scenario import load_scenario  # noqa: E402
 
 # Counts only inside AdvanceTo: building, the guard's checks between
 # chunks and the log's post-processing are left out.
@@ -38,8 +39,10 @@ RUN = """
 import sys
 sys.path.insert(0, {root!r}); sys.path.insert(0, {bench!r})
 from hpm.plant.scenario import load_scenario
-scenario = load_scenario("paper")
-what, duration, trajectory = {what!r}, {duration!r}, {trajectory!r}
+from hpm.systems.motions import resolve_path
+scenario = load_scenario({scenario!r})
+what, duration = {what!r}, {duration!r}
+trajectory = resolve_path({trajectory!r}, scenario)
 if what == "rest":
     import bench; bench.bare_plant_seconds(scenario, duration, 1)
 elif what == "drifting":
@@ -51,7 +54,8 @@ else:
 """
 
 
-def count(what: str, duration: float, env: dict | None = None, trajectory: int = 1) -> int:
+def count(what: str, duration: float, env: dict | None = None, trajectory=1,
+          scenario: str = "paper") -> int:
     """Instructions callgrind counts inside AdvanceTo for one run of ``what``
     (a floor or a controller; ``trajectory`` for the moving floor and the
     closed loops), in ``env`` (default: this one, on the allocator ``hpm`` would start on;
@@ -60,7 +64,8 @@ def count(what: str, duration: float, env: dict | None = None, trajectory: int =
     with tempfile.TemporaryDirectory() as tmp:
         script = Path(tmp) / "run.py"
         script.write_text(RUN.format(root=str(ROOT), bench=str(ROOT / "benchmarks"), what=what,
-                                     duration=duration, trajectory=trajectory))
+                                     duration=duration, trajectory=trajectory,
+                                     scenario=scenario))
         done = subprocess.run(
             ["valgrind", "--tool=callgrind", "--collect-atstart=no", TOGGLE,
              f"--callgrind-out-file={tmp}/out", sys.executable, str(script)],
@@ -71,22 +76,57 @@ def count(what: str, duration: float, env: dict | None = None, trajectory: int =
         return int(found.group(1))
 
 
+def _hexapod(args) -> int:
+    """Any other rig: the bare plant moving along each motion and each closed
+    loop on it; the counts per plant step beside the paper rig's."""
+    steps = args.duration / load_scenario(args.scenario).simulation.time_step_s
+    runs = [(name, t) for t in args.trajectories for name in ("moving", *CONTROLLERS)]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        found = list(pool.map(lambda run: count(run[0], args.duration, trajectory=run[1],
+                                                scenario=args.scenario), runs))
+    counts = {f"{name}/{t}": n for (name, t), n in zip(runs, found)}
+    results = {"scenario": args.scenario, "duration_s": args.duration, "plant_steps": steps,
+               "trajectories": args.trajectories, "instructions": counts,
+               "per_plant_step": {k: n / steps for k, n in counts.items()},
+               "ratio_to_moving": {f"{c}/{t}": counts[f"{c}/{t}"] / counts[f"moving/{t}"]
+                                   for t in args.trajectories for c in CONTROLLERS}}
+    atomic_write_text(args.out, json.dumps(results, indent=2))
+    print(f"{args.scenario}: instructions inside AdvanceTo, {args.duration:g} s simulated "
+          f"({steps:.0f} plant steps):")
+    for key, n in counts.items():
+        ratio = results["ratio_to_moving"].get(key)
+        print(f"  {key:22s} {n / 1e9:7.3f} G  {n / steps / 1e3:8.1f} k per step"
+              + (f"  {ratio:.3f}x moving" if ratio else ""))
+    print(f"wrote {args.out}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=3.0)
-    parser.add_argument("--trajectories", type=int, nargs="+", default=[1, 2], choices=[1, 2])
-    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "instructions.json"))
+    parser.add_argument("--scenario", default="paper")
+    parser.add_argument("--trajectories", nargs="+", default=None,
+                        help="1 and 2 on the paper's rig (default); motions on another")
+    parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     if shutil.which("valgrind") is None:
         print("valgrind is not installed (apt-get install valgrind)", file=sys.stderr)
         return 2
+    if args.scenario != "paper":
+        args.trajectories = args.trajectories or ["heave"]
+        args.out = args.out or str(ROOT / "benchmarks" / f"instructions_{args.scenario}.json")
+        return _hexapod(args)
+    args.trajectories = [int(t) for t in (args.trajectories or [1, 2])]
+    args.out = args.out or str(ROOT / "benchmarks" / "instructions.json")
     runs = [("rest", 1), ("drifting", 1)] + [(name, t) for t in args.trajectories
                                              for name in ("moving", *CONTROLLERS)]
     with ThreadPoolExecutor(max_workers=2) as pool:
         found = list(pool.map(lambda run: count(run[0], args.duration, trajectory=run[1]), runs))
     counts = {f"{name}/{t}" if name not in ("rest", "drifting") else name: n
               for (name, t), n in zip(runs, found)}
-    results = {"duration_s": args.duration, "trajectories": args.trajectories}
+    steps = args.duration / load_scenario("paper").simulation.time_step_s
+    results = {"duration_s": args.duration, "trajectories": args.trajectories,
+               "plant_steps": steps, "per_plant_step": {k: n / steps for k, n in counts.items()}}
     for t in args.trajectories:
         loops = {c: counts[f"{c}/{t}"] for c in CONTROLLERS}
         moving = counts[f"moving/{t}"]

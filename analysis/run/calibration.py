@@ -56,10 +56,11 @@ class CalibrationResult:
                  + "k2 fitted [V/N] | k2 rig" + (" | k2 paper" if paper else ""),
                  "|".join(["---"] * (7 if paper else 5))]
         for i in range(len(self.k1_V_per_mm_s)):
-            k1 = [f"{self.k1_V_per_mm_s[i]:.5f} ({e1[i]:+.2%})",
-                  f"{self.true_k1_V_per_mm_s[i]:.4f}"] + ([f"{paper_k1[i]:.4f}"] if paper else [])
-            k2 = [f"{self.k2_V_per_N[i]:.5f} ({e2[i]:+.2%})",
-                  f"{self.true_k2_V_per_N[i]:.4f}"] + ([f"{paper_k2[i]:.4f}"] if paper else [])
+            # Significant digits: a hexapod's k2 is a tenth of the paper's.
+            k1 = [f"{self.k1_V_per_mm_s[i]:#.4g} ({e1[i]:+.2%})",
+                  f"{self.true_k1_V_per_mm_s[i]:#.3g}"] + ([f"{paper_k1[i]:#.3g}"] if paper else [])
+            k2 = [f"{self.k2_V_per_N[i]:#.4g} ({e2[i]:+.2%})",
+                  f"{self.true_k2_V_per_N[i]:#.3g}"] + ([f"{paper_k2[i]:#.3g}"] if paper else [])
             lines.append(" | ".join([str(i + 1), *k1, *k2]))
         return "\n".join(lines)
 

@@ -44,8 +44,10 @@ def test_run_warnings_by_hand():
 def test_desired_command_share_against_finite_differences():
     """With a negligible force constant the command is k1 l_dot; l_dot here
     by central differences of inverse kinematics."""
+    # All of the valve law's damping k1/k2, huge here, treated implicitly.
     scenario = scenario_from_document(
-        {"rig": {"valve": {"k2_V_per_N": [1e-6] * 3, "command_limit_V": 5.0}}}, "t", "t")
+        {"rig": {"valve": {"k2_V_per_N": [1e-6] * 3, "command_limit_V": 5.0},
+                 "actuator": {"implicit_damping_share": 1.0}}}, "t", "t")
     trajectory = PaperTrajectory(2)
     t = np.arange(1001) * 0.01
     h = 1e-6
