@@ -21,6 +21,7 @@ from hpm.plant.errors import InputError, KinematicsError, TrajectoryError
 from ..errors import (FitError, LinearisationError, OutputError, ReproductionError,
                       SimulationError, UsageError)
 from ..execution.signals import Terminated, stop_on_signals
+from ..output.figure_process import FigureProcess
 from . import run_commands, study_commands
 
 __all__ = ["main", "build_parser"]
@@ -70,13 +71,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Commands whose figures are drawn beside the run (hpm.analysis.output.figure_process).
+_DRAWING_COMMANDS = ("simulate",)
+
+
 def main(argv=None) -> int:
+    words = sys.argv[1:] if argv is None else list(argv)
+    # Forked first, while this process is small and has one thread: it
+    # imports matplotlib as the parser imports Drake.
+    figures = FigureProcess(start=bool(words) and words[0] in _DRAWING_COMMANDS
+                            and not {"-h", "--help"} & set(words))
+    try:
+        return _main(argv, figures)
+    finally:
+        figures.close()
+
+
+def _main(argv, figures) -> int:
     parser = build_parser()
     command = "hpm"
     try:
         with stop_on_signals() as caught:
             try:
                 args = parser.parse_args(argv)
+                args.figures = figures
                 command = args.prog = f"hpm {args.command}"
                 args.command_line = ["hpm", *(sys.argv[1:] if argv is None else argv)]
                 args.quiet = getattr(args, "quiet", False)

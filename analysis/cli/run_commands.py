@@ -84,7 +84,8 @@ def simulate_command(args) -> int:
         partial = write_partial_run(err.partial_log, args.out)
         raise SimulationError(err.time, f"{err.what} (log up to then in {partial})",
                               err.partial_log) from None
-    metrics = write_run(log, args.out, extra={"command": args.command_line})
+    metrics = write_run(log, args.out, extra={"command": args.command_line},
+                        submit=args.figures.submit)
     iae = ", ".join(f"{v:.2f}" for v in metrics["iae_mm_s"])
     print(f"{args.controller} on trajectory {trajectory.name} ({log.scenario_label}, "
           f"{duration:g} s): "

@@ -11,6 +11,8 @@ back is judged against its own rig's.
 
 from __future__ import annotations
 
+import contextlib
+
 import json
 from pathlib import Path
 
@@ -55,7 +57,12 @@ def read_log_csv(path) -> tuple[list[str], np.ndarray]:
     return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
 
-def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
+def _here(function, *args):
+    result = function(*args)
+    return lambda: result
+
+
+def write_run(log: RunLog, out_dir, extra: dict | None = None, *, submit=_here) -> dict:
     """Write the run's files as folder ``out_dir``, replacing an earlier one
     whole; returns the metrics (with ``extra`` entries added: the command
     line names ``command``).
@@ -73,18 +80,27 @@ def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
                "trajectory_file": TRAJECTORY_FILE if document else None,
                "hpm_version": __version__, **(extra or {})}
     with atomic_folder(out_dir) as tmp:
-        write_log_csv(log, tmp / "log.csv")
-        plot_tracking(log, tmp / "tracking.png", f"{log.controller}, trajectory "
-                      f"{log.trajectory}, {log.scenario_label}")
-        for source, name in ((log.figure_dot, "diagram.svg"),
-                             (log.diagram_dot, "diagram_drake.svg")):
-            if source:
-                render_graphviz(source, tmp / name)
-        if log.resolved_scenario is not None:
-            atomic_write_text(tmp / "scenario.yaml", _scenario_text(log))
-        if document:
-            atomic_write_text(tmp / TRAJECTORY_FILE, yaml.safe_dump(document, sort_keys=False))
-        atomic_write_json(tmp / "metrics.json", metrics)
+        # The figure first: with a FigureProcess it is drawn while the rest is
+        # written, and is done before the folder is kept or removed.
+        figure = submit(plot_tracking, log, tmp / "tracking.png", f"{log.controller}, "
+                        f"trajectory {log.trajectory}, {log.scenario_label}")
+        try:
+            write_log_csv(log, tmp / "log.csv")
+            for source, name in ((log.figure_dot, "diagram.svg"),
+                                 (log.diagram_dot, "diagram_drake.svg")):
+                if source:
+                    render_graphviz(source, tmp / name)
+            if log.resolved_scenario is not None:
+                atomic_write_text(tmp / "scenario.yaml", _scenario_text(log))
+            if document:
+                atomic_write_text(tmp / TRAJECTORY_FILE,
+                                  yaml.safe_dump(document, sort_keys=False))
+            atomic_write_json(tmp / "metrics.json", metrics)
+        except BaseException:
+            with contextlib.suppress(Exception):
+                figure()
+            raise
+        figure()
     return metrics
 
 
