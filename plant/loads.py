@@ -4,19 +4,18 @@ scenario checks and the orifice law's constants both need."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .kinematics import base_points
 from .parameters import GRAVITY, Cylinder, Rig
+from .valves import piston_area
 
 __all__ = ["stall_force", "level_holding_forces", "calibration_loads"]
 
 
 def stall_force(cylinder: Cylinder) -> float:
     """``A_p P_s`` [N]: the largest force the supply can hold."""
-    return math.pi * cylinder.bore_m**2 / 4.0 * cylinder.supply_pressure_Pa
+    return piston_area(cylinder) * cylinder.supply_pressure_Pa
 
 
 def level_holding_forces(rig: Rig, payload_mass_kg: float) -> np.ndarray:

@@ -34,6 +34,8 @@ __all__ = [
     "NoSupport",
     "SupportModel",
     "Valve",
+    "RatedValve",
+    "ValveModel",
     "Cylinder",
     "Friction",
     "Sensors",
@@ -362,16 +364,10 @@ COORDINATES = {Support: (("z", "m"), ("alpha", "rad"), ("beta", "rad")),
 
 
 @dc.dataclass(frozen=True)
-class Valve:
-    """Proportional valve with its true calibration constants (eq. 23)."""
+class _SpoolValve:
+    """What every valve description states besides its flow: the command's
+    range, the spool's bandwidth, its dead zone and its null offset."""
 
-    # Section 5.2 calibration, cylinders 1/2/3.
-    k1_V_per_mm_s: list[float] = param([0.0206, 0.0191, 0.0202], unit="V/(mm/s)", length=LEGS,
-                                       low=1.0e-6, high=10.0,
-                                       doc="valve velocity constants, eq. 23 (Section 5.2)")
-    k2_V_per_N: list[float] = param([0.0470, 0.0314, 0.0314], unit="V/N", length=LEGS, low=1.0e-6,
-                                    high=10.0,
-                                    doc="valve force constant per cylinder, eq. 23 (Section 5.2)")
     # Section 5: +-10 V command, 100 Hz bandwidth.
     command_limit_V: float = param(10.0, unit="V", low=0.1, high=1000.0,
                                    doc="valve command range +- this (Section 5)")
@@ -396,8 +392,65 @@ class Valve:
 
 
 @dc.dataclass(frozen=True)
+class Valve(_SpoolValve):
+    """Proportional valve with its true calibration constants (eq. 23): the
+    command ``u = k1 v + k2 F`` moves the equal-area piston at ``v`` against
+    the force ``F``. Its flow at full command against no load, ``A u_max /
+    k1``, is what it is rated for (plant/valves.py: linear_valve)."""
+
+    # Section 5.2 calibration, cylinders 1/2/3.
+    k1_V_per_mm_s: list[float] = param([0.0206, 0.0191, 0.0202], unit="V/(mm/s)", length=LEGS,
+                                       low=1.0e-6, high=10.0,
+                                       doc="valve velocity constants, eq. 23 (Section 5.2)")
+    k2_V_per_N: list[float] = param([0.0470, 0.0314, 0.0314], unit="V/N", length=LEGS, low=1.0e-6,
+                                    high=10.0,
+                                    doc="valve force constant per cylinder, eq. 23 (Section 5.2)")
+
+
+@dc.dataclass(frozen=True)
+class RatedValve(_SpoolValve):
+    """A proportional valve given by its rating, as catalogues give it: the
+    flow ``Q_N`` it passes at full command with the pressure drop ``dp_N``
+    across it (both metering edges), in place of eq. 23's calibrated k1, k2.
+    The defaults rate a size-6 (NG6) valve, as the reference hexapod has.
+
+    Eq. 23's constants follow (plant/valves.py: linear_valve). A critically
+    centred symmetric four-way valve with return at 0 feeding the equal-area
+    cylinder passes ``Q = Q_N (u / u_max) sqrt((P_s - sgn(u) P_L) / dp_N)``
+    (Merritt, Hydraulic Control Systems, 1967, ch. 3): at full command
+    ``Q_0 = Q_N sqrt(P_s / dp_N)`` against no load, and nothing at the stall
+    load ``P_L = P_s``. Assumed: the linear law is the chord of that
+    full-command characteristic through those two points, ``u = u_max (A v /
+    Q_0 + F / (A P_s))``, so ``k1 = A u_max / Q_0`` and ``k2 = u_max / (A
+    P_s)``. Against a load that resists the motion the chord asks at least
+    the orifice law's command wherever it is in range (``sqrt(1 - f) >= 1 -
+    f`` at the share ``f`` of stall): a motion the linear law passes, the
+    valve can do; a load that helps the motion (overrunning) it credits
+    more than the valve does."""
+
+    rated_flow_l_min: PerLeg = param(
+        40.0, unit="l/min", low=1.0e-3, high=1.0e5, broadcast_length=LEGS,
+        doc="flow at full command and the rated pressure drop, all or per valve (assumed)",
+        assumed="40 l/min, a usual rating of a size-6 (NG6) servo-proportional valve, the "
+                "reference hexapod's (scenarios/hexapod.yaml)")
+    rated_pressure_drop_Pa: float = param(
+        7.0e6, unit="Pa", low=1.0e4, high=1.0e8,
+        doc="pressure drop across the valve (both metering edges) at its rated flow (assumed)",
+        assumed="70 bar, 35 bar per metering edge: the drop servo-proportional valves are "
+                "rated at")
+
+
+# The valve: untagged, the paper's (k1, k2 of eq. 23); ``valve: !RatedValve
+# {...}`` for one given by its rated flow.
+ValveModel = typing.Union[Valve, RatedValve]
+
+
+@dc.dataclass(frozen=True)
 class Cylinder:
-    """The cylinders' hydraulic hardware, whatever actuator model drives them."""
+    """The cylinders' hydraulic hardware, whatever actuator model drives them.
+    Assumed equal-area, as the paper's model is: one area ``A = pi bore^2 /
+    4`` pushes and pulls; a rod's diameter (``leg.piston_radius_m``) sets
+    the rod's mass only."""
 
     bore_m: float = param(
         0.025, unit="m", low=1.0e-3, high=1.0, doc="piston bore, equal-area piston (assumed)",
@@ -533,7 +586,7 @@ class Rig:
     payload: Payload = dc.field(default_factory=Payload)
     leg: Leg = dc.field(default_factory=Leg)
     support: SupportModel = dc.field(default_factory=Support)
-    valve: Valve = dc.field(default_factory=Valve)
+    valve: ValveModel = dc.field(default_factory=Valve)
     cylinder: Cylinder = dc.field(default_factory=Cylinder)
     actuator: ActuatorModel = dc.field(default_factory=SteadyActuator)
     friction: Friction = dc.field(default_factory=Friction)

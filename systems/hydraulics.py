@@ -59,9 +59,10 @@ from hpm.plant.parameters import (
     OrificeActuator,
     Rig,
     SteadyActuator,
-    Valve,
+    ValveModel,
     per_leg,
 )
+from hpm.plant.valves import linear_valve
 
 __all__ = [
     "ActuatorConstants",
@@ -87,7 +88,6 @@ __all__ = [
     "add_actuator",
 ]
 
-MM = 1e-3
 # The actuator models by their configuration type, and the name each goes by.
 ACTUATOR_MODELS = {SteadyActuator: "steady", CompressibleActuator: "compressible",
                    OrificeActuator: "orifice"}
@@ -119,7 +119,7 @@ class ActuatorConstants:
     null_offset: np.ndarray = dc.field(default_factory=lambda: np.zeros(3))  # [V]
 
 
-def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
+def actuator_constants(valve: ValveModel, cylinder: Cylinder, friction: Friction,
                        geometry: LegLayout, actuator=None, *,
                        calibration_loads=None) -> ActuatorConstants:
     """The constants in SI of ``actuator`` (a :class:`SteadyActuator`, the
@@ -135,9 +135,8 @@ def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
     actuator = SteadyActuator() if actuator is None else actuator
     model = ACTUATOR_MODELS[type(actuator)]
     hydraulics = actuator if isinstance(actuator, CompressibleActuator) else CompressibleActuator()
-    k1 = np.asarray(valve.k1_V_per_mm_s, float) / MM
-    k2 = np.asarray(valve.k2_V_per_N, float)
-    area = math.pi * cylinder.bore_m**2 / 4.0
+    law = linear_valve(valve, cylinder, geometry.legs)
+    k1, k2, area = law.k1, np.array(law.k2), law.area
     flow_gain = area / k1                    # k1 = A_p / (k_iv K_v)
     total = k2 * area * flow_gain            # k2 = (C_l + K_p) / (k_iv K_v A_p)
     pressure_coeff = (1.0 - hydraulics.leakage_share) * total

@@ -1,7 +1,10 @@
-"""Desired platform paths ``q(t) = (z, alpha, beta)`` with exact derivatives.
+"""Desired platform paths ``q(t)`` (the paper's ``(z, alpha, beta)``, or any
+rig's coordinates) with exact derivatives.
 
 All trajectories evaluate vectorised: ``evaluate(t)`` takes a scalar or an
-array of times and returns ``(q, q_dot, q_ddot)``, each ``(..., 3)``.
+array of times and returns ``(q, q_dot, q_ddot)``, each ``(..., k)`` for the
+``k`` coordinates it gives (named by its ``coordinates`` where it knows them).
+Motions, sums of sines about a rig's home, are in :mod:`hpm.systems.motions`.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from hpm.plant.errors import TrajectoryError
+from hpm.plant.parameters import COORDINATES
 
 __all__ = [
     "Trajectory",
@@ -27,9 +31,11 @@ __all__ = [
 
 
 class Trajectory:
-    """Base class: subclasses implement :meth:`evaluate`."""
+    """Base class: subclasses implement :meth:`evaluate`; ``coordinates``
+    names what ``q`` holds, where the trajectory knows it (else None)."""
 
     name = "trajectory"
+    coordinates = None
 
     def evaluate(self, t):
         raise NotImplementedError
@@ -58,6 +64,8 @@ class PaperTrajectory(Trajectory):
         2: (0.650, 0.005, (math.pi / 16, 1.2 * math.pi, math.pi / 2),
             (math.pi / 16, 1.2 * math.pi, 0.0)),
     }
+
+    coordinates = ("z", "alpha", "beta")
 
     def __init__(self, number: int):
         if number not in self._TABLE:
@@ -108,20 +116,29 @@ class CallableTrajectory(Trajectory):
         return q.reshape(shape), qd.reshape(shape), qdd.reshape(shape)
 
 
+# Each coordinate's key in a file, its name and unit: ``z_m``, ``roll_rad``.
+COORDINATE_KEYS = {name: f"{name}_{unit}" for pairs in COORDINATES.values()
+                   for name, unit in pairs}
+
+
 class WaypointTrajectory(Trajectory):
     """A smooth path through waypoints: a cubic spline with zero end velocities
-    (C2 inside), held at the last waypoint after its time."""
+    (C2 inside), held at the last waypoint after its time. ``coordinates``
+    name the poses' columns (the paper's support's by default)."""
 
-    def __init__(self, times, poses, *, name: str = "waypoints"):
+    def __init__(self, times, poses, *, name: str = "waypoints",
+                 coordinates=("z", "alpha", "beta")):
         from scipy.interpolate import CubicSpline
 
         times = np.asarray(times, float)
         poses = np.asarray(poses, float)
+        self.coordinates = tuple(coordinates)
         if times.ndim != 1 or len(times) < 2:
             raise TrajectoryError(f"waypoints: need at least 2 times, got {times.tolist()}")
-        if poses.shape != (len(times), 3):
+        if poses.shape != (len(times), len(self.coordinates)):
+            keys = ", ".join(COORDINATE_KEYS.get(c, c) for c in self.coordinates)
             raise TrajectoryError(f"waypoints: poses must be {len(times)} rows of "
-                                  f"(z_m, alpha_rad, beta_rad), got shape {poses.shape}")
+                                  f"({keys}), got shape {poses.shape}")
         if not np.all(np.isfinite(times)) or not np.all(np.isfinite(poses)):
             raise TrajectoryError("waypoints: times and poses must be finite")
         if np.any(np.diff(times) <= 0):
@@ -132,8 +149,9 @@ class WaypointTrajectory(Trajectory):
         self._spline = CubicSpline(times, poses, axis=0, bc_type="clamped")
 
     def document(self) -> dict:
-        return {"waypoints": [{"t_s": float(t), "z_m": float(q[0]), "alpha_rad": float(q[1]),
-                               "beta_rad": float(q[2])} for t, q in zip(self.times, self.poses)]}
+        keys = [COORDINATE_KEYS[c] for c in self.coordinates]
+        return {"waypoints": [{"t_s": float(t), **{k: float(v) for k, v in zip(keys, q)}}
+                              for t, q in zip(self.times, self.poses)]}
 
     def evaluate(self, t):
         t = np.clip(np.asarray(t, dtype=float), self.t_start, self.t_end)
@@ -141,8 +159,9 @@ class WaypointTrajectory(Trajectory):
 
 
 def load_waypoints(path: str | Path, field: str = "waypoints file") -> WaypointTrajectory:
-    """YAML: ``waypoints: [{t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}, ...]``,
-    read by the one input reader (:mod:`hpm.plant.files`: a regular UTF-8
+    """YAML: ``waypoints: [{t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}, ...]``
+    (a free platform's: ``{t_s, x_m, y_m, z_m, roll_rad, pitch_rad,
+    yaw_rad}``), read by the one input reader (:mod:`hpm.plant.files`: a regular UTF-8
     file of bounded size, YAML 1.2: ``no`` is a string, not false);
     ``field`` is what messages call the file."""
     from hpm.plant.errors import InputError
@@ -156,8 +175,13 @@ def load_waypoints(path: str | Path, field: str = "waypoints file") -> WaypointT
     rows = doc.get("waypoints") if isinstance(doc, dict) else None
     if not isinstance(rows, list) or not rows:
         raise TrajectoryError(f"{path}: field 'waypoints' must be a list of "
-                              "{t_s, z_m, alpha_rad, beta_rad} entries")
-    keys = ("t_s", "z_m", "alpha_rad", "beta_rad")
+                              "{t_s, z_m, alpha_rad, beta_rad} entries (or a free "
+                              "platform's coordinates)")
+    # The coordinates of the support whose keys the first waypoint has.
+    choices = [tuple(name for name, _ in pairs) for pairs in COORDINATES.values()]
+    names = next((c for c in choices if isinstance(rows[0], dict)
+                  and set(rows[0]) == {"t_s", *(COORDINATE_KEYS[n] for n in c)}), choices[0])
+    keys = ("t_s", *(COORDINATE_KEYS[n] for n in names))
     table = []
     for k, row in enumerate(rows):
         if not isinstance(row, dict) or set(row) != set(keys):
@@ -169,7 +193,7 @@ def load_waypoints(path: str | Path, field: str = "waypoints file") -> WaypointT
             raise TrajectoryError(f"{path}: field 'waypoints[{k}]' = {row!r}: values must be "
                                   "numbers") from None
     table = np.array(table)
-    return WaypointTrajectory(table[:, 0], table[:, 1:], name=path.stem)
+    return WaypointTrajectory(table[:, 0], table[:, 1:], name=path.stem, coordinates=names)
 
 
 def resolve_trajectory(value, *, here: str | Path | None = None,

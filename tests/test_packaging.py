@@ -32,9 +32,11 @@ def test_wheel_has_one_top_level_name_and_its_data(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     top = {name.split("/")[0] for name in names if ".dist-info/" not in name}
     assert top == {"hpm"}
-    for scenario in ("paper", "paper_literal", "realistic", "fitted"):
+    for scenario in ("paper", "paper_literal", "realistic", "fitted", "hexapod"):
         assert f"hpm/scenarios/{scenario}.yaml" in names
     assert "hpm/scenarios/uncertainty/paper.yaml" in names
+    for motion in ("heave", "roll_yaw", "sway"):
+        assert f"hpm/scenarios/motions/{motion}.yaml" in names
     assert "hpm/sweeps/monte_carlo.yaml" in names
     for package in ("plant", "systems", "diagrams", "analysis"):
         assert f"hpm/{package}/__init__.py" in names

@@ -8,7 +8,6 @@ import argparse
 import contextlib
 import math
 import sys
-from pathlib import Path
 
 from ..errors import UsageError
 
@@ -48,10 +47,14 @@ def jobs(text: str) -> int:
 
 
 def trajectory_label(text: str) -> str:
-    if text in ("1", "2") or text.endswith((".yaml", ".yml")):
+    from hpm import data_path
+
+    motions = sorted(p.stem for p in data_path("scenarios", "motions").glob("*.yaml"))
+    if text in ("1", "2") or text.endswith((".yaml", ".yml")) or text in motions:
         return text
     raise argparse.ArgumentTypeError(
-        f"--trajectory = {text!r}: must be 1, 2 or a waypoint file *.yaml")
+        f"--trajectory = {text!r}: must be 1, 2, a motion ({', '.join(motions)}) or a waypoint "
+        "or motion file *.yaml")
 
 
 def assignment(text: str):
@@ -130,7 +133,8 @@ def add_controller(p, help="a registered controller or its alias (a-d)") -> None
     p.add_argument("--controller", required=True, type=controller, help=help)
 
 
-def add_trajectory(p, help="1, 2, or a waypoint YAML file") -> None:
+def add_trajectory(p, help="1, 2, a motion's name (heave, roll_yaw, sway) or a motion or "
+                           "waypoint YAML file") -> None:
     p.add_argument("--trajectory", required=True, type=trajectory_label, help=help)
 
 
@@ -181,13 +185,12 @@ def progress(args, total: float, unit: str, desc: str):
         yield update
 
 
-def load_trajectory(text: str):
-    """The trajectory ``--trajectory`` names, its file read as every input is."""
-    from hpm.systems.trajectories import TrajectoryError, resolve_trajectory
+def load_trajectory(text: str, scenario=None):
+    """The trajectory ``--trajectory`` names, its file read as every input is;
+    a motion placed about ``scenario``'s home (:mod:`hpm.systems.motions`)."""
+    from hpm.systems.motions import resolve_path
 
-    if text not in ("1", "2") and not (Path(text).exists() or Path(text).is_symlink()):
-        raise TrajectoryError(f"--trajectory = {text!r}: no such file")
-    return resolve_trajectory(text, field="--trajectory")
+    return resolve_path(text, scenario, field="--trajectory")
 
 
 def warn(command: str, lines) -> None:

@@ -69,7 +69,7 @@ def simulate_command(args) -> int:
     from ..run.simulation import check_trajectory, simulate
 
     scenario = load_scenario(args.scenario, args.overrides)
-    trajectory = a.load_trajectory(args.trajectory)
+    trajectory = a.load_trajectory(args.trajectory, scenario)
     duration = validate_duration(args.duration or scenario.simulation.duration_s, scenario)
     check_output_dir(args.out, replaceable=RUN_FILES + (TRAJECTORY_FILE, PARTIAL_LOG))
     if not args.force and Path(args.out).is_dir() and any(Path(args.out).iterdir()):
@@ -172,7 +172,7 @@ def animate_command(args) -> int:
     if not args.out.endswith(".html"):
         raise UsageError(f"--out = {args.out!r}: must end in .html")
     scenario = load_scenario(args.scenario)
-    trajectory = a.load_trajectory(args.trajectory)
+    trajectory = a.load_trajectory(args.trajectory, scenario)
     duration = validate_duration(args.duration or scenario.simulation.duration_s, scenario)
     check_output_file(args.out)
     path, _ = animate(args.controller, trajectory, scenario, args.out, duration)

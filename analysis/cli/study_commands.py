@@ -173,7 +173,7 @@ def linearize_command(args) -> int:
     from ..design.plant_model import path_tangent
 
     scenario = load_scenario(args.scenario)
-    trajectory = a.load_trajectory(args.trajectory)
+    trajectory = a.load_trajectory(args.trajectory, scenario)
     try:
         tangent = path_tangent(trajectory, scenario.rig, args.path_time)
         result = write_linear(scenario, args.pose, tangent, args.out, formats=args.format)
@@ -199,7 +199,7 @@ def tune_command(args) -> int:
     from ..output.files import check_output_dir
 
     scenario = load_scenario(args.scenario)
-    trajectory = a.load_trajectory(args.trajectory)
+    trajectory = a.load_trajectory(args.trajectory, scenario)
     settings = TuneSettings(seed=args.seed, population=args.population,
                             generations=args.generations,
                             max_saturated_share=args.max_saturated_share,

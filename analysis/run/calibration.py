@@ -24,6 +24,7 @@ from hpm.diagrams.rig import add_rig
 from hpm.plant.kinematics import inverse_kinematics
 from hpm.plant.multibody import set_platform_state, static_equilibrium_forces
 from hpm.plant.parameters import Scenario
+from hpm.plant.valves import rig_valve
 
 __all__ = ["CalibrationResult", "calibration_runs", "run_calibration", "fit_constants",
            "deviation_notes"]
@@ -186,5 +187,6 @@ def run_calibration(scenario: Scenario, *, duration: float = 1.0,
             progress(done, len(runs))
     commands, velocities, forces = map(np.array, (commands, velocities, forces))
     k1, k2 = fit_constants(commands, velocities, forces)
-    return CalibrationResult(k1 * 1e-3, k2, np.asarray(rig.valve.k1_V_per_mm_s, float),
-                             np.asarray(rig.valve.k2_V_per_N, float), commands, velocities, forces)
+    true = rig_valve(rig)
+    return CalibrationResult(k1 * 1e-3, k2, np.array(true.k1_V_per_mm_s), np.array(true.k2),
+                             commands, velocities, forces)
