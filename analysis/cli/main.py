@@ -3,8 +3,9 @@
 Every input is checked, and every output shown to be creatable, before any
 simulation starts; a bad one ends the command with exit status 2 and one line
 naming the field or path, the value and what is allowed. A run stopped by a
-guard exits 3, a file that cannot be written 1, SIGINT 130 and SIGTERM 143,
-each with one line on stderr. Warnings (a path the valves cannot follow, a
+guard exits 3, as does ``hpm feasibility`` for a motion beyond a limit of the
+rig; a file that cannot be written 1, SIGINT 130 and SIGTERM 143, each with
+one line on stderr. Warnings (a path the valves cannot follow, a
 run spent saturated or on an end stop) go to stderr and keep exit status 0.
 """
 

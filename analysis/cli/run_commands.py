@@ -1,9 +1,10 @@
 """The commands about one run: ``simulate``, ``diagram``, ``compare``,
-``calibrate``, ``workspace`` and ``animate``. Each imports what it uses when
+``calibrate``, ``feasibility`` and ``animate``. Each imports what it uses when
 it runs."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from ..errors import OutputError, RunFormatError, SimulationError, UsageError
@@ -34,10 +35,16 @@ def add_parsers(sub) -> None:
     p.add_argument("--out", default=None, help="optional JSON file for the fitted constants")
     p.set_defaults(run=calibrate_command)
 
-    p = sub.add_parser("workspace", help="desired strokes, margins and holding forces")
+    p = sub.add_parser("feasibility", help="what a motion asks of each leg against its limits, "
+                                           "without simulating: required.csv, feasibility.json, "
+                                           "feasibility.png; exit 3 when a limit does not hold")
     a.add_scenario(p)
-    p.add_argument("--out", default="results", help="output folder")
-    p.set_defaults(run=workspace_command)
+    a.add_trajectory(p)
+    a.add_set(p)
+    p.add_argument("--duration", type=a.duration, default=None,
+                   help="seconds (default: the motion's, else the scenario's)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(run=feasibility_command)
 
     p = sub.add_parser("compare", help="overlay several runs and list their metrics in a table")
     p.add_argument("runs", nargs="+", help="run folders (from hpm simulate or hpm reproduce)")
@@ -56,7 +63,7 @@ def _add_run(p, out_help: str) -> None:
     a.add_trajectory(p)
     a.add_scenario(p)
     p.add_argument("--duration", type=a.duration, default=None,
-                   help="seconds (default: scenario's)")
+                   help="seconds (default: the motion's, else the scenario's)")
     p.add_argument("--out", required=True, help=out_help)
 
 
@@ -64,13 +71,13 @@ def simulate_command(args) -> int:
     from hpm.plant.scenario import load_scenario, validate_duration
 
     from ..output.files import check_output_dir
-    from ..run.feasibility import run_warnings, trajectory_warnings
+    from ..run.feasibility import run_duration, run_warnings, trajectory_warnings
     from ..run.folder import PARTIAL_LOG, RUN_FILES, TRAJECTORY_FILE, write_partial_run, write_run
     from ..run.simulation import check_trajectory, simulate
 
     scenario = load_scenario(args.scenario, args.overrides)
     trajectory = a.load_trajectory(args.trajectory, scenario)
-    duration = validate_duration(args.duration or scenario.simulation.duration_s, scenario)
+    duration = validate_duration(run_duration(trajectory, scenario, args.duration), scenario)
     check_output_dir(args.out, replaceable=RUN_FILES + (TRAJECTORY_FILE, PARTIAL_LOG))
     if not args.force and Path(args.out).is_dir() and any(Path(args.out).iterdir()):
         raise OutputError(f"--out = {args.out!r}: holds a run already; give --force to replace "
@@ -151,15 +158,31 @@ def calibrate_command(args) -> int:
     return 0
 
 
-def workspace_command(args) -> int:
-    from hpm.plant.scenario import load_scenario
+def feasibility_command(args) -> int:
+    from hpm.plant.scenario import load_scenario, validate_duration
 
     from ..output.files import check_output_dir
-    from ..run.workspace import write_workspace_report
+    from ..run.feasibility import binding_line, required_motion, run_duration
+    from ..run.feasibility_report import FEASIBILITY_FILES, write_feasibility
 
-    load_scenario(args.scenario)
-    check_output_dir(args.out)
-    print(f"wrote {write_workspace_report(args.scenario, args.out)}")
+    scenario = load_scenario(args.scenario, args.overrides)
+    trajectory = a.load_trajectory(args.trajectory, scenario)
+    duration = validate_duration(run_duration(trajectory, scenario, args.duration), scenario)
+    check_output_dir(args.out, replaceable=FEASIBILITY_FILES)
+    requirement = required_motion(trajectory, scenario, duration)
+    summary, binding = write_feasibility(requirement, args.out)
+    print(f"trajectory {trajectory.name} on {scenario.name} ({duration:g} s, "
+          f"{summary['samples']} samples; friction excluded): peaks as shares of their limits")
+    for leg in summary["legs"]:
+        print(f"leg {leg['leg']}: length {leg['length_m']['min']:.4f}-"
+              f"{leg['length_m']['max']:.4f} m in {leg['length_m']['stroke']} m, "
+              + ", ".join(f"{name} {leg[key]['share']:.0%}" for name, key in (
+                  ("force and pressure", "force_N"), ("flow", "flow_m3_s"),
+                  ("command", "command_V"))))
+    print(f"wrote {', '.join(str(Path(args.out) / f) for f in FEASIBILITY_FILES)}")
+    if binding is not None:
+        print(f"{args.prog}: {binding_line(requirement, binding)}", file=sys.stderr)
+        return 3
     return 0
 
 
@@ -168,12 +191,13 @@ def animate_command(args) -> int:
 
     from ..output.files import check_output_file
     from ..run.animation import animate
+    from ..run.feasibility import run_duration
 
     if not args.out.endswith(".html"):
         raise UsageError(f"--out = {args.out!r}: must end in .html")
     scenario = load_scenario(args.scenario)
     trajectory = a.load_trajectory(args.trajectory, scenario)
-    duration = validate_duration(args.duration or scenario.simulation.duration_s, scenario)
+    duration = validate_duration(run_duration(trajectory, scenario, args.duration), scenario)
     check_output_file(args.out)
     path, _ = animate(args.controller, trajectory, scenario, args.out, duration)
     print(f"wrote {path}")
