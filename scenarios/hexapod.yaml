@@ -41,9 +41,10 @@ rig:
   # each reference motion (scenarios/motions) the feedforward valve command
   # stays within 80 % of its range and the load pressure within 80 % of the
   # supply. `hpm feasibility --scenario hexapod --trajectory heave --out DIR`
-  # gives the peaks (friction excluded): the command 37 %, 33 % and 30 % of
-  # its range on heave, roll_yaw and sway, the load pressure 3 %, 3 % and 4 %
-  # of the supply. The legs ask at most 0.141 m/s (heave) and 777 N (sway).
+  # gives the peaks (friction excluded): the command 37.5 %, 32.5 % and 30.0 %
+  # of its range on heave, roll_yaw and sway, the load pressure 2.8 %, 3.2 %
+  # and 4.0 % of the supply. The legs ask at most 0.141 m/s (heave) and 777 N
+  # (sway).
   #
   # Equal-area cylinders, as the paper's model has them: one piston area
   # A = pi bore^2 / 4 pushes and pulls. The rod is 40 mm (twice
