@@ -12,14 +12,16 @@ import re
 import numpy as np
 import pytest
 
-from hpm.analysis.run.metrics import iae_mm_s, run_metrics
+from hpm.analysis.run.metrics import run_metrics
 from hpm.analysis.run.simulation import run_log
 from hpm.diagrams.variants import CONTROLLERS, build_controller
 from hpm.plant.dynamics import RigDynamicsModel, inverse_dynamics
 from hpm.plant.multibody import constraint_gaps
 from hpm.plant.scenario import load_scenario
+from hpm.systems.motions import resolve_path
 from hpm.systems.trajectories import CallableTrajectory
-from hexapod_motions import MOTIONS, motion
+
+MOTIONS = ("heave", "roll_yaw", "sway")
 
 @pytest.fixture(scope="module")
 def hexapod():
@@ -32,7 +34,7 @@ def runs(hexapod):
     its metrics and the widest ball-constraint gap at the end."""
     out = {}
     for name in MOTIONS:
-        path = motion(name, hexapod.rig.support.home_pose)
+        path = resolve_path(name, hexapod)
         for controller in CONTROLLERS:
             loop = build_controller(controller, path, hexapod, duration=2.0)
             simulator = loop.make_simulator()
@@ -91,7 +93,7 @@ def test_holding_home_under_gravity(hexapod):
 def test_the_drawing_is_the_hexapods_diagram_with_vectors_of_six(hexapod):
     from hpm.analysis.output.drawing import figure_dot, figure_edges
 
-    loop = build_controller("ccpm_force", motion("heave", hexapod.rig.support.home_pose),
+    loop = build_controller("ccpm_force", resolve_path("heave", hexapod),
                             hexapod, duration=1.0)
     edges = figure_edges(loop.diagram, sizes=True)
     dot = figure_dot(loop.diagram)
@@ -126,7 +128,7 @@ def test_a_browser_finds_the_six_legs_of_the_hexapods_animation(hexapod, tmp_pat
 
     from hpm.analysis.run.animation import animate
 
-    path, _ = animate("velocity_force", motion("heave", hexapod.rig.support.home_pose), hexapod,
+    path, _ = animate("velocity_force", resolve_path("heave", hexapod), hexapod,
                       tmp_path / "animation.html", 0.5)
     page = tmp_path / "inspected.html"
     page.write_text(_synchronous(path.read_text()))

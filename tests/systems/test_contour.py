@@ -218,12 +218,11 @@ def _path_of(which, rig):
     """(trajectory, rig, duration): the paper's paths, a waypoint path, and the
     hexapod's roll-and-yaw motion on its six-dimensional length path."""
     if which == "hexapod":
-        from hexapod_motions import motion
-
         from hpm.plant.scenario import load_scenario
+        from hpm.systems.motions import resolve_path
 
-        hexapod = load_scenario("hexapod").rig
-        return motion("roll_yaw", hexapod.support.home_pose), hexapod, 6.0
+        hexapod = load_scenario("hexapod")
+        return resolve_path("roll_yaw", hexapod), hexapod.rig, 6.0
     if which == "waypoints":
         return _waypoint_path(), rig, 6.0
     return PaperTrajectory(int(which)), rig, 10.0

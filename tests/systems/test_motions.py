@@ -28,7 +28,7 @@ def _sine(amplitude, frequency, phase=0.0):
     ("roll_yaw", {3: [(0.05, 0.7)], 5: [(0.08, 0.3)]}),
     ("sway", {0: [(0.08, 0.4)], 4: [(0.04, 0.4)]}),
 ])
-def test_the_hexapod_motions_are_the_issue_s_sines_about_home(name, terms):
+def test_the_hexapod_motions_are_their_sines_about_home(name, terms):
     motion = resolve_path(name, HEXAPOD)
     assert motion.duration_s == 10.0 and motion.coordinates == HEXAPOD.rig.coordinates
     q, qd, qdd = motion.evaluate(T)
@@ -97,14 +97,26 @@ def test_a_motion_needs_its_rig_and_a_waypoint_file_names_its_coordinates(tmp_pa
     assert resolve_path(str(path), HEXAPOD).coordinates == path_6.coordinates
 
 
+def _starts_at_rest_at(motion, scenario, controller, pose):
+    """The loop's default context: the platform at ``pose`` (the motion's
+    first), at rest."""
+    from hpm.diagrams.variants import build_controller
+    from hpm.plant.multibody import platform_state
+
+    np.testing.assert_allclose(motion.evaluate(0.0)[0], pose, rtol=0, atol=1e-15)
+    loop = build_controller(controller, motion, scenario, duration=0.5)
+    context = loop.diagram.CreateDefaultContext()
+    q, q_dot = platform_state(loop.rig.model, loop.rig.model.plant.GetMyContextFromRoot(context))
+    np.testing.assert_array_equal(q, motion.evaluate(0.0)[0])
+    np.testing.assert_array_equal(q_dot, np.zeros(len(pose)))
+
+
 def test_a_run_on_a_motion_starts_at_rest_at_its_first_pose(tmp_path):
     """As on the paper's paths: the platform at rest at q(0), which a phase
     moves off home; the run folder keeps the motion, which reads back."""
     import csv
 
     from hpm.analysis.cli.main import main
-    from hpm.diagrams.variants import build_controller
-    from hpm.plant.multibody import platform_state
 
     path = tmp_path / "tilt.yaml"
     path.write_text("duration_s: 4.0\nmotion:\n"
@@ -112,19 +124,14 @@ def test_a_run_on_a_motion_starts_at_rest_at_its_first_pose(tmp_path):
                     "  beta_rad: [{amplitude: 0.05, frequency_hz: 0.25, phase_rad: 1.0}]\n")
     motion = resolve_path(str(path), PAPER)
     q0 = np.array([0.6 + 0.02 * math.sin(0.5), 0.0, 0.05 * math.sin(1.0)])
-    np.testing.assert_allclose(motion.evaluate(0.0)[0], q0, rtol=0, atol=1e-15)
-    loop = build_controller("velocity", motion, PAPER, duration=0.5)
-    context = loop.diagram.CreateDefaultContext()
-    q, q_dot = platform_state(loop.rig.model, loop.rig.model.plant.GetMyContextFromRoot(context))
-    np.testing.assert_array_equal(q, motion.evaluate(0.0)[0])
-    np.testing.assert_array_equal(q_dot, np.zeros(3))
+    _starts_at_rest_at(motion, PAPER, "velocity", q0)
     out = tmp_path / "run"
     assert main(["simulate", "--controller", "a", "--trajectory", str(path), "--duration", "0.2",
                  "--out", str(out)]) == 0
     first = next(csv.DictReader((out / "log.csv").open()))
-    # log.csv holds 10 significant digits.
+    # log.csv holds 10 significant digits: within half the last.
     np.testing.assert_allclose([float(first[k]) for k in ("z_m", "alpha_rad", "beta_rad")], q0,
-                               rtol=1e-10, atol=1e-15)
+                               rtol=5e-10, atol=1e-15)
     again = resolve_path(str(out / "trajectory.yaml"), PAPER)
     np.testing.assert_array_equal(again.evaluate(T)[0], motion.evaluate(T)[0])
 
@@ -153,3 +160,24 @@ def test_a_bad_motion_file_is_one_line_naming_the_field(tmp_path, text, says):
     with pytest.raises(TrajectoryError) as caught:
         resolve_path(str(path), PAPER)
     assert str(caught.value) == f"{path}: {says}"
+
+
+def test_a_hexapod_run_on_a_shipped_motion_starts_at_rest_at_its_first_pose(tmp_path):
+    """``hpm simulate --scenario hexapod --trajectory heave``: the motion by its
+    name, the platform at rest at home (the heave's first pose)."""
+    import csv
+
+    from hpm.analysis.cli.main import main
+
+    _starts_at_rest_at(resolve_path("heave", HEXAPOD), HEXAPOD, "velocity_force",
+                       [0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    out = tmp_path / "run"
+    assert main(["simulate", "--controller", "b", "--scenario", "hexapod", "--trajectory",
+                 "heave", "--duration", "0.2", "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "log.csv").open()))
+    assert len(rows) == 21
+    keys = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
+    np.testing.assert_array_equal([float(rows[0][k]) for k in keys], [0.0, 0.0, 1.0, 0, 0, 0])
+    # The desired heave 0.2 s in, within half of log.csv's 10th digit.
+    np.testing.assert_allclose(float(rows[-1]["z_ref_m"]), 1.0 + 0.05 * math.sin(0.2 * math.pi),
+                               rtol=5e-10)
