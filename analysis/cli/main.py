@@ -74,26 +74,38 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Commands whose figures are drawn beside the run (hpm.analysis.output.figure_process).
 _DRAWING_COMMANDS = ("simulate",)
+# Commands that build Drake systems: Drake is loaded first, with a stopping
+# signal held until it is loaded.
+_DRAKE_COMMANDS = ("simulate", "diagram", "calibrate", "animate", "reproduce", "sweep",
+                   "linearize", "tune", "fit")
 
 
 def main(argv=None) -> int:
     words = sys.argv[1:] if argv is None else list(argv)
     # Forked first, while this process is small and has one thread: it
     # imports matplotlib as the parser imports Drake.
-    figures = FigureProcess(start=bool(words) and words[0] in _DRAWING_COMMANDS
-                            and not {"-h", "--help"} & set(words))
+    figures = None
     try:
+        figures = FigureProcess(start=bool(words) and words[0] in _DRAWING_COMMANDS
+                                and not {"-h", "--help"} & set(words))
         return _main(argv, figures)
+    except KeyboardInterrupt as err:  # before the command's own handlers are in place
+        return _report("hpm", err)
     finally:
-        figures.close()
+        if figures is not None:
+            figures.close()
 
 
 def _main(argv, figures) -> int:
-    parser = build_parser()
     command = "hpm"
     try:
         with stop_on_signals() as caught:
             try:
+                parser = build_parser()
+                words = sys.argv[1:] if argv is None else list(argv)
+                if words and words[0] in _DRAKE_COMMANDS and not {"-h", "--help"} & set(words):
+                    with caught.held():
+                        import pydrake.common  # noqa: F401
                 args = parser.parse_args(argv)
                 args.figures = figures
                 command = args.prog = f"hpm {args.command}"

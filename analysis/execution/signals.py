@@ -24,9 +24,24 @@ class SignalRecord:
     """The first stopping signal that arrived (``signum``, or None)."""
 
     signum: int | None = None
+    holding: bool = False
 
     def exception(self) -> BaseException:
         return KeyboardInterrupt() if self.signum == signal.SIGINT else Terminated(self.signum)
+
+    @contextlib.contextmanager
+    def held(self):
+        """A signal that arrives in the block is raised when it ends: an
+        import it would cut short reports the cut as its own failure
+        (pydrake logs "Could not initialize pydrake" beside the command's
+        one line)."""
+        self.holding = True
+        try:
+            yield
+        finally:
+            self.holding = False
+        if self.signum is not None:
+            raise self.exception()
 
 
 @contextlib.contextmanager
@@ -45,7 +60,8 @@ def stop_on_signals():
     def handler(signum, frame):
         if record.signum is None:
             record.signum = signum
-        raise record.exception()
+        if not record.holding:
+            raise record.exception()
 
     previous = {}
     for signum in (signal.SIGINT, signal.SIGTERM):

@@ -536,6 +536,24 @@ def test_signal(tmp_path, case, argv, signum, code, message):
         assert not out.exists()
 
 
+@pytest.mark.parametrize("delay_s", [0.0, 0.1, 0.25, 0.5])
+def test_ctrl_c_while_the_command_loads_drake(tmp_path, delay_s):
+    """Early Ctrl-C lands in Drake's own start-up, which would report the cut
+    as its own failure beside the command's line: exit 130, one line."""
+    proc = start_cli(["simulate", "--controller", "d", "--trajectory", "1", "--duration", "20",
+                      "--out", str(tmp_path / "out")])
+    try:
+        time.sleep(delay_s)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        stop_group(proc)
+    assert proc.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "interrupted" in lines[0], err
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_scenario_made_in_code_cannot_name_a_path(tmp_path):
     from hpm.analysis.paper.reproduction import reproduce
     from hpm.plant.errors import ScenarioError
