@@ -11,21 +11,29 @@ scenarios are package data (:func:`data_path`).
 """
 
 from importlib import import_module as _import_module
-from importlib import metadata as _metadata
-from importlib import resources as _resources
-from pathlib import Path as _Path
-
-try:
-    __version__ = _metadata.version("hpm-drake")
-except _metadata.PackageNotFoundError:  # imported from a source tree, not installed
-    __version__ = "0+unknown"
 
 __all__ = ["__version__", "data_path", "public_api"]
 
 
-def data_path(*parts: str) -> _Path:
+def __getattr__(name):
+    # The version is read when asked for: importing hpm imports next to
+    # nothing, so the ``hpm`` command reaches its Ctrl-C handling at once.
+    if name == "__version__":
+        from importlib import metadata
+
+        try:
+            return metadata.version("hpm-drake")
+        except metadata.PackageNotFoundError:  # imported from a source tree, not installed
+            return "0+unknown"
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def data_path(*parts: str):
     """A file or folder shipped with the package, e.g. ``data_path("scenarios")``."""
-    return _Path(str(_resources.files(__name__).joinpath(*parts)))
+    from importlib import resources
+    from pathlib import Path
+
+    return Path(str(resources.files(__name__).joinpath(*parts)))
 
 
 def public_api(package: str, modules: dict):

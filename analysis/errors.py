@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from hpm.plant.errors import InputError
 
-__all__ = ["AllocatorError", "OutputError", "RunFormatError", "SimulationError",
+__all__ = ["AllocatorError", "EngineError", "OutputError", "RunFormatError", "SimulationError",
            "ResultsError", "SweepError", "TargetsError", "FitError", "LinearisationError",
            "ReproductionError", "ScenarioReferenceError", "UsageError"]
 
@@ -16,12 +16,18 @@ class AllocatorError(ValueError):
     """An allocator choice (``HPM_ALLOCATOR``) that cannot be honoured."""
 
 
+class EngineError(ValueError):
+    """Where the runs would execute cannot be had (a Dask scheduler that
+    does not answer, or has no workers): names it and why."""
+
+
 class OutputError(ValueError):
     """An output that cannot be created; the message is one line naming it."""
 
 
-class RunFormatError(ValueError):
-    """A run folder that cannot be read: names the folder and what is wrong."""
+class RunFormatError(InputError):
+    """A run folder that cannot be read: names its file, the field or row,
+    the value and what is wrong."""
 
 
 class SimulationError(RuntimeError):

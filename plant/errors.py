@@ -6,7 +6,8 @@ allowed. The layers above subclass it for their own files (sweeps, targets)."""
 
 from __future__ import annotations
 
-__all__ = ["InputError", "ScenarioError", "KinematicsError"]
+__all__ = ["InputError", "ScenarioError", "KinematicsError", "excerpt", "summary",
+           "summary_words"]
 
 # An excerpt of a value in a message is at most this long.
 EXCERPT_CHARS = 60
@@ -31,6 +32,29 @@ def _short_repr(value) -> str:
     short.maxlevel, short.maxdict, short.maxlist, short.maxstring = 3, 6, 6, EXCERPT_CHARS
     short.maxother = EXCERPT_CHARS
     return short.repr(value)
+
+
+class _Summary(str):
+    """Words shown in a message as they are, not quoted as a value."""
+
+    def __repr__(self) -> str:
+        return str(self)
+
+
+def summary_words(words: str) -> str:
+    """``words`` shown in a message as they are, in the value's place."""
+    return _Summary(words)
+
+
+def summary(value) -> str:
+    """What ``value`` is, without its content: for a document that is not the
+    mapping an input file holds, which may be a file of another kind."""
+    if isinstance(value, str):
+        return _Summary(f"a string of {len(value)} characters")
+    if isinstance(value, (list, dict)):
+        return _Summary(f"a {'list' if isinstance(value, list) else 'mapping'} of "
+                        f"{len(value)} items")
+    return _Summary("nothing" if value is None else f"a {type(value).__name__}")
 
 
 class InputError(ValueError):

@@ -19,15 +19,17 @@ from pathlib import Path
 
 import yaml
 
-from .errors import InputError, excerpt
+from .errors import InputError, excerpt, summary_words
 
-__all__ = ["MAX_FILE_BYTES", "MAX_DEPTH", "MAX_NODES", "Tagged", "read_text_file",
+__all__ = ["MAX_FILE_BYTES", "MAX_DEPTH", "MAX_NODES", "YAML_SUFFIXES", "Tagged", "read_text_file",
            "load_yaml_text", "read_yaml_file", "resolve_data_file"]
 
 # A full scenario is about 2 KiB; 256 KiB parses in well under a second.
 MAX_FILE_BYTES = 256 * 1024
 MAX_DEPTH = 32  # nesting of collections, aliases expanded
 MAX_NODES = 20_000  # nodes of a document, aliases expanded
+# What a file the project reads is called; no other is opened.
+YAML_SUFFIXES = (".yaml", ".yml")
 
 
 def read_text_file(path: str | Path, field: str = "file",
@@ -56,15 +58,15 @@ def read_text_file(path: str | Path, field: str = "file",
         (``error``) For anything else: a folder, a device, a FIFO (opened without
         blocking), a larger file, bytes that are not UTF-8 (UTF-16 included).
     """
-    source = str(path)
+    source, name = str(path), Path(path).name
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except OSError as err:
-        raise error(source, field, source, f"cannot be read ({err.strerror})") from None
+        raise error(source, field, name, f"cannot be read ({err.strerror})") from None
     try:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
-            raise error(source, field, source, "is not a regular file")
+            raise error(source, field, _kind_of(info.st_mode), "is not a regular file")
         if info.st_size > max_bytes:
             raise error(source, field, f"{info.st_size} bytes",
                         f"is larger than the {max_bytes} bytes an input file may have")
@@ -76,7 +78,7 @@ def read_text_file(path: str | Path, field: str = "file",
             chunks.append(chunk)
             size += len(chunk)
     except OSError as err:
-        raise error(source, field, source, f"cannot be read ({err.strerror})") from None
+        raise error(source, field, name, f"cannot be read ({err.strerror})") from None
     finally:
         os.close(fd)
     data = b"".join(chunks)
@@ -89,6 +91,16 @@ def read_text_file(path: str | Path, field: str = "file",
         raise error(source, field, f"byte 0x{data[err.start]:02x} at offset {err.start}",
                     "is not UTF-8 text; save the file as UTF-8") from None
     return text.removeprefix("\ufeff")
+
+
+def _kind_of(mode: int) -> str:
+    """What a file that is not a regular one is, for messages."""
+    for test, kind in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return summary_words(kind)
+    return summary_words("not a file")
 
 
 class _Refused(Exception):
@@ -294,21 +306,32 @@ def read_yaml_file(path: str | Path, field: str = "file", *, error: type = Input
     return load_yaml_text(read_text_file(path, field, error=error), str(path), error=error)
 
 
-def resolve_data_file(name_or_path, folder: Path, field: str, *, error: type = InputError,
-                      here: Path | None = None) -> Path:
-    """A data file: the path as given (relative to ``here``, the naming
-    file's folder, when it is there), or ``folder/NAME.yaml`` for a bare
-    name (``paper``, ``monte_carlo``). A link or other non-file is returned
-    as given so that :func:`read_text_file` names what is wrong with it."""
+def resolve_data_file(name_or_path, folder: Path | None, field: str, *,
+                      error: type = InputError, here: Path | None = None) -> Path:
+    """A data file: ``folder/NAME.yaml`` for a bare name (``paper``,
+    ``monte_carlo``), or a path to a YAML file as given (relative to
+    ``here``, the naming file's folder, when it is there; an absolute path
+    to one's own file is allowed). A path must end in ``.yaml`` or ``.yml``:
+    the project reads no other files, so a message never quotes the content
+    of one that is not its input (``/etc/passwd``). A link or other non-file
+    is returned as given so that :func:`read_text_file` names what is wrong
+    with it. ``folder`` None: paths only (waypoint files)."""
     text = str(name_or_path)
-    if here is not None and (Path(here) / text).exists():
-        return Path(here) / text
-    path = Path(text)
-    if path.exists() or path.is_symlink():
-        return path
-    if re.fullmatch(r"[A-Za-z0-9_.-]+", text):
+    shown = Path(text).name or text  # the source names the path; the value, its file
+    names = sorted(p.stem for p in Path(folder).glob("*.yaml")) if folder is not None else []
+    if folder is not None and re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]*", text) \
+            and not text.endswith(YAML_SUFFIXES):
         candidate = Path(folder) / f"{text}.yaml"
         if candidate.is_file():
             return candidate
-    raise error(text, field, text, f"no such file; give a path or one of "
-                f"{sorted(p.stem for p in Path(folder).glob('*.yaml'))}")
+        raise error(text, field, shown, f"no such name; give one of {names} or a path to a "
+                    "YAML file")
+    if not text.endswith(YAML_SUFFIXES):
+        shipped = f" or one of {names}" if names else ""
+        raise error(text, field, shown, f"must be a YAML file (*.yaml or *.yml){shipped}")
+    for path in ([Path(here) / text] if here is not None else []) + [Path(text)]:
+        if path.exists() or path.is_symlink():
+            return path
+    relative = " (a relative path is from the naming file's folder)" if here is not None else ""
+    shipped = f"; or give one of {names}" if names else ""
+    raise error(text, field, shown, f"no such file{relative}{shipped}")

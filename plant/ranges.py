@@ -13,7 +13,17 @@ import math
 import re
 
 __all__ = ["Range", "param", "field_range", "field_unit", "field_doc", "field_assumption",
-           "assumptions"]
+           "assumptions", "is_finite_number"]
+
+
+def is_finite_number(value) -> bool:
+    """A finite int or float, not a bool; an int beyond any float is not."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 @dc.dataclass(frozen=True)
@@ -54,9 +64,7 @@ class Range:
             return value in self.choices
         if self.pattern is not None:
             return isinstance(value, str) and re.fullmatch(self.pattern, value) is not None
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return False
-        if not math.isfinite(value):
+        if not is_finite_number(value):
             return False
         low, high = self.bounds(resolve)
         above = value > low if self.low_open else value >= low

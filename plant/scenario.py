@@ -26,7 +26,7 @@ import numpy as np
 
 from hpm import data_path
 
-from .errors import ScenarioError, excerpt
+from .errors import ScenarioError, excerpt, summary
 from .files import Tagged, load_yaml_text, read_yaml_file, resolve_data_file
 from .loads import calibration_loads, stall_force
 from .parameters import OrificeActuator, Scenario, per_cylinder
@@ -47,6 +47,9 @@ __all__ = [
     "apply_overrides",
     "base_value",
     "field_type",
+    "is_section",
+    "check_override",
+    "check_name",
 ]
 
 SCENARIO_DIR = data_path("scenarios")
@@ -172,14 +175,15 @@ def check_document(document, schema, source: str, prefix: str = "") -> None:
     known, every value of its field's type."""
     where = prefix.rstrip(".") or "document"
     if not isinstance(document, dict):
-        raise ScenarioError(source, where, document, f"must be a mapping of the fields of "
+        shown = summary(document) if where == "document" else document
+        raise ScenarioError(source, where, shown, f"must be a mapping of the fields of "
                             f"{schema.__name__}")
     fields = {f.name: f for f in dc.fields(schema)}
     hints = typing.get_type_hints(schema)
     for key, value in document.items():
         path = f"{prefix}{key}"
         if key not in fields:
-            raise ScenarioError(source, excerpt(path, 80), value,
+            raise ScenarioError(source, path if len(path) <= 80 else path[:77] + "...", value,
                                 f"unknown key; {schema.__name__} has {sorted(fields)}")
         tp = hints[key]
         if _is_dataclass_union(tp):
@@ -363,10 +367,11 @@ def parse_assignment(text: str, source: str = "--set") -> tuple[str, object]:
 
 
 def _walk(parts, key, value, source):
-    """Yield (name, indices, field type, default, union member) for each part
-    of ``key``; a field that is a union of dataclasses (``rig.actuator``) is
-    entered as the member that has the next part's field. A per-cylinder
-    field's default is given as its three values (one number stands for all)."""
+    """Yield (name, indices, field type, default, union member, field) for
+    each part of ``key``; a field that is a union of dataclasses
+    (``rig.actuator``) is entered as the member that has the next part's
+    field. A per-cylinder field's default is given as its three values (one
+    number stands for all)."""
     schema, default = Scenario, Scenario()
     for depth, (name, indices) in enumerate(parts):
         if schema is None:
@@ -391,7 +396,7 @@ def _walk(parts, key, value, source):
                              f"'{following}'")
             if not isinstance(field_default, member):
                 field_default = member()
-        yield name, indices, tp, field_default, member
+        yield name, indices, tp, field_default, member, _field(schema, name)
         if indices:
             schema = None
         elif member is not None:
@@ -407,7 +412,7 @@ def base_value(document: dict, key: str, source: str = "<scenario>"):
     the document leaves it out."""
     parts = parse_key(key, source)
     node, value = document, None
-    for name, indices, tp, field_default, _ in _walk(parts, key, "(read)", source):
+    for name, indices, tp, field_default, _, _ in _walk(parts, key, "(read)", source):
         value = node.get(name, field_default) if isinstance(node, dict) else field_default
         if indices and _is_number_or_list(tp) and not isinstance(value, list):
             value = per_cylinder(value) if _is_float(value) else value
@@ -423,13 +428,50 @@ def field_type(key: str, source: str = "<scenario>"):
     """The type a value set at ``key`` must have: ``float`` for
     ``rig.friction.coulomb_N`` (one number for the three cylinders, or
     ``[1]`` for one) and for ``controller.k1_V_per_mm_s[0]``."""
-    *_, (name, indices, tp, _, _) = _walk(parse_key(key, source), key, "(type)", source)
+    *_, (name, indices, tp, _, _, _) = _walk(parse_key(key, source), key, "(type)", source)
     if _is_number_or_list(tp):
         return float
     for _ in indices:
         args = typing.get_args(tp)
         tp = args[0] if args else object
     return tp
+
+
+def is_section(key: str, source: str = "<scenario>") -> bool:
+    """Whether ``key`` names a section (``rig.friction``, ``rig.actuator``)
+    rather than a value."""
+    tp = field_type(key, source)
+    return dc.is_dataclass(tp) or _is_dataclass_union(tp)
+
+
+def check_override(document, key: str, value, source: str = "--set") -> None:
+    """Check, before a scenario is built from it, that ``value`` set at
+    ``key`` in ``document`` has the field's type and lies in its declared
+    range (a bound that is another field read from the document); the
+    relations between fields are checked with the whole scenario. Raises
+    :class:`ScenarioError` naming ``key``."""
+    changed = apply_overrides(document, [(key, value)], source)
+    check_document(changed, Scenario, source)
+    *_, (_, indices, _, _, _, f) = _walk(parse_key(key, source), key, value, source)
+    rng = field_range(f)
+    if rng is None:
+        return
+    resolve = _resolver(_build(Scenario, changed))
+    ok = rng.admits(value, resolve) if indices else rng.admits_value(value, resolve)
+    if f.type in ("int", int):
+        ok = ok and isinstance(value, int) and not isinstance(value, bool)
+    if not ok:
+        raise ScenarioError(source, key, value, rng.describe(field_unit(f), resolve))
+
+
+def check_name(value, source: str, field: str = "name", *, error: type = ScenarioError) -> str:
+    """``value`` as the name of a scenario or a study: one line that is a
+    usable folder name (the pattern of ``Scenario.name``), not empty; raises
+    ``error`` naming ``field``."""
+    rng = field_range(_field(Scenario, "name"))
+    if not (isinstance(value, str) and value and rng.admits(value)):
+        raise error(source, field, value, rng.describe())
+    return value
 
 
 def _is_float(value) -> bool:
@@ -474,7 +516,7 @@ def apply_overrides(document: dict | None, overrides, source: str = "--set") -> 
         parts = parse_key(key, source)
         walked = list(_walk(parts, key, value, source))
         node = document
-        for depth, (name, indices, tp, field_default, member) in enumerate(walked):
+        for depth, (name, indices, tp, field_default, member, _) in enumerate(walked):
             last = depth == len(walked) - 1
             if not isinstance(node, dict):
                 raise ScenarioError(source, key, value, "the document does not have a mapping here")

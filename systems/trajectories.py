@@ -21,11 +21,23 @@ __all__ = [
     "resolve_trajectory",
     "as_plain_data",
     "TrajectoryError",
+    "WaypointFileError",
 ]
 
 
 class TrajectoryError(ValueError):
-    """A trajectory that cannot be built or followed."""
+    """A trajectory that cannot be built or followed; ``allowed``, when
+    given, says what a value must be without naming it (for a caller that
+    names the field)."""
+
+    def __init__(self, message: str, allowed: str = ""):
+        super().__init__(message)
+        self.allowed = allowed or message
+
+
+class WaypointFileError(TrajectoryError):
+    """A waypoint file that cannot be used: names the file, the field, the
+    value and what is allowed."""
 
 
 class Trajectory:
@@ -131,54 +143,95 @@ class WaypointTrajectory(Trajectory):
         return self._spline(t), self._spline(t, 1), self._spline(t, 2)
 
 
+# What a waypoint may hold: a time within the longest run
+# (simulation.duration_s), a height and angles far beyond any pose a rig
+# reaches. The bounds only keep the spline finite; the path check
+# (hpm.analysis.run.simulation.check_trajectory) judges the workspace.
+WAYPOINT_HEIGHT_M = 10.0
+WAYPOINT_ANGLE_RAD = math.pi
+_WAYPOINT_KEYS = ("t_s", "z_m", "alpha_rad", "beta_rad")
+
+
+def _waypoint_bounds() -> dict:
+    import dataclasses as dc
+
+    from hpm.plant.parameters import Simulation
+    from hpm.plant.ranges import field_range
+
+    longest = field_range(next(f for f in dc.fields(Simulation)
+                               if f.name == "duration_s")).high
+    return {"t_s": (0.0, longest, "s"), "z_m": (-WAYPOINT_HEIGHT_M, WAYPOINT_HEIGHT_M, "m"),
+            "alpha_rad": (-WAYPOINT_ANGLE_RAD, WAYPOINT_ANGLE_RAD, "rad"),
+            "beta_rad": (-WAYPOINT_ANGLE_RAD, WAYPOINT_ANGLE_RAD, "rad")}
+
+
+def _waypoint_table(doc, source: str) -> list:
+    """The rows of a waypoint document, each value a finite number within
+    its bounds; :class:`InputError` names the first that is not."""
+    from hpm.plant.errors import InputError
+
+    rows = doc.get("waypoints") if isinstance(doc, dict) else None
+    if not isinstance(rows, list) or not rows:
+        raise InputError(source, "waypoints", rows if isinstance(doc, dict) else None,
+                         "must be a list of {t_s, z_m, alpha_rad, beta_rad} entries")
+    extra = sorted(set(doc) - {"waypoints", "name", "description"})
+    if extra:
+        raise InputError(source, str(extra[0]), doc[extra[0]], "unknown key; a waypoint file "
+                         "has ['description', 'name', 'waypoints']")
+    bounds, table = _waypoint_bounds(), []
+    for k, row in enumerate(rows):
+        if not isinstance(row, dict) or set(row) != set(_WAYPOINT_KEYS):
+            raise InputError(source, f"waypoints[{k}]", row, f"must have exactly the keys "
+                             f"{list(_WAYPOINT_KEYS)}")
+        for key in _WAYPOINT_KEYS:
+            low, high, unit = bounds[key]
+            value = row[key]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not low <= value <= high:  # False for NaN; an int of 400 digits is above
+                raise InputError(source, f"waypoints[{k}].{key}", value, f"must be a finite "
+                                 f"number in [{low:g}, {high:g}] {unit}")
+        table.append([float(row[key]) for key in _WAYPOINT_KEYS])
+    return table
+
+
 def load_waypoints(path: str | Path, field: str = "waypoints file") -> WaypointTrajectory:
     """YAML: ``waypoints: [{t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}, ...]``,
     read by the one input reader (:mod:`hpm.plant.files`: a regular UTF-8
-    file of bounded size, YAML 1.2: ``no`` is a string, not false);
-    ``field`` is what messages call the file."""
+    file of bounded size, YAML 1.2: ``no`` is a string, not false), each value
+    a finite number within its bounds; ``field`` is what messages call the file."""
     from hpm.plant.errors import InputError
     from hpm.plant.files import read_yaml_file
 
     path = Path(path)
     try:
-        doc = read_yaml_file(path, field)
+        table = np.array(_waypoint_table(read_yaml_file(path, field), str(path)))
+        return WaypointTrajectory(table[:, 0], table[:, 1:], name=path.stem)
     except InputError as err:
-        raise TrajectoryError(str(err)) from None
-    rows = doc.get("waypoints") if isinstance(doc, dict) else None
-    if not isinstance(rows, list) or not rows:
-        raise TrajectoryError(f"{path}: field 'waypoints' must be a list of "
-                              "{t_s, z_m, alpha_rad, beta_rad} entries")
-    keys = ("t_s", "z_m", "alpha_rad", "beta_rad")
-    table = []
-    for k, row in enumerate(rows):
-        if not isinstance(row, dict) or set(row) != set(keys):
-            raise TrajectoryError(f"{path}: field 'waypoints[{k}]' = {row!r}: must have "
-                                  f"exactly the keys {list(keys)}")
-        try:
-            table.append([float(row[key]) for key in keys])
-        except (TypeError, ValueError, OverflowError):
-            raise TrajectoryError(f"{path}: field 'waypoints[{k}]' = {row!r}: values must be "
-                                  "numbers") from None
-    table = np.array(table)
-    return WaypointTrajectory(table[:, 0], table[:, 1:], name=path.stem)
+        raise WaypointFileError(str(err)) from None
+    except TrajectoryError as err:  # times that do not rise
+        raise WaypointFileError(f"{path}: {err}") from None
 
 
 def resolve_trajectory(value, *, here: str | Path | None = None,
                        field: str = "trajectory") -> Trajectory:
     """The trajectory ``value`` names: a :class:`Trajectory` as it is, the
     paper's ``1`` or ``2`` (number or text), or a waypoint file ``*.yaml``
-    (relative to ``here``, the folder of the file that names it, when it is
+    found as every data file is (:func:`hpm.plant.files.resolve_data_file`:
+    relative to ``here``, the folder of the file that names it, when it is
     there). Raises :class:`TrajectoryError` naming ``field``."""
+    from hpm.plant.errors import InputError
+    from hpm.plant.files import YAML_SUFFIXES, resolve_data_file
+
     if isinstance(value, Trajectory):
         return value
     if not isinstance(value, bool) and value in (1, 2, "1", "2"):
         return PaperTrajectory(int(value))
-    if isinstance(value, (str, Path)) and str(value).endswith((".yaml", ".yml")):
-        path = Path(here) / value if here is not None and (Path(here) / value).exists() \
-            else Path(value)
-        if not (path.exists() or path.is_symlink()):
-            raise TrajectoryError(f"{field} = {str(value)!r}: no such waypoint file"
-                                  + (f" (paths are relative to {here})" if here else ""))
+    if isinstance(value, (str, Path)) and str(value).endswith(YAML_SUFFIXES):
+        try:
+            path = resolve_data_file(value, None, field, here=here)
+        except InputError as err:
+            raise TrajectoryError(f"{field} = {str(value)!r}: {err.allowed}",
+                                  err.allowed) from None
         return load_waypoints(path, field)
     raise TrajectoryError(f"{field} = {value!r}: must be 1, 2 or a waypoint file *.yaml")
 

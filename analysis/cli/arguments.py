@@ -14,8 +14,12 @@ from ..errors import UsageError
 
 __all__ = ["duration", "controller", "jobs", "trajectory_label", "assignment", "count",
            "bounded", "pose", "add_engine", "add_controller", "add_trajectory", "add_set",
-           "add_scenario", "check_scheduler", "open_engine", "progress", "load_trajectory",
-           "warn"]
+           "add_scenario", "check_scheduler", "open_engine", "show_progress", "progress",
+           "load_trajectory", "warn", "MEMORY_CAP_MIB"]
+
+# --max-memory-per-run [MiB]: a worker that imported Drake holds about 0.4 GiB
+# before its first run, so a cap below 0.5 GiB would stop every run.
+MEMORY_CAP_MIB = (512, 2**20)
 
 
 def duration(text: str) -> float:
@@ -107,6 +111,12 @@ def add_engine(p) -> None:
                         metavar="N", help="a Dask LocalCluster of N worker processes")
     engine.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="an existing Dask cluster, tcp://HOST:PORT")
+    p.add_argument("--max-memory-per-run", type=bounded("--max-memory-per-run", int,
+                                                         *MEMORY_CAP_MIB),
+                   default=None, metavar="MIB",
+                   help="resident memory a worker may reach while it runs; beyond it the run "
+                        "is stopped and recorded as failed (default: 80%% of the machine's "
+                        "memory shared by the workers, or a Dask worker's own limit)")
 
 
 def add_controller(p, help="a registered controller or its alias (a-d)") -> None:
@@ -130,8 +140,29 @@ def add_scenario(p) -> None:
 
 
 def check_scheduler(args) -> None:
-    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
+    """``--scheduler`` must be ``tcp://HOST:PORT`` (or ``tls://``) where
+    something answers, within the time a scheduler has to: a closed port is
+    refused at once, not waited on."""
+    if args.scheduler is None:
+        return
+    import socket
+    from urllib.parse import urlsplit
+
+    from ..errors import EngineError
+    from ..execution.executors import SCHEDULER_TIMEOUT_S
+
+    parts = urlsplit(args.scheduler)
+    try:
+        port = parts.port
+    except ValueError:  # not a number, or beyond 65535
+        port = None
+    if parts.scheme not in ("tcp", "tls") or not parts.hostname or port is None:
         raise UsageError(f"--scheduler = {args.scheduler!r}: must be tcp://HOST:PORT")
+    try:
+        socket.create_connection((parts.hostname, port), timeout=SCHEDULER_TIMEOUT_S).close()
+    except OSError as err:
+        raise EngineError(f"--scheduler = {args.scheduler!r}: nothing answers there "
+                          f"({err.strerror or type(err).__name__})") from None
 
 
 def open_engine(args, **options):
@@ -140,19 +171,26 @@ def open_engine(args, **options):
 
     check_scheduler(args)
     return open_executor(jobs=args.jobs, dask_local=args.dask_local, scheduler=args.scheduler,
-                         **options)
+                         max_memory_MiB=args.max_memory_per_run, **options)
+
+
+def show_progress(args) -> bool:
+    """Progress is shown on a terminal, or anywhere with ``--progress``; never
+    with ``-q``. A bar written to a file is one line of carriage returns."""
+    return bool(getattr(args, "progress", False)
+                or not args.quiet and sys.stderr.isatty())
 
 
 @contextlib.contextmanager
 def progress(args, total: float, unit: str, desc: str):
-    """A progress bar on a terminal (not with -q): yields ``update(done,
+    """A progress bar where :func:`show_progress` says: yields ``update(done,
     total)``; elsewhere a no-op."""
-    if args.quiet or not sys.stderr.isatty():
+    if not show_progress(args):
         yield lambda done, total: None
         return
-    from tqdm import tqdm
+    from ..output.progress import progress_bar
 
-    with tqdm(total=total, unit=unit, desc=desc, file=sys.stderr, leave=False) as bar:
+    with progress_bar(total=total, unit=unit, desc=desc, leave=False) as bar:
         def update(done, total):
             bar.update(done - bar.n)
 
@@ -161,10 +199,8 @@ def progress(args, total: float, unit: str, desc: str):
 
 def load_trajectory(text: str):
     """The trajectory ``--trajectory`` names, its file read as every input is."""
-    from hpm.systems.trajectories import TrajectoryError, resolve_trajectory
+    from hpm.systems.trajectories import resolve_trajectory
 
-    if text not in ("1", "2") and not (Path(text).exists() or Path(text).is_symlink()):
-        raise TrajectoryError(f"--trajectory = {text!r}: no such file")
     return resolve_trajectory(text, field="--trajectory")
 
 

@@ -6,12 +6,22 @@ ARGS...``: start anew once on the heap allocator
 from __future__ import annotations
 
 import os
-import runpy
 import sys
-import types
-from pathlib import Path
 
 __all__ = ["main"]
+
+# Importing this module imports nothing more, so that the ``hpm`` command is
+# inside main()'s handling of Ctrl-C at once; only Python's own start-up
+# (site and its .pth files) comes before.
+
+
+def _stopping():
+    """The signals held off while the interpreter starts anew (a blocked
+    signal stays pending across execve) and let through once they can be
+    answered: a Ctrl-C while Python starts up is then one line."""
+    import signal
+
+    return {signal.SIGINT, signal.SIGTERM}
 
 
 def _launch(argv: list[str], prog: str) -> bool:
@@ -26,23 +36,45 @@ def _launch(argv: list[str], prog: str) -> bool:
     except AllocatorError as err:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return False
+    import signal
+
     if restart:
+        signal.pthread_sigmask(signal.SIG_BLOCK, _stopping())
         try:
             os.execve(sys.executable, argv, env)
         except OSError:  # carry on as started
             pass
     settle(env)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _stopping())  # one held off arrives here
     return True
+
+
+def _interrupted(prog: str) -> int:
+    print(f"{prog}: interrupted by SIGINT; no partial result is left", file=sys.stderr)
+    return 130
+
+
+def _terminated(signum, frame):
+    """SIGTERM before the command's own handlers (and after them)."""
+    print("hpm: terminated by SIGTERM; no partial result is left", file=sys.stderr)
+    raise SystemExit(143)
 
 
 def main() -> int:
     """The ``hpm`` command: start anew once on the chosen allocator, then run
     :func:`hpm.analysis.cli.main.main`."""
-    if not _launch([sys.executable, *sys.orig_argv[1:]], "hpm"):
-        return 2
-    from hpm.analysis.cli.main import main as cli_main
+    try:
+        import signal
 
-    return cli_main()
+        if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+            signal.signal(signal.SIGTERM, _terminated)
+        if not _launch([sys.executable, *sys.orig_argv[1:]], "hpm"):
+            return 2
+        from hpm.analysis.cli.main import main as cli_main
+
+        return cli_main()
+    except KeyboardInterrupt:  # in the start-up, before the command's own handlers
+        return _interrupted("hpm")
 
 
 def _run(args: list[str]) -> int:
@@ -55,9 +87,16 @@ def _run(args: list[str]) -> int:
         print("usage: python -m hpm.analysis.cli.launch (-m MODULE | -c CODE | SCRIPT) [ARGS...]",
               file=sys.stderr)
         return 2
-    if not _launch([sys.executable, "-m", "hpm.analysis.cli.launch", *args],
-                   "hpm.analysis.cli.launch"):
-        return 2
+    try:
+        if not _launch([sys.executable, "-m", "hpm.analysis.cli.launch", *args],
+                       "hpm.analysis.cli.launch"):
+            return 2
+    except KeyboardInterrupt:
+        return _interrupted("hpm.analysis.cli.launch")
+    import runpy
+    import types
+    from pathlib import Path
+
     main_module = types.ModuleType("__main__")
     if args[0] == "-m":
         sys.argv = [args[1], *args[2:]]

@@ -15,11 +15,12 @@ import contextlib
 import io
 import logging
 import sys
+import warnings
 
 from hpm.plant.errors import InputError, KinematicsError
 
-from ..errors import (FitError, LinearisationError, OutputError, ReproductionError,
-                      SimulationError, UsageError)
+from ..errors import (EngineError, FitError, LinearisationError, OutputError, ReproductionError,
+                      ResultsError, RunFormatError, SimulationError, UsageError)
 from ..execution.signals import Terminated, stop_on_signals
 from . import run_commands, study_commands
 
@@ -53,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="print errors and warnings only: no progress, no summary")
     talk.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
                       help="also print Drake's own messages (Meshcat's address, solver notes)")
+    common.add_argument("--progress", action="store_true", default=argparse.SUPPRESS,
+                        help="show progress even when stderr is not a terminal")
     parser = _Parser(prog="hpm", description="Hydraulic parallel manipulator on Drake.",
                      parents=[common])
     parser.add_argument("--version", action=_VersionAction,
@@ -71,12 +74,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
     command = "hpm"
     try:
-        with stop_on_signals() as caught:
+        with stop_on_signals() as caught, warnings.catch_warnings(record=True) as noted:
+            warnings.simplefilter("default")  # each warning once, kept for _warn
             try:
-                args = parser.parse_args(argv)
+                args = build_parser().parse_args(argv)
                 command = args.prog = f"hpm {args.command}"
                 args.quiet = getattr(args, "quiet", False)
                 args.verbose = getattr(args, "verbose", False)
@@ -92,17 +95,38 @@ def main(argv=None) -> int:
                 raise caught.exception() from None  # reported by a binding as another error
             if caught.signum is not None:  # swallowed by a binding
                 raise caught.exception()
-            return code
+        _warn(command, noted)
+        return code
     except BaseException as err:
         return _report(command, err)
 
 
+def _warn(command: str, noted) -> None:
+    """The warnings a command met (numpy's, a library's), each once, as the
+    command's own one-line warnings; after an error only the error is said."""
+    seen = set()
+    for w in noted:
+        text = f"{w.category.__name__}: {w.message}"
+        if text not in seen:
+            seen.add(text)
+            print(f"{command}: warning: {_one_line(text)}", file=sys.stderr)
+
+
 def _report(command: str, err: BaseException) -> int:
     """The one line on stderr and the exit status for ``err``."""
-    from hpm.systems.trajectories import TrajectoryError
-
+    if isinstance(err, KeyboardInterrupt):
+        print(f"{command}: interrupted by SIGINT; no partial result is left", file=sys.stderr)
+        return 130
+    if isinstance(err, Terminated):
+        print(f"{command}: terminated by SIGTERM; no partial result is left", file=sys.stderr)
+        return 143
+    # Not imported here: a stop can have cut an import short, and the module
+    # that raised it was imported.
+    trajectories = sys.modules.get("hpm.systems.trajectories")
+    TrajectoryError = getattr(trajectories, "TrajectoryError", UsageError)
     if isinstance(err, (InputError, KinematicsError, TrajectoryError, UsageError,
-                        ReproductionError, OutputError, FitError, LinearisationError)):
+                        ReproductionError, OutputError, FitError, LinearisationError,
+                        EngineError, RunFormatError, ResultsError)):
         print(f"{command}: error: {_one_line(err)}", file=sys.stderr)
         return 2
     if isinstance(err, SimulationError):
@@ -113,12 +137,6 @@ def _report(command: str, err: BaseException) -> int:
         print(f"{command}: error: cannot write{where}: {err.strerror or err}; nothing of this "
               "run was kept", file=sys.stderr)
         return 1
-    if isinstance(err, KeyboardInterrupt):
-        print(f"{command}: interrupted by SIGINT; no partial result is left", file=sys.stderr)
-        return 130
-    if isinstance(err, Terminated):
-        print(f"{command}: terminated by SIGTERM; no partial result is left", file=sys.stderr)
-        return 143
     raise err
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import RunFormatError, SimulationError, UsageError
+from ..errors import SimulationError, UsageError
 from . import arguments as a
 
 __all__ = ["add_parsers"]
@@ -61,7 +61,7 @@ def _add_run(p, out_help: str) -> None:
 def simulate_command(args) -> int:
     from hpm.plant.scenario import load_scenario, validate_duration
 
-    from ..output.files import check_output_dir
+    from ..output.files import check_output_dir, locked_target
     from ..run.feasibility import run_warnings, trajectory_warnings
     from ..run.folder import PARTIAL_LOG, RUN_FILES, write_partial_run, write_run
     from ..run.simulation import check_trajectory, simulate
@@ -72,14 +72,15 @@ def simulate_command(args) -> int:
     check_output_dir(args.out, replaceable=RUN_FILES + (PARTIAL_LOG,))
     check_trajectory(trajectory, scenario, duration)  # a refusal before any warning
     a.warn(args.prog, trajectory_warnings(trajectory, scenario, duration))
-    try:  # simulate() checks the whole path before it builds anything
-        with a.progress(args, duration, "s", "simulated") as update:
-            log = simulate(args.controller, trajectory, scenario, duration, progress=update)
-    except SimulationError as err:
-        partial = write_partial_run(err.partial_log, args.out)
-        raise SimulationError(err.time, f"{err.what} (log up to then in {partial})",
-                              err.partial_log) from None
-    metrics = write_run(log, args.out)
+    with locked_target(args.out):  # a second simulate into the folder is refused at once
+        try:  # simulate() checks the whole path before it builds anything
+            with a.progress(args, duration, "s", "simulated") as update:
+                log = simulate(args.controller, trajectory, scenario, duration, progress=update)
+        except SimulationError as err:
+            partial = write_partial_run(err.partial_log, args.out)
+            raise SimulationError(err.time, f"{err.what} (log up to then in {partial})",
+                                  err.partial_log) from None
+        metrics = write_run(log, args.out)
     iae = ", ".join(f"{v:.2f}" for v in metrics["iae_mm_s"])
     print(f"{args.controller} on trajectory {trajectory.name} ({scenario.name}, {duration:g} s): "
           f"IAE [{iae}] mm s, contour IAE {metrics['contour_iae_mm_s']:.2f} mm s -> {args.out}")
@@ -109,10 +110,7 @@ def compare_command(args) -> int:
     if len(args.runs) < 2:
         raise UsageError(f"runs: {len(args.runs)} given; compare needs at least 2 run folders")
     check_output_dir(args.out)
-    try:
-        written = compare_runs(args.runs, args.out)
-    except RunFormatError as err:
-        raise UsageError(str(err)) from None
+    written = compare_runs(args.runs, args.out)
     print(f"wrote {written['figure']}, {written['table']}, {written['report']}")
     return 0
 

@@ -7,7 +7,7 @@ import contextlib
 import sys
 from pathlib import Path
 
-from ..errors import LinearisationError, ResultsError, UsageError
+from ..errors import LinearisationError, UsageError
 from . import arguments as a
 
 __all__ = ["add_parsers"]
@@ -133,7 +133,7 @@ def reproduce_command(args) -> int:
                  if args.scenario or args.overrides else None)
     tables = reproduce(scenarios, args.out, duration=args.duration, jobs=args.jobs,
                        resume=args.resume, animation=not args.no_animation,
-                       progress=not args.quiet)
+                       progress=a.show_progress(args))
     a.warn(args.prog, tables["warnings"])
     for name, claims in tables["verdicts"].items():
         summary = ", ".join(f"({k}) {v['verdict']}" for k, v in claims.items())
@@ -143,22 +143,24 @@ def reproduce_command(args) -> int:
 
 
 def sweep_command(args) -> int:
+    from ..output.files import check_output_dir, locked_folder
     from ..sweep.engine import sweep
     from ..sweep.spec import load_sweep
 
+    a.check_scheduler(args)
     spec = load_sweep(args.file, args.overrides).with_options(samples=args.samples,
                                                               duration_s=args.duration)
-    a.check_scheduler(args)
+    check_output_dir(args.out)
     options = {} if args.runs_per_task is None else {"runs_per_task": args.runs_per_task}
-    try:
-        with a.open_engine(args, **options) as executor:
-            table = sweep(spec, executor, out=args.out, resume=args.resume,
-                          progress=not args.quiet)
-    except ResultsError as err:
-        raise UsageError(str(err)) from None
+    # The engine first: a scheduler that does not answer leaves no folder behind.
+    with a.open_engine(args, **options) as executor, locked_folder(args.out):
+        table = sweep(spec, executor, out=args.out, resume=args.resume,
+                      progress=a.show_progress(args))
     statuses = table.column("status").to_pylist()
     failed = len(statuses) - statuses.count("ok")
-    print(f"sweep '{spec.name}': {len(statuses)} runs, {failed} failed -> "
+    causes = sorted({s for s in statuses if s != "ok"})
+    print(f"sweep '{spec.name}': {len(statuses)} runs, {failed} failed"
+          f"{' (' + ', '.join(causes) + ')' if causes else ''} -> "
           f"{Path(args.out) / 'results.parquet'}, {Path(args.out) / 'summary.html'}")
     return 0
 
@@ -168,9 +170,11 @@ def linearize_command(args) -> int:
 
     from ..design.linear import write_linear
     from ..design.plant_model import path_tangent
+    from ..output.files import check_output_dir
 
     scenario = load_scenario(args.scenario)
     trajectory = a.load_trajectory(args.trajectory)
+    check_output_dir(args.out)
     try:
         tangent = path_tangent(trajectory, scenario.rig.geometry, args.path_time)
         result = write_linear(scenario, args.pose, tangent, args.out)
@@ -205,7 +209,7 @@ def tune_command(args) -> int:
                             relative_margins=not args.absolute_margins,
                             check_poses=args.check_poses,
                             revert_tolerance=args.revert_tolerance)
-    engine = [f for f in ("jobs", "dask_local", "scheduler", "samples")
+    engine = [f for f in ("jobs", "dask_local", "scheduler", "samples", "max_memory_per_run")
               if getattr(args, f) is not None]
     robust = None
     if args.robust is not None:
@@ -240,27 +244,27 @@ def fit_command(args) -> int:
     from ..fit.targets import load_targets
     from ..output.files import check_output_dir, locked_folder
 
+    a.check_scheduler(args)
     targets = load_targets(args.targets)
     candidates = load_candidates(args.candidates)
     problem = FitProblem(targets, candidates, args.fit_on)
     problem.check_trajectories()
-    a.check_scheduler(args)
     check_output_dir(args.out, replaceable=FIT_FILES)
     settings = FitSettings(budget=args.budget, seed=args.seed)
     settings.check()
     out = Path(args.out)
 
     def report(phase, generation, evaluations, best):
-        if not args.quiet:
+        if a.show_progress(args):
             print(f"{phase} {generation}: {evaluations} evaluations, best sum of squared log "
                   f"residuals {best:.4g}", file=sys.stderr, flush=True)
 
-    with locked_folder(out):
+    # The engine first: a scheduler that does not answer leaves no folder behind.
+    with a.open_engine(args) as executor, locked_folder(out):
         for name in REPORT_FILES:  # an interrupted fit leaves no result that looks whole
             (out / name).unlink(missing_ok=True)
-        with a.open_engine(args) as executor:
-            result = fit(problem, executor, settings, out=out, resume=args.resume,
-                         on_generation=report)
+        result = fit(problem, executor, settings, out=out, resume=args.resume,
+                     on_generation=report)
         summary = write_fit(result, out)
     print(f"fit of '{targets.name}' on {args.fit_on}: sum of squared log residuals "
           f"{result.objective:.4g} after {result.evaluations} evaluations "

@@ -44,13 +44,13 @@ import contextlib
 
 from hpm.diagrams.registry import controller_entry, controller_name
 from hpm.plant.parameters import Scenario
-from hpm.plant.scenario import apply_overrides
+from hpm.plant.scenario import apply_overrides, validate_duration
 from hpm.systems.trajectories import (Trajectory, WaypointTrajectory, as_plain_data,
                                       resolve_trajectory)
 
 from ..errors import SimulationError, SweepError
 from ..run.metrics import run_metrics
-from ..run.simulation import simulate
+from ..run.simulation import check_trajectory, simulate
 from ..sweep.spec import SweepSpec
 from .linear import loop_summary
 from .plant_model import controller_model, path_tangent, rig_linear_model
@@ -621,11 +621,14 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
     _check_settings(settings)
     name = controller_name(controller)
     traj = resolve_trajectory(trajectory)
+    held_out = _held_out_paths(traj, held_out)
     if robust is None:
         duration = scenario.simulation.duration_s if duration is None else float(duration)
+        _check_paths([traj, *held_out], scenario, duration)
         return _tune(name, traj, scenario, duration, settings, held_out,
                      NominalRuns(name, scenario, duration, settings))
     robust = robust_spec(robust, name, traj, duration)  # refuses a sweep that varies gains
+    _check_paths([traj, *held_out], scenario, robust.duration_s)
     with contextlib.ExitStack() as stack:
         if executor is None:
             from ..execution.executors import open_executor
@@ -670,12 +673,26 @@ def _tune(name: str, traj: Trajectory, scenario: Scenario, duration: float,
     return result
 
 
-def _held_out_runs(traj: Trajectory, held_out, runs, default, best) -> list[dict]:
-    """The default and the tuned gains on each held-out path (default: the
-    other paper trajectory and :func:`held_out_path`)."""
+def _held_out_paths(traj: Trajectory, held_out) -> list:
+    """The held-out paths: as given, or the other paper trajectory and
+    :func:`held_out_path`."""
     if held_out is None:
         other = {"1": 2, "2": 1}.get(traj.name)
-        held_out = ([resolve_trajectory(other)] if other else []) + [held_out_path()]
+        return ([resolve_trajectory(other)] if other else []) + [held_out_path()]
+    return [resolve_trajectory(path) for path in held_out]
+
+
+def _check_paths(paths, scenario: Scenario, duration: float) -> None:
+    """The run length and every path the tuning runs, checked before its
+    search: a path that leaves the workspace would end the tuning at its
+    held-out runs."""
+    validate_duration(duration, scenario)
+    for path in paths:
+        check_trajectory(path, scenario, duration)
+
+
+def _held_out_runs(traj: Trajectory, held_out, runs, default, best) -> list[dict]:
+    """The default and the tuned gains on each held-out path."""
     rows = []
     for path in held_out:
         row = {"trajectory": path.name}

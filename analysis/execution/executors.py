@@ -18,18 +18,23 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import io
 import multiprocessing
 import os
 import pickle
+import signal
 import subprocess
 import sys
 import threading
 
+from ..errors import EngineError
 from .allocator import environment
-from .workers import default_jobs, prepare_workers
+from .workers import (WATCH_INTERVAL_S, default_jobs, default_memory_cap_MiB, partial_sink,
+                      prepare_workers, report_partial, resident_MiB, worker_init)
 
-__all__ = ["ProcessExecutor", "WorkerDied", "DaskExecutor", "run_isolated", "local_cluster", "open_executor",
-           "RUNS_PER_TASK", "DASK_RUNS_PER_TASK"]
+__all__ = ["ProcessExecutor", "WorkerDied", "DaskExecutor", "run_isolated", "run_watched",
+           "report_partial", "local_cluster", "open_executor", "RUNS_PER_TASK",
+           "DASK_RUNS_PER_TASK", "LOST_WORKER_RETRIES", "SCHEDULER_TIMEOUT_S"]
 
 # The process pool (hpm.analysis.execution.pool) replaces its workers after as many.
 RUNS_PER_TASK = 20
@@ -48,20 +53,32 @@ QUIET_CLUSTER = {
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.worker.profile.enabled": False,
 }
+# Dask's own answer to a lost worker (its scheduler's allowed-failures): the
+# task runs once more on another worker, then fails with KilledWorker and its
+# runs are failed rows. A run that crashes its own process is not retried:
+# it would crash again.
+LOST_WORKER_RETRIES = 1
+# How long a Dask scheduler has to answer, and to have a worker [s]: an
+# address where nothing listens is an error, not a wait.
+SCHEDULER_TIMEOUT_S = 5.0
 
 
 class ProcessExecutor(cf.Executor):
     """``jobs`` worker processes; each task runs in a process forked for it
     alone, so a task of at most ``runs_per_task`` runs bounds a worker's
     memory as the reproduction's pool does, and a worker that dies (killed,
-    out of memory, a crash in Drake) fails its own task only: its future
-    raises :class:`WorkerDied` and the other tasks go on."""
+    a crash in Drake, or stopped here when its resident memory passes
+    ``max_memory_MiB``, default :func:`default_memory_cap_MiB`) fails its own
+    task only: its future raises :class:`WorkerDied` and the other tasks go on."""
 
-    def __init__(self, jobs: int | None = None, *, runs_per_task: int = RUNS_PER_TASK):
+    def __init__(self, jobs: int | None = None, *, runs_per_task: int = RUNS_PER_TASK,
+                 max_memory_MiB: float | None = None):
         prepare_workers()  # once, inherited by every fork
 
         self.workers = default_jobs() if jobs is None else int(jobs)
         self.runs_per_task = runs_per_task
+        self.max_memory_MiB = (default_memory_cap_MiB(self.workers) if max_memory_MiB is None
+                               else float(max_memory_MiB))
         self._context = multiprocessing.get_context("fork")
         self._threads = cf.ThreadPoolExecutor(self.workers, thread_name_prefix="hpm-worker")
         self._lock = threading.Lock()
@@ -75,22 +92,20 @@ class ProcessExecutor(cf.Executor):
             return self._threads.submit(self._run_forked, fn, args, kwargs)
 
     def _run_forked(self, fn, args, kwargs):
-        receiver, sender = self._context.Pipe(duplex=False)
-        child = self._context.Process(target=_serve_forked, args=(sender, fn, args, kwargs),
-                                      daemon=True)
         with self._lock:
             if self._closed:
                 raise cf.CancelledError()
+            # Under the lock: no other child is forked while this one's end of
+            # the pipe is open here, or it would keep the pipe open past this
+            # child's death and the wait below would not end.
+            receiver, sender = self._context.Pipe(duplex=False)
+            child = self._context.Process(target=_serve_forked, args=(sender, fn, args, kwargs),
+                                          daemon=True)
             child.start()
+            sender.close()
             self._children.add(child)
-        sender.close()
         try:
-            try:
-                ok, value = receiver.recv()
-            except EOFError:  # the child ended without an answer
-                child.join()
-                raise WorkerDied(child.exitcode) from None
-            child.join()
+            ok, value = self._answer(child, receiver)
         finally:
             receiver.close()
             with self._lock:
@@ -98,6 +113,30 @@ class ProcessExecutor(cf.Executor):
         if not ok:
             raise value
         return value
+
+    def _answer(self, child, receiver):
+        """The child's answer ``(ok, value)``, its resident memory watched
+        meanwhile; raises :class:`WorkerDied`, with the parts it handed back
+        (:func:`report_partial`), when it ends without one or passes the cap."""
+        partial = []
+        while True:
+            if not receiver.poll(WATCH_INTERVAL_S):  # True at a message or at its end
+                resident = resident_MiB(child.pid)
+                if resident is not None and resident > self.max_memory_MiB:
+                    child.kill()
+                    child.join()
+                    raise WorkerDied(-signal.SIGKILL, memory=(resident, self.max_memory_MiB),
+                                     partial=partial)
+                continue
+            try:
+                kind, *message = receiver.recv()
+            except EOFError:  # the child ended without an answer
+                child.join()
+                raise WorkerDied(child.exitcode, partial=partial) from None
+            if kind == "done":
+                child.join()
+                return message
+            partial.append(message[0])
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False):
         with self._lock:
@@ -112,40 +151,72 @@ class ProcessExecutor(cf.Executor):
 
 
 class WorkerDied(RuntimeError):
-    """A worker process ended before it returned its task's result."""
+    """A worker process ended before it returned its task's result: killed
+    (``exitcode`` the negative signal number), crashed, or stopped because
+    its resident memory passed the cap (``memory``: resident and cap [MiB]).
+    ``partial`` holds what the task handed back before
+    (:func:`report_partial`), in order."""
 
-    def __init__(self, exitcode):
-        how = (f"killed by signal {-exitcode}" if exitcode is not None and exitcode < 0
-               else f"exited with status {exitcode}")
-        super().__init__(f"worker process {how} before returning its result")
-        self.exitcode = exitcode
+    def __init__(self, exitcode, memory: tuple | None = None, detail: str = "",
+                 partial=()):
+        if memory is not None:
+            how = (f"stopped at {memory[0]:.0f} MiB resident, above the memory cap of "
+                   f"{memory[1]:.0f} MiB per run")
+        elif exitcode is not None and exitcode < 0:
+            try:
+                name = f" ({signal.Signals(-exitcode).name})"
+            except ValueError:
+                name = ""
+            how = f"killed by signal {-exitcode}{name} before returning its result"
+        else:
+            how = f"exited with status {exitcode} before returning its result"
+        super().__init__(f"worker process {how}" + (f": {detail}" if detail else ""))
+        self.exitcode, self.memory, self.detail = exitcode, memory, detail
+        self.partial = list(partial)
+
+    def __reduce__(self):  # a Dask worker sends it back pickled
+        return type(self), (self.exitcode, self.memory, self.detail, self.partial)
 
 
-def _serve_forked(sender, fn, args, kwargs):
+def _serve(fn, args, kwargs, send) -> None:
+    """Run ``fn(*args, **kwargs)`` here, each part it reports
+    (:func:`~hpm.analysis.execution.workers.report_partial`) and then its
+    answer handed to ``send`` as ``("partial", item)`` and ``("done", ok,
+    value)``."""
+    partial_sink(lambda item: send(("partial", item)))
     try:
         result = (True, fn(*args, **kwargs))
     except Exception as err:  # handed back to the caller, which raises it
         result = (False, err)
     try:
-        sender.send(result)
+        send(("done", *result))
     except Exception as err:  # an exception whose class cannot be rebuilt from its args
-        sender.send((False, RuntimeError(f"{type(result[1]).__name__}: {result[1]} ({err})")))
+        send(("done", False, RuntimeError(f"{type(result[1]).__name__}: {result[1]} ({err})")))
+
+
+def _serve_forked(sender, fn, args, kwargs):
+    worker_init()  # Ctrl-C is the parent's to handle; end with the parent
+    _serve(fn, args, kwargs, sender.send)
     sender.close()
 
 
 class DaskExecutor(cf.Executor):
     """Tasks on a Dask cluster through ``client``, each run by
-    :func:`run_isolated` in a fresh process on its worker."""
+    :func:`run_watched` in a fresh process on its worker, whose resident
+    memory may reach ``max_memory_MiB`` (default: each Dask worker's own
+    memory limit, or its machine's share)."""
 
-    def __init__(self, client, *, runs_per_task: int = DASK_RUNS_PER_TASK):
+    def __init__(self, client, *, runs_per_task: int = DASK_RUNS_PER_TASK,
+                 max_memory_MiB: float | None = None):
         self.client = client
         self.runs_per_task = runs_per_task
+        self.max_memory_MiB = max_memory_MiB
         self.workers = max(1, sum(w.get("nthreads", 1) for w in
                                   client.scheduler_info()["workers"].values()))
         self._executor = client.get_executor(pure=False)
 
     def submit(self, fn, /, *args, **kwargs):
-        return self._executor.submit(run_isolated, fn, *args, **kwargs)
+        return self._executor.submit(run_watched, self.max_memory_MiB, fn, *args, **kwargs)
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False):
         self._executor.shutdown(wait=wait and not cancel_futures)
@@ -155,57 +226,118 @@ def run_isolated(fn, *args, **kwargs):
     """``fn(*args, **kwargs)`` in a fresh ``python -m hpm.analysis.execution.executors``
     process of this interpreter, started on the allocator ``hpm`` starts on
     (:mod:`hpm.analysis.execution.allocator`: a Dask worker may itself run on
-    any); its memory goes with it."""
+    any); its memory goes with it. Its memory cap is the default
+    (:func:`run_watched`)."""
+    return run_watched(None, fn, *args, **kwargs)
+
+
+def _task_memory_cap() -> float:
+    """The cap of a task on this machine: the Dask worker's memory limit
+    when it runs on one that has one, or the machine's share for one worker."""
+    try:
+        from distributed import get_worker
+
+        limit = get_worker().memory_manager.memory_limit
+    except (ImportError, ValueError, AttributeError):  # not on a Dask worker
+        limit = None
+    return limit / 2**20 if limit else default_memory_cap_MiB(1)
+
+
+def run_watched(max_memory_MiB: float | None, fn, *args, **kwargs):
+    """:func:`run_isolated` with the fresh process's resident memory watched:
+    past ``max_memory_MiB`` (None: :func:`_task_memory_cap`) it is stopped.
+    Raises :class:`WorkerDied` when the process is stopped, killed or crashes
+    before it answers."""
+    cap = _task_memory_cap() if max_memory_MiB is None else float(max_memory_MiB)
     payload = pickle.dumps((fn, args, kwargs), protocol=pickle.HIGHEST_PROTOCOL)
-    proc = subprocess.run([sys.executable, "-m", "hpm.analysis.execution.executors"], input=payload,
-                          capture_output=True, check=False, env=environment()[0])
-    if proc.returncode != 0 or not proc.stdout:
-        tail = proc.stderr.decode(errors="replace").strip().splitlines()[-5:]
-        raise RuntimeError(f"worker process exited with status {proc.returncode}: "
-                           + " | ".join(tail))
-    ok, value = pickle.loads(proc.stdout)
+    proc = subprocess.Popen([sys.executable, "-m", "hpm.analysis.execution.executors"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=environment()[0])
+    try:
+        out, err, memory = _watch(proc, payload, cap)
+    finally:
+        if proc.poll() is None:  # interrupted here: the process goes too
+            proc.kill()
+            proc.communicate()
+    partial, answer = _frames(out)
+    if answer is None or memory is not None:
+        tail = " | ".join(err.decode(errors="replace").strip().splitlines()[-3:])
+        raise WorkerDied(proc.returncode, memory=memory, detail="" if memory else tail,
+                         partial=partial)
+    ok, value = answer
     if not ok:
         raise value
     return value
 
 
+def _watch(proc, payload: bytes, cap: float):
+    """``proc``'s output and error once it ends, reading its resident memory
+    meanwhile: ``(out, err, None)``, or with ``(resident, cap)`` [MiB] when it
+    was stopped for passing ``cap``."""
+    given = payload
+    while True:
+        try:
+            return (*proc.communicate(given, timeout=WATCH_INTERVAL_S), None)
+        except subprocess.TimeoutExpired:
+            given = None  # written already, or being written
+            resident = resident_MiB(proc.pid)
+            if resident is not None and resident > cap:
+                proc.kill()
+                return (*proc.communicate(), (resident, cap))
+
+
+def _frames(out: bytes):
+    """The parts a task's process reported and its answer (None when it
+    ended before one), read from its output; a frame cut short by its end
+    is dropped."""
+    stream, partial = io.BytesIO(out), []
+    while True:
+        try:
+            kind, *message = pickle.load(stream)
+        except Exception:  # the end, or a frame cut short
+            return partial, None
+        if kind == "done":
+            return partial, message
+        partial.append(message[0])
+
+
 def _serve_one() -> int:
+    worker_init()  # ends with its Dask worker
     result_stream = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)  # anything the run prints goes to stderr, not into the result
     fn, args, kwargs = pickle.loads(sys.stdin.buffer.read())
-    try:
-        result = (True, fn(*args, **kwargs))
-    except Exception as err:  # handed back to the caller, which raises it
-        result = (False, err)
-    try:
-        data = pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL)
-    except Exception as err:  # an exception whose class cannot be rebuilt from its args
-        data = pickle.dumps((False, RuntimeError(f"{type(result[1]).__name__}: {result[1]} "
-                                                 f"({err})")))
-    result_stream.write(data)
-    result_stream.flush()
+
+    def send(frame):
+        result_stream.write(pickle.dumps(frame, protocol=pickle.HIGHEST_PROTOCOL))
+        result_stream.flush()
+
+    _serve(fn, args, kwargs, send)
     return 0
 
 
 @contextlib.contextmanager
 def local_cluster(workers: int, *, timeout_s: float = 120.0,
-                  runs_per_task: int = DASK_RUNS_PER_TASK):
+                  runs_per_task: int = DASK_RUNS_PER_TASK, max_memory_MiB: float | None = None):
     """A Dask ``LocalCluster`` of ``workers`` single-threaded worker processes
-    on 127.0.0.1, as a :class:`DaskExecutor`; closed on exit."""
+    on 127.0.0.1, as a :class:`DaskExecutor`; closed on exit. A task whose
+    worker is lost runs once more (:data:`LOST_WORKER_RETRIES`)."""
     import logging
 
     import dask
     from distributed import Client, LocalCluster
 
     cluster = client = None
+    cap = default_memory_cap_MiB(workers) if max_memory_MiB is None else max_memory_MiB
     try:
-        with dask.config.set(QUIET_CLUSTER):
+        with dask.config.set({**QUIET_CLUSTER,
+                              "distributed.scheduler.allowed-failures": LOST_WORKER_RETRIES}):
+            # Its workers' own logs say what the rows say (a worker lost, restarted).
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    host="127.0.0.1", dashboard_address=None,
-                                   silence_logs=logging.ERROR, timeout=timeout_s)
+                                   silence_logs=logging.CRITICAL, timeout=timeout_s)
         client = Client(cluster, timeout=timeout_s)
         client.wait_for_workers(workers, timeout=timeout_s)
-        yield DaskExecutor(client, runs_per_task=runs_per_task)
+        yield DaskExecutor(client, runs_per_task=runs_per_task, max_memory_MiB=cap)
     finally:
         if client is not None:
             client.close(timeout=timeout_s)
@@ -214,12 +346,24 @@ def local_cluster(workers: int, *, timeout_s: float = 120.0,
 
 
 @contextlib.contextmanager
-def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PER_TASK):
+def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PER_TASK,
+               max_memory_MiB: float | None = None):
+    """The Dask cluster at ``address``: an error within
+    :data:`SCHEDULER_TIMEOUT_S` when nothing answers there or it has no worker."""
     from distributed import Client
 
-    client = Client(address, timeout=timeout_s)
     try:
-        yield DaskExecutor(client, runs_per_task=runs_per_task)
+        client = Client(address, timeout=SCHEDULER_TIMEOUT_S)
+    except (OSError, TimeoutError) as err:
+        raise EngineError(f"--scheduler = {address!r}: no Dask scheduler answered within "
+                          f"{SCHEDULER_TIMEOUT_S:g} s ({type(err).__name__})") from None
+    try:
+        try:
+            client.wait_for_workers(1, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError):
+            raise EngineError(f"--scheduler = {address!r}: the scheduler has no worker "
+                              f"(none joined within {SCHEDULER_TIMEOUT_S:g} s)") from None
+        yield DaskExecutor(client, runs_per_task=runs_per_task, max_memory_MiB=max_memory_MiB)
     finally:
         client.close(timeout=timeout_s)
 
@@ -227,13 +371,15 @@ def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PE
 @contextlib.contextmanager
 def open_executor(*, jobs: int | None = None, dask_local: int | None = None,
                   scheduler: str | None = None, timeout_s: float = 120.0,
-                  runs_per_task: int | None = None):
+                  runs_per_task: int | None = None, max_memory_MiB: float | None = None):
     """The executor a command line asks for: local processes (``jobs``, the
     default), a Dask ``LocalCluster`` of ``dask_local`` workers, or the Dask
     cluster whose scheduler is at ``scheduler`` (``tcp://HOST:PORT``); runs
     per task by default each engine's own (:data:`RUNS_PER_TASK` locally,
-    :data:`DASK_RUNS_PER_TASK` on Dask)."""
+    :data:`DASK_RUNS_PER_TASK` on Dask), and a worker's resident memory
+    capped at ``max_memory_MiB`` (default from the machine)."""
     size = {} if runs_per_task is None else {"runs_per_task": runs_per_task}
+    size["max_memory_MiB"] = max_memory_MiB
     if dask_local is not None:
         with local_cluster(dask_local, timeout_s=timeout_s, **size) as ex:
             yield ex

@@ -5,7 +5,6 @@ whatever happens."""
 from __future__ import annotations
 
 import multiprocessing
-import sys
 
 from .signals import signals_ignored
 from .workers import default_jobs, prepare_workers, worker_init
@@ -16,18 +15,19 @@ __all__ = ["run_cases", "simulate_case", "WORKER_RUNS"]
 WORKER_RUNS = 20
 
 
-def run_cases(cases, worker, *, jobs: int | None = None, progress: bool = False,
+def run_cases(cases, worker, *, jobs: int | None = None, progress: bool | None = False,
               on_result=None):
     """Run ``worker(case)`` for each of ``cases`` over ``jobs`` processes
     (:func:`simulate_case` simulates ``(scenario, controller, trajectory,
-    duration)``); ``on_result(case, result)`` as each ends."""
+    duration)``); ``on_result(case, result)`` as each ends. ``progress``: a
+    bar on stderr (None: when it is a terminal)."""
     jobs = default_jobs() if jobs is None else jobs
     bar = None
-    if progress:
-        from tqdm import tqdm
+    if progress is not False:
+        from ..output.progress import progress_bar
 
-        bar = tqdm(total=len(cases), desc="simulations", unit="run", file=sys.stderr,
-                   disable=None)  # None: no bar unless stderr is a terminal
+        bar = progress_bar(total=len(cases), desc="simulations", unit="run",
+                           disable=None if progress is None else False)
     results = {}
     pool = None
     try:

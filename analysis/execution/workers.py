@@ -10,9 +10,17 @@ import os
 import signal
 import sys
 
-__all__ = ["default_jobs", "prepare_workers", "worker_init"]
+__all__ = ["default_jobs", "prepare_workers", "worker_init", "resident_MiB",
+           "default_memory_cap_MiB", "report_partial", "partial_sink", "MEMORY_SHARE",
+           "WATCH_INTERVAL_S"]
 
 _PR_SET_PDEATHSIG = 1
+# The share of the machine's memory the workers may hold together before a
+# run is stopped: the rest is this process's (about 0.5 GiB) and the system's.
+MEMORY_SHARE = 0.8
+# How often a worker's resident memory is read [s]: a run that allocates a
+# GiB a second overshoots its cap by about 0.1 GiB.
+WATCH_INTERVAL_S = 0.1
 
 
 def worker_init():
@@ -41,3 +49,41 @@ def prepare_workers() -> None:
 def default_jobs() -> int:
     return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                       else os.cpu_count() or 1, 8))
+
+
+def resident_MiB(pid: int) -> float | None:
+    """The resident memory of process ``pid`` [MiB], or None once it is gone.
+    Resident, not address space: mimalloc and numba reserve far more address
+    space than they use, so an address-space limit would stop sound runs."""
+    try:
+        with open(f"/proc/{pid}/statm") as f:
+            pages = int(f.read().split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def default_memory_cap_MiB(workers: int) -> int:
+    """A run's memory cap when none is given: the machine's share
+    :data:`MEMORY_SHARE` split between ``workers``."""
+    total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") / 2**20
+    return int(total * MEMORY_SHARE / max(1, workers))
+
+
+# In a worker process running a task: where report_partial hands a part.
+_sink = None
+
+
+def partial_sink(send) -> None:
+    """In a worker process: ``send(item)`` takes what :func:`report_partial` is given."""
+    global _sink
+    _sink = send
+
+
+def report_partial(item) -> None:
+    """In a task run by an executor (:mod:`hpm.analysis.execution.executors`):
+    hand ``item``, a part of the task's result, back to the caller now, so
+    that if the worker dies later only what came after is lost
+    (``WorkerDied.partial``). In a task run in this process, nothing."""
+    if _sink is not None:
+        _sink(item)

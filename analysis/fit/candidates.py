@@ -14,7 +14,7 @@ import dataclasses as dc
 import math
 
 from hpm.plant.errors import ScenarioError
-from hpm.plant.scenario import apply_overrides, scenario_from_document
+from hpm.plant.scenario import apply_overrides, check_name, scenario_from_document
 
 from ..errors import TargetsError
 from ..sweep.spec import scenario_key, study_scenario
@@ -128,9 +128,7 @@ def load_candidates(name_or_path) -> Candidates:
     source = str(path)
     doc = read_document(path, "candidates")
     check_keys(doc, _CANDIDATE_TOP, source, "document")
-    name = doc.get("name", path.stem)
-    if not isinstance(name, str) or not name:
-        raise TargetsError(source, "name", name, "must be a non-empty string")
+    name = check_name(doc.get("name", path.stem), source, error=TargetsError)
     description = text(doc.get("description", ""), source, "description")
     base, scenario_path, scenario = study_scenario(doc, path.parent, source, TargetsError)
     where = f"{scenario_path} (as {source} sets it)"

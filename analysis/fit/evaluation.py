@@ -235,20 +235,31 @@ class Evaluator:
         return jobs
 
     def _run(self, jobs: dict) -> None:
+        """Each job on the executor; one whose worker dies (killed, out of
+        memory) runs once more on a fresh worker, since a worker's death is
+        no property of the candidate, and only a second one is kept as the
+        candidate's failure: a fit that loses a worker ends where it would
+        have."""
         import concurrent.futures as cf
 
         start = time.perf_counter()
-        futures = {self.executor.submit(evaluate_candidate, job): key
+        futures = {self.executor.submit(evaluate_candidate, job): (key, False)
                    for key, (_, _, _, job) in jobs.items()}
         try:
-            for future in cf.as_completed(futures):
-                cal_key, values, pending, _ = jobs[futures[future]]
-                try:
-                    out = future.result()
-                except Exception as err:  # the worker died: the candidate failed
-                    out = _worker_failure(err, cal_key in self.cache.calibrations, pending)
-                self._keep(cal_key, values, out)
-                self.computed += 1
+            while futures:
+                done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+                for future in done:
+                    key, again = futures.pop(future)
+                    cal_key, values, pending, job = jobs[key]
+                    try:
+                        out = future.result()
+                    except Exception as err:  # its worker died
+                        if not again:
+                            futures[self.executor.submit(evaluate_candidate, job)] = (key, True)
+                            continue
+                        out = _worker_failure(err, cal_key in self.cache.calibrations, pending)
+                    self._keep(cal_key, values, out)
+                    self.computed += 1
         except BaseException:
             for future in futures:
                 future.cancel()

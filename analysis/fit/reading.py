@@ -4,18 +4,26 @@ field, the value and what is allowed."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from hpm import data_path
+from hpm.plant.errors import summary
 from hpm.plant.files import read_yaml_file, resolve_data_file
+from hpm.plant.ranges import is_finite_number
 
 from ..errors import TargetsError
 
 __all__ = ["TARGETS_DIR", "resolve_targets_path", "read_document", "check_keys", "text",
-           "is_number", "positive", "controller_name_of", "short_name"]
+           "is_number", "positive", "controller_name_of", "short_name", "MEASURED_IAE_MM_S",
+           "RATIO_BOUNDS"]
 
 TARGETS_DIR = data_path("targets")
+# A measured IAE (eq. 31) [mm s]: above a micrometre held for a millisecond,
+# below the whole stroke (0.4 m) missed for the longest run (3600 s,
+# 1.44e6 mm s). The fit's log residuals stay finite within these.
+MEASURED_IAE_MM_S = (1e-6, 1e7)
+# A relation's bound on a ratio of IAEs.
+RATIO_BOUNDS = (1e-6, 1e6)
 
 
 def resolve_targets_path(name_or_path, field: str = "targets") -> Path:
@@ -27,7 +35,7 @@ def read_document(path: Path, field: str) -> dict:
     """The file's plain data, which must be a mapping."""
     doc = read_yaml_file(path, field, error=TargetsError)
     if not isinstance(doc, dict):
-        raise TargetsError(str(path), "document", doc, "must be a mapping")
+        raise TargetsError(str(path), "document", summary(doc), "must be a mapping")
     return doc
 
 
@@ -48,14 +56,15 @@ def text(value, source: str, field: str) -> str:
     return value
 
 
-def is_number(x) -> bool:
-    """A finite int or float, not a bool."""
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+is_number = is_finite_number
 
 
-def positive(value, source: str, field: str, what: str) -> float:
-    if not is_number(value) or value <= 0:
-        raise TargetsError(source, field, value, f"{what} must be a finite number > 0")
+def positive(value, source: str, field: str, what: str, bounds: tuple) -> float:
+    """``value`` as a number in ``bounds`` (closed), a measured quantity."""
+    low, high = bounds
+    if not is_number(value) or not low <= value <= high:
+        raise TargetsError(source, field, value, f"{what} must be a finite number in "
+                           f"[{low:g}, {high:g}]")
     return float(value)
 
 

@@ -28,11 +28,15 @@ import dataclasses as dc
 import math
 from pathlib import Path
 
-from hpm.systems.trajectories import TrajectoryError, as_plain_data, resolve_trajectory
+from hpm.plant.ranges import field_range
+from hpm.plant.scenario import check_name
+from hpm.systems.trajectories import (TrajectoryError, WaypointFileError, as_plain_data,
+                                      resolve_trajectory)
 
 from ..errors import TargetsError
-from .reading import (TARGETS_DIR, check_keys, controller_name_of, is_number, positive,
-                      read_document, resolve_targets_path, short_name, text)
+from .reading import (MEASURED_IAE_MM_S, RATIO_BOUNDS, TARGETS_DIR, check_keys,
+                      controller_name_of, is_number, positive, read_document,
+                      resolve_targets_path, short_name, text)
 
 __all__ = [
     "Target",
@@ -188,6 +192,8 @@ def _trajectory(value, source: str, field: str, here: Path, known: dict) -> str:
                            "waypoint file *.yaml")
     try:
         trajectory = resolve_trajectory(value, here=here, field=field)
+    except WaypointFileError:  # names the waypoint file and its field itself
+        raise
     except TrajectoryError as err:
         if not paper and not (here / value).exists() and not Path(value).exists():
             raise TargetsError(source, field, value, "unknown trajectory: no such waypoint "
@@ -195,6 +201,15 @@ def _trajectory(value, source: str, field: str, here: Path, known: dict) -> str:
         raise TargetsError(source, field, value, f"not a usable waypoint file ({err})") from None
     known[trajectory.name] = as_plain_data(trajectory)
     return trajectory.name
+
+
+def _valve_bounds(key: str) -> tuple:
+    """The range of the valve's own constant ``key`` (``k1_V_per_mm_s``): a
+    calibrated one is a measurement of it."""
+    from hpm.plant.parameters import Valve
+
+    rng = field_range(next(f for f in dc.fields(Valve) if f.name == key))
+    return rng.low, rng.high
 
 
 def _cylinder(value, source: str, field: str, many: bool = False) -> tuple:
@@ -231,9 +246,7 @@ def load_targets(name_or_path) -> Targets:
     doc = read_document(path, "targets")
     check_keys(doc, _TARGET_KEYS, source, "document")
     here = path.parent
-    name = doc.get("name", path.stem)
-    if not isinstance(name, str) or not name:
-        raise TargetsError(source, "name", name, "must be a non-empty string")
+    name = check_name(doc.get("name", path.stem), source, error=TargetsError)
     description = text(doc.get("description", ""), source, "description")
     top_source = text(doc.get("source", ""), source, "source")
     trajectories: dict = {}
@@ -272,7 +285,8 @@ def _iae_values(iae, source: str, here: Path, trajectories: dict) -> list[Target
                                  trajectories)
         controller = controller_name_of(entry["controller"], source, f"{where}.controller")
         (cylinder,) = _cylinder(entry["cylinder"], source, f"{where}.cylinder")
-        value = positive(entry["iae_mm_s"], source, f"{where}.iae_mm_s", "an IAE [mm s]")
+        value = positive(entry["iae_mm_s"], source, f"{where}.iae_mm_s", "an IAE [mm s]",
+                         MEASURED_IAE_MM_S)
         key = ("iae", controller, trajectory, cylinder)
         if key in seen:
             raise TargetsError(source, where, entry, f"gives the same value as {seen[key]}")
@@ -299,7 +313,8 @@ def _calibration_values(calibration, source: str) -> list[Target]:
                                "per cylinder")
         for i, v in enumerate(given):
             values.append(Target(kind, "", "", i + 1, positive(
-                v, source, f"{field}[{i}]", "a calibrated constant"), cal_source))
+                v, source, f"{field}[{i}]", "a calibrated constant", _valve_bounds(key)),
+                cal_source))
     return values
 
 
@@ -331,7 +346,8 @@ def _relation(entry, source, where, here, trajectories, names) -> Relation:
     bounds = {}
     for key in ("below", "above", "about"):
         if key in entry:
-            bounds[key] = positive(entry[key], source, f"{where}.{key}", "a ratio")
+            bounds[key] = positive(entry[key], source, f"{where}.{key}", "a ratio",
+                                   RATIO_BOUNDS)
     if not bounds:
         raise TargetsError(source, where, entry, "bad relation: needs 'below', 'above' (or "
                            "both) or 'about'")

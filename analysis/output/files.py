@@ -27,7 +27,7 @@ from ..errors import OutputError
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_json", "atomic_path",
            "atomic_folder", "strict_json", "json_ready", "check_output_dir", "check_output_file",
-           "locked_folder", "remove_partials"]
+           "locked_folder", "locked_target", "remove_partials"]
 
 PARTIAL_SUFFIX = ".partial"
 
@@ -210,6 +210,48 @@ def check_output_file(path, flag: str = "--out") -> Path:
     return path
 
 
+def _busy(flag: str, path: Path) -> OutputError:
+    return OutputError(f"{flag} = {str(path)!r}: another hpm command is writing to this "
+                       "folder; wait for it to end or choose another")
+
+
+def _flock(fd: int, flag: str, path: Path) -> None:
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as err:
+        if err.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            raise _busy(flag, path) from None
+        raise
+
+
+@contextlib.contextmanager
+def locked_target(target, flag: str = "--out"):
+    """Hold an exclusive lock on ``target``, a folder that is written whole
+    and renamed into place (:func:`atomic_folder`, so its own inode cannot
+    hold the lock), while the block runs: ``flock`` on a hidden file beside
+    it, removed at the end (one a killed process leaves is taken over). A
+    second writer gets :class:`OutputError` at once."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    lock = target.parent / f".{target.name}.lock"
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+        try:
+            _flock(fd, flag, target)
+            # Held, unless its holder removed the file between our open and flock.
+            if os.path.exists(lock) and os.stat(lock).st_ino == os.fstat(fd).st_ino:
+                break
+        except BaseException:
+            os.close(fd)
+            raise
+        os.close(fd)
+    try:
+        yield target
+    finally:
+        lock.unlink(missing_ok=True)
+        os.close(fd)
+
+
 @contextlib.contextmanager
 def locked_folder(folder, flag: str = "--out"):
     """Hold an exclusive lock on ``folder`` (made if absent) while the block
@@ -220,13 +262,7 @@ def locked_folder(folder, flag: str = "--out"):
     folder.mkdir(parents=True, exist_ok=True)
     fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as err:
-            if err.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise OutputError(f"{flag} = {str(folder)!r}: another hpm command is writing to "
-                                  "this folder; wait for it to end or choose another") from None
-            raise
+        _flock(fd, flag, folder)
         yield folder
     finally:
         os.close(fd)

@@ -95,7 +95,7 @@ def _run_case_into(case):
 
 
 def reproduce(scenarios=None, out="results", *, duration: float | None = None,
-              jobs: int | None = None, resume: bool = False, progress: bool = True,
+              jobs: int | None = None, resume: bool = False, progress: bool | None = None,
               animation: bool = True) -> dict:
     """Run everything and write the report; returns ``tables``.
 
@@ -111,6 +111,8 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
         Parallel processes (default: the cores, at most 8).
     resume
         Keep the runs already finished whole for the same scenario and duration.
+    progress
+        A progress bar on stderr; None: when it is a terminal.
     """
     out = Path(out)
     # A Scenario made in code is checked too: its name becomes a folder.
@@ -162,7 +164,7 @@ def _reproduce_locked(loaded, durations, out: Path, *, jobs, resume, progress, a
             remove_partials(out / scenario.name)
     tables, logs = _tables(out, loaded, durations)
     try:
-        if progress and sys.stderr.isatty():  # the figures and the animation take seconds
+        if progress or progress is None and sys.stderr.isatty():  # the figures take seconds
             print("writing the report, its figures and the animation ...", file=sys.stderr)
         write_report(out, loaded, tables, logs, animation=animation)
         # tables.json last: the reproduction is complete when it exists.

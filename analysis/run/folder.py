@@ -11,10 +11,15 @@ back is judged against its own rig's.
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
 import numpy as np
+
+from hpm.plant.errors import excerpt, summary, summary_words
+from hpm.plant.files import read_text_file
+from hpm.plant.ranges import is_finite_number
 
 from ..errors import RunFormatError
 from ..output.drawing import render_graphviz
@@ -36,6 +41,9 @@ _CMD = ("u1_cmd_V", "u2_cmd_V", "u3_cmd_V")
 RUN_FILES = ("log.csv", "metrics.json", "tracking.png", "diagram.svg", "diagram_drake.svg")
 # What a run stopped by a guard leaves instead.
 PARTIAL_LOG = "log.partial.csv"
+# The largest log read back: 3600 s at 100 Hz is 360 001 rows of 31 values of
+# at most 18 characters, about 200 MB.
+MAX_LOG_BYTES = 256 * 2**20
 
 
 def write_log_csv(log: RunLog, path) -> Path:
@@ -44,10 +52,41 @@ def write_log_csv(log: RunLog, path) -> Path:
     return atomic_write_text(path, "\n".join(lines) + "\n")
 
 
-def read_log_csv(path) -> tuple[list[str], np.ndarray]:
+def read_log_csv(path, max_bytes: int | None = None) -> tuple[list[str], np.ndarray]:
+    """A log's header and rows, read by the one reader (a regular UTF-8 file
+    of at most ``max_bytes``, default :data:`MAX_LOG_BYTES`); every row must
+    have the header's values, each a number. Raises :class:`RunFormatError`."""
     path = Path(path)
-    header = path.read_text().splitlines()[0].split(",")
-    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    text = read_text_file(path, "log.csv", max_bytes or MAX_LOG_BYTES, error=RunFormatError)
+    lines = text.splitlines()
+    if not lines or not lines[0].strip():
+        raise RunFormatError(str(path), "header", summary(None), "must start with a header "
+                             "line naming the columns")
+    header = lines[0].split(",")
+    try:
+        data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+    except ValueError:  # a row cut short, a word for a number: say which
+        _refuse_row(path, header, lines[1:])
+        raise
+    if data.size and data.shape[1] != len(header):
+        _refuse_row(path, header, lines[1:])
+    return header, data.reshape(-1, len(header))
+
+
+def _refuse_row(path: Path, header, rows) -> None:
+    """Raise :class:`RunFormatError` naming the first row that is not the
+    header's numbers."""
+    for k, line in enumerate(rows, start=1):
+        cells = line.split(",")
+        if len(cells) != len(header):
+            raise RunFormatError(str(path), f"row {k}", f"{len(cells)} values",
+                                 f"must have the header's {len(header)}")
+        for name, cell in zip(header, cells):
+            try:
+                float(cell)
+            except ValueError:
+                raise RunFormatError(str(path), f"row {k}, {name}", cell,
+                                     "must be a number") from None
 
 
 def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
@@ -86,36 +125,97 @@ def run_is_whole(folder) -> bool:
         return False
 
 
+def _refuse_constant(name):
+    raise ValueError(f"{name} is not JSON")
+
+
+def _read_metrics(folder: Path) -> dict:
+    """metrics.json, strict JSON (no NaN), a mapping with the run's identity
+    and, from format 3, the limits it was judged against."""
+    path = folder / "metrics.json"
+    text = read_text_file(path, "metrics.json", error=RunFormatError)
+    try:
+        metrics = json.loads(text, parse_constant=_refuse_constant)
+    except ValueError as err:
+        raise RunFormatError(str(path), "document", excerpt(str(err), 80),
+                             "is not strict JSON") from None
+    if not isinstance(metrics, dict):
+        raise RunFormatError(str(path), "document", summary(metrics), "must be a mapping")
+    version = metrics.get("format_version", 1)
+    if isinstance(version, bool) or not isinstance(version, int) or \
+            not 1 <= version <= FORMAT_VERSION:
+        raise RunFormatError(str(path), "format_version", version, f"run format {version!r} "
+                             f"is not one this hpm reads (1 to {FORMAT_VERSION}); read it with "
+                             "the hpm that wrote it")
+    checks = [(name, _is_label, "must name the run: a line of printable text")
+              for name in ("controller", "trajectory", "scenario")]
+    checks.append(("duration_s", lambda v: is_finite_number(v) and 0 < v <= 3600,
+                   "must be the run's length, a number of seconds in (0, 3600]"))
+    if version >= 3:
+        checks += [("command_limit_V", lambda v: is_finite_number(v) and v > 0,
+                    "must be the valve's command limit, a number of volts > 0"),
+                   ("stroke_limits_m", lambda v: isinstance(v, list) and len(v) == 2
+                    and all(map(is_finite_number, v)) and 0 <= v[0] < v[1],
+                    "must be the end stops [low, high] in metres, 0 <= low < high")]
+    for name, ok, allowed in checks:
+        if not ok(metrics.get(name)):
+            raise RunFormatError(str(path), name, metrics.get(name), allowed)
+    return {**metrics, "format_version": version}
+
+
+def _is_label(value) -> bool:
+    return isinstance(value, str) and 0 < len(value) <= 200 and value.isprintable()
+
+
+
+
+def _check_log(path: Path, header, data, metrics: dict) -> None:
+    """The log of a whole run: the columns of its format, two rows at least,
+    every value finite, times from 0 rising to the run's length."""
+    columns = (list(LOG_COLUMNS) if metrics["format_version"] > 1
+               else [c for c in LOG_COLUMNS if c not in _CMD])
+    if header != columns:
+        raise RunFormatError(str(path), "header", excerpt(",".join(header), 80),
+                             f"must be the {len(columns)} columns of run format "
+                             f"{metrics['format_version']} ({columns[0]}, ..., {columns[-1]})")
+    if len(data) < 2:
+        raise RunFormatError(str(path), "rows", len(data), "a run's log has 2 rows at least")
+    bad = np.argwhere(~np.isfinite(data))
+    if bad.size:
+        row, column = bad[0]
+        raise RunFormatError(str(path), f"row {row + 1}, {header[column]}",
+                             float(data[row, column]), "must be a finite number")
+    t = data[:, 0]
+    period = float(np.median(np.diff(t)))
+    if abs(t[0]) > 1e-9 or np.any(np.diff(t) <= 0) or \
+            not -1e-9 <= metrics["duration_s"] - t[-1] < period + 1e-9:
+        raise RunFormatError(str(path), "t_s", f"{t[0]:g} .. {t[-1]:g} s", f"must rise from 0 "
+                             f"to the run's duration_s = {metrics['duration_s']:g} s: the log "
+                             "is not whole")
+
+
 def read_run(folder) -> RunLog:
     """A run written by :func:`write_run`, read back with the limits it was
-    judged against. Folders of format 1 (no ``u_cmd`` columns) are read with
-    those columns NaN, folders before format 3 with the paper rig's limits
-    (those they were judged against); a folder of a newer format, or
-    incomplete, raises :class:`~hpm.analysis.errors.RunFormatError`."""
+    judged against, each file checked as a resumed run is (whole, of its
+    format and columns, every value finite). Folders of format 1 (no
+    ``u_cmd`` columns) are read with those columns NaN, folders before
+    format 3 with the paper rig's limits (those they were judged against);
+    a folder of a newer format, or one that is not whole, raises
+    :class:`~hpm.analysis.errors.RunFormatError` naming the file and field."""
     folder = Path(folder)
-    try:
-        metrics = json.loads((folder / "metrics.json").read_text())
-        header, data = read_log_csv(folder / "log.csv")
-    except (OSError, ValueError) as err:
-        raise RunFormatError(f"{folder}: not a complete run folder (metrics.json and log.csv "
-                             f"readable): {err}") from None
-    version = metrics.get("format_version", 1)
-    if not isinstance(version, int) or not 1 <= version <= FORMAT_VERSION:
-        raise RunFormatError(f"{folder}: run format {version!r} is not one this hpm reads "
-                             f"(1 to {FORMAT_VERSION}); read it with the hpm that wrote it")
+    if not folder.is_dir():
+        raise RunFormatError(str(folder), "run folder", summary_words(
+            "nothing" if not folder.exists() else "a file"), "must be a run's folder")
+    metrics = _read_metrics(folder)
+    header, data = read_log_csv(folder / "log.csv")
+    _check_log(folder / "log.csv", header, data, metrics)
+    version = metrics["format_version"]
     if version == 1:
-        old = [c for c in LOG_COLUMNS if c not in _CMD]
-        if header != old:
-            raise RunFormatError(f"{folder / 'log.csv'}: columns {header} are not those of "
-                                 f"run format 1")
         full = np.full((len(data), len(LOG_COLUMNS)), np.nan)
-        full[:, [LOG_COLUMNS.index(c) for c in old]] = data
-        header, data = list(LOG_COLUMNS), full
-    if header != list(LOG_COLUMNS):
-        raise RunFormatError(f"{folder / 'log.csv'}: columns {header} are not "
-                             f"{list(LOG_COLUMNS)}")
+        full[:, [LOG_COLUMNS.index(c) for c in header]] = data
+        data = full
     limits = _PAPER_LIMITS if version < 3 else {
         "command_limit_V": float(metrics["command_limit_V"]),
         "stroke_limits_m": tuple(float(v) for v in metrics["stroke_limits_m"])}
     return RunLog(metrics["controller"], metrics["trajectory"], metrics["scenario"],
-                  metrics["duration_s"], data, **limits)
+                  float(metrics["duration_s"]), data, **limits)

@@ -7,12 +7,22 @@ import numpy as np
 from .log import RunLog
 
 __all__ = ["tracking_errors", "iae_mm_s", "max_abs_error_mm", "contour_iae_mm_s",
-           "max_contour_error_mm", "rms_command_V", "saturated_share", "end_stop_contact", "run_metrics"]
+           "max_contour_error_mm", "rms_command_V", "saturated_share", "end_stop_contact",
+           "run_metrics", "IDENTITY_FIELDS", "METRIC_FIELDS"]
 
 # A length within this of a stroke limit [m] counts as touching the end stop:
 # SAP's limit constraint is stiff but compliant, a contact settles within
 # micrometres of the limit, and no tracked path comes this close.
 END_STOP_TOLERANCE_M = 1e-4
+
+# What run_metrics gives: the run's identity, then each metric with the
+# number of values it has (one per cylinder, or one) and their type.
+IDENTITY_FIELDS = ("controller", "trajectory", "scenario", "duration_s")
+METRIC_FIELDS = {
+    "iae_mm_s": (3, float), "max_abs_error_mm": (3, float), "contour_iae_mm_s": (1, float),
+    "max_contour_error_mm": (1, float), "max_abs_command_V": (3, float),
+    "rms_command_V": (3, float), "saturated_share": (3, float), "end_stop_contact": (3, bool),
+}
 
 REF = ("l1_ref_m", "l2_ref_m", "l3_ref_m")
 ACT = ("l1_m", "l2_m", "l3_m")
@@ -70,6 +80,7 @@ def end_stop_contact(log: RunLog) -> np.ndarray:
 
 
 def run_metrics(log: RunLog) -> dict:
+    """The run's identity and every metric of :data:`METRIC_FIELDS`, in that order."""
     u = log.columns("u1_V", "u2_V", "u3_V")
     return {
         "controller": log.controller,

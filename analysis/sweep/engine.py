@@ -22,7 +22,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import math
 import resource
-import sys
 import time
 from pathlib import Path
 
@@ -69,6 +68,7 @@ def run_batch(job: dict) -> list[dict]:
     from hpm.plant.scenario import apply_overrides, scenario_from_document
     from hpm.systems.trajectories import TrajectoryError, resolve_trajectory
 
+    from ..execution.workers import report_partial
     from ..run.metrics import run_metrics
     from ..run.simulation import simulate
 
@@ -99,6 +99,7 @@ def run_batch(job: dict) -> list[dict]:
         row["wall_time_s"] = time.perf_counter() - start
         row["worker_peak_rss_MiB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         rows.append(row)
+        report_partial(row)  # kept if a later run kills this worker
     return rows
 
 
@@ -110,6 +111,60 @@ def _failed_row(run, message: str) -> dict:
 
 def _batches(pending, size: int):
     return [pending[i:i + size] for i in range(0, len(pending), size)]
+
+
+class _Tasks:
+    """The batches of runs in flight on an executor. When a batch's worker
+    dies (killed, crashed, out of memory) the run it was on is a failed row
+    naming the cause, the rows it had handed back are kept, and the rest of
+    the batch runs on a fresh worker; a batch that failed otherwise is run
+    again one run per task."""
+
+    def __init__(self, spec, executor):
+        self.spec, self.executor = spec, executor
+        self.futures: dict = {}
+
+    def submit(self, batch) -> None:
+        self.futures[self.executor.submit(run_batch, _job(self.spec, batch))] = batch
+
+    def finished(self, timeout_s) -> list[list[dict]]:
+        """The rows of each batch that ends next (waiting at most
+        ``timeout_s``, None: for ever)."""
+        done, _ = cf.wait(self.futures, timeout=timeout_s, return_when=cf.FIRST_COMPLETED)
+        if not done:
+            raise TimeoutError(f"sweep '{self.spec.name}': no batch of runs ended in "
+                               f"{timeout_s} s")
+        out = []
+        for future in done:
+            batch = self.futures.pop(future)
+            try:
+                out.append(future.result())
+            except Exception as err:  # its worker died
+                out.append(self._after(batch, err))
+        return out
+
+    def _after(self, batch, err) -> list[dict]:
+        """The rows of ``batch`` known once its task failed with ``err``; what
+        is still to run is submitted again."""
+        from ..execution.executors import WorkerDied
+
+        kept = list(getattr(err, "partial", ()))[:len(batch)]
+        if isinstance(err, WorkerDied) and [r["run"] for r in kept] == \
+                [run.index for run in batch[:len(kept)]]:
+            if len(kept) == len(batch):  # it died after its last run
+                return kept
+            if batch[len(kept) + 1:]:
+                self.submit(batch[len(kept) + 1:])
+            return kept + [_failed_row(batch[len(kept)], str(err))]
+        if len(batch) > 1:  # which run failed is not known: each again, alone
+            for run in batch:
+                self.submit([run])
+            return []
+        return [_failed_row(batch[0], f"worker failed: {type(err).__name__}: {err}")]
+
+    def cancel(self) -> None:
+        for future in self.futures:
+            future.cancel()
 
 
 def sweep(spec, executor: cf.Executor | None = None, *, out=None, resume: bool = False,
@@ -186,27 +241,16 @@ def _execute(spec, executor, runs, rows, pending, out, progress, size, timeout_s
     failed = sum(row["status"] != "ok" for row in rows)
     bar = None
     if progress:
-        from tqdm import tqdm
+        from ..output.progress import progress_bar
 
-        bar = tqdm(total=len(runs), initial=len(rows), desc=spec.name, unit="run",
-                   file=sys.stderr, dynamic_ncols=True)
+        bar = progress_bar(total=len(runs), initial=len(rows), desc=spec.name, unit="run")
         bar.set_postfix(failed=failed)
-    futures = {}
+    tasks = _Tasks(spec, executor)
     try:
-        futures = {executor.submit(run_batch, _job(spec, batch)): batch
-                   for batch in _batches(pending, size)}
-        while futures:
-            finished, _ = cf.wait(futures, timeout=timeout_s, return_when=cf.FIRST_COMPLETED)
-            if not finished:
-                raise TimeoutError(f"sweep '{spec.name}': no batch of runs ended in "
-                                   f"{timeout_s} s")
-            for future in finished:
-                batch = futures.pop(future)
-                try:
-                    new = future.result()
-                except Exception as err:  # the worker died: its runs are rows too
-                    new = [_failed_row(run, f"worker failed: {type(err).__name__}: {err}")
-                           for run in batch]
+        for batch in _batches(pending, size):
+            tasks.submit(batch)
+        while tasks.futures:
+            for new in tasks.finished(timeout_s):
                 rows.extend(new)
                 failed += sum(row["status"] != "ok" for row in new)
                 if bar:
@@ -215,8 +259,7 @@ def _execute(spec, executor, runs, rows, pending, out, progress, size, timeout_s
             if out is not None:
                 write_results(results_table(rows, spec, len(runs)), out / PARTIAL)
     except BaseException:
-        for future in futures:
-            future.cancel()
+        tasks.cancel()
         raise
     finally:
         if bar:

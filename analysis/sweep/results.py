@@ -15,28 +15,67 @@ from pathlib import Path
 from ..errors import ResultsError
 from ..output.files import atomic_path
 
-__all__ = ["STATUSES", "TIMING_COLUMNS", "ID_COLUMNS", "RESULTS", "PARTIAL", "results_table",
+__all__ = ["STATUSES", "TIMING_COLUMNS", "ID_COLUMNS", "STATUS_COLUMNS", "RESULTS", "PARTIAL",
+           "metric_columns", "result_columns", "results_schema", "results_table",
            "write_results", "read_results", "results_equal", "resumed_rows"]
 
 STATUSES = ("ok", "invalid", "guard", "error")
 TIMING_COLUMNS = ("wall_time_s", "worker_peak_rss_MiB")
 ID_COLUMNS = ("run", "sample", "grid", "controller", "trajectory")
+STATUS_COLUMNS = ("status", "message")
+# The Arrow type of each kind of value a column holds.
+_ARROW = {"double": "float64", "int64": "int64", "string": "string", "bool": "bool_"}
 RESULTS = "results.parquet"
 PARTIAL = "results.partial.parquet"
+
+
+def metric_columns() -> list[tuple[str, str]]:
+    """``(column, kind)`` of every metric of a run (lists as ``name_1``,
+    ``name_2``, ...), from :data:`hpm.analysis.run.metrics.METRIC_FIELDS`."""
+    from ..run.metrics import METRIC_FIELDS
+
+    columns = []
+    for name, (count, kind) in METRIC_FIELDS.items():
+        kind = "bool" if kind is bool else "double"
+        columns += [(name, kind)] if count == 1 else [(f"{name}_{j}", kind)
+                                                       for j in range(1, count + 1)]
+    return columns
+
+
+def result_columns() -> tuple[str, ...]:
+    """Every column a results table has besides the sweep's parameters: a
+    parameter must not be named as one of them."""
+    return (ID_COLUMNS + STATUS_COLUMNS + tuple(c for c, _ in metric_columns())
+            + TIMING_COLUMNS)
+
+
+def _arrow_type(kind: str):
+    import pyarrow as pa
+
+    if kind.startswith("list<"):
+        return pa.list_(_arrow_type(kind[5:-1]))
+    return getattr(pa, _ARROW[kind])()
+
+
+def results_schema(spec):
+    """The table's columns and their types, known from the sweep alone
+    (each parameter's kind is fixed when its file is read), so that every
+    row, whatever failed, fits the one schema Parquet stores."""
+    import pyarrow as pa
+
+    kinds = [("run", "int64"), ("sample", "int64"), ("grid", "int64"),
+             ("controller", "string"), ("trajectory", "string")]
+    kinds += [(p.key, p.kind) for p in spec.parameters]
+    kinds += [("status", "string"), ("message", "string")] + metric_columns()
+    kinds += [(c, "double") for c in TIMING_COLUMNS]
+    return pa.schema([(name, _arrow_type(kind)) for name, kind in kinds])
 
 
 def results_table(rows: list[dict], spec, runs_total: int):
     import pyarrow as pa
 
     rows = sorted(rows, key=lambda r: r["run"])
-    head = list(ID_COLUMNS) + [p.key for p in spec.parameters] + ["status", "message"]
-    metrics = {}
-    for row in rows:
-        for key in row:
-            if key not in head and key not in TIMING_COLUMNS:
-                metrics.setdefault(key, None)
-    columns = head + list(metrics) + list(TIMING_COLUMNS)
-    table = pa.table({c: pa.array([row.get(c) for row in rows]) for c in columns})
+    table = pa.Table.from_pylist(rows, schema=results_schema(spec))
     return table.replace_schema_metadata({
         "hpm.sweep.name": spec.name,
         "hpm.sweep.digest": spec.digest(),

@@ -34,18 +34,23 @@ import itertools
 import json
 import math
 import pickle
+import typing
 from pathlib import Path
 
 import numpy as np
 
 from hpm import data_path
-from hpm.plant.errors import ScenarioError
+from hpm.plant.errors import ScenarioError, excerpt, summary
 from hpm.plant.files import read_yaml_file, resolve_data_file
-from hpm.plant.scenario import (apply_overrides, base_value, field_type, load_scenario_document,
-                                parse_key, scenario_from_document)
-from hpm.systems.trajectories import TrajectoryError, as_plain_data, resolve_trajectory
+from hpm.plant.ranges import is_finite_number
+from hpm.plant.scenario import (apply_overrides, base_value, check_name, check_override,
+                                field_type, is_section, load_scenario_document, parse_key,
+                                scenario_from_document, validate_duration)
+from hpm.systems.trajectories import (TrajectoryError, WaypointFileError, as_plain_data,
+                                      resolve_trajectory)
 
 from ..errors import SweepError
+from .results import result_columns
 
 __all__ = ["Parameter", "SweepSpec", "Run", "load_sweep", "resolve_sweep_path",
            "study_scenario", "scenario_key", "DISTRIBUTIONS", "SWEEP_DIR", "UNCERTAINTY_DIR"]
@@ -64,11 +69,12 @@ _ALLOWED = {
     "grid": {"values", "low", "high", "count"},
 }
 MAX_SAMPLES = 1_000_000
-MAX_RUNS = 10_000_000
+# The run list is held in memory (about 0.3 KiB a run) and the results table
+# rewritten after each batch; a million runs of 10 s are weeks on 8 cores.
+MAX_RUNS = 1_000_000
 
 
-def _number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+_number = is_finite_number
 
 
 @dc.dataclass(frozen=True)
@@ -86,17 +92,29 @@ class Parameter:
     weights: tuple | None = None
     relative: bool = False
     reason: str = ""
+    # What its results column holds: double, int64, string, bool, list<double>.
+    kind: str = "double"
 
     @property
     def is_grid(self) -> bool:
         return self.distribution == "grid"
 
-    def _absolute(self, x):
-        return float(self.base) * (1.0 + float(x)) if self.relative else x
+    def scenario_value(self, x):
+        """The scenario value of ``x``: ``base * (1 + x)`` when relative."""
+        return _plain(float(self.base) * (1.0 + float(x)) if self.relative else x)
+
+    def absolute(self, x):
+        """:meth:`scenario_value` of ``x``, of the column's kind."""
+        value = self.scenario_value(x)
+        if self.kind == "double":
+            return float(value)
+        if self.kind == "list<double>":
+            return [float(v) for v in value]
+        return value
 
     def grid_values(self) -> list:
         """The values of a ``grid`` parameter, in order."""
-        return [_plain(self._absolute(v)) for v in self.values]
+        return [self.absolute(v) for v in self.values]
 
     def draw(self, rng: np.random.Generator):
         """One value from ``rng`` (one or two uniform draws, whatever the distribution)."""
@@ -114,7 +132,7 @@ class Parameter:
             x = self.values[int(rng.choice(len(self.values), p=p))]
         else:
             raise ValueError(f"{self.key}: a grid parameter is not drawn")
-        return _plain(self._absolute(x))
+        return self.absolute(x)
 
 
 def _plain(value):
@@ -154,6 +172,15 @@ class SweepSpec:
     description: str = ""
 
     @property
+    def grid_size(self) -> int:
+        """The number of grid points, counted without building them."""
+        return math.prod(len(p.values) for p in self.parameters if p.is_grid)
+
+    @property
+    def run_count(self) -> int:
+        return self.samples * self.grid_size * len(self.controllers) * len(self.trajectories)
+
+    @property
     def grid_points(self) -> list[dict]:
         grid = [p for p in self.parameters if p.is_grid]
         combos = itertools.product(*(p.grid_values() for p in grid))
@@ -182,10 +209,17 @@ class SweepSpec:
         spec = self
         if samples is not None:
             spec = dc.replace(spec, samples=_check_samples(samples, "--samples", "--samples"))
+            _check_run_count(spec, "--samples", "--samples")
         if duration_s is not None:
-            spec = dc.replace(spec, duration_s=_check_duration(duration_s, "--duration",
-                                                               "--duration"))
+            spec = dc.replace(spec, duration_s=_check_duration(
+                duration_s, spec.base_scenario(), "--duration", "--duration"))
+            _check_paths(spec, "--duration", "--duration")
         return spec
+
+    def base_scenario(self):
+        """The base scenario, with the file's ``set``, checked."""
+        return scenario_from_document(self.scenario_document, self.scenario_source,
+                                      self.scenario_name)
 
     def digest(self) -> str:
         """Identifies what every run computes (not how many samples): results
@@ -221,8 +255,7 @@ def study_scenario(doc: dict, here: Path, source: str, error: type, overrides=()
     except ScenarioError as err:
         if err.field != "scenario":
             raise
-        raise error(source, "scenario", ref, "no such scenario; give a path (relative to "
-                    f"{Path(source).name}) or a name in scenarios/") from None
+        raise error(source, "scenario", ref, err.allowed) from None
     fixed = doc.get("set", {}) or {}
     if not isinstance(fixed, dict):
         raise error(source, "set", fixed, "must be a mapping of dotted scenario keys to values")
@@ -240,10 +273,39 @@ def _check_samples(value, source, field="samples") -> int:
     return value
 
 
-def _check_duration(value, source, field="duration_s") -> float:
-    if not (_number(value) and 0 < value <= 3600):
-        raise SweepError(source, field, value, "must be a number of seconds in (0, 3600]")
-    return float(value)
+def _check_duration(value, scenario, source, field="duration_s") -> float:
+    """A run length the base scenario admits (at least one controller
+    sample, at most the bound of ``simulation.duration_s``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SweepError(source, field, value, "must be a number of seconds")
+    try:
+        return validate_duration(value, scenario, source)
+    except ScenarioError as err:
+        raise SweepError(source, field, value, err.allowed) from None
+
+
+def _check_run_count(spec, source: str, field: str = "samples") -> None:
+    """At most :data:`MAX_RUNS` runs, counted before any is built."""
+    per_sample = spec.grid_size * len(spec.controllers) * len(spec.trajectories)
+    if spec.samples * per_sample > MAX_RUNS:
+        raise SweepError(source, field, spec.samples, f"{spec.samples} samples x "
+                         f"{per_sample} runs each is more than {MAX_RUNS} runs")
+
+
+def _check_paths(spec, source: str, field: str = "trajectories") -> None:
+    """Each trajectory within the base scenario's workspace for the whole
+    run: a path that leaves it would make every run of the sweep fail."""
+    from ..run.simulation import check_trajectory
+
+    scenario = spec.base_scenario()
+    for k, (label, data) in enumerate(spec.trajectories):
+        try:
+            check_trajectory(resolve_trajectory(data), scenario, spec.duration_s)
+        except TrajectoryError as err:
+            where, value = ((f"trajectories[{k}]", label) if field == "trajectories"
+                            else (field, spec.duration_s))
+            raise SweepError(source, where, value, f"cannot be followed for "
+                             f"{spec.duration_s:g} s on the base rig: {err}") from None
 
 
 def load_sweep(name_or_path, overrides=()) -> SweepSpec:
@@ -271,9 +333,7 @@ def load_sweep(name_or_path, overrides=()) -> SweepSpec:
     source = str(path)
     doc = read_yaml_file(path, "sweep", error=SweepError)
     _check_keys(doc, source)
-    name = doc.get("name", path.stem)
-    if not isinstance(name, str) or not name:
-        raise SweepError(source, "name", name, "must be a non-empty string")
+    name = check_name(doc.get("name", path.stem), source, error=SweepError)
     description = doc.get("description", "")
     if not isinstance(description, str):
         raise SweepError(source, "description", description, "must be a string")
@@ -287,19 +347,18 @@ def load_sweep(name_or_path, overrides=()) -> SweepSpec:
                                                 source),
                      duration_s=_check_duration(doc.get("duration_s",
                                                         base_scenario.simulation.duration_s),
-                                                source),
+                                                base_scenario, source),
                      samples=_check_samples(doc.get("samples", 1), source),
                      seed=_check_seed(doc.get("seed", 0), source), description=description)
-    runs_per_sample = len(spec.grid_points) * len(spec.controllers) * len(spec.trajectories)
-    if spec.samples * runs_per_sample > MAX_RUNS:
-        raise SweepError(source, "samples", spec.samples, f"{spec.samples} samples x "
-                         f"{runs_per_sample} runs each is more than {MAX_RUNS} runs")
+    _check_run_count(spec, source)
+    _check_paths(spec, source)
     return spec
 
 
 def _check_keys(doc, source: str) -> None:
     if not isinstance(doc, dict):
-        raise SweepError(source, "document", doc, f"must be a mapping with keys {list(_TOP_KEYS)}")
+        raise SweepError(source, "document", summary(doc), f"must be a mapping with keys "
+                         f"{list(_TOP_KEYS)}")
     for key in doc:
         if key not in _TOP_KEYS:
             raise SweepError(source, str(key), doc[key], f"unknown key; a sweep has "
@@ -323,6 +382,11 @@ def _parameters(doc: dict, base: dict, here: Path, source: str) -> tuple:
         raise SweepError(source, "parameters", own, "must be a mapping of dotted scenario "
                          "keys to distributions")
     raw.update({str(k): (v, source) for k, v in own.items()})
+    for a in raw:
+        for b in raw:
+            if b.startswith((a + ".", a + "[")):
+                raise SweepError(raw[b][1], f"parameters.{b}", raw[b][0], f"lies within "
+                                 f"'{a}', which is varied too; vary one or the other")
     return tuple(_parameter(key, spec, base, where) for key, (spec, where) in raw.items())
 
 
@@ -335,8 +399,8 @@ def _uncertainty_parameters(ref, here: Path, source: str) -> dict:
                                       here=here)
     except SweepError as err:
         raise SweepError(source, "uncertainty", ref, err.allowed) from None
-    where = str(candidate)
     doc = read_yaml_file(candidate, "uncertainty", error=SweepError)
+    where = f"{candidate} (as {Path(source).name} uses it)"
     if not isinstance(doc, dict) or not isinstance(doc.get("parameters"), dict):
         raise SweepError(where, "parameters", None if not isinstance(doc, dict) else
                          doc.get("parameters"), "an uncertainty set must have a mapping "
@@ -356,7 +420,7 @@ def scenario_key(key: str, document: dict, source: str, field: str, error=None):
         parse_key(key, source)
         return base_value(document, key, source), field_type(key, source)
     except ScenarioError as err:
-        raise (error or SweepError)(source, field, err.value, f"not a scenario key: "
+        raise (error or SweepError)(source, field, key, f"not a scenario key: "
                                     f"'{err.field}' {err.allowed}") from None
 
 
@@ -391,11 +455,55 @@ class _Settings:
 
 def _parameter(key: str, spec, base_document: dict, source: str) -> Parameter:
     settings = _Settings(key, spec, source)
+    if key in result_columns():
+        raise settings.error("", spec, "is the name of a results column; a parameter is a "
+                             "dotted scenario key such as rig.friction.coulomb_N")
     base, tp = scenario_key(key, base_document, source, settings.field)
+    if is_section(key, source):
+        raise settings.error("", spec, f"'{key}' is a section of the scenario; vary one of "
+                             "its values (choose a section's kind in 'set')")
     dist, relative, reason = _common(settings, base, tp)
     kwargs = dict(key=key, distribution=dist, base=base, relative=relative, reason=reason)
-    numeric = tp is float
-    return _DISTRIBUTION_READERS[dist](settings, kwargs, numeric)
+    parameter = _DISTRIBUTION_READERS[dist](settings, kwargs, tp is float)
+    return _checked(settings, parameter, base_document, tp)
+
+
+def _checked(settings: _Settings, p: Parameter, document: dict, tp) -> Parameter:
+    """``p`` with its column's kind, once every value it can take is shown to
+    be one the scenario's field admits: its bounds (the field's range is an
+    interval) or each value it lists."""
+    if p.low is not None:
+        ends = [("low", p.low), ("high", p.high)]
+    else:
+        ends = list({repr(v): ("values", v) for v in p.values}.values())
+    values = []
+    for name, raw in ends:
+        value = p.scenario_value(raw)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise settings.error(name, raw, f"gives {value!r}; a value must be finite")
+        try:
+            check_override(document, p.key, value, settings.source)
+        except ScenarioError as err:
+            given = f"gives {excerpt(value)}, which " if p.relative else ""
+            raise settings.error(name, raw, f"{given}the scenario refuses: '{err.field}' "
+                                 f"{err.allowed}") from None
+        values.append(value)
+    return dc.replace(p, kind=_kind(settings, tp, values))
+
+
+def _kind(settings: _Settings, tp, values) -> str:
+    """What the parameter's results column holds (its values have the
+    field's type by now): one kind for all, so Parquet can store them."""
+    if tp is float:  # a per-cylinder field takes one number or one per cylinder
+        lists = [isinstance(v, list) for v in values]
+        if any(lists) and not all(lists):
+            raise settings.error("values", settings.spec.get("values"), "must be all numbers "
+                                 "or all lists of numbers, so that they fit one column")
+        return "list<double>" if all(lists) else "double"
+    if typing.get_origin(tp) is list:
+        (item,) = typing.get_args(tp)
+        return "list<int64>" if item is int else "list<double>"
+    return {int: "int64", str: "string", bool: "bool"}[tp]
 
 
 def _common(settings: _Settings, base, tp):
@@ -438,6 +546,8 @@ def _uniform(settings: _Settings, kwargs: dict, numeric: bool) -> Parameter:
     low, high = settings.number("low"), settings.number("high")
     if not low < high:
         raise settings.error("high", high, f"must be > low = {low}")
+    if not math.isfinite(high - low):
+        raise settings.error("high", high, f"must be within a finite width of low = {low}")
     return Parameter(low=low, high=high, **kwargs)
 
 
@@ -465,9 +575,10 @@ def _choice(settings: _Settings, kwargs: dict, numeric: bool) -> Parameter:
     weights = settings.spec.get("weights")
     if weights is not None:
         if (not isinstance(weights, list) or len(weights) != len(values)
-                or not all(_number(w) and w >= 0 for w in weights) or sum(weights) <= 0):
+                or not all(_number(w) and w >= 0 for w in weights)
+                or not 0 < sum(map(float, weights)) < math.inf):
             raise settings.error("weights", weights, f"must be {len(values)} numbers >= 0, "
-                                 "not all 0")
+                                 "not all 0, whose sum is finite")
         weights = tuple(float(w) for w in weights)
     return Parameter(values=values, weights=weights, **kwargs)
 
@@ -488,6 +599,8 @@ def _grid(settings: _Settings, kwargs: dict, numeric: bool) -> Parameter:
         raise settings.error("count", count, "must be a whole number in [1, 10000]")
     if count > 1 and not low < high:
         raise settings.error("high", high, f"must be > low = {low}")
+    if not math.isfinite(high - low):
+        raise settings.error("high", high, f"must be within a finite width of low = {low}")
     return Parameter(values=tuple(np.linspace(low, high, count).tolist()), low=low, high=high,
                      **kwargs)
 
@@ -529,8 +642,10 @@ def _trajectories(value, here: Path, source: str):
             raise SweepError(source, field, item, "must be 1, 2 or a waypoint file *.yaml")
         try:
             trajectory = resolve_trajectory(item, here=here, field=field)
+        except WaypointFileError:  # names the waypoint file and its field itself
+            raise
         except TrajectoryError as err:
-            raise SweepError(source, field, item, f"not a usable waypoint file ({err})") from None
+            raise SweepError(source, field, item, getattr(err, "allowed", str(err))) from None
         out.append((trajectory.name, as_plain_data(trajectory)))
     labels = [label for label, _ in out]
     if len(set(labels)) != len(labels):

@@ -5,8 +5,13 @@ fitted scenario runs the fitted values again. Short runs (1-1.5 s), short
 calibration runs, small budgets."""
 
 import json
+import multiprocessing
+import os
 import pickle
+import signal
 import textwrap
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -185,12 +190,26 @@ class _Killed(KeyboardInterrupt):
     pass
 
 
-def test_a_fit_resumed_after_a_kill_ends_where_an_uninterrupted_one_does(run_length, executor,
-                                                                         tmp_path):
+# Three generations of four candidates of the run length, no polish.
+THREE_GENERATIONS = FitSettings(budget=12, seed=3, popsize=4, polish_share=0.0, analysis=False)
+
+
+@pytest.fixture(scope="module")
+def run_length_problem(run_length):
     candidates_path, targets_path = run_length
-    problem = FitProblem(load_targets(targets_path), load_candidates(candidates_path), "a:1")
-    settings = FitSettings(budget=12, seed=3, popsize=4, polish_share=0.0, analysis=False)
-    whole = fit(problem, executor, settings, out=tmp_path / "whole")
+    return FitProblem(load_targets(targets_path), load_candidates(candidates_path), "a:1")
+
+
+@pytest.fixture(scope="module")
+def three_generations(run_length_problem, executor, tmp_path_factory):
+    """The fit of three generations, uninterrupted."""
+    return fit(run_length_problem, executor, THREE_GENERATIONS,
+               out=tmp_path_factory.mktemp("whole"))
+
+
+def test_a_fit_resumed_after_a_kill_ends_where_an_uninterrupted_one_does(
+        run_length_problem, three_generations, executor, tmp_path):
+    problem, settings, whole = run_length_problem, THREE_GENERATIONS, three_generations
 
     def kill_after_first(phase, generation, evaluations, best):
         if generation == 1:
@@ -211,6 +230,38 @@ def test_a_fit_resumed_after_a_kill_ends_where_an_uninterrupted_one_does(run_len
     assert [h[2] for h in resumed.history] == [h[2] for h in whole.history]
     # the first generation came from the checkpoint and the evaluations, not run again
     assert resumed.computed == whole.computed - 4
+
+
+def test_a_fit_whose_worker_is_killed_mid_generation_ends_at_the_same_optimum(
+        run_length_problem, three_generations, executor, tmp_path):
+    """After the first generation, the first worker seen is SIGKILLed while it
+    evaluates its candidate: the candidate runs again on a fresh worker, and
+    the fit goes on to the optimum, history and evaluations of an
+    undisturbed one."""
+    killed = []
+
+    def kill_one():
+        deadline = time.monotonic() + 120
+        while not killed and time.monotonic() < deadline:
+            for child in multiprocessing.active_children():  # the executor's workers
+                os.kill(child.pid, signal.SIGKILL)
+                killed.append(child.pid)
+                break
+            time.sleep(0.005)
+
+    def arm(phase, generation, evaluations, best):
+        if generation == 1:
+            threading.Thread(target=kill_one, daemon=True).start()
+
+    result = fit(run_length_problem, executor, THREE_GENERATIONS, out=tmp_path,
+                 on_generation=arm)
+    assert len(killed) == 1
+    whole = three_generations
+    np.testing.assert_array_equal(result.best_unit, whole.best_unit)
+    assert result.objective == whole.objective
+    assert [h[2:] for h in result.history] == [h[2:] for h in whole.history]
+    assert result.computed == whole.computed  # the kill was no candidate's result
+    assert "worker" not in (tmp_path / EVALUATIONS).read_text()
 
 
 def test_a_fit_killed_in_its_polish_resumes_to_the_same_optimum(run_length, executor, tmp_path):
@@ -250,7 +301,7 @@ def test_the_command_line_fit_writes_a_report_and_a_runnable_scenario(run_length
     one, targets_path = run_length
     out = tmp_path / "fit"
     assert main(["fit", "--targets", str(targets_path), "--candidates", str(one), "--fit-on",
-                 "a:1", "--budget", "8", "--jobs", "2", "--out", str(out)]) == 0
+                 "a:1", "--budget", "8", "--jobs", "2", "--progress", "--out", str(out)]) == 0
     captured = capsys.readouterr()
     assert "cma 1: 4 evaluations" in captured.err and "wrote" in captured.out
     for name in ("fitted.yaml", "report.md", "fit.json", "bars.png", "parameters.png",

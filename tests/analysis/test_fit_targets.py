@@ -121,9 +121,9 @@ def test_a_users_own_targets_file(tmp_path):
     ("iae:\n  - {trajectory: 1, controller: a, cylinder: 0, iae_mm_s: 3}\n",
      "iae[0].cylinder", "cylinder out of range"),
     ("iae:\n  - {trajectory: 1, controller: a, cylinder: 1, iae_mm_s: 0}\n",
-     "iae[0].iae_mm_s", "must be a finite number > 0"),
+     "iae[0].iae_mm_s", "must be a finite number in [1e-06, 1e+07]"),
     ("iae:\n  - {trajectory: 1, controller: a, cylinder: 1, iae_mm_s: -2.5}\n",
-     "iae[0].iae_mm_s", "must be a finite number > 0"),
+     "iae[0].iae_mm_s", "must be a finite number in [1e-06, 1e+07]"),
     ("iae:\n  - {trajectory: 1, controller: a, cylinder: 1, iae_mm: 3}\n",
      "iae[0].iae_mm", "unknown key"),
     ("iae:\n  - {trajectory: 1, controller: a, cylinder: 1}\n",
@@ -136,7 +136,7 @@ def test_a_users_own_targets_file(tmp_path):
     ("calibration:\n  k1_V_per_mm_s: [0.02, 0.02]\n",
      "calibration.k1_V_per_mm_s", "list of 3 constants"),
     ("calibration:\n  k2_V_per_N: [0.02, -0.02, 0.03]\n",
-     "calibration.k2_V_per_N[1]", "must be a finite number > 0"),
+     "calibration.k2_V_per_N[1]", "must be a finite number in [1e-06, 10]"),
 ])
 def test_bad_targets_are_refused_naming_the_field(tmp_path, body, field, words):
     path = _targets(tmp_path, body)
@@ -157,7 +157,7 @@ RELATION = """\
 
 @pytest.mark.parametrize("extra, field, words", [
     ("", "relations[0]", "bad relation: needs 'below', 'above'"),
-    ("        below: 0\n", "relations[0].below", "a ratio must be a finite number > 0"),
+    ("        below: 0\n", "relations[0].below", "a ratio must be a finite number in [1e-06, 1e+06]"),
     ("        about: 1.8\n        below: 2\n", "relations[0].about", "takes no 'below'"),
     ("        below: 0.5\n        above: 0.9\n", "relations[0].below", "must be > above = 0.9"),
     ("        below: 0.8\n        tolerance: 0.1\n", "relations[0].tolerance",

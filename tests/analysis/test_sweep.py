@@ -103,11 +103,16 @@ def test_two_processes_and_dask_give_the_same_rows(reference, sweep_file, tmp_pa
 
 
 def test_a_failing_sample_is_a_row_and_the_rest_run(tmp_path):
+    """Each value is in its field's range (checked when the file is read);
+    a platform moment that breaks the triangle inequality with the others
+    is refused when its run's scenario is built, a gap bound of 1e-13 m by
+    the run's guard."""
     path = tmp_path / "fails.yaml"
     path.write_text("""\
 scenario: paper
 parameters:
-  rig.payload.mass_kg: {distribution: grid, values: [38.5, -1.0, 45.0]}
+  rig.payload.mass_kg: {distribution: grid, values: [38.5, 45.0]}
+  rig.platform.izz_kg_m2: {distribution: grid, values: [1.2467, 5.0]}
   simulation.max_constraint_gap_m: {distribution: grid, values: [1.0e-4, 1.0e-13]}
 controllers: [velocity]
 trajectories: [1]
@@ -116,11 +121,13 @@ duration_s: 0.6
     with ProcessExecutor(2) as executor:
         table = sweep(load_sweep(path), executor, out=tmp_path / "out", timeout_s=120)
     rows = table.to_pylist()
-    status = [(r["rig.payload.mass_kg"], r["simulation.max_constraint_gap_m"], r["status"])
-              for r in rows]
-    assert status == [(38.5, 1e-4, "ok"), (38.5, 1e-13, "guard"), (-1.0, 1e-4, "invalid"),
-                      (-1.0, 1e-13, "invalid"), (45.0, 1e-4, "ok"), (45.0, 1e-13, "guard")]
-    assert "field 'rig.payload.mass_kg' = -1.0" in rows[2]["message"]
+    status = [(r["rig.payload.mass_kg"], r["rig.platform.izz_kg_m2"],
+               r["simulation.max_constraint_gap_m"], r["status"]) for r in rows]
+    assert status == [(38.5, 1.2467, 1e-4, "ok"), (38.5, 1.2467, 1e-13, "guard"),
+                      (38.5, 5.0, 1e-4, "invalid"), (38.5, 5.0, 1e-13, "invalid"),
+                      (45.0, 1.2467, 1e-4, "ok"), (45.0, 1.2467, 1e-13, "guard"),
+                      (45.0, 5.0, 1e-4, "invalid"), (45.0, 5.0, 1e-13, "invalid")]
+    assert "field 'rig.platform.izz_kg_m2' = 5.0" in rows[2]["message"]
     assert "max_constraint_gap_m" in rows[1]["message"]
     assert rows[1]["iae_mm_s_1"] is None and rows[0]["iae_mm_s_1"] > 0
     # the heavier payload sinks more under velocity control

@@ -1,0 +1,211 @@
+"""Workers that die are results, not hangs. A sweep of 20 runs in which one
+run's worker is SIGKILLed, one dies by SIGSEGV, one by SIGABRT and one runs
+away with memory past ``--max-memory-per-run``: the other 16 rows are those
+of an undisturbed sweep, the four are failed rows naming their causes, and the
+sweep ends with exit status 0 and a one-line summary, on the process pool,
+through the Python API without ``timeout_s``, and on a ``LocalCluster``
+(where a Dask worker lost mid-task is also retried, once, by Dask). The
+faults are a plugin controller's (tests/plugins/faulty_controller.py)."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from hpm.analysis.sweep.results import RESULTS, read_results, results_equal
+
+from cli_processes import stop_group
+
+PLUGINS = str(Path(__file__).resolve().parents[1] / "plugins")
+CAP_MIB = 1500  # a worker holds about 0.5 GiB; the runaway run passes this in a second
+SWEEP = """\
+name: faults
+scenario: paper
+parameters:
+  rig.friction.coulomb_N: {distribution: uniform, low: 0.0, high: 20.0}
+controllers: [faulty_velocity]
+trajectories: [1]
+duration_s: 0.1
+samples: 20
+seed: 34
+"""
+FAULTS = {3: "kill", 8: "segv", 12: "abort", 17: "memory"}
+CAUSES = {3: "killed by signal 9 (SIGKILL)", 8: "killed by signal 11 (SIGSEGV)",
+          12: "killed by signal 6 (SIGABRT)", 17: f"above the memory cap of {CAP_MIB} MiB"}
+LOST_ONCE = 5  # on Dask: this run's Dask worker is killed the first time
+
+pytestmark = pytest.mark.xdist_group(name="processes")
+
+
+@pytest.fixture(scope="module")
+def plugin():
+    """The plugin registered here (the registry and the import restored
+    afterwards) and named for every process this module starts."""
+    import hpm.diagrams.registry as registry
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+        mp.setattr(registry, "_loaded_modules", set(registry._loaded_modules))
+        mp.delitem(sys.modules, "faulty_controller", raising=False)
+        mp.syspath_prepend(PLUGINS)
+        mp.setenv(registry.MODULES_VARIABLE, "faulty_controller")
+        mp.setenv("PYTHONPATH", os.pathsep.join([PLUGINS, os.environ.get("PYTHONPATH", "")]))
+        yield
+
+
+@pytest.fixture(scope="module")
+def sweep_file(plugin, tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("faults") / "faults.yaml"
+    path.write_text(SWEEP)
+    return path
+
+
+def _faults(sweep_file, more=None) -> str:
+    """HPM_FAULTS for FAULTS (and ``more``: sample -> fault): each run is
+    picked by its drawn friction, as the plugin reads it."""
+    from hpm.analysis.sweep.spec import load_sweep
+
+    spec = load_sweep(sweep_file)
+    return json.dumps({repr(spec.sample_values(sample)["rig.friction.coulomb_N"]): fault
+                       for sample, fault in {**FAULTS, **(more or {})}.items()})
+
+
+@pytest.fixture(scope="module")
+def undisturbed(sweep_file):
+    from hpm.analysis.execution.executors import ProcessExecutor
+    from hpm.analysis.sweep.engine import sweep
+    from hpm.analysis.sweep.spec import load_sweep
+
+    with ProcessExecutor(2) as executor:
+        return sweep(load_sweep(sweep_file), executor, summary=False)
+
+
+def _run(argv, env, timeout=300, stderr=None):
+    """``argv`` in its own process group, all of it killed if it outlives
+    ``timeout``; its stderr to the file ``stderr`` when given (read back)."""
+    with open(stderr, "w") if stderr else open(os.devnull) as file:
+        proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, text=True,
+                                stderr=file if stderr else subprocess.PIPE,
+                                start_new_session=True)
+        try:
+            out, err = proc.communicate(timeout=timeout)
+        finally:
+            stop_group(proc)
+    return proc.returncode, out, Path(stderr).read_text() if stderr else err
+
+
+def _check(table, undisturbed):
+    rows = table.to_pylist()
+    assert [r["run"] for r in rows] == list(range(20))
+    failed = {r["sample"]: r["message"] for r in rows if r["status"] != "ok"}
+    assert sorted(failed) == sorted(FAULTS), failed
+    for sample, cause in CAUSES.items():
+        assert cause in failed[sample], failed[sample]
+        assert rows[sample]["status"] == "error" and rows[sample]["iae_mm_s_1"] is None
+    ok = [r["run"] for r in rows if r["status"] == "ok"]
+    assert len(ok) == 16
+    assert results_equal(table.take(ok), undisturbed.take(ok))
+    assert set(undisturbed.column("status").to_pylist()) == {"ok"}
+
+
+def _cli(sweep_file, out, engine, faults):
+    env = {**os.environ, "HPM_FAULTS": faults, "HPM_FAULTS_ONCE": str(out.parent)}
+    code, stdout, stderr = _run([sys.executable, "-m", "hpm.analysis.cli.main", "sweep",
+                                 str(sweep_file), *engine, "--max-memory-per-run",
+                                 str(CAP_MIB), "--out", str(out)], env,
+                                stderr=out.parent / "stderr.txt")
+    assert code == 0, stderr
+    assert stdout.strip().splitlines() == [
+        f"sweep 'faults': 20 runs, 4 failed (error) -> {out / RESULTS}, {out / 'summary.html'}"]
+    # stderr is a file: no progress bar, nothing but warnings
+    assert "\r" not in stderr and "run/s" not in stderr and "Traceback" not in stderr, stderr
+    assert all(line.startswith("hpm sweep: warning: ") for line in stderr.splitlines()), stderr
+    return read_results(out / RESULTS)
+
+
+def test_on_the_process_pool(sweep_file, undisturbed, tmp_path):
+    _check(_cli(sweep_file, tmp_path / "out", ["--jobs", "2"], _faults(sweep_file)),
+           undisturbed)
+
+
+def test_through_the_api_without_a_timeout(sweep_file, undisturbed, tmp_path):
+    script = textwrap.dedent(f"""\
+        from hpm.analysis.execution.executors import ProcessExecutor
+        from hpm.analysis.sweep.engine import sweep
+        from hpm.analysis.sweep.spec import load_sweep
+
+        with ProcessExecutor(2, max_memory_MiB={CAP_MIB}) as executor:
+            sweep(load_sweep({str(sweep_file)!r}), executor, out={str(tmp_path)!r})
+        """)
+    env = {**os.environ, "HPM_FAULTS": _faults(sweep_file)}
+    code, _, stderr = _run([sys.executable, "-c", script], env)
+    assert code == 0, stderr
+    _check(read_results(tmp_path / RESULTS), undisturbed)
+
+
+def test_on_a_local_cluster_with_a_lost_worker(sweep_file, undisturbed, tmp_path):
+    """Run 5 kills its Dask worker the first time: Dask runs its task again
+    on the restarted worker, and its row is the undisturbed one."""
+    table = _cli(sweep_file, tmp_path / "out", ["--dask-local", "2"],
+                 _faults(sweep_file, {LOST_ONCE: "lose_worker"}))
+    assert (tmp_path / "worker_lost").exists()  # the worker was lost
+    _check(table, undisturbed)
+
+
+def test_a_scheduler_where_nothing_listens_is_an_error_within_10_s(tmp_path):
+    import socket
+    import time
+
+    with socket.socket() as probe:  # a port that was free a moment ago: closed now
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    (tmp_path / "s.yaml").write_text(SWEEP.replace("faulty_velocity", "a"))
+    start = time.monotonic()
+    code, _, stderr = _run([str(Path(sys.executable).with_name("hpm")), "sweep",
+                            str(tmp_path / "s.yaml"), "--scheduler", f"tcp://127.0.0.1:{port}",
+                            "--out", str(tmp_path / "out")], dict(os.environ), timeout=60)
+    assert time.monotonic() - start < 10
+    assert code == 2, stderr
+    assert stderr.strip().splitlines() == [
+        f"hpm sweep: error: --scheduler = 'tcp://127.0.0.1:{port}': nothing answers there "
+        "(Connection refused)"]
+    assert list(tmp_path.iterdir()) == [tmp_path / "s.yaml"]
+
+
+def _sleep(seconds):
+    import time
+
+    time.sleep(seconds)
+    return seconds
+
+
+def _die_after(seconds):
+    import signal
+    import time
+
+    time.sleep(seconds)
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def test_a_dead_worker_is_seen_at_once_while_another_works():
+    """A worker forked while another's pipe was open kept that pipe open, and
+    that one's death was seen only when the other ended: each worker now
+    holds no pipe but its own."""
+    import time
+
+    from hpm.analysis.execution.executors import ProcessExecutor, WorkerDied
+
+    with ProcessExecutor(2, max_memory_MiB=CAP_MIB) as executor:
+        start = time.monotonic()
+        long = executor.submit(_sleep, 30.0)
+        dying = executor.submit(_die_after, 0.5)
+        with pytest.raises(WorkerDied, match=r"killed by signal 9 \(SIGKILL\)"):
+            dying.result(timeout=60)
+        seen = time.monotonic() - start
+        executor.shutdown(cancel_futures=True)  # ends the long one now
+    assert seen < 10, f"seen after {seen:.1f} s"
+    assert long.cancelled() or long.exception() is not None
