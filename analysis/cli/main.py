@@ -129,8 +129,9 @@ def _report(command: str, err: BaseException) -> int:
                         EngineError, RunFormatError, ResultsError)):
         print(f"{command}: error: {_one_line(err)}", file=sys.stderr)
         return 2
-    if isinstance(err, SimulationError):
-        print(f"{command}: error: {_one_line(err)}", file=sys.stderr)
+    executors = sys.modules.get("hpm.analysis.execution.executors")
+    if isinstance(err, (SimulationError, getattr(executors, "WorkerDied", SimulationError))):
+        print(f"{command}: error: {_one_line(err)}", file=sys.stderr)  # a run that stopped
         return 3
     if isinstance(err, OSError):  # a full disk, a folder made read-only meanwhile
         where = f" {err.filename}" if err.filename else ""

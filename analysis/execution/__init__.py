@@ -1,6 +1,6 @@
 """Where runs execute: the heap allocator a process starts on, worker
-processes (a fork pool, an Executor forking a process per task, a Dask
-cluster) and the signals that stop them."""
+processes (an Executor forking a process per task, a list of cases run on
+it, a Dask cluster) and the signals that stop them."""
 
 from hpm import public_api
 

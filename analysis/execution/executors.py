@@ -36,7 +36,8 @@ __all__ = ["ProcessExecutor", "WorkerDied", "DaskExecutor", "run_isolated", "run
            "report_partial", "local_cluster", "open_executor", "RUNS_PER_TASK",
            "DASK_RUNS_PER_TASK", "LOST_WORKER_RETRIES", "SCHEDULER_TIMEOUT_S"]
 
-# The process pool (hpm.analysis.execution.pool) replaces its workers after as many.
+# Runs per task on local processes: Drake keeps about 5 MiB per run, so a
+# worker stays near 500 MiB.
 RUNS_PER_TASK = 20
 # A Dask task starts a fresh interpreter (about 1.1 s to import Drake and the
 # project, where a forked worker inherits them): over 50 runs that is 3 % of
@@ -66,7 +67,7 @@ SCHEDULER_TIMEOUT_S = 5.0
 class ProcessExecutor(cf.Executor):
     """``jobs`` worker processes; each task runs in a process forked for it
     alone, so a task of at most ``runs_per_task`` runs bounds a worker's
-    memory as the reproduction's pool does, and a worker that dies (killed,
+    memory, and a worker that dies (killed,
     a crash in Drake, or stopped here when its resident memory passes
     ``max_memory_MiB``, default :func:`default_memory_cap_MiB`) fails its own
     task only: its future raises :class:`WorkerDied` and the other tasks go on."""

@@ -1,18 +1,15 @@
 """A pool of forked worker processes for a list of cases (the
 reproduction's runs): each case's result as it ends, the workers stopped
-whatever happens."""
+whatever happens, a worker's death an error rather than a wait."""
 
 from __future__ import annotations
 
-import multiprocessing
+import concurrent.futures as cf
 
 from .signals import signals_ignored
-from .workers import default_jobs, prepare_workers, worker_init
+from .workers import default_jobs
 
-__all__ = ["run_cases", "simulate_case", "WORKER_RUNS"]
-
-# Runs per worker before it is replaced (Drake keeps about 5 MiB per run).
-WORKER_RUNS = 20
+__all__ = ["run_cases", "simulate_case"]
 
 
 def run_cases(cases, worker, *, jobs: int | None = None, progress: bool | None = False,
@@ -20,7 +17,11 @@ def run_cases(cases, worker, *, jobs: int | None = None, progress: bool | None =
     """Run ``worker(case)`` for each of ``cases`` over ``jobs`` processes
     (:func:`simulate_case` simulates ``(scenario, controller, trajectory,
     duration)``); ``on_result(case, result)`` as each ends. ``progress``: a
-    bar on stderr (None: when it is a terminal)."""
+    bar on stderr (None: when it is a terminal). Each case runs in a worker
+    forked for it (:class:`~hpm.analysis.execution.executors.ProcessExecutor`:
+    the imported Drake inherited, its memory gone with it); one that dies
+    raises :class:`~hpm.analysis.execution.executors.WorkerDied` (a pool of
+    long-lived workers would wait for its result for ever)."""
     jobs = default_jobs() if jobs is None else jobs
     bar = None
     if progress is not False:
@@ -29,34 +30,35 @@ def run_cases(cases, worker, *, jobs: int | None = None, progress: bool | None =
         bar = progress_bar(total=len(cases), desc="simulations", unit="run",
                            disable=None if progress is None else False)
     results = {}
-    pool = None
     try:
-        if jobs <= 1 or len(cases) <= 1:
-            finished = (_indexed((i, case, worker)) for i, case in enumerate(cases))
-        else:
-            # fork: the workers inherit the imported Drake, no re-import per run.
-            # Drake 1.51 never frees a diagram holding Python systems (about
-            # 5 MiB a run, drake#23930), so a worker is replaced after
-            # WORKER_RUNS runs: a sweep's memory stays bounded.
-            prepare_workers()
-            pool = multiprocessing.get_context("fork").Pool(processes=min(jobs, len(cases)),
-                                                            maxtasksperchild=WORKER_RUNS,
-                                                            initializer=worker_init)
-            finished = pool.imap_unordered(_indexed, [(i, c, worker) for i, c in enumerate(cases)])
-        for i, log in finished:
-            results[i] = log
+        for i, result in _finished(cases, worker, jobs):
+            results[i] = result
             if on_result:
-                on_result(cases[i], log)
+                on_result(cases[i], result)
             if bar:
                 bar.update()
     finally:
-        if pool is not None:
-            with signals_ignored():
-                pool.terminate()
-                pool.join()
         if bar:
             bar.close()
     return [results[i] for i in range(len(cases))]
+
+
+def _finished(cases, worker, jobs: int):
+    """``(index, result)`` of each case as it ends: here one after another,
+    or on ``jobs`` forked workers, which are stopped whatever happens."""
+    if jobs <= 1 or len(cases) <= 1:
+        yield from (_indexed((i, case, worker)) for i, case in enumerate(cases))
+        return
+    from .executors import ProcessExecutor
+
+    executor = ProcessExecutor(min(jobs, len(cases)))
+    try:
+        futures = [executor.submit(_indexed, (i, case, worker)) for i, case in enumerate(cases)]
+        for future in cf.as_completed(futures):
+            yield future.result()
+    finally:
+        with signals_ignored():  # a second Ctrl-C cannot leave workers behind
+            executor.shutdown(cancel_futures=True)
 
 
 def _indexed(item):

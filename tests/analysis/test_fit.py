@@ -4,6 +4,7 @@ after a generation and resumed ends where an uninterrupted one does; the
 fitted scenario runs the fitted values again. Short runs (1-1.5 s), short
 calibration runs, small budgets."""
 
+import dataclasses as dc
 import json
 import multiprocessing
 import os
@@ -236,8 +237,8 @@ def test_a_fit_whose_worker_is_killed_mid_generation_ends_at_the_same_optimum(
         run_length_problem, three_generations, executor, tmp_path):
     """After the first generation, the first worker seen is SIGKILLed while it
     evaluates its candidate: the candidate runs again on a fresh worker, and
-    the fit goes on to the optimum, history and evaluations of an
-    undisturbed one."""
+    the fit goes on as an undisturbed one does. Two generations: the search
+    is seeded, so they are the first two of the three-generation fit's."""
     killed = []
 
     def kill_one():
@@ -253,14 +254,15 @@ def test_a_fit_whose_worker_is_killed_mid_generation_ends_at_the_same_optimum(
         if generation == 1:
             threading.Thread(target=kill_one, daemon=True).start()
 
-    result = fit(run_length_problem, executor, THREE_GENERATIONS, out=tmp_path,
-                 on_generation=arm)
-    assert len(killed) == 1
-    whole = three_generations
-    np.testing.assert_array_equal(result.best_unit, whole.best_unit)
-    assert result.objective == whole.objective
-    assert [h[2:] for h in result.history] == [h[2:] for h in whole.history]
-    assert result.computed == whole.computed  # the kill was no candidate's result
+    two = dc.replace(THREE_GENERATIONS, budget=8)
+    result = fit(run_length_problem, executor, two, out=tmp_path, on_generation=arm)
+    assert len(killed) == 1 and result.generations == 2
+    undisturbed = three_generations.history[:8]
+    assert [h[2:] for h in result.history] == [h[2:] for h in undisturbed]
+    assert result.objective == min(h[3] for h in undisturbed)
+    # the kill was no candidate's result: one run per candidate rig (two may share one)
+    rigs = {tuple(sorted(run_length_problem.values(h[2]).items())) for h in undisturbed}
+    assert result.computed == len(rigs)
     assert "worker" not in (tmp_path / EVALUATIONS).read_text()
 
 

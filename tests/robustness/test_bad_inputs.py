@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from hpm.analysis.cli.main import main
-from hpm.analysis.output.files import locked_folder
+from hpm.analysis.output.files import locked_folder, locked_target
 from hpm.plant.parameters import Scenario
 from hpm.plant.ranges import field_range
 from hpm.plant.scenario import _ranged_fields, _resolver
@@ -468,6 +468,21 @@ def test_second_writer_is_refused_at_once(tmp_path, capsys):
                              "another hpm command is writing", tmp_path, capsys)
         assert time.perf_counter() - start < 5
     assert str(out) in err
+
+
+def test_a_second_simulate_into_one_folder_is_refused_at_once(tmp_path, capsys):
+    """A run folder is replaced whole, so its lock is a hidden file beside it,
+    held while a simulate runs and gone when it ends."""
+    out = tmp_path / "run"
+    with locked_target(out):  # as a running simulate holds it
+        start = time.perf_counter()
+        err = _check_failure(SIM + ["--out", str(out)], "another hpm command is writing",
+                             tmp_path, capsys)
+        assert time.perf_counter() - start < 5
+    assert str(out) in err
+    assert list(tmp_path.iterdir()) == []  # the lock went with its holder
+    assert main(SIM + ["--out", str(out)]) == 0  # and the folder is free again
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
 def test_real_exit_status_and_no_traceback(tmp_path):

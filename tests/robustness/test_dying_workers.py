@@ -33,10 +33,16 @@ duration_s: 0.1
 samples: 20
 seed: 34
 """
+# Sample -> fault. 20 runs on 2 workers go in batches of 3 (runs 0-2, 3-5, ...):
+# locally the faults are the first or the last run of a batch (the rest of the
+# batch runs on a fresh worker); on Dask, where each batch starts an
+# interpreter, the last ones, and run 14 loses its Dask worker the first time.
 FAULTS = {3: "kill", 8: "segv", 12: "abort", 17: "memory"}
-CAUSES = {3: "killed by signal 9 (SIGKILL)", 8: "killed by signal 11 (SIGSEGV)",
-          12: "killed by signal 6 (SIGABRT)", 17: f"above the memory cap of {CAP_MIB} MiB"}
-LOST_ONCE = 5  # on Dask: this run's Dask worker is killed the first time
+DASK_FAULTS = {2: "kill", 5: "segv", 11: "abort", 17: "memory"}
+LOST_ONCE = 14
+CAUSES = {"kill": "killed by signal 9 (SIGKILL)", "segv": "killed by signal 11 (SIGSEGV)",
+          "abort": "killed by signal 6 (SIGABRT)",
+          "memory": f"above the memory cap of {CAP_MIB} MiB"}
 
 pytestmark = pytest.mark.xdist_group(name="processes")
 
@@ -64,14 +70,14 @@ def sweep_file(plugin, tmp_path_factory) -> Path:
     return path
 
 
-def _faults(sweep_file, more=None) -> str:
-    """HPM_FAULTS for FAULTS (and ``more``: sample -> fault): each run is
-    picked by its drawn friction, as the plugin reads it."""
+def _faults(sweep_file, faults) -> str:
+    """HPM_FAULTS for ``faults`` (sample -> fault): each run is picked by its
+    drawn friction, as the plugin reads it."""
     from hpm.analysis.sweep.spec import load_sweep
 
     spec = load_sweep(sweep_file)
     return json.dumps({repr(spec.sample_values(sample)["rig.friction.coulomb_N"]): fault
-                       for sample, fault in {**FAULTS, **(more or {})}.items()})
+                       for sample, fault in faults.items()})
 
 
 @pytest.fixture(scope="module")
@@ -98,13 +104,13 @@ def _run(argv, env, timeout=300, stderr=None):
     return proc.returncode, out, Path(stderr).read_text() if stderr else err
 
 
-def _check(table, undisturbed):
+def _check(table, undisturbed, faults=FAULTS):
     rows = table.to_pylist()
     assert [r["run"] for r in rows] == list(range(20))
     failed = {r["sample"]: r["message"] for r in rows if r["status"] != "ok"}
-    assert sorted(failed) == sorted(FAULTS), failed
-    for sample, cause in CAUSES.items():
-        assert cause in failed[sample], failed[sample]
+    assert sorted(failed) == sorted(faults), failed
+    for sample, fault in faults.items():
+        assert CAUSES[fault] in failed[sample], failed[sample]
         assert rows[sample]["status"] == "error" and rows[sample]["iae_mm_s_1"] is None
     ok = [r["run"] for r in rows if r["status"] == "ok"]
     assert len(ok) == 16
@@ -128,7 +134,7 @@ def _cli(sweep_file, out, engine, faults):
 
 
 def test_on_the_process_pool(sweep_file, undisturbed, tmp_path):
-    _check(_cli(sweep_file, tmp_path / "out", ["--jobs", "2"], _faults(sweep_file)),
+    _check(_cli(sweep_file, tmp_path / "out", ["--jobs", "2"], _faults(sweep_file, FAULTS)),
            undisturbed)
 
 
@@ -141,19 +147,19 @@ def test_through_the_api_without_a_timeout(sweep_file, undisturbed, tmp_path):
         with ProcessExecutor(2, max_memory_MiB={CAP_MIB}) as executor:
             sweep(load_sweep({str(sweep_file)!r}), executor, out={str(tmp_path)!r})
         """)
-    env = {**os.environ, "HPM_FAULTS": _faults(sweep_file)}
+    env = {**os.environ, "HPM_FAULTS": _faults(sweep_file, FAULTS)}
     code, _, stderr = _run([sys.executable, "-c", script], env)
     assert code == 0, stderr
     _check(read_results(tmp_path / RESULTS), undisturbed)
 
 
 def test_on_a_local_cluster_with_a_lost_worker(sweep_file, undisturbed, tmp_path):
-    """Run 5 kills its Dask worker the first time: Dask runs its task again
+    """Run 14 kills its Dask worker the first time: Dask runs its task again
     on the restarted worker, and its row is the undisturbed one."""
     table = _cli(sweep_file, tmp_path / "out", ["--dask-local", "2"],
-                 _faults(sweep_file, {LOST_ONCE: "lose_worker"}))
+                 _faults(sweep_file, {**DASK_FAULTS, LOST_ONCE: "lose_worker"}))
     assert (tmp_path / "worker_lost").exists()  # the worker was lost
-    _check(table, undisturbed)
+    _check(table, undisturbed, DASK_FAULTS)
 
 
 def test_a_scheduler_where_nothing_listens_is_an_error_within_10_s(tmp_path):
@@ -209,3 +215,19 @@ def test_a_dead_worker_is_seen_at_once_while_another_works():
         executor.shutdown(cancel_futures=True)  # ends the long one now
     assert seen < 10, f"seen after {seen:.1f} s"
     assert long.cancelled() or long.exception() is not None
+
+
+def test_a_reproduction_whose_worker_dies_ends_with_one_line(plugin, tmp_path):
+    """The paper rig's friction is 0.0: the plugin's runs of the reproduction
+    kill their workers. The reproduction ends at once, exit status 3 (a run
+    stopped), one line naming the cause; no worker left, no tables."""
+    out = tmp_path / "results"
+    env = {**os.environ, "HPM_FAULTS": json.dumps({"0.0": "kill"})}
+    code, _, stderr = _run([sys.executable, "-m", "hpm.analysis.cli.main", "reproduce",
+                            "--scenario", "paper", "--jobs", "2", "--duration", "0.2",
+                            "--no-animation", "--out", str(out)], env, timeout=120)
+    assert code == 3, stderr
+    assert stderr.strip().splitlines() == [
+        "hpm reproduce: error: worker process killed by signal 9 (SIGKILL) before returning "
+        "its result"], stderr
+    assert not (out / "tables.json").exists() and not list(out.rglob(".*.partial"))

@@ -96,3 +96,34 @@ def test_strict_json_writes_null_for_what_json_lacks():
                         "d": np.array([1.0, np.nan]), "e": np.int64(3), "f": np.bool_(True)})
     assert json.loads(text, parse_constant=_refuse) == {"a": None, "b": [None, 1.5], "c": None,
                                                        "d": [1.0, None], "e": 3, "f": True}
+
+
+@pytest.mark.parametrize("fails", [False, True], ids=["done", "failed"])
+def test_a_librarys_warnings_are_the_commands_own_lines(monkeypatch, capsys, fails):
+    """numpy's RuntimeWarning and a library's UserWarning, twice each: one
+    line each in the command's own form when it ends well, none beside its
+    error."""
+    import warnings
+
+    import hpm.analysis.cli.run_commands as cli
+    from hpm.analysis.errors import UsageError
+
+    def run(args):
+        for _ in range(2):
+            np.mean(np.array([]))  # RuntimeWarning: Mean of empty slice
+            warnings.warn("a library's\nsecond thought", UserWarning)
+        if fails:
+            raise UsageError("--out = 'x': the error")
+        return 0
+
+    monkeypatch.setattr(cli, "diagram_command", run)
+    assert main(["diagram", "--controller", "a", "--out", "d.svg"]) == (2 if fails else 0)
+    lines = capsys.readouterr().err.strip().splitlines()
+    if fails:
+        assert lines == ["hpm diagram: error: --out = 'x': the error"]
+    else:
+        assert {"hpm diagram: warning: RuntimeWarning: Mean of empty slice",
+                "hpm diagram: warning: UserWarning: a library's second thought"} <= set(lines)
+        assert len(set(lines)) == len(lines)  # each once
+        assert all(line.startswith("hpm diagram: warning: RuntimeWarning: ") for line in lines
+                   if "UserWarning" not in line), lines
