@@ -8,7 +8,11 @@ parameters (columns named by their dotted keys), ``status`` and ``message``,
 every metric of metrics.json (lists as ``name_1``, ``name_2``, ...), and the
 timing columns. A run that fails is a row with its status (``invalid``: the
 sample or its path was refused before it ran; ``guard``: a runtime guard
-stopped it; ``error``: anything else) and the message, and no metrics.
+stopped it; ``error``: anything else) and the message, and no metrics. A
+run whose worker process dies (a signal, a crash, its memory cap) is an
+``error`` row naming the cause; the runs of its batch that had ended are kept
+and the rest run on a fresh worker, so a sweep never waits on a dead worker,
+with or without ``timeout_s``.
 
 With ``out``, ``results.partial.parquet`` is rewritten atomically as each
 batch of runs ends; when every run has ended it becomes ``results.parquet``,
