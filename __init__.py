@@ -12,20 +12,12 @@ scenarios are package data (:func:`data_path`).
 
 from importlib import import_module as _import_module
 
+# The one place the version is written: pyproject.toml reads it from here.
+# Importing hpm imports nothing more (pathlib included), so the ``hpm``
+# command reaches its Ctrl-C handling at once.
+__version__ = "0.1.0"
+
 __all__ = ["__version__", "data_path", "public_api"]
-
-
-def __getattr__(name):
-    # The version is read when asked for: importing hpm imports next to
-    # nothing, so the ``hpm`` command reaches its Ctrl-C handling at once.
-    if name == "__version__":
-        from importlib import metadata
-
-        try:
-            return metadata.version("hpm-drake")
-        except metadata.PackageNotFoundError:  # imported from a source tree, not installed
-            return "0+unknown"
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def data_path(*parts: str):

@@ -27,6 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import hpm.analysis.run.simulation as simulate_module  # noqa: E402
+import hpm.diagrams.variants as variants  # noqa: E402
 import hpm.systems.contour as contour  # noqa: E402
 from hpm.systems.tables import QuinticPath  # noqa: E402
 from hpm.analysis.output.files import atomic_write_text  # noqa: E402
@@ -50,7 +51,7 @@ def profile_run(controller: str, trajectory: int, scenario, duration: float) -> 
 
     running = [False]
 
-    class ProfiledSimulator(simulate_module.Simulator):
+    class ProfiledSimulator(variants.Simulator):
         def AdvanceTo(self, t):
             running[0] = True
             profiler.enable()
@@ -82,15 +83,15 @@ def profile_run(controller: str, trajectory: int, scenario, duration: float) -> 
             searches["by_bounds"] += 1
         return result
 
-    original = simulate_module.Simulator
-    simulate_module.Simulator = ProfiledSimulator
+    original = variants.Simulator  # what loop.make_simulator() builds
+    variants.Simulator = ProfiledSimulator
     QuinticPath.certified_newton = certified_counting
     for name, function in originals.items():
         setattr(contour, name, counting(name, function))
     try:
         log = simulate_module.simulate(controller, trajectory, scenario, duration)
     finally:
-        simulate_module.Simulator = original
+        variants.Simulator = original
         QuinticPath.certified_newton = certified
         for name, function in originals.items():
             setattr(contour, name, function)
@@ -130,7 +131,7 @@ def profile_run(controller: str, trajectory: int, scenario, duration: float) -> 
         blocks["contour_error"]["searches"] = searches
     # After the run: the log's contour errors of every row, as simulate() forms them.
     start = time.thread_time()
-    contour.contour_errors(simulate_module.resolve_trajectory(trajectory), scenario.rig.geometry,
+    contour.contour_errors(simulate_module.resolve_trajectory(trajectory), scenario.rig,
                            log.t, log.columns("l1_m", "l2_m", "l3_m"),
                            scenario.controller.ccpm.contour_window_s)
     blocks["logged_contour_errors"] = {"ms_per_run": 1e3 * (time.thread_time() - start)}

@@ -6,8 +6,8 @@ allowed. The layers above subclass it for their own files (sweeps, targets)."""
 
 from __future__ import annotations
 
-__all__ = ["InputError", "ScenarioError", "KinematicsError", "excerpt", "summary",
-           "summary_words"]
+__all__ = ["InputError", "ScenarioError", "KinematicsError", "TrajectoryError", "excerpt",
+           "summary", "summary_words"]
 
 # An excerpt of a value in a message is at most this long.
 EXCERPT_CHARS = 60
@@ -74,3 +74,14 @@ class ScenarioError(InputError):
 
 class KinematicsError(RuntimeError):
     """Forward kinematics did not converge, or a pose lies outside the workspace."""
+
+
+class TrajectoryError(ValueError):
+    """A trajectory that cannot be built or followed (here, not beside the
+    trajectories, so that the command line can report one without importing
+    numpy); ``allowed``, when given, says what a value must be without naming
+    it (for a caller that names the field)."""
+
+    def __init__(self, message: str, allowed: str = ""):
+        super().__init__(message)
+        self.allowed = allowed or message

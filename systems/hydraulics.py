@@ -55,12 +55,12 @@ from hpm.plant.parameters import (
     CompressibleActuator,
     Cylinder,
     Friction,
-    Geometry,
+    LegLayout,
     OrificeActuator,
     Rig,
     SteadyActuator,
     Valve,
-    per_cylinder,
+    per_leg,
 )
 
 __all__ = [
@@ -110,8 +110,8 @@ class ActuatorConstants:
     bulk_modulus: float       # [Pa]
     hose_volume: float        # [m^3]
     supply_pressure: float    # [Pa]
-    stroke: float             # [m]
-    min_length: float         # [m]
+    stroke: np.ndarray        # [m] per leg
+    min_length: np.ndarray    # [m] per leg
     coulomb: np.ndarray       # [N] per cylinder
     viscous: np.ndarray       # [N s/m] per cylinder
     stiction_speed: float     # [m/s]
@@ -120,7 +120,7 @@ class ActuatorConstants:
 
 
 def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
-                       geometry: Geometry, actuator=None, *,
+                       geometry: LegLayout, actuator=None, *,
                        calibration_loads=None) -> ActuatorConstants:
     """The constants in SI of ``actuator`` (a :class:`SteadyActuator`, the
     default, a :class:`CompressibleActuator` or an :class:`OrificeActuator`)
@@ -128,7 +128,7 @@ def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
     their compressibility constants are those a :class:`CompressibleActuator`
     would have by default, unused.
 
-    ``calibration_loads`` (2, 3) [N], needed by the orifice law only: the
+    ``calibration_loads`` (2, N) [N], needed by the orifice law only: the
     loads per cylinder of the loaded and unloaded calibration runs
     (:func:`calibration_loads`, which :func:`rig_actuator_constants` passes).
     """
@@ -149,18 +149,20 @@ def actuator_constants(valve: Valve, cylinder: Cylinder, friction: Friction,
         flow_gain, leakage = orifice_constants(k1, k2, area, cylinder.supply_pressure_Pa,
                                                calibration_loads,
                                                actuator.calibration_speed_m_per_s)
-        pressure_coeff = np.zeros(3)
+        pressure_coeff = np.zeros(len(k1))
+    legs = geometry.legs
+    low = np.array(per_leg(geometry.min_length_m, legs))
     return ActuatorConstants(
         k1=k1, k2=k2, command_limit=valve.command_limit_V,
-        dead_zone=np.array(per_cylinder(valve.dead_zone_V)),
+        dead_zone=np.array(per_leg(valve.dead_zone_V, legs)),
         spool_tau=1.0 / (2.0 * math.pi * valve.bandwidth_hz), area=area, flow_gain=flow_gain,
         pressure_coeff=pressure_coeff, leakage=leakage, bulk_modulus=hydraulics.bulk_modulus_Pa,
         hose_volume=hydraulics.hose_volume_m3, supply_pressure=cylinder.supply_pressure_Pa,
-        stroke=geometry.max_length_m - geometry.min_length_m, min_length=geometry.min_length_m,
-        coulomb=np.array(per_cylinder(friction.coulomb_N)),
-        viscous=np.array(per_cylinder(friction.viscous_N_s_per_m)),
+        stroke=np.array(per_leg(geometry.max_length_m, legs)) - low, min_length=low,
+        coulomb=np.array(per_leg(friction.coulomb_N, legs)),
+        viscous=np.array(per_leg(friction.viscous_N_s_per_m, legs)),
         stiction_speed=friction.stiction_speed_m_per_s, model=model,
-        null_offset=np.asarray(valve.null_offset_V, float))
+        null_offset=np.array(per_leg(valve.null_offset_V, legs)))
 
 
 def rig_actuator_constants(rig: Rig) -> ActuatorConstants:
@@ -331,6 +333,9 @@ class HydraulicActuator(LeafSystem):
         size = 6 if self._compressible else 3
         self._state = self.DeclareDiscreteState(size)
         self.DeclarePeriodicDiscreteUpdateEvent(dt, 0.0, self._update)
+        # At Simulator initialization: the steady state of the first command
+        # (the valve law's hold is initialized before, as an unrestricted update).
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self._force = self.DeclareVectorOutputPort(
             "actuator_force", BasicVector(3), self._calc_force,
             prerequisites_of_calc={self.xd_ticket(), self._piston_state.ticket()})
@@ -387,18 +392,29 @@ class HydraulicActuator(LeafSystem):
             force = force + self._implicit * velocity
         output.SetFromVector(force)
 
-    def set_steady_state(self, context, command, piston_state) -> None:
+    def _steady_state(self, command, piston_state) -> np.ndarray:
         """Spool at the saturated ``command`` and pressures balanced for the
-        piston motion: no start-up transient."""
+        piston motion ``piston_state``."""
         c = self._c
         spool = saturate(np.asarray(command, float), c.command_limit)
-        x = spool
-        if self._compressible:
-            pressure = np.clip(steady_pressure(valve_opening(spool, c),
-                                               np.asarray(piston_state)[3:], c),
-                               -c.supply_pressure, c.supply_pressure)
-            x = np.concatenate([spool, pressure])
-        context.SetDiscreteState(self._state, x)
+        if not self._compressible:
+            return spool
+        pressure = np.clip(steady_pressure(valve_opening(spool, c), np.asarray(piston_state)[3:],
+                                           c), -c.supply_pressure, c.supply_pressure)
+        return np.concatenate([spool, pressure])
+
+    def _initialize(self, context, discrete_state):
+        discrete_state.get_mutable_vector(self._state).SetFromVector(self._steady_state(
+            self._valve_command.Eval(context), self._piston_state.Eval(context)))
+
+    def set_steady_state(self, context, command, piston_state) -> None:
+        """Spool at the saturated ``command`` and pressures balanced for the
+        piston motion: no start-up transient (``context`` is this block's)."""
+        context.SetDiscreteState(self._state, self._steady_state(command, piston_state))
+
+    def configure_initial_command(self, command) -> None:
+        """Nothing to configure: at Simulator initialization this block takes
+        the steady state of the command and piston motion at its inputs."""
 
 
 def damping_coefficient(c: ActuatorConstants) -> np.ndarray:
@@ -529,6 +545,12 @@ class SteadyValveActuator(Diagram):
         """Spool at the saturated ``command`` (``context`` is this diagram's)."""
         spool_context = self.GetMutableSubsystemContext(self._spool, context)
         spool_context.SetDiscreteState(saturate(np.asarray(command, float), self._c.command_limit))
+
+    def configure_initial_command(self, command) -> None:
+        """The default state: the spool at the saturated first ``command`` [V]
+        (primitive systems have no initialization events)."""
+        self._spool.configure_default_state(saturate(np.asarray(command, float),
+                                                     self._c.command_limit))
 
 
 def _spool_system(a, b, c, d, offset, dt):

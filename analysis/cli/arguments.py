@@ -8,7 +8,6 @@ import argparse
 import contextlib
 import math
 import sys
-from pathlib import Path
 
 from ..errors import UsageError
 
@@ -117,6 +116,23 @@ def add_engine(p) -> None:
                    help="resident memory a worker may reach while it runs; beyond it the run "
                         "is stopped and recorded as failed (default: 80%% of the machine's "
                         "memory shared by the workers, or a Dask worker's own limit)")
+    p.add_argument("--dashboard", nargs="?", const=DASHBOARD, default=None, metavar="ADDR",
+                   type=dashboard_address,
+                   help=f"with --dask-local: serve Dask's dashboard at ADDR (default {DASHBOARD}; "
+                        "HOST:PORT, port 0 for any free one); with --scheduler: print the "
+                        "cluster's own")
+
+
+# Loopback unless an address is given: the dashboard shows (and can stop) the work.
+DASHBOARD = "127.0.0.1:8787"
+
+
+def dashboard_address(text: str) -> str:
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or int(port) > 65535:
+        raise argparse.ArgumentTypeError(f"--dashboard = {text!r}: must be HOST:PORT, the "
+                                         "port in [0, 65535]")
+    return text
 
 
 def add_controller(p, help="a registered controller or its alias (a-d)") -> None:
@@ -140,9 +156,14 @@ def add_scenario(p) -> None:
 
 
 def check_scheduler(args) -> None:
-    """``--scheduler`` must be ``tcp://HOST:PORT`` (or ``tls://``) where
-    something answers, within the time a scheduler has to: a closed port is
-    refused at once, not waited on."""
+    """The engine options of :func:`add_engine`, checked before anything runs:
+    ``--scheduler`` must be ``tcp://HOST:PORT`` (or ``tls://``) where
+    something answers, within the time a scheduler has to (a closed port is
+    refused at once, not waited on)."""
+    if getattr(args, "dashboard", None) is not None and args.dask_local is None \
+            and args.scheduler is None:
+        raise UsageError("--dashboard: needs --dask-local N or --scheduler ADDRESS (Dask's "
+                         "dashboard; local worker processes have none)")
     if args.scheduler is None:
         return
     import socket
@@ -171,7 +192,8 @@ def open_engine(args, **options):
 
     check_scheduler(args)
     return open_executor(jobs=args.jobs, dask_local=args.dask_local, scheduler=args.scheduler,
-                         max_memory_MiB=args.max_memory_per_run, **options)
+                         max_memory_MiB=args.max_memory_per_run,
+                         dashboard=getattr(args, "dashboard", None), **options)
 
 
 def show_progress(args) -> bool:

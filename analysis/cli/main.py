@@ -17,7 +17,7 @@ import logging
 import sys
 import warnings
 
-from hpm.plant.errors import InputError, KinematicsError
+from hpm.plant.errors import InputError, KinematicsError, TrajectoryError
 
 from ..errors import (EngineError, FitError, LinearisationError, OutputError, ReproductionError,
                       ResultsError, RunFormatError, SimulationError, UsageError)
@@ -81,6 +81,7 @@ def main(argv=None) -> int:
             try:
                 args = build_parser().parse_args(argv)
                 command = args.prog = f"hpm {args.command}"
+                args.command_line = ["hpm", *(sys.argv[1:] if argv is None else argv)]
                 args.quiet = getattr(args, "quiet", False)
                 args.verbose = getattr(args, "verbose", False)
                 # Drake's messages (Meshcat's "listening at ...") only when asked for.
@@ -120,15 +121,13 @@ def _report(command: str, err: BaseException) -> int:
     if isinstance(err, Terminated):
         print(f"{command}: terminated by SIGTERM; no partial result is left", file=sys.stderr)
         return 143
-    # Not imported here: a stop can have cut an import short, and the module
-    # that raised it was imported.
-    trajectories = sys.modules.get("hpm.systems.trajectories")
-    TrajectoryError = getattr(trajectories, "TrajectoryError", UsageError)
     if isinstance(err, (InputError, KinematicsError, TrajectoryError, UsageError,
                         ReproductionError, OutputError, FitError, LinearisationError,
                         EngineError, RunFormatError, ResultsError)):
         print(f"{command}: error: {_one_line(err)}", file=sys.stderr)
         return 2
+    # Not imported here: a stop can have cut an import short, and the module
+    # that raised it was imported.
     executors = sys.modules.get("hpm.analysis.execution.executors")
     if isinstance(err, (SimulationError, getattr(executors, "WorkerDied", SimulationError))):
         print(f"{command}: error: {_one_line(err)}", file=sys.stderr)  # a run that stopped

@@ -318,10 +318,12 @@ def _serve_one() -> int:
 
 @contextlib.contextmanager
 def local_cluster(workers: int, *, timeout_s: float = 120.0,
-                  runs_per_task: int = DASK_RUNS_PER_TASK, max_memory_MiB: float | None = None):
+                  runs_per_task: int = DASK_RUNS_PER_TASK, max_memory_MiB: float | None = None,
+                  dashboard: str | None = None):
     """A Dask ``LocalCluster`` of ``workers`` single-threaded worker processes
     on 127.0.0.1, as a :class:`DaskExecutor`; closed on exit. A task whose
-    worker is lost runs once more (:data:`LOST_WORKER_RETRIES`)."""
+    worker is lost runs once more (:data:`LOST_WORKER_RETRIES`). ``dashboard``
+    (``HOST:PORT``): serve Dask's dashboard there and say where on stderr."""
     import logging
 
     import dask
@@ -334,10 +336,12 @@ def local_cluster(workers: int, *, timeout_s: float = 120.0,
                               "distributed.scheduler.allowed-failures": LOST_WORKER_RETRIES}):
             # Its workers' own logs say what the rows say (a worker lost, restarted).
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   host="127.0.0.1", dashboard_address=None,
+                                   host="127.0.0.1", dashboard_address=dashboard,
                                    silence_logs=logging.CRITICAL, timeout=timeout_s)
         client = Client(cluster, timeout=timeout_s)
         client.wait_for_workers(workers, timeout=timeout_s)
+        if dashboard is not None:
+            _say_dashboard(client)
         yield DaskExecutor(client, runs_per_task=runs_per_task, max_memory_MiB=cap)
     finally:
         if client is not None:
@@ -346,9 +350,16 @@ def local_cluster(workers: int, *, timeout_s: float = 120.0,
             cluster.close(timeout=timeout_s)
 
 
+def _say_dashboard(client) -> None:
+    link = client.dashboard_link if "dashboard" in client.scheduler_info().get(
+        "services", {}) else None
+    print(f"Dask dashboard: {link}" if link else "Dask dashboard: the scheduler serves none "
+          "(install bokeh where it runs)", file=sys.stderr, flush=True)
+
+
 @contextlib.contextmanager
 def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PER_TASK,
-               max_memory_MiB: float | None = None):
+               max_memory_MiB: float | None = None, dashboard: str | None = None):
     """The Dask cluster at ``address``: an error within
     :data:`SCHEDULER_TIMEOUT_S` when nothing answers there or it has no worker."""
     from distributed import Client
@@ -364,6 +375,8 @@ def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PE
         except (OSError, TimeoutError):
             raise EngineError(f"--scheduler = {address!r}: the scheduler has no worker "
                               f"(none joined within {SCHEDULER_TIMEOUT_S:g} s)") from None
+        if dashboard is not None:
+            _say_dashboard(client)
         yield DaskExecutor(client, runs_per_task=runs_per_task, max_memory_MiB=max_memory_MiB)
     finally:
         client.close(timeout=timeout_s)
@@ -372,20 +385,23 @@ def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PE
 @contextlib.contextmanager
 def open_executor(*, jobs: int | None = None, dask_local: int | None = None,
                   scheduler: str | None = None, timeout_s: float = 120.0,
-                  runs_per_task: int | None = None, max_memory_MiB: float | None = None):
+                  runs_per_task: int | None = None, max_memory_MiB: float | None = None,
+                  dashboard: str | None = None):
     """The executor a command line asks for: local processes (``jobs``, the
     default), a Dask ``LocalCluster`` of ``dask_local`` workers, or the Dask
     cluster whose scheduler is at ``scheduler`` (``tcp://HOST:PORT``); runs
     per task by default each engine's own (:data:`RUNS_PER_TASK` locally,
     :data:`DASK_RUNS_PER_TASK` on Dask), and a worker's resident memory
-    capped at ``max_memory_MiB`` (default from the machine)."""
+    capped at ``max_memory_MiB`` (default from the machine). ``dashboard``:
+    Dask's dashboard at that ``HOST:PORT`` (a local cluster), or the
+    scheduler's own, its address printed."""
     size = {} if runs_per_task is None else {"runs_per_task": runs_per_task}
     size["max_memory_MiB"] = max_memory_MiB
     if dask_local is not None:
-        with local_cluster(dask_local, timeout_s=timeout_s, **size) as ex:
+        with local_cluster(dask_local, timeout_s=timeout_s, dashboard=dashboard, **size) as ex:
             yield ex
     elif scheduler is not None:
-        with _scheduler(scheduler, timeout_s, **size) as ex:
+        with _scheduler(scheduler, timeout_s, dashboard=dashboard, **size) as ex:
             yield ex
     else:
         executor = ProcessExecutor(jobs, **size)

@@ -13,6 +13,9 @@ from hpm.analysis.run.metrics import run_metrics
 from hpm.analysis.run.simulation import simulate
 from hpm.plant.scenario import load_scenario
 
+# The module's tests share its tunings: one worker makes them once.
+pytestmark = pytest.mark.xdist_group(name="tune")
+
 SMALL = dict(population=2, generations=0, margin_poses=2, check_poses=2, seed=7)
 
 
@@ -90,8 +93,14 @@ def test_write_tuning_gives_a_loadable_scenario(paper, tuned, tmp_path):
 
 
 def test_cli_linearize_writes_the_analysis(tmp_path, capsys):
-    assert main(["linearize", "--pose", "0.65,0.0,0.05", "--out", str(tmp_path)]) == 0
+    assert main(["linearize", "--pose", "0.65,0.0,0.05", "--format", "mat", "--out",
+                 str(tmp_path)]) == 0
     result = json.loads((tmp_path / "linear.json").read_text())
+    import scipy.io
+
+    matrices = scipy.io.loadmat(tmp_path / "linear.mat")
+    np.testing.assert_array_equal(matrices["plant_A"], np.asarray(result["matrices"]["plant"]["A"]))
+    assert not (tmp_path / "linear.npz").exists()
     assert sum(p[0] > 1e-6 for p in result["open_loop_poles_rad_s"]) == 2
     for variant in ("velocity", "velocity_force", "ccpm", "ccpm_force"):
         v = result["variants"][variant]
@@ -122,7 +131,7 @@ def test_bounds_the_defaults_miss_fall_to_their_own_worst_margin(paper, tuned):
     from hpm.plant.kinematics import inverse_kinematics
     from hpm.systems.trajectories import PaperTrajectory
 
-    path, geometry = PaperTrajectory(1), paper.rig.geometry
+    path, geometry = PaperTrajectory(1), paper.rig
 
     def rates(t, h=1e-6):
         ahead, behind = path.evaluate(np.array([t + h, t - h]))[0]

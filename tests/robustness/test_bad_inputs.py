@@ -257,9 +257,16 @@ def _out_of_range():
                                                            low - 1 if low == 0 else low * 2)))
         if high != float("inf"):
             bad.append(("above", high if rng.high_open else high * 2))
+        if isinstance(value, list) and not value:
+            continue  # an empty list (no universal axes given) has no item to push out
         for side, x in bad:
             x = int(x) if isinstance(value, int) else x
-            shown = f"[{x!r}, {value[1]!r}, {value[2]!r}]" if rng.length else repr(x)
+            if isinstance(value, list) and isinstance(value[0], list):  # points: the first one
+                shown = repr([[x, *value[0][1:]], *value[1:]])
+            elif isinstance(value, list):
+                shown = repr([x, *value[1:]])
+            else:
+                shown = repr(x)
             cases.append((f"{path} {side} its range", path, shown))
     return cases
 
@@ -512,9 +519,12 @@ SIGNALS = [
                                                       "--no-animation"],
      signal.SIGTERM, 143, "terminated"),
 ]
+# The two-worker cases never beside another test that starts workers.
+SIGNAL_CASES = [pytest.param(*c, id=c[0], marks=[pytest.mark.xdist_group(name="both_cores")]
+                             if "--jobs" in c[1] else []) for c in SIGNALS]
 
-@pytest.mark.parametrize("case, argv, signum, code, message", SIGNALS,
-                         ids=[c[0] for c in SIGNALS])
+
+@pytest.mark.parametrize("case, argv, signum, code, message", SIGNAL_CASES)
 def test_signal(tmp_path, case, argv, signum, code, message):
     out = tmp_path / "out"
     proc = start_cli([*argv, "--out", str(out)])

@@ -4,6 +4,7 @@ TrajectoryError for a waypoint file), never a traceback, and never a gibibyte.
 A sweep that loads has a results schema Parquet can hold before it runs."""
 
 import tracemalloc
+from pathlib import Path
 
 import yaml
 from hypothesis import HealthCheck, given, settings
