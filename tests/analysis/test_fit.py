@@ -308,7 +308,9 @@ def test_the_command_line_fit_writes_a_report_and_a_runnable_scenario(run_length
     assert main(["fit", "--targets", str(targets_path), "--candidates", str(one), "--fit-on",
                  "a:1", "--budget", "8", "--jobs", "2", "--progress", "--out", str(out)]) == 0
     captured = capsys.readouterr()
-    assert captured.err == ""  # progress is for a terminal
+    # --progress: the fit's lines though stderr is no terminal, one line each
+    lines = captured.err.splitlines()
+    assert lines and all(line.startswith("fit: ") and "\r" not in line for line in lines), lines
     summary = json.loads((out / "fit.json").read_text())
     total = summary["evaluations"] + summary["analysis_evaluations"]
     # 8 in the search; at the optimum: the optimum and the start on all runs, the

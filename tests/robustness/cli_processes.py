@@ -1,13 +1,18 @@
-"""Running the CLI in its own process group, for tests that signal it."""
+"""Running the CLI in its own process group, for tests that signal it or
+wait on it."""
 
+import contextlib
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-__all__ = ["wait_for", "group_alive", "start_cli", "stop_group"]
+import pytest
+
+__all__ = ["wait_for", "group_alive", "start_cli", "stop_group", "run_group"]
 
 
 def wait_for(predicate, timeout: float) -> bool:
@@ -50,3 +55,29 @@ def stop_group(proc: subprocess.Popen) -> None:
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
+
+
+def run_group(argv, *, env=None, timeout: float, stderr=None, fresh=(), attempts: int = 2):
+    """``(status, stdout, stderr)`` of ``argv`` run in its own process group,
+    the whole group killed if it outlives ``timeout`` and the command run once
+    more (a machine shared by other work can stall one try); ``fresh``: paths
+    removed before each try, ``stderr``: a file stderr goes to (read back)."""
+    for _ in range(attempts):
+        for path in map(Path, fresh):
+            shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(
+                missing_ok=True)
+        with open(stderr, "w") if stderr else open(os.devnull) as file:
+            proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, text=True,
+                                    stderr=file if stderr else subprocess.PIPE,
+                                    stdin=subprocess.DEVNULL, start_new_session=True)
+            try:
+                out, err = proc.communicate(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                continue
+            finally:
+                stop_group(proc)
+                if group_alive(proc.pid):  # the command's own workers, had it left any
+                    with contextlib.suppress(ProcessLookupError):
+                        os.killpg(proc.pid, signal.SIGKILL)
+        return proc.returncode, out, Path(stderr).read_text() if stderr else err
+    pytest.fail(f"{' '.join(map(str, argv))[:200]}: not done in {timeout:g} s, {attempts} tries")

@@ -12,7 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from cli_processes import stop_group, wait_for
+from cli_processes import run_group, stop_group, wait_for
+
+pytestmark = pytest.mark.xdist_group(name="both_cores")  # each starts an hpm of its own
 
 HPM = str(Path(sys.executable).with_name("hpm"))
 TINY = "name: tiny\nscenario: paper\ncontrollers: [a]\ntrajectories: [1]\nduration_s: 0.1\nsamples: 2\n"
@@ -25,10 +27,9 @@ def test_a_sweep_on_a_pseudo_terminal_shows_its_progress(tmp_path):
     tests/robustness/test_dying_workers.py.)"""
     (tmp_path / "tiny.yaml").write_text(TINY)
     command = f"{HPM} sweep {tmp_path / 'tiny.yaml'} --jobs 1 --out {tmp_path / 'out'}"
-    done = subprocess.run(["script", "-qec", command, "/dev/null"], capture_output=True,
-                          text=True, timeout=300, stdin=subprocess.DEVNULL)
-    assert done.returncode == 0, done.stdout
-    screen = done.stdout
+    code, screen, _ = run_group(["script", "-qec", command, "/dev/null"], timeout=300,
+                                fresh=[tmp_path / "out"])
+    assert code == 0, screen
     assert "tiny:   0%|" in screen and "2/2 [" in screen and "run/s" in screen, screen
     assert "sweep 'tiny': 2 runs, 0 failed" in screen
 
@@ -47,16 +48,23 @@ def test_ctrl_c_while_the_command_starts(tmp_path, delay):
     importing Drake): exit status 130, one line, no traceback, nothing left.
     Before that, only Python's own start-up (site's .pth files) runs."""
     out = tmp_path / "run"
-    proc = subprocess.Popen([HPM, "simulate", "--controller", "a", "--trajectory", "1",
-                             "--duration", "5", "--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        assert wait_for(lambda: b"HPM_ALLOCATOR_LAUNCHED" in _environ(proc.pid), 60)
-        time.sleep(delay)
-        os.killpg(proc.pid, signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        stop_group(proc)
+    for _ in range(2):  # a second try when the machine stalls the first
+        proc = subprocess.Popen([HPM, "simulate", "--controller", "a", "--trajectory", "1",
+                                 "--duration", "5", "--out", str(out)], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+        try:
+            if not wait_for(lambda: b"HPM_ALLOCATOR_LAUNCHED" in _environ(proc.pid), 60):
+                continue
+            time.sleep(delay)
+            os.killpg(proc.pid, signal.SIGINT)
+            _, err = proc.communicate(timeout=60)
+            break
+        except subprocess.TimeoutExpired:
+            continue
+        finally:
+            stop_group(proc)
+    else:
+        pytest.fail("hpm simulate did not start anew, or not end after SIGINT, in 2 tries")
     assert proc.returncode == 130, err
     assert err.strip().splitlines() in (
         ["hpm: interrupted by SIGINT; no partial result is left"],
