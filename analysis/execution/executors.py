@@ -33,7 +33,7 @@ from .workers import (WATCH_INTERVAL_S, default_jobs, default_memory_cap_MiB, pa
                       prepare_workers, report_partial, resident_MiB, worker_init)
 
 __all__ = ["ProcessExecutor", "WorkerDied", "DaskExecutor", "run_isolated", "run_watched",
-           "report_partial", "local_cluster", "open_executor", "RUNS_PER_TASK",
+           "report_partial", "failure_message", "local_cluster", "open_executor", "RUNS_PER_TASK",
            "DASK_RUNS_PER_TASK", "LOST_WORKER_RETRIES", "SCHEDULER_TIMEOUT_S"]
 
 # Runs per task on local processes: Drake keeps about 5 MiB per run, so a
@@ -179,6 +179,19 @@ class WorkerDied(RuntimeError):
         return type(self), (self.exitcode, self.memory, self.detail, self.partial)
 
 
+def failure_message(err: BaseException) -> str:
+    """One line for a result row whose task failed for its worker, not its
+    runs: a :class:`WorkerDied`, Dask's ``KilledWorker`` (its worker lost
+    once more than :data:`LOST_WORKER_RETRIES` allows), anything else."""
+    if isinstance(err, WorkerDied):
+        return str(err)
+    if type(err).__name__ == "KilledWorker":  # its own text is five sentences and a link
+        tries = getattr(err, "allowed_failures", LOST_WORKER_RETRIES) + 1
+        return (f"worker failed: the Dask worker running it was lost, {tries} times "
+                "(KilledWorker)")
+    return "worker failed: " + " ".join(f"{type(err).__name__}: {err}".split())
+
+
 def _serve(fn, args, kwargs, send) -> None:
     """Run ``fn(*args, **kwargs)`` here, each part it reports
     (:func:`~hpm.analysis.execution.workers.report_partial`) and then its
@@ -212,9 +225,12 @@ class DaskExecutor(cf.Executor):
         self.client = client
         self.runs_per_task = runs_per_task
         self.max_memory_MiB = max_memory_MiB
-        self.workers = max(1, sum(w.get("nthreads", 1) for w in
-                                  client.scheduler_info()["workers"].values()))
         self._executor = client.get_executor(pure=False)
+
+    @property
+    def workers(self) -> int:
+        """The cluster's worker threads now (it may grow, or lose one)."""
+        return max(1, sum(self.client.nthreads().values()))
 
     def submit(self, fn, /, *args, **kwargs):
         return self._executor.submit(run_watched, self.max_memory_MiB, fn, *args, **kwargs)

@@ -142,7 +142,9 @@ _RUN_METRICS = ("saturated_share", "end_stop_contact", "max_abs_command_V")
 
 
 def _worker_failure(err, calibrated: bool, pending) -> dict:
-    message = f"worker failed: {type(err).__name__}: {err}"
+    from ..execution.executors import failure_message
+
+    message = failure_message(err)
     if not calibrated:
         return {"calibration": {"status": "error", "message": message, "constants": None,
                                 "wall_time_s": 0.0}, "rows": []}

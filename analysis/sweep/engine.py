@@ -23,6 +23,7 @@ uninterrupted one gives.
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures as cf
 import math
 import resource
@@ -118,18 +119,33 @@ def _batches(pending, size: int):
 
 
 class _Tasks:
-    """The batches of runs in flight on an executor. When a batch's worker
-    dies (killed, crashed, out of memory) the run it was on is a failed row
-    naming the cause, the rows it had handed back are kept, and the rest of
-    the batch runs on a fresh worker; a batch that failed otherwise is run
-    again one run per task."""
+    """The batches of runs on an executor, no more in flight than its
+    ``workers`` (when it says): on Dask a task waiting on a worker is counted
+    as lost with it when another task kills that worker, so none waits there. When a batch's
+    worker dies (killed, crashed, out of memory) the run it was on is a
+    failed row naming the cause, the rows it had handed back are kept, and
+    the rest of the batch runs on a fresh worker; a batch that failed
+    otherwise is run again one run per task."""
 
     def __init__(self, spec, executor):
         self.spec, self.executor = spec, executor
         self.futures: dict = {}
+        self.waiting: collections.deque = collections.deque()
 
-    def submit(self, batch) -> None:
-        self.futures[self.executor.submit(run_batch, _job(self.spec, batch))] = batch
+    def add(self, batch, first: bool = False) -> None:
+        """``batch`` to run, after those waiting or (``first``) before them."""
+        self.waiting.appendleft(batch) if first else self.waiting.append(batch)
+
+    def fill(self) -> None:
+        """Submit waiting batches while the executor has a worker free."""
+        workers = getattr(self.executor, "workers", None)  # on Dask, those alive now
+        slots = len(self.waiting) + len(self.futures) if workers is None else max(1, workers)
+        while self.waiting and len(self.futures) < slots:
+            batch = self.waiting.popleft()
+            self.futures[self.executor.submit(run_batch, _job(self.spec, batch))] = batch
+
+    def __bool__(self) -> bool:
+        return bool(self.futures or self.waiting)
 
     def finished(self, timeout_s) -> list[list[dict]]:
         """The rows of each batch that ends next (waiting at most
@@ -145,12 +161,13 @@ class _Tasks:
                 out.append(future.result())
             except Exception as err:  # its worker died
                 out.append(self._after(batch, err))
+        self.fill()
         return out
 
     def _after(self, batch, err) -> list[dict]:
         """The rows of ``batch`` known once its task failed with ``err``; what
-        is still to run is submitted again."""
-        from ..execution.executors import WorkerDied
+        is still to run waits to run again."""
+        from ..execution.executors import WorkerDied, failure_message
 
         kept = list(getattr(err, "partial", ()))[:len(batch)]
         if isinstance(err, WorkerDied) and [r["run"] for r in kept] == \
@@ -158,15 +175,16 @@ class _Tasks:
             if len(kept) == len(batch):  # it died after its last run
                 return kept
             if batch[len(kept) + 1:]:
-                self.submit(batch[len(kept) + 1:])
-            return kept + [_failed_row(batch[len(kept)], str(err))]
+                self.add(batch[len(kept) + 1:], first=True)
+            return kept + [_failed_row(batch[len(kept)], failure_message(err))]
         if len(batch) > 1:  # which run failed is not known: each again, alone
-            for run in batch:
-                self.submit([run])
+            for run in reversed(batch):
+                self.add([run], first=True)
             return []
-        return [_failed_row(batch[0], f"worker failed: {type(err).__name__}: {err}")]
+        return [_failed_row(batch[0], failure_message(err))]
 
     def cancel(self) -> None:
+        self.waiting.clear()
         for future in self.futures:
             future.cancel()
 
@@ -184,7 +202,7 @@ def sweep(spec, executor: cf.Executor | None = None, *, out=None, resume: bool =
         Where batches of runs execute (default: a
         :class:`~hpm.analysis.execution.executors.ProcessExecutor` over the cores).
         Its ``runs_per_task`` and ``workers`` attributes, when present, size
-        the batches.
+        the batches and bound those in flight.
     out : path, optional
         Folder for ``results.parquet`` (and the partial file while running)
         and, with ``summary``, ``summary.html`` and its figures.
@@ -252,8 +270,9 @@ def _execute(spec, executor, runs, rows, pending, out, progress, size, timeout_s
     tasks = _Tasks(spec, executor)
     try:
         for batch in _batches(pending, size):
-            tasks.submit(batch)
-        while tasks.futures:
+            tasks.add(batch)
+        tasks.fill()
+        while tasks:
             for new in tasks.finished(timeout_s):
                 rows.extend(new)
                 failed += sum(row["status"] != "ok" for row in new)

@@ -11,8 +11,10 @@ plugin's, as a crash in a user's own controller would be.
 - ``segv``: a read at address 0 (SIGSEGV);
 - ``abort``: ``os.abort()`` (SIGABRT);
 - ``memory``: a runaway allocation, until the memory watchdog stops it;
-- ``lose_worker``: SIGKILL to its parent, the Dask worker that started this
-  process (on Dask only), once: a file in ``HPM_FAULTS_ONCE`` marks it done.
+- ``lose_worker_once``: SIGKILL to its parent, the Dask worker that started
+  this process (on Dask only), once: a file in ``HPM_FAULTS_ONCE`` marks it
+  done;
+- ``lose_worker``: the same, every time.
 """
 
 import ctypes
@@ -48,13 +50,17 @@ def _run_away():
 
 
 def _lose_worker():
+    os.kill(os.getppid(), signal.SIGKILL)
+    time.sleep(60)  # ended with its worker (its parent-death signal)
+
+
+def _lose_worker_once():
     marker = os.path.join(os.environ[ONCE_VARIABLE], "worker_lost")
     try:
         os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
     except FileExistsError:  # done once: this attempt runs
         return
-    os.kill(os.getppid(), signal.SIGKILL)
-    time.sleep(60)  # ended with its worker (its parent-death signal)
+    _lose_worker()
 
 
 FAULTS = {
@@ -62,6 +68,7 @@ FAULTS = {
     "segv": lambda: ctypes.string_at(0),
     "abort": os.abort,
     "memory": _run_away,
+    "lose_worker_once": _lose_worker_once,
     "lose_worker": _lose_worker,
 }
 

@@ -4,21 +4,21 @@ away with memory past ``--max-memory-per-run``: the other 16 rows are those
 of an undisturbed sweep, the four are failed rows naming their causes, and the
 sweep ends with exit status 0 and a one-line summary, on the process pool,
 through the Python API without ``timeout_s``, and on a ``LocalCluster``
-(where a Dask worker lost mid-task is also retried, once, by Dask). The
-faults are a plugin controller's (tests/plugins/faulty_controller.py)."""
+(where a Dask worker lost mid-task is also retried, once, by Dask, and a
+run that loses its worker every time is a failed row). The faults are a
+plugin controller's (tests/plugins/faulty_controller.py)."""
 
 import json
 import os
-import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
 import pytest
 
-from hpm.analysis.sweep.results import RESULTS, read_results, results_equal
+from hpm.analysis.sweep.results import RESULTS, read_table, results_equal
 
-from cli_processes import stop_group
+from cli_processes import run_group
 
 PLUGINS = str(Path(__file__).resolve().parents[1] / "plugins")
 CAP_MIB = 1500  # a worker holds about 0.5 GiB; the runaway run passes this in a second
@@ -36,15 +36,17 @@ seed: 34
 # Sample -> fault. 20 runs on 2 workers go in batches of 3 (runs 0-2, 3-5, ...):
 # locally the faults are the first or the last run of a batch (the rest of the
 # batch runs on a fresh worker); on Dask, where each batch starts an
-# interpreter, the last ones, and run 14 loses its Dask worker the first time.
+# interpreter, the last ones; run 14 loses its Dask worker the first time,
+# run 8 every time.
 FAULTS = {3: "kill", 8: "segv", 12: "abort", 17: "memory"}
 DASK_FAULTS = {2: "kill", 5: "segv", 11: "abort", 17: "memory"}
-LOST_ONCE = 14
+LOST_ONCE, LOST = 14, 8
 CAUSES = {"kill": "killed by signal 9 (SIGKILL)", "segv": "killed by signal 11 (SIGSEGV)",
           "abort": "killed by signal 6 (SIGABRT)",
-          "memory": f"above the memory cap of {CAP_MIB} MiB"}
+          "memory": f"above the memory cap of {CAP_MIB} MiB",
+          "lose_worker": "the Dask worker running it was lost, 2 times (KilledWorker)"}
 
-pytestmark = pytest.mark.xdist_group(name="processes")
+pytestmark = pytest.mark.xdist_group(name="both_cores")  # workers of their own
 
 
 @pytest.fixture(scope="module")
@@ -90,20 +92,6 @@ def undisturbed(sweep_file):
         return sweep(load_sweep(sweep_file), executor, summary=False)
 
 
-def _run(argv, env, timeout=300, stderr=None):
-    """``argv`` in its own process group, all of it killed if it outlives
-    ``timeout``; its stderr to the file ``stderr`` when given (read back)."""
-    with open(stderr, "w") if stderr else open(os.devnull) as file:
-        proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, text=True,
-                                stderr=file if stderr else subprocess.PIPE,
-                                start_new_session=True)
-        try:
-            out, err = proc.communicate(timeout=timeout)
-        finally:
-            stop_group(proc)
-    return proc.returncode, out, Path(stderr).read_text() if stderr else err
-
-
 def _check(table, undisturbed, faults=FAULTS):
     rows = table.to_pylist()
     assert [r["run"] for r in rows] == list(range(20))
@@ -113,24 +101,25 @@ def _check(table, undisturbed, faults=FAULTS):
         assert CAUSES[fault] in failed[sample], failed[sample]
         assert rows[sample]["status"] == "error" and rows[sample]["iae_mm_s_1"] is None
     ok = [r["run"] for r in rows if r["status"] == "ok"]
-    assert len(ok) == 16
+    assert len(ok) == 20 - len(faults)
     assert results_equal(table.take(ok), undisturbed.take(ok))
     assert set(undisturbed.column("status").to_pylist()) == {"ok"}
 
 
-def _cli(sweep_file, out, engine, faults):
+def _cli(sweep_file, out, engine, faults, failed=4):
     env = {**os.environ, "HPM_FAULTS": faults, "HPM_FAULTS_ONCE": str(out.parent)}
-    code, stdout, stderr = _run([sys.executable, "-m", "hpm.analysis.cli.main", "sweep",
-                                 str(sweep_file), *engine, "--max-memory-per-run",
-                                 str(CAP_MIB), "--out", str(out)], env,
-                                stderr=out.parent / "stderr.txt")
+    code, stdout, stderr = run_group([sys.executable, "-m", "hpm.analysis.cli.main", "sweep",
+                                      str(sweep_file), *engine, "--max-memory-per-run",
+                                      str(CAP_MIB), "--out", str(out)], env=env, timeout=300,
+                                     stderr=out.parent / "stderr.txt", fresh=[out])
     assert code == 0, stderr
     assert stdout.strip().splitlines() == [
-        f"sweep 'faults': 20 runs, 4 failed (error) -> {out / RESULTS}, {out / 'summary.html'}"]
+        f"sweep 'faults': 20 runs, {failed} failed (error) -> {out / RESULTS}, "
+        f"{out / 'summary.html'}"]
     # stderr is a file: no progress bar, nothing but warnings
     assert "\r" not in stderr and "run/s" not in stderr and "Traceback" not in stderr, stderr
     assert all(line.startswith("hpm sweep: warning: ") for line in stderr.splitlines()), stderr
-    return read_results(out / RESULTS)
+    return read_table(out / RESULTS)
 
 
 def test_on_the_process_pool(sweep_file, undisturbed, tmp_path):
@@ -148,33 +137,36 @@ def test_through_the_api_without_a_timeout(sweep_file, undisturbed, tmp_path):
             sweep(load_sweep({str(sweep_file)!r}), executor, out={str(tmp_path)!r})
         """)
     env = {**os.environ, "HPM_FAULTS": _faults(sweep_file, FAULTS)}
-    code, _, stderr = _run([sys.executable, "-c", script], env)
+    code, _, stderr = run_group([sys.executable, "-c", script], env=env, timeout=300,
+                                fresh=[tmp_path / RESULTS])
     assert code == 0, stderr
-    _check(read_results(tmp_path / RESULTS), undisturbed)
+    _check(read_table(tmp_path / RESULTS), undisturbed)
 
 
-def test_on_a_local_cluster_with_a_lost_worker(sweep_file, undisturbed, tmp_path):
+def test_on_a_local_cluster_with_lost_workers(sweep_file, undisturbed, tmp_path):
     """Run 14 kills its Dask worker the first time: Dask runs its task again
-    on the restarted worker, and its row is the undisturbed one."""
+    on the restarted worker, and its row is the undisturbed one. Run 8 kills
+    its worker every time: after Dask's one retry its batch runs again one run
+    per task, and run 8, retried once more, is a failed row."""
+    faults = {**DASK_FAULTS, LOST: "lose_worker"}
     table = _cli(sweep_file, tmp_path / "out", ["--dask-local", "2"],
-                 _faults(sweep_file, {**DASK_FAULTS, LOST_ONCE: "lose_worker"}))
+                 _faults(sweep_file, {**faults, LOST_ONCE: "lose_worker_once"}), failed=5)
     assert (tmp_path / "worker_lost").exists()  # the worker was lost
-    _check(table, undisturbed, DASK_FAULTS)
+    _check(table, undisturbed, faults)
 
 
 def test_a_scheduler_where_nothing_listens_is_an_error_within_10_s(tmp_path):
     import socket
-    import time
 
     with socket.socket() as probe:  # a port that was free a moment ago: closed now
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
     (tmp_path / "s.yaml").write_text(SWEEP.replace("faulty_velocity", "a"))
-    start = time.monotonic()
-    code, _, stderr = _run([str(Path(sys.executable).with_name("hpm")), "sweep",
-                            str(tmp_path / "s.yaml"), "--scheduler", f"tcp://127.0.0.1:{port}",
-                            "--out", str(tmp_path / "out")], dict(os.environ), timeout=60)
-    assert time.monotonic() - start < 10
+    # A try not done in 10 s (start-up included) is a failure, tried once more.
+    code, _, stderr = run_group([str(Path(sys.executable).with_name("hpm")), "sweep",
+                                 str(tmp_path / "s.yaml"), "--scheduler",
+                                 f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "out")],
+                                timeout=10)
     assert code == 2, stderr
     assert stderr.strip().splitlines() == [
         f"hpm sweep: error: --scheduler = 'tcp://127.0.0.1:{port}': nothing answers there "
@@ -223,9 +215,10 @@ def test_a_reproduction_whose_worker_dies_ends_with_one_line(plugin, tmp_path):
     stopped), one line naming the cause; no worker left, no tables."""
     out = tmp_path / "results"
     env = {**os.environ, "HPM_FAULTS": json.dumps({"0.0": "kill"})}
-    code, _, stderr = _run([sys.executable, "-m", "hpm.analysis.cli.main", "reproduce",
-                            "--scenario", "paper", "--jobs", "2", "--duration", "0.2",
-                            "--no-animation", "--out", str(out)], env, timeout=120)
+    code, _, stderr = run_group([sys.executable, "-m", "hpm.analysis.cli.main", "reproduce",
+                                 "--scenario", "paper", "--jobs", "2", "--duration", "0.2",
+                                 "--no-animation", "--out", str(out)], env=env, timeout=120,
+                                fresh=[out])
     assert code == 3, stderr
     assert stderr.strip().splitlines() == [
         "hpm reproduce: error: worker process killed by signal 9 (SIGKILL) before returning "
