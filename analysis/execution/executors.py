@@ -16,6 +16,7 @@ in a process that ends with the batch:
 
 from __future__ import annotations
 
+import asyncio
 import concurrent.futures as cf
 import contextlib
 import io
@@ -381,8 +382,11 @@ def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PE
     from distributed import Client
 
     try:
+        # Client() waits for ever on a peer that accepts but never answers as
+        # a scheduler does (any other server): asked once, with a deadline.
+        asyncio.run(asyncio.wait_for(_identity(address), SCHEDULER_TIMEOUT_S))
         client = Client(address, timeout=SCHEDULER_TIMEOUT_S)
-    except (OSError, TimeoutError) as err:
+    except Exception as err:  # a timeout, a refusal, an answer not in Dask's protocol
         raise EngineError(f"--scheduler = {address!r}: no Dask scheduler answered within "
                           f"{SCHEDULER_TIMEOUT_S:g} s ({type(err).__name__})") from None
     try:
@@ -396,6 +400,16 @@ def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PE
         yield DaskExecutor(client, runs_per_task=runs_per_task, max_memory_MiB=max_memory_MiB)
     finally:
         client.close(timeout=timeout_s)
+
+
+async def _identity(address: str) -> dict:
+    from distributed.core import rpc
+
+    scheduler = rpc(address, timeout=SCHEDULER_TIMEOUT_S)
+    try:
+        return await scheduler.identity()
+    finally:
+        await scheduler.close_rpc()
 
 
 @contextlib.contextmanager

@@ -155,22 +155,31 @@ def test_on_a_local_cluster_with_lost_workers(sweep_file, undisturbed, tmp_path)
     _check(table, undisturbed, faults)
 
 
-def test_a_scheduler_where_nothing_listens_is_an_error_within_10_s(tmp_path):
+@pytest.mark.parametrize("peer", ["closed", "silent"])
+def test_a_scheduler_that_does_not_answer_is_an_error_within_10_s(tmp_path, peer):
+    """A closed port is refused at once; a server that takes the connection
+    but never answers as a Dask scheduler does (here one that never reads)
+    within the scheduler's 5 s."""
     import socket
 
-    with socket.socket() as probe:  # a port that was free a moment ago: closed now
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    (tmp_path / "s.yaml").write_text(SWEEP.replace("faulty_velocity", "a"))
-    # A try not done in 10 s (start-up included) is a failure, tried once more.
-    code, _, stderr = run_group([str(Path(sys.executable).with_name("hpm")), "sweep",
-                                 str(tmp_path / "s.yaml"), "--scheduler",
-                                 f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "out")],
-                                timeout=10)
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        port = server.getsockname()[1]
+        if peer == "silent":
+            server.listen()  # connections complete in its backlog; nothing answers them
+        else:
+            server.close()  # a port that was free a moment ago: closed now
+        (tmp_path / "s.yaml").write_text(SWEEP.replace("faulty_velocity", "a"))
+        # A try not done in 10 s (start-up included) is a failure, tried once more.
+        code, _, stderr = run_group([str(Path(sys.executable).with_name("hpm")), "sweep",
+                                     str(tmp_path / "s.yaml"), "--scheduler",
+                                     f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "out")],
+                                    timeout=10)
     assert code == 2, stderr
+    why = ("nothing answers there (Connection refused)" if peer == "closed"
+           else "no Dask scheduler answered within 5 s (TimeoutError)")
     assert stderr.strip().splitlines() == [
-        f"hpm sweep: error: --scheduler = 'tcp://127.0.0.1:{port}': nothing answers there "
-        "(Connection refused)"]
+        f"hpm sweep: error: --scheduler = 'tcp://127.0.0.1:{port}': {why}"]
     assert list(tmp_path.iterdir()) == [tmp_path / "s.yaml"]
 
 
