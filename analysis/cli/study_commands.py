@@ -168,6 +168,7 @@ def sweep_command(args) -> int:
 
 
 def linearize_command(args) -> int:
+    from hpm.diagrams.variants import check_rig_and_path
     from hpm.plant.scenario import load_scenario
 
     from ..design.linear import write_linear
@@ -176,6 +177,7 @@ def linearize_command(args) -> int:
 
     scenario = load_scenario(args.scenario)
     trajectory = a.load_trajectory(args.trajectory)
+    check_rig_and_path(scenario, trajectory)  # the variants' rig: three legs, (z, alpha, beta)
     check_output_dir(args.out)
     try:
         tangent = path_tangent(trajectory, scenario.rig, args.path_time)

@@ -123,6 +123,15 @@ SWEEP_FILES = [
     ("parameter over a section", _param("rig.friction", {
         "distribution": "choice", "values": [{"coulomb_N": 1.0}]}), {},
      ["s.yaml", "'parameters.rig.friction'"]),
+    ("parameter over the geometry's kind", _param("rig.geometry", {
+        "distribution": "choice", "values": ["a", "b"]}), {},
+     ["s.yaml", "'parameters.rig.geometry'", "section"]),
+    ("parameter of another geometry's kind", _param("rig.geometry.base_angles_deg[0]",
+                                                    _uniform(0, 40)), {},
+     ["s.yaml", "'parameters.rig.geometry.base_angles_deg[0]"]),
+    ("parameter index beyond the hexapod's legs", _sweep(
+        scenario="hexapod", parameters={"controller.k1_V_per_mm_s[6]": _uniform(0.01, 0.02)}),
+     {}, ["s.yaml", "'parameters.controller.k1_V_per_mm_s[6]'", "6 items"]),
     ("parameters overlapping", _sweep(parameters={
         "controller.k1_V_per_mm_s": {"distribution": "choice", "values": [[0.02, 0.02, 0.02]]},
         "controller.k1_V_per_mm_s[0]": _uniform(0.01, 0.02)}), {},
@@ -301,6 +310,8 @@ SWEEP_FILES = [
     ("waypoint path out of the workspace", _sweep(trajectories=["w.yaml"], duration_s=1.0),
      {"w.yaml": WAYPOINTS.replace("z_m: 0.62", "z_m: 0.98")},
      ["s.yaml", "'trajectories[0]'", "cylinder"]),
+    ("paper path on the hexapod", _sweep(scenario="hexapod", parameters={}), {},
+     ["s.yaml", "'trajectories[0]'", "scenario 'hexapod' has 6"]),
     ("paper path too long for the workspace", _sweep(duration_s=3600), {},
      ["s.yaml", "'trajectories[0]'", "cylinder"]),
     # run length, samples, seed
@@ -364,6 +375,11 @@ SWEEP_ARGUMENTS = [
     ("--scheduler not tcp", ["--scheduler", "http://127.0.0.1:8786"], [], ["--scheduler"]),
     ("--jobs with --scheduler", ["--jobs", "2", "--scheduler", "tcp://127.0.0.1:1"], [],
      ["--scheduler"]),
+    ("--dashboard without Dask", ["--dashboard"], [], ["--dashboard", "--dask-local"]),
+    ("--dashboard port beyond 65535", ["--dask-local", "1", "--dashboard", "127.0.0.1:99999"],
+     [], ["--dashboard", "65535"]),
+    ("--dashboard without a port", ["--dask-local", "1", "--dashboard", "localhost"], [],
+     ["--dashboard", "HOST:PORT"]),
     ("--runs-per-task 0", ["--runs-per-task", "0"], [], ["--runs-per-task"]),
     ("--max-memory-per-run 10", ["--max-memory-per-run", "10"], [], ["--max-memory-per-run"]),
     ("--max-memory-per-run a word", ["--max-memory-per-run", "lots"], [],
@@ -614,6 +630,9 @@ LINEARIZE_ARGUMENTS = [
      ["w.yaml", "waypoints[1].t_s"]),
     ("linearize --trajectory a folder", ["--pose", "0.6,0,0", "--trajectory", "{d}/w.yaml"],
      ["w.yaml/"], ["w.yaml", "not a regular file"]),
+    ("linearize --scenario hexapod", ["--pose", "0.6,0,0", "--scenario", "hexapod"], [],
+     ["trajectory '1'", "scenario 'hexapod' has 6"]),
+    ("linearize --format xls", ["--pose", "0.6,0,0", "--format", "xls"], [], ["--format"]),
     ("--path-time negative", ["--pose", "0.6,0,0", "--path-time", "-1"], [], ["--path-time"]),
     ("--path-time of a billion seconds", ["--pose", "0.6,0,0", "--path-time", "1e9"], [],
      ["--path-time"]),
