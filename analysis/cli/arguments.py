@@ -115,7 +115,8 @@ def add_engine(p) -> None:
                    default=None, metavar="MIB",
                    help="resident memory a worker may reach while it runs; beyond it the run "
                         "is stopped and recorded as failed (default: 80%% of the machine's "
-                        "memory shared by the workers, or a Dask worker's own limit)")
+                        "memory, or its container's limit, shared by the workers, or a Dask "
+                        "worker's own limit)")
     p.add_argument("--dashboard", nargs="?", const=DASHBOARD, default=None, metavar="ADDR",
                    type=dashboard_address,
                    help=f"with --dask-local: serve Dask's dashboard at ADDR (default {DASHBOARD}; "

@@ -11,7 +11,7 @@ import signal
 import sys
 
 __all__ = ["default_jobs", "prepare_workers", "worker_init", "resident_MiB",
-           "default_memory_cap_MiB", "report_partial", "partial_sink", "MEMORY_SHARE",
+           "default_memory_cap_MiB", "machine_memory_MiB", "report_partial", "partial_sink", "MEMORY_SHARE",
            "WATCH_INTERVAL_S"]
 
 _PR_SET_PDEATHSIG = 1
@@ -63,11 +63,30 @@ def resident_MiB(pid: int) -> float | None:
     return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def default_memory_cap_MiB(workers: int) -> int:
-    """A run's memory cap when none is given: the machine's share
-    :data:`MEMORY_SHARE` split between ``workers``."""
+# Where a container's memory limit is read (cgroup v2, v1) [bytes]: in one,
+# the machine's memory is the host's, and the limit is what this process has.
+CGROUP_LIMITS = ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes")
+
+
+def machine_memory_MiB() -> float:
+    """The memory this process's workers may take together [MiB]: the
+    machine's, or its container's limit when that is less."""
     total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") / 2**20
-    return int(total * MEMORY_SHARE / max(1, workers))
+    for path in CGROUP_LIMITS:
+        try:
+            with open(path) as f:
+                text = f.read().strip()
+        except OSError:
+            continue
+        if text.isdigit():  # "max": no limit
+            total = min(total, int(text) / 2**20)
+    return total
+
+
+def default_memory_cap_MiB(workers: int) -> int:
+    """A run's memory cap when none is given: the share :data:`MEMORY_SHARE`
+    of :func:`machine_memory_MiB`, split between ``workers``."""
+    return int(machine_memory_MiB() * MEMORY_SHARE / max(1, workers))
 
 
 # In a worker process running a task: where report_partial hands a part.
