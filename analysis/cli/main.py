@@ -22,6 +22,7 @@ from hpm.plant.errors import InputError, KinematicsError, TrajectoryError
 from ..errors import (EngineError, FitError, LinearisationError, OutputError, ReproductionError,
                       ResultsError, RunFormatError, SimulationError, UsageError)
 from ..execution.signals import Terminated, stop_on_signals
+from ..output.figure_process import FigureProcess
 from . import run_commands, study_commands
 
 __all__ = ["main", "build_parser"]
@@ -73,13 +74,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Commands whose figures are drawn beside the run (hpm.analysis.output.figure_process).
+_DRAWING_COMMANDS = ("simulate",)
+
+
 def main(argv=None) -> int:
+    words = sys.argv[1:] if argv is None else list(argv)
+    figures = None
+    try:
+        # Forked first, while this process is small and has one thread: it
+        # imports matplotlib as the parser imports Drake.
+        figures = FigureProcess(start=bool(words) and words[0] in _DRAWING_COMMANDS
+                                and not {"-h", "--help"} & set(words))
+        return _main(argv, figures)
+    except KeyboardInterrupt as err:  # before the command's own handling of Ctrl-C
+        return _report("hpm", err)
+    finally:
+        if figures is not None:
+            figures.close()
+
+
+def _main(argv, figures) -> int:
     command = "hpm"
     try:
         with stop_on_signals() as caught, warnings.catch_warnings(record=True) as noted:
             warnings.simplefilter("default")  # each warning once, kept for _warn
             try:
                 args = build_parser().parse_args(argv)
+                args.figures = figures
                 command = args.prog = f"hpm {args.command}"
                 args.command_line = ["hpm", *(sys.argv[1:] if argv is None else argv)]
                 args.quiet = getattr(args, "quiet", False)

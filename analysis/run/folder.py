@@ -11,6 +11,7 @@ back is judged against its own rig's.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 from pathlib import Path
@@ -26,7 +27,7 @@ from ..errors import RunFormatError
 from ..output.drawing import render_graphviz
 from ..output.files import atomic_folder, atomic_write_json, atomic_write_text
 from .figures import plot_tracking
-from .log import LOG_COLUMNS, RunLog
+from .log import LEG_COLUMNS, LOG_COLUMNS, RunLog, log_columns
 from .metrics import run_metrics
 
 __all__ = ["FORMAT_VERSION", "RUN_FILES", "TRAJECTORY_FILE", "PARTIAL_LOG", "write_log_csv",
@@ -52,7 +53,7 @@ MAX_LOG_BYTES = 256 * 2**20
 
 
 def write_log_csv(log: RunLog, path) -> Path:
-    lines = [",".join(LOG_COLUMNS)]
+    lines = [",".join(log.names)]
     lines += [",".join(f"{v:.10g}" for v in row) for row in log.data]
     return atomic_write_text(path, "\n".join(lines) + "\n")
 
@@ -94,7 +95,12 @@ def _refuse_row(path: Path, header, rows) -> None:
                                      "must be a number") from None
 
 
-def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
+def _here(function, *args):
+    result = function(*args)
+    return lambda: result
+
+
+def write_run(log: RunLog, out_dir, extra: dict | None = None, *, submit=_here) -> dict:
     """Write the run's files as folder ``out_dir``, replacing an earlier one
     whole; returns the metrics (with ``extra`` entries added: the command
     line names ``command``).
@@ -112,18 +118,27 @@ def write_run(log: RunLog, out_dir, extra: dict | None = None) -> dict:
                "trajectory_file": TRAJECTORY_FILE if document else None,
                "hpm_version": __version__, **(extra or {})}
     with atomic_folder(out_dir) as tmp:
-        write_log_csv(log, tmp / "log.csv")
-        plot_tracking(log, tmp / "tracking.png", f"{log.controller}, trajectory "
-                      f"{log.trajectory}, {log.scenario_label}")
-        for source, name in ((log.figure_dot, "diagram.svg"),
-                             (log.diagram_dot, "diagram_drake.svg")):
-            if source:
-                render_graphviz(source, tmp / name)
-        if log.resolved_scenario is not None:
-            atomic_write_text(tmp / "scenario.yaml", _scenario_text(log))
-        if document:
-            atomic_write_text(tmp / TRAJECTORY_FILE, yaml.safe_dump(document, sort_keys=False))
-        atomic_write_json(tmp / "metrics.json", metrics)
+        # The figure first: with a FigureProcess it is drawn while the rest is
+        # written, and is done before the folder is kept or removed.
+        figure = submit(plot_tracking, log, tmp / "tracking.png", f"{log.controller}, "
+                        f"trajectory {log.trajectory}, {log.scenario_label}")
+        try:
+            write_log_csv(log, tmp / "log.csv")
+            for source, name in ((log.figure_dot, "diagram.svg"),
+                                 (log.diagram_dot, "diagram_drake.svg")):
+                if source:
+                    render_graphviz(source, tmp / name)
+            if log.resolved_scenario is not None:
+                atomic_write_text(tmp / "scenario.yaml", _scenario_text(log))
+            if document:
+                atomic_write_text(tmp / TRAJECTORY_FILE,
+                                  yaml.safe_dump(document, sort_keys=False))
+            atomic_write_json(tmp / "metrics.json", metrics)
+        except BaseException:
+            with contextlib.suppress(Exception):
+                figure()
+            raise
+        figure()
     return metrics
 
 
@@ -185,9 +200,9 @@ def _read_metrics(folder: Path) -> dict:
     if version >= 3:
         checks += [("command_limit_V", lambda v: is_finite_number(v) and v > 0,
                     "must be the valve's command limit, a number of volts > 0"),
-                   ("stroke_limits_m", lambda v: isinstance(v, list) and len(v) == 2
-                    and all(map(is_finite_number, v)) and 0 <= v[0] < v[1],
-                    "must be the end stops [low, high] in metres, 0 <= low < high")]
+                   ("stroke_limits_m", _are_end_stops,
+                    "must be the end stops [low, high] in metres, 0 <= low < high, each a "
+                    "number or one per leg")]
     checks.append(("changes", lambda v: v is None or isinstance(v, list)
                    and all(isinstance(c, str) and len(c) <= 2000 for c in v),
                    "must be the scenario's changes, a list of KEY=VALUE strings"))
@@ -197,6 +212,24 @@ def _read_metrics(folder: Path) -> dict:
     return {**metrics, "format_version": version}
 
 
+def _are_end_stops(value) -> bool:
+    """``[low, high]``, each a number or one per leg, ``0 <= low < high``."""
+    if not (isinstance(value, list) and len(value) == 2):
+        return False
+    sides = []
+    for side in value:
+        if is_finite_number(side):
+            sides.append(np.float64(side))
+        elif isinstance(side, list) and side and all(map(is_finite_number, side)):
+            sides.append(np.asarray(side, float))
+        else:
+            return False
+    low, high = sides
+    if low.ndim and high.ndim and len(low) != len(high):
+        return False
+    return bool(np.all(low >= 0) and np.all(low < high))
+
+
 def _is_label(value) -> bool:
     return isinstance(value, str) and 0 < len(value) <= 200 and value.isprintable()
 
@@ -204,12 +237,24 @@ def _is_label(value) -> bool:
 def _check_log(path: Path, header, data, metrics: dict) -> None:
     """The log of a whole run: the columns of its format, two rows at least,
     every value finite, times from 0 rising to the run's length."""
-    columns = (list(LOG_COLUMNS) if metrics["format_version"] > 1
-               else [c for c in LOG_COLUMNS if c not in _CMD])
-    if header != columns:
+    if metrics["format_version"] == 1:
+        columns = [c for c in LOG_COLUMNS if c not in _CMD]
+        if header != columns:
+            raise RunFormatError(str(path), "header", excerpt(",".join(header), 80),
+                                 f"must be the {len(columns)} columns of run format 1 "
+                                 f"({columns[0]}, ..., {columns[-1]})")
+    elif _known_columns(header) is None:
         raise RunFormatError(str(path), "header", excerpt(",".join(header), 80),
-                             f"must be the {len(columns)} columns of run format "
-                             f"{metrics['format_version']} ({columns[0]}, ..., {columns[-1]})")
+                             f"must be a run log's columns: t_s, the desired pose and the pose "
+                             f"in a rig's coordinates, then {', '.join(LEG_COLUMNS)} per leg")
+    else:  # from format 3 the end stops may be one per leg, as many as the log has
+        stops = metrics.get("stroke_limits_m")
+        legs = (len(header) - 1 - 2 * ((header.index("l1_ref_m") - 1) // 2)) \
+            // len(LEG_COLUMNS)
+        if isinstance(stops, list) and any(isinstance(v, list) and len(v) != legs
+                                           for v in stops):
+            raise RunFormatError(str(path.parent / "metrics.json"), "stroke_limits_m", stops,
+                                 f"must give one end stop per leg of the log's {legs}")
     if len(data) < 2:
         raise RunFormatError(str(path), "rows", len(data), "a run's log has 2 rows at least")
     bad = np.argwhere(~np.isfinite(data))
@@ -245,10 +290,29 @@ def read_run(folder) -> RunLog:
     if version == 1:
         full = np.full((len(data), len(LOG_COLUMNS)), np.nan)
         full[:, [LOG_COLUMNS.index(c) for c in header]] = data
-        data = full
+        header, data = list(LOG_COLUMNS), full
     limits = _PAPER_LIMITS if version < 3 else {
         "command_limit_V": float(metrics["command_limit_V"]),
-        "stroke_limits_m": tuple(float(v) for v in metrics["stroke_limits_m"])}
+        "stroke_limits_m": tuple(_limit(v) for v in metrics["stroke_limits_m"])}
     return RunLog(metrics["controller"], metrics["trajectory"], metrics["scenario"],
                   float(metrics["duration_s"]), data,
-                  changes=tuple(metrics.get("changes") or ()), **limits)
+                  changes=tuple(metrics.get("changes") or ()), names=tuple(header), **limits)
+
+
+def _limit(value):
+    """An end stop [m]: one for all legs, or a list per leg."""
+    return [float(v) for v in value] if isinstance(value, list) else float(value)
+
+
+def _known_columns(header: list) -> tuple | None:
+    """``header`` as :func:`log_columns` of one of the supports' coordinates
+    and its legs, or None when it is none of those."""
+    from hpm.plant.parameters import COORDINATES
+
+    for coordinates in COORDINATES.values():
+        names, units = zip(*coordinates)
+        k = len(names)
+        legs = (len(header) - 1 - 2 * k) // len(LEG_COLUMNS)
+        if legs >= 1 and list(log_columns(names, units, legs)) == header:
+            return tuple(header)
+    return None

@@ -8,30 +8,28 @@ from .log import RunLog
 
 __all__ = ["tracking_errors", "iae_mm_s", "max_abs_error_mm", "contour_iae_mm_s",
            "max_contour_error_mm", "rms_command_V", "saturated_share", "end_stop_contact",
-           "run_metrics", "IDENTITY_FIELDS", "METRIC_FIELDS"]
+           "run_metrics", "IDENTITY_FIELDS", "METRIC_FIELDS", "PER_LEG"]
 
 # A length within this of a stroke limit [m] counts as touching the end stop:
 # SAP's limit constraint is stiff but compliant, a contact settles within
 # micrometres of the limit, and no tracked path comes this close.
 END_STOP_TOLERANCE_M = 1e-4
 
-# What run_metrics gives: the run's identity, then each metric with the
-# number of values it has (one per cylinder, or one) and their type.
+# What run_metrics gives: the run's identity, then each metric, one value per
+# leg (PER_LEG) or one, and its type.
+PER_LEG = "per leg"
 IDENTITY_FIELDS = ("controller", "trajectory", "scenario", "duration_s")
 METRIC_FIELDS = {
-    "iae_mm_s": (3, float), "max_abs_error_mm": (3, float), "contour_iae_mm_s": (1, float),
-    "max_contour_error_mm": (1, float), "max_abs_command_V": (3, float),
-    "rms_command_V": (3, float), "saturated_share": (3, float), "end_stop_contact": (3, bool),
+    "iae_mm_s": (PER_LEG, float), "max_abs_error_mm": (PER_LEG, float),
+    "contour_iae_mm_s": (1, float), "max_contour_error_mm": (1, float),
+    "max_abs_command_V": (PER_LEG, float), "rms_command_V": (PER_LEG, float),
+    "saturated_share": (PER_LEG, float), "end_stop_contact": (PER_LEG, bool),
 }
-
-REF = ("l1_ref_m", "l2_ref_m", "l3_ref_m")
-ACT = ("l1_m", "l2_m", "l3_m")
-CONTOUR = ("er1_m", "er2_m", "er3_m")
 
 
 def tracking_errors(log: RunLog) -> np.ndarray:
-    """``e = l_ref - l`` [m] per cylinder at every logged row."""
-    return log.columns(*REF) - log.columns(*ACT)
+    """``e = l_ref - l`` [m] per leg at every logged row."""
+    return log.per_leg("l{i}_ref_m") - log.per_leg("l{i}_m")
 
 
 def _sample_period(log: RunLog) -> float:
@@ -49,39 +47,40 @@ def max_abs_error_mm(log: RunLog) -> np.ndarray:
 
 def contour_iae_mm_s(log: RunLog) -> float:
     """``sum_{k=1..N} |E_r(t_k)| T_s`` [mm s]: the IAE of the contour error's length."""
-    return float(np.linalg.norm(log.columns(*CONTOUR)[1:], axis=1).sum() * _sample_period(log) * 1e3)
+    return float(np.linalg.norm(log.per_leg("er{i}_m")[1:], axis=1).sum() * _sample_period(log)
+                 * 1e3)
 
 
 def max_contour_error_mm(log: RunLog) -> float:
-    return float(np.linalg.norm(log.columns(*CONTOUR), axis=1).max() * 1e3)
+    return float(np.linalg.norm(log.per_leg("er{i}_m"), axis=1).max() * 1e3)
 
 
 def rms_command_V(log: RunLog) -> np.ndarray:
     """Per cylinder, the RMS valve command [V] over the rows after t = 0
     (those eq. 31 sums): the valve effort."""
-    u = log.columns("u1_V", "u2_V", "u3_V")[1:]
+    u = log.per_leg("u{i}_V")[1:]
     return np.sqrt(np.mean(u ** 2, axis=0))
 
 
 def saturated_share(log: RunLog) -> np.ndarray:
     """Per cylinder, the share of logged samples whose controller command
     lay beyond the valve's range, so the valve got the clipped one."""
-    command = log.columns("u1_cmd_V", "u2_cmd_V", "u3_cmd_V")
+    command = log.per_leg("u{i}_cmd_V")
     return np.mean(np.abs(command) > log.command_limit_V, axis=0)
 
 
 def end_stop_contact(log: RunLog) -> np.ndarray:
     """Per cylinder, whether its length reached an end stop (within
     ``END_STOP_TOLERANCE_M``) at any logged sample."""
-    lengths = log.columns(*ACT)
-    low, high = log.stroke_limits_m
+    lengths = log.per_leg("l{i}_m")
+    low, high = (np.asarray(limit, float) for limit in log.stroke_limits_m)
     return np.any((lengths <= low + END_STOP_TOLERANCE_M)
                   | (lengths >= high - END_STOP_TOLERANCE_M), axis=0)
 
 
 def run_metrics(log: RunLog) -> dict:
     """The run's identity and every metric of :data:`METRIC_FIELDS`, in that order."""
-    u = log.columns("u1_V", "u2_V", "u3_V")
+    u = log.per_leg("u{i}_V")
     return {
         "controller": log.controller,
         "trajectory": log.trajectory,

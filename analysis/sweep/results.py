@@ -29,23 +29,24 @@ RESULTS = "results.parquet"
 PARTIAL = "results.partial.parquet"
 
 
-def metric_columns() -> list[tuple[str, str]]:
-    """``(column, kind)`` of every metric of a run (lists as ``name_1``,
-    ``name_2``, ...), from :data:`hpm.analysis.run.metrics.METRIC_FIELDS`."""
-    from ..run.metrics import METRIC_FIELDS
+def metric_columns(legs: int = 3) -> list[tuple[str, str]]:
+    """``(column, kind)`` of every metric of a run on a rig of ``legs`` legs
+    (one per leg as ``name_1``, ``name_2``, ...), from
+    :data:`hpm.analysis.run.metrics.METRIC_FIELDS`."""
+    from ..run.metrics import METRIC_FIELDS, PER_LEG
 
     columns = []
     for name, (count, kind) in METRIC_FIELDS.items():
         kind = "bool" if kind is bool else "double"
-        columns += [(name, kind)] if count == 1 else [(f"{name}_{j}", kind)
-                                                       for j in range(1, count + 1)]
+        columns += [(name, kind)] if count != PER_LEG else [(f"{name}_{j}", kind)
+                                                             for j in range(1, legs + 1)]
     return columns
 
 
-def result_columns() -> tuple[str, ...]:
+def result_columns(legs: int = 3) -> tuple[str, ...]:
     """Every column a results table has besides the sweep's parameters: a
     parameter must not be named as one of them."""
-    return (ID_COLUMNS + STATUS_COLUMNS + tuple(c for c, _ in metric_columns())
+    return (ID_COLUMNS + STATUS_COLUMNS + tuple(c for c, _ in metric_columns(legs))
             + TIMING_COLUMNS)
 
 
@@ -66,7 +67,7 @@ def results_schema(spec):
     kinds = [("run", "int64"), ("sample", "int64"), ("grid", "int64"),
              ("controller", "string"), ("trajectory", "string")]
     kinds += [(p.key, p.kind) for p in spec.parameters]
-    kinds += [("status", "string"), ("message", "string")] + metric_columns()
+    kinds += [("status", "string"), ("message", "string")] + metric_columns(spec.legs)
     kinds += [(c, "double") for c in TIMING_COLUMNS]
     return pa.schema([(name, _arrow_type(kind)) for name, kind in kinds])
 

@@ -170,6 +170,9 @@ class SweepSpec:
     samples: int
     seed: int
     description: str = ""
+    # The base rig's legs: the results have one column per leg of each
+    # per-leg metric, and a run on a rig of other legs is refused.
+    legs: int = 3
 
     @property
     def grid_size(self) -> int:
@@ -341,7 +344,8 @@ def load_sweep(name_or_path, overrides=()) -> SweepSpec:
                                                         overrides)
     spec = SweepSpec(name=name, source=source, scenario_source=str(scenario_path),
                      scenario_name=base_scenario.name, scenario_document=base,
-                     parameters=_parameters(doc, base, path.parent, source),
+                     parameters=_parameters(doc, base, path.parent, source,
+                                            base_scenario.rig.legs),
                      controllers=_controllers(doc.get("controllers"), source),
                      trajectories=_trajectories(doc.get("trajectories", [1, 2]), path.parent,
                                                 source),
@@ -349,7 +353,8 @@ def load_sweep(name_or_path, overrides=()) -> SweepSpec:
                                                         base_scenario.simulation.duration_s),
                                                 base_scenario, source),
                      samples=_check_samples(doc.get("samples", 1), source),
-                     seed=_check_seed(doc.get("seed", 0), source), description=description)
+                     seed=_check_seed(doc.get("seed", 0), source), description=description,
+                     legs=base_scenario.rig.legs)
     _check_run_count(spec, source)
     _check_paths(spec, source)
     return spec
@@ -371,7 +376,7 @@ def _check_seed(seed, source: str) -> int:
     return seed
 
 
-def _parameters(doc: dict, base: dict, here: Path, source: str) -> tuple:
+def _parameters(doc: dict, base: dict, here: Path, source: str, legs: int) -> tuple:
     """The uncertainty set's parameters, then the file's own (which replace them)."""
     raw = {}
     uncertainty = doc.get("uncertainty")
@@ -387,7 +392,7 @@ def _parameters(doc: dict, base: dict, here: Path, source: str) -> tuple:
             if b.startswith((a + ".", a + "[")):
                 raise SweepError(raw[b][1], f"parameters.{b}", raw[b][0], f"lies within "
                                  f"'{a}', which is varied too; vary one or the other")
-    return tuple(_parameter(key, spec, base, where) for key, (spec, where) in raw.items())
+    return tuple(_parameter(key, spec, base, where, legs) for key, (spec, where) in raw.items())
 
 
 def _uncertainty_parameters(ref, here: Path, source: str) -> dict:
@@ -453,9 +458,9 @@ class _Settings:
         return tuple(values)
 
 
-def _parameter(key: str, spec, base_document: dict, source: str) -> Parameter:
+def _parameter(key: str, spec, base_document: dict, source: str, legs: int) -> Parameter:
     settings = _Settings(key, spec, source)
-    if key in result_columns():
+    if key in result_columns(legs):
         raise settings.error("", spec, "is the name of a results column; a parameter is a "
                              "dotted scenario key such as rig.friction.coulomb_N")
     base, tp = scenario_key(key, base_document, source, settings.field)
