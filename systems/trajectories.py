@@ -1,7 +1,10 @@
-"""Desired platform paths ``q(t) = (z, alpha, beta)`` with exact derivatives.
+"""Desired platform paths ``q(t)`` (the paper's ``(z, alpha, beta)``, or any
+rig's coordinates) with exact derivatives.
 
 All trajectories evaluate vectorised: ``evaluate(t)`` takes a scalar or an
-array of times and returns ``(q, q_dot, q_ddot)``, each ``(..., 3)``.
+array of times and returns ``(q, q_dot, q_ddot)``, each ``(..., k)`` for the
+``k`` coordinates it gives (named by its ``coordinates`` where it knows them).
+Motions, sums of sines about a rig's home, are in :mod:`hpm.systems.motions`.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from hpm.plant.errors import TrajectoryError
+from hpm.plant.parameters import COORDINATES
 
 __all__ = [
     "Trajectory",
@@ -33,9 +37,11 @@ class WaypointFileError(TrajectoryError):
 
 
 class Trajectory:
-    """Base class: subclasses implement :meth:`evaluate`."""
+    """Base class: subclasses implement :meth:`evaluate`; ``coordinates``
+    names what ``q`` holds, where the trajectory knows it (else None)."""
 
     name = "trajectory"
+    coordinates = None
 
     def evaluate(self, t):
         raise NotImplementedError
@@ -64,6 +70,8 @@ class PaperTrajectory(Trajectory):
         2: (0.650, 0.005, (math.pi / 16, 1.2 * math.pi, math.pi / 2),
             (math.pi / 16, 1.2 * math.pi, 0.0)),
     }
+
+    coordinates = ("z", "alpha", "beta")
 
     def __init__(self, number: int):
         if number not in self._TABLE:
@@ -115,20 +123,29 @@ class CallableTrajectory(Trajectory):
         return q.reshape(shape), qd.reshape(shape), qdd.reshape(shape)
 
 
+# Each coordinate's key in a file, its name and unit: ``z_m``, ``roll_rad``.
+COORDINATE_KEYS = {name: f"{name}_{unit}" for pairs in COORDINATES.values()
+                   for name, unit in pairs}
+
+
 class WaypointTrajectory(Trajectory):
     """A smooth path through waypoints: a cubic spline with zero end velocities
-    (C2 inside), held at the last waypoint after its time."""
+    (C2 inside), held at the last waypoint after its time. ``coordinates``
+    name the poses' columns (the paper's support's by default)."""
 
-    def __init__(self, times, poses, *, name: str = "waypoints"):
+    def __init__(self, times, poses, *, name: str = "waypoints",
+                 coordinates=("z", "alpha", "beta")):
         from scipy.interpolate import CubicSpline
 
         times = np.asarray(times, float)
         poses = np.asarray(poses, float)
+        self.coordinates = tuple(coordinates)
         if times.ndim != 1 or len(times) < 2:
             raise TrajectoryError(f"waypoints: need at least 2 times, got {times.tolist()}")
-        if poses.shape != (len(times), 3):
+        if poses.shape != (len(times), len(self.coordinates)):
+            keys = ", ".join(COORDINATE_KEYS.get(c, c) for c in self.coordinates)
             raise TrajectoryError(f"waypoints: poses must be {len(times)} rows of "
-                                  f"(z_m, alpha_rad, beta_rad), got shape {poses.shape}")
+                                  f"({keys}), got shape {poses.shape}")
         if not np.all(np.isfinite(times)) or not np.all(np.isfinite(poses)):
             raise TrajectoryError("waypoints: times and poses must be finite")
         if np.any(np.diff(times) <= 0):
@@ -139,8 +156,9 @@ class WaypointTrajectory(Trajectory):
         self._spline = CubicSpline(times, poses, axis=0, bc_type="clamped")
 
     def document(self) -> dict:
-        return {"waypoints": [{"t_s": float(t), "z_m": float(q[0]), "alpha_rad": float(q[1]),
-                               "beta_rad": float(q[2])} for t, q in zip(self.times, self.poses)]}
+        keys = [COORDINATE_KEYS[c] for c in self.coordinates]
+        return {"waypoints": [{"t_s": float(t), **{k: float(v) for k, v in zip(keys, q)}}
+                              for t, q in zip(self.times, self.poses)]}
 
     def evaluate(self, t):
         t = np.clip(np.asarray(t, dtype=float), self.t_start, self.t_end)
@@ -148,15 +166,16 @@ class WaypointTrajectory(Trajectory):
 
 
 # What a waypoint may hold: a time within the longest run
-# (simulation.duration_s), a height and angles far beyond any pose a rig
+# (simulation.duration_s), lengths and angles far beyond any pose a rig
 # reaches. The bounds only keep the spline finite; the path check
 # (hpm.analysis.run.simulation.check_trajectory) judges the workspace.
-WAYPOINT_HEIGHT_M = 10.0
+WAYPOINT_LENGTH_M = 10.0
 WAYPOINT_ANGLE_RAD = math.pi
-_WAYPOINT_KEYS = ("t_s", "z_m", "alpha_rad", "beta_rad")
 
 
-def _waypoint_bounds() -> dict:
+def _waypoint_bounds(coordinates) -> dict:
+    """``key -> (low, high, unit)`` of ``t_s`` and each of ``coordinates``'
+    ``(name, unit)``."""
     import dataclasses as dc
 
     from hpm.plant.parameters import Simulation
@@ -164,52 +183,59 @@ def _waypoint_bounds() -> dict:
 
     longest = field_range(next(f for f in dc.fields(Simulation)
                                if f.name == "duration_s")).high
-    return {"t_s": (0.0, longest, "s"), "z_m": (-WAYPOINT_HEIGHT_M, WAYPOINT_HEIGHT_M, "m"),
-            "alpha_rad": (-WAYPOINT_ANGLE_RAD, WAYPOINT_ANGLE_RAD, "rad"),
-            "beta_rad": (-WAYPOINT_ANGLE_RAD, WAYPOINT_ANGLE_RAD, "rad")}
+    size = {"m": WAYPOINT_LENGTH_M, "rad": WAYPOINT_ANGLE_RAD}
+    return {"t_s": (0.0, longest, "s"),
+            **{f"{name}_{unit}": (-size[unit], size[unit], unit) for name, unit in coordinates}}
 
 
-def _waypoint_table(doc, source: str) -> list:
+def _waypoint_table(doc, source: str) -> tuple[list, tuple]:
     """The rows of a waypoint document, each value a finite number within
-    its bounds; :class:`InputError` names the first that is not."""
+    its bounds, and the coordinates they give (a support's, chosen by the
+    first waypoint's keys); :class:`InputError` names the first that is not."""
     from hpm.plant.errors import InputError
 
     rows = doc.get("waypoints") if isinstance(doc, dict) else None
     if not isinstance(rows, list) or not rows:
         raise InputError(source, "waypoints", rows if isinstance(doc, dict) else None,
-                         "must be a list of {t_s, z_m, alpha_rad, beta_rad} entries")
+                         "must be a list of {t_s, z_m, alpha_rad, beta_rad} entries (or a "
+                         "free platform's coordinates)")
     extra = sorted(set(doc) - {"waypoints", "name", "description"})
     if extra:
         raise InputError(source, str(extra[0]), doc[extra[0]], "unknown key; a waypoint file "
                          "has ['description', 'name', 'waypoints']")
-    bounds, table = _waypoint_bounds(), []
+    choices = list(COORDINATES.values())
+    coordinates = next((c for c in choices if isinstance(rows[0], dict) and set(rows[0])
+                        == {"t_s", *(COORDINATE_KEYS[n] for n, _ in c)}), choices[0])
+    bounds, table = _waypoint_bounds(coordinates), []
     for k, row in enumerate(rows):
-        if not isinstance(row, dict) or set(row) != set(_WAYPOINT_KEYS):
+        if not isinstance(row, dict) or set(row) != set(bounds):
             raise InputError(source, f"waypoints[{k}]", row, f"must have exactly the keys "
-                             f"{list(_WAYPOINT_KEYS)}")
-        for key in _WAYPOINT_KEYS:
-            low, high, unit = bounds[key]
+                             f"{list(bounds)}")
+        for key, (low, high, unit) in bounds.items():
             value = row[key]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
                     not low <= value <= high:  # False for NaN; an int of 400 digits is above
                 raise InputError(source, f"waypoints[{k}].{key}", value, f"must be a finite "
                                  f"number in [{low:g}, {high:g}] {unit}")
-        table.append([float(row[key]) for key in _WAYPOINT_KEYS])
-    return table
+        table.append([float(row[key]) for key in bounds])
+    return table, tuple(name for name, _ in coordinates)
 
 
 def load_waypoints(path: str | Path, field: str = "waypoints file") -> WaypointTrajectory:
-    """YAML: ``waypoints: [{t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}, ...]``,
-    read by the one input reader (:mod:`hpm.plant.files`: a regular UTF-8
-    file of bounded size, YAML 1.2: ``no`` is a string, not false), each value
-    a finite number within its bounds; ``field`` is what messages call the file."""
+    """YAML: ``waypoints: [{t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}, ...]``
+    (a free platform's: ``{t_s, x_m, y_m, z_m, roll_rad, pitch_rad,
+    yaw_rad}``), read by the one input reader (:mod:`hpm.plant.files`: a
+    regular UTF-8 file of bounded size, YAML 1.2: ``no`` is a string, not
+    false), each value a finite number within its bounds; ``field`` is what
+    messages call the file."""
     from hpm.plant.errors import InputError
     from hpm.plant.files import read_yaml_file
 
     path = Path(path)
     try:
-        table = np.array(_waypoint_table(read_yaml_file(path, field), str(path)))
-        return WaypointTrajectory(table[:, 0], table[:, 1:], name=path.stem)
+        rows, names = _waypoint_table(read_yaml_file(path, field), str(path))
+        table = np.array(rows)
+        return WaypointTrajectory(table[:, 0], table[:, 1:], name=path.stem, coordinates=names)
     except InputError as err:
         raise WaypointFileError(str(err)) from None
     except TrajectoryError as err:  # times that do not rise

@@ -176,8 +176,8 @@ def linearize_command(args) -> int:
     from ..output.files import check_output_dir
 
     scenario = load_scenario(args.scenario)
-    trajectory = a.load_trajectory(args.trajectory)
-    check_rig_and_path(scenario, trajectory)  # the variants' rig: three legs, (z, alpha, beta)
+    trajectory = a.load_trajectory(args.trajectory, scenario)
+    check_rig_and_path(scenario, trajectory)  # the path gives the rig's coordinates
     check_output_dir(args.out)
     try:
         tangent = path_tangent(trajectory, scenario.rig, args.path_time)
@@ -204,7 +204,7 @@ def tune_command(args) -> int:
     from ..output.files import check_output_dir
 
     scenario = load_scenario(args.scenario)
-    trajectory = a.load_trajectory(args.trajectory)
+    trajectory = a.load_trajectory(args.trajectory, scenario)
     settings = TuneSettings(seed=args.seed, population=args.population,
                             generations=args.generations,
                             max_saturated_share=args.max_saturated_share,
