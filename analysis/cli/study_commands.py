@@ -172,7 +172,7 @@ def linearize_command(args) -> int:
     from hpm.plant.scenario import load_scenario
 
     from ..design.linear import write_linear
-    from ..design.plant_model import path_tangent
+    from ..design.plant_model import check_supported, path_tangent
     from ..output.files import check_output_dir
 
     scenario = load_scenario(args.scenario)
@@ -180,6 +180,7 @@ def linearize_command(args) -> int:
     check_rig_and_path(scenario, trajectory)  # the path gives the rig's coordinates
     check_output_dir(args.out)
     try:
+        check_supported(scenario)  # before the path's tangent, which needs three legs
         tangent = path_tangent(trajectory, scenario.rig, args.path_time)
         result = write_linear(scenario, args.pose, tangent, args.out, formats=args.format)
     except LinearisationError as err:

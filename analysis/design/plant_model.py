@@ -117,6 +117,10 @@ def holding_command(constants, force) -> np.ndarray:
 
 def check_supported(scenario: Scenario):
     rig = scenario.rig
+    if rig.legs != 3 or rig.coordinates != ("z", "alpha", "beta"):
+        raise LinearisationError(
+            f"scenario {scenario.name!r}: {rig.legs} legs in ({', '.join(rig.coordinates)}); "
+            "the linear models are built for three legs on the paper's support (z, alpha, beta)")
     if not isinstance(rig.actuator, SteadyActuator):
         raise LinearisationError(
             f"rig.actuator = !{type(rig.actuator).__name__}: the linear analysis needs the "

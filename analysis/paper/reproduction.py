@@ -41,7 +41,7 @@ from ..output.files import (atomic_write_json, atomic_write_text, check_output_d
                             locked_folder, remove_partials)
 from ..run.feasibility import run_warnings, trajectory_warnings
 from ..run.folder import read_run, run_is_whole, write_run
-from ..run.simulation import simulate
+from ..run.simulation import check_trajectory, simulate
 from .claims import PAPER_TARGETS, verdicts
 from .experiments import TRAJECTORIES, run_folder
 from .report import write_report
@@ -126,6 +126,9 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
         raise ScenarioError("<scenario>", "name", "", "a reproduction's scenarios need names")
     durations = [validate_duration(s.simulation.duration_s if duration is None else duration, s)
                  for s in loaded]
+    for scenario, run_duration in zip(loaded, durations):  # before any folder is made
+        for trajectory in TRAJECTORIES:
+            check_trajectory(PaperTrajectory(int(trajectory)), scenario, run_duration)
     check_output_dir(out)
     # What the reproduction will write must not already be something else.
     for name in [*names, "figures", "diagrams"]:

@@ -59,7 +59,6 @@ def _job(spec, runs) -> dict:
         "document": spec.scenario_document,
         "scenario_name": spec.scenario_name,
         "duration_s": spec.duration_s,
-        "legs": spec.legs,
         "trajectories": {label: data for label, data in spec.trajectories if label in labels},
         "runs": [(r.index, r.sample, r.grid, r.controller, r.trajectory, r.values) for r in runs],
     }
@@ -89,9 +88,6 @@ def run_batch(job: dict) -> list[dict]:
         try:
             document = apply_overrides(job["document"], values.items(), source)
             scenario = scenario_from_document(document, source, job["scenario_name"])
-            if scenario.rig.legs != job["legs"]:  # the table has the base rig's legs' columns
-                raise ScenarioError(source, "rig.geometry", f"{scenario.rig.legs} legs",
-                                    f"a run of this sweep has the base rig's {job['legs']}")
             log = simulate(controller, trajectory, scenario, job["duration_s"])
             metrics = run_metrics(log)
             status, message = "ok", ""

@@ -171,7 +171,8 @@ class SweepSpec:
     seed: int
     description: str = ""
     # The base rig's legs: the results have one column per leg of each
-    # per-leg metric, and a run on a rig of other legs is refused.
+    # per-leg metric (a rig has one leg per coordinate of its support, which
+    # a sweep cannot vary).
     legs: int = 3
 
     @property

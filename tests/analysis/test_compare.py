@@ -91,3 +91,27 @@ def test_compare_judges_each_run_against_its_own_rigs_limits(tmp_path):
         assert at_5 > np.max(np.mean(np.abs(commands) > 10.0, axis=0))
     assert [r["end_stop_contact"] for r in rows] == ["False", "True"]
     assert read_run(tmp_path / "b").stroke_limits_m == tuple(moved["stroke_limits_m"])
+
+
+def test_hexapod_runs_are_read_back_checked_and_compared(tmp_path, capsys):
+    """Six legs on a free platform: the folder's log has the rig's
+    coordinates and legs, and compare reads it as it reads the paper rig's."""
+    for controller in ("a", "b"):
+        assert main(["simulate", "--controller", controller, "--trajectory", "heave",
+                     "--scenario", "hexapod", "--duration", "0.2",
+                     "--out", str(tmp_path / controller)]) == 0
+    log = read_run(tmp_path / "a")
+    assert log.legs == 6 and log.pose_columns[:3] == ("x_m", "y_m", "z_m")
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b"), "--out",
+                 str(tmp_path / "c")]) == 0
+    rows = list(csv.DictReader((tmp_path / "c" / "metrics.csv").open()))
+    assert "iae_6_mm_s" in rows[0] and "iae_7_mm_s" not in rows[0]
+    # end stops of three legs against a log of six: refused naming the file
+    metrics = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    metrics["stroke_limits_m"] = [[0.8] * 3, [1.3] * 3]
+    (tmp_path / "b" / "metrics.json").write_text(json.dumps(metrics))
+    capsys.readouterr()
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b"), "--out",
+                 str(tmp_path / "d")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "metrics.json" in line and "'stroke_limits_m'" in line and "the log's 6" in line

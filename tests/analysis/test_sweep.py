@@ -125,6 +125,26 @@ def test_two_processes_and_dask_give_the_same_rows(reference, sweep_file, tmp_pa
     assert results_equal(read_table(tmp_path / "scheduler" / RESULTS), reference)
 
 
+def test_a_hexapod_sweep_has_a_column_per_leg(tmp_path):
+    """The table's per-leg metrics follow the base rig: six legs, six
+    columns each, known before any run."""
+    (tmp_path / "w.yaml").write_text(
+        "waypoints:\n"
+        "  - {t_s: 0, x_m: 0, y_m: 0, z_m: 1.0, roll_rad: 0, pitch_rad: 0, yaw_rad: 0}\n"
+        "  - {t_s: 1, x_m: 0, y_m: 0, z_m: 1.01, roll_rad: 0, pitch_rad: 0, yaw_rad: 0}\n")
+    (tmp_path / "hex.yaml").write_text("name: hex\nscenario: hexapod\ncontrollers: [a]\n"
+                                       "trajectories: [w.yaml]\nduration_s: 0.1\n")
+    spec = load_sweep(tmp_path / "hex.yaml")
+    assert spec.legs == 6
+    with ProcessExecutor(1) as executor:
+        table = sweep(spec, executor, timeout_s=120, summary=False)
+    (row,) = table.to_pylist()
+    assert row["status"] == "ok", row["message"]
+    assert [c for c in table.column_names if c.startswith("iae_mm_s_")] == [
+        f"iae_mm_s_{i}" for i in range(1, 7)]
+    assert all(row[f"iae_mm_s_{i}"] > 0 for i in range(1, 7))
+
+
 def test_a_failing_sample_is_a_row_and_the_rest_run(tmp_path):
     """Each value is in its field's range (checked when the file is read);
     a platform moment that breaks the triangle inequality with the others

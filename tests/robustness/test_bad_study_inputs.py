@@ -1,7 +1,8 @@
 """Bad input to the study commands, as a careless or hostile user would give it:
 sweep files and the files they name (scenarios, uncertainty sets, waypoints),
 targets and candidates files, run folders given to ``hpm compare``, ``--set``,
-``hpm tune``, ``hpm linearize`` and ``hpm fit`` arguments, output paths. Each
+``hpm tune``, ``hpm linearize``, ``hpm fit`` and ``hpm reproduce`` arguments,
+output paths. Each
 case exits 2 before anything runs, with one line of at most 300 characters
 naming the file and the field, no traceback, and leaves nothing in or beside
 its folder."""
@@ -25,6 +26,10 @@ SWEEP = {"name": "s", "scenario": "paper",
          "controllers": ["a"], "trajectories": [1], "duration_s": 0.1, "samples": 1}
 WAYPOINTS = ("waypoints:\n  - {t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}\n"
              "  - {t_s: 1, z_m: 0.62, alpha_rad: 0, beta_rad: 0}\n")
+# A free platform's (the hexapod's) six coordinates.
+WAYPOINTS_6 = ("waypoints:\n"
+               "  - {t_s: 0, x_m: 0, y_m: 0, z_m: 1.0, roll_rad: 0, pitch_rad: 0, yaw_rad: 0}\n"
+               "  - {t_s: 1, x_m: 0, y_m: 0, z_m: 1.01, roll_rad: 0, pitch_rad: 0, yaw_rad: 0}\n")
 
 
 def _sweep(**changes):
@@ -307,6 +312,17 @@ SWEEP_FILES = [
      ["w.yaml", "times must increase"]),
     ("waypoint file with a duplicate key", _sweep(trajectories=["w.yaml"]),
      {"w.yaml": WAYPOINTS + "waypoints: []\n"}, ["w.yaml", "'waypoints'"]),
+    ("waypoint roll beyond pi", _sweep(scenario="hexapod", parameters={},
+                                       trajectories=["w.yaml"]),
+     {"w.yaml": WAYPOINTS_6.replace("roll_rad: 0, pitch_rad: 0, yaw_rad: 0}\n  - {t_s: 1",
+                                    "roll_rad: 4, pitch_rad: 0, yaw_rad: 0}\n  - {t_s: 1")},
+     ["w.yaml", "'waypoints[0].roll_rad'"]),
+    ("waypoints of six coordinates and of three", _sweep(scenario="hexapod", parameters={},
+                                                         trajectories=["w.yaml"]),
+     {"w.yaml": WAYPOINTS_6 + "  - {t_s: 2, z_m: 0.6, alpha_rad: 0, beta_rad: 0}\n"},
+     ["w.yaml", "'waypoints[2]'"]),
+    ("six-coordinate waypoints on the paper rig", _sweep(trajectories=["w.yaml"]),
+     {"w.yaml": WAYPOINTS_6}, ["s.yaml", "'trajectories[0]'", "gives 6 coordinates"]),
     ("waypoint path out of the workspace", _sweep(trajectories=["w.yaml"], duration_s=1.0),
      {"w.yaml": WAYPOINTS.replace("z_m: 0.62", "z_m: 0.98")},
      ["s.yaml", "'trajectories[0]'", "cylinder"]),
@@ -633,6 +649,9 @@ LINEARIZE_ARGUMENTS = [
     ("linearize --scenario hexapod", ["--pose", "0.6,0,0", "--scenario", "hexapod"], [],
      ["trajectory '1'", "scenario 'hexapod' has 6"]),
     ("linearize --format xls", ["--pose", "0.6,0,0", "--format", "xls"], [], ["--format"]),
+    ("linearize the hexapod on its motion", ["--pose", "0.6,0,0", "--scenario", "hexapod",
+                                             "--trajectory", "heave"], [],
+     ["scenario 'hexapod'", "three legs"]),
     ("--path-time negative", ["--pose", "0.6,0,0", "--path-time", "-1"], [], ["--path-time"]),
     ("--path-time of a billion seconds", ["--pose", "0.6,0,0", "--path-time", "1e9"], [],
      ["--path-time"]),
@@ -645,6 +664,19 @@ LINEARIZE_ARGUMENTS = [
     ("linearize --out where nothing can be written", ["--pose", "0.6,0,0", "--out",
                                                       "/proc/hpm_linear"], [],
      ["/proc/hpm_linear"]),
+]
+
+
+# (case, arguments after `hpm reproduce --jobs 1 --no-animation`, made, needles)
+REPRODUCE_ARGUMENTS = [
+    ("reproduce the hexapod", ["--scenario", "hexapod"], [],
+     ["trajectory '1'", "scenario 'hexapod' has 6"]),
+    ("reproduce longer than the paths stay in the workspace", ["--duration", "3600"], [],
+     ["trajectory '1'", "cylinder"]),
+    ("reproduce --duration below a sample", ["--duration", "0.004"], [], ["duration"]),
+    ("reproduce a scenario twice", ["--scenario", "paper", "--scenario", "paper"], [],
+     ["'name'", "its own name"]),
+    ("reproduce --out an existing file", [], ["out"], ["--out", "not a folder"]),
 ]
 
 
@@ -756,6 +788,14 @@ RUN_FOLDERS = [
      ["metrics.json", "'command_limit_V'"]),
     ("metrics.json end stops reversed", _metrics(stroke_limits_m=[0.9, 0.5]),
      ["metrics.json", "'stroke_limits_m'"]),
+    ("metrics.json end stops for two legs", _metrics(stroke_limits_m=[[0.5, 0.5], [0.9, 0.9]]),
+     ["metrics.json", "'stroke_limits_m'", "the log's 3"]),
+    ("metrics.json end stops of two lengths", _metrics(stroke_limits_m=[[0.5, 0.5, 0.5],
+                                                                        [0.9, 0.9]]),
+     ["metrics.json", "'stroke_limits_m'"]),
+    ("log.csv without its last column",
+     _log(lambda lines: [",".join(lines[0].split(",")[:-1])]
+          + [",".join(r.split(",")[:-1]) for r in lines[1:]]), ["log.csv", "'header'"]),
 ]
 
 # (case, arguments after `hpm compare`, made, needles)
@@ -908,6 +948,16 @@ def test_bad_tune_or_linearize_argument(tmp_path, capsys, case, argv, made, need
     _check_failure([command, *argv], needles, d, capsys)
 
 
+@pytest.mark.parametrize("case, argv, made, needles", REPRODUCE_ARGUMENTS,
+                         ids=[c[0] for c in REPRODUCE_ARGUMENTS])
+def test_bad_reproduce_argument(tmp_path, capsys, case, argv, made, needles):
+    d = _folder(tmp_path)
+    for name in made:
+        _make(d, name)
+    argv = _with_defaults([a.replace("{d}", str(d)) for a in argv], [("--out", str(d / "out"))])
+    _check_failure(["reproduce", "--jobs", "1", "--no-animation", *argv], needles, d, capsys)
+
+
 @pytest.fixture(scope="module")
 def good_run(tmp_path_factory) -> Path:
     run = tmp_path_factory.mktemp("good") / "run"
@@ -939,7 +989,8 @@ def test_bad_compare_argument(tmp_path, capsys, good_run, case, argv, made, need
 
 
 ALL = (SWEEP_FILES + SWEEP_ARGUMENTS + TARGET_FILES + CANDIDATE_FILES + FIT_ARGUMENTS
-       + TUNE_ARGUMENTS + LINEARIZE_ARGUMENTS + RUN_FOLDERS + COMPARE_ARGUMENTS)
+       + TUNE_ARGUMENTS + LINEARIZE_ARGUMENTS + REPRODUCE_ARGUMENTS + RUN_FOLDERS
+       + COMPARE_ARGUMENTS)
 
 
 def test_at_least_150_distinct_cases():
