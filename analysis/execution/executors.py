@@ -381,14 +381,20 @@ def _scheduler(address: str, timeout_s: float, runs_per_task: int = DASK_RUNS_PE
     :data:`SCHEDULER_TIMEOUT_S` when nothing answers there or it has no worker."""
     from distributed import Client
 
+    def unanswered(err):
+        return EngineError(f"--scheduler = {address!r}: no Dask scheduler answered within "
+                           f"{SCHEDULER_TIMEOUT_S:g} s ({type(err).__name__})")
+
     try:
         # Client() waits for ever on a peer that accepts but never answers as
         # a scheduler does (any other server): asked once, with a deadline.
         asyncio.run(asyncio.wait_for(_identity(address), SCHEDULER_TIMEOUT_S))
-        client = Client(address, timeout=SCHEDULER_TIMEOUT_S)
     except Exception as err:  # a timeout, a refusal, an answer not in Dask's protocol
-        raise EngineError(f"--scheduler = {address!r}: no Dask scheduler answered within "
-                          f"{SCHEDULER_TIMEOUT_S:g} s ({type(err).__name__})") from None
+        raise unanswered(err) from None
+    try:
+        client = Client(address, timeout=SCHEDULER_TIMEOUT_S)
+    except (OSError, TimeoutError) as err:
+        raise unanswered(err) from None
     try:
         try:
             client.wait_for_workers(1, timeout=SCHEDULER_TIMEOUT_S)

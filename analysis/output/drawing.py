@@ -19,7 +19,7 @@ from pathlib import Path
 
 from hpm.diagrams.variants import FIG9_BLOCKS
 
-from .files import atomic_path
+from .files import atomic_write_bytes
 
 __all__ = ["SIGNALS", "FORMATS", "figure_edges", "figure_dot", "render_graphviz"]
 
@@ -123,6 +123,8 @@ def render_graphviz(source: str, path) -> Path:
                          f"{['.' + f for f in FORMATS]}")
     graph = pygraphviz.AGraph(string=source)
     graph.graph_attr.update(rankdir="LR", dpi="110")
-    with atomic_path(path) as tmp, _without_fontconfig_noise():
-        graph.draw(str(tmp), format=fmt, prog="dot")
-    return path
+    # Drawn in memory and written here: Graphviz that meets a full disk
+    # itself ends the whole process (exit 1, "gvwrite_no_z problem").
+    with _without_fontconfig_noise():
+        drawing = graph.draw(format=fmt, prog="dot")
+    return atomic_write_bytes(path, drawing)

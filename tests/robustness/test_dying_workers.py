@@ -155,32 +155,41 @@ def test_on_a_local_cluster_with_lost_workers(sweep_file, undisturbed, tmp_path)
     _check(table, undisturbed, faults)
 
 
-@pytest.mark.parametrize("peer", ["closed", "silent"])
-def test_a_scheduler_that_does_not_answer_is_an_error_within_10_s(tmp_path, peer):
-    """A closed port is refused at once; a server that takes the connection
-    but never answers as a Dask scheduler does (here one that never reads)
-    within the scheduler's 5 s."""
+def test_a_scheduler_that_does_not_answer_is_an_error_within_10_s(tmp_path):
+    """A closed port is refused at once, within 10 s of the command's start;
+    a server that takes the connection but never answers as a Dask scheduler
+    does (here one that never reads) within the scheduler's 5 s more."""
     import socket
+    import time
 
-    with socket.socket() as server:
-        server.bind(("127.0.0.1", 0))
-        port = server.getsockname()[1]
-        if peer == "silent":
-            server.listen()  # connections complete in its backlog; nothing answers them
-        else:
-            server.close()  # a port that was free a moment ago: closed now
-        (tmp_path / "s.yaml").write_text(SWEEP.replace("faulty_velocity", "a"))
-        # A try not done in 10 s (start-up included) is a failure, tried once more.
-        code, _, stderr = run_group([str(Path(sys.executable).with_name("hpm")), "sweep",
-                                     str(tmp_path / "s.yaml"), "--scheduler",
-                                     f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "out")],
-                                    timeout=10)
-    assert code == 2, stderr
-    why = ("nothing answers there (Connection refused)" if peer == "closed"
-           else "no Dask scheduler answered within 5 s (TimeoutError)")
-    assert stderr.strip().splitlines() == [
-        f"hpm sweep: error: --scheduler = 'tcp://127.0.0.1:{port}': {why}"]
-    assert list(tmp_path.iterdir()) == [tmp_path / "s.yaml"]
+    from hpm.analysis.execution.executors import SCHEDULER_TIMEOUT_S
+
+    (tmp_path / "s.yaml").write_text(SWEEP.replace("faulty_velocity", "a"))
+    with socket.socket() as closed, socket.socket() as silent:
+        closed.bind(("127.0.0.1", 0))
+        silent.bind(("127.0.0.1", 0))
+        silent.listen()  # connections complete in its backlog; nothing answers them
+        ports = {"closed": closed.getsockname()[1], "silent": silent.getsockname()[1]}
+        closed.close()  # a port that was free a moment ago: closed now
+        took = {}
+        for peer, port in ports.items():
+            start = time.monotonic()
+            # A try not done in time (start-up included) fails, and is tried once more.
+            code, _, stderr = run_group([str(Path(sys.executable).with_name("hpm")), "sweep",
+                                         str(tmp_path / "s.yaml"), "--scheduler",
+                                         f"tcp://127.0.0.1:{port}", "--out",
+                                         str(tmp_path / "out")],
+                                        timeout=10 if peer == "closed" else 30)
+            took[peer] = time.monotonic() - start
+            assert code == 2, stderr
+            why = ("nothing answers there (Connection refused)" if peer == "closed"
+                   else f"no Dask scheduler answered within {SCHEDULER_TIMEOUT_S:g} s "
+                        "(TimeoutError)")
+            assert stderr.strip().splitlines() == [
+                f"hpm sweep: error: --scheduler = 'tcp://127.0.0.1:{port}': {why}"]
+            assert list(tmp_path.iterdir()) == [tmp_path / "s.yaml"]
+    # the silent one waits the scheduler's time, no more (start-up aside)
+    assert took["silent"] - took["closed"] < SCHEDULER_TIMEOUT_S + 5, took
 
 
 def _sleep(seconds):
