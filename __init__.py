@@ -11,19 +11,21 @@ scenarios are package data (:func:`data_path`).
 """
 
 from importlib import import_module as _import_module
-from pathlib import Path as _Path
 
 # The one place the version is written: pyproject.toml reads it from here.
+# Importing hpm imports nothing more (pathlib included), so the ``hpm``
+# command reaches its Ctrl-C handling at once.
 __version__ = "0.1.0"
 
 __all__ = ["__version__", "data_path", "public_api"]
 
 
-def data_path(*parts: str) -> _Path:
+def data_path(*parts: str):
     """A file or folder shipped with the package, e.g. ``data_path("scenarios")``."""
     from importlib import resources
+    from pathlib import Path
 
-    return _Path(str(resources.files(__name__).joinpath(*parts)))
+    return Path(str(resources.files(__name__).joinpath(*parts)))
 
 
 def public_api(package: str, modules: dict):

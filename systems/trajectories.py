@@ -27,7 +27,13 @@ __all__ = [
     "resolve_trajectory",
     "as_plain_data",
     "TrajectoryError",
+    "WaypointFileError",
 ]
+
+
+class WaypointFileError(TrajectoryError):
+    """A waypoint file that cannot be used: names the file, the field, the
+    value and what is allowed."""
 
 
 class Trajectory:
@@ -159,60 +165,103 @@ class WaypointTrajectory(Trajectory):
         return self._spline(t), self._spline(t, 1), self._spline(t, 2)
 
 
+# What a waypoint may hold: a time within the longest run
+# (simulation.duration_s), lengths and angles far beyond any pose a rig
+# reaches. The bounds only keep the spline finite; the path check
+# (hpm.analysis.run.simulation.check_trajectory) judges the workspace.
+WAYPOINT_LENGTH_M = 10.0
+WAYPOINT_ANGLE_RAD = math.pi
+
+
+def _waypoint_bounds(coordinates) -> dict:
+    """``key -> (low, high, unit)`` of ``t_s`` and each of ``coordinates``'
+    ``(name, unit)``."""
+    import dataclasses as dc
+
+    from hpm.plant.parameters import Simulation
+    from hpm.plant.ranges import field_range
+
+    longest = field_range(next(f for f in dc.fields(Simulation)
+                               if f.name == "duration_s")).high
+    size = {"m": WAYPOINT_LENGTH_M, "rad": WAYPOINT_ANGLE_RAD}
+    return {"t_s": (0.0, longest, "s"),
+            **{f"{name}_{unit}": (-size[unit], size[unit], unit) for name, unit in coordinates}}
+
+
+def _waypoint_table(doc, source: str) -> tuple[list, tuple]:
+    """The rows of a waypoint document, each value a finite number within
+    its bounds, and the coordinates they give (a support's, chosen by the
+    first waypoint's keys); :class:`InputError` names the first that is not."""
+    from hpm.plant.errors import InputError
+
+    rows = doc.get("waypoints") if isinstance(doc, dict) else None
+    if not isinstance(rows, list) or not rows:
+        raise InputError(source, "waypoints", rows if isinstance(doc, dict) else None,
+                         "must be a list of {t_s, z_m, alpha_rad, beta_rad} entries (or a "
+                         "free platform's coordinates)")
+    extra = sorted(set(doc) - {"waypoints", "name", "description"})
+    if extra:
+        raise InputError(source, str(extra[0]), doc[extra[0]], "unknown key; a waypoint file "
+                         "has ['description', 'name', 'waypoints']")
+    choices = list(COORDINATES.values())
+    coordinates = next((c for c in choices if isinstance(rows[0], dict) and set(rows[0])
+                        == {"t_s", *(COORDINATE_KEYS[n] for n, _ in c)}), choices[0])
+    bounds, table = _waypoint_bounds(coordinates), []
+    for k, row in enumerate(rows):
+        if not isinstance(row, dict) or set(row) != set(bounds):
+            raise InputError(source, f"waypoints[{k}]", row, f"must have exactly the keys "
+                             f"{list(bounds)}")
+        for key, (low, high, unit) in bounds.items():
+            value = row[key]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not low <= value <= high:  # False for NaN; an int of 400 digits is above
+                raise InputError(source, f"waypoints[{k}].{key}", value, f"must be a finite "
+                                 f"number in [{low:g}, {high:g}] {unit}")
+        table.append([float(row[key]) for key in bounds])
+    return table, tuple(name for name, _ in coordinates)
+
+
 def load_waypoints(path: str | Path, field: str = "waypoints file") -> WaypointTrajectory:
     """YAML: ``waypoints: [{t_s: 0, z_m: 0.6, alpha_rad: 0, beta_rad: 0}, ...]``
     (a free platform's: ``{t_s, x_m, y_m, z_m, roll_rad, pitch_rad,
-    yaw_rad}``), read by the one input reader (:mod:`hpm.plant.files`: a regular UTF-8
-    file of bounded size, YAML 1.2: ``no`` is a string, not false);
-    ``field`` is what messages call the file."""
+    yaw_rad}``), read by the one input reader (:mod:`hpm.plant.files`: a
+    regular UTF-8 file of bounded size, YAML 1.2: ``no`` is a string, not
+    false), each value a finite number within its bounds; ``field`` is what
+    messages call the file."""
     from hpm.plant.errors import InputError
     from hpm.plant.files import read_yaml_file
 
     path = Path(path)
     try:
-        doc = read_yaml_file(path, field)
+        rows, names = _waypoint_table(read_yaml_file(path, field), str(path))
+        table = np.array(rows)
+        return WaypointTrajectory(table[:, 0], table[:, 1:], name=path.stem, coordinates=names)
     except InputError as err:
-        raise TrajectoryError(str(err)) from None
-    rows = doc.get("waypoints") if isinstance(doc, dict) else None
-    if not isinstance(rows, list) or not rows:
-        raise TrajectoryError(f"{path}: field 'waypoints' must be a list of "
-                              "{t_s, z_m, alpha_rad, beta_rad} entries (or a free "
-                              "platform's coordinates)")
-    # The coordinates of the support whose keys the first waypoint has.
-    choices = [tuple(name for name, _ in pairs) for pairs in COORDINATES.values()]
-    names = next((c for c in choices if isinstance(rows[0], dict)
-                  and set(rows[0]) == {"t_s", *(COORDINATE_KEYS[n] for n in c)}), choices[0])
-    keys = ("t_s", *(COORDINATE_KEYS[n] for n in names))
-    table = []
-    for k, row in enumerate(rows):
-        if not isinstance(row, dict) or set(row) != set(keys):
-            raise TrajectoryError(f"{path}: field 'waypoints[{k}]' = {row!r}: must have "
-                                  f"exactly the keys {list(keys)}")
-        try:
-            table.append([float(row[key]) for key in keys])
-        except (TypeError, ValueError, OverflowError):
-            raise TrajectoryError(f"{path}: field 'waypoints[{k}]' = {row!r}: values must be "
-                                  "numbers") from None
-    table = np.array(table)
-    return WaypointTrajectory(table[:, 0], table[:, 1:], name=path.stem, coordinates=names)
+        raise WaypointFileError(str(err)) from None
+    except TrajectoryError as err:  # times that do not rise
+        raise WaypointFileError(f"{path}: {err}") from None
 
 
 def resolve_trajectory(value, *, here: str | Path | None = None,
                        field: str = "trajectory") -> Trajectory:
     """The trajectory ``value`` names: a :class:`Trajectory` as it is, the
     paper's ``1`` or ``2`` (number or text), or a waypoint file ``*.yaml``
-    (relative to ``here``, the folder of the file that names it, when it is
+    found as every data file is (:func:`hpm.plant.files.resolve_data_file`:
+    relative to ``here``, the folder of the file that names it, when it is
     there). Raises :class:`TrajectoryError` naming ``field``."""
+    from hpm.plant.errors import InputError
+    from hpm.plant.files import YAML_SUFFIXES, resolve_data_file
+
     if isinstance(value, Trajectory):
         return value
     if not isinstance(value, bool) and value in (1, 2, "1", "2"):
         return PaperTrajectory(int(value))
-    if isinstance(value, (str, Path)) and str(value).endswith((".yaml", ".yml")):
-        path = Path(here) / value if here is not None and (Path(here) / value).exists() \
-            else Path(value)
-        if not (path.exists() or path.is_symlink()):
-            raise TrajectoryError(f"{field} = {str(value)!r}: no such waypoint file"
-                                  + (f" (paths are relative to {here})" if here else ""))
+    if isinstance(value, (str, Path)) and str(value).endswith(YAML_SUFFIXES):
+        try:
+            path = resolve_data_file(value, None, field, here=here)
+        except InputError as err:
+            raise TrajectoryError(f"{field} = {str(value)!r}: {err.allowed}",
+                                  err.allowed) from None
         return load_waypoints(path, field)
     raise TrajectoryError(f"{field} = {value!r}: must be 1, 2 or a waypoint file *.yaml")
 

@@ -16,11 +16,12 @@ import contextlib
 import io
 import logging
 import sys
+import warnings
 
 from hpm.plant.errors import InputError, KinematicsError, TrajectoryError
 
-from ..errors import (FitError, LinearisationError, OutputError, ReproductionError,
-                      SimulationError, UsageError)
+from ..errors import (EngineError, FitError, LinearisationError, OutputError, ReproductionError,
+                      ResultsError, RunFormatError, SimulationError, UsageError)
 from ..execution.signals import Terminated, stop_on_signals
 from ..output.figure_process import FigureProcess
 from . import run_commands, study_commands
@@ -55,6 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="print errors and warnings only: no progress, no summary")
     talk.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
                       help="also print Drake's own messages (Meshcat's address, solver notes)")
+    common.add_argument("--progress", action="store_true", default=argparse.SUPPRESS,
+                        help="show progress even when stderr is not a terminal")
     parser = _Parser(prog="hpm", description="Hydraulic parallel manipulator on Drake.",
                      parents=[common])
     parser.add_argument("--version", action=_VersionAction,
@@ -74,10 +77,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Commands whose figures are drawn beside the run (hpm.analysis.output.figure_process).
 _DRAWING_COMMANDS = ("simulate",)
-# Commands that build Drake systems: Drake is loaded first, with a stopping
-# signal held until it is loaded.
-_DRAKE_COMMANDS = ("simulate", "diagram", "calibrate", "animate", "reproduce", "sweep",
-                   "linearize", "tune", "fit")
 
 
 def main(argv=None) -> int:
@@ -99,13 +98,10 @@ def main(argv=None) -> int:
 def _main(argv, figures) -> int:
     command = "hpm"
     try:
-        with stop_on_signals() as caught:
+        with stop_on_signals() as caught, warnings.catch_warnings(record=True) as noted:
+            warnings.simplefilter("default")  # each warning once, kept for _warn
             try:
                 parser = build_parser()
-                words = sys.argv[1:] if argv is None else list(argv)
-                if words and words[0] in _DRAKE_COMMANDS and not {"-h", "--help"} & set(words):
-                    with caught.held():
-                        import pydrake.common  # noqa: F401
                 args = parser.parse_args(argv)
                 args.figures = figures
                 command = args.prog = f"hpm {args.command}"
@@ -124,31 +120,47 @@ def _main(argv, figures) -> int:
                 raise caught.exception() from None  # reported by a binding as another error
             if caught.signum is not None:  # swallowed by a binding
                 raise caught.exception()
-            return code
+        _warn(command, noted)
+        return code
     except BaseException as err:
         return _report(command, err)
 
 
+def _warn(command: str, noted) -> None:
+    """The warnings a command met (numpy's, a library's), each once, as the
+    command's own one-line warnings; after an error only the error is said."""
+    seen = set()
+    for w in noted:
+        text = f"{w.category.__name__}: {w.message}"
+        if text not in seen:
+            seen.add(text)
+            print(f"{command}: warning: {_one_line(text)}", file=sys.stderr)
+
+
 def _report(command: str, err: BaseException) -> int:
     """The one line on stderr and the exit status for ``err``."""
-    if isinstance(err, (InputError, KinematicsError, TrajectoryError, UsageError,
-                        ReproductionError, OutputError, FitError, LinearisationError)):
-        print(f"{command}: error: {_one_line(err)}", file=sys.stderr)
-        return 2
-    if isinstance(err, SimulationError):
-        print(f"{command}: error: {_one_line(err)}", file=sys.stderr)
-        return 3
-    if isinstance(err, OSError):  # a full disk, a folder made read-only meanwhile
-        where = f" {err.filename}" if err.filename else ""
-        print(f"{command}: error: cannot write{where}: {err.strerror or err}; nothing of this "
-              "run was kept", file=sys.stderr)
-        return 1
     if isinstance(err, KeyboardInterrupt):
         print(f"{command}: interrupted by SIGINT; no partial result is left", file=sys.stderr)
         return 130
     if isinstance(err, Terminated):
         print(f"{command}: terminated by SIGTERM; no partial result is left", file=sys.stderr)
         return 143
+    if isinstance(err, (InputError, KinematicsError, TrajectoryError, UsageError,
+                        ReproductionError, OutputError, FitError, LinearisationError,
+                        EngineError, RunFormatError, ResultsError)):
+        print(f"{command}: error: {_one_line(err)}", file=sys.stderr)
+        return 2
+    # Not imported here: a stop can have cut an import short, and the module
+    # that raised it was imported.
+    executors = sys.modules.get("hpm.analysis.execution.executors")
+    if isinstance(err, (SimulationError, getattr(executors, "WorkerDied", SimulationError))):
+        print(f"{command}: error: {_one_line(err)}", file=sys.stderr)  # a run that stopped
+        return 3
+    if isinstance(err, OSError):  # a full disk, a folder made read-only meanwhile
+        where = f" {err.filename}" if err.filename else ""
+        print(f"{command}: error: cannot write{where}: {err.strerror or err}; nothing of this "
+              "run was kept", file=sys.stderr)
+        return 1
     raise err
 
 

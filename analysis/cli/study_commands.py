@@ -4,10 +4,9 @@ and ``fit``. Each imports what it uses when it runs."""
 from __future__ import annotations
 
 import contextlib
-import sys
 from pathlib import Path
 
-from ..errors import LinearisationError, ResultsError, UsageError
+from ..errors import LinearisationError, UsageError
 from . import arguments as a
 
 __all__ = ["add_parsers"]
@@ -136,7 +135,7 @@ def reproduce_command(args) -> int:
                  if args.scenario or args.overrides else None)
     tables = reproduce(scenarios, args.out, duration=args.duration, jobs=args.jobs,
                        resume=args.resume, animation=not args.no_animation,
-                       progress=not args.quiet)
+                       progress=a.show_progress(args))
     a.warn(args.prog, tables["warnings"])
     for name, claims in tables["verdicts"].items():
         summary = ", ".join(f"({k}) {v['verdict']}" for k, v in claims.items())
@@ -146,35 +145,42 @@ def reproduce_command(args) -> int:
 
 
 def sweep_command(args) -> int:
+    from ..output.files import check_output_dir, locked_folder
     from ..sweep.engine import sweep
     from ..sweep.spec import load_sweep
 
+    a.check_scheduler(args)
     spec = load_sweep(args.file, args.overrides).with_options(samples=args.samples,
                                                               duration_s=args.duration)
-    a.check_scheduler(args)
+    check_output_dir(args.out)
     options = {} if args.runs_per_task is None else {"runs_per_task": args.runs_per_task}
-    try:
-        with a.open_engine(args, **options) as executor:
-            table = sweep(spec, executor, out=args.out, resume=args.resume,
-                          progress=not args.quiet)
-    except ResultsError as err:
-        raise UsageError(str(err)) from None
+    # The engine first: a scheduler that does not answer leaves no folder behind.
+    with a.open_engine(args, **options) as executor, locked_folder(args.out):
+        table = sweep(spec, executor, out=args.out, resume=args.resume,
+                      progress=a.show_progress(args))
     statuses = table.column("status").to_pylist()
     failed = len(statuses) - statuses.count("ok")
-    print(f"sweep '{spec.name}': {len(statuses)} runs, {failed} failed -> "
+    causes = sorted({s for s in statuses if s != "ok"})
+    print(f"sweep '{spec.name}': {len(statuses)} runs, {failed} failed"
+          f"{' (' + ', '.join(causes) + ')' if causes else ''} -> "
           f"{Path(args.out) / 'results.parquet'}, {Path(args.out) / 'summary.html'}")
     return 0
 
 
 def linearize_command(args) -> int:
+    from hpm.diagrams.variants import check_rig_and_path
     from hpm.plant.scenario import load_scenario
 
     from ..design.linear import write_linear
-    from ..design.plant_model import path_tangent
+    from ..design.plant_model import check_supported, path_tangent
+    from ..output.files import check_output_dir
 
     scenario = load_scenario(args.scenario)
     trajectory = a.load_trajectory(args.trajectory, scenario)
+    check_rig_and_path(scenario, trajectory)  # the path gives the rig's coordinates
+    check_output_dir(args.out)
     try:
+        check_supported(scenario)  # before the path's tangent, which needs three legs
         tangent = path_tangent(trajectory, scenario.rig, args.path_time)
         result = write_linear(scenario, args.pose, tangent, args.out, formats=args.format)
     except LinearisationError as err:
@@ -208,7 +214,8 @@ def tune_command(args) -> int:
                             relative_margins=not args.absolute_margins,
                             check_poses=args.check_poses,
                             revert_tolerance=args.revert_tolerance)
-    engine = [f for f in ("jobs", "dask_local", "scheduler", "dashboard", "samples")
+    engine = [f for f in ("jobs", "dask_local", "scheduler", "dashboard", "samples",
+                          "max_memory_per_run")
               if getattr(args, f) is not None]
     robust = None
     if args.robust is not None:
@@ -244,22 +251,23 @@ def fit_command(args) -> int:
     from ..fit.targets import load_targets
     from ..output.files import check_output_dir, locked_folder
 
+    a.check_scheduler(args)
     targets = load_targets(args.targets)
     candidates = load_candidates(args.candidates)
     problem = FitProblem(targets, candidates, args.fit_on)
     problem.check_trajectories()
-    a.check_scheduler(args)
     check_output_dir(args.out, replaceable=FIT_FILES)
     settings = FitSettings(budget=args.budget, seed=args.seed)
     settings.check()
     out = Path(args.out)
 
     # The objective the lines call "best": the sum of squared log residuals.
-    progress = FitProgress() if _fit_progress(args) else None
-    with locked_folder(out):
+    progress = FitProgress() if a.show_progress(args) else None
+    # The engine first: a scheduler that does not answer leaves no folder behind.
+    with a.open_engine(args) as executor, locked_folder(out):
         for name in REPORT_FILES:  # an interrupted fit leaves no result that looks whole
             (out / name).unlink(missing_ok=True)
-        with a.open_engine(args) as executor, progress or contextlib.nullcontext():
+        with progress or contextlib.nullcontext():
             result = fit(problem, executor, settings, out=out, resume=args.resume,
                          progress=progress)
         summary = write_fit(result, out)
@@ -270,10 +278,5 @@ def fit_command(args) -> int:
           f"{summary['wall_time_per_evaluation_s']:.2f} s each; wrote {out / 'fitted.yaml'} "
           f"and {out / 'report.md'}")
     return 0
-
-
-def _fit_progress(args) -> bool:
-    """Progress lines on a terminal, never with ``-q``."""
-    return not args.quiet and sys.stderr.isatty()
 
 

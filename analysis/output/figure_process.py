@@ -19,6 +19,8 @@ import threading
 
 __all__ = ["FigureProcess"]
 
+_STOPPING = {signal.SIGINT, signal.SIGTERM}
+
 
 def _read_all(fd: int) -> bytes:
     chunks = []
@@ -27,13 +29,16 @@ def _read_all(fd: int) -> bytes:
     return b"".join(chunks)
 
 
-def _serve(jobs: int, done: int) -> None:
+def _serve(jobs: int, done: int, mask=()) -> None:
     """The forked process: import matplotlib, run the one job, reply, exit
     without the parent's exit handlers or buffers."""
     status = 1
     try:
-        # The command's own process answers Ctrl-C; this one ends with its pipe.
+        # The command's own process answers Ctrl-C and SIGTERM (with its one
+        # line); this one ends with its pipe, or at once.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         from .plots import pyplot
 
         pyplot()
@@ -71,11 +76,15 @@ class FigureProcess:
         if not (start and hasattr(os, "fork") and threading.active_count() == 1):
             return
         jobs_r = jobs_w = done_r = done_w = None
+        # Ctrl-C held off across the fork: the child lets it through only
+        # once it ignores it, or it would run on as a copy of the command.
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, _STOPPING)
         try:
             jobs_r, jobs_w = os.pipe()
             done_r, done_w = os.pipe()
             pid = os.fork()
         except OSError:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
             for fd in (jobs_r, jobs_w, done_r, done_w):
                 if fd is not None:
                     os.close(fd)
@@ -83,10 +92,11 @@ class FigureProcess:
         if pid == 0:
             os.close(jobs_w)
             os.close(done_r)
-            _serve(jobs_r, done_w)
+            _serve(jobs_r, done_w, mask)
+        self._pid, self._jobs, self._done = pid, jobs_w, done_r
         os.close(jobs_r)
         os.close(done_w)
-        self._pid, self._jobs, self._done = pid, jobs_w, done_r
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # one held off arrives here
 
     @property
     def running(self) -> bool:

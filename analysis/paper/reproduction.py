@@ -41,7 +41,7 @@ from ..output.files import (atomic_write_json, atomic_write_text, check_output_d
                             locked_folder, remove_partials)
 from ..run.feasibility import run_warnings, trajectory_warnings
 from ..run.folder import read_run, run_is_whole, write_run
-from ..run.simulation import simulate
+from ..run.simulation import check_trajectory, simulate
 from .claims import PAPER_TARGETS, verdicts
 from .experiments import TRAJECTORIES, run_folder
 from .report import write_report
@@ -95,7 +95,7 @@ def _run_case_into(case):
 
 
 def reproduce(scenarios=None, out="results", *, duration: float | None = None,
-              jobs: int | None = None, resume: bool = False, progress: bool = True,
+              jobs: int | None = None, resume: bool = False, progress: bool | None = None,
               animation: bool = True) -> dict:
     """Run everything and write the report; returns ``tables``.
 
@@ -111,6 +111,8 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
         Parallel processes (default: the cores, at most 8).
     resume
         Keep the runs already finished whole for the same scenario and duration.
+    progress
+        A progress bar on stderr; None: when it is a terminal.
     """
     out = Path(out)
     # A Scenario made in code is checked too: its name becomes a folder.
@@ -124,6 +126,9 @@ def reproduce(scenarios=None, out="results", *, duration: float | None = None,
         raise ScenarioError("<scenario>", "name", "", "a reproduction's scenarios need names")
     durations = [validate_duration(s.simulation.duration_s if duration is None else duration, s)
                  for s in loaded]
+    for scenario, run_duration in zip(loaded, durations):  # before any folder is made
+        for trajectory in TRAJECTORIES:
+            check_trajectory(PaperTrajectory(int(trajectory)), scenario, run_duration)
     check_output_dir(out)
     # What the reproduction will write must not already be something else.
     for name in [*names, "figures", "diagrams"]:
@@ -162,7 +167,7 @@ def _reproduce_locked(loaded, durations, out: Path, *, jobs, resume, progress, a
             remove_partials(out / scenario.name)
     tables, logs = _tables(out, loaded, durations)
     try:
-        if progress and sys.stderr.isatty():  # the figures and the animation take seconds
+        if progress or progress is None and sys.stderr.isatty():  # the figures take seconds
             print("writing the report, its figures and the animation ...", file=sys.stderr)
         write_report(out, loaded, tables, logs, animation=animation)
         # tables.json last: the reproduction is complete when it exists.

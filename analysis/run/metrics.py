@@ -7,12 +7,25 @@ import numpy as np
 from .log import RunLog
 
 __all__ = ["tracking_errors", "iae_mm_s", "max_abs_error_mm", "contour_iae_mm_s",
-           "max_contour_error_mm", "rms_command_V", "saturated_share", "end_stop_contact", "run_metrics"]
+           "max_contour_error_mm", "rms_command_V", "saturated_share", "end_stop_contact",
+           "run_metrics", "IDENTITY_FIELDS", "METRIC_FIELDS", "PER_LEG"]
 
 # A length within this of a stroke limit [m] counts as touching the end stop:
 # SAP's limit constraint is stiff but compliant, a contact settles within
 # micrometres of the limit, and no tracked path comes this close.
 END_STOP_TOLERANCE_M = 1e-4
+
+# What run_metrics gives: the run's identity, then each metric, one value per
+# leg (PER_LEG) or one, and its type.
+PER_LEG = "per leg"
+IDENTITY_FIELDS = ("controller", "trajectory", "scenario", "duration_s")
+METRIC_FIELDS = {
+    "iae_mm_s": (PER_LEG, float), "max_abs_error_mm": (PER_LEG, float),
+    "contour_iae_mm_s": (1, float), "max_contour_error_mm": (1, float),
+    "max_abs_command_V": (PER_LEG, float), "rms_command_V": (PER_LEG, float),
+    "saturated_share": (PER_LEG, float), "end_stop_contact": (PER_LEG, bool),
+}
+
 
 def tracking_errors(log: RunLog) -> np.ndarray:
     """``e = l_ref - l`` [m] per leg at every logged row."""
@@ -66,6 +79,7 @@ def end_stop_contact(log: RunLog) -> np.ndarray:
 
 
 def run_metrics(log: RunLog) -> dict:
+    """The run's identity and every metric of :data:`METRIC_FIELDS`, in that order."""
     u = log.per_leg("u{i}_V")
     return {
         "controller": log.controller,

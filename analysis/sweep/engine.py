@@ -8,7 +8,11 @@ parameters (columns named by their dotted keys), ``status`` and ``message``,
 every metric of metrics.json (lists as ``name_1``, ``name_2``, ...), and the
 timing columns. A run that fails is a row with its status (``invalid``: the
 sample or its path was refused before it ran; ``guard``: a runtime guard
-stopped it; ``error``: anything else) and the message, and no metrics.
+stopped it; ``error``: anything else) and the message, and no metrics. A
+run whose worker process dies (a signal, a crash, its memory cap) is an
+``error`` row naming the cause; the runs of its batch that had ended are kept
+and the rest run on a fresh worker, so a sweep never waits on a dead worker,
+with or without ``timeout_s``.
 
 With ``out``, ``results.partial.parquet`` is rewritten atomically as each
 batch of runs ends; when every run has ended it becomes ``results.parquet``,
@@ -19,10 +23,10 @@ uninterrupted one gives.
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures as cf
 import math
 import resource
-import sys
 import time
 from pathlib import Path
 
@@ -69,6 +73,7 @@ def run_batch(job: dict) -> list[dict]:
     from hpm.plant.scenario import apply_overrides, scenario_from_document
     from hpm.systems.trajectories import TrajectoryError, resolve_trajectory
 
+    from ..execution.workers import report_partial
     from ..run.metrics import run_metrics
     from ..run.simulation import simulate
 
@@ -99,6 +104,7 @@ def run_batch(job: dict) -> list[dict]:
         row["wall_time_s"] = time.perf_counter() - start
         row["worker_peak_rss_MiB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         rows.append(row)
+        report_partial(row)  # kept if a later run kills this worker
     return rows
 
 
@@ -110,6 +116,77 @@ def _failed_row(run, message: str) -> dict:
 
 def _batches(pending, size: int):
     return [pending[i:i + size] for i in range(0, len(pending), size)]
+
+
+class _Tasks:
+    """The batches of runs on an executor, no more in flight than its
+    ``workers`` (when it says): on Dask a task waiting on a worker is counted
+    as lost with it when another task kills that worker, so none waits there. When a batch's
+    worker dies (killed, crashed, out of memory) the run it was on is a
+    failed row naming the cause, the rows it had handed back are kept, and
+    the rest of the batch runs on a fresh worker; a batch that failed
+    otherwise is run again one run per task."""
+
+    def __init__(self, spec, executor):
+        self.spec, self.executor = spec, executor
+        self.futures: dict = {}
+        self.waiting: collections.deque = collections.deque()
+
+    def add(self, batch, first: bool = False) -> None:
+        """``batch`` to run, after those waiting or (``first``) before them."""
+        self.waiting.appendleft(batch) if first else self.waiting.append(batch)
+
+    def fill(self) -> None:
+        """Submit waiting batches while the executor has a worker free."""
+        workers = getattr(self.executor, "workers", None)  # on Dask, those alive now
+        slots = len(self.waiting) + len(self.futures) if workers is None else max(1, workers)
+        while self.waiting and len(self.futures) < slots:
+            batch = self.waiting.popleft()
+            self.futures[self.executor.submit(run_batch, _job(self.spec, batch))] = batch
+
+    def __bool__(self) -> bool:
+        return bool(self.futures or self.waiting)
+
+    def finished(self, timeout_s) -> list[list[dict]]:
+        """The rows of each batch that ends next (waiting at most
+        ``timeout_s``, None: for ever)."""
+        done, _ = cf.wait(self.futures, timeout=timeout_s, return_when=cf.FIRST_COMPLETED)
+        if not done:
+            raise TimeoutError(f"sweep '{self.spec.name}': no batch of runs ended in "
+                               f"{timeout_s} s")
+        out = []
+        for future in done:
+            batch = self.futures.pop(future)
+            try:
+                out.append(future.result())
+            except Exception as err:  # its worker died
+                out.append(self._after(batch, err))
+        self.fill()
+        return out
+
+    def _after(self, batch, err) -> list[dict]:
+        """The rows of ``batch`` known once its task failed with ``err``; what
+        is still to run waits to run again."""
+        from ..execution.executors import WorkerDied, failure_message
+
+        kept = list(getattr(err, "partial", ()))[:len(batch)]
+        if isinstance(err, WorkerDied) and [r["run"] for r in kept] == \
+                [run.index for run in batch[:len(kept)]]:
+            if len(kept) == len(batch):  # it died after its last run
+                return kept
+            if batch[len(kept) + 1:]:
+                self.add(batch[len(kept) + 1:], first=True)
+            return kept + [_failed_row(batch[len(kept)], failure_message(err))]
+        if len(batch) > 1:  # which run failed is not known: each again, alone
+            for run in reversed(batch):
+                self.add([run], first=True)
+            return []
+        return [_failed_row(batch[0], failure_message(err))]
+
+    def cancel(self) -> None:
+        self.waiting.clear()
+        for future in self.futures:
+            future.cancel()
 
 
 def sweep(spec, executor: cf.Executor | None = None, *, out=None, resume: bool = False,
@@ -125,7 +202,7 @@ def sweep(spec, executor: cf.Executor | None = None, *, out=None, resume: bool =
         Where batches of runs execute (default: a
         :class:`~hpm.analysis.execution.executors.ProcessExecutor` over the cores).
         Its ``runs_per_task`` and ``workers`` attributes, when present, size
-        the batches.
+        the batches and bound those in flight.
     out : path, optional
         Folder for ``results.parquet`` (and the partial file while running)
         and, with ``summary``, ``summary.html`` and its figures.
@@ -186,27 +263,17 @@ def _execute(spec, executor, runs, rows, pending, out, progress, size, timeout_s
     failed = sum(row["status"] != "ok" for row in rows)
     bar = None
     if progress:
-        from tqdm import tqdm
+        from ..output.progress import progress_bar
 
-        bar = tqdm(total=len(runs), initial=len(rows), desc=spec.name, unit="run",
-                   file=sys.stderr, dynamic_ncols=True)
+        bar = progress_bar(total=len(runs), initial=len(rows), desc=spec.name, unit="run")
         bar.set_postfix(failed=failed)
-    futures = {}
+    tasks = _Tasks(spec, executor)
     try:
-        futures = {executor.submit(run_batch, _job(spec, batch)): batch
-                   for batch in _batches(pending, size)}
-        while futures:
-            finished, _ = cf.wait(futures, timeout=timeout_s, return_when=cf.FIRST_COMPLETED)
-            if not finished:
-                raise TimeoutError(f"sweep '{spec.name}': no batch of runs ended in "
-                                   f"{timeout_s} s")
-            for future in finished:
-                batch = futures.pop(future)
-                try:
-                    new = future.result()
-                except Exception as err:  # the worker died: its runs are rows too
-                    new = [_failed_row(run, f"worker failed: {type(err).__name__}: {err}")
-                           for run in batch]
+        for batch in _batches(pending, size):
+            tasks.add(batch)
+        tasks.fill()
+        while tasks:
+            for new in tasks.finished(timeout_s):
                 rows.extend(new)
                 failed += sum(row["status"] != "ok" for row in new)
                 if bar:
@@ -215,8 +282,7 @@ def _execute(spec, executor, runs, rows, pending, out, progress, size, timeout_s
             if out is not None:
                 write_results(results_table(rows, spec, len(runs)), out / PARTIAL)
     except BaseException:
-        for future in futures:
-            future.cancel()
+        tasks.cancel()
         raise
     finally:
         if bar:

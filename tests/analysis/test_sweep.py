@@ -125,12 +125,37 @@ def test_two_processes_and_dask_give_the_same_rows(reference, sweep_file, tmp_pa
     assert results_equal(read_table(tmp_path / "scheduler" / RESULTS), reference)
 
 
+def test_a_hexapod_sweep_has_a_column_per_leg(tmp_path):
+    """The table's per-leg metrics follow the base rig: six legs, six
+    columns each, known before any run."""
+    (tmp_path / "w.yaml").write_text(
+        "waypoints:\n"
+        "  - {t_s: 0, x_m: 0, y_m: 0, z_m: 1.0, roll_rad: 0, pitch_rad: 0, yaw_rad: 0}\n"
+        "  - {t_s: 1, x_m: 0, y_m: 0, z_m: 1.01, roll_rad: 0, pitch_rad: 0, yaw_rad: 0}\n")
+    (tmp_path / "hex.yaml").write_text("name: hex\nscenario: hexapod\ncontrollers: [a]\n"
+                                       "trajectories: [w.yaml]\nduration_s: 0.1\n")
+    spec = load_sweep(tmp_path / "hex.yaml")
+    assert spec.legs == 6
+    with ProcessExecutor(1) as executor:
+        table = sweep(spec, executor, timeout_s=120, summary=False)
+    (row,) = table.to_pylist()
+    assert row["status"] == "ok", row["message"]
+    assert [c for c in table.column_names if c.startswith("iae_mm_s_")] == [
+        f"iae_mm_s_{i}" for i in range(1, 7)]
+    assert all(row[f"iae_mm_s_{i}"] > 0 for i in range(1, 7))
+
+
 def test_a_failing_sample_is_a_row_and_the_rest_run(tmp_path):
+    """Each value is in its field's range (checked when the file is read);
+    a platform moment that breaks the triangle inequality with the others
+    is refused when its run's scenario is built, a gap bound of 1e-13 m by
+    the run's guard."""
     path = tmp_path / "fails.yaml"
     path.write_text("""\
 scenario: paper
 parameters:
-  rig.payload.mass_kg: {distribution: grid, values: [38.5, -1.0, 45.0]}
+  rig.payload.mass_kg: {distribution: grid, values: [38.5, 45.0]}
+  rig.platform.izz_kg_m2: {distribution: grid, values: [1.2467, 5.0]}
   simulation.max_constraint_gap_m: {distribution: grid, values: [1.0e-4, 1.0e-13]}
 controllers: [velocity]
 trajectories: [1]
@@ -139,11 +164,13 @@ duration_s: 0.6
     with ProcessExecutor(2) as executor:
         table = sweep(load_sweep(path), executor, out=tmp_path / "out", timeout_s=120)
     rows = table.to_pylist()
-    status = [(r["rig.payload.mass_kg"], r["simulation.max_constraint_gap_m"], r["status"])
-              for r in rows]
-    assert status == [(38.5, 1e-4, "ok"), (38.5, 1e-13, "guard"), (-1.0, 1e-4, "invalid"),
-                      (-1.0, 1e-13, "invalid"), (45.0, 1e-4, "ok"), (45.0, 1e-13, "guard")]
-    assert "field 'rig.payload.mass_kg' = -1.0" in rows[2]["message"]
+    status = [(r["rig.payload.mass_kg"], r["rig.platform.izz_kg_m2"],
+               r["simulation.max_constraint_gap_m"], r["status"]) for r in rows]
+    assert status == [(38.5, 1.2467, 1e-4, "ok"), (38.5, 1.2467, 1e-13, "guard"),
+                      (38.5, 5.0, 1e-4, "invalid"), (38.5, 5.0, 1e-13, "invalid"),
+                      (45.0, 1.2467, 1e-4, "ok"), (45.0, 1.2467, 1e-13, "guard"),
+                      (45.0, 5.0, 1e-4, "invalid"), (45.0, 5.0, 1e-13, "invalid")]
+    assert "field 'rig.platform.izz_kg_m2' = 5.0" in rows[2]["message"]
     assert "max_constraint_gap_m" in rows[1]["message"]
     assert rows[1]["iae_mm_s_1"] is None and rows[0]["iae_mm_s_1"] > 0
     # the heavier payload sinks more under velocity control
