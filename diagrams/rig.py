@@ -9,9 +9,11 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
+from hpm.plant.dynamics import RigDynamicsModel, inverse_dynamics
 from hpm.plant.kinematics import inverse_kinematics
-from hpm.plant.multibody import RigModel, add_rig_plant, set_default_pose
-from hpm.plant.parameters import Scenario
+from hpm.plant.multibody import (RigModel, add_rig_plant, set_default_pose, set_platform_state,
+                                 static_equilibrium_forces)
+from hpm.plant.parameters import ReducedPlant, Scenario
 from hpm.systems.hydraulics import (
     HydraulicActuator,
     SteadyValveActuator,
@@ -20,6 +22,7 @@ from hpm.systems.hydraulics import (
     plant_damping,
     rig_actuator_constants,
 )
+from hpm.systems.reduced_plant import ReducedRigModel, ReducedRigPlant, add_reduced_plant
 from hpm.systems.sensors import IdealStrokeSensors, StrokeSensors, make_stroke_sensors
 
 __all__ = ["RigBlocks", "add_rig", "implicit_damping"]
@@ -27,8 +30,12 @@ __all__ = ["RigBlocks", "add_rig", "implicit_damping"]
 
 @dc.dataclass
 class RigBlocks:
-    model: RigModel
-    actuator: HydraulicActuator | SteadyValveActuator
+    """The rig's blocks in a diagram. With the reduced plant
+    (``simulation.plant: !ReducedPlant``) one block is both the actuator and
+    the plant (:class:`~hpm.systems.reduced_plant.ReducedRigPlant`)."""
+
+    model: RigModel | ReducedRigModel
+    actuator: HydraulicActuator | SteadyValveActuator | ReducedRigPlant
     sensors: StrokeSensors | IdealStrokeSensors
     # Lengths and rates of the pistons, (6); None when no block needs them.
     piston_state: MatrixGain | None
@@ -49,6 +56,28 @@ class RigBlocks:
         """Cylinder forces [N] from logged ``actuator_force`` and piston
         ``velocity`` [m/s]: the damping the plant applies itself included."""
         return self.actuator.cylinder_force(actuator_force, velocity)
+
+    @property
+    def reduced(self) -> bool:
+        """Whether the plant is the reduced one."""
+        return isinstance(self.model, ReducedRigModel)
+
+    def set_platform_state(self, context, q, q_dot=None) -> None:
+        """The platform at ``(q, q_dot)`` in ``context`` (the diagram's), every
+        leg following it."""
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        if self.reduced:
+            self.plant.set_platform_state(plant_context, q, q_dot)
+        else:
+            set_platform_state(self.model, plant_context, q, q_dot)
+
+    def static_equilibrium_forces(self, q) -> np.ndarray:
+        """Cylinder forces [N] that hold the platform still at ``q``: from the
+        MultibodyPlant's own gravity, or for the reduced plant from the
+        dynamics it steps (the same to 1e-9, tests/plant/test_dynamics.py)."""
+        if self.reduced:
+            return inverse_dynamics(RigDynamicsModel.from_rig(self.model.rig), q)
+        return static_equilibrium_forces(self.model, q)
 
 
 def implicit_damping(scenario: Scenario):
@@ -78,10 +107,15 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *, time_step: float | N
     rig = scenario.rig
     dt = scenario.simulation.time_step_s if time_step is None else time_step
     constants = rig_actuator_constants(rig)
-    model = add_rig_plant(builder, rig, dt, **plant_damping(rig.actuator, constants))
+    reduced = isinstance(scenario.simulation.plant, ReducedPlant)
+    if reduced:
+        model = add_reduced_plant(builder, scenario, constants, dt, initial_pose)
+    else:
+        model = add_rig_plant(builder, rig, dt, **plant_damping(rig.actuator, constants))
     initial_lengths = None
     if initial_pose is not None:
-        set_default_pose(model, initial_pose)
+        if not reduced:
+            set_default_pose(model, initial_pose)
         initial_lengths = inverse_kinematics(initial_pose, rig)
     plant = model.plant
     pistons = []
@@ -94,7 +128,8 @@ def add_rig(builder: DiagramBuilder, scenario: Scenario, *, time_step: float | N
             builder.Connect(plant.get_state_output_port(), pistons[0].get_input_port())
         return pistons[0].get_output_port()
 
-    actuator = add_actuator(builder, rig.actuator, constants, dt, plant, piston_state)
+    actuator = plant if reduced else add_actuator(builder, rig.actuator, constants, dt, plant,
+                                                  piston_state)
     # When the actuator needs no piston speeds, ideal sensors select the
     # lengths (and the rates, for a filter) from the plant's state
     # themselves: one block fewer at every step.

@@ -45,6 +45,9 @@ __all__ = [
     "Rig",
     "CCPMGains",
     "Controller",
+    "MultibodyPlant",
+    "ReducedPlant",
+    "PlantModel",
     "Simulation",
     "Scenario",
     "GRAVITY",
@@ -619,6 +622,40 @@ class Controller:
 
 
 @dc.dataclass(frozen=True)
+class MultibodyPlant:
+    """Drake's MultibodyPlant of the closed chain (plant/multibody.py): every
+    body on its own joints, the legs closed on the platform by ball
+    constraints, stepped by Drake's SAP solver. The reference model."""
+
+
+@dc.dataclass(frozen=True)
+class ReducedPlant:
+    """The rig's forward dynamics in its own coordinates, compiled
+    (plant/reduced.py, systems/reduced_plant.py): ``M(q) q_ddot = J^T F -
+    h(q, q_dot)`` with the mechanics of plant/dynamics.py, stepped as Drake's
+    SAP steps the MultibodyPlant (forces at the step's start, the plant's
+    share of the valve damping on the end-of-step speed, then ``q += dt
+    q_dot``), the actuator advanced with it in one compiled call per
+    controller sample. It closes the chains exactly (no constraint gap) and
+    stops with an error near a singular pose."""
+
+    end_stop_beta: float = param(
+        0.1, unit="1", low=1.0e-3, high=1.0,
+        doc="near-rigid parameter of the stroke end stops (as the MultibodyPlant's)",
+        assumed="the end stops are the MultibodyPlant's own: Drake's SAP limit constraint "
+                "(sap_driver.cc, kBeta = 0.1) in its near-rigid regime, an impulse "
+                "max(0, (v_hat - v) / R) with v_hat = -g / (2 dt) for the gap g to the limit "
+                "and R = beta^2 / (4 pi^2) / (m_piston + dt d), d the damping the plant "
+                "applies to that stroke: a stop that settles within a step, its "
+                "penetration micrometres at most")
+
+
+# The plant model of a run: untagged, the MultibodyPlant (``plant: !ReducedPlant {}``
+# for the compiled one).
+PlantModel = typing.Union[MultibodyPlant, ReducedPlant]
+
+
+@dc.dataclass(frozen=True)
 class Simulation:
     time_step_s: float = param(0.001, unit="s", low=1.0e-6, high=0.01,
                                doc="plant time step (assumed; benchmarks/bench.py)",
@@ -637,6 +674,7 @@ class Simulation:
     # 4 % of a 10 s run, at 0.5 s it is under 1 %.
     guard_interval_s: float = param(0.5, unit="s", low="simulation.time_step_s", high=3600.0,
                                     doc="simulated time between the run guard's checks")
+    plant: PlantModel = dc.field(default_factory=MultibodyPlant)
 
 
 @dc.dataclass(frozen=True)

@@ -10,8 +10,8 @@ import numpy as np
 from hpm.diagrams.variants import build_controller, check_rig_and_path, controller_name
 from hpm.plant.errors import KinematicsError, excerpt
 from hpm.plant.kinematics import forward_kinematics, mechanism, singularity, workspace_margins
-from hpm.plant.multibody import constraint_gaps, platform_state
-from hpm.plant.parameters import Scenario
+from hpm.plant.multibody import constraint_gaps
+from hpm.plant.parameters import ReducedPlant, Scenario
 from hpm.plant.scenario import validate_scenario
 from hpm.systems.trajectories import Trajectory, TrajectoryError, resolve_trajectory
 
@@ -148,27 +148,29 @@ def _advance(simulator, loop, guard: "RunGuard", duration: float, progress) -> s
 class RunGuard:
     """Checks made every ``simulation.guard_interval_s`` of simulated time:
     a finite plant state, ball constraints closed within
-    ``simulation.max_constraint_gap_m``, and forward kinematics of the
-    measured lengths solvable."""
+    ``simulation.max_constraint_gap_m`` (the MultibodyPlant's; the reduced
+    plant closes its chains exactly and stops itself near a singular pose),
+    and forward kinematics of the measured lengths solvable."""
 
     def __init__(self, model, scenario: Scenario):
         self.model = model
         self.rig = mechanism(scenario.rig)
         self.max_gap = scenario.simulation.max_constraint_gap_m
         self.interval = scenario.simulation.guard_interval_s
+        self.constrained = not isinstance(scenario.simulation.plant, ReducedPlant)
 
     def check(self, plant_context, measured_lengths) -> str | None:
         state = self.model.plant.GetPositionsAndVelocities(plant_context)
         if not np.all(np.isfinite(state)):
             return "the plant state is not finite"
-        gaps = constraint_gaps(self.model, plant_context)
+        gaps = constraint_gaps(self.model, plant_context) if self.constrained else np.zeros(1)
         if np.max(gaps) > self.max_gap:
             i = int(np.argmax(gaps))
             return (f"ball constraint of cylinder {i + 1} open by {gaps[i]:.3e} m "
                     f"(bound simulation.max_constraint_gap_m = {self.max_gap:g} m)")
         # Started from the plant's own pose, Newton needs a step or two; a
         # nanometre is solvable enough for a guard.
-        guess, _ = platform_state(self.model, plant_context)
+        guess = (self.model.platform_selector() @ state)[:self.rig.dof]
         try:
             forward_kinematics(measured_lengths, self.rig, q_guess=guess, tol=1e-9)
         except KinematicsError as err:
