@@ -22,7 +22,6 @@ from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
 from hpm.diagrams.rig import add_rig
 from hpm.plant.kinematics import inverse_kinematics
-from hpm.plant.multibody import set_platform_state, static_equilibrium_forces
 from hpm.plant.parameters import Scenario
 
 __all__ = ["CalibrationResult", "calibration_runs", "run_calibration", "fit_constants",
@@ -136,7 +135,7 @@ def _one_run(scenario: Scenario, command, duration: float, window_start: float):
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     home = _home(scenario)
-    set_platform_state(rig.model, rig.model.plant.GetMyContextFromRoot(context), home)
+    rig.set_platform_state(context, home)
     lengths = inverse_kinematics(home, scenario.rig)
     rig.sensors.set_initial_reading(rig.sensors.GetMyMutableContextFromRoot(context), lengths)
     simulator = Simulator(diagram, context)
@@ -175,8 +174,7 @@ def run_calibration(scenario: Scenario, *, duration: float = 1.0,
                                                                           mass_kg=payload)))
         if payload not in holding:
             builder = DiagramBuilder()
-            holding[payload] = static_equilibrium_forces(add_rig(builder, loaded).model,
-                                                         _home(loaded))
+            holding[payload] = add_rig(builder, loaded).static_equilibrium_forces(_home(loaded))
         command = nominal_k1 * speeds + nominal_k2 * holding[payload]
         v, f = _one_run(loaded, command, duration, window_start)
         commands.append(command)
