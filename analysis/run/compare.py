@@ -25,7 +25,8 @@ METRIC_COLUMNS = [("iae_1_mm_s", "iae_mm_s", 0), ("iae_2_mm_s", "iae_mm_s", 1),
 
 
 def _label(folder: Path, log) -> str:
-    return f"{folder.name}: {log.controller}, trajectory {log.trajectory}, {log.scenario_label}"
+    return (f"{folder.name}: {log.controller}, trajectory {log.trajectory}, {log.scenario_label}, "
+            f"{log.plant}")
 
 
 def compare_runs(folders, out) -> dict:
@@ -98,7 +99,7 @@ def _overlay(folders, logs, path) -> Path:
 def _metric_row(folder: Path, log) -> dict:
     metrics = run_metrics(log)
     row = {"run": str(folder), "controller": log.controller, "trajectory": log.trajectory,
-           "scenario": log.scenario_label}
+           "scenario": log.scenario_label, "plant_model": log.plant}
     for column, key, index in METRIC_COLUMNS:
         if index == "any":
             row[column] = bool(np.any(metrics[key]))

@@ -150,4 +150,4 @@ def read_run(folder) -> RunLog:
         "stroke_limits_m": tuple(float(v) for v in metrics["stroke_limits_m"])}
     return RunLog(metrics["controller"], metrics["trajectory"], metrics["scenario"],
                   metrics["duration_s"], data, changes=tuple(metrics.get("changes", ())),
-                  **limits)
+                  plant=metrics.get("plant_model", "MultibodyPlant"), **limits)

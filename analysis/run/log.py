@@ -44,6 +44,8 @@ class RunLog:
     # its folder can hold what re-runs it (None for a log read back).
     resolved_scenario: object = None
     path: object = None
+    # The plant model that ran it (simulation.plant's choice).
+    plant: str = "MultibodyPlant"
 
     @property
     def scenario_label(self) -> str:

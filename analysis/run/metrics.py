@@ -75,6 +75,7 @@ def run_metrics(log: RunLog) -> dict:
         "controller": log.controller,
         "trajectory": log.trajectory,
         "scenario": log.scenario,
+        "plant_model": log.plant,
         "duration_s": log.duration_s,
         "iae_mm_s": iae_mm_s(log).tolist(),
         "max_abs_error_mm": max_abs_error_mm(log).tolist(),

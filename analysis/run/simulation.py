@@ -118,7 +118,7 @@ def run_log(loop, context) -> RunLog:
                   command_limit_V=loop.scenario.rig.valve.command_limit_V,
                   stroke_limits_m=(geometry.min_length_m, geometry.max_length_m),
                   changes=tuple(loop.scenario.changes), resolved_scenario=loop.scenario,
-                  path=loop.trajectory)
+                  path=loop.trajectory, plant=type(loop.scenario.simulation.plant).__name__)
 
 
 def _advance(simulator, loop, guard: "RunGuard", duration: float, progress) -> str | None:

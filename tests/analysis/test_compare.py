@@ -91,3 +91,22 @@ def test_compare_judges_each_run_against_its_own_rigs_limits(tmp_path):
         assert at_5 > np.max(np.mean(np.abs(commands) > 10.0, axis=0))
     assert [r["end_stop_contact"] for r in rows] == ["False", "True"]
     assert read_run(tmp_path / "b").stroke_limits_m == tuple(moved["stroke_limits_m"])
+
+
+def test_compare_overlays_a_run_on_either_plant(runs, tmp_path):
+    """The same run on the reduced plant: its metrics.json names the plant
+    model, read back with its log; compare tabulates both, their IAE within
+    1e-3 of each other."""
+    reduced = tmp_path / "a_reduced"
+    assert main(["simulate", "--controller", "a", "--trajectory", "2", "--duration", "0.5",
+                 "--set", "simulation.plant=!ReducedPlant", "--out", str(reduced)]) == 0
+    assert json.loads((reduced / "metrics.json").read_text())["plant_model"] == "ReducedPlant"
+    assert json.loads((runs / "a" / "metrics.json").read_text())["plant_model"] == \
+        "MultibodyPlant"
+    assert read_run(reduced).plant == "ReducedPlant"
+    out = tmp_path / "compared"
+    assert main(["compare", str(runs / "a"), str(reduced), "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    assert [r["plant_model"] for r in rows] == ["MultibodyPlant", "ReducedPlant"]
+    iae = np.array([[float(r[f"iae_{i}_mm_s"]) for i in (1, 2, 3)] for r in rows])
+    np.testing.assert_allclose(iae[1], iae[0], rtol=1e-3)

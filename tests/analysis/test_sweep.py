@@ -94,6 +94,24 @@ def test_eight_runs_are_one_row_each_and_match_a_direct_run(reference, sweep_fil
     assert 100 < row["worker_peak_rss_MiB"] < 1024
 
 
+def test_the_sweep_on_the_reduced_plant_names_it_in_every_row(reference, tmp_path):
+    """The same sweep with ``set: simulation.plant: !ReducedPlant``: each
+    row names its plant model, and every IAE is within 1e-3 of the
+    MultibodyPlant's row."""
+    path = tmp_path / "reduced.yaml"
+    path.write_text(SWEEP.replace("name: eight\n", "name: eight_reduced\n"
+                                  "set: {simulation.plant: !ReducedPlant {}}\n"))
+    with ProcessExecutor(1) as executor:
+        table = sweep(load_sweep(path), executor, out=tmp_path / "out", timeout_s=120,
+                      summary=False)
+    assert table.column("plant_model").to_pylist() == ["ReducedPlant"] * 8
+    assert reference.column("plant_model").to_pylist() == ["MultibodyPlant"] * 8
+    for j in (1, 2, 3):
+        column = f"iae_mm_s_{j}"
+        np.testing.assert_allclose(table.column(column).to_pylist(),
+                                   reference.column(column).to_pylist(), rtol=1e-3)
+
+
 def test_two_processes_and_dask_give_the_same_rows(reference, sweep_file, tmp_path):
     spec = load_sweep(sweep_file)
     with ProcessExecutor(2) as executor:
