@@ -11,8 +11,8 @@ from pydrake.systems.primitives import MatrixGain
 
 from hpm.plant.dynamics import RigDynamicsModel, inverse_dynamics
 from hpm.plant.kinematics import inverse_kinematics
-from hpm.plant.multibody import (RigModel, add_rig_plant, set_default_pose, set_platform_state,
-                                 static_equilibrium_forces)
+from hpm.plant.multibody import (RigModel, add_rig_geometry, add_rig_plant, set_default_pose,
+                                 set_platform_state, static_equilibrium_forces)
 from hpm.plant.parameters import ReducedPlant, Scenario
 from hpm.systems.hydraulics import (
     HydraulicActuator,
@@ -39,6 +39,7 @@ class RigBlocks:
     sensors: StrokeSensors | IdealStrokeSensors
     # Lengths and rates of the pistons, (6); None when no block needs them.
     piston_state: MatrixGain | None
+    _scene: object = dc.field(default=None, init=False, repr=False)
 
     @property
     def plant(self):
@@ -78,6 +79,16 @@ class RigBlocks:
         if self.reduced:
             return inverse_dynamics(RigDynamicsModel.from_rig(self.model.rig), q)
         return static_equilibrium_forces(self.model, q)
+
+    def scene_graph(self, builder: DiagramBuilder):
+        """The scene a visualizer draws: the MultibodyPlant's own, or for the
+        reduced plant one posed by its state (added to ``builder`` once)."""
+        if not self.reduced:
+            return self.model.scene_graph
+        if self._scene is None:
+            self._scene = add_rig_geometry(builder, self.model.rig,
+                                           self.plant.get_state_output_port()).scene_graph
+        return self._scene
 
 
 def implicit_damping(scenario: Scenario):

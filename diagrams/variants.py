@@ -261,7 +261,7 @@ def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_fo
     visualizer = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, rig.model.scene_graph, meshcat,
+            builder, rig.scene_graph(builder), meshcat,
             MeshcatVisualizerParams(publish_period=period))
     diagram = builder.Build()
     diagram.set_name(name)

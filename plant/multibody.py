@@ -25,7 +25,8 @@ import dataclasses as dc
 import numpy as np
 from pydrake.geometry import Box, Cylinder as CylinderShape, SceneGraph
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import (AddMultibodyPlant, DiscreteContactApproximation,
+                                     MultibodyPlant, MultibodyPlantConfig)
 from pydrake.multibody.tree import (
     FixedOffsetFrame,
     PrismaticJoint,
@@ -36,6 +37,7 @@ from pydrake.multibody.tree import (
 )
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import AffineSystem
+from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from .inertia import BodyMass, cylinder_masses, piston_masses, platform_mass
 from .kinematics import Mechanism, jacobian, mechanism
@@ -45,6 +47,7 @@ from .parameters import GRAVITY, Rig, Support
 __all__ = [
     "RigModel",
     "add_rig_plant",
+    "add_rig_geometry",
     "set_platform_state",
     "set_default_pose",
     "platform_state",
@@ -175,6 +178,35 @@ def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
     config = MultibodyPlantConfig(time_step=time_step, discrete_contact_approximation="sap",
                                   use_sampled_output_ports=False)
     plant, scene_graph = AddMultibodyPlant(config, builder)
+    model = _build_rig(plant, scene_graph, rig, stroke_damping)
+    if counterbalance or start_of_step_damping is not None:
+        model.applied_force = _add_applied_forces(builder, model, counterbalance,
+                                                  start_of_step_damping)
+    return model
+
+
+def add_rig_geometry(builder: DiagramBuilder, rig: Rig, state_output) -> RigModel:
+    """The rig's bodies as a scene to draw, posed by ``state_output`` (a
+    port giving a MultibodyPlant state of the rig, as :func:`add_rig_plant`'s
+    plant has it): a SceneGraph in ``builder`` fed through
+    ``MultibodyPositionToGeometryPose`` from a MultibodyPlant that is not in
+    the diagram and never steps. Returns its handles (``scene_graph`` for a
+    visualizer)."""
+    scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
+    plant = MultibodyPlant(1e-3)  # discrete, as the ball constraints need
+    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
+    plant.RegisterAsSourceForSceneGraph(scene_graph)
+    model = _build_rig(plant, scene_graph, rig, None)
+    poses = builder.AddNamedSystem("geometry_poses", MultibodyPositionToGeometryPose(
+        plant, input_multibody_state=True))
+    builder.Connect(state_output, poses.get_input_port())
+    builder.Connect(poses.get_output_port(), scene_graph.get_source_pose_port(plant.get_source_id()))
+    return model
+
+
+def _build_rig(plant, scene_graph, rig: Rig, stroke_damping) -> RigModel:
+    """The rig's bodies, joints, actuators, constraints and visuals in
+    ``plant``, finalized."""
     plant.set_name("plant")
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -GRAVITY])
     m = mechanism(rig)
@@ -213,9 +245,6 @@ def add_rig_plant(builder: DiagramBuilder, rig: Rig, time_step: float, *,
                      cylinders, pistons, m)
     if m.free:
         set_default_pose(model, m.home)
-    if counterbalance or start_of_step_damping is not None:
-        model.applied_force = _add_applied_forces(builder, model, counterbalance,
-                                                  start_of_step_damping)
     return model
 
 
