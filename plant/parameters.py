@@ -634,8 +634,8 @@ class ReducedPlant:
     (plant/reduced.py, systems/reduced_plant.py): ``M(q) q_ddot = J^T F -
     h(q, q_dot)`` with the mechanics of plant/dynamics.py, stepped as Drake's
     SAP steps the MultibodyPlant (forces at the step's start, the plant's
-    share of the valve damping on the end-of-step speed, then ``q += dt
-    q_dot``), the actuator advanced with it in one compiled call per
+    share of the valve damping on the legs' rates over the step, then ``q +=
+    dt q_dot``), the actuator advanced with it in one compiled call per
     controller sample. It closes the chains exactly (no constraint gap) and
     stops with an error near a singular pose."""
 

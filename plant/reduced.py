@@ -17,10 +17,12 @@ l``; its barrel's angular velocity is ``n x n_dot`` plus the spin the
 universal joint imposes, ``(u.n)(u.(n x n_dot)) / (1 - (u.n)^2)`` about ``n``
 for the joint's first axis ``u`` (:mod:`hpm.plant.legs`).
 
-The step (:func:`step`) is the one Drake's SAP takes for the
-MultibodyPlant: forces at the step's start, the stroke damping ``d`` the
-plant applies on the end-of-step speed, ``(M + dt J^T D J)(v - q_dot) = dt
-(J^T (F - D J q_dot) - h)``, then the end stops, then ``q += dt v``.
+The step (:func:`step_from_terms`) is the one Drake's SAP takes for the
+MultibodyPlant: forces at the step's start, the stroke damping ``D`` the
+plant applies on the legs' rates over the step (the MultibodyPlant's stroke
+joints move at those, its ball constraints holding their lengths to the
+platform's), ``(M + dt J^T D J)(v - q_dot) = dt (J^T (F - D (J q_dot + dt/2
+J_dot q_dot)) - h)``, then the end stops, then ``q += dt v``.
 """
 
 from __future__ import annotations
@@ -233,10 +235,12 @@ def _leg_frame(frame, n, rot):
 
 
 @njit(cache=_CACHE)
-def dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, axes_dot):
-    """``M`` (k, k), ``h`` (k), ``J`` (N, k), the legs' lengths and rates (N)
-    and their axes ``n`` and ``n_dot`` (N, 3) at ``(q, q_dot)``, written into
-    the arrays given."""
+def dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, axes_dot,
+                   accels):
+    """``M`` (k, k), ``h`` (k), ``J`` (N, k), the legs' lengths and rates (N),
+    their axes ``n`` and ``n_dot`` (N, 3) and their accelerations at ``q_ddot
+    = 0`` (N, ``J_dot q_dot``) at ``(q, q_dot)``, written into the arrays
+    given."""
     (free, base, plat, frames, p_mass, p_com, p_inertia, leg_mass, leg_com, leg_inertia,
      counterbalance, gravity, _) = data
     k = q.shape[0]
@@ -305,6 +309,7 @@ def dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, ax
         # what the length and the turn of the axis take.
         l_ddot0 = (n0 * acc[0] + n1 * acc[1] + n2 * acc[2]
                    + length * (nd[0] * nd[0] + nd[1] * nd[1] + nd[2] * nd[2]))
+        accels[i] = l_ddot0
         ndd0[0] = (acc[0] - l_ddot0 * n0 - 2.0 * rate * nd[0]) / length
         ndd0[1] = (acc[1] - l_ddot0 * n1 - 2.0 * rate * nd[1]) / length
         ndd0[2] = (acc[2] - l_ddot0 * n2 - 2.0 * rate * nd[2]) / length
@@ -469,24 +474,31 @@ def _solve_limits(a, v_star, jac, signs, legs_of, v_hat, compliance, active, v):
 
 
 @njit(cache=_CACHE)
-def step_from_terms(mass_matrix, bias, jac, lengths, rates, forces, damping, dt, min_lengths,
-                    max_lengths, limit_compliance, q, qd, q_next, qd_next):
+def step_from_terms(mass_matrix, bias, jac, lengths, rates, accels, stroke_rates, forces, damping,
+                    dt, min_lengths, max_lengths, limit_compliance, q, qd, q_next, qd_next):
     """One plant step from ``(q, q_dot)``, whose :func:`dynamics_terms` are
-    given (``mass_matrix`` is overwritten; ``rates = J q_dot``), with the leg
-    forces ``forces`` (N) [N] held and the stroke damping ``damping`` (N)
-    [N s/m] on the end-of-step speed, as SAP steps the MultibodyPlant;
-    ``limit_compliance`` (N) is the end stops' ``R`` [m/(N s)]. Writes
+    given (``mass_matrix`` is overwritten; ``rates = J q_dot``, ``accels =
+    J_dot q_dot``), with the leg forces ``forces`` (N) [N] held and the
+    stroke damping ``damping`` (N) [N s/m] on the legs' rates over the step,
+    as SAP steps the MultibodyPlant; ``stroke_rates`` (N) are those of the
+    step before, which SAP's window for the end stops reads, and
+    ``limit_compliance`` (N) the end stops' ``R`` [m/(N s)]. Writes
     ``q_next`` and ``q_dot_next``. Returns 0, or 1 where the mass matrix is
-    not positive definite (the coordinates' own singularity)."""
+    not positive definite (the coordinates' own singularity).
+
+    A leg's rate over the step is ``(l(q + dt v) - l(q)) / dt = J v + dt/2
+    J_dot q_dot + O(dt^2)``: what a damper takes over a step, and what the
+    MultibodyPlant's stroke joint moves at, the ball constraints holding its
+    length to the platform's."""
     k = q.shape[0]
     legs = forces.shape[0]
-    # (M + dt J^T D J) (v* - q_dot) = dt (J^T (F - D J q_dot) - h)
+    # (M + dt J^T D J) (v* - q_dot) = dt (J^T (F - D (J q_dot + dt/2 J_dot q_dot)) - h)
     a = mass_matrix
     rhs = np.empty(k)
     for r in range(k):
         s = -bias[r]
         for i in range(legs):
-            s += jac[i, r] * (forces[i] - damping[i] * rates[i])
+            s += jac[i, r] * (forces[i] - damping[i] * (rates[i] + 0.5 * dt * accels[i]))
         rhs[r] = dt * s
         for c in range(k):
             t = 0.0
@@ -511,7 +523,7 @@ def step_from_terms(mass_matrix, bias, jac, lengths, rates, forces, damping, dt,
         rate_star = 0.0
         for j in range(k):
             rate_star += jac[i, j] * v_star[j]
-        reach = LIMIT_WINDOW_STEPS * dt * max(abs(rates[i]), abs(rate_star))
+        reach = LIMIT_WINDOW_STEPS * dt * max(abs(stroke_rates[i]), abs(rate_star))
         for side in range(2):
             gap = lengths[i] - min_lengths[i] if side == 0 else max_lengths[i] - lengths[i]
             if gap <= reach:
@@ -542,8 +554,9 @@ def limit_compliance(piston_masses, damping, dt: float, beta: float) -> np.ndarr
 
 
 def step(rig: "ReducedRig", q, q_dot, forces, damping, dt: float, *, beta: float = 0.1):
-    """One plant step (:func:`step_from_terms`) from ``(q, q_dot)`` with the
-    leg ``forces`` (N) [N] and the end-of-step stroke ``damping`` (N) [N s/m]:
+    """One plant step (:func:`step_from_terms`) from ``(q, q_dot)``, the end
+    stops' window reading the legs' rates ``J q_dot``, with the leg
+    ``forces`` (N) [N] and the stroke ``damping`` (N) [N s/m] the step applies:
     ``(q_next, q_dot_next)``; raises ``FloatingPointError`` where the mass
     matrix is not positive definite."""
     q, q_dot = np.asarray(q, float), np.asarray(q_dot, float)
@@ -552,8 +565,8 @@ def step(rig: "ReducedRig", q, q_dot, forces, damping, dt: float, *, beta: float
     out = np.empty(rig.dof), np.empty(rig.dof)
     damping = np.broadcast_to(np.asarray(damping, float), rig.legs).copy()
     compliance = limit_compliance(rig.data[7][:, 1], damping, dt, beta)
-    status = step_from_terms(*terms[:5], np.asarray(forces, float), damping, dt,
-                             m.min_lengths, m.max_lengths, compliance, q, q_dot, *out)
+    status = step_from_terms(*terms[:5], terms[7], terms[4], np.asarray(forces, float), damping,
+                             dt, m.min_lengths, m.max_lengths, compliance, q, q_dot, *out)
     if status:
         raise FloatingPointError(f"the mass matrix is not positive definite at q = {q.tolist()}")
     return out
@@ -608,7 +621,7 @@ def singularity_measure(data, jac, by_determinant):
 def _terms(rig: ReducedRig, q, q_dot):
     k, legs = rig.dof, rig.legs
     out = (np.empty((k, k)), np.empty(k), np.empty((legs, k)), np.empty(legs), np.empty(legs),
-           np.empty((legs, 3)), np.empty((legs, 3)))
+           np.empty((legs, 3)), np.empty((legs, 3)), np.empty(legs))
     dynamics_terms(rig.data, np.asarray(q, float), np.asarray(q_dot, float), *out)
     return out
 

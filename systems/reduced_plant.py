@@ -13,12 +13,14 @@ At each controller sample's command instant (``t_k +`` the computation
 delay, where the spool takes the new command) it runs the plant steps up to
 the next one, per step as the actuator block and SAP do: the actuator's
 force from the spool (and the load pressure) and the piston speed at the
-step's start, the spool's and the pressure's exact steps, the mechanics'
-step (:func:`hpm.plant.reduced.step_from_terms`). Each step's state and
-force are kept, and the outputs read the row of the step their time falls
-in. The actuator models are those of :mod:`hpm.systems.hydraulics`: the
-steady law (its damping split between the start- and the end-of-step speed
-as :func:`~hpm.systems.hydraulics.plant_damping` splits it), Merritt's
+step's start (the legs' rates over the step before, as the MultibodyPlant's
+stroke joints have them), the spool's and the pressure's exact steps, the
+mechanics' step (:func:`hpm.plant.reduced.step_from_terms`). Each step's
+state and force are kept, and the outputs read the row of the step their
+time falls in. The actuator models are those of :mod:`hpm.systems.hydraulics`:
+the steady law (its damping split between the start-of-step speed and the
+rates over the step as :func:`~hpm.systems.hydraulics.plant_damping` splits
+it), Merritt's
 compressible cylinder and the orifice law, with the valve's saturation,
 bandwidth, null offset, dead zone and the seal friction.
 
@@ -143,10 +145,12 @@ def steady_pressures(act, spool, rates, pressure):
 
 
 @njit(cache=_CACHE)
-def advance(data, act, frames, layout, min_lengths, max_lengths, compliance, q, qd, spool,
-            pressure, command, dt, steps, by_determinant, singular_limit, rows):
-    """``steps`` plant steps from the state ``(q, q_dot, spool, pressure)``
-    (updated in place) with the valve ``command`` (N) [V] held;
+def advance(data, act, frames, layout, min_lengths, max_lengths, compliance, q, qd, stroke_rates,
+            spool, pressure, command, dt, steps, by_determinant, singular_limit, rows):
+    """``steps`` plant steps from the state ``(q, q_dot, stroke_rates, spool,
+    pressure)`` (updated in place; ``stroke_rates`` are the legs' rates over
+    the step before, as the MultibodyPlant's stroke joints have them) with
+    the valve ``command`` (N) [V] held;
     ``rows[j]`` (the MultibodyPlant's state, then the actuator's force
     output) at each step ``j = 0 .. steps``. Returns ``(status, j)``: 0, or
     1 where the mass matrix is not positive definite, or 2 where the pose is
@@ -161,6 +165,8 @@ def advance(data, act, frames, layout, min_lengths, max_lengths, compliance, q, 
     rates = np.empty(legs)
     axes = np.empty((legs, 3))
     axes_dot = np.empty((legs, 3))
+    accels = np.empty(legs)
+    before = np.empty(legs)
     forces = np.empty(legs)
     q_next = np.empty(k)
     qd_next = np.empty(k)
@@ -168,15 +174,20 @@ def advance(data, act, frames, layout, min_lengths, max_lengths, compliance, q, 
     limit = act[3]
     stroke_damping, start_damping = act[19], act[20]
     for j in range(steps + 1):
-        dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, axes_dot)
+        dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, axes_dot,
+                       accels)
+        if j > 0:
+            for i in range(legs):
+                stroke_rates[i] = (lengths[i] - before[i]) / dt
         row = rows[j]
-        joint_state(frames, q, qd, lengths, rates, axes, axes_dot, layout, row)
+        joint_state(frames, q, qd, lengths, stroke_rates, axes, axes_dot, layout, row)
         for i in range(legs):
+            v = stroke_rates[i]
             openings[i] = _opening(act, spool[i], i)
-            whole = _law(act, openings[i], rates[i], pressure[i], i)
+            whole = _law(act, openings[i], v, pressure[i], i)
             # The actuator's output: the law less the damping the plant applies.
-            row[nx + i] = whole + (stroke_damping[i] + start_damping[i]) * rates[i]
-            forces[i] = whole + stroke_damping[i] * rates[i]
+            row[nx + i] = whole + (stroke_damping[i] + start_damping[i]) * v
+            forces[i] = whole + stroke_damping[i] * v
         measure = singularity_measure(data, jac, by_determinant) if (
             by_determinant or j == steps) else 0.0
         if (by_determinant and measure < singular_limit) or (
@@ -184,12 +195,14 @@ def advance(data, act, frames, layout, min_lengths, max_lengths, compliance, q, 
             return 2, j
         if j == steps:
             break
-        if step_from_terms(mass_matrix, bias, jac, lengths, rates, forces, stroke_damping, dt,
-                           min_lengths, max_lengths, compliance, q, qd, q_next, qd_next):
+        if step_from_terms(mass_matrix, bias, jac, lengths, rates, accels, stroke_rates, forces,
+                           stroke_damping, dt, min_lengths, max_lengths, compliance, q, qd,
+                           q_next, qd_next):
             return 1, j
         for i in range(legs):
+            before[i] = lengths[i]
             if act[0] == 2:
-                pressure[i] = _pressure_step(act, pressure[i], openings[i], rates[i],
+                pressure[i] = _pressure_step(act, pressure[i], openings[i], stroke_rates[i],
                                              lengths[i], dt, i)
             target = min(max(command[i], -limit), limit)
             spool[i] = target + (spool[i] - target) * act[6]
@@ -305,13 +318,16 @@ class ReducedRigPlant(LeafSystem):
         # What Simulator initialization puts the spool at for the primitives'
         # actuator: its default state (configure_initial_command).
         self._default_spool = np.zeros(n)
-        self._spool, self._pressure = slice(2 * k, 2 * k + n), slice(2 * k + n, 2 * k + 2 * n)
-        x = np.zeros(2 * k + 2 * n)
+        self._rates, self._spool, self._pressure = (
+            slice(2 * k, 2 * k + n), slice(2 * k + n, 2 * k + 2 * n),
+            slice(2 * k + 2 * n, 2 * k + 3 * n))
+        x = np.zeros(2 * k + 3 * n)
         x[:k] = np.asarray(initial_pose, float).reshape(k)
         rows = np.zeros((self._steps + 1) * self._width)
         self._run(x, np.zeros(n), 0, rows, 0.0)
         self._valve_command = self.DeclareVectorInputPort("valve_command", n)
-        # [q, q_dot, spool, pressure] at the last row's step.
+        # [q, q_dot, the legs' rates over the step before, spool, pressure]
+        # at the last row's step.
         self._dynamic = self.DeclareDiscreteState(BasicVector(x))
         # [time of row 0, the last row filled], then the rows.
         self._chunk = self.DeclareDiscreteState(2)
@@ -379,6 +395,7 @@ class ReducedRigPlant(LeafSystem):
         k = self._dof
         x[:k] = np.asarray(q, float).reshape(k)
         x[k:2 * k] = 0.0 if q_dot is None else np.asarray(q_dot, float).reshape(k)
+        x[self._rates] = self._leg_rates(x)
         self._restart(context, x)
 
     def GetPositionsAndVelocities(self, context) -> np.ndarray:  # noqa: N802 (Drake's name)
@@ -388,19 +405,23 @@ class ReducedRigPlant(LeafSystem):
     def _dynamic_values(self, context) -> np.ndarray:
         return context.get_discrete_state(self._dynamic).get_value()
 
+    def _leg_rates(self, x) -> np.ndarray:
+        """``J(q) q_dot`` of the platform motion in ``x``."""
+        k, n = self._dof, self._legs
+        rates = np.empty(n)
+        dynamics_terms(self._reduced.data, x[:k].copy(), x[k:2 * k].copy(), np.empty((k, k)),
+                       np.empty(k), np.empty((n, k)), np.empty(n), rates, np.empty((n, 3)),
+                       np.empty((n, 3)), np.empty(n))
+        return rates
+
     def _balance_pressure(self, x) -> None:
         """The compressible model's pressures where the flow balances at the
         spool and the piston speeds of ``x`` (the others have none)."""
         if self._c.model != "compressible":
             x[self._pressure] = 0.0
             return
-        k, n = self._dof, self._legs
-        mass_matrix, bias, jac = np.empty((k, k)), np.empty(k), np.empty((n, k))
-        rates = np.empty(n)
-        dynamics_terms(self._reduced.data, x[:k].copy(), x[k:2 * k].copy(), mass_matrix, bias,
-                       jac, np.empty(n), rates, np.empty((n, 3)), np.empty((n, 3)))
-        pressure = np.empty(n)
-        steady_pressures(self._act, x[self._spool].copy(), rates, pressure)
+        pressure = np.empty(self._legs)
+        steady_pressures(self._act, x[self._spool].copy(), x[self._rates].copy(), pressure)
         x[self._pressure] = pressure
 
     # -- advancing ----------------------------------------------------------
@@ -409,17 +430,18 @@ class ReducedRigPlant(LeafSystem):
         """Advance the dynamic state ``x`` (in place) by ``steps`` with
         ``command`` held, filling ``rows``; raises near a singular pose."""
         k = self._dof
-        q, qd = x[:k].copy(), x[k:2 * k].copy()
+        q, qd, rates = x[:k].copy(), x[k:2 * k].copy(), x[self._rates].copy()
         spool, pressure = x[self._spool].copy(), x[self._pressure].copy()
         table = rows.reshape(self._steps + 1, self._width)
         m = self._mechanism
         status, j = advance(self._reduced.data, self._act, self._frames, self._layout.rows,
-                            m.min_lengths, m.max_lengths, self._compliance, q, qd, spool,
+                            m.min_lengths, m.max_lengths, self._compliance, q, qd, rates, spool,
                             pressure, np.asarray(command, float), self._dt, steps,
                             self._reduced.by_determinant, self._reduced.singular_limit, table)
         if status:
             self._fail(status, table[j], t_start + j * self._dt)
-        x[:k], x[k:2 * k], x[self._spool], x[self._pressure] = q, qd, spool, pressure
+        x[:k], x[k:2 * k], x[self._rates] = q, qd, rates
+        x[self._spool], x[self._pressure] = spool, pressure
 
     def _fail(self, status, row, time):
         q = row[self._layout.rows[:self._dof, 0]]

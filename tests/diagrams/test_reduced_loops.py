@@ -38,8 +38,11 @@ def test_the_16_runs_match_the_multibody_plants(name, controller, trajectory):
     """Every cylinder's IAE within 1e-3 of the MultibodyPlant's and every
     stroke within 1e-5 m at every sample, 10 s each; ``realistic`` with its
     stroke quantisation off (a reading one rounding step apart is 0.1 mm).
-    Measured: IAE within 6.3e-5, strokes within 2.4e-6 m (trajectory 2; 1e-6
-    and 1.2e-7 m on the slow trajectory 1)."""
+    Measured: IAE within 5.9e-5 (paper) and 7.8e-6 (realistic), strokes
+    within 4.0e-7 m (both on the fast trajectory 2; 1.5e-6 and 7.6e-9 m on
+    trajectory 1). The paper rig's difference halves with the step: two
+    first-order steps whose errors differ, 40 times less than either plant's
+    own change with the step."""
     scenario = load_scenario(name)
     if name == "realistic":
         scenario = with_changes(scenario, {"rig.sensors.quantization_m": 0.0})
@@ -87,3 +90,24 @@ def test_the_animation_poses_the_bodies_as_the_multibody_plant_does():
             f"/drake/visualizer/{body}"))["matrix"] for body in bodies]))
     np.testing.assert_allclose(poses[1], poses[0], rtol=0, atol=1e-5)
     assert np.ptp(poses[0][:, 14]) > 0.1  # the platform above the cylinders' base joints
+
+
+HEXAPOD_CASES = [(m, c) for m in ("heave", "roll_yaw", "sway")
+                 for c in ("velocity", "velocity_force")]
+
+
+@pytest.mark.parametrize("name,controller", HEXAPOD_CASES)
+def test_the_hexapods_runs_match_the_multibody_plants(name, controller):
+    """The hexapod on its three reference motions, 10 s, under velocity
+    control and computed force: every leg's IAE within 1e-3 of the
+    MultibodyPlant's, every stroke within 1e-5 m. Measured: 8.7e-6 and
+    4.6e-8 m (sway with computed force)."""
+    from hexapod_motions import motion
+
+    scenario = load_scenario("hexapod")
+    path = motion(name, scenario.rig.support.home_pose)
+    expected = simulate(controller, path, scenario, 10.0)
+    log = simulate(controller, path, _reduced(scenario), 10.0)
+    np.testing.assert_allclose(iae_mm_s(log), iae_mm_s(expected), rtol=1e-3, atol=0)
+    np.testing.assert_allclose(log.per_leg("l{i}_m"), expected.per_leg("l{i}_m"), rtol=0,
+                               atol=1e-5)
