@@ -153,8 +153,8 @@ def advance(data, act, frames, layout, min_lengths, max_lengths, compliance, q, 
     the valve ``command`` (N) [V] held;
     ``rows[j]`` (the MultibodyPlant's state, then the actuator's force
     output) at each step ``j = 0 .. steps``. Returns ``(status, j)``: 0, or
-    1 where the mass matrix is not positive definite, or 2 where the pose is
-    past the rig's singularity limit, at row ``j``."""
+    1 where the mass matrix is not positive definite, or 2 where the last
+    row's pose is past the rig's singularity limit, at row ``j``."""
     k = q.shape[0]
     legs = spool.shape[0]
     nx = rows.shape[1] - legs
@@ -188,12 +188,12 @@ def advance(data, act, frames, layout, min_lengths, max_lengths, compliance, q, 
             # The actuator's output: the law less the damping the plant applies.
             row[nx + i] = whole + (stroke_damping[i] + start_damping[i]) * v
             forces[i] = whole + stroke_damping[i] * v
-        measure = singularity_measure(data, jac, by_determinant) if (
-            by_determinant or j == steps) else 0.0
-        if (by_determinant and measure < singular_limit) or (
-                not by_determinant and j == steps and not measure <= singular_limit):
-            return 2, j
         if j == steps:
+            # Once a sample: the pose against the rig's singularity limit.
+            measure = singularity_measure(data, jac, by_determinant)
+            if (by_determinant and measure < singular_limit) or (
+                    not by_determinant and not measure <= singular_limit):
+                return 2, j
             break
         if step_from_terms(mass_matrix, bias, jac, lengths, rates, accels, stroke_rates, forces,
                            stroke_damping, dt, min_lengths, max_lengths, compliance, q, qd,
@@ -299,6 +299,9 @@ class ReducedRigPlant(LeafSystem):
         frames = m.joint_frames
         self._frames = np.ascontiguousarray(
             np.broadcast_to(np.eye(3), (m.legs, 3, 3)) if frames is None else frames, float)
+        # What every call into the kernel passes first.
+        self._fixed = (self._reduced.data, self._act, self._frames, self._layout.rows,
+                       m.min_lengths, m.max_lengths, self._compliance)
         # The steady law without Coulomb friction is the primitives' actuator,
         # whose spool starts where its default state puts it; the others
         # start at the steady state of their first command.
@@ -428,20 +431,15 @@ class ReducedRigPlant(LeafSystem):
 
     def _run(self, x, command, steps, rows, t_start):
         """Advance the dynamic state ``x`` (in place) by ``steps`` with
-        ``command`` held, filling ``rows``; raises near a singular pose."""
+        ``command`` held, filling ``rows`` (in place); raises near a
+        singular pose."""
         k = self._dof
-        q, qd, rates = x[:k].copy(), x[k:2 * k].copy(), x[self._rates].copy()
-        spool, pressure = x[self._spool].copy(), x[self._pressure].copy()
         table = rows.reshape(self._steps + 1, self._width)
-        m = self._mechanism
-        status, j = advance(self._reduced.data, self._act, self._frames, self._layout.rows,
-                            m.min_lengths, m.max_lengths, self._compliance, q, qd, rates, spool,
-                            pressure, np.asarray(command, float), self._dt, steps,
+        status, j = advance(*self._fixed, x[:k], x[k:2 * k], x[self._rates], x[self._spool],
+                            x[self._pressure], np.asarray(command, float), self._dt, steps,
                             self._reduced.by_determinant, self._reduced.singular_limit, table)
         if status:
             self._fail(status, table[j], t_start + j * self._dt)
-        x[:k], x[k:2 * k], x[self._rates] = q, qd, rates
-        x[self._spool], x[self._pressure] = spool, pressure
 
     def _fail(self, status, row, time):
         q = row[self._layout.rows[:self._dof, 0]]
@@ -470,16 +468,18 @@ class ReducedRigPlant(LeafSystem):
         self._advance_into(context, discrete_state, x, command, self._first_steps)
 
     def _advance(self, context, discrete_state):
-        x = np.array(self._dynamic_values(context))
-        self._advance_into(context, discrete_state, x, self._valve_command.Eval(context),
-                           self._steps)
+        self._advance_into(context, discrete_state, self._dynamic_values(context),
+                           self._valve_command.Eval(context), self._steps)
 
     def _advance_into(self, context, discrete_state, x, command, steps) -> None:
+        """``steps`` from ``x`` into ``discrete_state``, written in place."""
         rows = discrete_state.get_mutable_vector(self._rows).get_mutable_value()
+        state = discrete_state.get_mutable_vector(self._dynamic).get_mutable_value()
+        state[:] = x
         t_start = context.get_time()
-        self._run(x, command, steps, rows, t_start)
-        discrete_state.get_mutable_vector(self._dynamic).SetFromVector(x)
-        discrete_state.get_mutable_vector(self._chunk).SetFromVector([t_start, float(steps)])
+        self._run(state, command, steps, rows, t_start)
+        chunk = discrete_state.get_mutable_vector(self._chunk).get_mutable_value()
+        chunk[0], chunk[1] = t_start, steps
 
     # -- outputs ----------------------------------------------------------
 

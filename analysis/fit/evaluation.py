@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from hpm.plant.errors import ScenarioError
+from hpm.plant.parameters import MultibodyPlant
 from hpm.plant.scenario import apply_overrides, scenario_from_document
 
 from .problem import FitProblem, canonical, digest
@@ -168,12 +169,15 @@ class Evaluator:
 
     def _calibration_key(self, scenario) -> str:
         c = self.problem.candidates
-        return digest({"rig": dc.asdict(scenario.rig),
-                        "actuator": type(scenario.rig.actuator).__name__,
-                        "time_step_s": scenario.simulation.time_step_s,
-                        "prior": [scenario.controller.k1_V_per_mm_s,
-                                  scenario.controller.k2_V_per_N],
-                        "settings": [c.calibration_duration_s, c.calibration_window_start_s]})
+        key = {"rig": dc.asdict(scenario.rig),
+               "actuator": type(scenario.rig.actuator).__name__,
+               "time_step_s": scenario.simulation.time_step_s,
+               "prior": [scenario.controller.k1_V_per_mm_s, scenario.controller.k2_V_per_N],
+               "settings": [c.calibration_duration_s, c.calibration_window_start_s]}
+        plant = scenario.simulation.plant
+        if not isinstance(plant, MultibodyPlant):  # the MultibodyPlant's keys as they were
+            key["plant"] = dc.asdict(plant) | {"model": type(plant).__name__}
+        return digest(key)
 
     @staticmethod
     def _run_key(values: dict, run) -> str:
