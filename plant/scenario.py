@@ -32,6 +32,7 @@ from .loads import calibration_loads, stall_force
 from .parameters import (CircleGeometry, Geometry, GeometryModel, OrificeActuator, PointGeometry,
                          Scenario, SteadyActuator, per_leg)
 from .ranges import field_range, field_unit
+from .valves import linear_valve
 
 __all__ = [
     "SCENARIO_DIR",
@@ -451,13 +452,13 @@ def _explicit_damping_checks(s: Scenario):
     if not isinstance(rig.actuator, SteadyActuator):
         return
     legs = rig.legs
-    if len(rig.valve.k1_V_per_mm_s) != legs or len(rig.valve.k2_V_per_N) != legs:
+    law = linear_valve(rig.valve, rig.cylinder, legs)
+    if len(law.k1) != legs or len(law.k2) != legs:
         return  # refused already, by the lists' lengths
     coulomb = np.any(np.asarray(per_leg(rig.friction.coulomb_N, legs)) > 0.0)
     # With Coulomb friction the law is not linear in the speed: all of it is explicit.
     explicit = 1.0 if coulomb else 1.0 - rig.actuator.implicit_damping_share
-    damping = (np.asarray(rig.valve.k1_V_per_mm_s) * 1e3 / np.asarray(rig.valve.k2_V_per_N)
-               + np.asarray(per_leg(rig.friction.viscous_N_s_per_m, legs)))
+    damping = law.k1 / law.k2 + np.asarray(per_leg(rig.friction.viscous_N_s_per_m, legs))
     rods = np.asarray(per_leg(rig.leg.piston_mass_kg, legs))
     ratio = explicit * damping * s.simulation.time_step_s / rods
     k = int(np.argmax(ratio))

@@ -3,8 +3,9 @@
 Every input is checked, and every output shown to be creatable, before any
 simulation starts; a bad one ends the command with exit status 2 and one line
 naming the field or path, the value and what is allowed. A run stopped by a
-guard exits 3, a file that cannot be written 1, SIGINT 130 and SIGTERM 143,
-each with one line on stderr. Warnings (a path the valves cannot follow, a
+guard exits 3, as does ``hpm feasibility`` for a motion beyond a limit of the
+rig; a file that cannot be written 1, SIGINT 130 and SIGTERM 143, each with
+one line on stderr. Warnings (a path the valves cannot follow, a
 run spent saturated or on an end stop) go to stderr and keep exit status 0.
 """
 
@@ -21,6 +22,7 @@ from hpm.plant.errors import InputError, KinematicsError, TrajectoryError
 from ..errors import (FitError, LinearisationError, OutputError, ReproductionError,
                       SimulationError, UsageError)
 from ..execution.signals import Terminated, stop_on_signals
+from ..output.figure_process import FigureProcess
 from . import run_commands, study_commands
 
 __all__ = ["main", "build_parser"]
@@ -70,13 +72,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Commands whose figures are drawn beside the run (hpm.analysis.output.figure_process).
+_DRAWING_COMMANDS = ("simulate",)
+
+
 def main(argv=None) -> int:
+    words = sys.argv[1:] if argv is None else list(argv)
+    # Forked first, while this process is small and has one thread: it
+    # imports matplotlib as the parser imports Drake.
+    figures = FigureProcess(start=bool(words) and words[0] in _DRAWING_COMMANDS
+                            and not {"-h", "--help"} & set(words))
+    try:
+        return _main(argv, figures)
+    finally:
+        figures.close()
+
+
+def _main(argv, figures) -> int:
     parser = build_parser()
     command = "hpm"
     try:
         with stop_on_signals() as caught:
             try:
                 args = parser.parse_args(argv)
+                args.figures = figures
                 command = args.prog = f"hpm {args.command}"
                 args.command_line = ["hpm", *(sys.argv[1:] if argv is None else argv)]
                 args.quiet = getattr(args, "quiet", False)
