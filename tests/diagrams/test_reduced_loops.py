@@ -100,12 +100,12 @@ HEXAPOD_CASES = [(m, c) for m in ("heave", "roll_yaw", "sway")
 def test_the_hexapods_runs_match_the_multibody_plants(name, controller):
     """The hexapod on its three reference motions, 10 s, under velocity
     control and computed force: every leg's IAE within 1e-3 of the
-    MultibodyPlant's, every stroke within 1e-5 m. Measured: 8.7e-6 and
-    4.6e-8 m (sway with computed force)."""
-    from hexapod_motions import motion
+    MultibodyPlant's, every stroke within 1e-5 m. Measured: 4.3e-6 and
+    4.2e-8 m (sway)."""
+    from hpm.systems.motions import resolve_path
 
     scenario = load_scenario("hexapod")
-    path = motion(name, scenario.rig.support.home_pose)
+    path = resolve_path(name, scenario)
     expected = simulate(controller, path, scenario, 10.0)
     log = simulate(controller, path, _reduced(scenario), 10.0)
     np.testing.assert_allclose(iae_mm_s(log), iae_mm_s(expected), rtol=1e-3, atol=0)
