@@ -44,7 +44,9 @@ def _cpu_s() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def bench_fit(budget: int, jobs: int, seed: int, out: Path) -> dict:
+def bench_fit(budget: int, jobs: int, seed: int, out: Path, problem=None) -> dict:
+    """The fit on (a) (``problem``: a FitProblem, default the shipped
+    candidates on the MultibodyPlant), timed."""
     from hpm.analysis.fit.search import EVALUATIONS, fit
     from hpm.analysis.fit.problem import FitProblem, FitSettings
     from hpm.analysis.fit.report import write_fit
@@ -52,7 +54,8 @@ def bench_fit(budget: int, jobs: int, seed: int, out: Path) -> dict:
     from hpm.analysis.fit.candidates import load_candidates
     from hpm.analysis.fit.targets import load_targets
 
-    problem = FitProblem(load_targets("paper_table3"), load_candidates("candidates"), "a")
+    if problem is None:
+        problem = FitProblem(load_targets("paper_table3"), load_candidates("candidates"), "a")
     problem.check_trajectories()
     start, cpu = time.perf_counter(), _cpu_s()
 

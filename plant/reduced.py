@@ -69,6 +69,12 @@ class ReducedRig:
     mechanism: Mechanism = dc.field(repr=False, compare=False, default=None)
 
 
+def _axisymmetric(inertia) -> bool:
+    """``diag(t, t, a)``: a body symmetric about its z axis (the leg's), whose
+    inertia in world is ``t I + (a - t) n n^T`` whatever it spins by."""
+    return bool(inertia[0, 0] == inertia[1, 1] and not np.any(inertia - np.diag(np.diag(inertia))))
+
+
 def reduced_rig(model: RigDynamicsModel) -> ReducedRig:
     """The compiled kernels' view of ``model`` (its rig's exact bodies, or a
     controller's estimate of them)."""
@@ -87,7 +93,8 @@ def reduced_rig(model: RigDynamicsModel) -> ReducedRig:
             float(model.platform.mass), np.ascontiguousarray(model.platform.com, float),
             np.ascontiguousarray(model.platform.inertia, float), leg_mass, leg_com,
             np.ascontiguousarray(leg_inertia, float),
-            0.0 if m.free else float(model.counterbalance_force), float(GRAVITY), scale)
+            0.0 if m.free else float(model.counterbalance_force), float(GRAVITY), scale,
+            np.int64(1 if all(_axisymmetric(i) for i in leg_inertia.reshape(-1, 3, 3)) else 0))
     geometry = m.geometry
     by_determinant = isinstance(geometry, Geometry)
     limit = (geometry.min_abs_det_jacobian if by_determinant
@@ -214,6 +221,20 @@ def _add_body(mass_matrix, bias, jv, jw, a0, omega, omega_dot0, mass, inertia, g
 
 
 @njit(cache=_CACHE)
+def _leg_inertia(axisymmetric, rot, inertia, n, out, work):
+    """A leg body's inertia in world axes: ``R I R^T``, or for an
+    axisymmetric body ``t I + (a - t) n n^T``."""
+    if axisymmetric == 0:
+        _rotate_inertia(rot, inertia, out, work)
+        return
+    t, a = inertia[0, 0], inertia[2, 2]
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = (a - t) * n[r] * n[c]
+        out[r, r] += t
+
+
+@njit(cache=_CACHE)
 def _leg_frame(frame, n, rot):
     """The barrel's orientation ``F R_x(t0) R_y(t1)`` whose z axis is ``n``,
     ``F`` the universal joint's frame (legs.py), without angles."""
@@ -242,7 +263,7 @@ def dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, ax
     = 0`` (N, ``J_dot q_dot``) at ``(q, q_dot)``, written into the arrays
     given."""
     (free, base, plat, frames, p_mass, p_com, p_inertia, leg_mass, leg_com, leg_inertia,
-     counterbalance, gravity, _) = data
+     counterbalance, gravity, _, axisymmetric) = data
     k = q.shape[0]
     legs = base.shape[0]
     rot = np.empty((3, 3))
@@ -337,14 +358,15 @@ def dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, ax
         for r in range(3):
             wl_dot0[r] = work[r] + spin_dot0 * ax[r] + spin * nd[r]
             wl[r] += spin * ax[r]
-        _leg_frame(frames[i], ax, rl)
+        if axisymmetric == 0:
+            _leg_frame(frames[i], ax, rl)
         # The barrel: its centre of mass d_c along n from the fixed base joint.
         d_c = leg_com[i, 0]
         for r in range(3):
             for j in range(k):
                 jv[r, j] = d_c * jn[r, j]
             a0[r] = d_c * ndd0[r]
-        _rotate_inertia(rl, leg_inertia[i, 0], m33, w33)
+        _leg_inertia(axisymmetric, rl, leg_inertia[i, 0], ax, m33, w33)
         _add_body(mass_matrix, bias, jv, jwl, a0, wl, wl_dot0, leg_mass[i, 0], m33, gravity, ij)
         # The piston: l + d_p along n (d_p < 0, from the rod tip).
         arm = length + leg_com[i, 1]
@@ -352,7 +374,7 @@ def dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, ax
             for j in range(k):
                 jv[r, j] = ax[r] * jac[i, j] + arm * jn[r, j]
             a0[r] = l_ddot0 * ax[r] + 2.0 * rate * nd[r] + arm * ndd0[r]
-        _rotate_inertia(rl, leg_inertia[i, 1], m33, w33)
+        _leg_inertia(axisymmetric, rl, leg_inertia[i, 1], ax, m33, w33)
         _add_body(mass_matrix, bias, jv, jwl, a0, wl, wl_dot0, leg_mass[i, 1], m33, gravity, ij)
     if free == 0:
         bias[0] -= counterbalance
@@ -586,18 +608,21 @@ def joint_state(frames, q, qd, lengths, rates, axes, axes_dot, layout, out):
     legs = lengths.shape[0]
     for i in range(legs):
         f = frames[i]
-        nf = np.empty(3)
-        ndf = np.empty(3)
-        for c in range(3):
-            nf[c] = f[0, c] * axes[i, 0] + f[1, c] * axes[i, 1] + f[2, c] * axes[i, 2]
-            ndf[c] = f[0, c] * axes_dot[i, 0] + f[1, c] * axes_dot[i, 1] + f[2, c] * axes_dot[i, 2]
-        t1 = math.asin(min(1.0, max(-1.0, nf[0])))
-        t0 = math.atan2(-nf[1], nf[2])
-        c0, s0, c1, s1 = math.cos(t0), math.sin(t0), math.cos(t1), math.sin(t1)
+        n0 = f[0, 0] * axes[i, 0] + f[1, 0] * axes[i, 1] + f[2, 0] * axes[i, 2]
+        n1 = f[0, 1] * axes[i, 0] + f[1, 1] * axes[i, 1] + f[2, 1] * axes[i, 2]
+        n2 = f[0, 2] * axes[i, 0] + f[1, 2] * axes[i, 1] + f[2, 2] * axes[i, 2]
+        d0 = f[0, 0] * axes_dot[i, 0] + f[1, 0] * axes_dot[i, 1] + f[2, 0] * axes_dot[i, 2]
+        d1 = f[0, 1] * axes_dot[i, 0] + f[1, 1] * axes_dot[i, 1] + f[2, 1] * axes_dot[i, 2]
+        d2 = f[0, 2] * axes_dot[i, 0] + f[1, 2] * axes_dot[i, 1] + f[2, 2] * axes_dot[i, 2]
+        # n in the joint's frame is (s1, -s0 c1, c0 c1).
+        t1 = math.asin(min(1.0, max(-1.0, n0)))
+        t0 = math.atan2(-n1, n2)
+        c1 = math.sqrt(n1 * n1 + n2 * n2)
+        s1, s0, c0 = n0, -n1 / c1, n2 / c1
         # n_dot = td0 (0, -c0 c1, -s0 c1) + td1 (c1, s0 s1, -c0 s1), columns
         # orthogonal of norms c1 and 1.
-        td0 = (-c0 * c1 * ndf[1] - s0 * c1 * ndf[2]) / (c1 * c1)
-        td1 = c1 * ndf[0] + s0 * s1 * ndf[1] - c0 * s1 * ndf[2]
+        td0 = (-c0 * d1 - s0 * d2) / c1
+        td1 = c1 * d0 + s0 * s1 * d1 - c0 * s1 * d2
         row = layout[k + i]
         out[row[0]], out[row[1]], out[row[2]] = t0, t1, lengths[i]
         out[row[3]], out[row[4]], out[row[5]] = td0, td1, rates[i]
@@ -608,7 +633,7 @@ def singularity_measure(data, jac, by_determinant):
     """``|det J|`` (the paper's geometry) or the condition number of ``J``
     with its angular columns scaled by the platform joints' mean radius
     (kinematics.condition_number)."""
-    scale = data[12]
+    scale = data[12]  # the angular columns' 1 / radius
     scaled = jac * scale
     if by_determinant:
         return abs(np.linalg.det(jac))

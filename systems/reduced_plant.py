@@ -60,26 +60,28 @@ _CACHE = True  # compiled once per machine, then loaded from __pycache__
 _MODELS = {"steady": 0, "orifice": 1, "compressible": 2}
 
 
-def _actuator_data(c: ActuatorConstants, stroke_damping, start_damping, dt: float) -> tuple:
-    """The actuator's constants as the kernels take them (SI, per leg)."""
+def _actuator_data(c: ActuatorConstants, stroke_damping, start_damping, dt: float,
+                   min_lengths=None, max_lengths=None, compliance=None) -> np.ndarray:
+    """The actuator's constants (and the end stops') as the kernels take
+    them: one (24, N) array, a row per constant [SI], a scalar repeated on
+    every leg; the rows are named where the kernels read them."""
     legs = len(c.k1)
-
-    def leg(value):
-        return np.ascontiguousarray(np.broadcast_to(np.asarray(value, float), legs))
-
-    return (np.int64(_MODELS[c.model]), leg(c.k1), leg(c.k2), float(c.command_limit),
-            leg(c.dead_zone), leg(c.null_offset), math.exp(-dt / c.spool_tau), float(c.area),
-            leg(c.flow_gain), leg(c.pressure_coeff), leg(c.leakage), float(c.bulk_modulus),
-            float(c.hose_volume), float(c.supply_pressure), leg(c.stroke), leg(c.min_length),
-            leg(c.coulomb), leg(c.viscous), float(c.stiction_speed), leg(stroke_damping),
-            leg(start_damping))
+    none = np.zeros(legs)
+    rows = (_MODELS[c.model], c.k1, c.k2, c.command_limit, c.dead_zone, c.null_offset,
+            math.exp(-dt / c.spool_tau), c.area, c.flow_gain, c.pressure_coeff, c.leakage,
+            c.bulk_modulus, c.hose_volume, c.supply_pressure, c.stroke, c.min_length, c.coulomb,
+            c.viscous, c.stiction_speed, stroke_damping, start_damping,
+            none if min_lengths is None else min_lengths,
+            none if max_lengths is None else max_lengths,
+            none if compliance is None else compliance)
+    return np.array([np.broadcast_to(np.asarray(row, float), legs) for row in rows])
 
 
 @njit(cache=_CACHE)
 def _opening(act, spool, i):
     """hydraulics.valve_opening: the spool plus the null offset, less the dead zone."""
-    x = spool + act[5][i]
-    width = act[4][i]
+    x = spool + act[5, i]
+    width = act[4, i]
     if width <= 0.0:
         return x
     if x > width:
@@ -94,13 +96,13 @@ def _law(act, opening, velocity, pressure, i):
     """The cylinder force [N] of the actuator model with seal friction
     (hydraulics.steady_force, orifice_force, the pressure's ``A P_L``;
     friction_force)."""
-    model = act[0]
+    model = int(act[0, 0])
     if model == 0:
-        force = (opening - act[1][i] * velocity) / act[2][i]
+        force = (opening - act[1, i] * velocity) / act[2, i]
     elif model == 1:
-        area, supply = act[7], act[13]
-        a = area / act[8][i]
-        b = act[10][i] / (area * act[8][i])
+        area, supply = act[7, 0], act[13, 0]
+        a = area / act[8, i]
+        b = act[10, i] / (area * act[8, i])
         stall = area * supply
         s = -1.0 if opening < 0.0 else 1.0
         beta = abs(opening) / (b * stall)
@@ -110,10 +112,10 @@ def _law(act, opening, velocity, pressure, i):
         sign = 1.0 if margin > 0.0 else (-1.0 if margin < 0.0 else 0.0)
         force = stall * s * (1.0 - sign * drop * drop)
     else:
-        force = act[7] * pressure
-    coulomb, viscous = act[16][i], act[17][i]
+        force = act[7, 0] * pressure
+    coulomb, viscous = act[16, i], act[17, i]
     if coulomb != 0.0 or viscous != 0.0:
-        force -= coulomb * math.tanh(velocity / act[18]) + viscous * velocity
+        force -= coulomb * math.tanh(velocity / act[18, 0]) + viscous * velocity
     return force
 
 
@@ -121,16 +123,16 @@ def _law(act, opening, velocity, pressure, i):
 def _pressure_step(act, pressure, opening, velocity, length, dt, i):
     """hydraulics.pressure_step: the load pressure's exact step with its
     inputs held, then the supply limit."""
-    area, stroke = act[7], act[14][i]
-    x = min(max(length - act[15][i], 0.0), stroke)
-    v1 = act[12] + area * x
-    v2 = act[12] + area * (stroke - x)
+    area, stroke = act[7, 0], act[14, i]
+    x = min(max(length - act[15, i], 0.0), stroke)
+    v1 = act[12, 0] + area * x
+    v2 = act[12, 0] + area * (stroke - x)
     volume = v1 * v2 / (v1 + v2)
-    total = act[9][i] + act[10][i]
-    rate = act[11] * total / volume
-    target = (act[8][i] * opening - area * velocity) / total
+    total = act[9, i] + act[10, i]
+    rate = act[11, 0] * total / volume
+    target = (act[8, i] * opening - area * velocity) / total
     new = target + (pressure - target) * math.exp(-rate * dt)
-    supply = act[13]
+    supply = act[13, 0]
     return min(max(new, -supply), supply)
 
 
@@ -140,24 +142,31 @@ def steady_pressures(act, spool, rates, pressure):
     supply: the compressible model's start without a transient."""
     for i in range(spool.shape[0]):
         o = _opening(act, spool[i], i)
-        value = (act[8][i] * o - act[7] * rates[i]) / (act[9][i] + act[10][i])
-        pressure[i] = min(max(value, -act[13]), act[13])
+        value = (act[8, i] * o - act[7, 0] * rates[i]) / (act[9, i] + act[10, i])
+        pressure[i] = min(max(value, -act[13, 0]), act[13, 0])
 
 
 @njit(cache=_CACHE)
-def advance(data, act, frames, layout, min_lengths, max_lengths, compliance, q, qd, stroke_rates,
-            spool, pressure, command, dt, steps, by_determinant, singular_limit, rows):
-    """``steps`` plant steps from the state ``(q, q_dot, stroke_rates, spool,
-    pressure)`` (updated in place; ``stroke_rates`` are the legs' rates over
-    the step before, as the MultibodyPlant's stroke joints have them) with
-    the valve ``command`` (N) [V] held;
-    ``rows[j]`` (the MultibodyPlant's state, then the actuator's force
-    output) at each step ``j = 0 .. steps``. Returns ``(status, j)``: 0, or
-    1 where the mass matrix is not positive definite, or 2 where the last
-    row's pose is past the rig's singularity limit, at row ``j``."""
-    k = q.shape[0]
-    legs = spool.shape[0]
-    nx = rows.shape[1] - legs
+def advance(data, act, frames, layout, state, command, dt, steps, by_determinant, singular_limit,
+            table):
+    """``steps`` plant steps from ``state`` = ``[q, q_dot, stroke_rates,
+    spool, pressure]`` (updated in place; ``stroke_rates`` are the legs'
+    rates over the step before, as the MultibodyPlant's stroke joints have
+    them) with the valve ``command`` (N) [V] held, for the rig's ``data``
+    (plant.reduced), actuator and end stops ``act`` (:func:`_actuator_data`),
+    universal-joint ``frames`` and state ``layout``; in ``table`` (flat) the
+    rows, per step ``j = 0 .. steps`` the MultibodyPlant's state, then the
+    actuator's force output. Returns ``(status, j)``: 0, or 1 where the mass
+    matrix is not positive definite, or 2 where the last row's pose is past
+    the rig's singularity limit, at row ``j``."""
+    legs = act.shape[1]
+    min_lengths, max_lengths, compliance = act[21], act[22], act[23]
+    k = (state.shape[0] - 3 * legs) // 2
+    q, qd, stroke_rates = state[:k], state[k:2 * k], state[2 * k:2 * k + legs]
+    spool, pressure = state[2 * k + legs:2 * k + 2 * legs], state[2 * k + 2 * legs:]
+    nx = 2 * (k + 3 * legs)  # the MultibodyPlant's: coordinates, universal joints, strokes
+    width = nx + legs
+    rows = table.reshape((table.shape[0] // width, width))
     mass_matrix = np.empty((k, k))
     bias = np.empty(k)
     jac = np.empty((legs, k))
@@ -171,7 +180,7 @@ def advance(data, act, frames, layout, min_lengths, max_lengths, compliance, q, 
     q_next = np.empty(k)
     qd_next = np.empty(k)
     openings = np.empty(legs)
-    limit = act[3]
+    limit = act[3, 0]
     stroke_damping, start_damping = act[19], act[20]
     for j in range(steps + 1):
         dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, axes_dot,
@@ -201,11 +210,11 @@ def advance(data, act, frames, layout, min_lengths, max_lengths, compliance, q, 
             return 1, j
         for i in range(legs):
             before[i] = lengths[i]
-            if act[0] == 2:
+            if act[0, 0] == 2.0:
                 pressure[i] = _pressure_step(act, pressure[i], openings[i], stroke_rates[i],
                                              lengths[i], dt, i)
             target = min(max(command[i], -limit), limit)
-            spool[i] = target + (spool[i] - target) * act[6]
+            spool[i] = target + (spool[i] - target) * act[6, 0]
         q[:] = q_next
         qd[:] = qd_next
     return 0, steps
@@ -293,15 +302,15 @@ class ReducedRigPlant(LeafSystem):
         self._layout = plant_layout(rig)
         stroke, start = _damping(rig, constants)
         self._stroke_damping, self._start_damping = stroke, start
-        self._act = _actuator_data(constants, stroke, start, self._dt)
-        self._compliance = limit_compliance(self._reduced.data[7][:, 1], stroke, self._dt,
-                                            options.end_stop_beta)
+        compliance = limit_compliance(self._reduced.data[7][:, 1], stroke, self._dt,
+                                      options.end_stop_beta)
+        self._act = _actuator_data(constants, stroke, start, self._dt, m.min_lengths,
+                                   m.max_lengths, compliance)
         frames = m.joint_frames
         self._frames = np.ascontiguousarray(
             np.broadcast_to(np.eye(3), (m.legs, 3, 3)) if frames is None else frames, float)
         # What every call into the kernel passes first.
-        self._fixed = (self._reduced.data, self._act, self._frames, self._layout.rows,
-                       m.min_lengths, m.max_lengths, self._compliance)
+        self._fixed = (self._reduced.data, self._act, self._frames, self._layout.rows)
         # The steady law without Coulomb friction is the primitives' actuator,
         # whose spool starts where its default state puts it; the others
         # start at the steady state of their first command.
@@ -315,6 +324,9 @@ class ReducedRigPlant(LeafSystem):
         n, k = m.legs, m.dof
         self._legs, self._dof = n, k
         self._width = self._layout.size + n
+        if self._layout.size != 2 * (k + 3 * n):  # the kernel's count of the joints
+            raise ValueError(f"the MultibodyPlant's state has {self._layout.size} entries, not "
+                             f"2 (k + 3 N) = {2 * (k + 3 * n)}")
         if initial_pose is None:
             initial_pose = m.home if m.free else [0.5 * (m.min_lengths[0] + m.max_lengths[0]),
                                                   0.0, 0.0]
@@ -433,13 +445,10 @@ class ReducedRigPlant(LeafSystem):
         """Advance the dynamic state ``x`` (in place) by ``steps`` with
         ``command`` held, filling ``rows`` (in place); raises near a
         singular pose."""
-        k = self._dof
-        table = rows.reshape(self._steps + 1, self._width)
-        status, j = advance(*self._fixed, x[:k], x[k:2 * k], x[self._rates], x[self._spool],
-                            x[self._pressure], np.asarray(command, float), self._dt, steps,
-                            self._reduced.by_determinant, self._reduced.singular_limit, table)
+        status, j = advance(*self._fixed, x, np.asarray(command, float), self._dt, steps,
+                            self._reduced.by_determinant, self._reduced.singular_limit, rows)
         if status:
-            self._fail(status, table[j], t_start + j * self._dt)
+            self._fail(status, rows[j * self._width:(j + 1) * self._width], t_start + j * self._dt)
 
     def _fail(self, status, row, time):
         q = row[self._layout.rows[:self._dof, 0]]

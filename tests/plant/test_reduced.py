@@ -39,13 +39,36 @@ def rig(request):
 
 def test_mass_matrix_and_bias_equal_the_dynamics_module(rig):
     name, _, model, reduced = rig
-    q, q_dot = _states(name, 200, 1)
+    # Measured: 1e-15 relative; the two sum the same terms in other orders.
+    _assert_as_the_dynamics_module(model, reduced, *_states(name, 200, 1))
+
+
+def _assert_as_the_dynamics_module(model, reduced, q, q_dot):
+    """The compiled M and h at each state within 1e-12 of plant/dynamics.py's."""
     expected_m, expected_h = mass_matrix(model, q), bias(model, q, q_dot)
     for qi, qdi, mi, hi in zip(q, q_dot, expected_m, expected_h):
         m_i, h_i = mass_and_bias(reduced, qi, qdi)
-        # Measured: 1e-15 relative; the two sum the same terms in other orders.
         np.testing.assert_allclose(m_i, mi, rtol=0, atol=1e-12 * np.max(np.abs(mi)))
         np.testing.assert_allclose(h_i, hi, rtol=0, atol=1e-12 * np.max(np.abs(hi)))
+
+
+def test_legs_without_symmetry_turn_their_inertia_with_the_universal_joint(rig):
+    """Barrels and pistons of three different moments with products of
+    inertia (the kernel's general path, which turns each by its joint's
+    frame and angles): still the dynamics module's M and h within 1e-12."""
+    import dataclasses as dc
+
+    from hpm.plant.inertia import BodyMass
+
+    name, _, model, _ = rig
+    skewed = np.array([[1.0, 0.1, -0.05], [0.1, 0.8, 0.02], [-0.05, 0.02, 0.3]])
+    bodies = {part: [BodyMass(b.mass, b.com, b.inertia + 0.2 * b.mass * skewed * 1e-2)
+                     for b in getattr(model, part)] for part in ("cylinders", "pistons")}
+    uneven = dc.replace(model, **bodies)
+    reduced = reduced_rig(uneven)
+    assert reduced.data[13] == 0  # the general path
+    _assert_as_the_dynamics_module(uneven, reduced, *_states(name, 50, 7))
+    assert reduced_rig(model).data[13] == 1  # the shipped legs: solid cylinders
 
 
 def _drake_accelerations(model, context, q, q_dot, forces):
