@@ -51,9 +51,11 @@ from hpm.plant.parameters import ReducedPlant, Rig, Scenario, SteadyActuator
 from hpm.plant.reduced import (ReducedRig, dynamics_terms, joint_state, limit_compliance,
                                reduced_rig, singularity_measure, step_from_terms)
 
-from .hydraulics import ActuatorConstants, plant_damping, saturate, supports_primitives
+from .hydraulics import (ActuatorConstants, plant_damping, rig_actuator_constants, saturate,
+                         supports_primitives)
 
-__all__ = ["ReducedRigPlant", "ReducedRigModel", "plant_layout", "advance", "add_reduced_plant"]
+__all__ = ["ReducedRigPlant", "ReducedRigModel", "plant_layout", "advance", "add_reduced_plant",
+           "warm"]
 
 _CACHE = True  # compiled once per machine, then loaded from __pycache__
 
@@ -552,3 +554,14 @@ def add_reduced_plant(builder: DiagramBuilder, scenario: Scenario, constants: Ac
                                               initial_pose=initial_pose))
     return ReducedRigModel(scenario.rig, block, mechanism(scenario.rig))
 
+
+def warm() -> None:
+    """Compile the block's kernels, or load them from the cache: a process
+    that forks workers calls this first, so that they inherit the machine
+    code (the kernels' types are the same for every rig)."""
+    from hpm.plant.files import Tagged
+    from hpm.plant.scenario import with_changes
+
+    scenario = with_changes(Scenario(name="warm"), {"simulation.plant": Tagged("ReducedPlant", {})})
+    block = ReducedRigPlant(scenario, rig_actuator_constants(scenario.rig), 1e-3)
+    block.set_platform_state(block.CreateDefaultContext(), scenario.rig.support.home_pose)

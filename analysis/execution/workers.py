@@ -31,11 +31,13 @@ def worker_init():
 
 def prepare_workers() -> None:
     """What every forked worker should inherit rather than redo: the
-    simulation's imports and the contour search's compiled kernels."""
+    simulation's imports and the compiled kernels (the contour search's and
+    the reduced plant's)."""
     import hpm.analysis.run.simulation  # noqa: F401
-    from hpm.systems import path_search
+    from hpm.systems import path_search, reduced_plant
 
     path_search.warm()
+    reduced_plant.warm()
 
 
 def default_jobs() -> int:
