@@ -68,6 +68,17 @@ class ReducedRig:
     by_determinant: bool
     mechanism: Mechanism = dc.field(repr=False, compare=False, default=None)
 
+    @property
+    def piston_masses(self) -> np.ndarray:
+        """Each leg's piston mass [kg] (N)."""
+        return self.data[7][:, 1]
+
+    @property
+    def axisymmetric(self) -> bool:
+        """Whether every barrel and piston is symmetric about its leg (the
+        kernel then needs no joint angles for their inertia)."""
+        return bool(self.data[13])
+
 
 def _axisymmetric(inertia) -> bool:
     """``diag(t, t, a)``: a body symmetric about its z axis (the leg's), whose
@@ -256,6 +267,94 @@ def _leg_frame(frame, n, rot):
 
 
 @njit(cache=_CACHE)
+def _leg_axis(vector, ja, acc, qd, i, jac, lengths, rates, axes, axes_dot, accels, jn, ndd0):
+    """Leg ``i`` of vector ``L`` (base joint to platform joint), whose joint
+    point moves by ``ja`` (3, k) and accelerates by ``acc`` at ``q_ddot = 0``:
+    its length, axis ``n``, J's row (eqs. 8-9, 16), rate, ``n_dot`` and its
+    Jacobian ``jn = (I - n n^T) Ja / l``, and at ``q_ddot = 0`` ``l_ddot``
+    (eq. 11) and ``n_ddot`` (``ndd0``)."""
+    k = qd.shape[0]
+    length = math.sqrt(vector[0] * vector[0] + vector[1] * vector[1] + vector[2] * vector[2])
+    n0, n1, n2 = vector[0] / length, vector[1] / length, vector[2] / length
+    axes[i, 0], axes[i, 1], axes[i, 2] = n0, n1, n2
+    lengths[i] = length
+    rate = 0.0
+    for j in range(k):
+        row = n0 * ja[0, j] + n1 * ja[1, j] + n2 * ja[2, j]
+        jac[i, j] = row
+        rate += row * qd[j]
+        jn[0, j] = (ja[0, j] - n0 * row) / length
+        jn[1, j] = (ja[1, j] - n1 * row) / length
+        jn[2, j] = (ja[2, j] - n2 * row) / length
+    rates[i] = rate
+    nd = axes_dot[i]
+    for r in range(3):
+        s = 0.0
+        for j in range(k):
+            s += jn[r, j] * qd[j]
+        nd[r] = s
+    # The joint point's acceleration less what the length and the turn of
+    # the axis take.
+    l_ddot0 = (n0 * acc[0] + n1 * acc[1] + n2 * acc[2]
+               + length * (nd[0] * nd[0] + nd[1] * nd[1] + nd[2] * nd[2]))
+    accels[i] = l_ddot0
+    ndd0[0] = (acc[0] - l_ddot0 * n0 - 2.0 * rate * nd[0]) / length
+    ndd0[1] = (acc[1] - l_ddot0 * n1 - 2.0 * rate * nd[1]) / length
+    ndd0[2] = (acc[2] - l_ddot0 * n2 - 2.0 * rate * nd[2]) / length
+
+
+@njit(cache=_CACHE)
+def _leg_body(body, offset, length, rate, accel, n, nd, row, jn, ndd0, jv, a0):
+    """A leg's barrel (``body`` 0: its centre of mass ``offset`` along the
+    axis ``n`` from the fixed base joint) or piston (1: at ``l + offset``,
+    ``offset < 0`` from the rod tip): its velocity Jacobian ``jv`` (3, k) and
+    its acceleration ``a0`` at ``q_ddot = 0``; ``row`` is the leg's row of J."""
+    k = jn.shape[1]
+    if body == 0:
+        for r in range(3):
+            for j in range(k):
+                jv[r, j] = offset * jn[r, j]
+            a0[r] = offset * ndd0[r]
+        return
+    arm = length + offset
+    for r in range(3):
+        for j in range(k):
+            jv[r, j] = n[r] * row[j] + arm * jn[r, j]
+        a0[r] = accel * n[r] + 2.0 * rate * nd[r] + arm * ndd0[r]
+
+
+@njit(cache=_CACHE)
+def _leg_spin(frame, n, nd, ndd0, jn, wl, wl_dot0, jwl, work):
+    """The barrel's angular velocity ``wl``, its Jacobian ``jwl`` (3, k) and
+    its acceleration at ``q_ddot = 0``: ``n x n_dot`` plus the universal
+    joint's spin ``s n``, ``s = (u.n)(u.w) / (1 - (u.n)^2)``, ``u`` the
+    joint's first axis (the first column of its ``frame``)."""
+    k = jn.shape[1]
+    n0, n1, n2 = n[0], n[1], n[2]
+    ux, uy, uz = frame[0, 0], frame[1, 0], frame[2, 0]
+    un = ux * n0 + uy * n1 + uz * n2
+    den = 1.0 - un * un
+    _cross(n, nd, wl)
+    uw = ux * wl[0] + uy * wl[1] + uz * wl[2]
+    spin = un * uw / den
+    for j in range(k):
+        cx = n1 * jn[2, j] - n2 * jn[1, j]
+        cy = n2 * jn[0, j] - n0 * jn[2, j]
+        cz = n0 * jn[1, j] - n1 * jn[0, j]
+        scale = un * (ux * cx + uy * cy + uz * cz) / den
+        jwl[0, j] = cx + n0 * scale
+        jwl[1, j] = cy + n1 * scale
+        jwl[2, j] = cz + n2 * scale
+    _cross(n, ndd0, work)  # d(n x n_dot)/dt at q_ddot = 0
+    und = ux * nd[0] + uy * nd[1] + uz * nd[2]
+    spin_dot0 = ((und * uw + un * (ux * work[0] + uy * work[1] + uz * work[2])) / den
+                 + 2.0 * un * un * und * uw / (den * den))
+    for r in range(3):
+        wl_dot0[r] = work[r] + spin_dot0 * n[r] + spin * nd[r]
+        wl[r] += spin * n[r]
+
+
+@njit(cache=_CACHE)
 def dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, axes_dot,
                    accels):
     """``M`` (k, k), ``h`` (k), ``J`` (N, k), the legs' lengths and rates (N),
@@ -294,7 +393,6 @@ def dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, ax
     ja = np.empty((3, k))
     jn = np.empty((3, k))
     acc = np.empty(3)
-    nd = np.empty(3)
     ndd0 = np.empty(3)
     wl = np.empty(3)
     wl_dot0 = np.empty(3)
@@ -303,79 +401,19 @@ def dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, ax
         for r in range(3):
             p[r] = rot[r, 0] * plat[i, 0] + rot[r, 1] * plat[i, 1] + rot[r, 2] * plat[i, 2]
         _point(jc, jw, omega, omega_dot0, p, ja, acc, work)
-        lx = centre[0] + p[0] - base[i, 0]
-        ly = centre[1] + p[1] - base[i, 1]
-        lz = centre[2] + p[2] - base[i, 2]
-        length = math.sqrt(lx * lx + ly * ly + lz * lz)
-        n0, n1, n2 = lx / length, ly / length, lz / length
-        axes[i, 0], axes[i, 1], axes[i, 2] = n0, n1, n2
-        lengths[i] = length
-        # J's row (eqs. 8-9, 16) and n_dot's Jacobian (I - n n^T) Ja / l.
-        rate = 0.0
-        for j in range(k):
-            row = n0 * ja[0, j] + n1 * ja[1, j] + n2 * ja[2, j]
-            jac[i, j] = row
-            rate += row * qd[j]
-            jn[0, j] = (ja[0, j] - n0 * row) / length
-            jn[1, j] = (ja[1, j] - n1 * row) / length
-            jn[2, j] = (ja[2, j] - n2 * row) / length
-        rates[i] = rate
         for r in range(3):
-            s = 0.0
-            for j in range(k):
-                s += jn[r, j] * qd[j]
-            nd[r] = s
-        axes_dot[i, 0], axes_dot[i, 1], axes_dot[i, 2] = nd[0], nd[1], nd[2]
-        # l_ddot and n_ddot at q_ddot = 0 (eq. 11): the joint point's a0 less
-        # what the length and the turn of the axis take.
-        l_ddot0 = (n0 * acc[0] + n1 * acc[1] + n2 * acc[2]
-                   + length * (nd[0] * nd[0] + nd[1] * nd[1] + nd[2] * nd[2]))
-        accels[i] = l_ddot0
-        ndd0[0] = (acc[0] - l_ddot0 * n0 - 2.0 * rate * nd[0]) / length
-        ndd0[1] = (acc[1] - l_ddot0 * n1 - 2.0 * rate * nd[1]) / length
-        ndd0[2] = (acc[2] - l_ddot0 * n2 - 2.0 * rate * nd[2]) / length
-        # The barrel's angular velocity n x n_dot plus the universal joint's
-        # spin s n, s = (u.n)(u.w) / (1 - (u.n)^2), u the joint's first axis.
+            p[r] += centre[r] - base[i, r]  # the leg's vector L
+        _leg_axis(p, ja, acc, qd, i, jac, lengths, rates, axes, axes_dot, accels, jn, ndd0)
         ax = axes[i]
-        ux, uy, uz = frames[i, 0, 0], frames[i, 1, 0], frames[i, 2, 0]
-        un = ux * n0 + uy * n1 + uz * n2
-        den = 1.0 - un * un
-        _cross(ax, nd, wl)
-        uw = ux * wl[0] + uy * wl[1] + uz * wl[2]
-        spin = un * uw / den
-        for j in range(k):
-            cx = n1 * jn[2, j] - n2 * jn[1, j]
-            cy = n2 * jn[0, j] - n0 * jn[2, j]
-            cz = n0 * jn[1, j] - n1 * jn[0, j]
-            scale = un * (ux * cx + uy * cy + uz * cz) / den
-            jwl[0, j] = cx + n0 * scale
-            jwl[1, j] = cy + n1 * scale
-            jwl[2, j] = cz + n2 * scale
-        _cross(ax, ndd0, work)  # d(n x n_dot)/dt at q_ddot = 0
-        und = ux * nd[0] + uy * nd[1] + uz * nd[2]
-        spin_dot0 = ((und * uw + un * (ux * work[0] + uy * work[1] + uz * work[2])) / den
-                     + 2.0 * un * un * und * uw / (den * den))
-        for r in range(3):
-            wl_dot0[r] = work[r] + spin_dot0 * ax[r] + spin * nd[r]
-            wl[r] += spin * ax[r]
+        _leg_spin(frames[i], ax, axes_dot[i], ndd0, jn, wl, wl_dot0, jwl, work)
         if axisymmetric == 0:
             _leg_frame(frames[i], ax, rl)
-        # The barrel: its centre of mass d_c along n from the fixed base joint.
-        d_c = leg_com[i, 0]
-        for r in range(3):
-            for j in range(k):
-                jv[r, j] = d_c * jn[r, j]
-            a0[r] = d_c * ndd0[r]
-        _leg_inertia(axisymmetric, rl, leg_inertia[i, 0], ax, m33, w33)
-        _add_body(mass_matrix, bias, jv, jwl, a0, wl, wl_dot0, leg_mass[i, 0], m33, gravity, ij)
-        # The piston: l + d_p along n (d_p < 0, from the rod tip).
-        arm = length + leg_com[i, 1]
-        for r in range(3):
-            for j in range(k):
-                jv[r, j] = ax[r] * jac[i, j] + arm * jn[r, j]
-            a0[r] = l_ddot0 * ax[r] + 2.0 * rate * nd[r] + arm * ndd0[r]
-        _leg_inertia(axisymmetric, rl, leg_inertia[i, 1], ax, m33, w33)
-        _add_body(mass_matrix, bias, jv, jwl, a0, wl, wl_dot0, leg_mass[i, 1], m33, gravity, ij)
+        for body in range(2):  # the barrel, then the piston
+            _leg_body(body, leg_com[i, body], lengths[i], rates[i], accels[i], ax, axes_dot[i],
+                      jac[i], jn, ndd0, jv, a0)
+            _leg_inertia(axisymmetric, rl, leg_inertia[i, body], ax, m33, w33)
+            _add_body(mass_matrix, bias, jv, jwl, a0, wl, wl_dot0, leg_mass[i, body], m33,
+                      gravity, ij)
     if free == 0:
         bias[0] -= counterbalance
     return True
@@ -586,7 +624,7 @@ def step(rig: "ReducedRig", q, q_dot, forces, damping, dt: float, *, beta: float
     m = rig.mechanism
     out = np.empty(rig.dof), np.empty(rig.dof)
     damping = np.broadcast_to(np.asarray(damping, float), rig.legs).copy()
-    compliance = limit_compliance(rig.data[7][:, 1], damping, dt, beta)
+    compliance = limit_compliance(rig.piston_masses, damping, dt, beta)
     status = step_from_terms(*terms[:5], terms[7], terms[4], np.asarray(forces, float), damping,
                              dt, m.min_lengths, m.max_lengths, compliance, q, q_dot, *out)
     if status:

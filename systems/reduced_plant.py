@@ -60,13 +60,18 @@ __all__ = ["ReducedRigPlant", "ReducedRigModel", "plant_layout", "advance", "add
 _CACHE = True  # compiled once per machine, then loaded from __pycache__
 
 _MODELS = {"steady": 0, "orifice": 1, "compressible": 2}
+_COMPRESSIBLE = _MODELS["compressible"]
+# The rows of the kernels' actuator table (_actuator_data), in its order.
+(MODEL, K1, K2, LIMIT, DEAD_ZONE, NULL_OFFSET, DECAY, AREA, FLOW_GAIN, PRESSURE_COEFF, LEAKAGE,
+ BULK_MODULUS, HOSE_VOLUME, SUPPLY, STROKE, MIN_LENGTH, COULOMB, VISCOUS, STICTION,
+ STROKE_DAMPING, START_DAMPING, LOW, HIGH, COMPLIANCE) = range(24)
 
 
 def _actuator_data(c: ActuatorConstants, stroke_damping, start_damping, dt: float,
                    min_lengths=None, max_lengths=None, compliance=None) -> np.ndarray:
     """The actuator's constants (and the end stops') as the kernels take
-    them: one (24, N) array, a row per constant [SI], a scalar repeated on
-    every leg; the rows are named where the kernels read them."""
+    them: one (24, N) array, a row per constant [SI] (MODEL, K1, ... above),
+    a scalar repeated on every leg."""
     legs = len(c.k1)
     none = np.zeros(legs)
     rows = (_MODELS[c.model], c.k1, c.k2, c.command_limit, c.dead_zone, c.null_offset,
@@ -82,8 +87,8 @@ def _actuator_data(c: ActuatorConstants, stroke_damping, start_damping, dt: floa
 @njit(cache=_CACHE)
 def _opening(act, spool, i):
     """hydraulics.valve_opening: the spool plus the null offset, less the dead zone."""
-    x = spool + act[5, i]
-    width = act[4, i]
+    x = spool + act[NULL_OFFSET, i]
+    width = act[DEAD_ZONE, i]
     if width <= 0.0:
         return x
     if x > width:
@@ -98,13 +103,13 @@ def _law(act, opening, velocity, pressure, i):
     """The cylinder force [N] of the actuator model with seal friction
     (hydraulics.steady_force, orifice_force, the pressure's ``A P_L``;
     friction_force)."""
-    model = int(act[0, 0])
+    model = int(act[MODEL, 0])
     if model == 0:
-        force = (opening - act[1, i] * velocity) / act[2, i]
+        force = (opening - act[K1, i] * velocity) / act[K2, i]
     elif model == 1:
-        area, supply = act[7, 0], act[13, 0]
-        a = area / act[8, i]
-        b = act[10, i] / (area * act[8, i])
+        area, supply = act[AREA, 0], act[SUPPLY, 0]
+        a = area / act[FLOW_GAIN, i]
+        b = act[LEAKAGE, i] / (area * act[FLOW_GAIN, i])
         stall = area * supply
         s = -1.0 if opening < 0.0 else 1.0
         beta = abs(opening) / (b * stall)
@@ -114,10 +119,10 @@ def _law(act, opening, velocity, pressure, i):
         sign = 1.0 if margin > 0.0 else (-1.0 if margin < 0.0 else 0.0)
         force = stall * s * (1.0 - sign * drop * drop)
     else:
-        force = act[7, 0] * pressure
-    coulomb, viscous = act[16, i], act[17, i]
+        force = act[AREA, 0] * pressure
+    coulomb, viscous = act[COULOMB, i], act[VISCOUS, i]
     if coulomb != 0.0 or viscous != 0.0:
-        force -= coulomb * math.tanh(velocity / act[18, 0]) + viscous * velocity
+        force -= coulomb * math.tanh(velocity / act[STICTION, 0]) + viscous * velocity
     return force
 
 
@@ -125,16 +130,16 @@ def _law(act, opening, velocity, pressure, i):
 def _pressure_step(act, pressure, opening, velocity, length, dt, i):
     """hydraulics.pressure_step: the load pressure's exact step with its
     inputs held, then the supply limit."""
-    area, stroke = act[7, 0], act[14, i]
-    x = min(max(length - act[15, i], 0.0), stroke)
-    v1 = act[12, 0] + area * x
-    v2 = act[12, 0] + area * (stroke - x)
+    area, stroke = act[AREA, 0], act[STROKE, i]
+    x = min(max(length - act[MIN_LENGTH, i], 0.0), stroke)
+    v1 = act[HOSE_VOLUME, 0] + area * x
+    v2 = act[HOSE_VOLUME, 0] + area * (stroke - x)
     volume = v1 * v2 / (v1 + v2)
-    total = act[9, i] + act[10, i]
-    rate = act[11, 0] * total / volume
-    target = (act[8, i] * opening - area * velocity) / total
+    total = act[PRESSURE_COEFF, i] + act[LEAKAGE, i]
+    rate = act[BULK_MODULUS, 0] * total / volume
+    target = (act[FLOW_GAIN, i] * opening - area * velocity) / total
     new = target + (pressure - target) * math.exp(-rate * dt)
-    supply = act[13, 0]
+    supply = act[SUPPLY, 0]
     return min(max(new, -supply), supply)
 
 
@@ -144,8 +149,9 @@ def steady_pressures(act, spool, rates, pressure):
     supply: the compressible model's start without a transient."""
     for i in range(spool.shape[0]):
         o = _opening(act, spool[i], i)
-        value = (act[8, i] * o - act[7, 0] * rates[i]) / (act[9, i] + act[10, i])
-        pressure[i] = min(max(value, -act[13, 0]), act[13, 0])
+        total = act[PRESSURE_COEFF, i] + act[LEAKAGE, i]
+        value = (act[FLOW_GAIN, i] * o - act[AREA, 0] * rates[i]) / total
+        pressure[i] = min(max(value, -act[SUPPLY, 0]), act[SUPPLY, 0])
 
 
 @njit(cache=_CACHE)
@@ -162,7 +168,7 @@ def advance(data, act, frames, layout, state, command, dt, steps, by_determinant
     matrix is not positive definite, or 2 where the last row's pose is past
     the rig's singularity limit, at row ``j``."""
     legs = act.shape[1]
-    min_lengths, max_lengths, compliance = act[21], act[22], act[23]
+    min_lengths, max_lengths, compliance = act[LOW], act[HIGH], act[COMPLIANCE]
     k = (state.shape[0] - 3 * legs) // 2
     q, qd, stroke_rates = state[:k], state[k:2 * k], state[2 * k:2 * k + legs]
     spool, pressure = state[2 * k + legs:2 * k + 2 * legs], state[2 * k + 2 * legs:]
@@ -182,8 +188,8 @@ def advance(data, act, frames, layout, state, command, dt, steps, by_determinant
     q_next = np.empty(k)
     qd_next = np.empty(k)
     openings = np.empty(legs)
-    limit = act[3, 0]
-    stroke_damping, start_damping = act[19], act[20]
+    limit = act[LIMIT, 0]
+    stroke_damping, start_damping = act[STROKE_DAMPING], act[START_DAMPING]
     for j in range(steps + 1):
         dynamics_terms(data, q, qd, mass_matrix, bias, jac, lengths, rates, axes, axes_dot,
                        accels)
@@ -212,11 +218,11 @@ def advance(data, act, frames, layout, state, command, dt, steps, by_determinant
             return 1, j
         for i in range(legs):
             before[i] = lengths[i]
-            if act[0, 0] == 2.0:
+            if act[MODEL, 0] == _COMPRESSIBLE:
                 pressure[i] = _pressure_step(act, pressure[i], openings[i], stroke_rates[i],
                                              lengths[i], dt, i)
             target = min(max(command[i], -limit), limit)
-            spool[i] = target + (spool[i] - target) * act[6, 0]
+            spool[i] = target + (spool[i] - target) * act[DECAY, 0]
         q[:] = q_next
         qd[:] = qd_next
     return 0, steps
@@ -293,26 +299,14 @@ class ReducedRigPlant(LeafSystem):
     def __init__(self, scenario: Scenario, constants: ActuatorConstants, time_step: float, *,
                  initial_pose=None):
         super().__init__()
-        rig, options = scenario.rig, scenario.simulation.plant
-        if not isinstance(options, ReducedPlant):
-            options = ReducedPlant()
+        rig = scenario.rig
         self._rig = rig
         self._c = constants
         self._dt = float(time_step)
         m = self._mechanism = mechanism(rig)
         self._reduced: ReducedRig = reduced_rig(RigDynamicsModel.from_rig(rig))
         self._layout = plant_layout(rig)
-        stroke, start = _damping(rig, constants)
-        self._stroke_damping, self._start_damping = stroke, start
-        compliance = limit_compliance(self._reduced.data[7][:, 1], stroke, self._dt,
-                                      options.end_stop_beta)
-        self._act = _actuator_data(constants, stroke, start, self._dt, m.min_lengths,
-                                   m.max_lengths, compliance)
-        frames = m.joint_frames
-        self._frames = np.ascontiguousarray(
-            np.broadcast_to(np.eye(3), (m.legs, 3, 3)) if frames is None else frames, float)
-        # What every call into the kernel passes first.
-        self._fixed = (self._reduced.data, self._act, self._frames, self._layout.rows)
+        self._prepare_kernel(scenario)
         # The steady law without Coulomb friction is the primitives' actuator,
         # whose spool starts where its default state puts it; the others
         # start at the steady state of their first command.
@@ -338,6 +332,28 @@ class ReducedRigPlant(LeafSystem):
         self._rates, self._spool, self._pressure = (
             slice(2 * k, 2 * k + n), slice(2 * k + n, 2 * k + 2 * n),
             slice(2 * k + 2 * n, 2 * k + 3 * n))
+        self._declare(initial_pose)
+        self.set_name("plant")
+
+    def _prepare_kernel(self, scenario: Scenario) -> None:
+        """The constants every call into the kernel passes (``_fixed``)."""
+        m, options = self._mechanism, scenario.simulation.plant
+        if not isinstance(options, ReducedPlant):
+            options = ReducedPlant()
+        stroke, start = _damping(scenario.rig, self._c)
+        self._stroke_damping, self._start_damping = stroke, start
+        compliance = limit_compliance(self._reduced.piston_masses, stroke, self._dt,
+                                      options.end_stop_beta)
+        self._act = _actuator_data(self._c, stroke, start, self._dt, m.min_lengths,
+                                   m.max_lengths, compliance)
+        frames = m.joint_frames
+        self._frames = np.ascontiguousarray(
+            np.broadcast_to(np.eye(3), (m.legs, 3, 3)) if frames is None else frames, float)
+        self._fixed = (self._reduced.data, self._act, self._frames, self._layout.rows)
+
+    def _declare(self, initial_pose) -> None:
+        """Ports, state (the rig at rest at ``initial_pose`` by default) and events."""
+        n, k = self._legs, self._dof
         x = np.zeros(2 * k + 3 * n)
         x[:k] = np.asarray(initial_pose, float).reshape(k)
         rows = np.zeros((self._steps + 1) * self._width)
@@ -356,7 +372,6 @@ class ReducedRigPlant(LeafSystem):
             "state", BasicVector(self._layout.size), self._calc_state, prerequisites_of_calc=ticket)
         self._force = self.DeclareVectorOutputPort(
             "actuator_force", BasicVector(n), self._calc_force, prerequisites_of_calc=ticket)
-        self.set_name("plant")
 
     # -- ports and the interfaces of the blocks it stands for --------------
 
@@ -367,6 +382,11 @@ class ReducedRigPlant(LeafSystem):
     @property
     def time_step(self) -> float:
         return self._dt
+
+    @property
+    def layout(self) -> "PlantLayout":
+        """Where its ``state`` keeps each joint (the MultibodyPlant's)."""
+        return self._layout
 
     def get_input_port_valve_command(self):
         return self._valve_command
@@ -526,19 +546,19 @@ class ReducedRigModel:
 
     def stroke_selector(self) -> np.ndarray:
         """``(2N, nx)`` matrix taking the state to ``[l (N), l_dot (N)]`` (read-only)."""
-        rows = self.plant._layout.rows[self.mechanism.dof:]
+        rows = self.plant.layout.rows[self.mechanism.dof:]
         return self._selector("stroke", rows[:, 2], rows[:, 5])
 
     def platform_selector(self) -> np.ndarray:
         """``(2k, nx)`` matrix taking the state to ``[q (k), q_dot (k)]`` (read-only)."""
-        rows = self.plant._layout.rows[:self.mechanism.dof]
+        rows = self.plant.layout.rows[:self.mechanism.dof]
         return self._selector("platform", rows[:, 0], rows[:, 1])
 
     def _selector(self, key, positions, velocities) -> np.ndarray:
         sel = self._selectors.get(key)
         if sel is None:
             size = len(positions)
-            sel = np.zeros((2 * size, self.plant._layout.size))
+            sel = np.zeros((2 * size, self.plant.layout.size))
             sel[np.arange(size), positions] = 1.0
             sel[size + np.arange(size), velocities] = 1.0
             sel.setflags(write=False)

@@ -66,9 +66,9 @@ def test_legs_without_symmetry_turn_their_inertia_with_the_universal_joint(rig):
                      for b in getattr(model, part)] for part in ("cylinders", "pistons")}
     uneven = dc.replace(model, **bodies)
     reduced = reduced_rig(uneven)
-    assert reduced.data[13] == 0  # the general path
+    assert not reduced.axisymmetric  # the general path
     _assert_as_the_dynamics_module(uneven, reduced, *_states(name, 50, 7))
-    assert reduced_rig(model).data[13] == 1  # the shipped legs: solid cylinders
+    assert reduced_rig(model).axisymmetric  # the shipped legs: solid cylinders
 
 
 def _drake_accelerations(model, context, q, q_dot, forces):
