@@ -33,7 +33,8 @@ METRIC_COLUMNS = metric_columns()
 
 
 def _label(folder: Path, log) -> str:
-    return f"{folder.name}: {log.controller}, trajectory {log.trajectory}, {log.scenario_label}"
+    return (f"{folder.name}: {log.controller}, trajectory {log.trajectory}, {log.scenario_label}, "
+            f"{log.plant}")
 
 
 def compare_runs(folders, out) -> dict:
@@ -112,7 +113,7 @@ def _overlay(folders, logs, path) -> Path:
 def _metric_row(folder: Path, log) -> dict:
     metrics = run_metrics(log)
     row = {"run": str(folder), "controller": log.controller, "trajectory": log.trajectory,
-           "scenario": log.scenario_label}
+           "scenario": log.scenario_label, "plant_model": log.plant}
     for column, key, index in metric_columns(log.legs):
         if index == "any":
             row[column] = bool(np.any(metrics[key]))

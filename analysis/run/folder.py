@@ -296,7 +296,8 @@ def read_run(folder) -> RunLog:
         "stroke_limits_m": tuple(_limit(v) for v in metrics["stroke_limits_m"])}
     return RunLog(metrics["controller"], metrics["trajectory"], metrics["scenario"],
                   float(metrics["duration_s"]), data,
-                  changes=tuple(metrics.get("changes") or ()), names=tuple(header), **limits)
+                  changes=tuple(metrics.get("changes") or ()), names=tuple(header),
+                  plant=metrics.get("plant_model", "MultibodyPlant"), **limits)
 
 
 def _limit(value):

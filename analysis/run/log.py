@@ -59,6 +59,8 @@ class RunLog:
     path: object = None
     # The columns of ``data`` (:func:`log_columns` of the rig that ran).
     names: tuple = LOG_COLUMNS
+    # The plant model that ran it (simulation.plant's choice).
+    plant: str = "MultibodyPlant"
 
     @property
     def legs(self) -> int:
