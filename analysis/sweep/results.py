@@ -23,6 +23,8 @@ STATUSES = ("ok", "invalid", "guard", "error")
 TIMING_COLUMNS = ("wall_time_s", "worker_peak_rss_MiB")
 ID_COLUMNS = ("run", "sample", "grid", "controller", "trajectory")
 STATUS_COLUMNS = ("status", "message")
+# The plant model the run went on (simulation.plant); empty for a run that did not end.
+PLANT_COLUMN = "plant_model"
 # The Arrow type of each kind of value a column holds.
 _ARROW = {"double": "float64", "int64": "int64", "string": "string", "bool": "bool_"}
 RESULTS = "results.parquet"
@@ -46,7 +48,8 @@ def metric_columns(legs: int = 3) -> list[tuple[str, str]]:
 def result_columns(legs: int = 3) -> tuple[str, ...]:
     """Every column a results table has besides the sweep's parameters: a
     parameter must not be named as one of them."""
-    return (ID_COLUMNS + STATUS_COLUMNS + tuple(c for c, _ in metric_columns(legs))
+    return (ID_COLUMNS + STATUS_COLUMNS + (PLANT_COLUMN,)
+            + tuple(c for c, _ in metric_columns(legs))
             + TIMING_COLUMNS)
 
 
@@ -67,7 +70,8 @@ def results_schema(spec):
     kinds = [("run", "int64"), ("sample", "int64"), ("grid", "int64"),
              ("controller", "string"), ("trajectory", "string")]
     kinds += [(p.key, p.kind) for p in spec.parameters]
-    kinds += [("status", "string"), ("message", "string")] + metric_columns(spec.legs)
+    kinds += [(c, "string") for c in STATUS_COLUMNS + (PLANT_COLUMN,)]
+    kinds += metric_columns(spec.legs)
     kinds += [(c, "double") for c in TIMING_COLUMNS]
     return pa.schema([(name, _arrow_type(kind)) for name, kind in kinds])
 
