@@ -158,7 +158,10 @@ class Geometry(LegLayout):
 
 
 @dc.dataclass(frozen=True)
-class _Conditioned(LegLayout):
+class _LayoutLimits(LegLayout):
+    """What limits a layout given by its joints: each leg's stroke and how near a
+    singularity a pose may come."""
+
     max_condition_number: float = param(
         100.0, unit="1", low=1.0, high=1.0e12,
         doc="largest condition number of the scaled Jacobian a pose may have (assumed)",
@@ -166,10 +169,15 @@ class _Conditioned(LegLayout):
                 "mean radius (so that every column is in metres per metre); the reference "
                 "hexapod has 3.13 at home. Past 100 a leg force of 1 N can ask for 100 N of "
                 "another to hold a load: treated as too close to a singularity")
+    min_length_m: PerLeg = param(0.80, unit="m", low=0.01, high=100.0, broadcast_length=LEGS,
+                                 doc="joint-to-joint length of a retracted leg, all or per leg")
+    max_length_m: PerLeg = param(1.30, unit="m", low="rig.geometry.min_length_m", high=100.0,
+                                 low_open=True, broadcast_length=LEGS,
+                                 doc="joint-to-joint length of an extended leg, all or per leg")
 
 
 @dc.dataclass(frozen=True)
-class CircleGeometry(_Conditioned):
+class CircleGeometry(_LayoutLimits):
     """Base joints on a circle in the base plane, platform joints on another
     in the platform frame's z = 0 plane, each leg at its own angles. The
     defaults are the reference hexapod (scenarios/hexapod.yaml)."""
@@ -185,11 +193,6 @@ class CircleGeometry(_Conditioned):
                                              length=LEGS, low=-720.0, high=720.0,
                                              doc="angle of each leg's platform joint, from "
                                                  "the platform's x")
-    min_length_m: PerLeg = param(0.80, unit="m", low=0.01, high=100.0, broadcast_length=LEGS,
-                                 doc="joint-to-joint length of a retracted leg, all or per leg")
-    max_length_m: PerLeg = param(1.30, unit="m", low="rig.geometry.min_length_m", high=100.0,
-                                 low_open=True, broadcast_length=LEGS,
-                                 doc="joint-to-joint length of an extended leg, all or per leg")
 
     @property
     def legs(self) -> int:
@@ -203,7 +206,7 @@ class CircleGeometry(_Conditioned):
 
 
 @dc.dataclass(frozen=True)
-class PointGeometry(_Conditioned):
+class PointGeometry(_LayoutLimits):
     """Any layout: each leg's base joint in world and platform joint in the
     platform frame, as points. The defaults are the reference hexapod's."""
 
@@ -215,11 +218,6 @@ class PointGeometry(_Conditioned):
                                       high=100.0,
                                       doc="each leg's platform joint [x, y, z] in the platform "
                                           "frame")
-    min_length_m: PerLeg = param(0.80, unit="m", low=0.01, high=100.0, broadcast_length=LEGS,
-                                 doc="joint-to-joint length of a retracted leg, all or per leg")
-    max_length_m: PerLeg = param(1.30, unit="m", low="rig.geometry.min_length_m", high=100.0,
-                                 low_open=True, broadcast_length=LEGS,
-                                 doc="joint-to-joint length of an extended leg, all or per leg")
 
     @property
     def legs(self) -> int:
