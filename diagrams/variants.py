@@ -22,7 +22,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from hpm.plant.dynamics import RigDynamicsModel
-from hpm.plant.errors import TrajectoryError, excerpt
+from hpm.plant.errors import excerpt
 from hpm.plant.parameters import Scenario
 from hpm.plant.scenario import validate_scenario
 from hpm.systems.ccpm import CCPM
@@ -31,7 +31,7 @@ from hpm.systems.hydraulics import saturate
 from hpm.systems.inverse_dynamics import InverseDynamics
 from hpm.systems.inverse_kinematics import InverseKinematics
 from hpm.systems.tables import SampledMotion
-from hpm.systems.trajectories import Trajectory
+from hpm.systems.trajectories import Trajectory, check_rig_and_path
 from hpm.systems.trajectory_source import TrajectorySource
 from hpm.systems.valve_law import ValveLaw
 
@@ -173,17 +173,6 @@ class ClosedLoop:
         force = (self.blocks["inverse_dynamics"].table("computed_force")[k]
                  if "inverse_dynamics" in self.blocks else np.zeros(lengths.shape))
         return self.motion.motions[k], lengths, force
-
-
-def check_rig_and_path(scenario: Scenario, trajectory: Trajectory) -> None:
-    """The path gives the rig's coordinates."""
-    rig = scenario.rig
-    q0 = np.asarray(trajectory.evaluate(0.0)[0], float).reshape(-1)
-    names = ", ".join(rig.coordinates)
-    if q0.size != len(rig.coordinates):
-        raise TrajectoryError(f"trajectory {excerpt(trajectory.name)} gives {q0.size} "
-                              f"coordinates; scenario {excerpt(scenario.name)} has "
-                              f"{len(rig.coordinates)} ({names})")
 
 
 def build_loop(name: str, trajectory: Trajectory, scenario: Scenario, *, with_force: bool,

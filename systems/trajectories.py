@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from hpm.plant.errors import TrajectoryError
+from hpm.plant.errors import TrajectoryError, excerpt
 from hpm.plant.parameters import COORDINATES
 
 __all__ = [
@@ -26,6 +26,7 @@ __all__ = [
     "load_waypoints",
     "resolve_trajectory",
     "as_plain_data",
+    "check_rig_and_path",
     "TrajectoryError",
     "WaypointFileError",
 ]
@@ -271,3 +272,20 @@ def as_plain_data(trajectory: Trajectory):
     number (a worker unpickles it without importing anything), any other as
     itself; :func:`resolve_trajectory` turns either back into a trajectory."""
     return trajectory.number if isinstance(trajectory, PaperTrajectory) else trajectory
+
+
+def check_rig_and_path(scenario, trajectory: "Trajectory") -> None:
+    """The path gives the rig's coordinates of ``scenario``: as many, and the
+    same names where the path names its own."""
+    rig = scenario.rig
+    q0 = np.asarray(trajectory.evaluate(0.0)[0], float).reshape(-1)
+    names = ", ".join(rig.coordinates)
+    given = getattr(trajectory, "coordinates", None)
+    if q0.size != len(rig.coordinates):
+        raise TrajectoryError(f"trajectory {excerpt(trajectory.name)} gives {q0.size} "
+                              f"coordinates; scenario {excerpt(scenario.name)} has "
+                              f"{len(rig.coordinates)} ({names})")
+    if given is not None and tuple(given) != tuple(rig.coordinates):
+        raise TrajectoryError(f"trajectory {excerpt(trajectory.name)} gives "
+                              f"({', '.join(given)}); scenario {excerpt(scenario.name)} has "
+                              f"({names})")

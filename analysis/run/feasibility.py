@@ -31,6 +31,7 @@ from hpm.plant.kinematics import inverse_kinematics, length_rates, mechanism, si
 from hpm.plant.loads import stall_force
 from hpm.plant.parameters import Geometry, Scenario
 from hpm.plant.valves import LinearValve, rig_valve
+from hpm.systems.trajectories import check_rig_and_path
 
 from .metrics import end_stop_contact, saturated_share
 
@@ -133,14 +134,7 @@ def run_duration(trajectory, scenario: Scenario, duration: float | None = None) 
     return getattr(trajectory, "duration_s", None) or scenario.simulation.duration_s
 
 
-def _check_path(trajectory, scenario: Scenario, q) -> None:
-    """The path gives the rig's coordinates, finite."""
-    names = scenario.rig.coordinates
-    given = getattr(trajectory, "coordinates", None)
-    if (given is not None and tuple(given) != names) or q.shape[-1] != len(names):
-        says = ", ".join(given) if given is not None else f"{q.shape[-1]} coordinates"
-        raise TrajectoryError(f"trajectory {excerpt(trajectory.name)} gives ({says}); scenario "
-                              f"{excerpt(scenario.name)} has ({', '.join(names)})")
+def _check_finite(trajectory, q) -> None:
     if not np.all(np.isfinite(q)):
         raise TrajectoryError(f"trajectory {excerpt(trajectory.name)}: a pose that is not "
                               "finite")
@@ -156,12 +150,13 @@ def required_motion(trajectory, scenario: Scenario, duration: float | None = Non
     rig = scenario.rig
     t = sample_times(run_duration(trajectory, scenario, duration),
                      scenario.controller.sample_period_s, max_samples)
+    check_rig_and_path(scenario, trajectory)
     model, valve = RigDynamicsModel.from_rig(rig), rig_valve(rig)
     parts = []
     for start in range(0, len(t), chunk):
         q, q_dot, q_ddot = (np.asarray(x, float)
                             for x in trajectory.evaluate(t[start:start + chunk]))
-        _check_path(trajectory, scenario, q)
+        _check_finite(trajectory, q)
         bad, nearness, _ = singularity(q, rig)
         parts.append((inverse_kinematics(q, rig), length_rates(q, q_dot, rig),
                       inverse_dynamics(model, q, q_dot, q_ddot), nearness, bad))
