@@ -13,7 +13,7 @@ A sweep file is YAML::
       rig.payload.mass_kg: {distribution: choice, values: [30.0, 38.5, 45.0]}
       controller.ccpm.kv_per_s: {distribution: grid, values: [20.0, 40.0]}
     controllers: [velocity, ccpm_force]     # names or aliases (default: every registered one)
-    trajectories: [1, 2, my_path.yaml]      # paper numbers or waypoint files
+    trajectories: [1, 2, my_path.yaml]      # paper numbers, motions or waypoint files
     duration_s: 10.0                # default: the scenario's
     samples: 100
     seed: 0
@@ -24,6 +24,12 @@ with each other; every other parameter is drawn once per sample, from a
 generator seeded by ``(seed, sample)`` alone, so sample ``i`` has the same
 values whatever the number of samples, workers or the executor. Each sample
 at each grid point runs every controller on every trajectory.
+
+A trajectory is the paper's 1 or 2, a motion (the name of one in
+``scenarios/motions``, ``heave``, or a motion file) placed about the base
+scenario's home pose, or a waypoint file; the results label it by its name
+(``heave``, a file's stem). Any rig runs: ``scenario: hexapod`` with
+``trajectories: [heave, roll_yaw, sway]`` (sweeps/hexapod_monte_carlo.yaml).
 """
 
 from __future__ import annotations
@@ -165,7 +171,8 @@ class SweepSpec:
     scenario_document: dict  # the base scenario with ``set`` applied
     parameters: tuple[Parameter, ...]
     controllers: tuple[str, ...]
-    trajectories: tuple[tuple[str, object], ...]  # (label, 1 | 2 | WaypointTrajectory)
+    # (label, 1 | 2 | WaypointTrajectory | SineMotion placed on the base rig)
+    trajectories: tuple[tuple[str, object], ...]
     duration_s: float
     samples: int
     seed: int
@@ -349,7 +356,7 @@ def load_sweep(name_or_path, overrides=()) -> SweepSpec:
                                             base_scenario.rig.legs),
                      controllers=_controllers(doc.get("controllers"), source),
                      trajectories=_trajectories(doc.get("trajectories", [1, 2]), path.parent,
-                                                source),
+                                                source, base_scenario),
                      duration_s=_check_duration(doc.get("duration_s",
                                                         base_scenario.simulation.duration_s),
                                                 base_scenario, source),
@@ -636,18 +643,25 @@ def _controllers(value, source: str) -> tuple[str, ...]:
     return tuple(names)
 
 
-def _trajectories(value, here: Path, source: str):
+def _trajectories(value, here: Path, source: str, scenario):
+    """Each trajectory the file lists, resolved as ``hpm simulate
+    --trajectory`` resolves it; a motion is placed on the base ``scenario``."""
+    from hpm.systems.motions import motion_names, resolve_path
+
+    allowed = (f"must be 1, 2, a motion ({', '.join(motion_names())}) or a waypoint or motion "
+               "file *.yaml")
     if not isinstance(value, list) or not value:
-        raise SweepError(source, "trajectories", value, "must be a non-empty list of 1, 2 or "
-                         "waypoint files")
+        raise SweepError(source, "trajectories", value, "must be a non-empty list of 1, 2, "
+                         "motions or waypoint or motion files")
     out = []
     for k, item in enumerate(value):
         field = f"trajectories[{k}]"
         paper = not isinstance(item, bool) and item in (1, 2, "1", "2")
-        if not paper and not (isinstance(item, str) and item.endswith((".yaml", ".yml"))):
-            raise SweepError(source, field, item, "must be 1, 2 or a waypoint file *.yaml")
+        if not paper and not (isinstance(item, str) and (item.endswith((".yaml", ".yml"))
+                                                         or item in motion_names())):
+            raise SweepError(source, field, item, allowed)
         try:
-            trajectory = resolve_trajectory(item, here=here, field=field)
+            trajectory = resolve_path(item, scenario, here=here, field=field)
         except WaypointFileError:  # names the waypoint file and its field itself
             raise
         except TrajectoryError as err:

@@ -16,12 +16,24 @@ from ..output.files import atomic_write_json, atomic_write_text
 from ..output.plots import pyplot, save_figure
 from .results import ID_COLUMNS, STATUSES, TIMING_COLUMNS
 
-__all__ = ["HEADLINE", "groups", "quantiles", "sensitivity", "plot_distributions",
+__all__ = ["HEADLINE", "headline", "groups", "quantiles", "sensitivity", "plot_distributions",
            "plot_sensitivity", "write_summary"]
 
-HEADLINE = ("iae_mm_s_1", "iae_mm_s_2", "iae_mm_s_3", "contour_iae_mm_s")
-_TITLES = {"iae_mm_s_1": "IAE, cylinder 1 [mm s]", "iae_mm_s_2": "IAE, cylinder 2 [mm s]",
-           "iae_mm_s_3": "IAE, cylinder 3 [mm s]", "contour_iae_mm_s": "contour IAE [mm s]"}
+
+
+def headline(legs: int = 3) -> tuple[str, ...]:
+    """The metrics summarised: each leg's IAE, then the contour IAE."""
+    return tuple(f"iae_mm_s_{i}" for i in range(1, legs + 1)) + ("contour_iae_mm_s",)
+
+
+# The paper rig's three cylinders.
+HEADLINE = headline()
+
+
+def _title(metric: str) -> str:
+    if metric == "contour_iae_mm_s":
+        return "contour IAE [mm s]"
+    return f"IAE, cylinder {metric.rsplit('_', 1)[1]} [mm s]"
 
 
 def _ok_rows(table) -> list[dict]:
@@ -89,19 +101,20 @@ def _label(controller: str) -> str:
     return controller_entry(controller).label
 
 
-def plot_distributions(table, path, title: str) -> Path:
-    """Box plots of each cylinder's IAE and the contour IAE, one box per
-    controller, one column per trajectory."""
+def plot_distributions(table, path, title: str, legs: int = 3) -> Path:
+    """Box plots of each of the ``legs`` cylinders' IAE and the contour IAE,
+    one box per controller, one column per trajectory."""
     plt = pyplot()
     by_group = groups(table)
     controllers = list(dict.fromkeys(c for c, _ in by_group))
     trajectories = list(dict.fromkeys(t for _, t in by_group))
-    fig, axes = plt.subplots(len(HEADLINE), max(1, len(trajectories)), squeeze=False,
-                             figsize=(3.0 * max(1, len(trajectories)) + 0.6, 1.7 * len(HEADLINE)),
+    metrics = headline(legs)
+    fig, axes = plt.subplots(len(metrics), max(1, len(trajectories)), squeeze=False,
+                             figsize=(3.0 * max(1, len(trajectories)) + 0.6, 1.7 * len(metrics)),
                              sharex=True)
     for j, trajectory in enumerate(trajectories):
         axes[0, j].set_title(f"trajectory {trajectory}", fontsize=9)
-        for i, metric in enumerate(HEADLINE):
+        for i, metric in enumerate(metrics):
             ax = axes[i, j]
             data = [[row[metric] for row in by_group.get((c, trajectory), [])]
                     for c in controllers]
@@ -121,7 +134,7 @@ def plot_distributions(table, path, title: str) -> Path:
                     ax.yaxis.set_minor_formatter(NullFormatter())
             ax.tick_params(labelsize=7)
             if j == 0:
-                ax.set_ylabel(_TITLES[metric], fontsize=7)
+                ax.set_ylabel(_title(metric), fontsize=7)
     for ax in axes[-1]:
         ax.set_xticks(range(len(controllers)))
         ax.set_xticklabels([c.replace("_", "\n+") for c in controllers], fontsize=7)
@@ -132,27 +145,30 @@ def plot_distributions(table, path, title: str) -> Path:
     return out
 
 
-def plot_sensitivity(rho: dict, path, title: str) -> Path:
+def plot_sensitivity(rho: dict, path, title: str, legs: int = 3) -> Path:
     """Tornado charts: per group, each parameter's rank correlation with the
-    IAE of each cylinder and the contour IAE, largest first."""
+    IAE of each of the ``legs`` cylinders and the contour IAE, largest first."""
     plt = pyplot()
+    metrics = headline(legs)
     items = list(rho.items())
     cols = min(2, max(1, len(items)))
     rows = max(1, math.ceil(len(items) / cols))
-    params = sorted({k for _, r in items for m in HEADLINE for k in r.get(m, {})})
-    height = max(1.6, 0.32 * len(params) + 0.8)
+    params = sorted({k for _, r in items for m in metrics for k in r.get(m, {})})
+    # a bar per metric in each parameter's row
+    bar = 0.8 / len(metrics)
+    height = max(1.6, 0.08 * len(metrics) * len(params) + 0.8)
     fig, axes = plt.subplots(rows, cols, squeeze=False, figsize=(4.6 * cols, height * rows))
-    colours = ("tab:blue", "tab:orange", "tab:green", "black")
+    colours = [f"C{i}" for i in range(legs)] + ["black"]
     for ax, ((controller, trajectory), result) in zip(axes.flat, items):
-        strength = {k: max((abs(result.get(m, {}).get(k, math.nan)) for m in HEADLINE
+        strength = {k: max((abs(result.get(m, {}).get(k, math.nan)) for m in metrics
                             if not math.isnan(result.get(m, {}).get(k, math.nan))), default=0.0)
                     for k in params}
         order = sorted(params, key=lambda k: strength[k])
         y = np.arange(len(order))
-        for n, metric in enumerate(HEADLINE):
+        for n, metric in enumerate(metrics):
             values = [result.get(metric, {}).get(k, math.nan) for k in order]
-            ax.barh(y + (n - 1.5) * 0.2, np.nan_to_num(values), height=0.2, color=colours[n],
-                    label=_TITLES[metric].split(" [")[0])
+            ax.barh(y + (n - (len(metrics) - 1) / 2) * bar, np.nan_to_num(values), height=bar,
+                    color=colours[n], label=_title(metric).split(" [")[0])
         ax.set_yticks(y)
         ax.set_yticklabels(order, fontsize=6)
         ax.set_xlim(-1, 1)
@@ -194,12 +210,12 @@ def write_summary(table, spec, out) -> dict:
     counts = {s: 0 for s in STATUSES}
     for status in table.column("status").to_pylist():
         counts[status] = counts.get(status, 0) + 1
-    stats = {f"{c} / {t}": {m: quantiles([row[m] for row in rows]) for m in HEADLINE
+    stats = {f"{c} / {t}": {m: quantiles([row[m] for row in rows]) for m in headline(spec.legs)
                             if m in table.column_names}
              for (c, t), rows in groups(table).items()}
     rho = sensitivity(table, spec)
-    plot_distributions(table, out / "distributions.png", title)
-    plot_sensitivity(rho, out / "sensitivity.png", f"{title}: sensitivity")
+    plot_distributions(table, out / "distributions.png", title, spec.legs)
+    plot_sensitivity(rho, out / "sensitivity.png", f"{title}: sensitivity", spec.legs)
     summary = {
         "name": spec.name, "scenario": spec.scenario_name, "duration_s": spec.duration_s,
         "samples": spec.samples, "seed": spec.seed, "runs": table.num_rows, "status": counts,

@@ -78,6 +78,8 @@ BAD = [
     (_with(controllers=["velocity", "pid"]), "controllers[1]"),
     (_with(trajectories=[1, 3]), "trajectories[1]"),
     (_with(trajectories=["missing.yaml"]), "trajectories[0]"),
+    (_with(trajectories=["heav"]), "trajectories[0]"),
+    (_with(trajectories=[1, "sway"]), "trajectories[1]"),  # the paper's rig has no x
     (_with(duration_s=0), "duration_s"),
     (_with(samples=0), "samples"),
     (_with(samples=2.5), "samples"),
@@ -147,6 +149,37 @@ def test_grid_crosses_grids_and_choice_takes_listed_values(tmp_path):
               for r in runs}
     assert points == {(kv, m) for kv in (10.0, 20.0, 30.0, 40.0) for m in (3, 4)}
     assert {r.values["rig.payload.mass_kg"] for r in runs} == {40.0}
+
+
+def test_motions_are_placed_on_the_base_rig_and_travel_to_workers(tmp_path):
+    """A shipped motion by name and a motion file beside the sweep: each is
+    its sines about the base rig's home, labelled by its name, and the same
+    path after a round trip through pickle (as a worker receives it)."""
+    import pickle
+
+    (tmp_path / "nod.yaml").write_text(
+        "duration_s: 2.0\nmotion:\n  pitch_rad:\n"
+        "    - {amplitude: 0.02, frequency_hz: 0.25, phase_rad: 0.5}\n")
+    path = tmp_path / "m.yaml"
+    path.write_text(yaml.safe_dump(_with(scenario="hexapod", parameters=None,
+                                         trajectories=["heave", "nod.yaml"])))
+    spec = load_sweep(path)
+    assert [label for label, _ in spec.trajectories] == ["heave", "nod"]
+    home = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])  # scenarios/hexapod.yaml
+    t = np.linspace(0.0, 1.0, 11)
+    heave, nod = (home + np.outer(np.sin(2 * np.pi * 0.5 * t), [0, 0, 0.05, 0, 0, 0]),
+                  home + np.outer(np.sin(2 * np.pi * 0.25 * t + 0.5), [0, 0, 0, 0, 0.02, 0]))
+    for (_, data), expected in zip(spec.trajectories, (heave, nod)):
+        for trajectory in (data, pickle.loads(pickle.dumps(data))):
+            np.testing.assert_allclose(trajectory.evaluate(t)[0], expected, rtol=0,
+                                       atol=1e-15)
+    path.write_text(yaml.safe_dump(_with(scenario="hexapod", parameters=None,
+                                         trajectories=["heave", "heaves"])))
+    with pytest.raises(InputError) as err:
+        load_sweep(path)
+    assert str(err.value).endswith("field 'trajectories[1]' = 'heaves': must be 1, 2, a "
+                                   "motion (heave, roll_yaw, sway) or a waypoint or motion "
+                                   "file *.yaml")
 
 
 def test_the_shipped_sweep_and_uncertainty_set_load():
