@@ -198,6 +198,26 @@ def test_the_shipped_sweep_and_uncertainty_set_load():
                                 *spec.sample_values(sample).items()])
 
 
+def test_the_shipped_hexapod_sweep_and_uncertainty_set_load():
+    """Every leg's friction and valve constants, the payload's mass and centre
+    of mass, each with its reason; 6 samples of 4 controllers on 3 motions;
+    every sample a usable hexapod scenario, its mass within 20 % of 250 kg."""
+    spec = load_sweep("hexapod_monte_carlo")
+    assert spec.legs == 6 and spec.run_count == 6 * 4 * 3
+    assert [label for label, _ in spec.trajectories] == ["heave", "roll_yaw", "sway"]
+    keys = [p.key for p in spec.parameters]
+    assert keys == (["rig.platform.mass_kg"] + [f"rig.platform.com_m[{i}]" for i in range(3)]
+                    + [f"rig.friction.viscous_N_s_per_m[{i}]" for i in range(6)]
+                    + [f"controller.k1_V_per_mm_s[{i}]" for i in range(6)]
+                    + [f"controller.k2_V_per_N[{i}]" for i in range(6)])
+    assert all(p.reason for p in spec.parameters)
+    for sample in range(spec.samples):
+        values = spec.sample_values(sample)
+        assert 200.0 <= values["rig.platform.mass_kg"] <= 300.0
+        scenario = load_scenario("hexapod", values)
+        assert abs(scenario.rig.platform.com_m[2] - 0.10) <= 0.05
+
+
 # --set
 
 
