@@ -82,7 +82,8 @@ def compare_runs(folders, out) -> dict:
 
 
 def _overlay(folders, logs, path) -> Path:
-    """Strokes, errors and valve commands of every run, one row per cylinder."""
+    """Strokes, errors and valve commands of every run, one row per cylinder
+    (as many as the rig has legs)."""
     plt = pyplot()
     legs = logs[0].legs
     fig, axes = plt.subplots(legs, 3, figsize=(15, 2.5 + 2.0 * legs), sharex=True,
@@ -104,7 +105,7 @@ def _overlay(folders, logs, path) -> Path:
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 3), fontsize=8,
                frameon=False)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.tight_layout(rect=(0, 0.6 / fig.get_figheight(), 1, 1))  # 0.6 in for the legend
     figure = save_figure(fig, path, dpi=100)
     plt.close(fig)
     return figure

@@ -93,25 +93,70 @@ def test_compare_judges_each_run_against_its_own_rigs_limits(tmp_path):
     assert read_run(tmp_path / "b").stroke_limits_m == tuple(moved["stroke_limits_m"])
 
 
-def test_hexapod_runs_are_read_back_checked_and_compared(tmp_path, capsys):
-    """Six legs on a free platform: the folder's log has the rig's
-    coordinates and legs, and compare reads it as it reads the paper rig's."""
+@pytest.fixture(scope="module")
+def hexapod_runs(tmp_path_factory):
+    """Two 1 s heave runs of the hexapod, by controllers a and b."""
+    root = tmp_path_factory.mktemp("hexapod")
     for controller in ("a", "b"):
         assert main(["simulate", "--controller", controller, "--trajectory", "heave",
-                     "--scenario", "hexapod", "--duration", "0.2",
-                     "--out", str(tmp_path / controller)]) == 0
-    log = read_run(tmp_path / "a")
+                     "--scenario", "hexapod", "--duration", "1",
+                     "--out", str(root / controller)]) == 0
+    return root
+
+
+def _png_size(path) -> tuple[int, int]:
+    """(width, height) in pixels, from the PNG's header chunk."""
+    header = path.read_bytes()[16:24]
+    return int.from_bytes(header[:4], "big"), int.from_bytes(header[4:], "big")
+
+
+def test_hexapod_runs_compared_leg_by_leg_against_their_metrics(hexapod_runs, tmp_path):
+    """Six legs: the overlay has a row of axes per leg and the table a column
+    per leg, each number that of the run's own metrics.json (written from
+    the run's full-precision log; the table is recomputed from log.csv, 10
+    significant digits)."""
+    assert main(["compare", str(hexapod_runs / "a"), str(hexapod_runs / "b"), "--out",
+                 str(tmp_path)]) == 0
+    # figsize (15, 2.5 + 2 per leg) inches at 100 dpi
+    assert _png_size(tmp_path / "compare.png") == (1500, 1450)
+    rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
+    assert [r["controller"] for r in rows] == ["velocity", "velocity_force"]
+    assert [r["trajectory"] for r in rows] == ["heave", "heave"]
+    assert [c for c in rows[0] if c.startswith("iae_")] == [
+        f"iae_{i}_mm_s" for i in range(1, 7)]
+    for row, name in zip(rows, ("a", "b")):
+        stored = json.loads((hexapod_runs / name / "metrics.json").read_text())
+        assert len(stored["iae_mm_s"]) == 6
+        np.testing.assert_allclose([float(row[f"iae_{i}_mm_s"]) for i in range(1, 7)],
+                                   stored["iae_mm_s"], rtol=1e-6)
+        assert float(row["contour_iae_mm_s"]) == pytest.approx(stored["contour_iae_mm_s"],
+                                                               rel=1e-6)
+        # lengths near 1.1 m to 10 digits: each of l_ref, l within 0.5e-9 m
+        assert float(row["max_abs_error_mm"]) == pytest.approx(max(stored["max_abs_error_mm"]),
+                                                               rel=0, abs=1e-6)
+        assert float(row["saturated_share_max"]) == max(stored["saturated_share"])
+        assert row["end_stop_contact"] == str(any(stored["end_stop_contact"]))
+    # the computed force helps on every leg
+    assert all(float(rows[1][f"iae_{i}_mm_s"]) < float(rows[0][f"iae_{i}_mm_s"])
+               for i in range(1, 7))
+
+
+def test_hexapod_runs_are_read_back_checked_and_compared(hexapod_runs, tmp_path, capsys):
+    """Six legs on a free platform: the folder's log has the rig's
+    coordinates and legs, and a folder whose limits do not fit its log is
+    refused."""
+    import shutil
+
+    log = read_run(hexapod_runs / "a")
     assert log.legs == 6 and log.pose_columns[:3] == ("x_m", "y_m", "z_m")
-    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b"), "--out",
-                 str(tmp_path / "c")]) == 0
-    rows = list(csv.DictReader((tmp_path / "c" / "metrics.csv").open()))
-    assert "iae_6_mm_s" in rows[0] and "iae_7_mm_s" not in rows[0]
     # end stops of three legs against a log of six: refused naming the file
-    metrics = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    changed = tmp_path / "b"
+    shutil.copytree(hexapod_runs / "b", changed)
+    metrics = json.loads((changed / "metrics.json").read_text())
     metrics["stroke_limits_m"] = [[0.8] * 3, [1.3] * 3]
-    (tmp_path / "b" / "metrics.json").write_text(json.dumps(metrics))
+    (changed / "metrics.json").write_text(json.dumps(metrics))
     capsys.readouterr()
-    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b"), "--out",
+    assert main(["compare", str(hexapod_runs / "a"), str(changed), "--out",
                  str(tmp_path / "d")]) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert "metrics.json" in line and "'stroke_limits_m'" in line and "the log's 6" in line

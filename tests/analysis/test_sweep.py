@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import signal
@@ -16,11 +17,13 @@ from documented import documented_columns
 
 from hpm.analysis.run.metrics import run_metrics
 from hpm.analysis.run.simulation import simulate
-from hpm.analysis.sweep.results import PARTIAL, RESULTS, read_results, read_table, results_equal
+from hpm.analysis.sweep.results import (PARTIAL, RESULTS, TIMING_COLUMNS, read_results,
+                                        read_table, results_equal)
 from hpm.analysis.sweep.engine import sweep
 from hpm.analysis.execution.executors import DaskExecutor, ProcessExecutor
 from hpm.analysis.sweep.spec import load_sweep
 from hpm.plant.scenario import load_scenario
+from hpm.systems.motions import resolve_path
 
 # Starts worker processes on both cores: never beside another test that does.
 pytestmark = pytest.mark.xdist_group(name="both_cores")
@@ -112,35 +115,120 @@ def test_the_sweep_on_the_reduced_plant_names_it_in_every_row(reference, tmp_pat
                                    reference.column(column).to_pylist(), rtol=1e-3)
 
 
-def test_two_processes_and_dask_give_the_same_rows(reference, sweep_file, tmp_path):
+@pytest.fixture(scope="module")
+def dask_cluster():
+    """One LocalCluster of two worker processes for the module's Dask tests
+    (each start takes seconds); a start that stalls on a machine busy with
+    other work is tried once more."""
+    from distributed import Client, LocalCluster
+
+    for attempt in range(2):
+        cluster = client = None
+        try:
+            cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address=None, timeout=60,
+                                   silence_logs=logging.ERROR)
+            client = Client(cluster, timeout=60)
+            client.wait_for_workers(2, timeout=60)
+            break
+        except (TimeoutError, OSError):
+            _close(client, cluster)
+            if attempt:
+                raise
+    try:
+        yield cluster, client
+    finally:
+        _close(client, cluster)
+
+
+def _close(client, cluster) -> None:
+    if client is not None:
+        client.close(timeout=30)
+    if cluster is not None:
+        cluster.close(timeout=30)
+
+
+def test_two_processes_and_dask_give_the_same_rows(reference, sweep_file, tmp_path,
+                                                   dask_cluster):
     spec = load_sweep(sweep_file)
     with ProcessExecutor(2) as executor:
         two = sweep(spec, executor, out=tmp_path / "jobs2", timeout_s=120, summary=False)
     assert results_equal(read_table(tmp_path / "jobs2" / RESULTS), reference)
     assert results_equal(two, reference)
 
-    from distributed import Client, LocalCluster
+    cluster, client = dask_cluster
+    sweep(spec, DaskExecutor(client), out=tmp_path / "dask", timeout_s=120, summary=False)
+    # the command line on the same cluster, by its scheduler's address
+    from hpm.analysis.cli.main import main
 
-    cluster = client = None
-    try:
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None, timeout=60,
-                               silence_logs=logging.ERROR)
-        client = Client(cluster, timeout=60)
-        client.wait_for_workers(2, timeout=60)
-        sweep(spec, DaskExecutor(client), out=tmp_path / "dask", timeout_s=120, summary=False)
-        # the command line on the same cluster, by its scheduler's address
-        from hpm.analysis.cli.main import main
-
-        assert main(["sweep", str(sweep_file), "--scheduler", cluster.scheduler_address,
-                     "--out", str(tmp_path / "scheduler")]) == 0
-    finally:
-        if client is not None:
-            client.close(timeout=30)
-        if cluster is not None:
-            cluster.close(timeout=30)
+    assert main(["sweep", str(sweep_file), "--scheduler", cluster.scheduler_address,
+                 "--out", str(tmp_path / "scheduler")]) == 0
     assert results_equal(read_table(tmp_path / "dask" / RESULTS), reference)
     assert results_equal(read_table(tmp_path / "scheduler" / RESULTS), reference)
+
+
+HEXAPOD_SWEEP = """\
+name: hexapod_eight
+scenario: hexapod
+uncertainty: hexapod
+controllers: [velocity, ccpm_force]
+trajectories: [heave, sway]
+duration_s: 1.0
+samples: 2
+seed: 5
+"""
+
+
+def _largest_difference(a, b) -> float:
+    """The largest absolute difference of two tables' numbers, timing aside
+    (0 for equal tables; what differs, not only whether)."""
+    keep = [c for c in a.column_names if c not in TIMING_COLUMNS]
+    largest = 0.0
+    for name in keep:
+        x, y = a.column(name).to_pylist(), b.column(name).to_pylist()
+        if isinstance(x[0], float):
+            largest = max(largest, float(np.nanmax(np.abs(np.subtract(x, y, dtype=float)))))
+    return largest
+
+
+def test_a_hexapod_sweep_gives_the_same_rows_on_every_engine(tmp_path, dask_cluster):
+    """Eight 1 s runs of the hexapod's uncertainty set on two motions: the
+    same rows on one process, two and a LocalCluster; a row's metrics are
+    those of the same run made directly, and the summary has the six legs."""
+    path = tmp_path / "hexapod_eight.yaml"
+    path.write_text(HEXAPOD_SWEEP)
+    spec = load_sweep(path)
+    assert spec.run_count == 8 and spec.legs == 6
+    tables = []
+    for jobs in (1, 2):
+        with ProcessExecutor(jobs) as executor:
+            tables.append(sweep(spec, executor, out=tmp_path / f"jobs{jobs}", timeout_s=120,
+                                summary=jobs == 1))
+    _, client = dask_cluster
+    tables.append(sweep(spec, DaskExecutor(client), out=tmp_path / "dask", timeout_s=120,
+                        summary=False))
+    one = tables[0]
+    assert one.column("status").to_pylist() == ["ok"] * 8, one.column("message").to_pylist()
+    assert one.column("trajectory").to_pylist() == ["heave", "sway"] * 4
+    for other in tables[1:]:
+        assert _largest_difference(other, one) == 0.0
+        assert results_equal(other, one)
+    # run 7: sample 1, ccpm_force on sway, made directly with its drawn values
+    row = one.slice(7, 1).to_pylist()[0]
+    assert (row["sample"], row["controller"], row["trajectory"]) == (1, "ccpm_force", "sway")
+    scenario = load_scenario("hexapod", {p.key: row[p.key] for p in spec.parameters})
+    direct = run_metrics(simulate("ccpm_force", resolve_path("sway", scenario), scenario, 1.0))
+    assert [row[f"iae_mm_s_{j}"] for j in range(1, 7)] == direct["iae_mm_s"]
+    assert row["contour_iae_mm_s"] == direct["contour_iae_mm_s"]
+    # the summary's quantiles, per leg, against numpy's on the table
+    summary = json.loads((tmp_path / "jobs1" / "summary.json").read_text())
+    heave = [r for r in one.to_pylist() if (r["controller"], r["trajectory"])
+             == ("velocity", "heave")]
+    for j in (1, 6):
+        q = summary["quantiles"]["velocity / heave"][f"iae_mm_s_{j}"]
+        assert q["median"] == pytest.approx(np.median([r[f"iae_mm_s_{j}"] for r in heave]),
+                                            rel=1e-12)
+    assert "iae_mm_s_6" in (tmp_path / "jobs1" / "summary.html").read_text()
 
 
 def test_a_hexapod_sweep_has_a_column_per_leg(tmp_path):
