@@ -209,6 +209,10 @@ def test_a_hexapod_sweep_gives_the_same_rows_on_every_engine(tmp_path, dask_clus
                         summary=False))
     one = tables[0]
     assert one.column("status").to_pylist() == ["ok"] * 8, one.column("message").to_pylist()
+    documented = documented_columns("A sweep's table", legs=6)
+    star = documented.index("*")
+    assert one.column_names == (documented[:star] + [p.key for p in spec.parameters]
+                                + documented[star + 1:])
     assert one.column("trajectory").to_pylist() == ["heave", "sway"] * 4
     for other in tables[1:]:
         assert _largest_difference(other, one) == 0.0
