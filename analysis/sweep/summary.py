@@ -20,7 +20,6 @@ __all__ = ["HEADLINE", "headline", "groups", "quantiles", "sensitivity", "plot_d
            "plot_sensitivity", "write_summary"]
 
 
-
 def headline(legs: int = 3) -> tuple[str, ...]:
     """The metrics summarised: each leg's IAE, then the contour IAE."""
     return tuple(f"iae_mm_s_{i}" for i in range(1, legs + 1)) + ("contour_iae_mm_s",)
