@@ -12,7 +12,7 @@ import sys
 from ..errors import UsageError
 
 __all__ = ["duration", "controller", "jobs", "trajectory_label", "assignment", "count",
-           "bounded", "pose", "add_engine", "add_controller", "add_trajectory", "add_set",
+           "bounded", "pose", "check_pose_count", "add_engine", "add_controller", "add_trajectory", "add_set",
            "add_scenario", "check_scheduler", "open_engine", "show_progress", "progress",
            "load_trajectory", "warn", "MEMORY_CAP_MIB"]
 
@@ -96,13 +96,27 @@ def bounded(name: str, kind, low, high):
 
 
 def pose(text: str):
+    """Comma-separated finite numbers; their count is checked against the
+    rig's coordinates once the scenario is read (:func:`check_pose_count`)."""
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         values = []
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"--pose = {text!r}: must be z,alpha,beta (m, rad, rad)")
+    if not values or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"--pose = {text!r}: must be finite numbers separated "
+                                         "by commas, one per coordinate of the rig")
     return values
+
+
+def check_pose_count(values, scenario) -> None:
+    """``--pose`` has one number per coordinate of ``scenario``'s rig."""
+    from hpm.plant.kinematics import mechanism
+
+    rig = mechanism(scenario.rig)
+    if len(values) != rig.dof:
+        raise UsageError(f"--pose = {','.join(f'{v:g}' for v in values)!r}: scenario "
+                         f"{scenario.name!r} needs {rig.dof} numbers {','.join(rig.coordinates)} "
+                         f"({', '.join(rig.units)})")
 
 
 def add_engine(p) -> None:

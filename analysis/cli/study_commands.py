@@ -52,10 +52,14 @@ def _add_sweep(sub) -> None:
 def _add_linearize(sub) -> None:
     p = sub.add_parser("linearize", help="linear loop at a pose: poles, Bode, margins per variant")
     a.add_scenario(p)
-    p.add_argument("--pose", required=True, type=a.pose, help="z,alpha,beta in m, rad, rad")
+    p.add_argument("--pose", required=True, type=a.pose,
+                   help="the pose in the rig's coordinates: z,alpha,beta (m, rad, rad) on the "
+                        "paper's rig, x,y,z,roll,pitch,yaw (m, m, m, rad, rad, rad) on a free "
+                        "platform")
     p.add_argument("--trajectory", default="1", type=a.trajectory_label,
                    help="path whose link-space tangent the CCPM's contour error is "
-                        "linearised about (default 1)")
+                        "linearised about: 1, 2, a motion's name (heave, roll_yaw, sway) or a "
+                        "motion or waypoint YAML file (default 1, the paper's rig)")
     p.add_argument("--path-time", type=a.bounded("--path-time", float, 0.0, 3600.0), default=0.0,
                    help="where on that path, s (default 0)")
     p.add_argument("--format", action="append", default=[], choices=("mat", "npz"),
@@ -176,11 +180,12 @@ def linearize_command(args) -> int:
     from ..output.files import check_output_dir
 
     scenario = load_scenario(args.scenario)
+    a.check_pose_count(args.pose, scenario)
     trajectory = a.load_trajectory(args.trajectory, scenario)
     check_rig_and_path(scenario, trajectory)  # the path gives the rig's coordinates
     check_output_dir(args.out)
     try:
-        check_supported(scenario)  # before the path's tangent, which needs three legs
+        check_supported(scenario)
         tangent = path_tangent(trajectory, scenario.rig, args.path_time)
         result = write_linear(scenario, args.pose, tangent, args.out, formats=args.format)
     except LinearisationError as err:

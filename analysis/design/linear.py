@@ -122,7 +122,7 @@ def variant_analysis(model: RigLinearModel, controller: control.StateSpace) -> d
 
 def linear_analysis(scenario: Scenario, pose, tangent, *, method: str = "auto") -> dict:
     """The rig's linear model at ``pose`` and each variant's loop; ``tangent``
-    (3) is the link-space path direction the CCPM's contour error is
+    (one per leg) is the link-space path direction the CCPM's contour error is
     linearised about. Returns the content of ``linear.json`` (with each
     model's matrices) plus the python-control objects (``"models"``, a
     :class:`LinearModels`), which :func:`write_linear` drops."""
@@ -157,31 +157,50 @@ def linear_analysis(scenario: Scenario, pose, tangent, *, method: str = "auto") 
     return result
 
 
+# Legs per row of a Bode figure: six legs take two rows of three.
+BODE_COLUMNS = 3
+
+
 def _bode_figure(model: RigLinearModel, controllers: dict, path: Path, *, closed: bool):
+    """Gain and phase per leg, ``BODE_COLUMNS`` legs to a row pair."""
     plt = pyplot()
     frequencies = np.logspace(-1, math.log10(0.5 / model.period), 400)
     z = np.exp(2j * math.pi * frequencies * model.period)
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+    legs = model.sampled.ninputs
+    columns = min(legs, BODE_COLUMNS)
+    groups = -(-legs // columns)
+    fig, axes = plt.subplots(2 * groups, columns, figsize=(4 * columns, 3 * 2 * groups),
+                             sharex=True, squeeze=False)
+
+    def gain_phase(i):
+        return axes[2 * (i // columns), i % columns], axes[2 * (i // columns) + 1, i % columns]
+
     for name in ("velocity", "ccpm"):
         controller = controllers[name]
         if closed:
-            system = control.feedback(control.series(controller, model.sampled), np.eye(3))
-            responses = [system[i, i](z) for i in range(3)]
+            system = control.feedback(control.series(controller, model.sampled), np.eye(legs))
+            responses = [system[i, i](z) for i in range(legs)]
         else:
             loop = control.series(model.sampled, controller)
-            responses = [loop_at_input(loop, i)(z) for i in range(3)]
+            responses = [loop_at_input(loop, i)(z) for i in range(legs)]
         for i, response in enumerate(responses):
             response = np.asarray(response).reshape(-1)
-            axes[0, i].semilogx(frequencies, 20 * np.log10(np.abs(response)), label=name)
-            axes[1, i].semilogx(frequencies, np.degrees(np.unwrap(np.angle(response))), label=name)
-    for i in range(3):
-        axes[0, i].set_title(f"cylinder {i + 1}")
-        axes[1, i].set_xlabel("frequency [Hz]")
-        for ax in axes[:, i]:
+            gain, phase = gain_phase(i)
+            gain.semilogx(frequencies, 20 * np.log10(np.abs(response)), label=name)
+            phase.semilogx(frequencies, np.degrees(np.unwrap(np.angle(response))), label=name)
+    for i in range(legs, groups * columns):  # the last row pair's empty places
+        for ax in gain_phase(i):
+            ax.set_visible(False)
+    for i in range(legs):
+        gain, phase = gain_phase(i)
+        gain.set_title(f"cylinder {i + 1}")
+        phase.set_xlabel("frequency [Hz]")
+        for ax in (gain, phase):
             ax.grid(True, which="both", alpha=0.3)
-        axes[0, i].axhline(0.0 if not closed else -3.0, color="grey", lw=0.5)
-    axes[0, 0].set_ylabel("gain [dB]")
-    axes[1, 0].set_ylabel("phase [deg]")
+        gain.axhline(0.0 if not closed else -3.0, color="grey", lw=0.5)
+        if i % columns == 0:
+            gain.set_ylabel("gain [dB]")
+            phase.set_ylabel("phase [deg]")
     axes[0, 0].legend()
     what = "closed loop (stroke setpoint to stroke)" if closed else "loop at the valve command"
     fig.suptitle(f"{what}, pose {np.round(model.plant.pose, 3).tolist()}; (b), (d) as (a), (c)")

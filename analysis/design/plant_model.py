@@ -3,10 +3,28 @@
 Drake linearises the plant's 1 ms step (``Linearize`` on the discrete
 MultibodyPlant with SAP, at the pose, at rest, under its static-equilibrium
 cylinder forces; by central differences of the same step where automatic
-differentiation is refused). The ball constraints' stiff modes (``|z|`` below
-:data:`FAST_MODE_LIMIT`) are split off by a block-diagonal Schur
-decomposition, leaving the rig's three degrees of freedom. python-control
-then assembles the rest of the loop:
+differentiation is refused). Of its modes the rig's own are kept, ``2 k``
+for its ``k`` coordinates, and the ball constraints' compliance in SAP is
+split off by a block-diagonal Schur decomposition.
+
+The rig's own modes are those whose eigenvectors lie in the motions the
+constraints allow: the span of ``(Phi dq, Phi dv)``, ``Phi`` the map from the
+rig's coordinate rates to the plant's joint rates (joints in m and rad, lever
+arms near 1 m). Each eigenvector's share outside that span is its constraint
+content (:data:`CONSTRAINT_SEPARATION`); the ``2 k`` of least content are
+kept. A split by speed alone fails on a rig whose valve damping is large
+against its masses: on the paper's rig the constraint modes sit at ``|z|``
+2e-4 and 0.5 and the rig's six at 0.97-1.0 (content 1e-7 against 0.7), but
+on the reference hexapod (48.7 kN s/m per leg on 250 kg) six of its twelve
+lie at ``|z|`` 0.47-0.91 (-759 to -90 rad/s), among SAP's constraint modes
+at 0.50 (-693 rad/s); a cut at ``|z|`` 0.6 dropped three of them and
+changed the force-to-stroke response by 3.4 % at 10 Hz. The twelve kept there
+(content at most 9e-3, the next 7e-2) are the reduced plant's
+(:mod:`hpm.plant.reduced`, rigid constraints, the rig's own coordinates)
+to 1.1 %, and the response is the full step's to 0.4 % at 10 Hz and 2.6 %
+at 50 Hz: SAP's constraint compliance, of which this much shows where the
+damping forces are large. python-control then assembles the rest of the
+loop:
 
 - the steady valve law read as a plant, ``F = x_v / k2 - (k1 / k2 + b) v``
   (eq. 23): the share of its damping the plant applies implicitly is inside
@@ -17,7 +35,7 @@ then assembles the rest of the loop:
   the next one (the D/A hold); the sensors read the lengths at ``t_k`` (their
   sample-and-hold).
 
-The result is the 3 x 3 model from valve command [V] to measured stroke [m]
+The result is the N x N model (N legs) from valve command [V] to measured stroke [m]
 at the controller's period, closed per variant with its linear part: the
 valve law's ``k1 K_p`` (eq. 25) and, for the CCPM, ``K_v`` and ``K_iv`` on
 the contour error linearised at a path point, ``E_r = (I - t t^T) e`` with
@@ -37,7 +55,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Linearize
 
 from hpm.plant.kinematics import inverse_kinematics, mechanism, singularity
-from hpm.plant.multibody import add_rig_plant, set_platform_state, static_equilibrium_forces
+from hpm.plant.multibody import (add_rig_plant, set_platform_state, static_equilibrium_forces,
+                                 velocity_map)
 from hpm.plant.parameters import Scenario, SteadyActuator
 from hpm.systems.contour import link_space_path
 from hpm.systems.hydraulics import damping_coefficient, plant_damping, rig_actuator_constants
@@ -45,7 +64,7 @@ from hpm.systems.hydraulics import damping_coefficient, plant_damping, rig_actua
 from ..errors import LinearisationError
 
 __all__ = [
-    "FAST_MODE_LIMIT",
+    "CONSTRAINT_SEPARATION",
     "PlantLinearisation",
     "RigLinearModel",
     "holding_command",
@@ -59,12 +78,11 @@ __all__ = [
     "path_tangent",
 ]
 
-# Plant modes with |z| below this at the plant step (faster than about
-# 500 rad/s at 1 ms) are the ball constraints' compliance in SAP (|z| near
-# 2e-4 and 0.5 on the paper's rig): dropping them changes the valve-to-stroke
-# response by under 1e-4 up to 50 Hz. The rig's own modes are far slower
-# (12-60 rad/s); the spool (628 rad/s) is added after the split.
-FAST_MODE_LIMIT = 0.6
+# The least constraint content among the dropped modes over the most among
+# the kept must be at least this; else the rig's modes do not split from the
+# constraints' and the pose is refused. The paper's rig has 6e6 at its
+# poses, the reference hexapod 7.4-7.7 along its reference motions.
+CONSTRAINT_SEPARATION = 3.0
 
 
 @dc.dataclass
@@ -72,8 +90,8 @@ class PlantLinearisation:
     """The plant's step linearised at a pose, reduced to its slow modes.
 
     ``system``: discrete at ``time_step`` [s], input the cylinder forces'
-    deviation [N] (3), outputs the stroke speeds [m/s] (3) then lengths [m]
-    (3). ``equilibrium_force`` [N] holds the pose; ``equilibrium_command``
+    deviation [N] (N), outputs the stroke speeds [m/s] (N) then lengths [m]
+    (N). ``equilibrium_force`` [N] holds the pose; ``equilibrium_command``
     [V] is the valve command that gives it.
     """
 
@@ -117,10 +135,6 @@ def holding_command(constants, force) -> np.ndarray:
 
 def check_supported(scenario: Scenario):
     rig = scenario.rig
-    if rig.legs != 3 or rig.coordinates != ("z", "alpha", "beta"):
-        raise LinearisationError(
-            f"scenario {scenario.name!r}: {rig.legs} legs in ({', '.join(rig.coordinates)}); "
-            "the linear models are built for three legs on the paper's support (z, alpha, beta)")
     if not isinstance(rig.actuator, SteadyActuator):
         raise LinearisationError(
             f"rig.actuator = !{type(rig.actuator).__name__}: the linear analysis needs the "
@@ -154,6 +168,11 @@ def check_pose(pose, scenario: Scenario) -> np.ndarray:
     return pose
 
 
+def _labels(prefix: str, legs: int) -> list:
+    """``[prefix1, ..., prefixN]``: one signal name per leg."""
+    return [f"{prefix}{i}" for i in range(1, legs + 1)]
+
+
 def _shown(values):
     """One number where every leg has it, else the list."""
     return f"{values[0]:g}" if np.all(values == values[0]) else np.round(values, 4).tolist()
@@ -166,7 +185,7 @@ def _damping_split(scenario: Scenario):
     constants = rig_actuator_constants(scenario.rig)
     total = damping_coefficient(constants)
     implicit = plant_damping(scenario.rig.actuator, constants)["stroke_damping"]
-    implicit = np.zeros(3) if implicit is None else np.asarray(implicit, float)
+    implicit = np.zeros(scenario.rig.legs) if implicit is None else np.asarray(implicit, float)
     return implicit, total - implicit
 
 
@@ -205,11 +224,42 @@ def _finite_difference_step(diagram, context, force, relative: float = 1e-6):
     return a, b
 
 
-def _slow_part(a, b, c, limit: float):
-    """Block-diagonalise ``a`` (real Schur form ordered slow first, then a
-    Sylvester equation) and keep the block whose eigenvalues have
-    ``|z| >= limit``: ``(a_s, b_s, c_s, fast eigenvalues)``."""
-    t, u, n_slow = scipy.linalg.schur(a, output="real", sort=lambda re, im: abs(re + 1j * im) >= limit)
+def constraint_content(a, phi) -> tuple[np.ndarray, np.ndarray]:
+    """``(eigenvalues, content)`` of the plant step ``a`` (state ``[q; v]``,
+    ``nq = nv``): each unit eigenvector's distance from the span of
+    ``(Phi dq, Phi dv)``, the motions the constraints allow (``phi`` (nv, k))."""
+    eigenvalues, vectors = np.linalg.eig(a)
+    zero = np.zeros_like(phi)
+    allowed, _ = np.linalg.qr(np.block([[phi, zero], [zero, phi]]))
+    vectors = vectors / np.linalg.norm(vectors, axis=0)
+    content = np.linalg.norm(vectors - allowed @ (allowed.T @ vectors), axis=0)
+    return eigenvalues, content
+
+
+def _rig_modes(a, b, c, phi, pose):
+    """Block-diagonalise ``a`` (real Schur form, the rig's own ``2 k`` modes
+    first, then a Sylvester equation) and keep the rig's block: ``(a_s, b_s,
+    c_s, the constraint modes' eigenvalues)``."""
+    eigenvalues, content = constraint_content(a, phi)
+    count = 2 * phi.shape[1]
+    order = np.argsort(content, kind="stable")
+    kept, dropped = content[order[count - 1]], content[order[count]]
+    if not dropped >= CONSTRAINT_SEPARATION * kept:
+        raise LinearisationError(
+            f"pose = {np.asarray(pose).tolist()!r}: the rig's {count} modes do not split from "
+            f"the constraints' (constraint content {kept:.2g} kept against {dropped:.2g} "
+            f"dropped, needs a ratio of {CONSTRAINT_SEPARATION:g})")
+    chosen = np.zeros(len(eigenvalues), bool)
+    chosen[order[:count]] = True
+
+    def rig_mode(re, im):  # the nearest eigenvalue of the full set is a kept one
+        return bool(chosen[np.argmin(np.abs(eigenvalues - (re + 1j * im)))])
+
+    t, u, n_slow = scipy.linalg.schur(a, output="real", sort=rig_mode)
+    if n_slow != count:
+        raise LinearisationError(
+            f"pose = {np.asarray(pose).tolist()!r}: a mode of the rig shares its eigenvalue "
+            "with a constraint mode; the split is undefined there")
     a11, a12, a22 = t[:n_slow, :n_slow], t[:n_slow, n_slow:], t[n_slow:, n_slow:]
     # [I X; 0 I] decouples the blocks: a11 X - X a22 = -a12.
     x = scipy.linalg.solve_sylvester(a11, -a22, -a12)
@@ -219,13 +269,15 @@ def _slow_part(a, b, c, limit: float):
 
 
 def linearize_plant(scenario: Scenario, pose, *, method: str = "auto") -> PlantLinearisation:
-    """The plant's step linearised at ``pose`` ``(z [m], alpha [rad], beta [rad])``.
+    """The plant's step linearised at ``pose`` (the rig's coordinates,
+    :func:`hpm.plant.kinematics.mechanism`: ``z, alpha, beta`` on the
+    paper's support, ``x, y, z, roll, pitch, yaw`` on a free platform).
 
     Parameters
     ----------
     scenario : Scenario
         The rig; its ``simulation.time_step_s`` [s] is the step.
-    pose : array_like (3,)
+    pose : array_like (k,)
         Platform pose, held at rest by its static-equilibrium forces.
     method : {"auto", "autodiff", "finite_difference"}
         ``auto`` uses Drake's ``Linearize`` (automatic differentiation) and
@@ -272,13 +324,14 @@ def linearize_plant(scenario: Scenario, pose, *, method: str = "auto") -> PlantL
         a, b = _finite_difference_step(diagram, context, force)
     residual = float(np.linalg.norm(
         diagram.EvalUniquePeriodicDiscreteUpdate(context).get_vector().CopyToVector() - x0))
+    legs = rig.legs
     selector = model.stroke_selector()
-    c = np.vstack([selector[3:], selector[:3]])
-    a_s, b_s, c_s, fast = _slow_part(a, b, c, FAST_MODE_LIMIT)
+    c = np.vstack([selector[legs:], selector[:legs]])
+    phi = velocity_map(model, model.plant.CreateDefaultContext(), pose)
+    a_s, b_s, c_s, fast = _rig_modes(a, b, c, phi, pose)
     dt = scenario.simulation.time_step_s
-    names = dict(inputs=[f"F{i}" for i in (1, 2, 3)],
-                 outputs=[f"v{i}" for i in (1, 2, 3)] + [f"l{i}" for i in (1, 2, 3)])
-    system = control.ss(a_s, b_s, c_s, np.zeros((6, 3)), dt, **names)
+    names = dict(inputs=_labels("F", legs), outputs=_labels("v", legs) + _labels("l", legs))
+    system = control.ss(a_s, b_s, c_s, np.zeros((2 * legs, legs)), dt, **names)
     return PlantLinearisation(pose, dt, system, force, command, used, residual, fast, implicit)
 
 
@@ -291,14 +344,15 @@ def valve_to_stroke(scenario: Scenario, plant: PlantLinearisation) -> control.St
     c = rig_actuator_constants(rig)
     dt = plant.time_step
     decay = math.exp(-dt / c.spool_tau)
-    eye = np.eye(3)
+    legs = rig.legs
+    eye = np.eye(legs)
     spool = control.ss(decay * eye, (1.0 - decay) * eye, np.diag(1.0 / c.k2), 0.0 * eye, dt)
     _, explicit = _damping_split(scenario)
-    damping = np.hstack([np.diag(explicit), np.zeros((3, 3))])
+    damping = np.hstack([np.diag(explicit), np.zeros((legs, legs))])
     damped = control.feedback(plant.system, damping)
-    valve = control.series(spool, damped)[3:, :]
-    valve.set_inputs([f"u{i}" for i in (1, 2, 3)])
-    valve.set_outputs([f"l{i}" for i in (1, 2, 3)])
+    valve = control.series(spool, damped)[legs:, :]
+    valve.set_inputs(_labels("u", legs))
+    valve.set_outputs(_labels("l", legs))
     return valve
 
 
@@ -356,7 +410,7 @@ def rig_linear_model(scenario: Scenario, pose, *, method: str = "auto") -> RigLi
 def path_tangent(trajectory, rig, s: float) -> np.ndarray:
     """Unit tangent of the link-space path ``P_d(s)`` at path time ``s`` [s]."""
     _, derivative, _ = link_space_path(trajectory, rig)(np.array([float(s)]))
-    derivative = np.asarray(derivative, float).reshape(3)
+    derivative = np.asarray(derivative, float).reshape(-1)
     norm = np.linalg.norm(derivative)
     if not norm > 0.0:
         raise LinearisationError(f"path time = {s!r} s: the path stands still there; "
@@ -381,13 +435,17 @@ def controller_model(scenario: Scenario, *, ccpm: bool, tangent=None, kp=None, k
     period = c.sample_period_s
     kp = c.kp_per_s if kp is None else kp
     k1 = np.diag(np.asarray(c.k1_V_per_mm_s, float) * 1e3)
-    names = dict(inputs=[f"e{i}" for i in (1, 2, 3)], outputs=[f"u{i}" for i in (1, 2, 3)])
+    legs = k1.shape[0]
+    names = dict(inputs=_labels("e", legs), outputs=_labels("u", legs))
     if not ccpm:
         return control.ss([], [], [], k1 * kp, period, **names)
     kv = c.ccpm.kv_per_s if kv is None else kv
     kiv = c.ccpm.kiv_per_s2 if kiv is None else kiv
-    t = np.asarray(tangent, float).reshape(3)
+    t = np.asarray(tangent, float).reshape(-1)
+    if t.shape != (legs,):
+        raise LinearisationError(f"tangent = {t.tolist()!r}: must have one entry per leg "
+                                 f"({legs})")
     t = t / np.linalg.norm(t)
-    normal = scipy.linalg.null_space(t[None, :])
-    return control.ss(np.eye(2), period * normal.T, kiv * k1 @ normal,
-                      k1 @ (kp * np.eye(3) + kv * normal @ normal.T), period, **names)
+    normal = scipy.linalg.null_space(t[None, :])  # legs x (legs - 1)
+    return control.ss(np.eye(legs - 1), period * normal.T, kiv * k1 @ normal,
+                      k1 @ (kp * np.eye(legs) + kv * normal @ normal.T), period, **names)

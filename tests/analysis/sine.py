@@ -24,9 +24,9 @@ def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: fl
     """The nonlinear rig (:func:`hpm.diagrams.rig.add_rig`: plant, actuator,
     sensors, as the closed loops use them) at ``pose``, driven open loop by
     its holding command plus a sine of ``amplitude_V`` at ``frequency_hz`` on
-    valve ``cylinder`` (0-2).
+    valve ``cylinder`` (0 to N - 1).
 
-    Returns ``(t [s], lengths [m] (n, 3))`` at every plant step.
+    Returns ``(t [s], lengths [m] (n, N))`` at every plant step.
     """
     check_supported(scenario)
     pose = check_pose(pose, scenario)
@@ -38,11 +38,12 @@ def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: fl
     model, actuator = blocks.model, blocks.actuator
     held = holding_command(constants, static_equilibrium_forces(model, pose))
     hold = builder.AddSystem(ConstantVectorSource(held))
-    amplitudes = np.zeros(3)
+    legs = rig.legs
+    amplitudes = np.zeros(legs)
     amplitudes[cylinder] = amplitude_V
-    sine = builder.AddSystem(Sine(amplitudes, np.full(3, 2.0 * math.pi * frequency_hz),
-                                  np.zeros(3), 3))
-    command = builder.AddSystem(Adder(2, 3))
+    sine = builder.AddSystem(Sine(amplitudes, np.full(legs, 2.0 * math.pi * frequency_hz),
+                                  np.zeros(legs), legs))
+    command = builder.AddSystem(Adder(2, legs))
     builder.Connect(hold.get_output_port(), command.get_input_port(0))
     builder.Connect(sine.get_output_port(0), command.get_input_port(1))
     builder.Connect(command.get_output_port(), blocks.valve_command_input())
@@ -52,11 +53,11 @@ def open_loop_sine_run(scenario: Scenario, pose, cylinder: int, frequency_hz: fl
     context = diagram.CreateDefaultContext()
     set_platform_state(model, model.plant.GetMyMutableContextFromRoot(context), pose)
     actuator.set_steady_state(actuator.GetMyMutableContextFromRoot(context), held,
-                              np.concatenate([inverse_kinematics(pose, rig), np.zeros(3)]))
+                              np.concatenate([inverse_kinematics(pose, rig), np.zeros(legs)]))
     simulator = Simulator(diagram, context)
     simulator.AdvanceTo(duration)
     data = log.FindLog(context)
-    lengths = data.data().T @ model.stroke_selector()[:3].T
+    lengths = data.data().T @ model.stroke_selector()[:legs].T
     return data.sample_times(), lengths
 
 
