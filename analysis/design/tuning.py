@@ -45,10 +45,11 @@ import contextlib
 from hpm.diagrams.registry import controller_entry, controller_name
 from hpm.plant.parameters import Scenario
 from hpm.plant.scenario import apply_overrides, validate_duration
-from hpm.systems.trajectories import (Trajectory, WaypointTrajectory, as_plain_data,
-                                      resolve_trajectory)
+from hpm.systems.motions import motion_names, resolve_path
+from hpm.systems.trajectories import (PaperTrajectory, Trajectory, WaypointTrajectory,
+                                      as_plain_data, resolve_trajectory)
 
-from ..errors import SimulationError, SweepError
+from ..errors import LinearisationError, SimulationError, SweepError
 from ..run.metrics import run_metrics
 from ..run.simulation import check_trajectory, simulate
 from ..sweep.spec import SweepSpec
@@ -243,6 +244,13 @@ def with_gains(scenario: Scenario, gains: dict) -> Scenario:
         c, kp_per_s=gains.get("kp_per_s", c.kp_per_s), ccpm=ccpm))
 
 
+def _moving(derivative) -> np.ndarray:
+    """Where the link-space path moves (``derivative`` (n, N)): faster than
+    1e-3 of its fastest, as a waypoint path stands still at its ends."""
+    speed = np.linalg.norm(derivative, axis=1)
+    return speed > 1e-3 * speed.max()
+
+
 def full_gain_times(trajectory: Trajectory, rig, duration: float,
                     period: float) -> list:
     """Per cylinder, the path time in ``(0, duration)`` [s] (on a grid of
@@ -254,12 +262,11 @@ def full_gain_times(trajectory: Trajectory, rig, duration: float,
 
     times = np.arange(1, int(round(duration / period))) * period
     _, derivative, _ = link_space_path(trajectory, rig)(times)
-    derivative = np.asarray(derivative, float).reshape(len(times), 3)
+    derivative = np.asarray(derivative, float).reshape(len(times), -1)
     speed = np.linalg.norm(derivative, axis=1)
-    moving = speed > 1e-3 * speed.max()  # a waypoint path stands still at its ends
-    share = np.where(moving[:, None], np.abs(derivative) / np.maximum(speed, 1e-300)[:, None],
-                     np.inf)
-    return sorted({float(times[np.argmin(share[:, i])]) for i in range(3)})
+    share = np.where(_moving(derivative)[:, None],
+                     np.abs(derivative) / np.maximum(speed, 1e-300)[:, None], np.inf)
+    return sorted({float(times[np.argmin(share[:, i])]) for i in range(derivative.shape[1])})
 
 
 class MarginScreen:
@@ -272,6 +279,7 @@ class MarginScreen:
         if ccpm:
             times |= set(full_gain_times(trajectory, scenario.rig, duration,
                                          scenario.controller.sample_period_s))
+            times = _moving_times(trajectory, scenario.rig, sorted(times))
         times = sorted(times)
         self.times = times
         q = trajectory.evaluate(np.array(times))[0]
@@ -280,20 +288,38 @@ class MarginScreen:
                          if ccpm else [None] * len(times))
 
     def profile(self, scenario: Scenario, ccpm: bool) -> list:
-        """``(time [s], min gain margin [dB], min phase margin [deg], stable)`` per pose."""
+        """``(time [s], gain margins [dB] per leg, phase margins [deg] per
+        leg, stable)`` per pose."""
         out = []
         for t, model, tangent in zip(self.times, self.models, self.tangents):
             controller = controller_model(scenario, ccpm=ccpm, tangent=tangent)
             result = loop_summary(model, controller)
-            out.append((t, float(min(result["gain_margin_db"])),
-                        float(min(result["phase_margin_deg"])), bool(result["stable"])))
+            out.append((t, [float(g) for g in result["gain_margin_db"]],
+                        [float(p) for p in result["phase_margin_deg"]], bool(result["stable"])))
         return out
 
     def margins(self, scenario: Scenario, ccpm: bool):
-        """``(min gain margin [dB], min phase margin [deg], all closed loops stable)``."""
+        """``(min gain margin [dB], min phase margin [deg], all closed loops stable)``
+        over the poses and legs."""
         profile = self.profile(scenario, ccpm)
-        return (min(p[1] for p in profile), min(p[2] for p in profile),
+        return (min(min(p[1]) for p in profile), min(min(p[2]) for p in profile),
                 all(p[3] for p in profile))
+
+
+def _moving_times(trajectory: Trajectory, rig, times) -> list:
+    """``times`` where the link-space path moves (:func:`_moving` over the
+    run's samples): where it stands still (a heave's turning points, a
+    waypoint path's ends) the contour error has no tangent to be linearised
+    about, so the CCPM's loop has no linear model there."""
+    from hpm.systems.contour import link_space_path
+
+    _, derivative, _ = link_space_path(trajectory, rig)(np.asarray(times, float))
+    derivative = np.asarray(derivative, float).reshape(len(times), -1)
+    kept = [t for t, moving in zip(times, _moving(derivative)) if moving]
+    if not kept:
+        raise LinearisationError(f"trajectory {trajectory.name!r} stands still at every "
+                                 "margin pose: the CCPM's contour error has no tangent there")
+    return kept
 
 
 def sample_objective(metrics: dict, settings: TuneSettings) -> dict:
@@ -304,7 +330,10 @@ def sample_objective(metrics: dict, settings: TuneSettings) -> dict:
     def values(name):
         if name in metrics:
             return np.asarray(metrics[name], float)
-        return np.array([metrics[f"{name}_{i}"] for i in (1, 2, 3)], float)
+        legs = 0
+        while f"{name}_{legs + 1}" in metrics:
+            legs += 1
+        return np.array([metrics[f"{name}_{i}"] for i in range(1, legs + 1)], float)
 
     tracking = float(np.mean(values("iae_mm_s")))
     contour = float(metrics["contour_iae_mm_s"])
@@ -515,13 +544,16 @@ def _check_settings(settings: TuneSettings):
 
 
 def _check_summary(check: MarginScreen, scenario: Scenario, controller: str) -> dict:
-    """The worst margins over the check's poses, and where they fall."""
+    """The worst margins over the check's poses, where they fall, and each
+    leg's worst (over the poses)."""
     profile = check.profile(scenario, _is_ccpm(controller))
-    gm = min(profile, key=lambda p: p[1])
-    pm = min(profile, key=lambda p: p[2])
-    return {"poses": len(profile), "gain_margin_db": gm[1], "gain_margin_time_s": gm[0],
-            "phase_margin_deg": pm[2], "phase_margin_time_s": pm[0],
-            "stable": all(p[3] for p in profile)}
+    gm = min(profile, key=lambda p: min(p[1]))
+    pm = min(profile, key=lambda p: min(p[2]))
+    return {"poses": len(profile), "gain_margin_db": min(gm[1]), "gain_margin_time_s": gm[0],
+            "phase_margin_deg": min(pm[2]), "phase_margin_time_s": pm[0],
+            "stable": all(p[3] for p in profile),
+            "gain_margin_db_per_leg": np.min([p[1] for p in profile], axis=0).tolist(),
+            "phase_margin_deg_per_leg": np.min([p[2] for p in profile], axis=0).tolist()}
 
 
 def passes_check(objective: "Objective", ev: GainEvaluation, check: "MarginScreen | None") -> bool:
@@ -620,8 +652,8 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
     settings = TuneSettings() if settings is None else settings
     _check_settings(settings)
     name = controller_name(controller)
-    traj = resolve_trajectory(trajectory)
-    held_out = _held_out_paths(traj, held_out)
+    traj = resolve_path(trajectory, scenario)
+    held_out = _held_out_paths(traj, held_out, scenario)
     if robust is None:
         duration = scenario.simulation.duration_s if duration is None else float(duration)
         _check_paths([traj, *held_out], scenario, duration)
@@ -673,13 +705,16 @@ def _tune(name: str, traj: Trajectory, scenario: Scenario, duration: float,
     return result
 
 
-def _held_out_paths(traj: Trajectory, held_out) -> list:
-    """The held-out paths: as given, or the other paper trajectory and
-    :func:`held_out_path`."""
-    if held_out is None:
+def _held_out_paths(traj: Trajectory, held_out, scenario: Scenario) -> list:
+    """The held-out paths: as given; on the paper's support the other paper
+    trajectory and :func:`held_out_path`; on any other rig the shipped
+    motions (scenarios/motions) but the tuning path, about its home."""
+    if held_out is not None:
+        return [resolve_path(path, scenario) for path in held_out]
+    if scenario.rig.coordinates == PaperTrajectory.coordinates:
         other = {"1": 2, "2": 1}.get(traj.name)
         return ([resolve_trajectory(other)] if other else []) + [held_out_path()]
-    return [resolve_trajectory(path) for path in held_out]
+    return [resolve_path(name, scenario) for name in motion_names() if name != traj.name]
 
 
 def _check_paths(paths, scenario: Scenario, duration: float) -> None:

@@ -80,6 +80,10 @@ def _report(result: TuneResult) -> str:
             f"{label} {v['gain_margin_db']:.2f} dB at {v['gain_margin_time_s']:.2f} s, "
             f"{v['phase_margin_deg']:.2f} deg at {v['phase_margin_time_s']:.2f} s"
             for label, v in result.checked.items()) + "."]
+        lines += ["", "Each cylinder's worst margins along the path (cylinder 1 first): " + "; ".join(
+            f"{label} GM {_listed(v['gain_margin_db_per_leg'])} dB, PM "
+            f"{_listed(v['phase_margin_deg_per_leg'])} deg"
+            for label, v in result.checked.items()) + "."]
     if robust is not None:
         lines += ["", f"Objective over the samples, mean + std: default {d.objective_mean:.2f} + "
                   f"{d.objective_std:.2f}, tuned {b.objective_mean:.2f} + {b.objective_std:.2f}."]
@@ -97,6 +101,10 @@ def _report(result: TuneResult) -> str:
     lines += [f"| {row['trajectory']} | {row['default'].objective:.2f} | "
               f"{row['tuned'].objective:.2f} | {row['change']:+.1%} |" for row in result.held_out]
     return "\n".join(lines) + "\n"
+
+
+def _listed(values) -> str:
+    return "[" + ", ".join(f"{v:.1f}" for v in values) + "]"
 
 
 def _gain_rows(result: TuneResult) -> list:

@@ -12,6 +12,7 @@ from hpm.analysis.cli.main import main
 from hpm.analysis.run.metrics import run_metrics
 from hpm.analysis.run.simulation import simulate
 from hpm.plant.scenario import load_scenario
+from hpm.systems.motions import resolve_path
 
 # The module's tests share its tunings: one worker makes them once.
 pytestmark = pytest.mark.xdist_group(name="tune")
@@ -231,3 +232,48 @@ def test_a_tuning_reverts_what_its_plain_runs_do_not_pay_for(paper):
     kept = tuning.tune("ccpm_force", 2, paper, duration=1.0, held_out=[],
                      settings=tuning.TuneSettings(**SMALL, revert_tolerance=0.0))
     assert kept.best.gains == result.searched.gains and kept.reverted == []
+
+
+@pytest.fixture(scope="module")
+def hexapod():
+    return load_scenario("hexapod")
+
+
+def test_a_hexapod_tuning_re_simulates_and_keeps_its_bounds_on_every_leg(hexapod, tmp_path):
+    """The CCPM on the six-legged rig's heave: the tuned.yaml it writes, run
+    as a plain simulation, gives the objective it reported; each leg's worst
+    margin over the poses is reported and meets the bounds."""
+    settings = tuning.TuneSettings(population=2, generations=0, margin_poses=2, check_poses=0,
+                                   revert_tolerance=0.0, seed=7)
+    result = tuning.tune("ccpm", "heave", hexapod, duration=1.0, settings=settings, held_out=[])
+    assert result.best is not result.default and result.best.feasible
+    write_tuning(result, tmp_path)
+    tuned = load_scenario(tmp_path / "tuned.yaml")
+    metrics = run_metrics(simulate("ccpm", resolve_path("heave", tuned), tuned, 1.0))
+    assert len(metrics["iae_mm_s"]) == 6
+    expected = np.mean(metrics["iae_mm_s"]) + metrics["contour_iae_mm_s"]
+    assert result.best.objective == pytest.approx(expected, rel=1e-12)
+    for label, checked in result.checked.items():
+        for kind in ("gain_margin_db", "phase_margin_deg"):
+            assert len(checked[f"{kind}_per_leg"]) == 6
+            assert min(checked[f"{kind}_per_leg"]) == checked[kind]
+    tuned_margins = result.checked["tuned"]
+    assert tuned_margins["gain_margin_db"] >= result.bounds.gain_margin_db
+    assert tuned_margins["phase_margin_deg"] >= result.bounds.phase_margin_deg
+    assert "Each cylinder's worst margins" in (tmp_path / "report.md").read_text()
+
+
+def test_the_ccpm_screen_leaves_out_where_the_path_stands_still(hexapod):
+    """Heave's z = 0.05 sin(pi t) stands still at 0.5 s, the middle one of
+    three equal stretches of 1 s: the contour error has no tangent there."""
+    heave = resolve_path("heave", hexapod)
+    screen = tuning.MarginScreen(hexapod, heave, 1.0, 3, ccpm=True)
+    full_gain = tuning.full_gain_times(heave, hexapod.rig, 1.0, 0.01)
+    assert screen.times == pytest.approx(sorted(full_gain + [1.0 / 6.0, 5.0 / 6.0]), abs=1e-12)
+    velocity = tuning.MarginScreen(hexapod, heave, 1.0, 3, ccpm=False)
+    assert velocity.times == pytest.approx([1.0 / 6.0, 0.5, 5.0 / 6.0], abs=1e-12)
+
+
+def test_a_hexapod_tuning_holds_out_the_other_reference_motions(hexapod):
+    heave = resolve_path("heave", hexapod)
+    assert [p.name for p in tuning._held_out_paths(heave, None, hexapod)] == ["roll_yaw", "sway"]
