@@ -72,7 +72,8 @@ def _add_linearize(sub) -> None:
 def _add_tune(sub) -> None:
     p = sub.add_parser("tune", help="tune K_p, K_v, K_iv and the integral limit under margins")
     a.add_controller(p, "velocity, velocity_force (K_p only), ccpm, ccpm_force (or a-d)")
-    a.add_trajectory(p, "the tuning path: 1, 2, or a waypoint YAML file")
+    a.add_trajectory(p, "the tuning path: 1, 2, a motion (heave, roll_yaw, sway) or a motion or "
+                        "waypoint YAML file")
     a.add_scenario(p)
     p.add_argument("--duration", type=a.duration, default=None, help="seconds per run")
     p.add_argument("--seed", type=a.bounded("--seed", int, 0, 2**32 - 1), default=0,

@@ -617,8 +617,9 @@ def revert_unsupported(objective: "Objective", default: GainEvaluation, best: Ga
 def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | None = None,
          settings: TuneSettings | None = None, held_out=None, robust: SweepSpec | None = None,
          executor=None) -> TuneResult:
-    """Tune ``controller``'s gains on ``trajectory`` (1, 2 or a Trajectory)
-    for ``duration`` [s] (default the scenario's, or the sweep's with ``robust``).
+    """Tune ``controller``'s gains on ``trajectory`` (1, 2, a motion's name
+    placed about the rig's home, a file or a Trajectory) for ``duration`` [s]
+    (default the scenario's, or the sweep's with ``robust``).
 
     Parameters
     ----------
@@ -631,8 +632,9 @@ def tune(controller: str, trajectory, scenario: Scenario, *, duration: float | N
         Weights, margin and saturation bounds, seed and search size.
     held_out : list of trajectories, optional
         Run with the default and the tuned gains after the search (default:
-        the other paper trajectory and :func:`held_out_path`), on the same
-        rigs as the search.
+        on the paper's support the other paper trajectory and
+        :func:`held_out_path`, on any other rig the other shipped motions),
+        on the same rigs as the search.
     robust : SweepSpec, optional
         A sweep (:func:`hpm.analysis.sweep.spec.load_sweep`) whose samples
         every candidate runs on; the objective is their mean plus one
