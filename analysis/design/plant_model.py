@@ -10,21 +10,22 @@ split off by a block-diagonal Schur decomposition.
 The rig's own modes are those whose eigenvectors lie in the motions the
 constraints allow: the span of ``(Phi dq, Phi dv)``, ``Phi`` the map from the
 rig's coordinate rates to the plant's joint rates (joints in m and rad, lever
-arms near 1 m). Each eigenvector's share outside that span is its constraint
-content (:data:`CONSTRAINT_SEPARATION`); the ``2 k`` of least content are
-kept. A split by speed alone fails on a rig whose valve damping is large
+arms near 1 m). Each unit eigenvector's distance from that span is its
+constraint content; the ``2 k`` of least content are kept, and a pose where
+the next is not :data:`CONSTRAINT_SEPARATION` times the largest kept is
+refused. A split by speed alone fails on a rig whose valve damping is large
 against its masses: on the paper's rig the constraint modes sit at ``|z|``
 2e-4 and 0.5 and the rig's six at 0.97-1.0 (content 1e-7 against 0.7), but
 on the reference hexapod (48.7 kN s/m per leg on 250 kg) six of its twelve
 lie at ``|z|`` 0.47-0.91 (-759 to -90 rad/s), among SAP's constraint modes
-at 0.50 (-693 rad/s); a cut at ``|z|`` 0.6 dropped three of them and
-changed the force-to-stroke response by 3.4 % at 10 Hz. The twelve kept there
+at 0.50 (-693 rad/s); a cut at ``|z|`` 0.6 dropped three of them and changed
+the force-to-stroke response by 3.4 % at 10 Hz. The twelve kept there
 (content at most 9e-3, the next 7e-2) are the reduced plant's
-(:mod:`hpm.plant.reduced`, rigid constraints, the rig's own coordinates)
-to 1.1 %, and the response is the full step's to 0.4 % at 10 Hz and 2.6 %
-at 50 Hz: SAP's constraint compliance, of which this much shows where the
-damping forces are large. python-control then assembles the rest of the
-loop:
+(:mod:`hpm.plant.reduced`, rigid constraints, the rig's own coordinates) to
+1.1 %. What the split leaves out is SAP's constraint compliance, which shows
+where the damping forces are large: there the force-to-stroke response is
+the full step's to 0.4 % at 10 Hz and 2.6 % at 50 Hz (largest error over the
+largest entry). python-control then assembles the rest of the loop:
 
 - the steady valve law read as a plant, ``F = x_v / k2 - (k1 / k2 + b) v``
   (eq. 23): the share of its damping the plant applies implicitly is inside
@@ -35,8 +36,8 @@ loop:
   the next one (the D/A hold); the sensors read the lengths at ``t_k`` (their
   sample-and-hold).
 
-The result is the N x N model (N legs) from valve command [V] to measured stroke [m]
-at the controller's period, closed per variant with its linear part: the
+The result is the N x N model (N legs) from valve command [V] to measured
+stroke [m] at the controller's period, closed per variant with its linear part: the
 valve law's ``k1 K_p`` (eq. 25) and, for the CCPM, ``K_v`` and ``K_iv`` on
 the contour error linearised at a path point, ``E_r = (I - t t^T) e`` with
 ``t`` the link-space path's unit tangent (eq. 29). Computed force is a
@@ -80,14 +81,14 @@ __all__ = [
 
 # The least constraint content among the dropped modes over the most among
 # the kept must be at least this; else the rig's modes do not split from the
-# constraints' and the pose is refused. The paper's rig has 6e6 at its
-# poses, the reference hexapod 7.4-7.7 along its reference motions.
+# constraints' and the pose is refused. The paper's rig has 6e6 at (0.70,
+# 0.05, -0.04), the reference hexapod 7.4-7.7 along its reference motions.
 CONSTRAINT_SEPARATION = 3.0
 
 
 @dc.dataclass
 class PlantLinearisation:
-    """The plant's step linearised at a pose, reduced to its slow modes.
+    """The plant's step linearised at a pose, reduced to the rig's own modes.
 
     ``system``: discrete at ``time_step`` [s], input the cylinder forces'
     deviation [N] (N), outputs the stroke speeds [m/s] (N) then lengths [m]
