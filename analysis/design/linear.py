@@ -191,10 +191,12 @@ def _bode_figure(model: RigLinearModel, controllers: dict, path: Path, *, closed
     for i in range(legs, groups * columns):  # the last row pair's empty places
         for ax in gain_phase(i):
             ax.set_visible(False)
+        gain_phase(i - columns)[1].xaxis.set_tick_params(labelbottom=True)
     for i in range(legs):
         gain, phase = gain_phase(i)
         gain.set_title(f"cylinder {i + 1}")
-        phase.set_xlabel("frequency [Hz]")
+        if i + columns >= legs:  # the lowest in its column: the shared axis' labels
+            phase.set_xlabel("frequency [Hz]")
         for ax in (gain, phase):
             ax.grid(True, which="both", alpha=0.3)
         gain.axhline(0.0 if not closed else -3.0, color="grey", lw=0.5)
