@@ -244,11 +244,12 @@ def with_gains(scenario: Scenario, gains: dict) -> Scenario:
         c, kp_per_s=gains.get("kp_per_s", c.kp_per_s), ccpm=ccpm))
 
 
-def _moving(derivative) -> np.ndarray:
+def _moving(derivative, fastest=None) -> np.ndarray:
     """Where the link-space path moves (``derivative`` (n, N)): faster than
-    1e-3 of its fastest, as a waypoint path stands still at its ends."""
+    1e-3 of its fastest (``fastest`` [m/s], default the fastest of these), as
+    a waypoint path stands still at its ends."""
     speed = np.linalg.norm(derivative, axis=1)
-    return speed > 1e-3 * speed.max()
+    return speed > 1e-3 * (speed.max() if fastest is None else fastest)
 
 
 def full_gain_times(trajectory: Trajectory, rig, duration: float,
@@ -279,7 +280,8 @@ class MarginScreen:
         if ccpm:
             times |= set(full_gain_times(trajectory, scenario.rig, duration,
                                          scenario.controller.sample_period_s))
-            times = _moving_times(trajectory, scenario.rig, sorted(times))
+            times = _moving_times(trajectory, scenario.rig, sorted(times), duration,
+                                  scenario.controller.sample_period_s)
         times = sorted(times)
         self.times = times
         q = trajectory.evaluate(np.array(times))[0]
@@ -306,16 +308,19 @@ class MarginScreen:
                 all(p[3] for p in profile))
 
 
-def _moving_times(trajectory: Trajectory, rig, times) -> list:
-    """``times`` where the link-space path moves (:func:`_moving` over the
-    run's samples): where it stands still (a heave's turning points, a
-    waypoint path's ends) the contour error has no tangent to be linearised
-    about, so the CCPM's loop has no linear model there."""
+def _moving_times(trajectory: Trajectory, rig, times, duration: float, period: float) -> list:
+    """``times`` where the link-space path moves (:func:`_moving`, against
+    its fastest over the run's samples every ``period`` [s]): where it stands
+    still (a heave's turning points, a waypoint path's ends) the contour
+    error has no tangent to be linearised about, so the CCPM's loop has no
+    linear model there."""
     from hpm.systems.contour import link_space_path
 
-    _, derivative, _ = link_space_path(trajectory, rig)(np.asarray(times, float))
-    derivative = np.asarray(derivative, float).reshape(len(times), -1)
-    kept = [t for t, moving in zip(times, _moving(derivative)) if moving]
+    samples = np.concatenate([times, np.arange(1, int(round(duration / period))) * period])
+    _, derivative, _ = link_space_path(trajectory, rig)(samples)
+    derivative = np.asarray(derivative, float).reshape(len(samples), -1)
+    fastest = np.max(np.linalg.norm(derivative, axis=1))
+    kept = [t for t, moving in zip(times, _moving(derivative[:len(times)], fastest)) if moving]
     if not kept:
         raise LinearisationError(f"trajectory {trajectory.name!r} stands still at every "
                                  "margin pose: the CCPM's contour error has no tangent there")
