@@ -56,10 +56,11 @@ def _add_linearize(sub) -> None:
                    help="the pose in the rig's coordinates: z,alpha,beta (m, rad, rad) on the "
                         "paper's rig, x,y,z,roll,pitch,yaw (m, m, m, rad, rad, rad) on a free "
                         "platform")
-    p.add_argument("--trajectory", default="1", type=a.trajectory_label,
+    p.add_argument("--trajectory", default=None, type=a.trajectory_label,
                    help="path whose link-space tangent the CCPM's contour error is "
                         "linearised about: 1, 2, a motion's name (heave, roll_yaw, sway) or a "
-                        "motion or waypoint YAML file (default 1, the paper's rig)")
+                        "motion or waypoint YAML file (default: 1 on the paper's rig, heave "
+                        "on any other)")
     p.add_argument("--path-time", type=a.bounded("--path-time", float, 0.0, 3600.0), default=0.0,
                    help="where on that path, s (default 0)")
     p.add_argument("--format", action="append", default=[], choices=("mat", "npz"),
@@ -172,6 +173,15 @@ def sweep_command(args) -> int:
     return 0
 
 
+def default_linear_path(scenario) -> str:
+    """The path ``hpm linearize`` takes the CCPM's tangent from when none is
+    named: the paper's trajectory 1 on its rig, the heave motion on any other
+    (it moves only ``z``, which every support leaves)."""
+    from hpm.plant.parameters import Support
+
+    return "1" if isinstance(scenario.rig.support, Support) else "heave"
+
+
 def linearize_command(args) -> int:
     from hpm.diagrams.variants import check_rig_and_path
     from hpm.plant.scenario import load_scenario
@@ -182,7 +192,7 @@ def linearize_command(args) -> int:
 
     scenario = load_scenario(args.scenario)
     a.check_pose_count(args.pose, scenario)
-    trajectory = a.load_trajectory(args.trajectory, scenario)
+    trajectory = a.load_trajectory(args.trajectory or default_linear_path(scenario), scenario)
     check_rig_and_path(scenario, trajectory)  # the path gives the rig's coordinates
     check_output_dir(args.out)
     try:

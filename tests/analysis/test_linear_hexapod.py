@@ -159,3 +159,18 @@ def test_a_pose_of_the_wrong_length_names_the_rigs_coordinates(tmp_path, capsys)
                  "--trajectory", "heave", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "--pose" in err and "x,y,z,roll,pitch,yaw (m, m, m, rad, rad, rad)" in err
+
+
+def test_without_a_trajectory_the_hexapod_is_linearised_about_heave():
+    """The default path on a free platform is the heave, whose link-space
+    tangent at its start moves every leg alike: (1, ..., 1) / sqrt(6)."""
+    from hpm.analysis.cli.study_commands import default_linear_path
+    from hpm.analysis.cli.arguments import load_trajectory
+    from hpm.analysis.design.plant_model import path_tangent
+    from hpm.plant.scenario import load_scenario
+
+    hexapod, paper = load_scenario("hexapod"), load_scenario("paper")
+    assert default_linear_path(paper) == "1"
+    assert default_linear_path(hexapod) == "heave"
+    tangent = path_tangent(load_trajectory("heave", hexapod), hexapod.rig, 0.0)
+    np.testing.assert_allclose(tangent, np.full(LEGS, 1.0 / math.sqrt(LEGS)), atol=1e-12)
