@@ -316,6 +316,15 @@ def render(study: dict) -> str:
                     f"| {max(r['iae_mm_s']):.2f} | {cells(linear, 'integral')} "
                     f"| {cells(angular, 'integral')} | {cells(linear, 'max_after_1s')} "
                     f"| {cells(angular, 'max_after_1s')} | {100 * max(r['saturated_share']):.1f} % |")
+    lines += ["", "Each leg's IAE [mm s]:", "",
+              "| payload | motion | controller | leg 1 | leg 2 | leg 3 | leg 4 | leg 5 | leg 6 |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for load in ("nominal", "heavy"):
+        for motion in MOTIONS:
+            for controller in CONTROLLERS:
+                iae = runs[f"{load}/{motion}/{controller}"]["iae_mm_s"]
+                lines.append(f"| {load} | `{motion}` | ({LETTERS[controller]}) | "
+                             + " | ".join(f"{v:.3f}" for v in iae) + " |")
     lines += ["", "![each leg's IAE](hexapod/iae_per_leg.png)", "",
               "With the heavy payload and the controller's model of every mass 20 % light",
               "(`--set controller.mass_estimate_factor=0.8`): computed force carrying a load it",
