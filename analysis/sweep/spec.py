@@ -364,8 +364,22 @@ def load_sweep(name_or_path, overrides=()) -> SweepSpec:
                      seed=_check_seed(doc.get("seed", 0), source), description=description,
                      legs=base_scenario.rig.legs)
     _check_run_count(spec, source)
+    _check_motions_at_home(spec, source)
     _check_paths(spec, source)
     return spec
+
+
+def _check_motions_at_home(spec, source: str) -> None:
+    """A motion is placed once, about the base scenario's home: a sweep that
+    varies the home would run each sample's motion about another pose."""
+    from hpm.systems.motions import SineMotion
+
+    varied = [p.key for p in spec.parameters if p.key.startswith("rig.support.home_pose")]
+    motions = [label for label, data in spec.trajectories if isinstance(data, SineMotion)]
+    if varied and motions:
+        raise SweepError(source, "parameters", varied[0],
+                         f"cannot vary the home pose beside a motion ('{motions[0]}' is "
+                         "placed once, about the base scenario's home); give waypoint files")
 
 
 def _check_keys(doc, source: str) -> None:

@@ -182,6 +182,20 @@ def test_motions_are_placed_on_the_base_rig_and_travel_to_workers(tmp_path):
                                    "file *.yaml")
 
 
+def test_a_sweep_cannot_vary_the_home_a_motion_is_placed_about(tmp_path):
+    """A motion is placed once about the base home: varying the home beside
+    it is refused, naming the key, before anything runs."""
+    varied = {"rig.support.home_pose[2]": {"distribution": "uniform", "low": 0.98,
+                                           "high": 1.02}}
+    path = tmp_path / "m.yaml"
+    path.write_text(yaml.safe_dump(_with(scenario="hexapod", parameters=varied,
+                                         trajectories=["heave"])))
+    with pytest.raises(InputError) as err:
+        load_sweep(path)
+    assert "'rig.support.home_pose[2]': cannot vary the home pose beside a motion ('heave'" \
+        in str(err.value)
+
+
 def test_the_shipped_sweep_and_uncertainty_set_load():
     spec = load_sweep("monte_carlo")
     assert spec.source == str(data_path("sweeps", "monte_carlo.yaml"))
