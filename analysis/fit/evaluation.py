@@ -10,19 +10,84 @@ masses of Table 1 and the authors' support model.
 from __future__ import annotations
 
 import dataclasses as dc
-import json
 import math
 import time
-from pathlib import Path
+
+import numpy as np
 
 from hpm.plant.errors import ScenarioError
 from hpm.plant.parameters import MultibodyPlant
 from hpm.plant.scenario import apply_overrides, scenario_from_document
 
 from .problem import FitProblem, canonical, digest
+from .store import EvaluationStore
+from .targets import TRUE_STROKE
 
-__all__ = ["derived_values", "evaluate_candidate", "CandidateEvaluation", "EvaluationCache",
-           "Evaluator"]
+__all__ = ["derived_values", "evaluate_candidate", "CandidateEvaluation", "EvaluationStore",
+           "Evaluator", "reading_iae_mm_s", "run_target"]
+
+
+def reading_iae_mm_s(log, rows: int) -> np.ndarray:
+    """eq. 31 on the rig's own readings over the first ``rows`` rows of
+    ``log`` (t_0 .. t_N): ``sum_{k=1..N} |l_ref(t_k) - y_k| T_s`` [mm s] per
+    cylinder, ``y_k`` the reading taken at t_k, which row k + 1 holds (a
+    row's reading is the one held from the sample before), so ``log``
+    needs a row more."""
+    ref = log.per_leg("l{i}_ref_m")
+    reading = log.per_leg("l{i}_meas_m")
+    if len(ref) < rows + 1:
+        raise ValueError(f"the reading at t_{rows - 1} is in row {rows}, beyond the log's "
+                         f"{len(ref)} rows")
+    period = float(np.median(np.diff(log.t)))
+    return np.abs(ref[1:rows] - reading[2:rows + 1]).sum(axis=0) * period * 1e3
+
+
+def run_target(controller: str, trajectory, scenario) -> dict:
+    """One run as a target reads it: simulated a sample beyond the scenario's
+    run length (for the last reading), judged on its run length; the IAE on
+    the readings (``iae_mm_s``) and on the true stroke
+    (``true_stroke_iae_mm_s``), with the run's other metrics."""
+    from ..run.metrics import run_metrics
+    from ..run.simulation import simulate
+
+    duration = scenario.simulation.duration_s
+    period = scenario.rig.sensors.sample_period_s
+    log = simulate(controller, trajectory, scenario, duration + period)
+    rows = int(np.count_nonzero(log.t <= duration + 1e-9))
+    metrics = run_metrics(dc.replace(log, data=log.data[:rows], duration_s=duration))
+    metrics["true_stroke_iae_mm_s"] = metrics.pop("iae_mm_s")
+    metrics["iae_mm_s"] = reading_iae_mm_s(log, rows).tolist()
+    return metrics
+
+
+def _target_runs(job: dict, values: dict) -> list[dict]:
+    """Each of ``job["runs"]`` of the candidate ``values``, one row each; a
+    failure is kept in its row."""
+    from hpm.plant.errors import KinematicsError
+    from hpm.systems.trajectories import TrajectoryError, resolve_trajectory
+
+    from ..errors import SimulationError
+
+    rows = []
+    for controller, label in job["runs"]:
+        source = f"{job['name']} candidate"
+        row = {"controller": controller, "trajectory": label}
+        start = time.perf_counter()
+        try:
+            document = apply_overrides(job["document"], values.items(), source)
+            scenario = scenario_from_document(document, source, job["scenario_name"])
+            row.update(run_target(controller, resolve_trajectory(job["trajectories"][label]),
+                                  scenario))
+            row["status"], row["message"] = "ok", ""
+        except (ScenarioError, TrajectoryError, KinematicsError) as err:
+            row["status"], row["message"] = "invalid", str(err)
+        except SimulationError as err:
+            row["status"], row["message"] = "guard", str(err)
+        except Exception as err:  # kept as the candidate's failure: the search goes on
+            row["status"], row["message"] = "error", f"{type(err).__name__}: {err}"
+        row["wall_time_s"] = time.perf_counter() - start
+        rows.append(row)
+    return rows
 
 
 def derived_values(constants: dict, rig_counterbalance_N: float, support_model_N: float,
@@ -49,7 +114,6 @@ def evaluate_candidate(job: dict) -> dict:
     [s]), ``controller`` (support force [N], mass factor), ``runs``
     ((controller, trajectory label) pairs) and ``trajectories``."""
     from ..run.calibration import run_calibration
-    from ..sweep.engine import run_batch
 
     source = f"{job['name']} candidate"
     document = apply_overrides(job["document"], job["values"].items(), source)
@@ -72,13 +136,7 @@ def evaluate_candidate(job: dict) -> dict:
             return out
     derived = derived_values(constants, scenario.rig.support.counterbalance_force_N,
                              *job["controller"])
-    values = {**job["values"], **derived}
-    runs = [(k, 0, 0, controller, label, values) for k, (controller, label)
-            in enumerate(job["runs"])]
-    out["rows"] = run_batch({"name": job["name"], "document": job["document"],
-                             "scenario_name": job["scenario_name"],
-                             "duration_s": scenario.simulation.duration_s,
-                             "trajectories": job["trajectories"], "runs": runs})
+    out["rows"] = _target_runs(job, {**job["values"], **derived})
     return out
 
 
@@ -86,57 +144,38 @@ def evaluate_candidate(job: dict) -> dict:
 class CandidateEvaluation:
     """One candidate rig's results.
 
-    ``iae`` maps (controller, trajectory) to the three IAEs [mm s] of each
-    run that ended ``ok``; ``failures`` maps what failed (``calibration``
-    or a run) to its message."""
+    ``iae`` maps (controller, trajectory) to the three IAEs [mm s] on the
+    rig's readings of each run that ended ``ok``, ``true_iae`` to those on
+    the true stroke; ``failures`` maps what failed (``calibration`` or a
+    run) to its message."""
 
     values: dict
     constants: dict | None = None
     iae: dict = dc.field(default_factory=dict)
+    true_iae: dict = dc.field(default_factory=dict)
     metrics: dict = dc.field(default_factory=dict)
     failures: dict = dc.field(default_factory=dict)
 
     def model_value(self, target) -> float:
         """The model's value of ``target`` (nan where its run or the calibration failed)."""
         if target.kind == "iae":
-            iae = self.iae.get(target.run)
+            iae = (self.true_iae if target.metric == TRUE_STROKE else self.iae).get(target.run)
             return math.nan if iae is None else float(iae[target.cylinder - 1])
         if self.constants is None:
             return math.nan
         key = "k1_V_per_mm_s" if target.kind == "k1" else "k2_V_per_N"
         return float(self.constants[key][target.cylinder - 1])
 
+    def true_stroke_value(self, target) -> float:
+        """An IAE target's model value on the true stroke (nan where not run)."""
+        iae = self.true_iae.get(target.run)
+        return math.nan if iae is None else float(iae[target.cylinder - 1])
+
     def ratio(self, relation) -> float:
         try:
             return float(relation.ratio(self.iae))
         except (KeyError, ZeroDivisionError):
             return math.nan
-
-
-class EvaluationCache:
-    """Calibrations and runs already done, kept in ``evaluations.jsonl`` (one
-    JSON line as each ends), so a resumed fit does not run them again."""
-
-    def __init__(self, path: Path | None = None):
-        self.path = path
-        self.calibrations: dict = {}
-        self.runs: dict = {}
-        if path is not None and path.exists():
-            for line in path.read_text().splitlines():
-                try:
-                    item = json.loads(line)
-                except json.JSONDecodeError:  # the line a kill cut short
-                    continue
-                (self.calibrations if item["kind"] == "calibration" else self.runs)[
-                    item["key"]] = item
-
-    def add(self, kind: str, key: str, item: dict) -> None:
-        item = {"kind": kind, "key": key, **item}
-        (self.calibrations if kind == "calibration" else self.runs)[key] = item
-        if self.path is not None:
-            with open(self.path, "a") as f:
-                f.write(json.dumps(item, allow_nan=True) + "\n")
-                f.flush()
 
 
 _RUN_METRICS = ("saturated_share", "end_stop_contact", "max_abs_command_V")
@@ -154,15 +193,16 @@ def _worker_failure(err, calibrated: bool, pending) -> dict:
 
 
 class Evaluator:
-    """Evaluates candidate rigs on an executor, batch by batch, through a cache.
+    """Evaluates candidate rigs on an executor, batch by batch, through the
+    fit's store of evaluations.
 
     ``count`` is the number of candidates asked for (cached or not), which
     the budget counts."""
 
-    def __init__(self, problem: FitProblem, executor, cache: EvaluationCache | None = None):
+    def __init__(self, problem: FitProblem, executor, cache: EvaluationStore | None = None):
         self.problem = problem
         self.executor = executor
-        self.cache = cache or EvaluationCache()
+        self.cache = cache or EvaluationStore()
         self.count = 0
         self.wall_s = 0.0
         self.computed = 0
@@ -221,6 +261,7 @@ class Evaluator:
         for ev in evaluations:
             if "scenario" not in ev.failures:
                 self._fill(ev, runs)
+        self.cache.flush()
         self._progress(self.count)
         return evaluations
 
@@ -291,13 +332,14 @@ class Evaluator:
 
     def _keep(self, cal_key: str, values: dict, out: dict) -> None:
         if out["calibration"] is not None:
-            self.cache.add("calibration", cal_key, out["calibration"])
+            self.cache.add("calibration", cal_key, {**out["calibration"], "values": values})
         for row in out["rows"]:
             run = (row["controller"], row["trajectory"])
             item = {"status": row["status"], "message": row.get("message", ""),
-                    "iae_mm_s": [row.get(f"iae_mm_s_{i}") for i in (1, 2, 3)],
-                    "metrics": {m: [row.get(f"{m}_{i}") for i in (1, 2, 3)]
-                                for m in _RUN_METRICS},
+                    "controller": run[0], "trajectory": run[1], "values": values,
+                    "iae_mm_s": row.get("iae_mm_s"),
+                    "true_stroke_iae_mm_s": row.get("true_stroke_iae_mm_s"),
+                    "metrics": {m: row.get(m) for m in _RUN_METRICS},
                     "contour_iae_mm_s": row.get("contour_iae_mm_s"),
                     "wall_time_s": row.get("wall_time_s")}
             self.cache.add("run", self._run_key(values, run), item)
@@ -319,6 +361,7 @@ class Evaluator:
                 ev.failures[run] = f"{item['status']}: {item['message']}"
             else:
                 ev.iae[run] = [float(v) for v in item["iae_mm_s"]]
+                ev.true_iae[run] = [float(v) for v in item["true_stroke_iae_mm_s"]]
                 ev.metrics[run] = item["metrics"]
 
     def cached(self, values: dict, runs=None) -> CandidateEvaluation:

@@ -15,7 +15,7 @@ from hpm.plant.scenario import scenario_from_document
 
 from ..errors import FitError, TargetsError
 from .candidates import Candidates
-from .targets import Targets, select_targets
+from .targets import Targets, duration_free_ratios, select_targets
 
 __all__ = ["FitSettings", "FitProblem", "PENALTY", "canonical", "digest"]
 
@@ -48,6 +48,13 @@ class FitSettings:
     jacobian_step: float = 0.02
     profile_points: int = 7
     analysis: bool = True
+    # The ensemble after the analysis (hpm.analysis.fit.ensemble): members run
+    # on every target run, the measurement error's sd in log, the MCMC steps
+    # on the surrogate, and members run again from nothing to check them.
+    ensemble: int = 0
+    error_sd: float = 0.1
+    chain_steps: int = 3000
+    recheck: int = 3
 
     def analysis_evaluations(self, parameters: int) -> int:
         """Evaluations of the analysis at the optimum for ``parameters``
@@ -55,7 +62,8 @@ class FitSettings:
         ``analysis``, the identifiability Jacobian's centre and two points per
         parameter and the profile's points."""
         return 2 + (2 * parameters + 1 + self.profile_points if self.analysis and parameters
-                    else 0)
+                    else 0) + (self.ensemble + min(self.recheck, self.ensemble)
+                               if self.analysis and parameters else 0)
 
     def check(self) -> None:
         checks = [("budget", isinstance(self.budget, int) and self.budget >= 2, ">= 2"),
@@ -66,7 +74,14 @@ class FitSettings:
                   ("polish_share", 0 <= self.polish_share < 1, "in [0, 1)"),
                   ("polish_step", 0 < self.polish_step < 0.5, "in (0, 0.5)"),
                   ("jacobian_step", 0 < self.jacobian_step < 0.5, "in (0, 0.5)"),
-                  ("profile_points", self.profile_points >= 2, ">= 2")]
+                  ("profile_points", self.profile_points >= 2, ">= 2"),
+                  ("ensemble", isinstance(self.ensemble, int) and 0 <= self.ensemble <= 100000,
+                   "an integer in [0, 100000]"),
+                  ("error_sd", 0.001 <= self.error_sd <= 2.0, "in [0.001, 2]"),
+                  ("chain_steps", isinstance(self.chain_steps, int) and self.chain_steps >= 20,
+                   "an integer >= 20"),
+                  ("recheck", isinstance(self.recheck, int) and self.recheck >= 0,
+                   "an integer >= 0")]
         for name, ok, allowed in checks:
             if not ok:
                 raise FitError(f"fit setting {name} = {getattr(self, name)!r}: must be {allowed}")
@@ -103,6 +118,7 @@ class FitProblem:
         self.parameters = candidates.parameters
         self.names = [p.key for p in self.parameters]
         self.trajectories = dict(targets.trajectories)
+        self.ratios = duration_free_ratios(targets.values)
 
     @property
     def size(self) -> int:
@@ -131,6 +147,42 @@ class FitProblem:
                      else PENALTY)
         return np.array(r)
 
+    def model_values(self, ev) -> dict:
+        """Every value the evaluation gives, by column name: ``value:LABEL``
+        (each target as it integrates), ``true:LABEL`` (an IAE on the true
+        stroke), ``ratio:LABEL`` (the duration-free ratios), ``relation:NAME``."""
+        out = {}
+        for t in self.targets.values:
+            out[f"value:{t.label}"] = ev.model_value(t)
+            if t.kind == "iae":
+                out[f"true:{t.label}"] = ev.true_stroke_value(t)
+        for r in self.ratios:
+            num, den = ev.model_value(r.numerator), ev.model_value(r.denominator)
+            out[f"ratio:{r.label}"] = num / den if den > 0 else math.nan
+        for relation in self.targets.relations:
+            out[f"relation:{relation.name}"] = ev.ratio(relation)
+        return out
+
+    def description(self) -> dict:
+        """The targets, ratios and parameters as plain data (the store's metadata)."""
+        fitted = set(self.fitted)
+        return {
+            "targets_name": self.targets.name, "fit_on": self.fit_on,
+            "targets": [{"label": t.label, "kind": t.kind, "controller": t.controller,
+                         "trajectory": t.trajectory, "cylinder": t.cylinder,
+                         "measured": t.value, "unit": t.unit, "metric": t.metric,
+                         "fitted": t in fitted} for t in self.targets.values],
+            "ratios": [{"label": r.label, "numerator": r.numerator.label,
+                        "denominator": r.denominator.label, "measured": r.value,
+                        "fitted": r.fitted(fitted)} for r in self.ratios],
+            "relations": [{"name": r.name, "statement": r.statement(),
+                           "fitted": r in set(self.fitted_relations)}
+                          for r in self.targets.relations],
+            "parameters": [{"key": p.key, "low": p.low, "high": p.high, "scale": p.scale}
+                           for p in self.parameters],
+            "runs": [list(r) for r in self.all_runs],
+        }
+
     def objective(self, ev) -> float:
         return float(np.sum(self.residuals(ev) ** 2))
 
@@ -147,6 +199,8 @@ class FitProblem:
         for p in self.parameters:
             if p.key == "simulation.duration_s":
                 duration = p.high
+        # a target run goes a sample on, for the last reading
+        duration += scenario.rig.sensors.sample_period_s
         for label, data in self.trajectories.items():
             trajectory = resolve_trajectory(data)
             try:

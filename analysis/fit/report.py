@@ -8,6 +8,9 @@
   (fitted values within their bounds), ``singular_values.png`` and
   ``profile.png`` (identifiability).
 - ``fit.json``: the same numbers for programs.
+- ``evaluations.parquet``: every evaluation (:mod:`hpm.analysis.fit.store`);
+  the tables of ``report.md`` and ``fit.json`` are computed from it alone
+  (:func:`hpm.analysis.fit.tables.store_tables`).
 """
 
 from __future__ import annotations
@@ -21,14 +24,15 @@ import numpy as np
 from ..output.files import atomic_write_json, atomic_write_text, json_ready
 from ..output.plots import pyplot, save_figure
 from .reading import TARGETS_DIR
-from .search import FitResult
+from .search import EVALUATIONS, FitResult
+from .tables import store_tables
 
 __all__ = ["fitted_yaml", "fit_summary", "write_fit", "FIT_FILES", "REPORT_FILES"]
 
 REPORT_FILES = ("fitted.yaml", "report.md", "fit.json", "bars.png", "parameters.png",
                 "singular_values.png", "profile.png")
 # Everything a fit folder may hold: the outputs and the search's own files.
-FIT_FILES = REPORT_FILES + ("checkpoint.pkl", "evaluations.jsonl")
+FIT_FILES = REPORT_FILES + ("checkpoint.pkl", EVALUATIONS)
 
 
 def _shown(source: str) -> str:
@@ -113,6 +117,7 @@ def fitted_yaml(result: FitResult) -> str:
         "`hpm simulate --scenario` this file runs the fitted rig;",
         "# its simulation.duration_s is the run length the fit used.",
     ]
+    lines += _held_out_comment(result)
     stack: list[tuple[int, str]] = []
     for line in text.splitlines():
         stripped = line.lstrip(" ")
@@ -127,6 +132,36 @@ def fitted_yaml(result: FitResult) -> str:
         if stripped.endswith(":") or ": !" in stripped:
             stack.append((indent, key))
     return "\n".join(lines) + "\n"
+
+
+def _held_out_comment(result: FitResult) -> list:
+    """Header lines: each held-out value inside or outside the ensemble's
+    90 % interval (with the measurement error), and the interval's width;
+    without an ensemble, that this rig's values are one rig's."""
+    problem, ens = result.problem, result.ensemble
+    fitted = set(problem.fitted)
+    held = [("value:" + t.label, t.label, t.value) for t in problem.targets.values
+            if t not in fitted]
+    held += [("ratio:" + r.label, r.label, r.value) for r in problem.ratios
+             if not r.fitted(fitted)]
+    if not held:
+        return []
+    if ens is None:
+        return ["# Held-out values: no ensemble was drawn (--ensemble 0), so this rig's are "
+                "one rig's, with no interval."]
+    lines = [f"# Held out, against the 90 % interval of an ensemble of {ens.size} rigs "
+             f"(effective size {ens.effective_size:.1f}, measurement error "
+             f"{ens.error_sd:g} in log):"]
+    for column, label, measured in held:
+        s = ens.summary.get(column)
+        if s is None or not math.isfinite(s["predictive_low"]):
+            lines.append(f"#   {label}: measured {measured:.4g}, no interval (runs failed)")
+            continue
+        low, high = s["predictive_low"], s["predictive_high"]
+        where = "inside" if low <= measured <= high else "outside"
+        lines.append(f"#   {label}: measured {measured:.4g} {where} {low:.4g} .. {high:.4g} "
+                     f"({high / low:.2f}x wide)")
+    return lines
 
 
 def _start_and_fitted(result: FitResult, read) -> tuple:
@@ -163,9 +198,10 @@ def _relation_rows(result: FitResult) -> list[dict]:
     return rows
 
 
-def fit_summary(result: FitResult) -> dict:
+def fit_summary(result: FitResult, tables: dict | None = None) -> dict:
     """The fit as plain data, as ``fit.json`` holds it (None where a value
-    could not be had)."""
+    could not be had); ``tables``: :func:`store_tables` of its store (else
+    the targets and reach from the result alone)."""
     problem = result.problem
     values = problem.values(result.best_unit)
     parameters = []
@@ -176,7 +212,7 @@ def fit_summary(result: FitResult) -> dict:
                            "at_bound": bool(p.to_unit(values[p.key]) < 1e-3
                                             or p.to_unit(values[p.key]) > 1 - 1e-3),
                            "reason": p.reason})
-    rows = _target_rows(result)
+    rows = _target_rows(result) if tables is None else tables["targets_table"]
     held = [r for r in rows if not r["fitted"] and r["log_residual"] is not None]
     fitted = [r for r in rows if r["fitted"] and r["log_residual"] is not None]
     content = {
@@ -198,7 +234,15 @@ def fit_summary(result: FitResult) -> dict:
         "history": [{"phase": h[0], "generation": h[1], "objective": h[3], "unit": h[2]}
                     for h in result.history],
     }
-    if result.reach is not None:
+    if tables is not None:
+        content.update({k: v for k, v in tables.items() if k != "targets_table"})
+        ens = result.ensemble
+        if ens is not None:
+            content["ensemble"].update(
+                evaluations=ens.evaluations, surrogate_rms=ens.surrogate.rms,
+                surrogate_points=ens.surrogate.points, surrogate_quadratic=ens.surrogate.quadratic,
+                chain_steps=result.settings.chain_steps, recheck=ens.recheck)
+    elif result.reach is not None:
         content["reach"] = result.reach
     ident = result.identifiability
     if ident is not None:
@@ -246,19 +290,15 @@ def _report(result: FitResult, summary: dict) -> str:
         "![fitted values within their bounds](parameters.png)", "",
         "| parameter | start | fitted | bounds | scale | position |", "|---|---|---|---|---|---|"]
     lines += _parameter_lines(result, summary)
-    lines += ["", "## Targets", "", "![measured against model](bars.png)", "",
-              "| target | measured | start | fitted model | error | log residual | |",
-              "|---|---|---|---|---|---|---|"]
-    for r in summary["targets_table"]:
-        error = "-" if r["error"] is None else f"{r['error']:+.1%}"
-        lines.append(f"| {r['label']} [{r['unit']}] | {_g(r['measured'], 6)} | "
-                     f"{_g(r['start'], 4)} | {_g(r['model'], 4)} | {error} | "
-                     f"{_g(r['log_residual'], 3)} | {'fitted' if r['fitted'] else 'held out'} |")
+    lines += _target_lines(summary)
     held = [r for r in summary["targets_table"] if not r["fitted"]]
     if held:
         lines += ["", "Held-out prediction error (values not fitted on): "
                   + ", ".join(f"{r['label']} {r['error']:+.0%}" if r["error"] is not None
                               else f"{r['label']} (failed)" for r in held) + "."]
+    lines += _ratio_lines(summary)
+    lines += _prediction_lines(summary)
+    lines += _saturation_lines(summary)
     lines += _relation_lines(summary)
     if summary["failures_at_optimum"]:
         lines += ["", "Failed at the optimum: " + "; ".join(
@@ -274,6 +314,26 @@ def _report(result: FitResult, summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _target_lines(summary: dict) -> list:
+    lines = []
+    lines += ["", "## Targets", "", "![measured against model](bars.png)", "",
+              "An IAE target integrates what its `integrates` says: `reading` (eq. 31 on the "
+              "rig's own stroke readings, e_k = l_ref(t_k) - the reading taken at t_k, the "
+              "default) or `true_stroke`; the model side computes the same. The last column "
+              "but one is the optimum's IAE on the true stroke, a second metric the fit does "
+              "not use.", "",
+              "| target | integrates | measured | start | fitted model | error | log residual "
+              "| | true stroke |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in summary["targets_table"]:
+        error = "-" if r["error"] is None else f"{r['error']:+.1%}"
+        lines.append(f"| {r['label']} [{r['unit']}] | {r.get('metric') or '-'} | "
+                     f"{_g(r['measured'], 6)} | "
+                     f"{_g(r['start'], 4)} | {_g(r['model'], 4)} | {error} | "
+                     f"{_g(r['log_residual'], 3)} | {'fitted' if r['fitted'] else 'held out'} | "
+                     f"{_g(r.get('model_true_stroke'), 4)} |")
+    return lines
+
+
 def _parameter_lines(result: FitResult, summary: dict) -> list:
     lines = []
     for p in summary["parameters"]:
@@ -287,6 +347,90 @@ def _parameter_lines(result: FitResult, summary: dict) -> list:
                   + ", ".join(f"{v:.5f}" for v in d["controller.k1_V_per_mm_s"])
                   + " V/(mm/s), k2 = " + ", ".join(f"{v:.5f}" for v in d["controller.k2_V_per_N"])
                   + f" V/N, counterbalance error {d['controller.counterbalance_error_N']:+.1f} N."]
+    return lines
+
+
+def _ratio_lines(summary: dict) -> list:
+    rows = summary.get("ratios_table")
+    if not rows:
+        return []
+    lines = ["", "## Duration-free ratios", "",
+             "IAE grows about in proportion to the run length, which the paper does not "
+             "give; the ratio of one cylinder's IAE under two controllers, or on two "
+             "trajectories, does not. Not in the objective (each is a difference of two log "
+             "residuals that are); fitted when both its values are.", "",
+             "| ratio | measured | fitted model | error | |", "|---|---|---|---|---|"]
+    for r in rows:
+        error = "-" if r["error"] is None else f"{r['error']:+.1%}"
+        lines.append(f"| {r['label']} | {_g(r['measured'], 4)} | {_g(r['model'], 4)} | "
+                     f"{error} | {'fitted' if r['fitted'] else 'held out'} |")
+    return lines
+
+
+def _prediction_lines(summary: dict) -> list:
+    ens, rows = summary.get("ensemble"), summary.get("predictions_table")
+    if not ens or not rows:
+        return []
+    held = [r for r in rows if not r["fitted"]]
+    inside = sum(1 for r in held if r["inside"])
+    recheck = ens.get("recheck") or {}
+    worst = recheck.get("max_relative_difference")
+    lines = ["", "## Predictions with intervals (the ensemble)", "",
+             f"{ens['size']} rigs drawn by MCMC (emcee, {ens.get('chain_steps', '-')} steps) "
+             "on a surrogate of the fitted log residuals (quadratic in the unit coordinates, "
+             f"fitted to {ens.get('surrogate_points', '-')} evaluations, RMS error "
+             f"{_g(ens.get('surrogate_rms'), 3)}), each run on every target run and "
+             "importance-weighted by its real residuals; measurement error "
+             f"N(0, {ens['error_sd']:g}^2) in log, uniform prior over the bounds, seed "
+             f"{ens['seed']}. Effective sample size {ens['effective_size']:.1f} of "
+             f"{ens['size']}; {ens.get('evaluations', '-')} evaluations beyond the fit"
+             + (f"; {len(recheck.get('members', []))} members run again from nothing differ "
+                f"from their stored values by at most {worst:.1e} (relative)"
+                if worst is not None else "") + ".", "",
+             "Each value: the member nearest the weighted median, the rigs' 90 % interval, "
+             "and the 90 % interval with the measurement error added, which a measured value "
+             "is judged against (inside or outside, and the interval's width high / low).",
+             "", "| value | measured | median member | rigs' 90 % | with measurement error "
+             "| measured | width | |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        where = "-" if r["inside"] is None else ("inside" if r["inside"] else "**outside**")
+        lines.append(f"| {r['label']} | {_g(r['measured'], 4)} | {_g(r['value'], 4)} | "
+                     f"{_g(r['low'], 4)} .. {_g(r['high'], 4)} | "
+                     f"{_g(r['predictive_low'], 4)} .. {_g(r['predictive_high'], 4)} | "
+                     f"{where} | {_g(r['width'], 3)}x | "
+                     f"{'fitted' if r['fitted'] else 'held out'} |")
+    if held:
+        lines += ["", f"Held out: {inside} of {len(held)} measured values inside their "
+                  "interval."]
+    if ens["effective_size"] < 10:
+        lines += ["", f"The effective sample size is {ens['effective_size']:.1f}: the "
+                  "surrogate's posterior is far from the real one, and these intervals rest on "
+                  "a few rigs; they are narrower than the real posterior's would be."]
+    return lines
+
+
+def _saturation_lines(summary: dict) -> list:
+    rows = summary.get("saturation_table")
+    if not rows:
+        return []
+    lines = ["", "## Valve saturation and end stops", "",
+             "Per target run and cylinder: the share of samples whose valve command lay "
+             "beyond the valve's range, and whether the cylinder touched an end stop, at the "
+             "optimum; over the ensemble the weighted mean share and the weight of the "
+             "members that touched.", "",
+             "| run | cylinder | saturated (optimum) | end stop (optimum) | saturated "
+             "(ensemble) | end stop (ensemble) |", "|---|---|---|---|---|---|"]
+
+    def share(x):
+        return "-" if x is None else f"{x:.1%}"
+
+    for r in rows:
+        stop = "-" if r["end_stop_contact"] is None else ("yes" if r["end_stop_contact"]
+                                                          else "no")
+        lines.append(f"| {r['controller']} on {r['trajectory']} | {r['cylinder']} | "
+                     f"{share(r['saturated_share'])} | {stop} | "
+                     f"{share(r['ensemble_saturated_share'])} | "
+                     f"{share(r['ensemble_end_stop_weight'])} |")
     return lines
 
 
@@ -476,7 +620,14 @@ def write_fit(result: FitResult, out) -> dict:
     (last) into ``out``; returns the summary."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    summary = fit_summary(result)
+    store = result.store
+    if store is not None:
+        if store.path is None or store.path.resolve() != (out / EVALUATIONS).resolve():
+            store.path = out / EVALUATIONS
+            store.flush(force=True)
+        summary = fit_summary(result, store_tables(store.path))
+    else:
+        summary = fit_summary(result)
     text = fitted_yaml(result)
     atomic_write_json(out / "fit.json", summary)
     _figures(result, summary, out)

@@ -9,9 +9,11 @@ Every evaluation runs on an executor (:mod:`hpm.analysis.execution.executors`:
 local processes or Dask), a candidate's calibration and runs in one task
 (:mod:`hpm.analysis.fit.evaluation`). The search is checkpointed after each
 generation (``checkpoint.pkl``: the CMA-ES state with its random generator)
-and every evaluation is kept as it ends (``evaluations.jsonl``), so a fit
-resumed after a kill replays what it had and gives the optimum an
-uninterrupted one gives.
+and every evaluation is kept as it ends (``evaluations.parquet``,
+:mod:`hpm.analysis.fit.store`), so a fit resumed after a kill replays what
+it had and gives the optimum an uninterrupted one gives. After the analysis,
+with ``ensemble`` members, the rigs consistent with the fitted values
+(:mod:`hpm.analysis.fit.ensemble`).
 """
 
 from __future__ import annotations
@@ -26,14 +28,18 @@ import numpy as np
 
 from ..errors import FitError
 from ..output.files import atomic_write_bytes
-from .evaluation import CandidateEvaluation, EvaluationCache, Evaluator
+from .ensemble import (Ensemble, fit_surrogate, importance_weights, sample_surrogate,
+                       summarise)
+from .evaluation import CandidateEvaluation, Evaluator
+from .store import COMPLETE, SEARCHING, EvaluationStore
+from .tables import REACH_BAND, reach_rows
 from .identifiability import Identifiability, identifiability, jacobian, linearised_profile
 from .problem import FitProblem, FitSettings
 
 __all__ = ["FitResult", "fit", "search_reach", "REACH_BAND", "CHECKPOINT", "EVALUATIONS"]
 
 CHECKPOINT = "checkpoint.pkl"
-EVALUATIONS = "evaluations.jsonl"
+EVALUATIONS = "evaluations.parquet"
 
 
 class _BudgetSpent(Exception):
@@ -61,6 +67,8 @@ class FitResult:
     profile: dict | None = None
     analysis_evaluations: int = 0
     reach: list | None = None            # search_reach() over the history
+    ensemble: Ensemble | None = None
+    store: EvaluationStore | None = None
 
 
 def _cma_options(problem: FitProblem, settings: FitSettings, budget: int) -> dict:
@@ -140,8 +148,10 @@ class _Search:
         self.progress = progress
         digest = problem.digest(settings)
         state = self._prepare_out(digest, resume) if out is not None else None
-        self.evaluator = Evaluator(problem, executor, EvaluationCache(
-            out / EVALUATIONS if out is not None else None))
+        self.store = EvaluationStore(out / EVALUATIONS if out is not None else None)
+        self.store.set_meta(state=SEARCHING, seed=settings.seed, error_sd=settings.error_sd,
+                            **problem.description())
+        self.evaluator = Evaluator(problem, executor, self.store)
         self.cma_budget = settings.budget - int(settings.budget * settings.polish_share)
         self.start_time = time.perf_counter()
         if state is None:
@@ -172,6 +182,7 @@ class _Search:
             return _read_checkpoint(self.out / CHECKPOINT, digest)
         (self.out / CHECKPOINT).unlink(missing_ok=True)
         (self.out / EVALUATIONS).unlink(missing_ok=True)
+        (self.out / "evaluations.jsonl").unlink(missing_ok=True)  # the store of earlier fits
         return None
 
     def _replay_best(self) -> None:
@@ -194,6 +205,7 @@ class _Search:
         """Save the search; after the CMA-ES phase only its history, so that a
         resumed polish starts where this one did."""
         if self.out is not None:
+            self.store.flush()  # the evaluations the checkpoint's history names
             self.state["wall_s"] = self.elapsed()
             saved = self.state if self.searched is None else {
                 **self.state, "history": self.history[:self.searched]}
@@ -203,6 +215,8 @@ class _Search:
         for u, ev in zip(points, evaluations):
             f = self.problem.objective(ev)
             self.history.append((phase, generation, np.asarray(u, float).tolist(), f))
+            record(self.store, self.problem, f"search:{len(self.history) - 1:06d}", phase,
+                   generation, u, ev, f, self.settings.seed)
             if f < self.best["objective"]:
                 self.best.update(objective=f, unit=np.asarray(u, float), evaluation=ev)
         self.tell()
@@ -256,7 +270,17 @@ class _Search:
                            self.generations, self.evaluator.count, self.evaluator.computed,
                            self.elapsed(), stopped=self.stopped)
         _finish(result, self.evaluator, self.tell)
+        if self.settings.analysis and self.problem.size and self.settings.ensemble:
+            self.tell(f"ensemble of {self.settings.ensemble} rigs")
+            result.ensemble = build_ensemble(result, self.evaluator, self.evaluator.executor)
         result.wall_s = self.elapsed()
+        result.store = self.store
+        self.store.set_meta(state=COMPLETE, evaluations=result.evaluations,
+                            analysis_evaluations=result.analysis_evaluations,
+                            wall_s=result.wall_s, budget=self.settings.budget,
+                            generations=result.generations, computed=result.computed,
+                            ensemble_members=self.settings.ensemble)
+        self.store.flush(force=True)
         self.checkpoint()
         self.tell("done")
         return result
@@ -289,8 +313,6 @@ class _Polish:
         return [problem.residuals(ev) for ev in evs]
 
 
-# The band a value counts as reproduced within (the fit on all twelve values asks +-20 %).
-REACH_BAND = 0.2
 
 
 def search_reach(problem: FitProblem, history, cached, band: float = REACH_BAND) -> list:
@@ -308,25 +330,7 @@ def search_reach(problem: FitProblem, history, cached, band: float = REACH_BAND)
         ev = cached(problem.values(u))
         errors.append([ev.model_value(t) / t.value - 1.0 for t in targets])
         objectives.append(f)
-    errors = np.array(errors, float).reshape(len(history), len(targets))
-    objectives = np.array(objectives, float)
-    inside = np.abs(errors) <= band  # nan (a failed run) is never inside
-    reach = []
-    for j, t in enumerate(targets):
-        column = errors[:, j]
-        finite = np.isfinite(column)
-        rows = np.flatnonzero(inside[:, j])
-        entry = {"label": t.label, "band": band, "searched": int(finite.sum()),
-                 "min_error": float(column[finite].min()) if finite.any() else None,
-                 "max_error": float(column[finite].max()) if finite.any() else None,
-                 "within": int(rows.size), "best_objective_within": None,
-                 "others_within_there": None}
-        if rows.size:
-            k = rows[np.argmin(objectives[rows])]
-            entry["best_objective_within"] = float(objectives[k])
-            entry["others_within_there"] = int(inside[k].sum() - 1)
-        reach.append(entry)
-    return reach
+    return reach_rows([t.label for t in targets], errors, objectives, band)
 
 
 def _finish(result: FitResult, evaluator: Evaluator, tell=lambda phase: None) -> None:
@@ -337,11 +341,18 @@ def _finish(result: FitResult, evaluator: Evaluator, tell=lambda phase: None) ->
     values = problem.values(result.best_unit)
     result.full, result.start = evaluator([values, problem.values(problem.start())],
                                           problem.all_runs)
+    seed = settings.seed
+    for key, u, ev in (("optimum", result.best_unit, result.full),
+                       ("start", problem.start(), result.start)):
+        record(evaluator.cache, problem, key, key, 0, u, ev, problem.objective(ev), seed)
     if result.full.constants is not None:
         result.rig_document, result.derived = evaluator.rig_scenario(values)
     if settings.analysis and problem.size:
         def residual_batch(points):
             evs = evaluator([problem.values(u) for u in points])
+            for k, (u, ev) in enumerate(zip(points, evs)):
+                record(evaluator.cache, problem, f"jacobian:{k:04d}", "jacobian", k, u, ev,
+                       problem.objective(ev), seed)
             return [problem.residuals(ev) for ev in evs]
 
         steps = np.array([p.difference_step(settings.jacobian_step)
@@ -354,6 +365,9 @@ def _finish(result: FitResult, evaluator: Evaluator, tell=lambda phase: None) ->
         points, predicted = linearised_profile(J, r0, result.best_unit, ident.worst, grid)
         tell(f"identifiability: the profile of {problem.names[ident.worst]}")
         evs = evaluator([problem.values(u) for u in points])
+        for k, (u, ev) in enumerate(zip(points, evs)):
+            record(evaluator.cache, problem, f"profile:{k:04d}", "profile", k, u, ev,
+                   problem.objective(ev), seed)
         result.profile = {
             "parameter": problem.names[ident.worst],
             "unit": grid.tolist(),
@@ -364,3 +378,99 @@ def _finish(result: FitResult, evaluator: Evaluator, tell=lambda phase: None) ->
         }
     result.analysis_evaluations = evaluator.count - count
     result.reach = search_reach(problem, result.history, evaluator.cached)
+
+
+def record(store, problem: FitProblem, key: str, phase: str, generation: int, unit, ev,
+           objective: float, seed: int, **extra) -> None:
+    """One evaluation's row in the store: its parameters, unit point, every
+    value it gives, the objective and the seed."""
+    values = problem.values(unit)
+    row = {"phase": phase, "generation": int(generation), "seed": int(seed),
+           "objective": float(objective)}
+    row.update({f"p:{k}": v for k, v in values.items()})
+    row.update({f"u:{k}": float(x) for k, x in zip(problem.names, unit)})
+    row.update(problem.model_values(ev))
+    row.update(extra)
+    store.record(key, row)
+
+
+def _surrogate_data(result: FitResult, evaluator: Evaluator):
+    """Unit points and fitted log residuals of every evaluation the search
+    and the analysis made whose runs all ended."""
+    problem = result.problem
+    rows = [r for r in evaluator.cache.evaluations.values()
+            if r.get("phase") in ("cma", "polish", "optimum", "start", "jacobian", "profile")]
+    units, residuals, seen = [], [], set()
+    for row in rows:
+        u = tuple(float(row[f"u:{k}"]) for k in problem.names)
+        if u in seen:
+            continue
+        seen.add(u)
+        ev = evaluator.cached(problem.values(u), problem.fit_runs)
+        if ev.failures:
+            continue
+        units.append(u)
+        residuals.append(problem.residuals(ev))
+    return np.array(units, float), np.array(residuals, float)
+
+
+def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensemble:
+    """The fit's ensemble (:mod:`hpm.analysis.fit.ensemble`): the surrogate,
+    its MCMC, ``ensemble`` members run on every target run and weighted,
+    the summary of every value, ``recheck`` members run again from nothing."""
+    problem, settings = result.problem, result.settings
+    count = evaluator.count
+    units, residuals = _surrogate_data(result, evaluator)
+    surrogate = fit_surrogate(units, residuals)
+    drawn = sample_surrogate(surrogate, result.best_unit, settings.error_sd, settings.ensemble,
+                             settings.seed, steps=settings.chain_steps)
+    # A member is a point of the candidates' grid: the values run are the values reported.
+    members = np.array([problem.unit(problem.values(u)) for u in drawn])
+    evs = evaluator([problem.values(u) for u in members], problem.all_runs)
+    objective = np.array([problem.objective(ev) if not any(
+        r in ev.failures for r in problem.fit_runs) else math.nan for ev in evs])
+    sur = np.sum(surrogate.residuals(members) ** 2, axis=1)
+    weights = importance_weights(objective, sur, settings.error_sd)
+    quantities: dict = {}
+    for ev in evs:
+        for k, v in problem.model_values(ev).items():
+            quantities.setdefault(k, []).append(v)
+    for key, u in zip(problem.names, members.T):
+        quantities[f"p:{key}"] = list(map(problem.parameters[problem.names.index(key)]
+                                          .from_unit, u))
+    quantities = {k: np.array(v, float) for k, v in quantities.items()}
+    summary = {k: summarise(v, weights, settings.error_sd) for k, v in quantities.items()}
+    for k, (u, ev) in enumerate(zip(members, evs)):
+        record(evaluator.cache, problem, f"ensemble:{k:05d}", "ensemble", k, u, ev,
+               objective[k], settings.seed, weight=float(weights[k]),
+               surrogate_objective=float(sur[k]))
+    ensemble = Ensemble(members, weights, objective, sur, settings.error_sd, surrogate,
+                        quantities, summary, settings.seed)
+    ensemble.recheck = _recheck(result, ensemble, executor)
+    ensemble.evaluations = evaluator.count - count + len(ensemble.recheck["members"])
+    return ensemble
+
+
+def _recheck(result: FitResult, ensemble: Ensemble, executor) -> dict:
+    """The members the summary reports most often (up to ``recheck``), run
+    again on a store of their own: the largest relative difference of any
+    value from the ensemble's."""
+    problem, k = result.problem, result.settings.recheck
+    counts: dict = {}
+    for s in ensemble.summary.values():
+        if s["member"] is not None:
+            counts[s["member"]] = counts.get(s["member"], 0) + 1
+    chosen = sorted(counts, key=lambda m: (-counts[m], m))[:k]
+    if not chosen:
+        return {"members": [], "max_relative_difference": None}
+    fresh = Evaluator(problem, executor, EvaluationStore())
+    evs = fresh([problem.values(ensemble.units[m]) for m in chosen], problem.all_runs)
+    worst = 0.0
+    for m, ev in zip(chosen, evs):
+        for key, v in problem.model_values(ev).items():
+            stored = ensemble.quantities[key][m]
+            if math.isfinite(v) and math.isfinite(stored):
+                worst = max(worst, abs(v - stored) / max(abs(stored), 1e-300))
+            elif math.isfinite(v) != math.isfinite(stored):
+                worst = math.inf
+    return {"members": chosen, "max_relative_difference": worst}

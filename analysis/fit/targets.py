@@ -8,6 +8,7 @@ IAE values that a text states without numbers (the lost Table 4)::
     name: my_rig
     iae:
       - {trajectory: 1, controller: a, cylinder: 1, iae_mm_s: 41.06}
+    integrates: reading            # or true_stroke; per entry too
     calibration:
       k1_V_per_mm_s: [0.0206, 0.0191, 0.0202]
       k2_V_per_N: [0.0470, 0.0314, 0.0314]
@@ -16,6 +17,13 @@ IAE values that a text states without numbers (the lost Table 4)::
         numerator: {trajectory: 1, controller: d, cylinder: 1}
         denominator: {trajectory: 1, controller: c, cylinder: 1}
         below: 0.8                 # or above, or about with tolerance
+
+An IAE integrates, by default, the rig's own stroke readings (``reading``:
+e_k = l_ref(t_k) minus the reading taken at t_k, as a rig's stroke sensors
+give it); ``true_stroke`` integrates the true stroke, which only a model
+knows. The ratios of IAE values of one cylinder between controllers (b/a)
+and between trajectories (2/1) do not depend on the run length to first
+order: :func:`duration_free_ratios` gives them.
 
 The file is checked whole before anything runs; each problem raises
 :class:`~hpm.analysis.errors.TargetsError` naming the file, the field, the
@@ -46,10 +54,15 @@ __all__ = [
     "load_targets",
     "select_targets",
     "resolve_targets_path",
+    "Ratio",
+    "duration_free_ratios",
+    "READING",
+    "TRUE_STROKE",
 ]
 
-_TARGET_KEYS = ("name", "description", "source", "iae", "calibration", "relations")
-_IAE_KEYS = ("trajectory", "controller", "cylinder", "iae_mm_s", "source")
+_TARGET_KEYS = ("name", "description", "source", "integrates", "iae", "calibration",
+                "relations")
+_IAE_KEYS = ("trajectory", "controller", "cylinder", "iae_mm_s", "integrates", "source")
 _CALIBRATION_KEYS = ("k1_V_per_mm_s", "k2_V_per_N", "source")
 _RELATION_KEYS = ("name", "numerator", "denominator", "below", "above", "about", "tolerance",
                   "source")
@@ -57,6 +70,11 @@ _TERM_KEYS = ("trajectory", "controller", "cylinder")
 CYLINDERS = (1, 2, 3)
 # Selection words of --fit-on besides controllers and trajectories.
 ALL, CALIBRATION, RELATIONS = "all", "calibration", "relations"
+# What an IAE target integrates (eq. 31): the rig's own stroke readings,
+# e_k = l_ref(t_k) - the reading taken at t_k, as the paper's stroke sensors
+# gave it (the default), or the true stroke the model alone knows.
+READING, TRUE_STROKE = "reading", "true_stroke"
+METRICS = (READING, TRUE_STROKE)
 
 
 @dc.dataclass(frozen=True)
@@ -74,6 +92,8 @@ class Target:
     cylinder: int
     value: float
     source: str = ""
+    # What an IAE integrates: READING or TRUE_STROKE ("" for a constant).
+    metric: str = ""
 
     @property
     def label(self) -> str:
@@ -183,6 +203,55 @@ class Targets:
         return words
 
 
+@dc.dataclass(frozen=True)
+class Ratio:
+    """``numerator / denominator`` of two IAE targets of one cylinder: the
+    same trajectory under two controllers, or the same controller on two
+    trajectories. IAE grows about in proportion to the run length, a ratio
+    does not."""
+
+    numerator: Target
+    denominator: Target
+
+    @property
+    def label(self) -> str:
+        return f"{self.numerator.label}/{self.denominator.label}"
+
+    @property
+    def value(self) -> float:
+        return self.numerator.value / self.denominator.value
+
+    def fitted(self, fitted: set) -> bool:
+        return self.numerator in fitted and self.denominator in fitted
+
+
+def duration_free_ratios(values) -> list[Ratio]:
+    """For each cylinder, every other controller's IAE over the first
+    controller's on the same trajectory (b/a), then every other trajectory's
+    over the first trajectory's under the same controller (2/1); orders are
+    those of the targets file."""
+    iae = [t for t in values if t.kind == "iae"]
+    controllers = list(dict.fromkeys(t.controller for t in iae))
+    trajectories = list(dict.fromkeys(t.trajectory for t in iae))
+    at = {(t.controller, t.trajectory, t.cylinder): t for t in iae}
+    ratios = []
+    for trajectory in trajectories:
+        for controller in controllers[1:]:
+            for cylinder in CYLINDERS:
+                num = at.get((controller, trajectory, cylinder))
+                den = at.get((controllers[0], trajectory, cylinder))
+                if num is not None and den is not None:
+                    ratios.append(Ratio(num, den))
+    for controller in controllers:
+        for trajectory in trajectories[1:]:
+            for cylinder in CYLINDERS:
+                num = at.get((controller, trajectory, cylinder))
+                den = at.get((controller, trajectories[0], cylinder))
+                if num is not None and den is not None:
+                    ratios.append(Ratio(num, den))
+    return ratios
+
+
 def _trajectory(value, source: str, field: str, here: Path, known: dict) -> str:
     """The label of the trajectory ``value`` names, kept in ``known`` (the
     paper's as its number, plain data for the workers)."""
@@ -250,7 +319,8 @@ def load_targets(name_or_path) -> Targets:
     description = text(doc.get("description", ""), source, "description")
     top_source = text(doc.get("source", ""), source, "source")
     trajectories: dict = {}
-    values = _iae_values(doc.get("iae", []), source, here, trajectories)
+    metric = _metric(doc.get("integrates", READING), source, "integrates")
+    values = _iae_values(doc.get("iae", []), source, here, trajectories, metric)
     values += _calibration_values(doc.get("calibration"), source)
     relations = []
     raw = doc.get("relations", [])
@@ -268,7 +338,14 @@ def load_targets(name_or_path) -> Targets:
                    trajectories=trajectories)
 
 
-def _iae_values(iae, source: str, here: Path, trajectories: dict) -> list[Target]:
+def _metric(value, source: str, field: str) -> str:
+    if value not in METRICS:
+        raise TargetsError(source, field, value, f"unknown; must be one of {list(METRICS)}")
+    return value
+
+
+def _iae_values(iae, source: str, here: Path, trajectories: dict,
+                metric: str = READING) -> list[Target]:
     """The ``iae`` entries, each a measured IAE of one cylinder in one run."""
     if not isinstance(iae, list):
         raise TargetsError(source, "iae", iae, "must be a list of {trajectory, controller, "
@@ -292,7 +369,9 @@ def _iae_values(iae, source: str, here: Path, trajectories: dict) -> list[Target
             raise TargetsError(source, where, entry, f"gives the same value as {seen[key]}")
         seen[key] = where
         values.append(Target("iae", controller, trajectory, cylinder, value,
-                             text(entry.get("source", ""), source, f"{where}.source")))
+                             text(entry.get("source", ""), source, f"{where}.source"),
+                             _metric(entry.get("integrates", metric), source,
+                                     f"{where}.integrates")))
     return values
 
 

@@ -21,7 +21,8 @@ import yaml
 from hpm.analysis.run.calibration import run_calibration
 from hpm.analysis.cli.main import main
 from hpm.analysis.fit.search import CHECKPOINT, EVALUATIONS, fit
-from hpm.analysis.fit.evaluation import EvaluationCache, Evaluator
+from hpm.analysis.fit.evaluation import EvaluationStore, Evaluator
+from hpm.analysis.fit.store import read_store
 from hpm.analysis.fit.problem import FitProblem, FitSettings
 from hpm.analysis.fit.report import fitted_yaml, write_fit
 from hpm.analysis.run.metrics import iae_mm_s
@@ -171,7 +172,7 @@ def test_the_search_reach_counts_what_the_searched_candidates_gave(recovered):
     every value)."""
     result, out = recovered
     problem = result.problem
-    cache = Evaluator(problem, None, EvaluationCache(out / EVALUATIONS)).cached
+    cache = Evaluator(problem, None, EvaluationStore(out / EVALUATIONS)).cached
     targets = [t for t in problem.fitted if t.kind == "iae"]
     evaluations = [cache(problem.values(h[2])) for h in result.history]
     reach = {r["label"]: r for r in result.reach}
@@ -223,8 +224,11 @@ def test_a_fit_resumed_after_a_kill_ends_where_an_uninterrupted_one_does(
         fit(problem, executor, settings, out=tmp_path / "cut", on_generation=kill_after_first)
     assert (tmp_path / "cut" / CHECKPOINT).exists()
     assert not (tmp_path / "cut" / "fitted.yaml").exists()
-    lines = (tmp_path / "cut" / EVALUATIONS).read_text().splitlines()
-    assert len(lines) == 1 + 4  # one calibration, one run per candidate of a generation
+    rows, meta = read_store(tmp_path / "cut" / EVALUATIONS)
+    kinds = [r["kind"] for r in rows]
+    # one calibration, one run and one evaluation per candidate of a generation
+    assert (kinds.count("calibration"), kinds.count("run"), kinds.count("evaluation")) == (1, 4, 4)
+    assert meta["state"] == "searching"  # a store that does not look whole
     cut_wall = pickle.loads((tmp_path / "cut" / CHECKPOINT).read_bytes())["wall_s"]
     resumed = fit(problem, executor, settings, out=tmp_path / "cut", resume=True)
     assert resumed.wall_s > cut_wall > 0  # the killed session's time counts
@@ -266,7 +270,8 @@ def test_a_fit_whose_worker_is_killed_mid_generation_ends_at_the_same_optimum(
     # the kill was no candidate's result: one run per candidate rig (two may share one)
     rigs = {tuple(sorted(run_length_problem.values(h[2]).items())) for h in undisturbed}
     assert result.computed == len(rigs)
-    assert "worker" not in (tmp_path / EVALUATIONS).read_text()
+    assert not any("worker" in (r.get("message") or "") for r in read_store(
+        tmp_path / EVALUATIONS)[0])
 
 
 def test_a_fit_killed_in_its_polish_resumes_to_the_same_optimum(run_length, executor, tmp_path):
