@@ -206,7 +206,10 @@ parameters:
     scale: linear
     step: 0.01
     reason: >-
-      The paper gives no run length and IAE grows with it. Trajectory 1's tilt has a 5 s
+      The paper gives no run length and IAE grows about in proportion to it, so it acts as
+      an overall gain: one run length shared by every target run, a nuisance parameter
+      whose spread the ensemble carries into every interval; the duration-free ratios
+      (b/a, trajectory 2 over 1) do not depend on it. Trajectory 1's tilt has a 5 s
       period; its rising height takes a cylinder past the 900 mm end stop at 25.6 s, and
       at 22 s it stays 18 mm short of it.
 # The square-root orifice law instead of the linearised valve is another

@@ -8,6 +8,19 @@ description: >-
   Table 3 (experiment 1) of "Force computation and continuous path tracking for
   hydraulic parallel manipulators" (Control Eng. Practice 2008), read back from the
   garbled text: cylinder 3 of trajectory 1 falling to 52.7 % fixes the column order.
+# Each IAE is eq. 31 on the rig's stroke readings (the paper's potentiometers):
+# `integrates: reading`, the default.
+integrates: reading
+measurement_error:
+  # Each measured value is the model's times exp(eps), eps ~ N(0, 0.1^2): a
+  # tenth in log. The paper gives one run per value and no repeat; a
+  # hydraulic rig's IAE varies by several per cent from run to run (oil
+  # temperature, seal wear), and the values are read back from garbled text.
+  log_sd: 0.1
+  # The rigs a fit draws under this model (hpm.analysis.fit.ensemble): each
+  # run on every target run, so each prediction gets a 90 % interval.
+  ensemble: 300
+  source: stated here; the paper reports no repeat runs
 iae:
   - {trajectory: 1, controller: a, cylinder: 1, iae_mm_s: 41.0597}
   - {trajectory: 1, controller: a, cylinder: 2, iae_mm_s: 46.7235}

@@ -28,10 +28,19 @@ import math
 
 import numpy as np
 
-__all__ = ["Surrogate", "fit_surrogate", "sample_surrogate", "importance_weights",
+__all__ = ["measurement_sd", "Surrogate", "fit_surrogate", "sample_surrogate", "importance_weights",
            "weighted_quantile", "predictive_quantiles", "summarise", "Ensemble", "QUANTILES"]
 
 QUANTILES = (0.05, 0.5, 0.95)
+
+
+def measurement_sd(column: str, error_sd: float) -> float:
+    """The measurement error's sd in log of a stored column: a measured
+    value's ``error_sd``, a ratio of two measured values' sqrt(2) times it,
+    none for a parameter (``p:``)."""
+    if column.startswith("p:"):
+        return 0.0
+    return error_sd * math.sqrt(2.0) if column.startswith("ratio:") else error_sd
 
 
 @dc.dataclass
@@ -171,7 +180,7 @@ def summarise(values, weights, error_sd: float) -> dict:
     member = None
     if candidates.size:
         member = int(candidates[np.argmin(np.abs(v[candidates] - median))])
-    plow, _, phigh = predictive_quantiles(v, w, error_sd)
+    plow, _, phigh = predictive_quantiles(v, w, error_sd) if error_sd > 0 else (low, 0, high)
     return {"median": median, "member": member,
             "value": None if member is None else float(v[member]),
             "low": low, "high": high, "predictive_low": plow, "predictive_high": phigh}

@@ -49,12 +49,20 @@ class FitSettings:
     profile_points: int = 7
     analysis: bool = True
     # The ensemble after the analysis (hpm.analysis.fit.ensemble): members run
-    # on every target run, the measurement error's sd in log, the MCMC steps
-    # on the surrogate, and members run again from nothing to check them.
-    ensemble: int = 0
-    error_sd: float = 0.1
+    # on every target run and the measurement error's sd in log (None: the
+    # targets file's measurement_error), the MCMC steps on the surrogate, and
+    # members run again from nothing to check them.
+    ensemble: int | None = None
+    error_sd: float | None = None
     chain_steps: int = 3000
     recheck: int = 3
+
+    def resolved(self, targets) -> "FitSettings":
+        """These settings with the ensemble and the measurement error the
+        targets file states where they are None."""
+        return dc.replace(self, ensemble=targets.ensemble if self.ensemble is None
+                          else self.ensemble,
+                          error_sd=targets.log_sd if self.error_sd is None else self.error_sd)
 
     def analysis_evaluations(self, parameters: int) -> int:
         """Evaluations of the analysis at the optimum for ``parameters``
@@ -63,7 +71,7 @@ class FitSettings:
         parameter and the profile's points."""
         return 2 + (2 * parameters + 1 + self.profile_points if self.analysis and parameters
                     else 0) + (self.ensemble + min(self.recheck, self.ensemble)
-                               if self.analysis and parameters else 0)
+                               if self.analysis and parameters and self.ensemble else 0)
 
     def check(self) -> None:
         checks = [("budget", isinstance(self.budget, int) and self.budget >= 2, ">= 2"),
@@ -75,9 +83,11 @@ class FitSettings:
                   ("polish_step", 0 < self.polish_step < 0.5, "in (0, 0.5)"),
                   ("jacobian_step", 0 < self.jacobian_step < 0.5, "in (0, 0.5)"),
                   ("profile_points", self.profile_points >= 2, ">= 2"),
-                  ("ensemble", isinstance(self.ensemble, int) and 0 <= self.ensemble <= 100000,
+                  ("ensemble", self.ensemble is None or (isinstance(self.ensemble, int)
+                                                          and 0 <= self.ensemble <= 100000),
                    "an integer in [0, 100000]"),
-                  ("error_sd", 0.001 <= self.error_sd <= 2.0, "in [0.001, 2]"),
+                  ("error_sd", self.error_sd is None or 0.001 <= self.error_sd <= 2.0,
+                   "in [0.001, 2]"),
                   ("chain_steps", isinstance(self.chain_steps, int) and self.chain_steps >= 20,
                    "an integer >= 20"),
                   ("recheck", isinstance(self.recheck, int) and self.recheck >= 0,

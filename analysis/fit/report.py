@@ -388,8 +388,8 @@ def _prediction_lines(summary: dict) -> list:
                 f"from their stored values by at most {worst:.1e} (relative)"
                 if worst is not None else "") + ".", "",
              "Each value: the member nearest the weighted median, the rigs' 90 % interval, "
-             "and the 90 % interval with the measurement error added, which a measured value "
-             "is judged against (inside or outside, and the interval's width high / low).",
+             "and the 90 % interval with the measurement error added (a ratio's: both its "
+             "values'), which a measured value is judged against (inside or outside, and the interval's width high / low).",
              "", "| value | measured | median member | rigs' 90 % | with measurement error "
              "| measured | width | |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:

@@ -28,8 +28,8 @@ import numpy as np
 
 from ..errors import FitError
 from ..output.files import atomic_write_bytes
-from .ensemble import (Ensemble, fit_surrogate, importance_weights, sample_surrogate,
-                       summarise)
+from .ensemble import (Ensemble, fit_surrogate, importance_weights, measurement_sd,
+                       sample_surrogate, summarise)
 from .evaluation import CandidateEvaluation, Evaluator
 from .store import COMPLETE, SEARCHING, EvaluationStore
 from .tables import REACH_BAND, reach_rows
@@ -128,7 +128,7 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
     -------
     FitResult
     """
-    settings = settings or FitSettings()
+    settings = (settings or FitSettings()).resolved(problem.targets)
     settings.check()
     search = _Search(problem, executor, settings, None if out is None else Path(out), resume,
                      on_generation, progress)
@@ -439,7 +439,8 @@ def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensembl
         quantities[f"p:{key}"] = list(map(problem.parameters[problem.names.index(key)]
                                           .from_unit, u))
     quantities = {k: np.array(v, float) for k, v in quantities.items()}
-    summary = {k: summarise(v, weights, settings.error_sd) for k, v in quantities.items()}
+    summary = {k: summarise(v, weights, measurement_sd(k, settings.error_sd))
+               for k, v in quantities.items()}
     for k, (u, ev) in enumerate(zip(members, evs)):
         record(evaluator.cache, problem, f"ensemble:{k:05d}", "ensemble", k, u, ev,
                objective[k], settings.seed, weight=float(weights[k]),

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from ..errors import FitError
-from .ensemble import effective_size, summarise
+from .ensemble import effective_size, measurement_sd, summarise
 from .store import COMPLETE, read_store
 
 __all__ = ["store_tables", "reach_rows", "REACH_BAND"]
@@ -112,7 +112,8 @@ def _predictions(meta: dict, ensemble: list, weights, error_sd: float) -> list[d
     """Each target and ratio over the ensemble: the member nearest the
     weighted median, the rigs' 90 % interval and the predictive one (with
     the measurement error); whether the measured value lies inside the
-    predictive one, and its width (high / low)."""
+    predictive one (a ratio's with the error of both its values), and its
+    width (high / low)."""
     out = []
     items = [("value:" + t["label"], t["label"], t["measured"], t["fitted"], t["kind"])
              for t in meta["targets"]]
@@ -120,7 +121,7 @@ def _predictions(meta: dict, ensemble: list, weights, error_sd: float) -> list[d
               for r in meta["ratios"]]
     for column, label, measured, fitted, kind in items:
         values = np.array([_num(r.get(column)) for r in ensemble])
-        s = summarise(values, weights, error_sd)
+        s = summarise(values, weights, measurement_sd(column, error_sd))
         low, high = s["predictive_low"], s["predictive_high"]
         inside = bool(low <= measured <= high) if math.isfinite(low) else None
         out.append({"label": label, "kind": kind, "measured": measured, "fitted": fitted,

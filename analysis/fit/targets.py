@@ -61,7 +61,11 @@ __all__ = [
 ]
 
 _TARGET_KEYS = ("name", "description", "source", "integrates", "iae", "calibration",
-                "relations")
+                "relations", "measurement_error")
+_ERROR_KEYS = ("log_sd", "ensemble", "source")
+# The measurement error's sd in log and the ensemble's size a file may ask for.
+LOG_SD_BOUNDS = (0.001, 2.0)
+ENSEMBLE_BOUNDS = (0, 100000)
 _IAE_KEYS = ("trajectory", "controller", "cylinder", "iae_mm_s", "integrates", "source")
 _CALIBRATION_KEYS = ("k1_V_per_mm_s", "k2_V_per_N", "source")
 _RELATION_KEYS = ("name", "numerator", "denominator", "below", "above", "about", "tolerance",
@@ -182,6 +186,12 @@ class Targets:
     relations: tuple[Relation, ...]
     # trajectory label -> 1, 2 or a WaypointTrajectory
     trajectories: dict
+    # The measurement-error model: each measured value is the model's times
+    # exp(eps), eps ~ N(0, log_sd^2); and how many rigs the fit's ensemble
+    # draws under it (0: none).
+    log_sd: float = 0.1
+    ensemble: int = 0
+    error_source: str = ""
 
     @property
     def runs(self) -> set:
@@ -333,9 +343,26 @@ def load_targets(name_or_path) -> Targets:
     if not values and not relations:
         raise TargetsError(source, "iae", [], "a targets file needs at least one IAE value, "
                            "calibrated constant or relation")
+    log_sd, ensemble, error_source = _measurement_error(doc.get("measurement_error"), source)
     return Targets(name=name, source=source, description=description or top_source,
                    values=tuple(values), relations=tuple(relations),
-                   trajectories=trajectories)
+                   trajectories=trajectories, log_sd=log_sd, ensemble=ensemble,
+                   error_source=error_source)
+
+
+def _measurement_error(entry, source: str) -> tuple:
+    """``(log_sd, ensemble, source)`` of the ``measurement_error`` entry."""
+    if entry is None:
+        return 0.1, 0, ""
+    check_keys(entry, _ERROR_KEYS, source, "measurement_error")
+    log_sd = positive(entry.get("log_sd", 0.1), source, "measurement_error.log_sd",
+                      "the measurement error's sd in log", LOG_SD_BOUNDS)
+    members = entry.get("ensemble", 0)
+    low, high = ENSEMBLE_BOUNDS
+    if not isinstance(members, int) or isinstance(members, bool) or not low <= members <= high:
+        raise TargetsError(source, "measurement_error.ensemble", members, f"must be a whole "
+                           f"number of rigs in [{low}, {high}]")
+    return log_sd, members, text(entry.get("source", ""), source, "measurement_error.source")
 
 
 def _metric(value, source: str, field: str) -> str:
