@@ -1,16 +1,26 @@
-"""The fit of the model to the paper's Table 3 on velocity control (a), and
-what the eq. 30 calibration costs in it.
+"""The fit of the model to the paper's Table 3 on velocity control (a), its
+ensemble's intervals for what it holds out, and what the eq. 30 calibration
+costs in it.
 
     python -m hpm.analysis.cli.launch benchmarks/fit.py                    # the benchmark: budget 300
+    python -m hpm.analysis.cli.launch benchmarks/fit.py --fit-on a,b       # calibration held out
+    python -m hpm.analysis.cli.launch benchmarks/fit.py --plant multibody  # on the MultibodyPlant
     python -m hpm.analysis.cli.launch benchmarks/fit.py --budget 80        # a short fit
     python -m hpm.analysis.cli.launch benchmarks/fit.py --calibration 8    # short calibration runs
                                                                        # against full ones
 
 The fit is ``hpm fit --targets paper_table3 --fit-on a`` (the six IAE values
-of controller (a) on both trajectories, the shipped candidates) on 2 local
-workers. Target: at most 30 minutes on the 2-core machine. Reported: the
-evaluations (optimiser and analysis), wall time and CPU time per evaluation,
-the share of a worker's time spent in the calibration, every residual.
+of controller (a) on both trajectories, the shipped candidates; with
+``--plant reduced``, the default, on the compiled reduced plant, written to
+the fit folder as ``candidates_reduced.yaml``) on 2 local workers, then the
+ensemble the targets file asks for. Target: at most 60 minutes on the
+2-core machine. Reported: the evaluations (optimiser, analysis, ensemble),
+wall time and CPU time per evaluation, the share of a worker's time spent in
+the calibration, every residual, the ensemble's size and effective size,
+each held-out value's interval and whether the measured value is inside, and
+whether the intervals hold the values of the rigs in ``--compare`` (default
+the shipped ``scenarios/fitted.yaml``'s, from ``docs/fit/ab/fit.json``, and
+the earlier fit on (a), ``docs/fit/a/fit.json``), run here as the targets read.
 
 ``--calibration N`` draws N candidate rigs (seeded, uniform over the
 candidates' bounds), calibrates each with full runs (1 s, slope from 0.3 s)
@@ -44,18 +54,67 @@ def _cpu_s() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def bench_fit(budget: int, jobs: int, seed: int, out: Path, problem=None) -> dict:
-    """The fit on (a) (``problem``: a FitProblem, default the shipped
-    candidates on the MultibodyPlant), timed."""
+def reduced_candidates(out: Path) -> Path:
+    """The shipped candidates on the compiled reduced plant, written to ``out``."""
+    from hpm.analysis.fit.reading import TARGETS_DIR
+
+    text = (TARGETS_DIR / "candidates.yaml").read_text()
+    marker = "set:\n"
+    head, tail = text.split(marker, 1)
+    path = out / "candidates_reduced.yaml"
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(head + marker + "  # The compiled reduced plant (plant/reduced.py): the "
+                    "MultibodyPlant's IAE within 6e-5\n  # relative on the stored runs, about "
+                    "9x faster.\n  simulation.plant: !ReducedPlant {}\n" + tail)
+    return path
+
+
+def compare_rigs(problem, executor, result, paths) -> list:
+    """Each rig of ``paths`` (fit.json files: their fitted parameters) run on
+    every target run as the targets read, and whether the ensemble's
+    intervals hold its values."""
+    from hpm.analysis.fit.ensemble import measurement_sd
+    from hpm.analysis.fit.evaluation import Evaluator
+
+    out = []
+    for path in paths:
+        fitted = {p["key"]: p["value"] for p in json.loads(Path(path).read_text())["parameters"]}
+        values = {k: fitted[k] for k in problem.names if k in fitted}
+        (ev,) = Evaluator(problem, executor)([values], problem.value_runs)
+        rows = []
+        for column, v in problem.model_values(ev).items():
+            s = result.ensemble.summary.get(column) if result.ensemble else None
+            if s is None or column.startswith(("relation:", "true:")):
+                continue
+            kind = column.split(":", 1)[0]
+            rows.append({"value": column, "rig": v, "low": s["low"], "high": s["high"],
+                         "predictive_low": s["predictive_low"],
+                         "predictive_high": s["predictive_high"],
+                         "inside_rigs": bool(s["low"] <= v <= s["high"]),
+                         "inside": bool(s["predictive_low"] <= v <= s["predictive_high"]),
+                         "sd": measurement_sd(column, result.settings.error_sd),
+                         "kind": kind})
+        out.append({"rig": str(path), "failures": {str(k): v for k, v in ev.failures.items()},
+                    "values": rows})
+    return out
+
+
+def bench_fit(budget: int, jobs: int, seed: int, out: Path, problem=None, fit_on: str = "a",
+              plant: str = "reduced", compare=(), ensemble: int | None = None) -> dict:
+    """The fit on ``fit_on`` (``problem``: a FitProblem, default the shipped
+    candidates on ``plant``), timed, with its ensemble."""
     from hpm.analysis.fit.search import EVALUATIONS, fit
     from hpm.analysis.fit.problem import FitProblem, FitSettings
     from hpm.analysis.fit.report import write_fit
+    from hpm.analysis.fit.store import read_store
     from hpm.analysis.execution.executors import open_executor
     from hpm.analysis.fit.candidates import load_candidates
     from hpm.analysis.fit.targets import load_targets
 
     if problem is None:
-        problem = FitProblem(load_targets("paper_table3"), load_candidates("candidates"), "a")
+        candidates = load_candidates(reduced_candidates(out) if plant == "reduced"
+                                     else "candidates")
+        problem = FitProblem(load_targets("paper_table3"), candidates, fit_on)
     problem.check_trajectories()
     start, cpu = time.perf_counter(), _cpu_s()
 
@@ -64,19 +123,30 @@ def bench_fit(budget: int, jobs: int, seed: int, out: Path, problem=None) -> dic
               f"({time.perf_counter() - start:.0f} s)", file=sys.stderr, flush=True)
 
     with open_executor(jobs=jobs) as executor:
-        result = fit(problem, executor, FitSettings(budget=budget, seed=seed), out=out,
-                     on_generation=report)
-    summary = write_fit(result, out)
-    wall, cpu = time.perf_counter() - start, _cpu_s() - cpu
-    evaluations = result.evaluations + result.analysis_evaluations
-    items = [json.loads(line) for line in (out / EVALUATIONS).read_text().splitlines()]
+        result = fit(problem, executor, FitSettings(budget=budget, seed=seed, ensemble=ensemble),
+                     out=out, on_generation=report)
+        summary = write_fit(result, out)
+        wall, cpu = time.perf_counter() - start, _cpu_s() - cpu
+        compared = compare_rigs(problem, executor, result, compare)
+    ensemble_evaluations = result.ensemble.evaluations if result.ensemble else 0
+    evaluations = result.evaluations + result.analysis_evaluations + ensemble_evaluations
+    items, _ = read_store(out / EVALUATIONS)
     calibration = [i["wall_time_s"] for i in items if i["kind"] == "calibration"]
     runs = [i["wall_time_s"] for i in items if i["kind"] == "run"]
+    predictions = summary.get("predictions_table", [])
+    held = [r for r in predictions if not r["fitted"]]
     return {
-        "command": f"hpm fit --targets paper_table3 --fit-on a --budget {budget} "
-                   f"--jobs {jobs} --seed {seed} --out DIR",
-        "budget": budget, "jobs": jobs, "seed": seed,
+        "command": f"benchmarks/fit.py --fit-on {problem.fit_on} --budget {budget} "
+                   f"--jobs {jobs} --seed {seed} --plant {plant}"
+                   + ("" if ensemble is None else f" --ensemble {ensemble}"),
+        "budget": budget, "jobs": jobs, "seed": seed, "fit_on": problem.fit_on,
+        "plant": plant,
         "evaluations": result.evaluations, "analysis_evaluations": result.analysis_evaluations,
+        "ensemble_evaluations": ensemble_evaluations,
+        "ensemble": summary.get("ensemble"),
+        "held_out_inside": sum(1 for r in held if r["inside"]), "held_out": len(held),
+        "predictions": predictions, "saturation": summary.get("saturation_table"),
+        "ratios": summary.get("ratios_table"), "compared": compared,
         "candidates_simulated": result.computed, "generations": result.generations,
         "cma_stopped": result.stopped,
         "wall_s": wall, "wall_per_evaluation_s": wall / evaluations,
@@ -92,7 +162,7 @@ def bench_fit(budget: int, jobs: int, seed: int, out: Path, problem=None) -> dic
         "relations": [{k: r[k] for k in ("name", "model", "holds")}
                       for r in summary["relations"]],
         "parameters": {p["key"]: p["value"] for p in summary["parameters"]},
-        "target_met": wall <= 30 * 60,
+        "target_met": wall <= 60 * 60,
     }
 
 
@@ -175,6 +245,15 @@ def main(argv=None) -> int:
     parser.add_argument("--calibration", type=int, default=0, metavar="N",
                         help="only compare short and full calibration runs on N rigs")
     parser.add_argument("--out", default=None, help="fit folder (default a temporary one)")
+    parser.add_argument("--fit-on", default="a", help="what is fitted (default a)")
+    parser.add_argument("--ensemble", type=int, default=None,
+                        help="ensemble members (default the targets file's)")
+    parser.add_argument("--plant", choices=("reduced", "multibody"), default="reduced",
+                        help="the plant model the candidates run on (default reduced)")
+    parser.add_argument("--compare", nargs="*", default=[
+        str(HERE.parent / "docs" / "fit" / "ab" / "fit.json"),
+        str(HERE.parent / "docs" / "fit" / "a" / "fit.json")],
+                        help="fit.json files whose rigs the intervals are checked against")
     parser.add_argument("--results", default=str(HERE / "fit_results.json"),
                         help="JSON file the results are merged into")
     args = parser.parse_args(argv)
@@ -189,15 +268,18 @@ def main(argv=None) -> int:
         import tempfile
 
         out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="hpm-fit-bench-"))
-        phase = bench_fit(args.budget, args.jobs, args.seed, out)
+        phase = bench_fit(args.budget, args.jobs, args.seed, out, fit_on=args.fit_on,
+                          plant=args.plant, compare=args.compare, ensemble=args.ensemble)
         phase["out"] = str(out)
-        key = "fit" if args.budget >= 300 else "short_fit"
+        key = f"fit_{args.fit_on.replace(',', '')}" + ("" if args.budget >= 300 else "_short")
     phase["machine"] = {**machine, "load_average_end": os.getloadavg()}
     results[key] = phase
     from hpm.analysis.output.files import atomic_write_text, strict_json
 
     atomic_write_text(results_path, strict_json(results))
-    shown = {k: v for k, v in phase.items() if k not in ("targets", "results", "rig_values")}
+    shown = {k: v for k, v in phase.items() if k not in ("targets", "results", "rig_values",
+                                                          "predictions", "saturation",
+                                                          "compared", "ratios")}
     print(json.dumps(shown, indent=2, default=str))
     return 0
 

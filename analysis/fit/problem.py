@@ -125,6 +125,9 @@ class FitProblem:
             runs |= relation.runs
         self.fit_runs = sorted(runs)
         self.all_runs = sorted(targets.runs)
+        # The runs the measured values read (the relations' aside): an
+        # ensemble member's runs.
+        self.value_runs = sorted({t.run for t in targets.values if t.run is not None})
         self.parameters = candidates.parameters
         self.names = [p.key for p in self.parameters]
         self.trajectories = dict(targets.trajectories)

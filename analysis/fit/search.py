@@ -416,7 +416,8 @@ def _surrogate_data(result: FitResult, evaluator: Evaluator):
 
 def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensemble:
     """The fit's ensemble (:mod:`hpm.analysis.fit.ensemble`): the surrogate,
-    its MCMC, ``ensemble`` members run on every target run and weighted,
+    its MCMC, ``ensemble`` members run on every run a measured value reads
+    (the relations' runs of other controllers are the optimum's alone) and weighted,
     the summary of every value, ``recheck`` members run again from nothing."""
     problem, settings = result.problem, result.settings
     count = evaluator.count
@@ -426,7 +427,7 @@ def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensembl
                              settings.seed, steps=settings.chain_steps)
     # A member is a point of the candidates' grid: the values run are the values reported.
     members = np.array([problem.unit(problem.values(u)) for u in drawn])
-    evs = evaluator([problem.values(u) for u in members], problem.all_runs)
+    evs = evaluator([problem.values(u) for u in members], problem.value_runs)
     objective = np.array([problem.objective(ev) if not any(
         r in ev.failures for r in problem.fit_runs) else math.nan for ev in evs])
     sur = np.sum(surrogate.residuals(members) ** 2, axis=1)
@@ -465,7 +466,7 @@ def _recheck(result: FitResult, ensemble: Ensemble, executor) -> dict:
     if not chosen:
         return {"members": [], "max_relative_difference": None}
     fresh = Evaluator(problem, executor, EvaluationStore())
-    evs = fresh([problem.values(ensemble.units[m]) for m in chosen], problem.all_runs)
+    evs = fresh([problem.values(ensemble.units[m]) for m in chosen], problem.value_runs)
     worst = 0.0
     for m, ev in zip(chosen, evs):
         for key, v in problem.model_values(ev).items():
