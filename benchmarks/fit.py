@@ -100,7 +100,8 @@ def compare_rigs(problem, executor, result, paths) -> list:
 
 
 def bench_fit(budget: int, jobs: int, seed: int, out: Path, problem=None, fit_on: str = "a",
-              plant: str = "reduced", compare=(), ensemble: int | None = None) -> dict:
+              plant: str = "reduced", compare=(), ensemble: int | None = None,
+              resume: bool = False) -> dict:
     """The fit on ``fit_on`` (``problem``: a FitProblem, default the shipped
     candidates on ``plant``), timed, with its ensemble."""
     from hpm.analysis.fit.search import EVALUATIONS, fit
@@ -124,7 +125,7 @@ def bench_fit(budget: int, jobs: int, seed: int, out: Path, problem=None, fit_on
 
     with open_executor(jobs=jobs) as executor:
         result = fit(problem, executor, FitSettings(budget=budget, seed=seed, ensemble=ensemble),
-                     out=out, on_generation=report)
+                     out=out, on_generation=report, resume=resume)
         summary = write_fit(result, out)
         wall, cpu = time.perf_counter() - start, _cpu_s() - cpu
         compared = compare_rigs(problem, executor, result, compare)
@@ -246,6 +247,8 @@ def main(argv=None) -> int:
                         help="only compare short and full calibration runs on N rigs")
     parser.add_argument("--out", default=None, help="fit folder (default a temporary one)")
     parser.add_argument("--fit-on", default="a", help="what is fitted (default a)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the fit in --out (its evaluations are not run again)")
     parser.add_argument("--ensemble", type=int, default=None,
                         help="ensemble members (default the targets file's)")
     parser.add_argument("--plant", choices=("reduced", "multibody"), default="reduced",
@@ -269,7 +272,8 @@ def main(argv=None) -> int:
 
         out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="hpm-fit-bench-"))
         phase = bench_fit(args.budget, args.jobs, args.seed, out, fit_on=args.fit_on,
-                          plant=args.plant, compare=args.compare, ensemble=args.ensemble)
+                          plant=args.plant, compare=args.compare, ensemble=args.ensemble,
+                          resume=args.resume)
         phase["out"] = str(out)
         key = f"fit_{args.fit_on.replace(',', '')}" + ("" if args.budget >= 300 else "_short")
     phase["machine"] = {**machine, "load_average_end": os.getloadavg()}

@@ -1,16 +1,17 @@
 """The rigs consistent with a fit: an ensemble with weights, and each
 predicted value as a median member and a 90 % interval.
 
-Measurement-error model: each measured value is the model's times
-``exp(eps)``, ``eps ~ N(0, error_sd^2)`` independent (``error_sd`` 0.1: a
-tenth in log, the run-to-run spread of a hydraulic rig's IAE and the
-reading of a table back from text); the prior is uniform over the
+Error model: each measured value is the model's times ``exp(eps)``,
+``eps ~ N(0, sd^2)`` independent, ``sd^2`` the measurement error's (the
+targets file's ``log_sd``, 0.1 for Table 3) plus the model's own misfit,
+the RMS log residual at the optimum (a fit that cannot match its targets
+gets intervals as wide as its misfit, not the measurement's); the prior is uniform over the
 candidates' bounds (the unit cube). The posterior is sampled by MCMC
 (``emcee``) on a surrogate of the fitted log residuals, a quadratic (no
 cross terms) in the unit coordinates fitted by least squares to every
 evaluation of the search; ``members`` points drawn from the chain are then
 run for real on every target run, and importance weights
-``exp(-(S - S_surrogate) / (2 error_sd^2))`` (``S`` the sum of squared
+``exp(-(S - S_surrogate) / (2 sd^2))`` (``S`` the sum of squared
 log residuals) correct the surrogate's error. The effective sample size
 ``(sum w)^2 / sum w^2`` says how many of them count.
 
@@ -205,6 +206,9 @@ class Ensemble:
     seed: int
     evaluations: int = 0
     recheck: dict = dc.field(default_factory=dict)
+    # error_sd is hypot(measurement_sd, model_sd).
+    model_sd: float = 0.0
+    measurement_sd: float = 0.0
 
     @property
     def size(self) -> int:

@@ -56,6 +56,8 @@ class FitSettings:
     error_sd: float | None = None
     chain_steps: int = 3000
     recheck: int = 3
+    # Add the optimum's RMS log residual to the measurement error (ensemble.py).
+    model_error: bool = True
 
     def resolved(self, targets) -> "FitSettings":
         """These settings with the ensemble and the measurement error the

@@ -150,8 +150,8 @@ def _held_out_comment(result: FitResult) -> list:
         return ["# Held-out values: no ensemble was drawn (--ensemble 0), so this rig's are "
                 "one rig's, with no interval."]
     lines = [f"# Held out, against the 90 % interval of an ensemble of {ens.size} rigs "
-             f"(effective size {ens.effective_size:.1f}, measurement error "
-             f"{ens.error_sd:g} in log):"]
+             f"(effective size {ens.effective_size:.1f}, error {ens.error_sd:.3g} in log: "
+             f"measurement {ens.measurement_sd:g}, misfit {ens.model_sd:.3g}):"]
     for column, label, measured in held:
         s = ens.summary.get(column)
         if s is None or not math.isfinite(s["predictive_low"]):
@@ -380,8 +380,10 @@ def _prediction_lines(summary: dict) -> list:
              "on a surrogate of the fitted log residuals (quadratic in the unit coordinates, "
              f"fitted to {ens.get('surrogate_points', '-')} evaluations, RMS error "
              f"{_g(ens.get('surrogate_rms'), 3)}), each run on every target run and "
-             "importance-weighted by its real residuals; measurement error "
-             f"N(0, {ens['error_sd']:g}^2) in log, uniform prior over the bounds, seed "
+             "importance-weighted by its real residuals; error in log N(0, sd^2), sd "
+             f"{ens['error_sd']:.3g}: the measurement's {ens['measurement_sd']:g} and the "
+             f"model's misfit (the optimum's RMS log residual) {ens['model_sd']:.3g} "
+             "together; uniform prior over the bounds, seed "
              f"{ens['seed']}. Effective sample size {ens['effective_size']:.1f} of "
              f"{ens['size']}; {ens.get('evaluations', '-')} evaluations beyond the fit"
              + (f"; {len(recheck.get('members', []))} members run again from nothing differ "
@@ -402,6 +404,12 @@ def _prediction_lines(summary: dict) -> list:
     if held:
         lines += ["", f"Held out: {inside} of {len(held)} measured values inside their "
                   "interval."]
+    lines += ["", "The parameters over the ensemble (the run length, shared by every target "
+              "run, is a nuisance parameter: its spread is in every interval above):", "",
+              "| parameter | bounds | median member | 90 % of the rigs |", "|---|---|---|---|"]
+    for p in summary.get("ensemble_parameters", []):
+        lines.append(f"| `{p['key']}` | [{p['low_bound']:g}, {p['high_bound']:g}] | "
+                     f"{_g(p['value'], 5)} | {_g(p['low'], 5)} .. {_g(p['high'], 5)} |")
     if ens["effective_size"] < 10:
         lines += ["", f"The effective sample size is {ens['effective_size']:.1f}: the "
                   "surrogate's posterior is far from the real one, and these intervals rest on "

@@ -423,7 +423,14 @@ def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensembl
     count = evaluator.count
     units, residuals = _surrogate_data(result, evaluator)
     surrogate = fit_surrogate(units, residuals)
-    drawn = sample_surrogate(surrogate, result.best_unit, settings.error_sd, settings.ensemble,
+    # The model's own misfit at the optimum, as a second error beside the
+    # measurement's: a rig the candidates cannot make match is no reason for
+    # intervals narrower than the misfit.
+    model_sd = float(np.sqrt(np.mean(problem.residuals(result.best) ** 2))) \
+        if settings.model_error else 0.0
+    sd = math.hypot(settings.error_sd, model_sd)
+    evaluator.cache.set_meta(model_sd=model_sd, ensemble_sd=sd)
+    drawn = sample_surrogate(surrogate, result.best_unit, sd, settings.ensemble,
                              settings.seed, steps=settings.chain_steps)
     # A member is a point of the candidates' grid: the values run are the values reported.
     members = np.array([problem.unit(problem.values(u)) for u in drawn])
@@ -431,7 +438,7 @@ def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensembl
     objective = np.array([problem.objective(ev) if not any(
         r in ev.failures for r in problem.fit_runs) else math.nan for ev in evs])
     sur = np.sum(surrogate.residuals(members) ** 2, axis=1)
-    weights = importance_weights(objective, sur, settings.error_sd)
+    weights = importance_weights(objective, sur, sd)
     quantities: dict = {}
     for ev in evs:
         for k, v in problem.model_values(ev).items():
@@ -440,14 +447,15 @@ def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensembl
         quantities[f"p:{key}"] = list(map(problem.parameters[problem.names.index(key)]
                                           .from_unit, u))
     quantities = {k: np.array(v, float) for k, v in quantities.items()}
-    summary = {k: summarise(v, weights, measurement_sd(k, settings.error_sd))
+    summary = {k: summarise(v, weights, measurement_sd(k, sd))
                for k, v in quantities.items()}
     for k, (u, ev) in enumerate(zip(members, evs)):
         record(evaluator.cache, problem, f"ensemble:{k:05d}", "ensemble", k, u, ev,
                objective[k], settings.seed, weight=float(weights[k]),
                surrogate_objective=float(sur[k]))
-    ensemble = Ensemble(members, weights, objective, sur, settings.error_sd, surrogate,
-                        quantities, summary, settings.seed)
+    ensemble = Ensemble(members, weights, objective, sur, sd, surrogate,
+                        quantities, summary, settings.seed, model_sd=model_sd,
+                        measurement_sd=settings.error_sd)
     ensemble.recheck = _recheck(result, ensemble, executor)
     ensemble.evaluations = evaluator.count - count + len(ensemble.recheck["members"])
     return ensemble

@@ -50,7 +50,7 @@ def store_tables(path) -> dict:
     runs = [r for r in rows if r["kind"] == "run"]
     optimum, start = evaluations.get("optimum"), evaluations.get("start")
     ensemble = [evaluations[k] for k in sorted(evaluations) if k.startswith("ensemble:")]
-    error_sd = float(meta["error_sd"])
+    error_sd = float(meta.get("ensemble_sd", meta["error_sd"]))
     tables = {"targets_table": _targets(meta, optimum, start),
               "ratios_table": _ratios(meta, optimum),
               "saturation_table": _saturation(meta, optimum, ensemble, runs),
@@ -59,8 +59,14 @@ def store_tables(path) -> dict:
     if ensemble:
         weights = np.array([_num(r.get("weight")) for r in ensemble])
         tables["ensemble"] = {"size": len(ensemble), "effective_size": effective_size(weights),
-                              "error_sd": error_sd, "seed": int(meta["seed"])}
+                              "error_sd": error_sd, "measurement_sd": float(meta["error_sd"]),
+                              "model_sd": float(meta.get("model_sd", 0.0)),
+                              "seed": int(meta["seed"])}
         tables["predictions_table"] = _predictions(meta, ensemble, weights, error_sd)
+        tables["ensemble_parameters"] = [
+            {"key": p["key"], "low_bound": p["low"], "high_bound": p["high"],
+             **summarise(np.array([_num(r.get(f"p:{p['key']}")) for r in ensemble]), weights,
+                         0.0)} for p in meta["parameters"]]
     return _json_clean(tables)
 
 

@@ -185,7 +185,7 @@ def test_the_reports_tables_follow_from_the_store_alone(fitted):
     tables = store_tables(out / EVALUATIONS)
     saved = json.loads((out / "fit.json").read_text())
     for key in ("targets_table", "ratios_table", "predictions_table", "saturation_table",
-                "reach"):
+                "reach", "ensemble_parameters"):
         assert tables[key] == saved[key], key
     frame = pd.read_parquet(out / EVALUATIONS)
     evals = frame[frame.kind == "evaluation"].set_index("key")
