@@ -19,8 +19,8 @@ wall time and CPU time per evaluation, the share of a worker's time spent in
 the calibration, every residual, the ensemble's size and effective size,
 each held-out value's interval and whether the measured value is inside, and
 whether the intervals hold the values of the rigs in ``--compare`` (default
-the shipped ``scenarios/fitted.yaml``'s, from ``docs/fit/ab/fit.json``, and
-the earlier fit on (a), ``docs/fit/a/fit.json``), run here as the targets read.
+the shipped ``scenarios/fitted.yaml``'s, from ``docs/fit/2026-12-15/ab/fit.json``, and
+the earlier fit on (a), ``docs/fit/2026-12-15/a/fit.json``), run here as the targets read.
 
 ``--calibration N`` draws N candidate rigs (seeded, uniform over the
 candidates' bounds), calibrates each with full runs (1 s, slope from 0.3 s)
@@ -69,13 +69,15 @@ def reduced_candidates(out: Path) -> Path:
     return path
 
 
-def compare_rigs(problem, executor, result, paths) -> list:
+def compare_rigs(problem, executor, tables: dict, paths) -> list:
     """Each rig of ``paths`` (fit.json files: their fitted parameters) run on
-    every target run as the targets read, and whether the ensemble's
-    intervals hold its values."""
-    from hpm.analysis.fit.ensemble import measurement_sd
+    every run a measured value reads, as the targets read, and whether the
+    intervals of ``tables`` (:func:`hpm.analysis.fit.tables.store_tables` of
+    the fit) hold its values."""
     from hpm.analysis.fit.evaluation import Evaluator
 
+    intervals = {("ratio:" if r["kind"] == "ratio" else "value:") + r["label"]: r
+                 for r in tables.get("predictions_table", [])}
     out = []
     for path in paths:
         fitted = {p["key"]: p["value"] for p in json.loads(Path(path).read_text())["parameters"]}
@@ -83,20 +85,33 @@ def compare_rigs(problem, executor, result, paths) -> list:
         (ev,) = Evaluator(problem, executor)([values], problem.value_runs)
         rows = []
         for column, v in problem.model_values(ev).items():
-            s = result.ensemble.summary.get(column) if result.ensemble else None
-            if s is None or column.startswith(("relation:", "true:")):
+            s = intervals.get(column)
+            if s is None:
                 continue
-            kind = column.split(":", 1)[0]
-            rows.append({"value": column, "rig": v, "low": s["low"], "high": s["high"],
+            rows.append({"value": column, "rig": v, "fitted": s["fitted"],
+                         "low": s["low"], "high": s["high"],
                          "predictive_low": s["predictive_low"],
                          "predictive_high": s["predictive_high"],
                          "inside_rigs": bool(s["low"] <= v <= s["high"]),
-                         "inside": bool(s["predictive_low"] <= v <= s["predictive_high"]),
-                         "sd": measurement_sd(column, result.settings.error_sd),
-                         "kind": kind})
+                         "inside": bool(s["predictive_low"] <= v <= s["predictive_high"])})
         out.append({"rig": str(path), "failures": {str(k): v for k, v in ev.failures.items()},
                     "values": rows})
     return out
+
+
+def compare_fit(out: Path, fit_on: str, jobs: int, compare) -> list:
+    """:func:`compare_rigs` against the ensemble of the whole fit in ``out``."""
+    from hpm.analysis.execution.executors import open_executor
+    from hpm.analysis.fit.candidates import load_candidates
+    from hpm.analysis.fit.problem import FitProblem
+    from hpm.analysis.fit.search import EVALUATIONS
+    from hpm.analysis.fit.tables import store_tables
+    from hpm.analysis.fit.targets import load_targets
+
+    problem = FitProblem(load_targets("paper_table3"),
+                         load_candidates(out / "candidates_reduced.yaml"), fit_on)
+    with open_executor(jobs=jobs) as executor:
+        return compare_rigs(problem, executor, store_tables(out / EVALUATIONS), compare)
 
 
 def bench_fit(budget: int, jobs: int, seed: int, out: Path, problem=None, fit_on: str = "a",
@@ -128,7 +143,7 @@ def bench_fit(budget: int, jobs: int, seed: int, out: Path, problem=None, fit_on
                      out=out, on_generation=report, resume=resume)
         summary = write_fit(result, out)
         wall, cpu = time.perf_counter() - start, _cpu_s() - cpu
-        compared = compare_rigs(problem, executor, result, compare)
+    compared = compare_fit(out, problem.fit_on, jobs, compare) if plant == "reduced" else []
     ensemble_evaluations = result.ensemble.evaluations if result.ensemble else 0
     evaluations = result.evaluations + result.analysis_evaluations + ensemble_evaluations
     items, _ = read_store(out / EVALUATIONS)
@@ -247,6 +262,8 @@ def main(argv=None) -> int:
                         help="only compare short and full calibration runs on N rigs")
     parser.add_argument("--out", default=None, help="fit folder (default a temporary one)")
     parser.add_argument("--fit-on", default="a", help="what is fitted (default a)")
+    parser.add_argument("--compare-only", action="store_true",
+                        help="only run the --compare rigs against the whole fit in --out")
     parser.add_argument("--resume", action="store_true",
                         help="continue the fit in --out (its evaluations are not run again)")
     parser.add_argument("--ensemble", type=int, default=None,
@@ -254,8 +271,8 @@ def main(argv=None) -> int:
     parser.add_argument("--plant", choices=("reduced", "multibody"), default="reduced",
                         help="the plant model the candidates run on (default reduced)")
     parser.add_argument("--compare", nargs="*", default=[
-        str(HERE.parent / "docs" / "fit" / "ab" / "fit.json"),
-        str(HERE.parent / "docs" / "fit" / "a" / "fit.json")],
+        str(HERE.parent / "docs" / "fit" / "2026-12-15" / "ab" / "fit.json"),
+        str(HERE.parent / "docs" / "fit" / "2026-12-15" / "a" / "fit.json")],
                         help="fit.json files whose rigs the intervals are checked against")
     parser.add_argument("--results", default=str(HERE / "fit_results.json"),
                         help="JSON file the results are merged into")
@@ -264,7 +281,11 @@ def main(argv=None) -> int:
     results = json.loads(results_path.read_text()) if results_path.exists() else {}
     machine = {"when": time.strftime("%Y-%m-%d %H:%M"), "load_average_start": os.getloadavg(),
                "cpus": os.cpu_count(), "python": platform.python_version()}
-    if args.calibration:
+    if args.compare_only:
+        phase = {"compared": compare_fit(Path(args.out), args.fit_on, args.jobs, args.compare),
+                 "out": args.out}
+        key = f"compare_{args.fit_on.replace(',', '')}"
+    elif args.calibration:
         phase = bench_calibration(args.calibration, args.jobs, args.seed + 2008)
         key = "calibration"
     else:

@@ -1,4 +1,4 @@
-# The shipped fitted rig: the fit on all twelve values of Table 3 (docs/fit/ab/report.md,
+# The shipped fitted rig: the fit on all twelve values of Table 3 (docs/fit/2026-12-15/ab/report.md,
 # hpm fit --targets paper_table3 --fit-on a,b --budget 300 --seed 0).
 # The rig fitted by `hpm fit` to paper_table3.yaml ('paper_table3') on a,b:
 # 12 values and 0 relations fitted, sum of squared log residuals 0.2161, 300 evaluations (seed 0).

@@ -52,7 +52,11 @@ def run_target(controller: str, trajectory, scenario) -> dict:
 
     duration = scenario.simulation.duration_s
     period = scenario.rig.sensors.sample_period_s
-    log = simulate(controller, trajectory, scenario, duration + period)
+    # Half a sample more than the last reading needs: duration + period in
+    # floating point can fall short of the sample time it stands for (6.14 + 0.01).
+    log = simulate(controller, trajectory, scenario, duration + 1.5 * period)
+    # Samples t_0 .. t_N, t_N = the run length (a sample time floating point
+    # puts a hair past it counts: a run of exactly that length would not log it).
     rows = int(np.count_nonzero(log.t <= duration + 1e-9))
     metrics = run_metrics(dc.replace(log, data=log.data[:rows], duration_s=duration))
     metrics["true_stroke_iae_mm_s"] = metrics.pop("iae_mm_s")

@@ -214,8 +214,8 @@ class FitProblem:
         for p in self.parameters:
             if p.key == "simulation.duration_s":
                 duration = p.high
-        # a target run goes a sample on, for the last reading
-        duration += scenario.rig.sensors.sample_period_s
+        # a target run goes a sample and a half on, for the last reading
+        duration += 1.5 * scenario.rig.sensors.sample_period_s
         for label, data in self.trajectories.items():
             trajectory = resolve_trajectory(data)
             try:

@@ -168,12 +168,14 @@ def test_ensemble_members_run_again_to_their_reported_values(fitted):
         scenario = scenario_of({**values, **derived})
         duration = scenario.simulation.duration_s
         trajectory = int(label[1])
-        log = simulate("velocity_force", PaperTrajectory(trajectory), scenario, duration + 0.01)
+        log = simulate("velocity_force", PaperTrajectory(trajectory), scenario, duration + 0.015)
         rows_n = int(np.count_nonzero(log.t <= duration + 1e-9))
         np.testing.assert_allclose(_reading_iae(log, rows_n)[int(label[3]) - 1], p["value"],
                                    rtol=1e-9)
-        # the true-stroke IAE of the same run cut at its run length is that of a run that long
-        short = simulate("velocity_force", PaperTrajectory(trajectory), scenario, duration)
+        # the true-stroke IAE of the same run cut at its run length is that of a run that
+        # long (half a sample more: the sample at the run length in floating point)
+        short = simulate("velocity_force", PaperTrajectory(trajectory), scenario,
+                         duration + 0.005)
         np.testing.assert_allclose(iae_mm_s(short), [row[f"true:b{trajectory}.{i}"]
                                                      for i in (1, 2, 3)], rtol=1e-9)
 
@@ -269,3 +271,25 @@ def test_the_duration_free_ratios_of_table_3():
     assert ratios["b2.1/a2.1"] == pytest.approx(97.3378 / 162.8768, rel=1e-12)
     assert ratios["a2.3/a1.3"] == pytest.approx(88.6916 / 47.2582, rel=1e-12)
     assert math.isclose(ratios["b1.3/a1.3"], 24.9348 / 47.2582, rel_tol=1e-12)
+
+
+def test_a_run_length_whose_last_sample_floating_point_rounds_away_is_still_read(tmp_path):
+    """1.13 + 0.01 < 114 * 0.01 in floating point (6.14 + 0.01 < 615 * 0.01
+    too): a target run of that length still has its last reading, and its
+    true-stroke IAE sums the samples t_1 .. t_113 = 1.13 s, those of a run
+    half a sample longer (a run of exactly 1.13 s logs no sample at
+    113 * 0.01 = 1.1300000000000001 s; the synthetic candidates' rig)."""
+    from hpm.analysis.fit.evaluation import run_target
+
+    duration = next(d / 100 for d in range(100, 151)
+                    if (d + 1) * 0.01 > d / 100 + 0.01)
+    (tmp_path / "c.yaml").write_text(textwrap.dedent(CANDIDATES))
+    candidates = load_candidates(tmp_path / "c.yaml")
+    document = apply_overrides(candidates.document, [("simulation.duration_s", duration)],
+                               "test")
+    scenario = scenario_from_document(document, "test", candidates.scenario_name)
+    metrics = run_target("velocity", PaperTrajectory(1), scenario)
+    log = simulate("velocity", PaperTrajectory(1), scenario, duration + 0.005)
+    assert len(log.t) == round(duration / 0.01) + 1
+    np.testing.assert_allclose(metrics["true_stroke_iae_mm_s"], iae_mm_s(log), rtol=1e-12)
+    assert np.all(np.array(metrics["iae_mm_s"]) > 0)

@@ -1,5 +1,5 @@
 """The shipped fitted rig: ``scenarios/fitted.yaml`` is the fit on all twelve
-values of Table 3 (docs/fit/ab), and simulating it gives what the fit's
+values of Table 3 (docs/fit/2026-12-15/ab), and simulating it gives what the fit's
 workers computed at its optimum."""
 
 import json
@@ -13,7 +13,7 @@ from hpm.analysis.run.simulation import simulate
 from hpm.analysis.fit.targets import load_targets
 from hpm.plant.scenario import load_scenario
 
-FIT = Path(__file__).resolve().parents[2] / "docs" / "fit" / "ab" / "fit.json"
+FIT = Path(__file__).resolve().parents[2] / "docs" / "fit" / "2026-12-15" / "ab" / "fit.json"
 
 
 @pytest.fixture(scope="module")
