@@ -4,6 +4,15 @@
 # 12 values and 0 relations fitted, sum of squared log residuals 0.2161, 300 evaluations (seed 0).
 # Candidates: candidates.yaml on the 'paper' scenario. `hpm simulate --scenario` this file runs the fitted rig;
 # its simulation.duration_s is the run length the fit used.
+# Held out, this rig is one rig of many that fit Table 3: its IAE values (on the
+# true stroke, docs/fit/2026-12-15/ab) are one rig's, with no interval. Against the ensembles of the
+# 2026-12-21 fits (docs/fitting.md; benchmarks/fit.py --budget 150 --ensemble 100,
+# values on the stroke readings): of the calibration constants, held out by the fit
+# on (a) and (b), 5 of 6 measured values are inside their 90 % intervals (2.7-4.4x
+# wide; k1.1 0.0206 outside 0.024 .. 0.103); this rig's own k1.1 0.103 and k1.2
+# 0.0373 lie outside the intervals of the fit on (a), and so do its b1.1 37.5 and
+# b1.3 28.6 mm s (intervals 5.9 .. 24.7 and 4.8 .. 23.3): the fit on (a) does not
+# determine (b), and this rig sits in a basin that ensemble did not reach.
 name: fitted
 rig:
   geometry:
