@@ -143,7 +143,8 @@ def bench_fit(budget: int, jobs: int, seed: int, out: Path, problem=None, fit_on
                      out=out, on_generation=report, resume=resume)
         summary = write_fit(result, out)
         wall, cpu = time.perf_counter() - start, _cpu_s() - cpu
-    compared = compare_fit(out, problem.fit_on, jobs, compare) if plant == "reduced" else []
+    compared = (compare_fit(out, problem.fit_on, jobs, compare)
+                if plant == "reduced" and compare else [])
     ensemble_evaluations = result.ensemble.evaluations if result.ensemble else 0
     evaluations = result.evaluations + result.analysis_evaluations + ensemble_evaluations
     items, _ = read_store(out / EVALUATIONS)

@@ -290,7 +290,10 @@ def bench_fit(budget: int) -> dict:
     out = {}
     for plant in ("multibody", "reduced"):
         with tempfile.TemporaryDirectory() as folder:
-            result = timed_fit(budget, 2, 0, Path(folder), problem=_fit_problem(plant))
+            # the search and the analysis at its optimum; no ensemble, whose
+            # members would double the evaluations
+            result = timed_fit(budget, 2, 0, Path(folder), problem=_fit_problem(plant),
+                               plant=plant, ensemble=0)
         out[plant] = {k: result[k] for k in ("wall_s", "evaluations", "analysis_evaluations",
                                              "wall_per_evaluation_s", "objective",
                                              "calibration_share", "parameters")}

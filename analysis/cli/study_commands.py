@@ -126,6 +126,10 @@ def _add_fit(sub) -> None:
                    "the analysis at the optimum adds up to 2 n + 9 for n parameters")
     p.add_argument("--seed", type=a.bounded("--seed", int, 0, 2**32 - 1), default=0,
                    help="seed of the search; the same seed gives the same fit (default 0)")
+    p.add_argument("--ensemble", type=a.bounded("--ensemble", int, 0, 100_000), default=None,
+                   metavar="N", help="rigs of the ensemble that gives every value its 90 %% "
+                   "interval, each run on every target run (default: the targets file's "
+                   "measurement_error.ensemble; 0: none)")
     p.add_argument("--resume", action="store_true",
                    help="continue the fit whose checkpoint is in --out")
     p.add_argument("--out", required=True, help="output folder")
@@ -273,7 +277,7 @@ def fit_command(args) -> int:
     problem = FitProblem(targets, candidates, args.fit_on)
     problem.check_trajectories()
     check_output_dir(args.out, replaceable=FIT_FILES)
-    settings = FitSettings(budget=args.budget, seed=args.seed)
+    settings = FitSettings(budget=args.budget, seed=args.seed, ensemble=args.ensemble)
     settings.check()
     out = Path(args.out)
 
@@ -287,10 +291,11 @@ def fit_command(args) -> int:
             result = fit(problem, executor, settings, out=out, resume=args.resume,
                          progress=progress)
         summary = write_fit(result, out)
-    total = result.evaluations + result.analysis_evaluations
+    members = result.ensemble.evaluations if result.ensemble is not None else 0
+    total = result.evaluations + result.analysis_evaluations + members
     print(f"fit of '{targets.name}' on {args.fit_on}: sum of squared log residuals "
           f"{result.objective:.4g}; {total} evaluations ({result.evaluations} in the search, "
-          f"{result.analysis_evaluations} at the optimum), "
+          f"{result.analysis_evaluations} at the optimum, {members} in the ensemble), "
           f"{summary['wall_time_per_evaluation_s']:.2f} s each; wrote {out / 'fitted.yaml'} "
           f"and {out / 'report.md'}")
     return 0

@@ -321,8 +321,9 @@ def test_the_command_line_fit_writes_a_report_and_a_runnable_scenario(run_length
     # 8 in the search; at the optimum: the optimum and the start on all runs, the
     # Jacobian's centre and two points for the one parameter, the 7 profile points
     assert (summary["evaluations"], summary["analysis_evaluations"]) == (8, 2 + 3 + 7)
-    assert (f"; {total} evaluations (8 in the search, 12 at the optimum)" in captured.out
-            and "wrote" in captured.out)
+    members = (summary.get("ensemble") or {}).get("evaluations", 0)
+    assert (f"; {total + members} evaluations (8 in the search, 12 at the optimum, {members} in "
+            "the ensemble)" in captured.out and "wrote" in captured.out)
     for name in ("fitted.yaml", "report.md", "fit.json", "bars.png", "parameters.png",
                  "singular_values.png", "profile.png"):
         assert (out / name).stat().st_size > 0, name
