@@ -114,7 +114,7 @@ def fit(problem: FitProblem, executor, settings: FitSettings | None = None, *, o
         (:func:`hpm.analysis.execution.executors.open_executor`).
     settings : FitSettings
     out : path, optional
-        Folder for ``checkpoint.pkl`` and ``evaluations.jsonl``.
+        Folder for ``checkpoint.pkl`` and ``evaluations.parquet`` (the store).
     resume : bool
         Continue from the checkpoint and evaluations in ``out``.
     on_generation : callable, optional
