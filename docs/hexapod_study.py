@@ -71,19 +71,20 @@ def _scenarios():
 
 
 def _task_errors(log) -> dict:
-    """The platform's tracking error in each of its coordinates: largest
-    magnitude, largest after the start's transient (:data:`SETTLED_S`) and
-    integral of the magnitude (eq. 31's form), in mm and mrad (s)."""
-    desired = log.columns(*log.desired_pose_columns)
-    actual = log.columns(*log.pose_columns)
-    error = np.abs(actual - desired) * 1e3
-    dt = float(np.median(np.diff(log.t)))
+    """The platform's tracking error in each of its coordinates
+    (:func:`~hpm.analysis.run.metrics.pose_errors`): largest magnitude,
+    largest after the start's transient (:data:`SETTLED_S`) and eq. 31's
+    integral (:func:`~hpm.analysis.run.metrics.pose_iae`), in mm and mrad (s)."""
+    from hpm.analysis.run.metrics import pose_errors, pose_iae
+
+    error = np.abs(pose_errors(log)) * 1e3
+    integral = pose_iae(log) * 1e3
     names = [c.removesuffix("_m").removesuffix("_rad") for c in log.pose_columns]
     units = ["mm" if c.endswith("_m") else "mrad" for c in log.pose_columns]
     settled = log.t >= SETTLED_S
     return {name: {"unit": unit, "max": float(error[:, i].max()),
                    "max_after_1s": float(error[settled, i].max()),
-                   "integral": float(error[:, i].sum() * dt)}
+                   "integral": float(integral[i])}
             for i, (name, unit) in enumerate(zip(names, units))}
 
 

@@ -61,7 +61,14 @@ def test_a_run_of_the_study_re_simulates(study, key):
     np.testing.assert_allclose(iae_mm_s(log), stored["iae_mm_s"], rtol=1e-9)
     errors = m._task_errors(log)
     for name, value in stored["task_errors"].items():
-        np.testing.assert_allclose(errors[name]["max"], value["max"], rtol=1e-9, atol=1e-12)
+        for what in ("max", "max_after_1s", "integral"):
+            np.testing.assert_allclose(errors[name][what], value[what], rtol=1e-9, atol=1e-12)
+    # eq. 31's sum on the platform's height by hand: rows after t = 0 at the
+    # controller's 10 ms
+    from hpm.analysis.run.metrics import pose_iae
+
+    by_hand = np.abs(log.column("z_ref_m") - log.column("z_m"))[1:].sum() * 0.01
+    np.testing.assert_allclose(pose_iae(log)[2], by_hand, rtol=1e-12)
     # The task-space error is the legs' error seen through the Jacobian: on a
     # heave the platform's z error is the legs' common error over the
     # leg's vertical share (an independent check of the coordinate labels).

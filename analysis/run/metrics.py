@@ -6,7 +6,7 @@ import numpy as np
 
 from .log import RunLog
 
-__all__ = ["tracking_errors", "iae_mm_s", "max_abs_error_mm", "contour_iae_mm_s",
+__all__ = ["tracking_errors", "pose_errors", "pose_iae", "iae_mm_s", "max_abs_error_mm", "contour_iae_mm_s",
            "max_contour_error_mm", "rms_command_V", "saturated_share", "end_stop_contact",
            "run_metrics", "IDENTITY_FIELDS", "METRIC_FIELDS", "PER_LEG"]
 
@@ -39,6 +39,18 @@ def _sample_period(log: RunLog) -> float:
 def iae_mm_s(log: RunLog) -> np.ndarray:
     """eq. 31: ``sum_{k=1..N} |e(t_k)| T_s`` per cylinder [mm s], rows after t = 0."""
     return np.abs(tracking_errors(log)[1:]).sum(axis=0) * _sample_period(log) * 1e3
+
+
+def pose_errors(log: RunLog) -> np.ndarray:
+    """The platform's tracking error in its own coordinates, desired less
+    actual, at every logged row (units of the coordinates: m, rad)."""
+    return log.columns(*log.desired_pose_columns) - log.columns(*log.pose_columns)
+
+
+def pose_iae(log: RunLog) -> np.ndarray:
+    """eq. 31's sum on :func:`pose_errors`, per coordinate [m s, rad s], rows
+    after t = 0."""
+    return np.abs(pose_errors(log)[1:]).sum(axis=0) * _sample_period(log)
 
 
 def max_abs_error_mm(log: RunLog) -> np.ndarray:
