@@ -224,18 +224,19 @@ def resolve_path(value, scenario: Scenario | None = None, *, here=None,
     (:meth:`Motion.on`). Raises :class:`TrajectoryError` naming ``field``."""
     from hpm.plant.files import read_yaml_file
 
+    allowed = (f"must be 1, 2, a motion ({', '.join(motion_names())}) or a waypoint or motion "
+               "file *.yaml")
     text = str(value) if isinstance(value, (str, Path)) else None
-    if text is None or text in ("1", "2"):
+    paper = not isinstance(value, bool) and value in (1, 2, "1", "2")
+    if isinstance(value, Trajectory) or paper:
         return resolve_trajectory(value, here=here, field=field)
-    if text.endswith((".yaml", ".yml")):
+    if text is not None and text.endswith((".yaml", ".yml")):
         path = Path(here) / text if here is not None and (Path(here) / text).exists() \
             else Path(text)
-    elif text in motion_names():
+    elif text is not None and text in motion_names():
         path = MOTION_DIR / f"{text}.yaml"
     else:
-        raise TrajectoryError(f"{field} = {excerpt(text)}: must be 1, 2, a motion "
-                              f"({', '.join(motion_names())}) or a waypoint or motion file "
-                              "*.yaml")
+        raise TrajectoryError(f"{field} = {excerpt(value)}: {allowed}", allowed)
     try:
         document = read_yaml_file(path, field) if path.is_file() else None
     except InputError:

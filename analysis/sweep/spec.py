@@ -660,20 +660,14 @@ def _controllers(value, source: str) -> tuple[str, ...]:
 def _trajectories(value, here: Path, source: str, scenario):
     """Each trajectory the file lists, resolved as ``hpm simulate
     --trajectory`` resolves it; a motion is placed on the base ``scenario``."""
-    from hpm.systems.motions import motion_names, resolve_path
+    from hpm.systems.motions import resolve_path
 
-    allowed = (f"must be 1, 2, a motion ({', '.join(motion_names())}) or a waypoint or motion "
-               "file *.yaml")
     if not isinstance(value, list) or not value:
         raise SweepError(source, "trajectories", value, "must be a non-empty list of 1, 2, "
                          "motions or waypoint or motion files")
     out = []
     for k, item in enumerate(value):
         field = f"trajectories[{k}]"
-        paper = not isinstance(item, bool) and item in (1, 2, "1", "2")
-        if not paper and not (isinstance(item, str) and (item.endswith((".yaml", ".yml"))
-                                                         or item in motion_names())):
-            raise SweepError(source, field, item, allowed)
         try:
             trajectory = resolve_path(item, scenario, here=here, field=field)
         except WaypointFileError:  # names the waypoint file and its field itself
