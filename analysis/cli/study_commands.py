@@ -187,7 +187,7 @@ def default_linear_path(scenario) -> str:
 
 
 def linearize_command(args) -> int:
-    from hpm.diagrams.variants import check_rig_and_path
+    from hpm.systems.trajectories import check_rig_and_path
     from hpm.plant.scenario import load_scenario
 
     from ..design.linear import write_linear
