@@ -29,16 +29,20 @@ import math
 
 import numpy as np
 
-__all__ = ["measurement_sd", "Surrogate", "fit_surrogate", "sample_surrogate", "importance_weights",
+__all__ = ["measurement_sd", "Surrogate", "fit_surrogate", "linear_surrogate", "chi_square",
+           "sample_surrogate", "importance_weights",
            "weighted_quantile", "predictive_quantiles", "summarise", "Ensemble", "QUANTILES"]
 
 QUANTILES = (0.05, 0.5, 0.95)
 
 
-def measurement_sd(column: str, error_sd: float) -> float:
-    """The measurement error's sd in log of a stored column: a measured
-    value's ``error_sd``, a ratio of two measured values' sqrt(2) times it,
-    none for a parameter (``p:``)."""
+def measurement_sd(column: str, error_sd: float, own: dict | None = None) -> float:
+    """The measurement error's sd in log of a stored column: its ``own``
+    (a measured log's IAE: the spread its readings' noise gives), else a
+    measured value's ``error_sd``, a ratio of two measured values' sqrt(2)
+    times it, none for a parameter (``p:``)."""
+    if own and column in own:
+        return float(own[column])
     if column.startswith("p:"):
         return 0.0
     return error_sd * math.sqrt(2.0) if column.startswith("ratio:") else error_sd
@@ -79,30 +83,48 @@ def fit_surrogate(units, residuals, *, ridge: float = 1e-6) -> Surrogate:
     return s
 
 
-def _log_posterior(surrogate: Surrogate, error_sd: float):
+def linear_surrogate(J, r0, u0) -> Surrogate:
+    """The residuals' tangent at ``u0``, ``r0 + J (u - u0)``: the surrogate
+    of a fit on many residuals (a log's samples), whose posterior is narrow
+    beside the search's spread, so that the search's quadratic would miss
+    it; importance weights correct its curvature."""
+    J, r0, u0 = np.asarray(J, float), np.asarray(r0, float), np.asarray(u0, float)
+    return Surrogate(np.vstack([r0 - J @ u0, J.T]), False, 0.0, 2 * len(u0) + 1)
+
+
+def chi_square(residuals, error_sd) -> np.ndarray:
+    """``sum((r / sd)^2)`` per row of ``residuals`` (``error_sd`` one sd or one per residual)."""
+    r = np.atleast_2d(np.asarray(residuals, float))
+    return np.sum((r / np.asarray(error_sd, float)) ** 2, axis=1)
+
+
+def _log_posterior(surrogate: Surrogate, error_sd):
     def log_prob(u):
         u = np.atleast_2d(u)
         inside = np.all((u >= 0.0) & (u <= 1.0), axis=1)
         out = np.full(len(u), -np.inf)
         if inside.any():
-            r = surrogate.residuals(u[inside])
-            out[inside] = -0.5 * np.sum(r ** 2, axis=1) / error_sd ** 2
+            out[inside] = -0.5 * chi_square(surrogate.residuals(u[inside]), error_sd)
         return out
 
     return log_prob
 
 
-def sample_surrogate(surrogate: Surrogate, start, error_sd: float, members: int, seed: int,
-                     *, steps: int = 3000, walkers: int | None = None) -> np.ndarray:
+def sample_surrogate(surrogate: Surrogate, start, error_sd, members: int, seed: int,
+                     *, steps: int = 3000, walkers: int | None = None,
+                     spread=0.02) -> np.ndarray:
     """``members`` points of the surrogate's posterior (the chain's second
-    half, drawn without repeats), walkers started within 0.02 of ``start``."""
+    half, drawn without repeats), walkers started within ``spread`` (one
+    or one per coordinate) of ``start``; ``error_sd`` one sd or one per
+    residual."""
     import emcee
 
     start = np.asarray(start, float)
     n = len(start)
     walkers = walkers or max(32, 2 * n + 2)
     rng = np.random.default_rng(seed)
-    p0 = np.clip(start + 0.02 * rng.standard_normal((walkers, n)), 0.0, 1.0)
+    p0 = np.clip(start + np.asarray(spread, float) * rng.standard_normal((walkers, n)),
+                 0.0, 1.0)
     sampler = emcee.EnsembleSampler(walkers, n, _log_posterior(surrogate, error_sd),
                                     vectorize=True)
     sampler.random_state = np.random.RandomState(seed).get_state()  # its moves' draws
@@ -206,9 +228,11 @@ class Ensemble:
     seed: int
     evaluations: int = 0
     recheck: dict = dc.field(default_factory=dict)
-    # error_sd is hypot(measurement_sd, model_sd).
+    # error_sd is hypot(measurement_sd, model_sd), a value's; a log sample's
+    # is its noise times sample_scale.
     model_sd: float = 0.0
     measurement_sd: float = 0.0
+    sample_scale: float = 1.0
 
     @property
     def size(self) -> int:

@@ -21,10 +21,11 @@ from hpm.plant.scenario import apply_overrides, scenario_from_document
 
 from .problem import FitProblem, canonical, digest
 from .store import EvaluationStore
+from .logs import noisy_iae, reading_iae
 from .targets import TRUE_STROKE
 
 __all__ = ["derived_values", "evaluate_candidate", "CandidateEvaluation", "EvaluationStore",
-           "Evaluator", "reading_iae_mm_s", "run_target"]
+           "Evaluator", "reading_iae_mm_s", "run_target", "pack", "unpack"]
 
 
 def reading_iae_mm_s(log, rows: int) -> np.ndarray:
@@ -38,15 +39,30 @@ def reading_iae_mm_s(log, rows: int) -> np.ndarray:
     if len(ref) < rows + 1:
         raise ValueError(f"the reading at t_{rows - 1} is in row {rows}, beyond the log's "
                          f"{len(ref)} rows")
-    period = float(np.median(np.diff(log.t)))
-    return np.abs(ref[1:rows] - reading[2:rows + 1]).sum(axis=0) * period * 1e3
+    return reading_iae(ref[:rows + 1], reading[:rows + 1], float(np.median(np.diff(log.t))))
 
 
-def run_target(controller: str, trajectory, scenario) -> dict:
+def pack(array) -> bytes:
+    """A series as the store keeps it: float64 bytes, rows then legs."""
+    a = np.ascontiguousarray(array, dtype="<f8")
+    return np.array(a.shape, dtype="<i8").tobytes() + a.tobytes()
+
+
+def unpack(data: bytes) -> np.ndarray:
+    shape = tuple(np.frombuffer(data[:16], dtype="<i8"))
+    return np.frombuffer(data[16:], dtype="<f8").reshape(shape).copy()
+
+
+def run_target(controller: str, trajectory, scenario, measured_ref=None,
+               commands: bool = False) -> dict:
     """One run as a target reads it: simulated a sample beyond the scenario's
     run length (for the last reading), judged on its run length; the IAE on
     the readings (``iae_mm_s``) and on the true stroke
-    (``true_stroke_iae_mm_s``), with the run's other metrics."""
+    (``true_stroke_iae_mm_s``), with the run's other metrics. With
+    ``measured_ref`` (a measured log's desired lengths, rows t_0 .. t_N) the
+    run is that log's model: its rows t_0 .. t_N of readings and commands
+    (``series``, packed; commands with ``commands``) and the largest
+    difference of its desired lengths from the log's (``ref_error_m``)."""
     from ..run.metrics import run_metrics
     from ..run.simulation import simulate
 
@@ -61,6 +77,15 @@ def run_target(controller: str, trajectory, scenario) -> dict:
     metrics = run_metrics(dc.replace(log, data=log.data[:rows], duration_s=duration))
     metrics["true_stroke_iae_mm_s"] = metrics.pop("iae_mm_s")
     metrics["iae_mm_s"] = reading_iae_mm_s(log, rows).tolist()
+    if measured_ref is not None:
+        n = len(measured_ref)
+        if rows < n:
+            raise ValueError(f"the model logged {rows} rows of the log's {n}")
+        ref = log.per_leg("l{i}_ref_m")[:n]
+        metrics["series"] = {"reading": pack(log.per_leg("l{i}_meas_m")[:n]),
+                             "command": pack(log.per_leg("u{i}_cmd_V")[:n]) if commands
+                             else None}
+        metrics["ref_error_m"] = float(np.max(np.abs(ref - np.asarray(measured_ref))))
     return metrics
 
 
@@ -80,8 +105,13 @@ def _target_runs(job: dict, values: dict) -> list[dict]:
         try:
             document = apply_overrides(job["document"], values.items(), source)
             scenario = scenario_from_document(document, source, job["scenario_name"])
+            measured = job.get("logs", {}).get(f"{controller}|{label}")
+            if measured is not None:  # the log's own length
+                scenario = dc.replace(scenario, simulation=dc.replace(
+                    scenario.simulation, duration_s=measured["duration_s"]))
             row.update(run_target(controller, resolve_trajectory(job["trajectories"][label]),
-                                  scenario))
+                                  scenario, None if measured is None else measured["ref"],
+                                  measured is not None and measured["commands"]))
             row["status"], row["message"] = "ok", ""
         except (ScenarioError, TrajectoryError, KinematicsError) as err:
             row["status"], row["message"] = "invalid", str(err)
@@ -159,9 +189,19 @@ class CandidateEvaluation:
     true_iae: dict = dc.field(default_factory=dict)
     metrics: dict = dc.field(default_factory=dict)
     failures: dict = dc.field(default_factory=dict)
+    # A measured log's run: the model's readings and commands at its rows
+    # (``reading``, ``command``: arrays (rows, legs)), with the log (``log``).
+    series: dict = dc.field(default_factory=dict)
 
     def model_value(self, target) -> float:
         """The model's value of ``target`` (nan where its run or the calibration failed)."""
+        if target.log:
+            s = self.series.get(target.run)
+            if s is None:
+                return math.nan
+            log = s["log"]
+            return float(noisy_iae(log.ref, s["reading"], log.period_s,
+                                   target.noise_m)[target.cylinder - 1])
         if target.kind == "iae":
             iae = (self.true_iae if target.metric == TRUE_STROKE else self.iae).get(target.run)
             return math.nan if iae is None else float(iae[target.cylinder - 1])
@@ -297,6 +337,10 @@ class Evaluator:
                 "runs": pending,
                 "trajectories": {label: self.problem.trajectories[label]
                                  for _, label in pending},
+                "logs": {f"{r[0]}|{r[1]}": {"duration_s": self.problem.logs[r].duration_s,
+                                            "ref": self.problem.logs[r].ref,
+                                            "commands": self.problem.logs[r].command is not None}
+                         for r in pending if r in self.problem.logs},
             })
         return jobs
 
@@ -346,6 +390,9 @@ class Evaluator:
                     "metrics": {m: row.get(m) for m in _RUN_METRICS},
                     "contour_iae_mm_s": row.get("contour_iae_mm_s"),
                     "wall_time_s": row.get("wall_time_s")}
+            if "series" in row:
+                item["series"] = row["series"]
+                item["ref_error_m"] = row["ref_error_m"]
             self.cache.add("run", self._run_key(values, run), item)
 
     def _fill(self, ev: CandidateEvaluation, runs) -> None:
@@ -367,6 +414,15 @@ class Evaluator:
                 ev.iae[run] = [float(v) for v in item["iae_mm_s"]]
                 ev.true_iae[run] = [float(v) for v in item["true_stroke_iae_mm_s"]]
                 ev.metrics[run] = item["metrics"]
+                log = self.problem.logs.get(run)
+                if log is not None:
+                    if not item.get("series"):
+                        ev.failures[run] = "run without the log's series"
+                        continue
+                    ev.series[run] = {"log": log, "reading": unpack(item["series"]["reading"]),
+                                      "command": None if item["series"].get("command") is None
+                                      else unpack(item["series"]["command"]),
+                                      "ref_error_m": item.get("ref_error_m")}
 
     def cached(self, values: dict, runs=None) -> CandidateEvaluation:
         """The candidate ``values`` from the cache alone (nothing is run, the

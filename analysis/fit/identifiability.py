@@ -8,11 +8,16 @@ import dataclasses as dc
 
 import numpy as np
 
-__all__ = ["jacobian", "Identifiability", "identifiability", "linearised_profile", "NULL_SHARE"]
+__all__ = ["jacobian", "Identifiability", "identifiability", "linearised_profile", "NULL_SHARE",
+           "DETERMINED_SHARE"]
 
 # A direction whose singular value is below this share of the largest is one
 # the data cannot tell apart from no change.
 NULL_SHARE = 1e-2
+# A parameter is determined when this share of its axis lies in the
+# determined directions: it is fixed, alone or nearly so, not only in a
+# combination with others.
+DETERMINED_SHARE = 0.9
 
 
 def jacobian(residuals, u0, steps, *, central: bool = True):
@@ -92,6 +97,11 @@ class Identifiability:
         others), 0 when no residual moves with it."""
         kept = [k for k in range(len(self.names)) if k not in self.null]
         return np.linalg.norm(self.directions[:, kept], axis=1)
+
+    @property
+    def determined(self) -> list:
+        """The parameters the data determine (:data:`DETERMINED_SHARE`)."""
+        return [n for n, s in zip(self.names, self.determined_share) if s >= DETERMINED_SHARE]
 
     def combination(self, k: int, share: float = 0.25) -> list:
         """(name, component) of direction ``k``'s parameters above ``share``

@@ -122,6 +122,13 @@ class FitProblem:
         self.fit_on = fit_on
         (self.fitted, self.held_out, self.fitted_relations,
          self.held_out_relations) = select_targets(targets, fit_on)
+        # The measured logs by run; a log is fitted (its samples are
+        # residuals) when its IAE values are, and those values are then
+        # reported beside it, not fitted twice.
+        self.logs = {log.run: log for log in targets.logs}
+        chosen = {t.log for t in self.fitted if t.log}
+        self.fitted_logs = [log for log in targets.logs if log.label in chosen]
+        self.fitted_scalars = [t for t in self.fitted if not t.log]
         runs = {t.run for t in self.fitted if t.run is not None}
         for relation in self.fitted_relations:
             runs |= relation.runs
@@ -134,6 +141,19 @@ class FitProblem:
         self.names = [p.key for p in self.parameters]
         self.trajectories = dict(targets.trajectories)
         self.ratios = duration_free_ratios(targets.values)
+        self._check_logs()
+
+    def _check_logs(self) -> None:
+        """A log is of the candidates' rig, whose run length it sets."""
+        c = self.candidates
+        for log in self.targets.logs:
+            if log.rig != c.scenario_name:
+                raise TargetsError(log.file, "rig", log.rig, f"the candidates "
+                                   f"({c.source}) vary rig '{c.scenario_name}'")
+        if self.targets.logs and "simulation.duration_s" in self.names:
+            raise TargetsError(c.source, "parameters.simulation.duration_s", "a candidate",
+                               "a log's run is as long as the log: leave the run length "
+                               "out of the candidates when the targets are logs")
 
     @property
     def size(self) -> int:
@@ -141,7 +161,17 @@ class FitProblem:
 
     @property
     def residual_labels(self) -> list[str]:
-        return [t.label for t in self.fitted] + [r.name for r in self.fitted_relations]
+        labels = [t.label for t in self.fitted_scalars] + [r.name for r in self.fitted_relations]
+        for log in self.fitted_logs:
+            labels += [f"{log.label}:{kind}{i}" for kind in (
+                ("reading", "command") if log.command is not None else ("reading",))
+                for i in range(1, log.legs + 1)]
+        return labels
+
+    @property
+    def sample_residuals(self) -> int:
+        """How many of the residuals are a log's samples (the last ones)."""
+        return sum(log.residual_count for log in self.fitted_logs)
 
     def values(self, u) -> dict:
         """Candidate key -> value at unit-cube point ``u``."""
@@ -154,13 +184,35 @@ class FitProblem:
         return np.array([p.to_unit(p.start) for p in self.parameters])
 
     def residuals(self, ev) -> np.ndarray:
-        """Log residuals of the fitted values and relations."""
-        r = [_residual(ev.model_value(t), t.value) for t in self.fitted]
+        """Log residuals of the fitted values and relations, then each
+        fitted log's samples: ``(model - measured) / sd`` times the
+        measurement error's ``log_sd``, so that a sample off by its noise
+        weighs as a value off by its error."""
+        r = [_residual(ev.model_value(t), t.value) for t in self.fitted_scalars]
         for relation in self.fitted_relations:
             ratio = ev.ratio(relation)
             r.append(relation.residual(ratio) if math.isfinite(ratio) and ratio > 0
                      else PENALTY)
-        return np.array(r)
+        parts = [np.array(r, float)]
+        for log in self.fitted_logs:
+            s = ev.series.get(log.run)
+            if s is None:  # a failed run: as far off as a failed value, on every sample
+                parts.append(np.full(log.residual_count, PENALTY))
+            else:
+                z = log.residuals(s["reading"], s["command"])
+                parts.append(np.where(np.isfinite(z), z * self.targets.log_sd, PENALTY))
+        return np.concatenate(parts)
+
+    def column_sds(self, scale: float = 1.0) -> dict:
+        """The sd in log of each stored column of a log's IAE (``value:``,
+        ``ratio:``): the spread its readings' noise gives a measured IAE,
+        times ``scale``."""
+        own = {f"value:{t.label}": t.noise_sd * scale for t in self.targets.values if t.log}
+        for r in self.ratios:
+            a, b = r.numerator, r.denominator
+            if a.log and b.log:
+                own[f"ratio:{r.label}"] = math.hypot(a.noise_sd, b.noise_sd) * scale
+        return own
 
     def model_values(self, ev) -> dict:
         """Every value the evaluation gives, by column name: ``value:LABEL``
@@ -186,7 +238,11 @@ class FitProblem:
             "targets": [{"label": t.label, "kind": t.kind, "controller": t.controller,
                          "trajectory": t.trajectory, "cylinder": t.cylinder,
                          "measured": t.value, "unit": t.unit, "metric": t.metric,
-                         "fitted": t in fitted} for t in self.targets.values],
+                         "log": t.log, "fitted": t in fitted} for t in self.targets.values],
+            "logs": [{"label": log.label, "file": log.file, "rows": len(log.t),
+                      "legs": log.legs, "stroke_sd_m": log.stroke_sd_m,
+                      "command_sd_V": log.command_sd_V,
+                      "fitted": log in self.fitted_logs} for log in self.targets.logs],
             "ratios": [{"label": r.label, "numerator": r.numerator.label,
                         "denominator": r.denominator.label, "measured": r.value,
                         "fitted": r.fitted(fitted)} for r in self.ratios],
@@ -231,6 +287,7 @@ class FitProblem:
         return digest({
             "targets": [dc.asdict(t) for t in self.targets.values],
             "relations": [dc.asdict(r) for r in self.targets.relations],
+            "logs": [log.digest() for log in self.targets.logs],
             "fit_on": sorted(self.residual_labels),
             "document": c.document, "scenario_name": c.scenario_name,
             "parameters": [dc.asdict(p) for p in self.parameters],

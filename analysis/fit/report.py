@@ -23,6 +23,7 @@ import numpy as np
 
 from ..output.files import atomic_write_json, atomic_write_text, json_ready
 from ..output.plots import pyplot, save_figure
+from .identifiability import DETERMINED_SHARE
 from .reading import TARGETS_DIR
 from .search import EVALUATIONS, FitResult
 from .tables import store_tables
@@ -244,19 +245,104 @@ def fit_summary(result: FitResult, tables: dict | None = None) -> dict:
                 chain_steps=result.settings.chain_steps, recheck=ens.recheck)
     elif result.reach is not None:
         content["reach"] = result.reach
+    if problem.targets.logs:
+        content["logs"] = log_rows(result)
     ident = result.identifiability
     if ident is not None:
-        content["identifiability"] = {
-            "residuals": problem.residual_labels, "parameters": ident.names,
-            "jacobian": ident.jacobian.tolist(),
-            "singular_values": ident.singular_values.tolist(),
-            "directions": ident.directions.tolist(), "null": ident.null,
-            "spread": ident.spread.tolist(), "worst": ident.names[ident.worst],
-            "sensitivity": ident.sensitivity.tolist(),
-            "determined_share": ident.determined_share.tolist(), "profile": result.profile}
+        content["identifiability"] = _identifiability_content(result, ident)
         if result.profile:
             content["converged"] = min(result.profile["objective"]) >= result.objective
     return json_ready(content)
+
+
+def _identifiability_content(result: FitResult, ident) -> dict:
+    problem = result.problem
+    many = problem.sample_residuals > 0
+    return {
+        # a log's samples: the residual blocks, and J^T J for the Jacobian
+        "residuals": problem.residual_labels, "parameters": ident.names,
+        "jacobian": None if many else ident.jacobian.tolist(),
+        "gram": (ident.jacobian.T @ ident.jacobian).tolist() if many else None,
+        "determined": ident.determined,
+        "singular_values": ident.singular_values.tolist(),
+        "directions": ident.directions.tolist(), "null": ident.null,
+        "spread": ident.spread.tolist(), "worst": ident.names[ident.worst],
+        "sensitivity": ident.sensitivity.tolist(),
+        "determined_share": ident.determined_share.tolist(), "profile": result.profile}
+
+
+def log_rows(result: FitResult) -> list[dict]:
+    """Each measured log at the optimum: per leg the RMS of its reading
+    residuals in noise sds (and of the commands'), the largest reading
+    residual [mm], and how far the model's desired lengths are from the log's."""
+    rows = []
+    fitted = set(map(id, result.problem.fitted_logs))
+    for log in result.problem.targets.logs:
+        s = (result.full.series if result.full else {}).get(log.run)
+        row = {"label": log.label, "file": _shown(log.file), "fitted": id(log) in fitted,
+               "rows": len(log.t), "legs": log.legs, "stroke_sd_mm": log.stroke_sd_m * 1e3,
+               "command_sd_V": log.command_sd_V, "rms_reading_sd": None,
+               "max_reading_mm": None, "rms_command_sd": None, "ref_error_mm": None}
+        if s is not None:
+            z = (s["reading"][1:] - log.reading[1:]) / log.stroke_sd_m
+            row.update(rms_reading_sd=np.sqrt(np.mean(z ** 2, axis=0)).tolist(),
+                       max_reading_mm=(np.max(np.abs(z), axis=0) * log.stroke_sd_m * 1e3)
+                       .tolist(), ref_error_mm=1e3 * float(s["ref_error_m"]))
+            if log.command is not None:
+                zc = (s["command"][1:] - log.command[1:]) / log.command_sd_V
+                row["rms_command_sd"] = np.sqrt(np.mean(zc ** 2, axis=0)).tolist()
+        rows.append(row)
+    return rows
+
+
+def _log_lines(summary: dict) -> list:
+    rows = summary.get("logs")
+    if not rows:
+        return []
+    lines = ["", "## Measured logs", "",
+             "Each log's readings against the fitted model's on its trajectory and length: "
+             "per leg the RMS residual in sds of the stated noise (1: the model is as close "
+             "as the noise allows), the largest residual, and the largest difference "
+             "between the model's desired lengths and the log's (not 0: the log is not of "
+             "this trajectory on this rig's geometry).", "",
+             "![reading residuals per leg](log_residuals.png)", "",
+             "| log | | rows | noise [mm] | RMS residual / noise, per leg | largest [mm] | "
+             "desired lengths off by [mm] |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        def legs(values, digits=3):
+            return "-" if values is None else " / ".join(_g(v, digits) for v in values)
+
+        lines.append(f"| {r['label']} (`{r['file']}`) | {'fitted' if r['fitted'] else 'held out'}"
+                     f" | {r['rows']} | {_g(r['stroke_sd_mm'], 3)} | {legs(r['rms_reading_sd'])}"
+                     f" | {legs(r['max_reading_mm'])} | {_g(r['ref_error_mm'], 3)} |")
+    return lines
+
+
+def _log_figure(plt, result: FitResult, path: Path) -> None:
+    logs = [log for log in result.problem.targets.logs
+            if result.full is not None and log.run in result.full.series]
+    if not logs:
+        return
+    legs = max(log.legs for log in logs)
+    fig, axes = plt.subplots(len(logs), 1, figsize=(8, 1.9 * len(logs) + 0.6), sharex=True,
+                             squeeze=False)
+    fitted = set(map(id, result.problem.fitted_logs))
+    for ax, log in zip(axes[:, 0], logs):
+        s = result.full.series[log.run]
+        for i in range(log.legs):
+            ax.plot(log.t[1:], 1e3 * (log.reading[1:, i] - s["reading"][1:, i]), lw=0.6,
+                    label=f"leg {i + 1}")
+        band = 2e3 * log.stroke_sd_m
+        ax.axhspan(-band, band, color="0.85", zorder=0, label="+-2 noise sd")
+        ax.set_ylabel("measured -\nmodel [mm]", fontsize=8)
+        ax.set_title(f"{log.label} ({'fitted' if id(log) in fitted else 'held out'})",
+                     fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, ncol=min(legs + 1, 7), loc="upper right")
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+    plt.close(fig)
 
 
 def _rms(values):
@@ -273,8 +359,7 @@ def _report(result: FitResult, summary: dict) -> str:
         f"Targets `{_shown(problem.targets.source)}`, candidates "
         f"`{_shown(problem.candidates.source)}` "
         f"({len(problem.parameters)} parameters on the '{problem.candidates.scenario_name}' "
-        f"scenario). Residuals `log(model / measured)`; {len(problem.fitted)} values and "
-        f"{len(problem.fitted_relations)} relations fitted. CMA-ES (seed {s.seed}) then a "
+        f"scenario). {_residuals_said(problem)} CMA-ES (seed {s.seed}) then a "
         f"bounded least-squares polish: {result.evaluations} evaluations in "
         f"{result.generations} generation{'' if result.generations == 1 else 's'} "
         f"(budget {s.budget}), "
@@ -298,6 +383,7 @@ def _report(result: FitResult, summary: dict) -> str:
                               else f"{r['label']} (failed)" for r in held) + "."]
     lines += _ratio_lines(summary)
     lines += _prediction_lines(summary)
+    lines += _log_lines(summary)
     lines += _saturation_lines(summary)
     lines += _relation_lines(summary)
     if summary["failures_at_optimum"]:
@@ -312,6 +398,19 @@ def _report(result: FitResult, summary: dict) -> str:
     for p in summary["parameters"]:
         lines.append(f"- `{p['key']}`: {p['reason']}")
     return "\n".join(lines) + "\n"
+
+
+def _residuals_said(problem) -> str:
+    said = (f"Residuals `log(model / measured)`; {len(problem.fitted_scalars)} values and "
+            f"{len(problem.fitted_relations)} relations fitted.")
+    if problem.fitted_logs:
+        said += (f" And {problem.sample_residuals} samples of "
+                 f"{len(problem.fitted_logs)} measured logs "
+                 f"({', '.join(log.label for log in problem.fitted_logs)}): `(model - "
+                 f"measured) / noise sd` of each reading (and command where its noise is "
+                 f"given), times the measurement error's {problem.targets.log_sd:g}, so that "
+                 "a sample off by its noise weighs as a value off by its error.")
+    return said
 
 
 def _target_lines(summary: dict) -> list:
@@ -481,12 +580,12 @@ def _reach_lines(result: FitResult, summary: dict) -> list:
 
 
 def _identifiability_lines(result: FitResult, ident) -> list:
-    problem, s = result.problem, result.settings
+    s = result.settings
     sv = ident.singular_values
-    m, n = len(problem.residual_labels), len(ident.names)
+    m, n = ident.jacobian.shape
     shown = min(m, n)
     lines = ["", "## Identifiability", "",
-             f"Jacobian of the {m} fitted log residuals against the {n} parameters' unit "
+             f"Jacobian of the {m} fitted residuals against the {n} parameters' unit "
              "coordinates (0 at the lower bound, 1 at the upper; in log where the scale is "
              f"log), central differences of {s.jacobian_step:g} at the optimum. A direction "
              "whose singular value is below 1 % of the largest moves the residuals by less "
@@ -508,6 +607,10 @@ def _identifiability_lines(result: FitResult, ident) -> list:
               "determined share |", "|---|---|---|"]
     for name, change, share in zip(ident.names, ident.sensitivity, ident.determined_share):
         lines.append(f"| `{name}` | {change:.3g} | {share:.2f} |")
+    named = [name for name in ident.names if name not in ident.determined]
+    lines += ["", f"Determined (share >= {DETERMINED_SHARE:g}): "
+              + (", ".join(f"`{n}`" for n in ident.determined) or "none") + "; not: "
+              + (", ".join(f"`{n}`" for n in named) or "none") + "."]
     blind = [name for name, share in zip(ident.names, ident.determined_share) if share < 0.1]
     if blind:
         lines += ["", "Not determined by these targets at all: "
@@ -535,6 +638,7 @@ def _figures(result: FitResult, summary: dict, out: Path) -> None:
     plt = pyplot()
     _bars(plt, result, summary, out / "bars.png")
     _parameter_positions(plt, result, summary, out / "parameters.png")
+    _log_figure(plt, result, out / "log_residuals.png")
     if result.identifiability is not None:
         _identifiability_figures(plt, result, out)
 

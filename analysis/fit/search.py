@@ -28,8 +28,8 @@ import numpy as np
 
 from ..errors import FitError
 from ..output.files import atomic_write_bytes
-from .ensemble import (Ensemble, fit_surrogate, importance_weights, measurement_sd,
-                       sample_surrogate, summarise)
+from .ensemble import (Ensemble, chi_square, fit_surrogate, importance_weights,
+                       linear_surrogate, measurement_sd, sample_surrogate, summarise)
 from .evaluation import CandidateEvaluation, Evaluator
 from .store import COMPLETE, SEARCHING, EvaluationStore
 from .tables import REACH_BAND, reach_rows
@@ -64,6 +64,7 @@ class FitResult:
     rig_document: dict | None = None     # the fitted scenario with the derived values
     derived: dict | None = None
     identifiability: Identifiability | None = None
+    jacobian_centre: np.ndarray | None = None   # the residuals the Jacobian is taken about
     profile: dict | None = None
     analysis_evaluations: int = 0
     reach: list | None = None            # search_reach() over the history
@@ -359,6 +360,7 @@ def _finish(result: FitResult, evaluator: Evaluator, tell=lambda phase: None) ->
                           for p in problem.parameters])
         tell("identifiability: the Jacobian at the optimum")
         J, r0 = jacobian(residual_batch, result.best_unit, steps)
+        result.jacobian_centre = r0
         ident = identifiability(J, problem.names)
         result.identifiability = ident
         grid = np.linspace(0.0, 1.0, settings.profile_points)
@@ -414,6 +416,32 @@ def _surrogate_data(result: FitResult, evaluator: Evaluator):
     return np.array(units, float), np.array(residuals, float)
 
 
+def _error_model(result: FitResult, evaluator: Evaluator):
+    """The sd of each fitted residual, where the walkers start, and the
+    own sd of each column a log's noise sets.
+
+    A value's or relation's sd is the measurement error's (``error_sd``)
+    with the model's own misfit at the optimum, their RMS log residual,
+    added: a rig the candidates cannot make match is no reason for
+    intervals narrower than the misfit. A log sample's is its noise, times
+    the RMS of the samples' residuals in noise sds where that is above 1 (a
+    model that misses the log by more than its noise)."""
+    problem, settings = result.problem, result.settings
+    r = problem.residuals(result.best)
+    m = len(r) - problem.sample_residuals
+    model_sd = float(np.sqrt(np.mean(r[:m] ** 2))) if settings.model_error and m else 0.0
+    scalar_sd = math.hypot(settings.error_sd, model_sd)
+    log_sd = problem.targets.log_sd
+    scale = 1.0
+    if problem.sample_residuals and settings.model_error:
+        scale = max(1.0, float(np.sqrt(np.mean((r[m:] / log_sd) ** 2))))
+    sd = np.concatenate([np.full(m, scalar_sd), np.full(len(r) - m, log_sd * scale)])
+    column_sd = problem.column_sds(scale)
+    evaluator.cache.set_meta(model_sd=model_sd, ensemble_sd=scalar_sd, sample_scale=scale,
+                             column_sd=column_sd)
+    return sd, 0.02, column_sd
+
+
 def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensemble:
     """The fit's ensemble (:mod:`hpm.analysis.fit.ensemble`): the surrogate,
     its MCMC, ``ensemble`` members run on every run a measured value reads
@@ -421,24 +449,29 @@ def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensembl
     the summary of every value, ``recheck`` members run again from nothing."""
     problem, settings = result.problem, result.settings
     count = evaluator.count
-    units, residuals = _surrogate_data(result, evaluator)
-    surrogate = fit_surrogate(units, residuals)
-    # The model's own misfit at the optimum, as a second error beside the
-    # measurement's: a rig the candidates cannot make match is no reason for
-    # intervals narrower than the misfit.
-    model_sd = float(np.sqrt(np.mean(problem.residuals(result.best) ** 2))) \
-        if settings.model_error else 0.0
-    sd = math.hypot(settings.error_sd, model_sd)
-    evaluator.cache.set_meta(model_sd=model_sd, ensemble_sd=sd)
+    sd, spread, column_sd = _error_model(result, evaluator)
+    if problem.sample_residuals and result.identifiability is not None:
+        J = result.identifiability.jacobian
+        surrogate = linear_surrogate(J, result.jacobian_centre, result.best_unit)
+        # walkers started where the tangent's posterior lies
+        spread = np.sqrt(np.diag(np.linalg.pinv((J / sd[:, None]).T @ (J / sd[:, None]))))
+        spread = np.clip(spread, 1e-6, 0.05)
+    else:
+        units, residuals = _surrogate_data(result, evaluator)
+        surrogate = fit_surrogate(units, residuals)
     drawn = sample_surrogate(surrogate, result.best_unit, sd, settings.ensemble,
-                             settings.seed, steps=settings.chain_steps)
+                             settings.seed, steps=settings.chain_steps, spread=spread)
     # A member is a point of the candidates' grid: the values run are the values reported.
     members = np.array([problem.unit(problem.values(u)) for u in drawn])
     evs = evaluator([problem.values(u) for u in members], problem.value_runs)
-    objective = np.array([problem.objective(ev) if not any(
-        r in ev.failures for r in problem.fit_runs) else math.nan for ev in evs])
-    sur = np.sum(surrogate.residuals(members) ** 2, axis=1)
-    weights = importance_weights(objective, sur, sd)
+    failed = [any(r in ev.failures for r in problem.fit_runs) for ev in evs]
+    objective = np.array([math.nan if bad else problem.objective(ev)
+                          for bad, ev in zip(failed, evs)])
+    real = np.array([math.nan if bad else chi_square(problem.residuals(ev), sd)[0]
+                     for bad, ev in zip(failed, evs)])
+    sur_residuals = surrogate.residuals(members)
+    sur = np.sum(sur_residuals ** 2, axis=1)
+    weights = importance_weights(real, chi_square(sur_residuals, sd), 1.0)
     quantities: dict = {}
     for ev in evs:
         for k, v in problem.model_values(ev).items():
@@ -447,15 +480,18 @@ def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensembl
         quantities[f"p:{key}"] = list(map(problem.parameters[problem.names.index(key)]
                                           .from_unit, u))
     quantities = {k: np.array(v, float) for k, v in quantities.items()}
-    summary = {k: summarise(v, weights, measurement_sd(k, sd))
+    scalar_sd = float(evaluator.cache.meta["ensemble_sd"])
+    summary = {k: summarise(v, weights, measurement_sd(k, scalar_sd, column_sd))
                for k, v in quantities.items()}
     for k, (u, ev) in enumerate(zip(members, evs)):
         record(evaluator.cache, problem, f"ensemble:{k:05d}", "ensemble", k, u, ev,
                objective[k], settings.seed, weight=float(weights[k]),
                surrogate_objective=float(sur[k]))
-    ensemble = Ensemble(members, weights, objective, sur, sd, surrogate,
-                        quantities, summary, settings.seed, model_sd=model_sd,
-                        measurement_sd=settings.error_sd)
+    meta = evaluator.cache.meta
+    ensemble = Ensemble(members, weights, objective, sur, scalar_sd, surrogate,
+                        quantities, summary, settings.seed, model_sd=meta["model_sd"],
+                        measurement_sd=settings.error_sd,
+                        sample_scale=meta.get("sample_scale", 1.0))
     ensemble.recheck = _recheck(result, ensemble, executor)
     ensemble.evaluations = evaluator.count - count + len(ensemble.recheck["members"])
     return ensemble

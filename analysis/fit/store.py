@@ -5,9 +5,11 @@ Three kinds of rows, one table:
 - ``calibration``: one rig's eq. 30 calibration (``k1_V_per_mm_s_1..3``,
   ``k2_V_per_N_1..3``), keyed by what the calibration depends on;
 - ``run``: one candidate's run of one (controller, trajectory): the IAE on
-  the rig's readings (``iae_mm_s_1..3``) and on the true stroke
-  (``true_stroke_iae_mm_s_1..3``), the valve saturation and end-stop contact
-  per cylinder;
+  the rig's readings (``iae_mm_s_1..N``) and on the true stroke
+  (``true_stroke_iae_mm_s_1..N``), the valve saturation and end-stop contact
+  per cylinder; the run of a measured log also its readings and commands at
+  the log's rows (``series_reading``, ``series_command``: float64 bytes) and
+  how far its desired lengths are from the log's (``ref_error_m``);
 - ``evaluation``: one candidate as the fit used it (its phase, generation,
   parameters ``p:KEY`` and unit coordinates ``u:KEY``, every fitted and
   computed value ``value:LABEL``, ``true:LABEL``, ``ratio:LABEL``, the
@@ -37,6 +39,7 @@ FLUSH_EVERY_S = 5.0
 METADATA_KEY = b"hpm_fit"
 SEARCHING, COMPLETE = "searching", "complete"
 _CYL = (1, 2, 3)
+_SERIES = ("reading", "command")
 _RUN_LISTS = ("iae_mm_s", "true_stroke_iae_mm_s", "saturated_share", "end_stop_contact",
               "max_abs_command_V")
 _CONSTANTS = ("k1_V_per_mm_s", "k2_V_per_N")
@@ -47,9 +50,8 @@ def _flat_calibration(key: str, item: dict) -> dict:
            "message": item["message"], "wall_time_s": item.get("wall_time_s")}
     constants = item.get("constants") or {}
     for name in _CONSTANTS:
-        for i in _CYL:
-            values = constants.get(name)
-            row[f"{name}_{i}"] = None if values is None else float(values[i - 1])
+        for i, v in enumerate(constants.get(name) or [None] * len(_CYL), start=1):
+            row[f"{name}_{i}"] = None if v is None else float(v)
     row.update({f"p:{k}": v for k, v in item.get("values", {}).items()})
     return row
 
@@ -63,12 +65,23 @@ def _flat_run(key: str, item: dict) -> dict:
         values = item.get(name)
         if values is None:
             values = item.get("metrics", {}).get(name)
-        for i in _CYL:
-            v = None if values is None else values[i - 1]
+        for i, v in enumerate(values or [None] * len(_CYL), start=1):
             row[f"{name}_{i}"] = None if v is None else (bool(v) if name == "end_stop_contact"
                                                          else float(v))
+    if item.get("series"):
+        row.update({f"series_{k}": item["series"][k] for k in _SERIES})
+        row["ref_error_m"] = item.get("ref_error_m")
     row.update({f"p:{k}": v for k, v in item.get("values", {}).items()})
     return row
+
+
+def _legs(row: dict, name: str) -> list:
+    """``name_1``, ``name_2``, ... of ``row``, as many as it has."""
+    out, i = [], 1
+    while f"{name}_{i}" in row:
+        out.append(row[f"{name}_{i}"])
+        i += 1
+    return out
 
 
 def _present(v) -> bool:
@@ -81,8 +94,9 @@ def _values_of(row: dict) -> dict:
 
 def _calibration_item(row: dict) -> dict:
     constants = None
-    if all(_present(row.get(f"{n}_{i}")) for n in _CONSTANTS for i in _CYL):
-        constants = {n: [float(row[f"{n}_{i}"]) for i in _CYL] for n in _CONSTANTS}
+    given = {n: _legs(row, n) for n in _CONSTANTS}
+    if all(v and all(map(_present, v)) for v in given.values()):
+        constants = {n: [float(x) for x in v] for n, v in given.items()}
     return {"kind": "calibration", "key": row["key"], "status": row["status"],
             "message": row["message"] or "", "constants": constants,
             "wall_time_s": row.get("wall_time_s"), "values": _values_of(row)}
@@ -90,10 +104,12 @@ def _calibration_item(row: dict) -> dict:
 
 def _run_item(row: dict) -> dict:
     def column(name):
-        values = [row.get(f"{name}_{i}") for i in _CYL]
-        return [None if not _present(v) else v for v in values]
+        return [None if not _present(v) else v for v in _legs(row, name)]
 
-    return {"kind": "run", "key": row["key"], "status": row["status"],
+    series = None
+    if row.get("series_reading") is not None:
+        series = {k: row.get(f"series_{k}") for k in _SERIES}
+    return {"kind": "run", "series": series, "ref_error_m": row.get("ref_error_m"), "key": row["key"], "status": row["status"],
             "message": row["message"] or "", "controller": row.get("controller"),
             "trajectory": row.get("trajectory"),
             "iae_mm_s": column("iae_mm_s"),
@@ -184,6 +200,8 @@ class EvaluationStore:
             kinds = {type(v) for v in values if v is not None}
             if kinds <= {bool}:
                 arrays[c] = pa.array(values, pa.bool_())
+            elif kinds == {bytes}:
+                arrays[c] = pa.array(values, pa.binary())
             elif kinds <= {int, float, bool}:
                 arrays[c] = pa.array([None if v is None else float(v) for v in values],
                                      pa.float64())

@@ -61,6 +61,7 @@ def store_tables(path) -> dict:
         tables["ensemble"] = {"size": len(ensemble), "effective_size": effective_size(weights),
                               "error_sd": error_sd, "measurement_sd": float(meta["error_sd"]),
                               "model_sd": float(meta.get("model_sd", 0.0)),
+                              "sample_scale": float(meta.get("sample_scale", 1.0)),
                               "seed": int(meta["seed"])}
         tables["predictions_table"] = _predictions(meta, ensemble, weights, error_sd)
         tables["ensemble_parameters"] = [
@@ -127,7 +128,8 @@ def _predictions(meta: dict, ensemble: list, weights, error_sd: float) -> list[d
               for r in meta["ratios"]]
     for column, label, measured, fitted, kind in items:
         values = np.array([_num(r.get(column)) for r in ensemble])
-        s = summarise(values, weights, measurement_sd(column, error_sd))
+        s = summarise(values, weights, measurement_sd(column, error_sd,
+                                                      meta.get("column_sd")))
         low, high = s["predictive_low"], s["predictive_high"]
         inside = bool(low <= measured <= high) if math.isfinite(low) else None
         out.append({"label": label, "kind": kind, "measured": measured, "fitted": fitted,

@@ -61,7 +61,7 @@ __all__ = [
 ]
 
 _TARGET_KEYS = ("name", "description", "source", "integrates", "iae", "calibration",
-                "relations", "measurement_error")
+                "relations", "measurement_error", "logs")
 _ERROR_KEYS = ("log_sd", "ensemble", "source")
 # The measurement error's sd in log and the ensemble's size a file may ask for.
 LOG_SD_BOUNDS = (0.001, 2.0)
@@ -98,6 +98,12 @@ class Target:
     source: str = ""
     # What an IAE integrates: READING or TRUE_STROKE ("" for a constant).
     metric: str = ""
+    # An IAE of a measured log (its label, ``a1``): the model's is that of its
+    # readings with the log's noise (sd ``noise_m`` [m]), whose spread is
+    # ``noise_sd`` of the value, in log.
+    log: str = ""
+    noise_m: float = 0.0
+    noise_sd: float = 0.0
 
     @property
     def label(self) -> str:
@@ -192,6 +198,8 @@ class Targets:
     log_sd: float = 0.1
     ensemble: int = 0
     error_source: str = ""
+    # Measured run logs (hpm.analysis.fit.logs.MeasuredLog), by label.
+    logs: tuple = ()
 
     @property
     def runs(self) -> set:
@@ -331,6 +339,13 @@ def load_targets(name_or_path) -> Targets:
     trajectories: dict = {}
     metric = _metric(doc.get("integrates", READING), source, "integrates")
     values = _iae_values(doc.get("iae", []), source, here, trajectories, metric)
+    logs = []
+    if doc.get("logs") is not None:
+        from .logs import load_logs
+
+        logs = load_logs(doc["logs"], source, here, lambda value, where, folder: _trajectory(
+            value, where, "trajectory", folder, trajectories))
+        values += _log_values(logs, values, source)
     values += _calibration_values(doc.get("calibration"), source)
     relations = []
     raw = doc.get("relations", [])
@@ -342,12 +357,12 @@ def load_targets(name_or_path) -> Targets:
         relations.append(_relation(entry, source, where, here, trajectories, names))
     if not values and not relations:
         raise TargetsError(source, "iae", [], "a targets file needs at least one IAE value, "
-                           "calibrated constant or relation")
+                           "log, calibrated constant or relation")
     log_sd, ensemble, error_source = _measurement_error(doc.get("measurement_error"), source)
     return Targets(name=name, source=source, description=description or top_source,
                    values=tuple(values), relations=tuple(relations),
                    trajectories=trajectories, log_sd=log_sd, ensemble=ensemble,
-                   error_source=error_source)
+                   error_source=error_source, logs=tuple(logs))
 
 
 def _measurement_error(entry, source: str) -> tuple:
@@ -399,6 +414,23 @@ def _iae_values(iae, source: str, here: Path, trajectories: dict,
                              text(entry.get("source", ""), source, f"{where}.source"),
                              _metric(entry.get("integrates", metric), source,
                                      f"{where}.integrates")))
+    return values
+
+
+def _log_values(logs, given, source: str) -> list[Target]:
+    """Each log's legs' IAE (eq. 31 on its readings), as targets read from it."""
+    taken = {(t.controller, t.trajectory, t.cylinder) for t in given}
+    values = []
+    for log in logs:
+        iae, sd = log.iae_mm_s(), log.iae_sd_mm_s()
+        for i, (value, spread) in enumerate(zip(iae, sd)):
+            if (log.controller, log.trajectory, i + 1) in taken:
+                raise TargetsError(source, "logs", log.file, f"gives the IAE of {log.label}."
+                                   f"{i + 1}, which an iae entry gives too")
+            value = max(float(value), MEASURED_IAE_MM_S[0])
+            values.append(Target("iae", log.controller, log.trajectory, i + 1, value,
+                                 log.file, READING, log=log.label, noise_m=log.stroke_sd_m,
+                                 noise_sd=float(spread) / value))
     return values
 
 

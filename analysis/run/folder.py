@@ -31,7 +31,7 @@ from .log import LEG_COLUMNS, LOG_COLUMNS, RunLog, log_columns
 from .metrics import run_metrics
 
 __all__ = ["FORMAT_VERSION", "RUN_FILES", "TRAJECTORY_FILE", "PARTIAL_LOG", "write_log_csv",
-           "read_log_csv",
+           "read_log_csv", "read_log_table",
            "write_run", "write_partial_run", "run_is_whole", "read_run"]
 
 # Version of a run folder's layout, in its metrics.json. 1: before the log
@@ -52,8 +52,11 @@ PARTIAL_LOG = "log.partial.csv"
 MAX_LOG_BYTES = 256 * 2**20
 
 
-def write_log_csv(log: RunLog, path) -> Path:
-    lines = [",".join(log.names)]
+def write_log_csv(log: RunLog, path, header: dict | None = None) -> Path:
+    """The log as CSV; ``header`` entries go first as ``# key: value`` lines
+    (what a rig's log names: its rig, controller and trajectory)."""
+    lines = [f"# {k}: {v}" for k, v in (header or {}).items()]
+    lines += [",".join(log.names)]
     lines += [",".join(f"{v:.10g}" for v in row) for row in log.data]
     return atomic_write_text(path, "\n".join(lines) + "\n")
 
@@ -62,21 +65,41 @@ def read_log_csv(path, max_bytes: int | None = None) -> tuple[list[str], np.ndar
     """A log's header and rows, read by the one reader (a regular UTF-8 file
     of at most ``max_bytes``, default :data:`MAX_LOG_BYTES`); every row must
     have the header's values, each a number. Raises :class:`RunFormatError`."""
+    _, header, data = read_log_table(path, max_bytes, comments=False)
+    return header, data
+
+
+def read_log_table(path, max_bytes: int | None = None, *,
+                   comments: bool = True) -> tuple[dict, list[str], np.ndarray]:
+    """A log's leading ``# key: value`` lines (with ``comments``; a rig's
+    log names its rig, controller and trajectory there), its header and its
+    rows, as :func:`read_log_csv` reads them."""
     path = Path(path)
     text = read_text_file(path, "log.csv", max_bytes or MAX_LOG_BYTES, error=RunFormatError)
     lines = text.splitlines()
-    if not lines or not lines[0].strip():
+    meta: dict = {}
+    skip = 0
+    while comments and skip < len(lines) and lines[skip].startswith("#"):
+        key, colon, value = lines[skip][1:].partition(":")
+        if not colon or not key.strip():
+            raise RunFormatError(str(path), f"line {skip + 1}", excerpt(lines[skip], 60),
+                                 "a comment line before the header must be '# key: value'")
+        meta[key.strip()] = value.strip()
+        skip += 1
+    if skip >= len(lines) or not lines[skip].strip():
         raise RunFormatError(str(path), "header", summary(None), "must start with a header "
                              "line naming the columns")
-    header = lines[0].split(",")
+    header = lines[skip].split(",")
+    body = lines[skip:]
     try:
-        data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+        data = np.loadtxt(io.StringIO("\n".join(body)), delimiter=",", skiprows=1, ndmin=2,
+                          comments=None)
     except ValueError:  # a row cut short, a word for a number: say which
-        _refuse_row(path, header, lines[1:])
+        _refuse_row(path, header, body[1:])
         raise
     if data.size and data.shape[1] != len(header):
-        _refuse_row(path, header, lines[1:])
-    return header, data.reshape(-1, len(header))
+        _refuse_row(path, header, body[1:])
+    return meta, header, data.reshape(-1, len(header))
 
 
 def _refuse_row(path: Path, header, rows) -> None:

@@ -1,0 +1,259 @@
+"""Identification from measured logs, on a synthetic rig: three candidate
+parameters moved from the paper's rig, velocity control (a) on both
+trajectories for 2 s, stroke noise of 0.05 mm in the loop, the reduced
+plant. Fitted on the (a) logs' samples; the (b) logs are held out. The
+determined parameters must come back within 5 %, the (b) logs' IAE within
+10 % and inside their 90 % intervals. Bad log files are refused in one line
+naming the file and the column or field."""
+
+import math
+import textwrap
+
+import numpy as np
+import pytest
+import yaml
+
+from hpm.analysis.errors import TargetsError
+from hpm.analysis.execution.executors import ProcessExecutor
+from hpm.analysis.fit.candidates import load_candidates
+from hpm.analysis.fit.logs import noisy_iae, noisy_iae_sd, reading_iae
+from hpm.analysis.fit.problem import FitProblem, FitSettings
+from hpm.analysis.fit.report import write_fit
+from hpm.analysis.fit.search import fit
+from hpm.analysis.fit.synthetic import write_synthetic_logs
+from hpm.analysis.fit.targets import load_targets
+
+pytestmark = pytest.mark.xdist_group(name="both_cores")
+
+CANDIDATES = """\
+    name: synthetic_logs
+    scenario: paper
+    set:
+      simulation.plant: !ReducedPlant {}
+    controller:
+      calibration: {duration_s: 0.15, window_start_s: 0.05}
+      counterbalance_force_N: 352.5
+    parameters:
+      rig.support.counterbalance_force_N:
+        {low: 300.0, high: 560.0, scale: linear, reason: a support force about the model's}
+      rig.valve.k1_V_per_mm_s[0]:
+        {low: 0.0103, high: 0.0412, scale: log, reason: the first valve's velocity constant}
+      rig.friction.viscous_N_s_per_m[1]:
+        {low: 0.0, high: 300.0, scale: linear, reason: the second cylinder's seal friction}
+"""
+TRUTH = {"rig.support.counterbalance_force_N": 430.0, "rig.valve.k1_V_per_mm_s[0]": 0.025,
+         "rig.friction.viscous_N_s_per_m[1]": 120.0}
+RUNS = [("a", 1), ("a", 2), ("b", 1), ("b", 2)]
+NOISE_MM = 0.05
+DURATION_S = 2.0
+
+
+@pytest.fixture(scope="module")
+def executor():
+    pool = ProcessExecutor(2)
+    yield pool
+    pool.shutdown()
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory, executor):
+    folder = tmp_path_factory.mktemp("logs")
+    (folder / "candidates.yaml").write_text(textwrap.dedent(CANDIDATES))
+    candidates = load_candidates(folder / "candidates.yaml")
+    targets = write_synthetic_logs(candidates, TRUTH, RUNS, DURATION_S, NOISE_MM, folder,
+                                   executor=executor, seed=11, ensemble=30)
+    return folder, targets
+
+
+@pytest.fixture(scope="module")
+def fitted(logs, executor):
+    folder, targets = logs
+    problem = FitProblem(load_targets(targets), load_candidates(folder / "candidates.yaml"), "a")
+    settings = FitSettings(budget=24, seed=0, ensemble=30, chain_steps=600, recheck=1)
+    result = fit(problem, executor, settings, out=folder / "fit")
+    return result, write_fit(result, folder / "fit"), folder
+
+
+def test_the_synthetic_logs_are_a_rigs_logs(logs):
+    """Each log holds a rig computer's columns at the sample period, from
+    t = 0 to the run length, its header naming rig, controller and
+    trajectory; the held-out (b) errors are well above the noise's floor."""
+    folder, path = logs
+    targets = load_targets(path)
+    assert [log.label for log in targets.logs] == ["a1", "a2", "b1", "b2"]
+    text = (folder / "logs" / "a_1.csv").read_text().splitlines()
+    assert text[:3] == ["# rig: paper", "# controller: a", "# trajectory: 1"]
+    for log in targets.logs:
+        assert len(log.t) == round(DURATION_S / 0.01) + 1
+        assert np.allclose(np.diff(log.t), 0.01, atol=1e-9) and log.t[0] == 0.0
+        # the IAE noise alone gives: E|n| per sample, N samples
+        floor = NOISE_MM * math.sqrt(2 / math.pi) * (len(log.t) - 2) * 0.01
+        assert np.all(log.iae_mm_s() >= 5 * floor), (log.label, log.iae_mm_s(), floor)
+
+
+def test_the_fit_recovers_the_determined_parameters(fitted):
+    result, summary, _ = fitted
+    ident = summary["identifiability"]
+    assert ident["determined"], ident["determined_share"]
+    fitted_values = {p["key"]: p["value"] for p in summary["parameters"]}
+    for key in ident["determined"]:
+        assert abs(fitted_values[key] / TRUTH[key] - 1) < 0.05, (key, fitted_values[key])
+    undetermined = set(TRUTH) - set(ident["determined"])
+    report = (fitted[2] / "fit" / "report.md").read_text()
+    assert "Determined (share >= 0.9): " in report
+    for key in undetermined:
+        assert f"`{key}`" in report.split("; not: ")[1]
+    # the model matches the logs to their noise (in-loop noise adds a little)
+    for row in summary["logs"]:
+        assert all(0.8 < z < 1.4 for z in row["rms_reading_sd"]), row
+        assert row["ref_error_mm"] < 1e-3
+
+
+def test_the_held_out_logs_iae_is_predicted_inside_its_interval(fitted):
+    result, summary, _ = fitted
+    predictions = {r["label"]: r for r in summary["predictions_table"]}
+    held = [label for label in predictions if label.startswith("b") and "/" not in label]
+    assert len(held) == 6
+    for label in held:
+        r = predictions[label]
+        assert abs(r["value"] / r["measured"] - 1) <= 0.10, r
+        assert r["predictive_low"] <= r["measured"] <= r["predictive_high"], r
+        assert r["inside"] is True
+    assert summary["ensemble"]["effective_size"] >= 5, summary["ensemble"]
+    # the residual figure is drawn
+    assert (fitted[2] / "fit" / "log_residuals.png").stat().st_size > 10_000
+
+
+def test_noisy_iae_is_the_mean_over_noise_draws():
+    """The expected IAE of noisy readings (closed form) against 4000 draws."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 1.01, 0.01)
+    ref = np.column_stack([0.6 + 0.01 * np.sin(3 * t), 0.6 + 0.0 * t])
+    reading = ref + np.column_stack([2e-4 * np.cos(5 * t), 1e-5 * np.sin(7 * t)])
+    sd = 5e-5
+    draws = np.array([reading_iae(ref, reading + sd * rng.standard_normal(reading.shape), 0.01)
+                      for _ in range(4000)])
+    expected = noisy_iae(ref, reading, 0.01, sd)
+    spread = noisy_iae_sd(ref, reading, 0.01, sd)
+    assert np.allclose(draws.mean(axis=0), expected, rtol=0, atol=4 * spread / math.sqrt(4000))
+    assert np.allclose(draws.std(axis=0), spread, rtol=0.06)
+    # far above the noise the expectation is the noise-free IAE
+    assert math.isclose(noisy_iae(ref, reading, 0.01, 1e-9)[0],
+                        reading_iae(ref, reading, 0.01)[0], rel_tol=1e-9)
+
+
+def _targets(folder, log_file, **entry):
+    doc = {"name": "bad", "logs": {"noise": {"stroke_mm": 0.05},
+                                   "runs": [{"file": log_file, **entry}]}}
+    path = folder / "targets.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def _rewrite(source, target, edit):
+    lines = source.read_text().splitlines()
+    target.write_text("\n".join(edit(lines)) + "\n")
+
+
+def _head(lines):
+    """The header line's index (after the '# key: value' lines)."""
+    return next(k for k, line in enumerate(lines) if not line.startswith("#"))
+
+
+def _bad_cases():
+    def column(name):
+        def edit(lines):
+            h = _head(lines)
+            k = lines[h].split(",").index(name)
+            return lines[:h] + [",".join(c for j, c in enumerate(row.split(",")) if j != k)
+                                for row in lines[h:]]
+        return edit
+
+    def value(row, name, text):
+        def edit(lines):
+            h = _head(lines)
+            k = lines[h].split(",").index(name)
+            cells = lines[h + row].split(",")
+            cells[k] = text
+            return lines[:h + row] + [",".join(cells)] + lines[h + 1 + row:]
+        return edit
+
+    def every_other(lines):
+        h = _head(lines)
+        return lines[:h + 1] + lines[h + 1::2]
+
+    def header(key, text):
+        return lambda lines: [f"# {key}: {text}" if line.startswith(f"# {key}:") else line
+                              for line in lines]
+
+    return [
+        ("missing column", column("l2_meas_m"), "column l2_meas_m", "missing"),
+        ("non-finite value", value(5, "l1_meas_m", "nan"), "column l1_meas_m, row 5",
+         "finite"),
+        ("non-finite time", value(2, "t_s", "inf"), "column t_s, row 2", "finite"),
+        ("wrong sample period", every_other, "column t_s", "wrong sample period"),
+        ("unknown rig", header("rig", "no_such_rig"), "rig", "no such rig"),
+        ("unknown controller", header("controller", "pid"), "controller",
+         "unknown controller"),
+        ("unknown trajectory", header("trajectory", "7"), "trajectory", "unknown trajectory"),
+        ("a word for a number", value(3, "l1_ref_m", "abc"), "row 3, l1_ref_m",
+         "must be a number"),
+    ]
+
+
+@pytest.mark.parametrize("case", _bad_cases(), ids=lambda c: c[0])
+def test_a_bad_log_file_gets_one_line_naming_file_and_column(logs, tmp_path, case):
+    name, edit, field, words = case
+    folder, _ = logs
+    bad = tmp_path / "bad.csv"
+    _rewrite(folder / "logs" / "a_1.csv", bad, edit)
+    with pytest.raises(TargetsError) as err:
+        load_targets(_targets(tmp_path, "bad.csv"))
+    message = str(err.value)
+    assert "\n" not in message and str(bad) in message, message
+    assert field in message and words in message, message
+
+
+def test_a_log_without_a_header_or_file_is_refused(logs, tmp_path):
+    folder, _ = logs
+    plain = tmp_path / "plain.csv"
+    _rewrite(folder / "logs" / "a_1.csv", plain, lambda lines: lines[_head(lines):])
+    with pytest.raises(TargetsError, match=r"plain.csv: field 'header '# rig'' = None: missing"):
+        load_targets(_targets(tmp_path, "plain.csv"))
+    # the entry may name what the header does not
+    targets = load_targets(_targets(tmp_path, "plain.csv", rig="paper", controller="a",
+                                    trajectory=1))
+    assert targets.logs[0].label == "a1"
+    with pytest.raises(TargetsError, match="no such log file"):
+        load_targets(_targets(tmp_path, "absent.csv"))
+
+
+def test_a_log_of_another_rig_or_with_the_run_length_fitted_is_refused(logs, tmp_path):
+    folder, path = logs
+    _rewrite(folder / "logs" / "a_1.csv", tmp_path / "a.csv",
+             lambda lines: ["# rig: realistic"] + lines[1:])
+    other = load_targets(_targets(tmp_path, "a.csv"))
+    with pytest.raises(TargetsError, match="field 'rig' = 'realistic'"):
+        FitProblem(other, load_candidates(folder / "candidates.yaml"), "all")
+    candidates = textwrap.dedent(CANDIDATES) + textwrap.indent(
+        "simulation.duration_s: {low: 1.0, high: 3.0, scale: linear, step: 0.01, "
+        "reason: the length of the runs}\n", "  ")
+    (tmp_path / "candidates.yaml").write_text(candidates)
+    with pytest.raises(TargetsError, match="as long as the log"):
+        FitProblem(load_targets(path), load_candidates(tmp_path / "candidates.yaml"), "a")
+
+
+def test_a_run_folders_log_is_a_target(tmp_path):
+    """``hpm simulate``'s run folder: its metrics.json names the run."""
+    from hpm.analysis.run.folder import write_run
+    from hpm.analysis.run.simulation import simulate
+    from hpm.plant.scenario import load_scenario
+
+    log = simulate("a", 2, load_scenario("paper"), 0.3)
+    write_run(log, tmp_path / "run")
+    targets = load_targets(_targets(tmp_path, "run/log.csv"))
+    (measured,) = targets.logs
+    assert (measured.label, measured.rig, len(measured.t)) == ("a2", "paper", 31)
+    iae = {t.cylinder: t.value for t in targets.values}
+    assert np.allclose([iae[1], iae[2], iae[3]], reading_iae(
+        log.per_leg("l{i}_ref_m"), log.per_leg("l{i}_meas_m"), 0.01))
