@@ -80,12 +80,23 @@ class Candidate:
         enough for a least-squares polish by finite differences."""
         return self.step is None or (self.high - self.low) / self.step >= FINE_GRID
 
+    def unit_span(self, x: float) -> float:
+        """d value / d unit coordinate at ``x``."""
+        if self.scale == "log":
+            return x * (math.log(self.high) - math.log(self.low))
+        return self.high - self.low
+
     def difference_step(self, step: float) -> float:
         """A finite-difference step in the unit interval: ``step``, and at
         least two grid steps (one on a grid coarser than :data:`FINE_GRID`)."""
         if self.step is None:
             return step
         return max(step, (2.0 if self.polished else 1.0) * self.unit_step)
+
+
+def support_force(scenario) -> float:
+    """The force the rig's passive support carries [N]; 0 for a rig without one."""
+    return float(getattr(scenario.rig.support, "counterbalance_force_N", 0.0))
 
 
 @dc.dataclass(frozen=True)
@@ -159,7 +170,7 @@ def _controller_model(controller: dict, scenario, source: str) -> dict:
         raise TargetsError(source, "controller.calibration.window_start_s", window,
                            f"must be in [0, duration_s - 0.04 = {duration - 0.04:g}) s: the "
                            "slope needs a few samples")
-    support = controller.get("counterbalance_force_N", scenario.rig.support.counterbalance_force_N)
+    support = controller.get("counterbalance_force_N", support_force(scenario))
     if not is_number(support):
         raise TargetsError(source, "controller.counterbalance_force_N", support,
                            "must be a finite number [N]")

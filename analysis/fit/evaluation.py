@@ -21,6 +21,7 @@ from hpm.plant.scenario import apply_overrides, scenario_from_document
 
 from .problem import FitProblem, canonical, digest
 from .store import EvaluationStore
+from .candidates import support_force
 from .logs import noisy_iae, reading_iae
 from .targets import TRUE_STROKE
 
@@ -168,7 +169,7 @@ def evaluate_candidate(job: dict) -> dict:
                               "wall_time_s": time.perf_counter() - start}
         if constants is None:
             return out
-    derived = derived_values(constants, scenario.rig.support.counterbalance_force_N,
+    derived = derived_values(constants, support_force(scenario),
                              *job["controller"])
     out["rows"] = _target_runs(job, {**job["values"], **derived})
     return out
@@ -438,6 +439,6 @@ class Evaluator:
         document = apply_overrides(c.document, values.items(), c.source)
         scenario = scenario_from_document(document, c.source, c.scenario_name)
         cal = self.cache.calibrations[self._calibration_key(scenario)]
-        derived = derived_values(cal["constants"], scenario.rig.support.counterbalance_force_N,
+        derived = derived_values(cal["constants"], support_force(scenario),
                                  c.controller_counterbalance_N, c.mass_estimate_factor)
         return apply_overrides(document, derived.items(), c.source), derived

@@ -9,15 +9,17 @@ import dataclasses as dc
 import numpy as np
 
 __all__ = ["jacobian", "Identifiability", "identifiability", "linearised_profile", "NULL_SHARE",
-           "DETERMINED_SHARE"]
+           "DETERMINED_SD"]
 
 # A direction whose singular value is below this share of the largest is one
 # the data cannot tell apart from no change.
 NULL_SHARE = 1e-2
-# A parameter is determined when this share of its axis lies in the
-# determined directions: it is fixed, alone or nearly so, not only in a
-# combination with others.
-DETERMINED_SHARE = 0.9
+# A parameter is determined when its linearised posterior sd (the error
+# model's, about the optimum, the candidates' box as a uniform prior) is at
+# most this share of its value: the data fix it to a per cent.
+DETERMINED_SD = 0.01
+# The unit cube's uniform prior as a Gaussian's precision per coordinate.
+_PRIOR_PRECISION = 12.0
 
 
 def jacobian(residuals, u0, steps, *, central: bool = True):
@@ -78,6 +80,9 @@ class Identifiability:
     null: list                    # indices k of the directions the data cannot tell apart
     spread: np.ndarray            # (n,) linearised spread per unit coordinate
     worst: int                    # the worst-determined parameter
+    # (n,) the linearised posterior sd of each parameter over its value
+    # (nan where the error model or the values are not given)
+    relative_sd: np.ndarray | None = None
 
     @property
     def rank(self) -> int:
@@ -100,8 +105,10 @@ class Identifiability:
 
     @property
     def determined(self) -> list:
-        """The parameters the data determine (:data:`DETERMINED_SHARE`)."""
-        return [n for n, s in zip(self.names, self.determined_share) if s >= DETERMINED_SHARE]
+        """The parameters the data determine to :data:`DETERMINED_SD` of their value."""
+        if self.relative_sd is None:
+            return []
+        return [n for n, s in zip(self.names, self.relative_sd) if s <= DETERMINED_SD]
 
     def combination(self, k: int, share: float = 0.25) -> list:
         """(name, component) of direction ``k``'s parameters above ``share``
@@ -112,12 +119,19 @@ class Identifiability:
         return [(self.names[j], float(v[j])) for j in order if abs(v[j]) >= share * top]
 
 
-def identifiability(J, names, *, null_share: float = NULL_SHARE) -> Identifiability:
+def identifiability(J, names, *, null_share: float = NULL_SHARE, residual_sd=None,
+                    values=None, spans=None) -> Identifiability:
     """Singular values and directions of ``J`` (residuals against unit
     coordinates), the directions below ``null_share`` of the largest
     singular value (and every direction beyond the number of residuals),
     and the worst-determined parameter: the largest
-    ``sqrt(((J^T J + eps I)^-1)_jj)``, ``eps = (null_share s_max)^2``."""
+    ``sqrt(((J^T J + eps I)^-1)_jj)``, ``eps = (null_share s_max)^2``.
+
+    With ``residual_sd`` (each residual's sd), ``values`` and ``spans``
+    (d value / d unit coordinate at the optimum) also each parameter's
+    linearised posterior sd over its value: ``sqrt(C_jj) span_j / |value_j|``,
+    ``C = (J^T W J + 12 I)^-1``, ``W = diag(1 / sd^2)``, the unit box a
+    uniform prior (variance 1/12)."""
     J = np.asarray(J, float)
     m, n = J.shape
     _, s, vt = np.linalg.svd(J, full_matrices=True)
@@ -127,7 +141,16 @@ def identifiability(J, names, *, null_share: float = NULL_SHARE) -> Identifiabil
     null = [k for k in range(n) if singular[k] < null_share * top]
     eps = (null_share * top) ** 2
     spread = np.sqrt(np.diag(np.linalg.inv(J.T @ J + eps * np.eye(n))))
-    return Identifiability(list(names), J, singular, vt.T, null, spread, int(np.argmax(spread)))
+    relative = None
+    if residual_sd is not None and values is not None and spans is not None:
+        Jw = J / np.asarray(residual_sd, float)[:, None]
+        cov = np.linalg.inv(Jw.T @ Jw + _PRIOR_PRECISION * np.eye(n))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            relative = np.sqrt(np.diag(cov)) * np.abs(np.asarray(spans, float)) \
+                / np.abs(np.asarray(values, float))
+        relative = np.where(np.isfinite(relative), relative, np.inf)
+    return Identifiability(list(names), J, singular, vt.T, null, spread, int(np.argmax(spread)),
+                           relative)
 
 
 def linearised_profile(J, r0, u0, j: int, grid, *, damping: float = 1e-3):

@@ -182,9 +182,10 @@ def _noise(entry, source: str) -> tuple[float, float | None, str]:
 def load_logs(entry, source: str, here: Path, trajectory_label) -> list[MeasuredLog]:
     """The ``logs`` section of a targets file, each log read and checked.
 
-    ``trajectory_label(value, source, here)`` gives the label of the
-    trajectory a log names (as the targets file's IAE entries name theirs; a
-    waypoint file relative to the log's folder ``here``), raising
+    ``trajectory_label(value, source, here, scenario)`` gives the label of
+    the trajectory a log names (as the targets file's IAE entries name
+    theirs, or a motion placed on the log's rig ``scenario``; a file
+    relative to the log's folder ``here``), raising
     :class:`TargetsError`. Each problem raises :class:`TargetsError`
     naming the log file and the column or field."""
     check_keys(entry, _LOGS_KEYS, source, "logs")
@@ -308,7 +309,7 @@ def _load_log(run, source, where, here, trajectory_label, stroke_sd, command_sd)
     named, _, header, data = _identity(run, path, source, where)
     controller = controller_name_of(named["controller"], str(path), "controller")
     scenario = _rig(named["rig"], path)
-    trajectory = trajectory_label(named["trajectory"], str(path), path.parent)
+    trajectory = trajectory_label(named["trajectory"], str(path), path.parent, scenario)
     if "t_s" not in header:
         raise TargetsError(str(path), "column t_s", None, "missing; a log's first column is "
                            "the sample time t_s [s]")

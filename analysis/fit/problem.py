@@ -22,6 +22,8 @@ __all__ = ["FitSettings", "FitProblem", "PENALTY", "canonical", "digest"]
 # Residual of a value that a candidate could not give (a run or the
 # calibration failed): a model a thousand times off.
 PENALTY = math.log(1e3)
+LOG_POLISH_SHARE = 0.8
+LOG_RESTARTS = 2
 
 
 @dc.dataclass
@@ -40,8 +42,10 @@ class FitSettings:
     # initial step in the unit cube.
     popsize: int | None = None
     sigma0: float = 0.25
-    # Share of the budget kept for the least-squares polish.
-    polish_share: float = 0.5
+    # Share of the budget kept for the least-squares polish (None: 0.5, and
+    # 0.8 for a fit on logs, whose many smooth residuals a Gauss-Newton
+    # step uses far better than CMA-ES does).
+    polish_share: float | None = None
     # Finite-difference steps in the unit cube: polish (forward) and the
     # identifiability Jacobian (central).
     polish_step: float = 0.01
@@ -58,12 +62,25 @@ class FitSettings:
     recheck: int = 3
     # Add the optimum's RMS log residual to the measurement error (ensemble.py).
     model_error: bool = True
+    # Times the polish restarts from a rig the analysis (the profile, the
+    # ensemble) finds better than the optimum, each with at most
+    # ``restart_budget`` Jacobians' worth of evaluations beyond the budget
+    # (None: 0, and 2 for a fit on logs, whose residuals can hold a narrow
+    # basin at the end of a flat valley that the ensemble's walkers explore).
+    restarts: int | None = None
+    restart_budget: int = 12
 
     def resolved(self, targets) -> "FitSettings":
         """These settings with the ensemble and the measurement error the
         targets file states where they are None."""
+        share = self.polish_share
+        if share is None:
+            share = LOG_POLISH_SHARE if targets.logs else 0.5
+        restarts = self.restarts
+        if restarts is None:
+            restarts = LOG_RESTARTS if targets.logs else 0
         return dc.replace(self, ensemble=targets.ensemble if self.ensemble is None
-                          else self.ensemble,
+                          else self.ensemble, polish_share=share, restarts=restarts,
                           error_sd=targets.log_sd if self.error_sd is None else self.error_sd)
 
     def analysis_evaluations(self, parameters: int) -> int:
@@ -81,7 +98,8 @@ class FitSettings:
                    "in [0, 2**32)"),
                   ("popsize", self.popsize is None or self.popsize >= 2, ">= 2"),
                   ("sigma0", 0 < self.sigma0 <= 1, "in (0, 1]"),
-                  ("polish_share", 0 <= self.polish_share < 1, "in [0, 1)"),
+                  ("polish_share", self.polish_share is None or 0 <= self.polish_share < 1,
+                   "in [0, 1)"),
                   ("polish_step", 0 < self.polish_step < 0.5, "in (0, 0.5)"),
                   ("jacobian_step", 0 < self.jacobian_step < 0.5, "in (0, 0.5)"),
                   ("profile_points", self.profile_points >= 2, ">= 2"),
@@ -93,7 +111,12 @@ class FitSettings:
                   ("chain_steps", isinstance(self.chain_steps, int) and self.chain_steps >= 20,
                    "an integer >= 20"),
                   ("recheck", isinstance(self.recheck, int) and self.recheck >= 0,
-                   "an integer >= 0")]
+                   "an integer >= 0"),
+                  ("restarts", self.restarts is None or (isinstance(self.restarts, int)
+                                                         and 0 <= self.restarts <= 10),
+                   "an integer in [0, 10]"),
+                  ("restart_budget", isinstance(self.restart_budget, int)
+                   and self.restart_budget >= 1, "an integer >= 1")]
         for name, ok, allowed in checks:
             if not ok:
                 raise FitError(f"fit setting {name} = {getattr(self, name)!r}: must be {allowed}")

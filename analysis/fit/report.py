@@ -23,7 +23,7 @@ import numpy as np
 
 from ..output.files import atomic_write_json, atomic_write_text, json_ready
 from ..output.plots import pyplot, save_figure
-from .identifiability import DETERMINED_SHARE
+from .identifiability import DETERMINED_SD
 from .reading import TARGETS_DIR
 from .search import EVALUATIONS, FitResult
 from .tables import store_tables
@@ -63,7 +63,9 @@ def _provenance(result: FitResult) -> dict:
             f"fitted{index}: {values[p.key]:.6g} in [{p.low:g}, {p.high:g}] ({p.scale}{start}) "
             f"on {problem.fit_on}")
     rig_support = values.get("rig.support.counterbalance_force_N",
-                             _base_value(c.document, "rig.support.counterbalance_force_N"))
+                             _base_value(c.document, "rig.support.counterbalance_force_N")
+                             if "counterbalance_force_N" in (c.document["rig"].get("support")
+                                                             or {}) else 0.0)
     notes["controller.k1_V_per_mm_s"] = [
         f"derived: eq. 30 calibration run on this rig ({len(_runs())} constant-command runs of "
         f"{c.calibration_duration_s:g} s, slope from {c.calibration_window_start_s:g} s)"]
@@ -222,6 +224,7 @@ def fit_summary(result: FitResult, tables: dict | None = None) -> dict:
         "budget": result.settings.budget, "evaluations": result.evaluations,
         "analysis_evaluations": result.analysis_evaluations,
         "candidates_simulated": result.computed, "generations": result.generations,
+        "restarts": result.restarts,
         "wall_time_s": result.wall_s,
         "wall_time_per_evaluation_s": result.wall_s / max(1, result.evaluations
                                                           + result.analysis_evaluations),
@@ -264,6 +267,7 @@ def _identifiability_content(result: FitResult, ident) -> dict:
         "jacobian": None if many else ident.jacobian.tolist(),
         "gram": (ident.jacobian.T @ ident.jacobian).tolist() if many else None,
         "determined": ident.determined,
+        "relative_sd": None if ident.relative_sd is None else ident.relative_sd.tolist(),
         "singular_values": ident.singular_values.tolist(),
         "directions": ident.directions.tolist(), "null": ident.null,
         "spread": ident.spread.tolist(), "worst": ident.names[ident.worst],
@@ -364,6 +368,9 @@ def _report(result: FitResult, summary: dict) -> str:
         f"{result.generations} generation{'' if result.generations == 1 else 's'} "
         f"(budget {s.budget}), "
         f"{result.analysis_evaluations} more for the analysis at the optimum; "
+        + (f"the analysis found a better rig than the search {result.restarts} "
+           f"time{'s' if result.restarts > 1 else ''} and the polish restarted from it "
+           "(counted in the evaluations); " if result.restarts else "") +
         f"{summary['wall_time_s']:.0f} s wall, {per_eval:.2f} s per evaluation. "
         f"Sum of squared log residuals {result.objective:.4g} (RMS "
         f"{_g(summary['rms_log_residual_fitted'], 3)} fitted, "
@@ -608,9 +615,14 @@ def _identifiability_lines(result: FitResult, ident) -> list:
     for name, change, share in zip(ident.names, ident.sensitivity, ident.determined_share):
         lines.append(f"| `{name}` | {change:.3g} | {share:.2f} |")
     named = [name for name in ident.names if name not in ident.determined]
-    lines += ["", f"Determined (share >= {DETERMINED_SHARE:g}): "
-              + (", ".join(f"`{n}`" for n in ident.determined) or "none") + "; not: "
-              + (", ".join(f"`{n}`" for n in named) or "none") + "."]
+    if ident.relative_sd is not None:
+        lines += ["", f"Determined (the linearised posterior sd, with the error model of the "
+                  f"ensemble and the bounds as a uniform prior, at most {DETERMINED_SD:.0%} of "
+                  "the value): " + (", ".join(
+                      f"`{n}` ({sd:.2%})" for n, sd in zip(ident.names, ident.relative_sd)
+                      if n in ident.determined) or "none") + "; not determined: "
+                  + (", ".join(f"`{n}` ({sd:.2g})" for n, sd in zip(
+                      ident.names, ident.relative_sd) if n in named) or "none") + "."]
     blind = [name for name, share in zip(ident.names, ident.determined_share) if share < 0.1]
     if blind:
         lines += ["", "Not determined by these targets at all: "

@@ -42,6 +42,11 @@ CHECKPOINT = "checkpoint.pkl"
 EVALUATIONS = "evaluations.parquet"
 
 
+# A rig the analysis finds this share below the optimum's objective
+# restarts the polish from it.
+RESTART_GAIN = 0.01
+
+
 class _BudgetSpent(Exception):
     pass
 
@@ -70,6 +75,7 @@ class FitResult:
     reach: list | None = None            # search_reach() over the history
     ensemble: Ensemble | None = None
     store: EvaluationStore | None = None
+    restarts: int = 0                    # polishes restarted from a better rig of the analysis
 
 
 def _cma_options(problem: FitProblem, settings: FitSettings, budget: int) -> dict:
@@ -169,6 +175,8 @@ class _Search:
         self.evaluator.count = state["count"]
         self.best = {"objective": math.inf, "unit": None, "evaluation": None}
         self.searched = None
+        self.limit = settings.budget
+        self.restarts = 0
         self._replay_best()
         if progress is not None:
             # At most the budget (or one generation), then the analysis at the optimum.
@@ -243,18 +251,21 @@ class _Search:
         self.searched = len(self.history)
         self.stopped = ", ".join(sorted(es.stop())) or "its share of the budget"
 
-    def polish_phase(self) -> None:
-        """Bounded least squares from the best point, on the coordinates
-        without a coarse grid; deterministic, so a resumed fit replays it
-        from the cache."""
+    def polish_phase(self, extra: int = 0, start=None) -> None:
+        """Bounded least squares from the best point (or ``start``), on the
+        coordinates without a coarse grid; deterministic, so a resumed fit
+        replays it from the cache. ``extra``: evaluations beyond the budget
+        (a restart's)."""
         problem, settings = self.problem, self.settings
         free = [j for j, p in enumerate(problem.parameters) if p.polished]
-        budget = settings.budget - self.evaluator.count
-        if not (budget > len(free) + 1 and free and self.best["unit"] is not None):
+        self.limit = settings.budget + extra
+        budget = self.limit - self.evaluator.count
+        start = self.best["unit"] if start is None else start
+        if not (budget > len(free) + 1 and free and start is not None):
             return
         from scipy.optimize import least_squares
 
-        polish = _Polish(self, self.best["unit"].copy(), free)
+        polish = _Polish(self, np.array(start, float), free)
         steps = np.array([problem.parameters[j].difference_step(settings.polish_step)
                           for j in free])
         try:
@@ -264,7 +275,47 @@ class _Search:
         except _BudgetSpent:
             pass
 
+    def better_than_optimum(self, result: FitResult):
+        """The unit point of an evaluation of the analysis (the profile, the
+        ensemble) whose objective is more than :data:`RESTART_GAIN` below the
+        optimum's, the best of them; None when there is none."""
+        found, best = None, result.objective * (1.0 - RESTART_GAIN)
+        for row in self.store.evaluations.values():
+            f = row.get("objective")
+            if row.get("phase") in ("profile", "ensemble") and f is not None \
+                    and math.isfinite(f) and f < best:
+                found, best = np.array([row[f"u:{k}"] for k in self.problem.names], float), f
+        return found
+
     def finish(self) -> FitResult:
+        settings = self.settings
+        result = self._analysed()
+        for k in range(settings.restarts):
+            start = self.better_than_optimum(result)
+            if start is None:
+                break
+            # the analysis found a better rig than the search: polish from it, analyse again
+            self.tell(f"restart {k + 1}: polish from a better rig the analysis found")
+            self.restarts = k + 1
+            self.polish_phase(extra=self.evaluator.count - settings.budget
+                              + settings.restart_budget * (len(self.problem.names) + 1),
+                              start=start)
+            result = self._analysed()
+        result.restarts = self.restarts
+        result.wall_s = self.elapsed()
+        result.store = self.store
+        self.store.set_meta(state=COMPLETE, evaluations=result.evaluations,
+                            analysis_evaluations=result.analysis_evaluations,
+                            wall_s=result.wall_s, budget=settings.budget,
+                            generations=result.generations, computed=result.computed,
+                            ensemble_members=settings.ensemble, restarts=self.restarts)
+        self.store.flush(force=True)
+        self.checkpoint()
+        self.tell("done")
+        return result
+
+    def _analysed(self) -> FitResult:
+        """The best point so far as the result, with its analysis and ensemble."""
         self.tell("the optimum and the start on every run")
         result = FitResult(self.problem, self.settings, self.best["evaluation"],
                            self.best["unit"], self.best["objective"], self.history,
@@ -274,16 +325,6 @@ class _Search:
         if self.settings.analysis and self.problem.size and self.settings.ensemble:
             self.tell(f"ensemble of {self.settings.ensemble} rigs")
             result.ensemble = build_ensemble(result, self.evaluator, self.evaluator.executor)
-        result.wall_s = self.elapsed()
-        result.store = self.store
-        self.store.set_meta(state=COMPLETE, evaluations=result.evaluations,
-                            analysis_evaluations=result.analysis_evaluations,
-                            wall_s=result.wall_s, budget=self.settings.budget,
-                            generations=result.generations, computed=result.computed,
-                            ensemble_members=self.settings.ensemble)
-        self.store.flush(force=True)
-        self.checkpoint()
-        self.tell("done")
         return result
 
 
@@ -298,7 +339,7 @@ class _Polish:
 
     def __call__(self, points):
         search, problem = self.search, self.search.problem
-        if search.evaluator.count + len(points) > search.settings.budget:
+        if search.evaluator.count + len(points) > search.limit:
             raise _BudgetSpent
         us = []
         for x in points:
@@ -361,7 +402,9 @@ def _finish(result: FitResult, evaluator: Evaluator, tell=lambda phase: None) ->
         tell("identifiability: the Jacobian at the optimum")
         J, r0 = jacobian(residual_batch, result.best_unit, steps)
         result.jacobian_centre = r0
-        ident = identifiability(J, problem.names)
+        ident = identifiability(J, problem.names, residual_sd=residual_sds(result)[0],
+                                values=[values[k] for k in problem.names],
+                                spans=[p.unit_span(values[p.key]) for p in problem.parameters])
         result.identifiability = ident
         grid = np.linspace(0.0, 1.0, settings.profile_points)
         points, predicted = linearised_profile(J, r0, result.best_unit, ident.worst, grid)
@@ -416,9 +459,9 @@ def _surrogate_data(result: FitResult, evaluator: Evaluator):
     return np.array(units, float), np.array(residuals, float)
 
 
-def _error_model(result: FitResult, evaluator: Evaluator):
-    """The sd of each fitted residual, where the walkers start, and the
-    own sd of each column a log's noise sets.
+def residual_sds(result: FitResult):
+    """The sd of each fitted residual at the optimum: ``(sd, scalar_sd,
+    model_sd, scale)``.
 
     A value's or relation's sd is the measurement error's (``error_sd``)
     with the model's own misfit at the optimum, their RMS log residual,
@@ -436,7 +479,14 @@ def _error_model(result: FitResult, evaluator: Evaluator):
     if problem.sample_residuals and settings.model_error:
         scale = max(1.0, float(np.sqrt(np.mean((r[m:] / log_sd) ** 2))))
     sd = np.concatenate([np.full(m, scalar_sd), np.full(len(r) - m, log_sd * scale)])
-    column_sd = problem.column_sds(scale)
+    return sd, scalar_sd, model_sd, scale
+
+
+def _error_model(result: FitResult, evaluator: Evaluator):
+    """:func:`residual_sds`, kept in the store's metadata with the own sd of
+    each column a log's noise sets; and where the walkers start."""
+    sd, scalar_sd, model_sd, scale = residual_sds(result)
+    column_sd = result.problem.column_sds(scale)
     evaluator.cache.set_meta(model_sd=model_sd, ensemble_sd=scalar_sd, sample_scale=scale,
                              column_sd=column_sd)
     return sd, 0.02, column_sd

@@ -25,14 +25,23 @@ _KEPT = ("l{i}_ref_m", "l{i}_meas_m", "u{i}_cmd_V")
 def write_synthetic_logs(candidates: Candidates, truth: dict, runs, duration_s: float,
                          noise_mm: float, out, *, executor, seed: int = 0,
                          name: str = "synthetic_logs", ensemble: int = 0,
-                         command_noise_V: float | None = None) -> Path:
+                         command_noise_V: float | None = None, truth_set=(),
+                         targets_file: str = "targets.yaml", description: str = "") -> Path:
     """Run the rig ``truth`` (candidate key -> value) with the rig
     computer's derived constants (its own eq. 30 calibration) for each
-    ``(controller, trajectory)`` of ``runs``, ``duration_s`` long, with
+    ``(controller, trajectory)`` of ``runs`` (1, 2, a waypoint file, a
+    motion), ``duration_s`` long, with
     stroke sensor noise of sd ``noise_mm`` in the loop (the controller sees
     it; each run its own seed from ``seed``); write each log as
     ``out/logs/CONTROLLER_TRAJECTORY.csv`` (a rig's columns and header) and
-    ``out/targets.yaml`` naming them. Returns the targets file."""
+    ``out/targets_file`` naming them. ``truth_set`` (KEY, VALUE) pairs
+    change the candidates' scenario for the synthetic rig alone (another
+    plant model: the logs then differ from the fitted model by more than
+    its parameters). Returns the targets file."""
+    import dataclasses as dc
+
+    from hpm.systems.motions import resolve_path
+
     from ..output.files import atomic_write_text
     from ..run.folder import write_log_csv
     from ..run.simulation import simulate
@@ -42,6 +51,9 @@ def write_synthetic_logs(candidates: Candidates, truth: dict, runs, duration_s: 
 
     out = Path(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
+    if truth_set:
+        candidates = dc.replace(candidates, document=apply_overrides(
+            candidates.document, list(dict(truth_set).items()), "truth_set"))
     # the truth's calibration alone: no target is read
     evaluator = Evaluator(FitProblem(Targets("truth", "", "", (), (), {}), candidates, "all"),
                           executor)
@@ -56,8 +68,8 @@ def write_synthetic_logs(candidates: Candidates, truth: dict, runs, duration_s: 
         noisy = apply_overrides(document, [("rig.sensors.noise_std_m", noise_mm * 1e-3),
                                            ("rig.sensors.seed", seed + k)], "synthetic rig")
         scenario = scenario_from_document(noisy, "synthetic rig", candidates.scenario_name)
-        log = simulate(controller, trajectory, scenario, duration_s + 0.5 *
-                       scenario.rig.sensors.sample_period_s)
+        log = simulate(controller, resolve_path(trajectory, scenario), scenario,
+                       duration_s + 0.5 * scenario.rig.sensors.sample_period_s)
         legs = log.legs
         keep = ["t_s"] + [t.format(i=i) for t in _KEPT for i in range(1, legs + 1)]
         log.data = log.data[:, [log.names.index(c) for c in keep]]
@@ -73,8 +85,9 @@ def write_synthetic_logs(candidates: Candidates, truth: dict, runs, duration_s: 
     if command_noise_V is not None:
         noise["command_V"] = float(command_noise_V)
     doc = {"name": name,
-           "description": f"Logs of a synthetic '{candidates.scenario_name}' rig with "
-                          + ", ".join(f"{k} = {v:g}" for k, v in truth.items()),
+           "description": description or f"Logs of a synthetic '{candidates.scenario_name}' "
+                          "rig with " + ", ".join(f"{k} = {v:g}" for k, v in truth.items()),
            "measurement_error": {"ensemble": int(ensemble)},
            "logs": {"noise": noise, "runs": entries}}
-    return atomic_write_text(out / "targets.yaml", yaml.safe_dump(doc, sort_keys=False))
+    return atomic_write_text(out / targets_file, yaml.safe_dump(doc, sort_keys=False,
+                                                                width=88))

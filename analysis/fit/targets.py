@@ -252,17 +252,18 @@ def duration_free_ratios(values) -> list[Ratio]:
     controllers = list(dict.fromkeys(t.controller for t in iae))
     trajectories = list(dict.fromkeys(t.trajectory for t in iae))
     at = {(t.controller, t.trajectory, t.cylinder): t for t in iae}
+    cylinders = sorted({t.cylinder for t in iae})
     ratios = []
     for trajectory in trajectories:
         for controller in controllers[1:]:
-            for cylinder in CYLINDERS:
+            for cylinder in cylinders:
                 num = at.get((controller, trajectory, cylinder))
                 den = at.get((controllers[0], trajectory, cylinder))
                 if num is not None and den is not None:
                     ratios.append(Ratio(num, den))
     for controller in controllers:
         for trajectory in trajectories[1:]:
-            for cylinder in CYLINDERS:
+            for cylinder in cylinders:
                 num = at.get((controller, trajectory, cylinder))
                 den = at.get((controller, trajectories[0], cylinder))
                 if num is not None and den is not None:
@@ -270,9 +271,23 @@ def duration_free_ratios(values) -> list[Ratio]:
     return ratios
 
 
-def _trajectory(value, source: str, field: str, here: Path, known: dict) -> str:
+def _trajectory(value, source: str, field: str, here: Path, known: dict,
+                scenario=None) -> str:
     """The label of the trajectory ``value`` names, kept in ``known`` (the
-    paper's as its number, plain data for the workers)."""
+    paper's as its number, plain data for the workers). With ``scenario``
+    (a log's rig) also a motion, placed on that rig."""
+    if scenario is not None:
+        from hpm.systems.motions import resolve_path
+
+        try:
+            trajectory = resolve_path(value, scenario, here=here, field=field)
+        except WaypointFileError:
+            raise
+        except TrajectoryError as err:
+            raise TargetsError(source, field, value, f"unknown trajectory; {err.allowed}") \
+                from None
+        known[trajectory.name] = as_plain_data(trajectory)
+        return trajectory.name
     paper = not isinstance(value, bool) and value in (1, 2, "1", "2")
     if not paper and not (isinstance(value, str) and value.endswith((".yaml", ".yml"))):
         raise TargetsError(source, field, value, "unknown trajectory; must be 1, 2 or a "
@@ -343,8 +358,8 @@ def load_targets(name_or_path) -> Targets:
     if doc.get("logs") is not None:
         from .logs import load_logs
 
-        logs = load_logs(doc["logs"], source, here, lambda value, where, folder: _trajectory(
-            value, where, "trajectory", folder, trajectories))
+        logs = load_logs(doc["logs"], source, here, lambda value, where, folder, rig: _trajectory(
+            value, where, "trajectory", folder, trajectories, rig))
         values += _log_values(logs, values, source)
     values += _calibration_values(doc.get("calibration"), source)
     relations = []

@@ -27,7 +27,6 @@ from hpm.analysis.fit.problem import FitProblem, FitSettings
 from hpm.analysis.fit.report import fitted_yaml, write_fit
 from hpm.analysis.run.metrics import iae_mm_s
 from hpm.analysis.run.simulation import simulate
-from hpm.analysis.execution.executors import ProcessExecutor
 from hpm.analysis.fit.candidates import load_candidates
 from hpm.analysis.fit.targets import load_targets
 from hpm.diagrams.variants import build_controller
@@ -53,13 +52,6 @@ CANDIDATES = """\
 """
 TRUTH = {"rig.support.counterbalance_force_N": 420.0, "rig.valve.k1_V_per_mm_s[1]": 0.021,
          "simulation.duration_s": 1.35}
-
-
-@pytest.fixture(scope="module")
-def executor():
-    pool = ProcessExecutor(2)
-    yield pool
-    pool.shutdown()
 
 
 @pytest.fixture(scope="module")

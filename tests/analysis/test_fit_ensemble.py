@@ -19,7 +19,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from hpm.analysis.execution.executors import ProcessExecutor, open_executor
+from hpm.analysis.execution.executors import open_executor
 from hpm.analysis.fit.candidates import load_candidates
 from hpm.analysis.fit.evaluation import Evaluator, derived_values
 from hpm.analysis.fit.problem import FitProblem, FitSettings
@@ -58,13 +58,6 @@ TRUTH = {"rig.support.counterbalance_force_N": 430.0, "rig.valve.k2_V_per_N[0]":
          "simulation.duration_s": 1.27}
 SETTINGS = FitSettings(budget=30, seed=0, polish_share=0.5, ensemble=40, chain_steps=600,
                        recheck=2)
-
-
-@pytest.fixture(scope="module")
-def executor():
-    pool = ProcessExecutor(2)
-    yield pool
-    pool.shutdown()
 
 
 @pytest.fixture(scope="module")

@@ -117,3 +117,29 @@ def test_the_profile_compensates_within_the_cube():
         assert np.all((0.0 <= u) & (u <= 1.0))
         moved = J[:, 2] * (u[2] - u0[2])
         assert np.sum((J @ (u - u0)) ** 2) <= float(moved @ moved) + 1e-12
+
+
+def test_the_linearised_sd_is_the_spread_of_least_squares_estimates():
+    """A linear model with noise of sd 0.01 on 200 residuals: the relative
+    sd the analysis gives each parameter against 2000 least-squares fits of
+    noisy data (the prior is negligible at this precision); the product
+    x1 x2 leaves x1 and x2 undetermined, x3 determined."""
+    rng = np.random.default_rng(5)
+    m, sd = 200, 0.01
+    A = np.column_stack([np.ones(m), np.linspace(0, 1, m), np.sin(np.linspace(0, 6, m))])
+    u0 = np.array([0.4, 0.5, 0.6])
+    spans = np.array([3.0, 5.0, 0.2])
+    values = np.array([10.0, 20.0, 4.0])
+    ident = identifiability(A, ["p", "q", "r"], residual_sd=np.full(m, sd), values=values,
+                            spans=spans)
+    fits = np.array([np.linalg.lstsq(A, A @ u0 + sd * rng.standard_normal(m), rcond=None)[0]
+                     for _ in range(2000)])
+    empirical = fits.std(axis=0) * spans / values
+    np.testing.assert_allclose(ident.relative_sd, empirical, rtol=0.06)
+    assert ident.determined == [n for n, s in zip("pqr", empirical) if s <= 0.01]
+
+    J, _ = jacobian(batch, U0, np.full(3, 1e-4))
+    spans = [p.unit_span(p.from_unit(u)) for p, u in zip(PARAMETERS, U0)]
+    values = [p.from_unit(u) for p, u in zip(PARAMETERS, U0)]
+    ident = identifiability(J, "abc", residual_sd=np.full(3, 1e-3), values=values, spans=spans)
+    assert ident.determined == ["c"], ident.relative_sd

@@ -14,7 +14,6 @@ import pytest
 import yaml
 
 from hpm.analysis.errors import TargetsError
-from hpm.analysis.execution.executors import ProcessExecutor
 from hpm.analysis.fit.candidates import load_candidates
 from hpm.analysis.fit.logs import noisy_iae, noisy_iae_sd, reading_iae
 from hpm.analysis.fit.problem import FitProblem, FitSettings
@@ -46,13 +45,6 @@ TRUTH = {"rig.support.counterbalance_force_N": 430.0, "rig.valve.k1_V_per_mm_s[0
 RUNS = [("a", 1), ("a", 2), ("b", 1), ("b", 2)]
 NOISE_MM = 0.05
 DURATION_S = 2.0
-
-
-@pytest.fixture(scope="module")
-def executor():
-    pool = ProcessExecutor(2)
-    yield pool
-    pool.shutdown()
 
 
 @pytest.fixture(scope="module")
@@ -100,9 +92,9 @@ def test_the_fit_recovers_the_determined_parameters(fitted):
         assert abs(fitted_values[key] / TRUTH[key] - 1) < 0.05, (key, fitted_values[key])
     undetermined = set(TRUTH) - set(ident["determined"])
     report = (fitted[2] / "fit" / "report.md").read_text()
-    assert "Determined (share >= 0.9): " in report
+    assert "Determined (the linearised posterior sd" in report
     for key in undetermined:
-        assert f"`{key}`" in report.split("; not: ")[1]
+        assert f"`{key}`" in report.split("; not determined: ")[1]
     # the model matches the logs to their noise (in-loop noise adds a little)
     for row in summary["logs"]:
         assert all(0.8 < z < 1.4 for z in row["rms_reading_sd"]), row
@@ -257,3 +249,42 @@ def test_a_run_folders_log_is_a_target(tmp_path):
     iae = {t.cylinder: t.value for t in targets.values}
     assert np.allclose([iae[1], iae[2], iae[3]], reading_iae(
         log.per_leg("l{i}_ref_m"), log.per_leg("l{i}_meas_m"), 0.01))
+
+
+HEXAPOD = """\
+    name: hexapod_logs
+    scenario: hexapod
+    set:
+      simulation.plant: !ReducedPlant {}
+    controller:
+      calibration: {duration_s: 0.15, window_start_s: 0.05}
+    parameters:
+      rig.valve.rated_flow_l_min:
+        {low: 20.0, high: 80.0, scale: log, reason: the valves' rated flow at 70 bar}
+      rig.friction.viscous_N_s_per_m[3]:
+        {low: 0.0, high: 3000.0, scale: linear, reason: the fourth leg's seal friction}
+"""
+
+
+def test_the_hexapods_logs_on_a_motion_are_targets(tmp_path, executor):
+    """Six legs, a motion for a trajectory, no support: the truth's model
+    misses its own noisy logs by the noise (in-loop noise adds a little),
+    the start by far more; every leg's IAE is a target."""
+    from hpm.analysis.fit.evaluation import Evaluator
+
+    (tmp_path / "candidates.yaml").write_text(textwrap.dedent(HEXAPOD))
+    candidates = load_candidates(tmp_path / "candidates.yaml")
+    truth = {"rig.valve.rated_flow_l_min": 32.0, "rig.friction.viscous_N_s_per_m[3]": 800.0}
+    path = write_synthetic_logs(candidates, truth, [("a", "heave"), ("b", "heave")], 1.0,
+                                NOISE_MM, tmp_path, executor=executor, seed=3)
+    targets = load_targets(path)
+    assert [(log.label, log.legs) for log in targets.logs] == [("aheave", 6), ("bheave", 6)]
+    assert len(targets.values) == 12
+    problem = FitProblem(targets, candidates, "a")
+    at_truth, at_start = Evaluator(problem, executor)(
+        [truth, {p.key: p.start for p in candidates.parameters}])
+    samples = problem.sample_residuals
+    assert samples == 6 * 100
+    rms = math.sqrt(problem.objective(at_truth) / samples) / targets.log_sd
+    assert 0.9 < rms < 1.3, rms
+    assert problem.objective(at_start) > 3 * problem.objective(at_truth)
