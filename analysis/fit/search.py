@@ -36,7 +36,8 @@ from .tables import REACH_BAND, reach_rows
 from .identifiability import Identifiability, identifiability, jacobian, linearised_profile
 from .problem import FitProblem, FitSettings
 
-__all__ = ["FitResult", "fit", "search_reach", "REACH_BAND", "CHECKPOINT", "EVALUATIONS"]
+__all__ = ["FitResult", "fit", "build_ensemble", "residual_sds", "search_reach", "REACH_BAND",
+           "CHECKPOINT", "EVALUATIONS"]
 
 CHECKPOINT = "checkpoint.pkl"
 EVALUATIONS = "evaluations.parquet"

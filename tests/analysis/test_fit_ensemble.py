@@ -24,8 +24,8 @@ from hpm.analysis.fit.candidates import load_candidates
 from hpm.analysis.fit.evaluation import Evaluator, derived_values
 from hpm.analysis.fit.problem import FitProblem, FitSettings
 from hpm.analysis.fit.report import write_fit
-from hpm.analysis.fit.search import EVALUATIONS, fit
-from hpm.analysis.fit.store import read_store
+from hpm.analysis.fit.search import EVALUATIONS, build_ensemble, fit
+from hpm.analysis.fit.store import EvaluationStore, read_store
 from hpm.analysis.fit.tables import store_tables
 from hpm.analysis.fit.targets import load_targets
 from hpm.analysis.errors import FitError, TargetsError
@@ -225,14 +225,28 @@ def test_a_store_of_a_fit_that_did_not_end_gives_no_tables(fitted, tmp_path):
         store_tables(tmp_path / EVALUATIONS)
 
 
-def test_dask_gives_the_same_ensemble_for_the_same_seed(fitted, synthetic, tmp_path):
+def test_dask_gives_the_same_ensemble_for_the_same_seed(fitted):
+    """The ensemble built again on Dask from the local fit's search (a store
+    without the members' calibrations and runs, so each member runs there)."""
     result, _, _, _ = fitted
-    folder, _ = synthetic
-    problem = FitProblem(load_targets(folder / "targets.yaml"),
-                         load_candidates(folder / "candidates.yaml"), "a")
+    local = result.store
+    members = [{k[2:]: v for k, v in row.items() if k.startswith("p:") and v is not None}
+               for key, row in local.evaluations.items() if key.startswith("ensemble:")]
+    assert len(members) == SETTINGS.ensemble
+    store = EvaluationStore()
+    store.meta = dict(local.meta)
+    for key, row in local.evaluations.items():
+        if not key.startswith("ensemble:"):
+            store.evaluations[key] = dict(row)
+    for kind, items in (("calibration", local.calibrations), ("run", local.runs)):
+        for key, item in items.items():
+            if item["values"] not in members:
+                store.add(kind, key, {k: v for k, v in item.items() if k not in ("kind", "key")})
     with open_executor(dask_local=2) as executor:
-        on_dask = fit(problem, executor, SETTINGS, out=tmp_path)
-    a, b = result.ensemble, on_dask.ensemble
+        evaluator = Evaluator(result.problem, executor, store)
+        on_dask = build_ensemble(result, evaluator, executor)
+    assert evaluator.computed >= SETTINGS.ensemble  # the members ran on Dask
+    a, b = result.ensemble, on_dask
     np.testing.assert_array_equal(a.units, b.units)
     np.testing.assert_array_equal(a.weights, b.weights)
     for key, values in a.quantities.items():
