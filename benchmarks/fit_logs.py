@@ -101,10 +101,12 @@ def _results(recipe: dict, summary, wall: float, logs_s: float) -> dict:
     intervals = {p["key"]: (p["low"], p["high"]) for p in summary["ensemble_parameters"]}
     parameters = []
     for key, true in recipe["truth"].items():
-        share = ident["determined_share"][ident["parameters"].index(key)]
+        j = ident["parameters"].index(key)
         parameters.append({"key": key, "truth": true, "fitted": fitted[key],
                            "error": fitted[key] / true - 1.0,
-                           "determined": key in ident["determined"], "determined_share": share,
+                           "determined": key in ident["determined"],
+                           "relative_sd": ident["relative_sd"][j],
+                           "determined_share": ident["determined_share"][j],
                            "interval_90": intervals[key]})
     held = []
     for r in summary["predictions_table"]:
@@ -147,7 +149,7 @@ def _print(report: dict) -> None:
         print(f"  {p['key']:38s} truth {p['truth']:<8g} fitted {p['fitted']:<10.5g} "
               f"{p['error']:+.2%}  90 % {lo:.4g}-{hi:.4g}  "
               f"{'determined' if p['determined'] else 'not determined'} "
-              f"({p['determined_share']:.2f})")
+              f"(linearised sd {p['relative_sd']:.2%})")
     print(f"  noise floor on an IAE {report['noise_floor_mm_s']:.3f} mm s")
     for h in report["held_out"]:
         lo, hi = h["interval_90"]

@@ -5,10 +5,12 @@
 # calibration on each candidate rig, as the authors derived theirs.
 name: paper_rig_logs
 description: >-
-  The paper's rig as its logs see it: the support force, two valves' velocity constants
-  and two force constants, a cylinder's viscous seal friction, the spool's bandwidth and
-  the stroke signal's filter. No Coulomb friction: with noisy readings in the loop its
-  stick-slip makes a log reproducible only to about a millimetre (docs/fitting.md).
+  The paper's rig as its logs see it: the support force, two valves' velocity constants,
+  one's force constant and another's null offset, a cylinder's viscous seal friction, the
+  spool's bandwidth and the stroke signal's filter. No Coulomb friction: with noisy
+  readings in the loop its stick-slip makes a log reproducible only to about a millimetre;
+  and not a valve's force constant beside its own cylinder's viscous friction, a pair the
+  logs tell apart only in a narrow basin (docs/fitting.md).
 scenario: paper
 controller:
   calibration:
@@ -40,13 +42,13 @@ parameters:
     high: 0.0404
     scale: log
     reason: As for valve 1, a factor 2 either way of valve 3's calibrated 0.0202.
-  rig.valve.k2_V_per_N[1]:
-    low: 0.0157
-    high: 0.0628
-    scale: log
+  rig.valve.null_offset_V[1]:
+    low: -0.3
+    high: 0.3
+    scale: linear
     reason: >-
-      Valve 2's true force constant, a factor 2 either way of the calibrated 0.0314: the
-      pressure gain is the orifice law's slope at the operating point and moves with load.
+      The command at which valve 2's spool passes no flow: its hydraulic null and the
+      amplifier's zero drift apart, within +-0.3 V before a valve is re-nulled.
   rig.friction.viscous_N_s_per_m[1]:
     low: 0.0
     high: 300.0
@@ -58,7 +60,9 @@ parameters:
     low: 0.0235
     high: 0.094
     scale: log
-    reason: As for valve 2, a factor 2 either way of valve 1's calibrated 0.047.
+    reason: >-
+      Valve 1's true force constant, a factor 2 either way of the calibrated 0.047: the
+      pressure gain is the orifice law's slope at the operating point and moves with load.
   rig.valve.bandwidth_hz:
     low: 20.0
     high: 150.0

@@ -38,6 +38,9 @@ def test_wheel_has_one_top_level_name_and_its_data(wheel):
     for motion in ("heave", "roll_yaw", "sway"):
         assert f"hpm/scenarios/motions/{motion}.yaml" in names
     assert "hpm/sweeps/monte_carlo.yaml" in names
+    for target in ("targets/example_logs.yaml", "targets/candidates_logs.yaml",
+                   "targets/logs/a_1.csv", "targets/logs/synthetic_rig.yaml"):
+        assert f"hpm/{target}" in names
     for package in ("plant", "systems", "diagrams", "analysis"):
         assert f"hpm/{package}/__init__.py" in names
     assert any(name.endswith(".dist-info/licenses/LICENSE") for name in names)

@@ -293,7 +293,7 @@ def fit_command(args) -> int:
         summary = write_fit(result, out)
     members = result.ensemble.evaluations if result.ensemble is not None else 0
     total = result.evaluations + result.analysis_evaluations + members
-    print(f"fit of '{targets.name}' on {args.fit_on}: sum of squared log residuals "
+    print(f"fit of '{targets.name}' on {args.fit_on}: {problem.objective_name} "
           f"{result.objective:.4g}; {total} evaluations ({result.evaluations} in the search, "
           f"{result.analysis_evaluations} at the optimum, {members} in the ensemble), "
           f"{summary['wall_time_per_evaluation_s']:.2f} s each; wrote {out / 'fitted.yaml'} "

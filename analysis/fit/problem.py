@@ -192,6 +192,13 @@ class FitProblem:
         return labels
 
     @property
+    def objective_name(self) -> str:
+        """What the objective sums, in words."""
+        if self.fitted_logs:
+            return "objective (squared log residuals, log samples in noise sds times log_sd)"
+        return "sum of squared log residuals"
+
+    @property
     def sample_residuals(self) -> int:
         """How many of the residuals are a log's samples (the last ones)."""
         return sum(log.residual_count for log in self.fitted_logs)

@@ -113,12 +113,13 @@ def fitted_yaml(result: FitResult) -> str:
     lines = [
         f"# The rig fitted by `hpm fit` to {Path(problem.targets.source).name} "
         f"('{problem.targets.name}') on {problem.fit_on}:",
-        f"# {len(problem.fitted)} values and {len(problem.fitted_relations)} relations fitted, "
-        f"sum of squared log residuals {result.objective:.4g}, "
-        f"{result.evaluations} evaluations (seed {result.settings.seed}).",
+        f"# {len(problem.fitted_scalars)} values, {len(problem.fitted_relations)} relations "
+        f"and {len(problem.fitted_logs)} logs fitted, {problem.objective_name} "
+        f"{result.objective:.4g}, {result.evaluations} evaluations (seed {result.settings.seed}).",
         f"# Candidates: {Path(c.source).name} on the '{c.scenario_name}' scenario. "
         "`hpm simulate --scenario` this file runs the fitted rig;",
-        "# its simulation.duration_s is the run length the fit used.",
+        "# its simulation.duration_s is the run length the fit used"
+        + (" (a log's run is as long as the log)." if problem.targets.logs else "."),
     ]
     lines += _held_out_comment(result)
     stack: list[tuple[int, str]] = []

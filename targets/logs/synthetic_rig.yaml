@@ -10,7 +10,7 @@ truth:
   rig.valve.k1_V_per_mm_s[0]: 0.025
   rig.valve.k1_V_per_mm_s[2]: 0.017
   rig.valve.k2_V_per_N[0]: 0.060
-  rig.valve.k2_V_per_N[1]: 0.040
+  rig.valve.null_offset_V[1]: 0.12
   rig.friction.viscous_N_s_per_m[1]: 120.0
   rig.valve.bandwidth_hz: 60.0
   rig.sensors.filter_hz: 30.0

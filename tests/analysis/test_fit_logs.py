@@ -288,3 +288,26 @@ def test_the_hexapods_logs_on_a_motion_are_targets(tmp_path, executor):
     rms = math.sqrt(problem.objective(at_truth) / samples) / targets.log_sd
     assert 0.9 < rms < 1.3, rms
     assert problem.objective(at_start) > 3 * problem.objective(at_truth)
+
+
+def test_the_shipped_example_is_what_its_recipe_makes(tmp_path, executor):
+    """targets/example_logs.yaml loads by name and fits with the shipped
+    candidates_logs; its first log is the recipe's rig (made on the
+    MultibodyPlant) within 5 um, made again here on the reduced plant."""
+    import runpy
+
+    from hpm.analysis.fit.reading import TARGETS_DIR
+
+    targets = load_targets("example_logs")
+    assert [(log.label, len(log.t), log.legs) for log in targets.logs] == [
+        ("a1", 1001, 3), ("a2", 1001, 3), ("b1", 1001, 3), ("b2", 1001, 3)]
+    problem = FitProblem(targets, load_candidates("candidates_logs"), "a")
+    assert problem.sample_residuals == 2 * 1000 * 3
+    example = runpy.run_path(str(TARGETS_DIR.parent / "examples" / "example_logs.py"))
+    recipe = example["recipe"]()
+    assert set(recipe["truth"]) == set(problem.names)
+    recipe.update(runs=recipe["runs"][:1], plant="ReducedPlant")
+    again = load_targets(example["write"](tmp_path, executor, recipe, ensemble=0))
+    shipped, made = targets.logs[0], again.logs[0]
+    assert np.array_equal(shipped.ref, made.ref)
+    assert np.max(np.abs(shipped.reading - made.reading)) < 5e-6
