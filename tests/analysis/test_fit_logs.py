@@ -311,3 +311,35 @@ def test_the_shipped_example_is_what_its_recipe_makes(tmp_path, executor):
     shipped, made = targets.logs[0], again.logs[0]
     assert np.array_equal(shipped.ref, made.ref)
     assert np.max(np.abs(shipped.reading - made.reading)) < 5e-6
+
+
+def test_the_commands_are_residuals_when_their_noise_is_given(logs, tmp_path, executor):
+    """With ``noise.command_V`` each log's commands are residuals too: twice
+    the samples; at the truth the commands' residuals are of the size the
+    readings' noise gives them through the controller (K_p k1 0.05 mm, about
+    0.02 V), far from what another rig's are (1.25 and 102 sds here)."""
+    from hpm.analysis.fit.evaluation import Evaluator
+
+    folder, path = logs
+    doc = yaml.safe_load(path.read_text())
+    doc["logs"]["noise"]["command_V"] = 0.02
+    doc["logs"]["runs"] = [{"file": str(folder / r["file"])} for r in doc["logs"]["runs"]]
+    (tmp_path / "targets.yaml").write_text(yaml.safe_dump(doc))
+    candidates = load_candidates(folder / "candidates.yaml")
+    plain = FitProblem(load_targets(path), candidates, "a")
+    both = FitProblem(load_targets(tmp_path / "targets.yaml"), candidates, "a")
+    assert both.sample_residuals == 2 * plain.sample_residuals
+    other = dict(TRUTH, **{"rig.valve.k1_V_per_mm_s[0]": 0.03})
+    at_truth, at_other = Evaluator(both, executor)([TRUTH, other])
+
+    def command_rms(ev):
+        """Each log's block is its readings' residuals, then its commands'."""
+        r, parts, at = both.residuals(ev) / both.targets.log_sd, [], 0
+        for log in both.fitted_logs:
+            n = log.residual_count
+            parts.append(r[at + n // 2:at + n])
+            at += n
+        return float(np.sqrt(np.mean(np.concatenate(parts) ** 2)))
+
+    assert 0.5 < command_rms(at_truth) < 2.0, command_rms(at_truth)
+    assert command_rms(at_other) > 10 * command_rms(at_truth)
