@@ -31,7 +31,7 @@ from .tables import store_tables
 __all__ = ["fitted_yaml", "fit_summary", "write_fit", "FIT_FILES", "REPORT_FILES"]
 
 REPORT_FILES = ("fitted.yaml", "report.md", "fit.json", "bars.png", "parameters.png",
-                "singular_values.png", "profile.png")
+                "singular_values.png", "profile.png", "log_residuals.png")
 # Everything a fit folder may hold: the outputs and the search's own files.
 FIT_FILES = REPORT_FILES + ("checkpoint.pkl", EVALUATIONS)
 

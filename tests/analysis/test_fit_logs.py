@@ -116,6 +116,14 @@ def test_the_held_out_logs_iae_is_predicted_inside_its_interval(fitted):
     assert (fitted[2] / "fit" / "log_residuals.png").stat().st_size > 10_000
 
 
+def test_a_log_fits_folder_holds_only_what_a_fit_writes(fitted):
+    """`hpm fit --resume` accepts a folder of a fit's own files only."""
+    from hpm.analysis.fit.report import FIT_FILES
+
+    names = {p.name for p in (fitted[2] / "fit").iterdir()}
+    assert "log_residuals.png" in names and names <= set(FIT_FILES), names - set(FIT_FILES)
+
+
 def test_noisy_iae_is_the_mean_over_noise_draws():
     """The expected IAE of noisy readings (closed form) against 4000 draws."""
     rng = np.random.default_rng(3)
