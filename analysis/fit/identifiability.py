@@ -129,7 +129,8 @@ def identifiability(J, names, *, null_share: float = NULL_SHARE, residual_sd=Non
 
     With ``residual_sd`` (each residual's sd), ``values`` and ``spans``
     (d value / d unit coordinate at the optimum) also each parameter's
-    linearised posterior sd over its value: ``sqrt(C_jj) span_j / |value_j|``,
+    linearised posterior sd over its value: ``sqrt(C_jj) span_j / |value_j|``
+    (over ``span_j / 100`` where the value is smaller than that),
     ``C = (J^T W J + 12 I)^-1``, ``W = diag(1 / sd^2)``, the unit box a
     uniform prior (variance 1/12)."""
     J = np.asarray(J, float)
@@ -145,9 +146,12 @@ def identifiability(J, names, *, null_share: float = NULL_SHARE, residual_sd=Non
     if residual_sd is not None and values is not None and spans is not None:
         Jw = J / np.asarray(residual_sd, float)[:, None]
         cov = np.linalg.inv(Jw.T @ Jw + _PRIOR_PRECISION * np.eye(n))
+        # over the value, or over a hundredth of the span of a value near 0
+        # (a null offset, a friction at none), which no per cent of it measures
+        scale = np.maximum(np.abs(np.asarray(values, float)),
+                           0.01 * np.abs(np.asarray(spans, float)))
         with np.errstate(divide="ignore", invalid="ignore"):
-            relative = np.sqrt(np.diag(cov)) * np.abs(np.asarray(spans, float)) \
-                / np.abs(np.asarray(values, float))
+            relative = np.sqrt(np.diag(cov)) * np.abs(np.asarray(spans, float)) / scale
         relative = np.where(np.isfinite(relative), relative, np.inf)
     return Identifiability(list(names), J, singular, vt.T, null, spread, int(np.argmax(spread)),
                            relative)

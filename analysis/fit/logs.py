@@ -72,6 +72,8 @@ class MeasuredLog:
     stroke_sd_m: float
     command_sd_V: float | None
     source: str = ""
+    # The rig's sample period [s]: row k is at k times it.
+    sample_period_s: float = 0.01
 
     @property
     def run(self) -> tuple[str, str]:
@@ -87,12 +89,12 @@ class MeasuredLog:
 
     @property
     def period_s(self) -> float:
-        return float(np.median(np.diff(self.t)))
+        return self.sample_period_s
 
     @property
     def duration_s(self) -> float:
-        """The last row's time: the model runs this long."""
-        return float(self.t[-1])
+        """The last row's sample time, N T: the model runs this long."""
+        return (len(self.t) - 1) * self.sample_period_s
 
     @property
     def residual_count(self) -> int:
@@ -182,7 +184,7 @@ def _noise(entry, source: str) -> tuple[float, float | None, str]:
 def load_logs(entry, source: str, here: Path, trajectory_label) -> list[MeasuredLog]:
     """The ``logs`` section of a targets file, each log read and checked.
 
-    ``trajectory_label(value, source, here, scenario)`` gives the label of
+    ``trajectory_label(value, source, field, here, scenario)`` gives the label of
     the trajectory a log names (as the targets file's IAE entries name
     theirs, or a motion placed on the log's rig ``scenario``; a file
     relative to the log's folder ``here``), raising
@@ -224,6 +226,7 @@ def _identity(run: dict, path: Path, source: str, where: str) -> tuple:
             raise TargetsError(str(path), f"header '# {key}'", meta[key], f"unknown; a log's "
                                f"header names {list(_HEADER_KEYS)}")
     named = dict(meta)
+    origin = {key: (str(path), key) for key in meta}
     folder_metrics = path.parent / "metrics.json"
     if path.name == "log.csv" and folder_metrics.exists():
         from ..run.folder import read_run
@@ -238,31 +241,36 @@ def _identity(run: dict, path: Path, source: str, where: str) -> tuple:
             trajectory = str(path.parent / "trajectory.yaml")
         named.update({"rig": run_log.scenario, "controller": run_log.controller,
                       "trajectory": trajectory})
+        origin.update({k: (str(folder_metrics), k) for k in ("rig", "controller", "trajectory")})
     for key in ("rig", "controller", "trajectory"):
         if key in run:
             named[key] = run[key]
+            origin[key] = (source, f"{where}.{key}")
         if key not in named:
             raise TargetsError(str(path), f"header '# {key}'", None, f"missing; a log names "
                                f"its rig, controller and trajectory ('# {key}: ...' before "
                                f"the columns, or {key} in {where} of {source})")
-    return named, meta, header, data
+    return named, origin, header, data
 
 
-def _rig(name, path: Path):
-    """The scenario a log's rig names (a shipped scenario or a file)."""
+def _rig(name, path: Path, source: str, field: str):
+    """The scenario a log's rig names (a shipped scenario, or a file
+    relative to the log's folder)."""
     from hpm.plant.errors import ScenarioError
     from hpm.plant.scenario import load_scenario
 
     if not isinstance(name, str) or not name:
-        raise TargetsError(str(path), "rig", name, "must name a scenario: a shipped one "
+        raise TargetsError(source, field, name, "must name a scenario: a shipped one "
                            "(paper, realistic, hexapod) or a scenario file")
+    beside = path.parent / name
     try:
-        return load_scenario(name)
+        return load_scenario(beside if name.endswith((".yaml", ".yml")) and beside.is_file()
+                             else name)
     except (ScenarioError, OSError):
         from hpm import data_path
 
         shipped = sorted(p.stem for p in data_path("scenarios").glob("*.yaml"))
-        raise TargetsError(str(path), "rig", name, f"no such rig; must be a shipped scenario "
+        raise TargetsError(source, field, name, f"no such rig; must be a shipped scenario "
                            f"{shipped} or a scenario file") from None
 
 
@@ -306,10 +314,15 @@ def _load_log(run, source, where, here, trajectory_label, stroke_sd, command_sd)
     if not path.is_file():
         raise TargetsError(source, f"{where}.file", file, "no such log file (paths are "
                            "relative to the targets file)")
-    named, _, header, data = _identity(run, path, source, where)
-    controller = controller_name_of(named["controller"], str(path), "controller")
-    scenario = _rig(named["rig"], path)
-    trajectory = trajectory_label(named["trajectory"], str(path), path.parent, scenario)
+    named, origin, header, data = _identity(run, path, source, where)
+    repeated = sorted({c for c in header if header.count(c) > 1})
+    if repeated:
+        raise TargetsError(str(path), f"column {repeated[0]}", "given twice", "each column "
+                           "once")
+    controller = controller_name_of(named["controller"], *origin["controller"])
+    scenario = _rig(named["rig"], path, *origin["rig"])
+    trajectory = trajectory_label(named["trajectory"], *origin["trajectory"], path.parent,
+                                  scenario)
     if "t_s" not in header:
         raise TargetsError(str(path), "column t_s", None, "missing; a log's first column is "
                            "the sample time t_s [s]")
@@ -317,20 +330,20 @@ def _load_log(run, source, where, here, trajectory_label, stroke_sd, command_sd)
         raise TargetsError(str(path), "rows", len(data), "a log needs 3 rows at least")
     t = _finite(path, "t_s", data[:, header.index("t_s")])
     period = scenario.rig.sensors.sample_period_s
-    steps = np.diff(t)
-    off = np.flatnonzero(np.abs(steps - period) > _PERIOD_TOLERANCE)
-    if abs(t[0]) > _PERIOD_TOLERANCE or off.size:
-        at, value = ("row 1", f"t = {t[0]:.6g} s") if abs(t[0]) > _PERIOD_TOLERANCE else (
-            f"row {off[0] + 2}", f"a step of {steps[off[0]]:.6g} s")
-        raise TargetsError(str(path), f"column t_s, {at}", value, f"wrong sample period: rig "
-                           f"'{named['rig']}' samples every {period:g} s from t = 0")
+    # each t_k within the tolerance of k T (a drifting clock too)
+    off = np.flatnonzero(np.abs(t - period * np.arange(len(t))) > _PERIOD_TOLERANCE)
+    if off.size:
+        k = int(off[0])
+        value = f"t = {t[k]:.9g} s" if k == 0 else f"t = {t[k]:.9g} s after {t[k - 1]:.9g} s"
+        raise TargetsError(str(path), f"column t_s, row {k + 1}", value, f"wrong sample "
+                           f"period: rig '{named['rig']}' samples every {period:g} s from t = 0")
     templates = ["l{i}_ref_m", "l{i}_meas_m"] + (["u{i}_cmd_V"] if command_sd else [])
     columns = _columns(path, header, data, templates)
     if columns[0].shape[1] != scenario.rig.legs:
         raise TargetsError(str(path), "columns l{i}_ref_m", columns[0].shape[1],
                            f"rig '{named['rig']}' has {scenario.rig.legs} legs")
-    return MeasuredLog(str(path), str(named["rig"]), controller, trajectory, t,
+    return MeasuredLog(str(path), scenario.name, controller, trajectory, t,
                        columns[0], columns[1], columns[2] if command_sd else None,
                        stroke_sd, command_sd,
                        text(run.get("source", named.get("source", "")), source,
-                            f"{where}.source"))
+                            f"{where}.source"), sample_period_s=float(period))

@@ -22,6 +22,9 @@ __all__ = ["FitSettings", "FitProblem", "PENALTY", "canonical", "digest"]
 # Residual of a value that a candidate could not give (a run or the
 # calibration failed): a model a thousand times off.
 PENALTY = math.log(1e3)
+# A failed log run's residual per sample, in noise sds: beyond any rig that
+# runs, so that no search prefers a failure.
+LOG_PENALTY_SD = 1e3
 LOG_POLISH_SHARE = 0.8
 LOG_RESTARTS = 2
 
@@ -130,6 +133,16 @@ def digest(data) -> str:
     return hashlib.sha256(canonical(data).encode()).hexdigest()
 
 
+def _digested(target) -> dict:
+    """A target as a fit's digest holds it: the fields of a log's IAE only
+    for those, so that a fit from before logs resumes."""
+    data = dc.asdict(target)
+    if not target.log:
+        for key in ("log", "noise_m", "noise_sd"):
+            data.pop(key)
+    return data
+
+
 def _residual(model: float, measured: float) -> float:
     if not (math.isfinite(model) and model > 0):
         return PENALTY
@@ -167,16 +180,28 @@ class FitProblem:
         self._check_logs()
 
     def _check_logs(self) -> None:
-        """A log is of the candidates' rig, whose run length it sets."""
+        """A log is of the candidates' rig, sampled at its period, and sets
+        the run's length and sampling: none of those may be a candidate."""
         c = self.candidates
+        if not self.targets.logs:
+            return
+        scenario = scenario_from_document(c.document, c.source, c.scenario_name)
+        periods = {"rig.sensors.sample_period_s": scenario.rig.sensors.sample_period_s,
+                   "controller.sample_period_s": scenario.controller.sample_period_s}
         for log in self.targets.logs:
             if log.rig != c.scenario_name:
                 raise TargetsError(log.file, "rig", log.rig, f"the candidates "
                                    f"({c.source}) vary rig '{c.scenario_name}'")
-        if self.targets.logs and "simulation.duration_s" in self.names:
-            raise TargetsError(c.source, "parameters.simulation.duration_s", "a candidate",
-                               "a log's run is as long as the log: leave the run length "
-                               "out of the candidates when the targets are logs")
+            for key, period in periods.items():
+                if abs(period - log.period_s) > 1e-12:
+                    raise TargetsError(c.source, key, period, f"the logs are sampled every "
+                                       f"{log.period_s:g} s ({log.file}): the candidates' "
+                                       "rig must sample so")
+        for key in ("simulation.duration_s", *periods):
+            if key in self.names:
+                raise TargetsError(c.source, f"parameters.{key}", "a candidate", "a log sets "
+                                   "the run's length and sampling: leave them out of the "
+                                   "candidates when the targets are logs")
 
     @property
     def size(self) -> int:
@@ -226,11 +251,12 @@ class FitProblem:
         parts = [np.array(r, float)]
         for log in self.fitted_logs:
             s = ev.series.get(log.run)
-            if s is None:  # a failed run: as far off as a failed value, on every sample
-                parts.append(np.full(log.residual_count, PENALTY))
+            failed = LOG_PENALTY_SD * self.targets.log_sd
+            if s is None:  # a failed run: worse than any that runs, on every sample
+                parts.append(np.full(log.residual_count, failed))
             else:
                 z = log.residuals(s["reading"], s["command"])
-                parts.append(np.where(np.isfinite(z), z * self.targets.log_sd, PENALTY))
+                parts.append(np.where(np.isfinite(z), z * self.targets.log_sd, failed))
         return np.concatenate(parts)
 
     def column_sds(self, scale: float = 1.0) -> dict:
@@ -296,7 +322,8 @@ class FitProblem:
 
         scenario = scenario_from_document(self.candidates.document, self.candidates.source,
                                           self.candidates.scenario_name)
-        duration = scenario.simulation.duration_s
+        duration = max([scenario.simulation.duration_s]
+                       + [log.duration_s for log in self.targets.logs])
         for p in self.parameters:
             if p.key == "simulation.duration_s":
                 duration = p.high
@@ -315,9 +342,10 @@ class FitProblem:
         search settings (a larger budget resumes the same search)."""
         c = self.candidates
         return digest({
-            "targets": [dc.asdict(t) for t in self.targets.values],
+            "targets": [_digested(t) for t in self.targets.values],
             "relations": [dc.asdict(r) for r in self.targets.relations],
-            "logs": [log.digest() for log in self.targets.logs],
+            **({"logs": [log.digest() for log in self.targets.logs]}
+               if self.targets.logs else {}),
             "fit_on": sorted(self.residual_labels),
             "document": c.document, "scenario_name": c.scenario_name,
             "parameters": [dc.asdict(p) for p in self.parameters],

@@ -62,10 +62,12 @@ def _provenance(result: FitResult) -> dict:
         notes.setdefault(base, []).append(
             f"fitted{index}: {values[p.key]:.6g} in [{p.low:g}, {p.high:g}] ({p.scale}{start}) "
             f"on {problem.fit_on}")
-    rig_support = values.get("rig.support.counterbalance_force_N",
-                             _base_value(c.document, "rig.support.counterbalance_force_N")
-                             if "counterbalance_force_N" in (c.document["rig"].get("support")
-                                                             or {}) else 0.0)
+    from hpm.plant.scenario import apply_overrides, scenario_from_document
+
+    from .candidates import support_force
+
+    rig_support = support_force(scenario_from_document(
+        apply_overrides(c.document, values.items(), c.source), c.source, c.scenario_name))
     notes["controller.k1_V_per_mm_s"] = [
         f"derived: eq. 30 calibration run on this rig ({len(_runs())} constant-command runs of "
         f"{c.calibration_duration_s:g} s, slope from {c.calibration_window_start_s:g} s)"]
@@ -83,12 +85,6 @@ def _runs():
     from ..run.calibration import calibration_runs
 
     return calibration_runs(Scenario())
-
-
-def _base_value(document, key):
-    from hpm.plant.scenario import base_value
-
-    return base_value(document, key)
 
 
 def fitted_yaml(result: FitResult) -> str:
@@ -373,7 +369,8 @@ def _report(result: FitResult, summary: dict) -> str:
            f"time{'s' if result.restarts > 1 else ''} and the polish restarted from it "
            "(counted in the evaluations); " if result.restarts else "") +
         f"{summary['wall_time_s']:.0f} s wall, {per_eval:.2f} s per evaluation. "
-        f"Sum of squared log residuals {result.objective:.4g} (RMS "
+        f"{problem.objective_name[:1].upper()}{problem.objective_name[1:]} "
+        f"{result.objective:.4g} (RMS of the values' log residuals: "
         f"{_g(summary['rms_log_residual_fitted'], 3)} fitted, "
         f"{_g(summary['rms_log_residual_held_out'], 3)} held out).", "",
         "Each candidate rig's controller keeps what the paper's authors had, derived: "

@@ -74,10 +74,13 @@ def write_synthetic_logs(candidates: Candidates, truth: dict, runs, duration_s: 
         keep = ["t_s"] + [t.format(i=i) for t in _KEPT for i in range(1, legs + 1)]
         log.data = log.data[:, [log.names.index(c) for c in keep]]
         log.names = tuple(keep)
-        file = out / "logs" / f"{short_name(log.controller)}_{trajectory}.csv"
+        named = str(trajectory)
+        if named.endswith((".yaml", ".yml")):  # a file: named from the log's folder on
+            named = str(Path(named).resolve())
+        file = out / "logs" / f"{short_name(log.controller)}_{Path(named).stem}.csv"
         write_log_csv(log, file, {"rig": candidates.scenario_name,
                                   "controller": short_name(log.controller),
-                                  "trajectory": trajectory,
+                                  "trajectory": named,
                                   "source": f"synthetic rig, sensor noise {noise_mm:g} mm, "
                                             f"seed {seed + k}"})
         entries.append({"file": f"logs/{file.name}"})

@@ -286,8 +286,7 @@ def _trajectory(value, source: str, field: str, here: Path, known: dict,
         except TrajectoryError as err:
             raise TargetsError(source, field, value, f"unknown trajectory; {err.allowed}") \
                 from None
-        known[trajectory.name] = as_plain_data(trajectory)
-        return trajectory.name
+        return _keep(trajectory, known)
     paper = not isinstance(value, bool) and value in (1, 2, "1", "2")
     if not paper and not (isinstance(value, str) and value.endswith((".yaml", ".yml"))):
         raise TargetsError(source, field, value, "unknown trajectory; must be 1, 2 or a "
@@ -301,8 +300,22 @@ def _trajectory(value, source: str, field: str, here: Path, known: dict,
             raise TargetsError(source, field, value, "unknown trajectory: no such waypoint "
                                "file (paths are relative to the targets file)") from None
         raise TargetsError(source, field, value, f"not a usable waypoint file ({err})") from None
-    known[trajectory.name] = as_plain_data(trajectory)
-    return trajectory.name
+    return _keep(trajectory, known)
+
+
+def _keep(trajectory, known: dict) -> str:
+    """``trajectory``'s label in ``known``: its name, or its name with a
+    number when another path already has that name (two logs' waypoint
+    files named alike, every run folder's ``trajectory.yaml``)."""
+    import pickle
+
+    data = as_plain_data(trajectory)
+    label, k = trajectory.name, 1
+    while label in known and pickle.dumps(known[label]) != pickle.dumps(data):
+        k += 1
+        label = f"{trajectory.name}_{k}"
+    known[label] = data
+    return label
 
 
 def _valve_bounds(key: str) -> tuple:
@@ -358,8 +371,8 @@ def load_targets(name_or_path) -> Targets:
     if doc.get("logs") is not None:
         from .logs import load_logs
 
-        logs = load_logs(doc["logs"], source, here, lambda value, where, folder, rig: _trajectory(
-            value, where, "trajectory", folder, trajectories, rig))
+        logs = load_logs(doc["logs"], source, here, lambda value, where, field, folder, rig:
+                         _trajectory(value, where, field, folder, trajectories, rig))
         values += _log_values(logs, values, source)
     values += _calibration_values(doc.get("calibration"), source)
     relations = []

@@ -84,13 +84,18 @@ def read_log_table(path, max_bytes: int | None = None, *,
         if not colon or not key.strip():
             raise RunFormatError(str(path), f"line {skip + 1}", excerpt(lines[skip], 60),
                                  "a comment line before the header must be '# key: value'")
+        if key.strip() in meta:
+            raise RunFormatError(str(path), f"line {skip + 1}", excerpt(lines[skip], 60),
+                                 f"names '{key.strip()}' a second time")
         meta[key.strip()] = value.strip()
         skip += 1
     if skip >= len(lines) or not lines[skip].strip():
         raise RunFormatError(str(path), "header", summary(None), "must start with a header "
                              "line naming the columns")
-    header = lines[skip].split(",")
+    header = [name.strip() for name in lines[skip].split(",")]
     body = lines[skip:]
+    if not any(line.strip() for line in body[1:]):
+        return meta, header, np.empty((0, len(header)))
     try:
         data = np.loadtxt(io.StringIO("\n".join(body)), delimiter=",", skiprows=1, ndmin=2,
                           comments=None)

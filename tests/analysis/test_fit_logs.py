@@ -239,7 +239,7 @@ def test_a_log_of_another_rig_or_with_the_run_length_fitted_is_refused(logs, tmp
         "simulation.duration_s: {low: 1.0, high: 3.0, scale: linear, step: 0.01, "
         "reason: the length of the runs}\n", "  ")
     (tmp_path / "candidates.yaml").write_text(candidates)
-    with pytest.raises(TargetsError, match="as long as the log"):
+    with pytest.raises(TargetsError, match="a log sets the run.s length and sampling"):
         FitProblem(load_targets(path), load_candidates(tmp_path / "candidates.yaml"), "a")
 
 
@@ -351,3 +351,116 @@ def test_the_commands_are_residuals_when_their_noise_is_given(logs, tmp_path, ex
 
     assert 0.5 < command_rms(at_truth) < 2.0, command_rms(at_truth)
     assert command_rms(at_other) > 10 * command_rms(at_truth)
+
+
+def test_a_log_whose_times_lag_a_hair_runs_its_whole_length(logs, tmp_path, executor):
+    """Times 3e-7 s short of k T (float32 clocks, rounded digits) are the rig's
+    samples: the model runs the log's rows, so the truth scores at its noise;
+    a clock that drifts past 1e-6 s is refused at its row."""
+    from hpm.analysis.fit.evaluation import Evaluator
+
+    folder, _ = logs
+
+    def shifted(lines, by):
+        h = _head(lines)
+        out = lines[:h + 1]
+        for k, line in enumerate(lines[h + 1:]):
+            t, rest = line.split(",", 1)
+            out.append(f"{k * 0.01 + by(k):.9f},{rest}")
+        return out
+
+    _rewrite(folder / "logs" / "a_1.csv", tmp_path / "short.csv",
+             lambda lines: shifted(lines, lambda k: -3e-7 if k else 0.0))
+    targets = load_targets(_targets(tmp_path, "short.csv"))
+    problem = FitProblem(targets, load_candidates(folder / "candidates.yaml"), "all")
+    (truth,) = Evaluator(problem, executor)([TRUTH])
+    assert not truth.failures
+    rms = math.sqrt(problem.objective(truth) / problem.sample_residuals) / targets.log_sd
+    assert 0.8 < rms < 1.4, rms
+    _rewrite(folder / "logs" / "a_1.csv", tmp_path / "drift.csv",
+             lambda lines: shifted(lines, lambda k: 2e-8 * k))
+    with pytest.raises(TargetsError, match=r"drift.csv: field 'column t_s, row 5[12]'"):
+        load_targets(_targets(tmp_path, "drift.csv"))
+
+
+def test_a_failed_log_run_scores_worse_than_any_rig_that_runs(logs, executor):
+    """A run that fails (here: the calibration of a rig outside the box is
+    no failure, so a rig whose trajectory cannot start is used) weighs more
+    than the worst rig inside the candidates' bounds."""
+    from hpm.analysis.fit.evaluation import CandidateEvaluation, Evaluator
+
+    folder, path = logs
+    problem = FitProblem(load_targets(path), load_candidates(folder / "candidates.yaml"), "a")
+    corners = [{p.key: (p.low if k & (1 << j) else p.high) for j, p in
+                enumerate(problem.parameters)} for k in range(8)]
+    worst = max(problem.objective(ev) for ev in Evaluator(problem, executor)(corners))
+    failed = CandidateEvaluation(dict(TRUTH), failures={log.run: "error" for log in
+                                                       problem.fitted_logs})
+    assert problem.objective(failed) > 10 * worst
+
+
+def test_logs_with_like_named_paths_keep_their_own(tmp_path):
+    """Two logs' waypoint files of one name are two trajectories."""
+    for name, z in (("x", 0.62), ("y", 0.58)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "path.yaml").write_text(yaml.safe_dump({"waypoints": [
+            {"t_s": 0.0, "z_m": 0.6, "alpha_rad": 0.0, "beta_rad": 0.0},
+            {"t_s": 1.0, "z_m": z, "alpha_rad": 0.0, "beta_rad": 0.0}]}))
+    rows = ["t_s,l1_ref_m,l2_ref_m,l3_ref_m,l1_meas_m,l2_meas_m,l3_meas_m"]
+    rows += [f"{k * 0.01:.2f},0.6,0.6,0.6,0.6,0.6,0.6" for k in range(5)]
+    for name, controller in (("x", "a"), ("y", "b")):
+        (tmp_path / name / "log.csv").write_text(
+            f"# rig: paper\n# controller: {controller}\n# trajectory: path.yaml\n"
+            + "\n".join(rows) + "\n")
+    doc = {"logs": {"noise": {"stroke_mm": 0.05},
+                    "runs": [{"file": "x/log.csv"}, {"file": "y/log.csv"}]}}
+    (tmp_path / "t.yaml").write_text(yaml.safe_dump(doc))
+    targets = load_targets(tmp_path / "t.yaml")
+    import pickle
+
+    from hpm.systems.trajectories import load_waypoints
+
+    labels = [log.trajectory for log in targets.logs]
+    assert labels[0] != labels[1] and len(targets.trajectories) == 2
+    for label, name in zip(labels, "xy"):
+        assert pickle.dumps(targets.trajectories[label]) == pickle.dumps(
+            load_waypoints(tmp_path / name / "path.yaml"))
+
+
+def test_a_log_and_candidates_that_disagree_on_sampling_are_refused(logs, tmp_path):
+    folder, path = logs
+    text = textwrap.dedent(CANDIDATES).replace(
+        "  simulation.plant: !ReducedPlant {}\n",
+        "  simulation.plant: !ReducedPlant {}\n  rig.sensors.sample_period_s: 0.005\n"
+        "  controller.sample_period_s: 0.005\n")
+    (tmp_path / "candidates.yaml").write_text(text)
+    with pytest.raises(TargetsError, match=r"rig.sensors.sample_period_s' = 0.005: the logs "
+                                           r"are sampled every 0.01 s"):
+        FitProblem(load_targets(path), load_candidates(tmp_path / "candidates.yaml"), "a")
+
+
+def test_a_log_may_name_its_rig_by_a_file_beside_it(logs, tmp_path):
+    from hpm import data_path
+
+    folder, _ = logs
+    (tmp_path / "my_rig.yaml").write_text((data_path("scenarios") / "paper.yaml").read_text())
+    _rewrite(folder / "logs" / "a_1.csv", tmp_path / "a.csv",
+             lambda lines: ["# rig: my_rig.yaml"] + lines[1:])
+    (measured,) = load_targets(_targets(tmp_path, "a.csv")).logs
+    assert measured.rig == "paper"  # the scenario's own name, as candidates name theirs
+    (tmp_path / "my_rig.yaml").unlink()
+    with pytest.raises(TargetsError, match="a.csv: field 'rig' = 'my_rig.yaml': no such rig"):
+        load_targets(_targets(tmp_path, "a.csv"))
+
+
+@pytest.mark.parametrize("edit, field, words", [
+    (lambda lines: lines[:_head(lines)] + [lines[_head(lines)] + ",l1_meas_m"]
+     + [row + ",0.6" for row in lines[_head(lines) + 1:]], "column l1_meas_m", "each column once"),
+    (lambda lines: ["# rig: paper"] + lines, "line 2", "a second time"),
+], ids=["repeated column", "repeated header key"])
+def test_a_log_that_says_a_thing_twice_is_refused(logs, tmp_path, edit, field, words):
+    folder, _ = logs
+    _rewrite(folder / "logs" / "a_1.csv", tmp_path / "twice.csv", edit)
+    with pytest.raises(TargetsError) as err:
+        load_targets(_targets(tmp_path, "twice.csv"))
+    assert field in str(err.value) and words in str(err.value), str(err.value)
