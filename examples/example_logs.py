@@ -3,11 +3,11 @@ from the synthetic rig targets/logs/synthetic_rig.yaml describes.
 
     python -m hpm.analysis.cli.launch examples/example_logs.py [--out DIR]
 
-Then fit them (about 15 minutes on 2 cores with the reduced plant; see
-docs/fitting.md):
+Then fit them (docs/fitting.md; on the MultibodyPlant an evaluation takes about
+2.7 s on 2 cores, and `benchmarks/fit_logs.py` fits the same logs on the reduced plant,
+budget 600 and 100 members, in 5.8 min):
 
-    hpm fit --targets targets/example_logs.yaml --candidates targets/candidates_logs.yaml \
-        --fit-on a --out fit_logs
+    hpm fit --targets example_logs --candidates candidates_logs --fit-on a --out fit_logs
 """
 
 from __future__ import annotations
