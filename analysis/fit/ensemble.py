@@ -134,12 +134,13 @@ def sample_surrogate(surrogate: Surrogate, start, error_sd, members: int, seed: 
     return chain[np.sort(picked)]
 
 
-def importance_weights(real_objective, surrogate_objective, error_sd: float) -> np.ndarray:
+def importance_weights(real_chi_square, surrogate_chi_square) -> np.ndarray:
     """Normalised weights of points drawn from the surrogate's posterior for
-    the real one; a point whose runs failed (nan) weighs nothing."""
-    real = np.asarray(real_objective, float)
-    sur = np.asarray(surrogate_objective, float)
-    log_w = -0.5 * (real - sur) / error_sd ** 2
+    the real one, from each point's :func:`chi_square` on both; a point
+    whose runs failed (nan) weighs nothing."""
+    real = np.asarray(real_chi_square, float)
+    sur = np.asarray(surrogate_chi_square, float)
+    log_w = -0.5 * (real - sur)
     log_w[~np.isfinite(log_w)] = -np.inf
     if not np.isfinite(log_w).any():
         return np.zeros_like(log_w)

@@ -191,18 +191,15 @@ class CandidateEvaluation:
     metrics: dict = dc.field(default_factory=dict)
     failures: dict = dc.field(default_factory=dict)
     # A measured log's run: the model's readings and commands at its rows
-    # (``reading``, ``command``: arrays (rows, legs)), with the log (``log``).
+    # (``reading``, ``command``: arrays (rows, legs)), the IAE per leg its log
+    # would give with the log's noise (``noisy_iae``), with the log (``log``).
     series: dict = dc.field(default_factory=dict)
 
     def model_value(self, target) -> float:
         """The model's value of ``target`` (nan where its run or the calibration failed)."""
         if target.log:
             s = self.series.get(target.run)
-            if s is None:
-                return math.nan
-            log = s["log"]
-            return float(noisy_iae(log.ref, s["reading"], log.period_s,
-                                   target.noise_m)[target.cylinder - 1])
+            return math.nan if s is None else float(s["noisy_iae"][target.cylinder - 1])
         if target.kind == "iae":
             iae = (self.true_iae if target.metric == TRUE_STROKE else self.iae).get(target.run)
             return math.nan if iae is None else float(iae[target.cylinder - 1])
@@ -420,7 +417,11 @@ class Evaluator:
                     if not item.get("series"):
                         ev.failures[run] = "run without the log's series"
                         continue
-                    ev.series[run] = {"log": log, "reading": unpack(item["series"]["reading"]),
+                    reading = unpack(item["series"]["reading"])
+                    ev.series[run] = {"log": log, "reading": reading,
+                                      # the IAE a log of these readings gives with its noise
+                                      "noisy_iae": noisy_iae(log.ref, reading, log.period_s,
+                                                             log.stroke_sd_m),
                                       "command": None if item["series"].get("command") is None
                                       else unpack(item["series"]["command"]),
                                       "ref_error_m": item.get("ref_error_m")}

@@ -73,7 +73,7 @@ class MeasuredLog:
     command_sd_V: float | None
     source: str = ""
     # The rig's sample period [s]: row k is at k times it.
-    sample_period_s: float = 0.01
+    period_s: float = 0.01
 
     @property
     def run(self) -> tuple[str, str]:
@@ -88,13 +88,9 @@ class MeasuredLog:
         return self.ref.shape[1]
 
     @property
-    def period_s(self) -> float:
-        return self.sample_period_s
-
-    @property
     def duration_s(self) -> float:
         """The last row's sample time, N T: the model runs this long."""
-        return (len(self.t) - 1) * self.sample_period_s
+        return (len(self.t) - 1) * self.period_s
 
     @property
     def residual_count(self) -> int:
@@ -118,13 +114,20 @@ class MeasuredLog:
                        self.command_sd_V)).encode())
         return h.hexdigest()
 
+    def reading_residuals(self, reading) -> np.ndarray:
+        """``(model - measured) / sd`` of the readings of rows 1..N (row 0 is
+        the start both share), (N, legs)."""
+        return (np.asarray(reading)[1:] - self.reading[1:]) / self.stroke_sd_m
+
+    def command_residuals(self, command) -> np.ndarray:
+        """As :meth:`reading_residuals`, of the commands (when they are fitted)."""
+        return (np.asarray(command)[1:] - self.command[1:]) / self.command_sd_V
+
     def residuals(self, reading, command=None) -> np.ndarray:
-        """``(model - measured) / sd`` of rows 1..N, readings then commands,
-        leg by leg (row 0 is the start both share)."""
-        parts = [((np.asarray(reading)[1:] - self.reading[1:]) / self.stroke_sd_m).T.ravel()]
+        """The fit's residuals of this log: readings then commands, leg by leg."""
+        parts = [self.reading_residuals(reading).T.ravel()]
         if self.command is not None:
-            parts.append(((np.asarray(command)[1:] - self.command[1:])
-                          / self.command_sd_V).T.ravel())
+            parts.append(self.command_residuals(command).T.ravel())
         return np.concatenate(parts)
 
 
@@ -346,4 +349,4 @@ def _load_log(run, source, where, here, trajectory_label, stroke_sd, command_sd)
                        columns[0], columns[1], columns[2] if command_sd else None,
                        stroke_sd, command_sd,
                        text(run.get("source", named.get("source", "")), source,
-                            f"{where}.source"), sample_period_s=float(period))
+                            f"{where}.source"), period_s=float(period))

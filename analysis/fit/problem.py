@@ -138,7 +138,7 @@ def _digested(target) -> dict:
     for those, so that a fit from before logs resumes."""
     data = dc.asdict(target)
     if not target.log:
-        for key in ("log", "noise_m", "noise_sd"):
+        for key in ("log", "noise_sd"):
             data.pop(key)
     return data
 

@@ -285,12 +285,12 @@ def log_rows(result: FitResult) -> list[dict]:
                "command_sd_V": log.command_sd_V, "rms_reading_sd": None,
                "max_reading_mm": None, "rms_command_sd": None, "ref_error_mm": None}
         if s is not None:
-            z = (s["reading"][1:] - log.reading[1:]) / log.stroke_sd_m
+            z = log.reading_residuals(s["reading"])
             row.update(rms_reading_sd=np.sqrt(np.mean(z ** 2, axis=0)).tolist(),
                        max_reading_mm=(np.max(np.abs(z), axis=0) * log.stroke_sd_m * 1e3)
                        .tolist(), ref_error_mm=1e3 * float(s["ref_error_m"]))
             if log.command is not None:
-                zc = (s["command"][1:] - log.command[1:]) / log.command_sd_V
+                zc = log.command_residuals(s["command"])
                 row["rms_command_sd"] = np.sqrt(np.mean(zc ** 2, axis=0)).tolist()
         rows.append(row)
     return rows
@@ -329,10 +329,10 @@ def _log_figure(plt, result: FitResult, path: Path) -> None:
                              squeeze=False)
     fitted = set(map(id, result.problem.fitted_logs))
     for ax, log in zip(axes[:, 0], logs):
-        s = result.full.series[log.run]
+        # measured - model [mm]
+        off = -1e3 * log.stroke_sd_m * log.reading_residuals(result.full.series[log.run]["reading"])
         for i in range(log.legs):
-            ax.plot(log.t[1:], 1e3 * (log.reading[1:, i] - s["reading"][1:, i]), lw=0.6,
-                    label=f"leg {i + 1}")
+            ax.plot(log.t[1:], off[:, i], lw=0.6, label=f"leg {i + 1}")
         band = 2e3 * log.stroke_sd_m
         ax.axhspan(-band, band, color="0.85", zorder=0, label="+-2 noise sd")
         ax.set_ylabel("measured -\nmodel [mm]", fontsize=8)

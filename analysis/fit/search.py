@@ -252,14 +252,14 @@ class _Search:
         self.searched = len(self.history)
         self.stopped = ", ".join(sorted(es.stop())) or "its share of the budget"
 
-    def polish_phase(self, extra: int = 0, start=None) -> None:
+    def polish_phase(self, limit: int | None = None, start=None) -> None:
         """Bounded least squares from the best point (or ``start``), on the
-        coordinates without a coarse grid; deterministic, so a resumed fit
-        replays it from the cache. ``extra``: evaluations beyond the budget
-        (a restart's)."""
+        coordinates without a coarse grid, until the evaluations reach
+        ``limit`` (default the budget; a restart's goes beyond it);
+        deterministic, so a resumed fit replays it from the cache."""
         problem, settings = self.problem, self.settings
         free = [j for j, p in enumerate(problem.parameters) if p.polished]
-        self.limit = settings.budget + extra
+        self.limit = settings.budget if limit is None else limit
         budget = self.limit - self.evaluator.count
         start = self.best["unit"] if start is None else start
         if not (budget > len(free) + 1 and free and start is not None):
@@ -298,9 +298,8 @@ class _Search:
             # the analysis found a better rig than the search: polish from it, analyse again
             self.tell(f"restart {k + 1}: polish from a better rig the analysis found")
             self.restarts = k + 1
-            self.polish_phase(extra=self.evaluator.count - settings.budget
-                              + settings.restart_budget * (len(self.problem.names) + 1),
-                              start=start)
+            self.polish_phase(self.evaluator.count
+                              + settings.restart_budget * (len(self.problem.names) + 1), start)
             result = self._analysed()
         result.restarts = self.restarts
         result.wall_s = self.elapsed()
@@ -483,16 +482,6 @@ def residual_sds(result: FitResult):
     return sd, scalar_sd, model_sd, scale
 
 
-def _error_model(result: FitResult, evaluator: Evaluator):
-    """:func:`residual_sds`, kept in the store's metadata with the own sd of
-    each column a log's noise sets; and where the walkers start."""
-    sd, scalar_sd, model_sd, scale = residual_sds(result)
-    column_sd = result.problem.column_sds(scale)
-    evaluator.cache.set_meta(model_sd=model_sd, ensemble_sd=scalar_sd, sample_scale=scale,
-                             column_sd=column_sd)
-    return sd, 0.02, column_sd
-
-
 def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensemble:
     """The fit's ensemble (:mod:`hpm.analysis.fit.ensemble`): the surrogate,
     its MCMC, ``ensemble`` members run on every run a measured value reads
@@ -500,7 +489,11 @@ def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensembl
     the summary of every value, ``recheck`` members run again from nothing."""
     problem, settings = result.problem, result.settings
     count = evaluator.count
-    sd, spread, column_sd = _error_model(result, evaluator)
+    sd, scalar_sd, model_sd, scale = residual_sds(result)
+    column_sd = problem.column_sds(scale)
+    evaluator.cache.set_meta(model_sd=model_sd, ensemble_sd=scalar_sd, sample_scale=scale,
+                             column_sd=column_sd)
+    spread = 0.02  # walkers about the optimum
     if problem.sample_residuals and result.identifiability is not None:
         J = result.identifiability.jacobian
         surrogate = linear_surrogate(J, result.jacobian_centre, result.best_unit)
@@ -522,7 +515,7 @@ def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensembl
                      for bad, ev in zip(failed, evs)])
     sur_residuals = surrogate.residuals(members)
     sur = np.sum(sur_residuals ** 2, axis=1)
-    weights = importance_weights(real, chi_square(sur_residuals, sd), 1.0)
+    weights = importance_weights(real, chi_square(sur_residuals, sd))
     quantities: dict = {}
     for ev in evs:
         for k, v in problem.model_values(ev).items():
@@ -531,18 +524,15 @@ def build_ensemble(result: FitResult, evaluator: Evaluator, executor) -> Ensembl
         quantities[f"p:{key}"] = list(map(problem.parameters[problem.names.index(key)]
                                           .from_unit, u))
     quantities = {k: np.array(v, float) for k, v in quantities.items()}
-    scalar_sd = float(evaluator.cache.meta["ensemble_sd"])
     summary = {k: summarise(v, weights, measurement_sd(k, scalar_sd, column_sd))
                for k, v in quantities.items()}
     for k, (u, ev) in enumerate(zip(members, evs)):
         record(evaluator.cache, problem, f"ensemble:{k:05d}", "ensemble", k, u, ev,
                objective[k], settings.seed, weight=float(weights[k]),
                surrogate_objective=float(sur[k]))
-    meta = evaluator.cache.meta
     ensemble = Ensemble(members, weights, objective, sur, scalar_sd, surrogate,
-                        quantities, summary, settings.seed, model_sd=meta["model_sd"],
-                        measurement_sd=settings.error_sd,
-                        sample_scale=meta.get("sample_scale", 1.0))
+                        quantities, summary, settings.seed, model_sd=model_sd,
+                        measurement_sd=settings.error_sd, sample_scale=scale)
     ensemble.recheck = _recheck(result, ensemble, executor)
     ensemble.evaluations = evaluator.count - count + len(ensemble.recheck["members"])
     return ensemble

@@ -99,10 +99,9 @@ class Target:
     # What an IAE integrates: READING or TRUE_STROKE ("" for a constant).
     metric: str = ""
     # An IAE of a measured log (its label, ``a1``): the model's is that of its
-    # readings with the log's noise (sd ``noise_m`` [m]), whose spread is
-    # ``noise_sd`` of the value, in log.
+    # readings with the log's noise, whose spread is ``noise_sd`` of the
+    # value, in log.
     log: str = ""
-    noise_m: float = 0.0
     noise_sd: float = 0.0
 
     @property
@@ -457,7 +456,7 @@ def _log_values(logs, given, source: str) -> list[Target]:
                                    f"{i + 1}, which an iae entry gives too")
             value = max(float(value), MEASURED_IAE_MM_S[0])
             values.append(Target("iae", log.controller, log.trajectory, i + 1, value,
-                                 log.file, READING, log=log.label, noise_m=log.stroke_sd_m,
+                                 log.file, READING, log=log.label,
                                  noise_sd=float(spread) / value))
     return values
 
